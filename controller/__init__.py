@@ -1,0 +1,1 @@
+"""The physical head: config, calibration, safety, the Dynamixel bus, the player and the CLI."""
