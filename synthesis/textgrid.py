@@ -78,7 +78,10 @@ def trajectory_to_textgrid(
     if phones:
         grid.addTier(IntervalTier("phones", [(p.start, p.end, p.symbol) for p in phones], t0, t1))
     for j, name in enumerate(trajectory.names):
-        points = [(float(t), repr(float(v))) for t, v in zip(trajectory.times, trajectory.values[:, j], strict=True)]
+        points = [
+            (float(t), repr(float(v)))
+            for t, v in zip(trajectory.times, trajectory.values[:, j], strict=True)
+        ]
         grid.addTier(PointTier(name, points, t0, t1))
     grid.save(str(path), format="long_textgrid", includeBlankSpaces=True)
 
@@ -102,7 +105,9 @@ def trajectory_from_textgrid(path: str | Path, names: Sequence[str] | None = Non
             t = np.array([float(p.time) for p in tier.entries])
             v = np.array([float(p.label) for p in tier.entries])
         except ValueError:
-            raise ValueError(f"TextGrid {path}, tier {name!r}: point labels must be numbers") from None
+            raise ValueError(
+                f"TextGrid {path}, tier {name!r}: point labels must be numbers"
+            ) from None
         if times is None:
             times = t
         elif t.shape != times.shape or not np.allclose(t, times, atol=1e-9):

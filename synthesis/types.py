@@ -64,7 +64,9 @@ class Phone:
         for name in ("start", "end"):
             value = getattr(self, name)
             if not isinstance(value, int | float) or not math.isfinite(value):
-                raise ValueError(f"Phone {self.symbol!r}: {name} must be a finite number, got {value!r}")
+                raise ValueError(
+                    f"Phone {self.symbol!r}: {name} must be a finite number, got {value!r}"
+                )
         if self.start < 0:
             raise ValueError(f"Phone {self.symbol!r}: start {self.start} is negative")
         if self.end <= self.start:
@@ -127,7 +129,9 @@ class Utterance:
     def __post_init__(self) -> None:
         object.__setattr__(self, "phones", tuple(self.phones))
         if not isinstance(self.language, str) or not self.language:
-            raise ValueError(f"Utterance language must be a non-empty string, got {self.language!r}")
+            raise ValueError(
+                f"Utterance language must be a non-empty string, got {self.language!r}"
+            )
         validate_phone_sequence(self.phones, source=f"utterance {self.text[:40]!r}")
         if not isinstance(self.sample_rate, int) or self.sample_rate <= 0:
             raise ValueError(f"sample_rate must be a positive integer, got {self.sample_rate!r}")
@@ -252,7 +256,9 @@ class Trajectory:
             out = self.values[idx] * (1.0 - frac) + self.values[idx + 1] * frac
         return out[0] if ts.ndim == 0 else out
 
-    def sample(self, fps: float, start: float | None = None, end: float | None = None) -> Trajectory:
+    def sample(
+        self, fps: float, start: float | None = None, end: float | None = None
+    ) -> Trajectory:
         """Resample on a uniform grid of ``fps`` frames per second.
 
         The grid runs from ``start`` (default ``times[0]``) in steps of 1/fps up to and
@@ -264,7 +270,7 @@ class Trajectory:
         t1 = float(self.times[-1]) if end is None else float(end)
         if t1 < t0:
             raise ValueError(f"end {t1} is before start {t0}")
-        n = int(math.floor((t1 - t0) * fps + 1e-9)) + 1
+        n = math.floor((t1 - t0) * fps + 1e-9) + 1
         grid = t0 + np.arange(n, dtype=np.float64) / fps
         return Trajectory(grid, self.at(grid), self.names)
 
@@ -276,7 +282,7 @@ class Trajectory:
     # --- CSV -------------------------------------------------------------------------------
 
     def to_csv(self, path: str | Path | None = None) -> str:
-        """Write ``t,<name>,...`` with one row a frame; returns the text, writes ``path`` if given."""
+        """Write ``t,<name>,...``, one row a frame; return the text (and write ``path``)."""
         buf = io.StringIO()
         writer = csv.writer(buf, lineterminator="\n")
         writer.writerow(("t", *self.names))

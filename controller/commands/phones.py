@@ -1,0 +1,58 @@
+"""``talkinghead phones TEXT``: the front end's timed phones, as JSON, a WAV or a TextGrid."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import Any
+
+from synthesis.frontend import BACKENDS, write_label_file
+from synthesis.frontend.audio import write_wav
+from synthesis.pipeline import text_to_utterance
+from synthesis.types import Utterance
+
+
+def utterance_json(utt: Utterance) -> dict[str, Any]:
+    """The JSON form: phones with start/end seconds, duration, sample rate and language."""
+    return {
+        "phones": [
+            {"phone": p.symbol, "start": round(p.start, 6), "end": round(p.end, 6)}
+            for p in utt.phones
+        ],
+        "duration": round(utt.duration, 6),
+        "sample_rate": utt.sample_rate,
+        "language": utt.language,
+    }
+
+
+def run(args: argparse.Namespace) -> int:
+    """Synthesize, then print JSON and/or write the requested file."""
+    utt = text_to_utterance(args.text, language=args.lang, backend=args.backend)
+    if args.out is not None:
+        out = Path(args.out)
+        suffix = out.suffix.lower()
+        if suffix == ".wav":
+            if utt.audio is None:
+                raise ValueError(
+                    f"the {args.backend} front end makes no audio; use --backend espeak for a WAV"
+                )
+            write_wav(out, utt.audio, utt.sample_rate)
+        elif suffix in (".textgrid", ".lab", ".txt"):
+            write_label_file(utt.phones, out)
+        else:
+            raise ValueError(f"--out {out}: use a .wav, .TextGrid or .lab file name")
+    if args.json or args.out is None:
+        print(json.dumps(utterance_json(utt), ensure_ascii=False))
+    return 0
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add the ``phones`` subcommand."""
+    p = sub.add_parser("phones", help="text to timed IPA phones (and audio)")
+    p.add_argument("text", help="text to speak, e.g. 'Dobrý den'")
+    p.add_argument("--lang", default="cs", help="language / espeak-ng voice (default cs)")
+    p.add_argument("--backend", default="espeak", choices=sorted(BACKENDS), help="front end")
+    p.add_argument("--json", action="store_true", help="print the phones as JSON")
+    p.add_argument("--out", help="write FILE.wav (audio), FILE.TextGrid or FILE.lab (alignment)")
+    p.set_defaults(func=run)

@@ -1,0 +1,50 @@
+"""Audio helpers of the front end: WAV I/O and per-phone energy."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from synthesis.frontend.base import FrontendError
+from synthesis.types import Phone
+
+
+def read_wav(path: str | Path) -> tuple[NDArray[np.float32], int]:
+    """Mono float32 audio in [-1, 1] and its sample rate (channels are averaged)."""
+    from scipy.io import wavfile
+
+    try:
+        rate, data = wavfile.read(str(path))
+    except (OSError, ValueError) as exc:
+        raise FrontendError(f"cannot read WAV {path}: {exc}") from None
+    arr = np.asarray(data)
+    if np.issubdtype(arr.dtype, np.integer):
+        arr = arr.astype(np.float32) / float(np.iinfo(arr.dtype).max + 1)
+    arr = arr.astype(np.float32)
+    if arr.ndim == 2:
+        arr = arr.mean(axis=1)
+    return arr, int(rate)
+
+
+def write_wav(path: str | Path, audio: NDArray[np.floating], sample_rate: int) -> None:
+    """Write mono 16-bit PCM; ``audio`` has shape (n,) in [-1, 1] (clipped)."""
+    from scipy.io import wavfile
+
+    pcm = np.clip(np.asarray(audio, dtype=np.float64) * 32767.0, -32768, 32767).astype(np.int16)
+    wavfile.write(str(path), int(sample_rate), pcm)
+
+
+def phone_energy(
+    audio: NDArray[np.floating], phones: Sequence[Phone], sample_rate: int
+) -> NDArray[np.float64]:
+    """RMS of ``audio`` (shape (n,)) inside each phone; returns shape (len(phones),)."""
+    if len(phones) == 0:
+        return np.zeros(0)
+    bounds = np.round(np.array([[p.start, p.end] for p in phones]) * sample_rate).astype(np.int64)
+    bounds = np.clip(bounds, 0, audio.shape[0])
+    cum = np.concatenate(([0.0], np.cumsum(np.square(audio, dtype=np.float64))))
+    counts = np.maximum(bounds[:, 1] - bounds[:, 0], 1)
+    return np.sqrt(np.maximum(cum[bounds[:, 1]] - cum[bounds[:, 0]], 0.0) / counts)

@@ -1,0 +1,153 @@
+"""Label files and TextGrids as a front end: any TTS that gives phones with times plugs in here.
+
+A label file has one ``start end phone`` line a phone (seconds, whitespace separated, IPA or
+a pause spelled ``sil``, ``sp`` or ``pau``); blank lines and ``#`` comments are skipped. A
+``.TextGrid`` file is read through praatio (the tier named ``phones``, else the first interval
+tier). Gaps between labels become pauses, so the phones always cover the timeline from 0.
+If a WAV file with the same stem lies beside the labels, it is loaded as the audio and the
+per-phone energy is computed from it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from pathlib import Path
+
+from synthesis.frontend.audio import phone_energy, read_wav
+from synthesis.frontend.base import Backend, FrontendError
+from synthesis.frontend.phones import canonical_phones
+from synthesis.textgrid import read_phones_textgrid, write_phones_textgrid
+from synthesis.types import PAUSE, PAUSE_ALIASES, Phone, Utterance
+
+_EPS = 1e-6
+
+
+def _parse_lines(path: Path) -> list[Phone]:
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError:
+        raise FrontendError(f"label file {path} is not UTF-8 text; save it as UTF-8") from None
+    phones: list[Phone] = []
+    for lineno, raw in enumerate(text.splitlines(), start=1):
+        line = raw.split("#", 1)[0].strip()
+        if not line:
+            continue
+        fields = line.split()
+        where = f"label file {path}, line {lineno}"
+        if len(fields) != 3:
+            raise FrontendError(f"{where}: expected 'start end phone', got {raw.strip()!r}")
+        try:
+            start, end = float(fields[0]), float(fields[1])
+        except ValueError:
+            raise FrontendError(
+                f"{where}: times must be numbers in seconds, got {raw.strip()!r}"
+            ) from None
+        if not (math.isfinite(start) and math.isfinite(end)):
+            raise FrontendError(f"{where}: times must be finite, got {raw.strip()!r}")
+        if start < 0 or end < 0:
+            raise FrontendError(f"{where}: negative time in {raw.strip()!r}; times start at 0")
+        if end <= start:
+            raise FrontendError(f"{where}: end {end} is not after start {start}")
+        symbol = PAUSE if fields[2].lower() in PAUSE_ALIASES else fields[2]
+        phones.append(Phone(symbol, start, end))
+    if not phones:
+        raise FrontendError(f"label file {path} has no labels; expected 'start end phone' lines")
+    return phones
+
+
+def _check_order(phones: Sequence[Phone], path: Path) -> list[Phone]:
+    """Reject unsorted or overlapping labels; fill gaps (and a late start) with pauses."""
+    out: list[Phone] = []
+    t = 0.0
+    for i, p in enumerate(phones):
+        if i and p.start < phones[i - 1].start - _EPS:
+            raise FrontendError(
+                f"label file {path}: label {i + 1} ({p.symbol} at {p.start}) comes before label "
+                f"{i} ({phones[i - 1].symbol} at {phones[i - 1].start}); sort the labels by time"
+            )
+        if p.start < t - _EPS:
+            raise FrontendError(
+                f"label file {path}: label {i + 1} ({p.symbol} {p.start}-{p.end}) overlaps the "
+                f"previous label, which ends at {t}; labels must not overlap"
+            )
+        if p.start > t + _EPS:
+            out.append(Phone(PAUSE, t, p.start))
+        # Within rounding of the previous end: snap, so the phones stay contiguous.
+        start = t if abs(p.start - t) <= _EPS else p.start
+        if p.end <= start:
+            raise FrontendError(f"label file {path}: label {i + 1} ({p.symbol}) has no duration")
+        out.append(Phone(p.symbol, start, p.end))
+        t = p.end
+    return out
+
+
+def read_label_file(path: str | Path) -> list[Phone]:
+    """Read a label file or TextGrid into phones covering ``[0, last end]``, symbols canonical."""
+    p = Path(path)
+    if not p.is_file():
+        raise FrontendError(f"label file {p} does not exist")
+    if p.suffix.lower() == ".textgrid":
+        try:
+            raw = read_phones_textgrid(p)
+        except ValueError as exc:
+            raise FrontendError(str(exc)) from None
+        if not raw:
+            raise FrontendError(f"TextGrid {p} has an empty phone tier")
+    else:
+        raw = _parse_lines(p)
+    return canonical_phones(_check_order(raw, p), source=f"label file {p}")
+
+
+def write_label_file(phones: Sequence[Phone], path: str | Path) -> None:
+    """Write ``start end phone`` lines, or a TextGrid when ``path`` ends in ``.TextGrid``."""
+    p = Path(path)
+    if p.suffix.lower() == ".textgrid":
+        write_phones_textgrid(phones, p)
+        return
+    lines = [f"{ph.start:.6f} {ph.end:.6f} {ph.symbol}" for ph in phones]
+    p.write_text("\n".join(lines) + "\n", encoding="utf-8")
+
+
+class LabelBackend(Backend):
+    """Phones and times from a label file or TextGrid (the text argument is its path)."""
+
+    name = "labels"
+
+    @classmethod
+    def is_available(cls) -> bool:
+        return True
+
+    def supported_languages(self) -> tuple[str, ...]:
+        return ("cs", "en")
+
+    def utterance(self, text: str, language: str = "cs") -> Utterance:
+        """Read the labels at path ``text``; a same-stem WAV beside it becomes the audio."""
+        self.check_language(language)
+        path = Path(text)
+        phones = read_label_file(path)
+        wav = path.with_suffix(".wav")
+        if not wav.is_file():
+            return Utterance(text=str(path), language=language, phones=tuple(phones))
+        audio, rate = read_wav(wav)
+        duration = audio.shape[0] / rate
+        if phones[-1].end > duration + 0.05:
+            raise FrontendError(
+                f"label file {path} ends at {phones[-1].end:.3f} s but {wav} is only "
+                f"{duration:.3f} s long; the labels do not belong to this audio"
+            )
+        if phones[-1].end < duration - _EPS:
+            # Trailing audio past the last label is silence, so the phones cover the audio.
+            if phones[-1].symbol == PAUSE:
+                phones[-1] = Phone(PAUSE, phones[-1].start, duration)
+            else:
+                phones.append(Phone(PAUSE, phones[-1].end, duration))
+
+        return Utterance(
+            text=str(path),
+            language=language,
+            phones=tuple(phones),
+            audio=audio,
+            sample_rate=rate,
+            energy=phone_energy(audio, phones, rate),
+        )
