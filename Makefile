@@ -1,6 +1,7 @@
 # The two commands a user needs are `make demo` and `make test`; each works alone on a fresh
 # machine that has Python 3.11 and make.
-PYTHON ?= python3.11
+# Python 3.11 or newer: python3.11 if present, else python3.
+PYTHON ?= $(shell command -v python3.11 2>/dev/null || command -v python3 2>/dev/null || echo python3.11)
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
@@ -11,8 +12,7 @@ export PYOPENGL_PLATFORM ?= egl
 install: $(STAMP)
 
 $(STAMP): pyproject.toml tools/system_deps.sh tools/npm_deps.sh
-	@sh tools/system_deps.sh
-	@command -v $(PYTHON) >/dev/null 2>&1 || { echo "error: $(PYTHON) not found; install Python 3.11 or run 'make PYTHON=/path/to/python3.11'"; exit 1; }
+	@PYTHON=$(PYTHON) sh tools/system_deps.sh
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
 	$(BIN)/pip install --quiet -e '.[hardware,render,dev]'
@@ -20,7 +20,7 @@ $(STAMP): pyproject.toml tools/system_deps.sh tools/npm_deps.sh
 	@touch $(STAMP)
 
 system-deps:
-	@sh tools/system_deps.sh
+	@PYTHON=$(PYTHON) sh tools/system_deps.sh
 
 demo: install
 	$(BIN)/talkinghead say "Dobrý den, jak se máte?" --video talkinghead-demo.mp4 \

@@ -1,19 +1,32 @@
 #!/bin/sh
-# Checks the system libraries that wheels cannot ship: EGL and Mesa's software GL driver for
-# offscreen rendering. Installs them with apt-get when run as root on Debian/Ubuntu, else
-# prints the one command that fixes it.
+# Checks what wheels cannot ship: Python >= 3.11 with venv, and EGL plus Mesa's software GL
+# driver for offscreen rendering. Installs missing pieces with apt-get when run as root on
+# Debian/Ubuntu; otherwise prints the one command that fixes it.
 set -u
-PKGS="libegl1 libgl1 libegl-mesa0 libgl1-mesa-dri libgbm1"
-missing=""
-have_lib() { ldconfig -p 2>/dev/null | grep -q "$1"; }
-have_lib 'libEGL.so.1' || missing="yes"
-have_lib 'libGL.so.1' || missing="yes"
-have_lib 'libEGL_mesa.so.0' || missing="yes"
-[ -z "$missing" ] && exit 0
-if [ "$(id -u)" = "0" ] && command -v apt-get >/dev/null 2>&1; then
-    echo "installing system libraries for offscreen rendering: $PKGS"
-    DEBIAN_FRONTEND=noninteractive apt-get update -qq && \
-    DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $PKGS >/dev/null && exit 0
+PYTHON=${PYTHON:-python3}
+as_root_apt() {
+    [ "$(id -u)" = "0" ] && command -v apt-get >/dev/null 2>&1 || return 1
+    echo "installing system packages: $*"
+    DEBIAN_FRONTEND=noninteractive apt-get update -qq >/dev/null &&
+        DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "$@" >/dev/null
+}
+
+if ! command -v "$PYTHON" >/dev/null 2>&1 ||
+    ! "$PYTHON" -c 'import sys; sys.exit(sys.version_info < (3, 11))' 2>/dev/null; then
+    echo "error: Python 3.11 or newer is needed; fix with: make PYTHON=/path/to/python3.11"
+    exit 1
 fi
-echo "error: EGL/Mesa libraries for offscreen rendering are missing; fix with: sudo apt-get install -y $PKGS"
+if ! "$PYTHON" -c 'import venv, ensurepip' >/dev/null 2>&1; then
+    ver=$("$PYTHON" -c 'import sys; print(f"{sys.version_info[0]}.{sys.version_info[1]}")')
+    as_root_apt "python$ver-venv" ||
+        { echo "error: Python's venv module is missing; fix with: sudo apt-get install -y python$ver-venv"; exit 1; }
+fi
+
+GL_PKGS="libegl1 libgl1 libegl-mesa0 libgl1-mesa-dri libgbm1"
+have_lib() { ldconfig -p 2>/dev/null | grep -q "$1"; }
+if have_lib 'libEGL.so.1' && have_lib 'libGL.so.1' && have_lib 'libEGL_mesa.so.0'; then
+    exit 0
+fi
+as_root_apt $GL_PKGS && exit 0
+echo "error: EGL/Mesa libraries for offscreen rendering are missing; fix with: sudo apt-get install -y $GL_PKGS"
 exit 1
