@@ -1,0 +1,253 @@
+"""A table-driven Dynamixel control table (register file) with Protocol 2.0 error codes.
+
+MicroPython-compatible. A model is described as data: a tuple of field specs, each a plain
+tuple ::
+
+    (name, address, size, access, area, initial, low, high, signed)
+
+- ``name``: snake_case, e.g. ``"goal_position"``; ``address``/``size`` in bytes (1, 2, 4);
+- ``access``: ``"R"`` or ``"RW"``; ``area``: ``"EEPROM"`` or ``"RAM"``;
+- ``initial``: the factory value (an int; a field name string copies that field's initial);
+- ``low``/``high``: the writable range, inclusive: an int, ``None`` (no check), or a field
+  name (``"max_position_limit"``) or a negated field name (``"-velocity_limit"``) for ranges
+  the e-manual gives relative to another register;
+- ``signed``: True where the e-manual's values are signed (two's complement on the wire).
+
+Public API (stable; the firmware node and the simulator use it):
+
+``Field``          one field: ``name address size access eeprom initial low high signed``,
+                   ``writable``, ``end`` (address + size).
+``ControlTable(fields, size=None)``
+    ``read(address, length) -> (error, data)``    Protocol 2.0 READ semantics: bytes of
+                   undefined (reserved) addresses read as 0; past the end -> ``ERR_ACCESS``.
+    ``check(address, data) -> error``             validate a WRITE without changing anything.
+    ``commit(address, data) -> list[Field]``      store a checked write, return the fields.
+    ``write(address, data) -> error``             ``check`` then ``commit``.
+    ``fields_in(address, length) -> list[Field]`` fields whose bytes lie in the span.
+    ``get(name) -> int`` / ``set(name, value)``   device-side access (no access checks),
+                   the value decoded with the field's signedness.
+    ``has(name)``, ``field(name)``, ``fields`` (in address order), ``size``,
+    ``torque_locked()`` (Torque Enable != 0 locks the EEPROM area),
+    ``reset(keep_id=False, keep_baud=False)``  factory values (FACTORY_RESET options),
+    ``reset_ram()``  RAM area to its initial values (REBOOT).
+
+Write checks, in this order (the e-manual's status errors):
+    length 0                                           -> ERR_DATA_LENGTH
+    past the end of the table, or no field in the span -> ERR_ACCESS
+    a field only partly covered                        -> ERR_DATA_LENGTH
+    a read-only field                                  -> ERR_ACCESS
+    an EEPROM field while Torque Enable is on          -> ERR_ACCESS
+    a value outside [low, high]                        -> ERR_DATA_RANGE
+Reserved bytes inside a write span are ignored. A failed write changes nothing.
+"""
+
+try:
+    from firmware_proto import protocol as _p
+except ImportError:  # flat layout on a MicroPython board
+    import protocol as _p
+
+ERR_NONE = _p.ERR_NONE
+ERR_DATA_RANGE = _p.ERR_DATA_RANGE
+ERR_DATA_LENGTH = _p.ERR_DATA_LENGTH
+ERR_ACCESS = _p.ERR_ACCESS
+
+TORQUE_ENABLE = "torque_enable"
+
+
+class Field:
+    """One control table item as the e-manual lists it."""
+
+    def __init__(
+        self,
+        name: str,
+        address: int,
+        size: int,
+        access: str,
+        area: str,
+        initial: object,
+        low: object,
+        high: object,
+        signed: bool,
+    ) -> None:
+        if size not in (1, 2, 4):
+            raise ValueError("field %s: size must be 1, 2 or 4, got %r" % (name, size))
+        if access not in ("R", "RW"):
+            raise ValueError("field %s: access must be 'R' or 'RW', got %r" % (name, access))
+        if area not in ("EEPROM", "RAM"):
+            raise ValueError("field %s: area must be 'EEPROM' or 'RAM', got %r" % (name, area))
+        self.name = name
+        self.address = address
+        self.size = size
+        self.access = access
+        self.eeprom = area == "EEPROM"
+        self.initial = initial
+        self.low = low
+        self.high = high
+        self.signed = signed
+
+    @property
+    def writable(self) -> bool:
+        """True for RW fields."""
+        return self.access == "RW"
+
+    @property
+    def end(self) -> int:
+        """One past the field's last byte."""
+        return self.address + self.size
+
+    def __repr__(self) -> str:
+        return "Field(%s @%d/%d %s)" % (self.name, self.address, self.size, self.access)
+
+
+class ControlTable:
+    """The register file of one device, built from a model's field specs."""
+
+    def __init__(self, fields: object, size: object = None) -> None:
+        built = []
+        for spec in fields:
+            built.append(spec if isinstance(spec, Field) else Field(*spec))
+        built.sort(key=lambda f: f.address)
+        end = 0
+        for f in built:
+            if f.address < end:
+                raise ValueError("field %s overlaps the field before it" % f.name)
+            end = f.end
+        self.size = end if size is None else size
+        if self.size < end:
+            raise ValueError("table size %d is smaller than its fields (%d)" % (self.size, end))
+        self.fields = built
+        self._by_name = {}
+        # _owner[a] is the index of the field holding byte a, or -1 for a reserved byte.
+        self._owner = [-1] * self.size
+        for index, f in enumerate(built):
+            if f.name in self._by_name:
+                raise ValueError("duplicate field name %s" % f.name)
+            self._by_name[f.name] = f
+            for a in range(f.address, f.end):
+                self._owner[a] = index
+        self._mem = bytearray(self.size)
+        self.reset()
+
+    # -- device-side access -------------------------------------------------------------
+
+    def has(self, name: str) -> bool:
+        """True if the model has a field of that name."""
+        return name in self._by_name
+
+    def field(self, name: str) -> Field:
+        """The field called ``name``; KeyError naming it otherwise."""
+        try:
+            return self._by_name[name]
+        except KeyError:
+            raise KeyError("no control table field %r" % (name,))
+
+    def get(self, name: str) -> int:
+        """The field's current value, signed where the field is signed."""
+        f = self.field(name)
+        return _p.le_value(self._mem, f.address, f.size, f.signed)
+
+    def set(self, name: str, value: int) -> None:
+        """Store a value with no access or range check (the device updating its own state)."""
+        f = self.field(name)
+        self._mem[f.address : f.end] = _p.le_bytes(int(value), f.size)
+
+    def torque_locked(self) -> bool:
+        """True while Torque Enable is on, which locks the EEPROM area."""
+        f = self._by_name.get(TORQUE_ENABLE)
+        return f is not None and self._mem[f.address] != 0
+
+    def _initial(self, f: Field) -> int:
+        value = f.initial
+        if isinstance(value, str):
+            value = self._initial(self.field(value))
+        return int(value)
+
+    def reset(self, keep_id: bool = False, keep_baud: bool = False) -> None:
+        """All fields to their factory values; optionally keep ID and baud rate."""
+        kept = {}
+        if keep_id and self.has("id"):
+            kept["id"] = self.get("id")
+        if keep_baud and self.has("baud_rate"):
+            kept["baud_rate"] = self.get("baud_rate")
+        for f in self.fields:
+            self.set(f.name, self._initial(f))
+        for name in kept:
+            self.set(name, kept[name])
+
+    def reset_ram(self) -> None:
+        """RAM fields back to their initial values (what a REBOOT does); EEPROM kept."""
+        for f in self.fields:
+            if not f.eeprom:
+                self.set(f.name, self._initial(f))
+
+    # -- bus-side access ----------------------------------------------------------------
+
+    def read(self, address: int, length: int) -> tuple:
+        """``(error, data)`` for a READ of ``length`` bytes at ``address``."""
+        if length <= 0:
+            return ERR_DATA_LENGTH, b""
+        if address < 0 or address + length > self.size:
+            return ERR_ACCESS, b""
+        return ERR_NONE, bytes(self._mem[address : address + length])
+
+    def fields_in(self, address: int, length: int) -> list:
+        """The fields with at least one byte in ``[address, address + length)``."""
+        out = []
+        last = -1
+        owner = self._owner
+        for a in range(max(address, 0), min(address + length, self.size)):
+            index = owner[a]
+            if index >= 0 and index != last:
+                out.append(self.fields[index])
+                last = index
+        return out
+
+    def _limit(self, bound: object) -> object:
+        if bound is None or isinstance(bound, int):
+            return bound
+        if bound[0] == "-":
+            return -self.get(bound[1:])
+        return self.get(bound)
+
+    def check(self, address: int, data: bytes) -> int:
+        """The status error a WRITE of ``data`` at ``address`` would get (0 if allowed)."""
+        length = len(data)
+        if length == 0:
+            return ERR_DATA_LENGTH
+        if address < 0 or address + length > self.size:
+            return ERR_ACCESS
+        fields = self.fields_in(address, length)
+        if not fields:
+            return ERR_ACCESS
+        end = address + length
+        for f in fields:
+            if f.address < address or f.end > end:
+                return ERR_DATA_LENGTH
+        locked = self.torque_locked()
+        for f in fields:
+            if not f.writable:
+                return ERR_ACCESS
+            if f.eeprom and locked:
+                return ERR_ACCESS
+        for f in fields:
+            value = _p.le_value(data, f.address - address, f.size, f.signed)
+            low = self._limit(f.low)
+            high = self._limit(f.high)
+            if (low is not None and value < low) or (high is not None and value > high):
+                return ERR_DATA_RANGE
+        return ERR_NONE
+
+    def commit(self, address: int, data: bytes) -> list:
+        """Store a write already accepted by :meth:`check`; returns the fields written."""
+        fields = self.fields_in(address, len(data))
+        for f in fields:
+            offset = f.address - address
+            self._mem[f.address : f.end] = data[offset : offset + f.size]
+        return fields
+
+    def write(self, address: int, data: bytes) -> int:
+        """Check and, if allowed, store a WRITE; returns the status error (0 on success)."""
+        error = self.check(address, data)
+        if error == ERR_NONE:
+            self.commit(address, data)
+        return error

@@ -1,0 +1,144 @@
+"""The table-driven register file: reads, checked writes, Protocol 2.0 error codes."""
+
+from __future__ import annotations
+
+import pytest
+
+from firmware_proto import protocol as p
+from firmware_proto.control_table import ControlTable
+
+# A small table in the X-series layout (addresses from the XL430-W250-T e-manual page).
+FIELDS = (
+    ("model_number", 0, 2, "R", "EEPROM", 1060, None, None, False),
+    ("id", 7, 1, "RW", "EEPROM", 1, 0, 252, False),
+    ("baud_rate", 8, 1, "RW", "EEPROM", 1, 0, 7, False),
+    ("homing_offset", 20, 4, "RW", "EEPROM", 0, -1_044_479, 1_044_479, True),
+    ("velocity_limit", 44, 4, "RW", "EEPROM", 265, 0, 1023, False),
+    ("torque_enable", 64, 1, "RW", "RAM", 0, 0, 1, False),
+    ("led", 65, 1, "RW", "RAM", 0, 0, 1, False),
+    ("status_return_level", 68, 1, "RW", "RAM", 2, 0, 2, False),
+    ("goal_velocity", 104, 4, "RW", "RAM", 0, "-velocity_limit", "velocity_limit", True),
+    ("profile_velocity", 112, 4, "RW", "RAM", 0, 0, 32767, False),
+    ("goal_position", 116, 4, "RW", "RAM", 0, None, None, True),
+    ("present_position", 132, 4, "R", "RAM", 0, None, None, True),
+)
+
+
+@pytest.fixture
+def table() -> ControlTable:
+    return ControlTable(FIELDS)
+
+
+def test_initial_values_and_size(table: ControlTable) -> None:
+    assert table.size == 136
+    assert table.get("model_number") == 1060
+    assert table.read(0, 2) == (p.ERR_NONE, b"\x24\x04")  # 1060 little-endian
+    assert table.get("velocity_limit") == 265
+
+
+def test_signed_values_round_trip(table: ControlTable) -> None:
+    table.set("present_position", -12345)
+    assert table.get("present_position") == -12345
+    assert table.read(132, 4) == (p.ERR_NONE, p.le_bytes(-12345, 4))
+
+
+def test_reserved_bytes_read_as_zero_and_the_end_is_an_access_error(table: ControlTable) -> None:
+    error, data = table.read(64, 5)  # torque, led, two reserved bytes, status return level
+    assert error == p.ERR_NONE
+    assert data == b"\x00\x00\x00\x00\x02"
+    assert table.read(130, 10)[0] == p.ERR_ACCESS
+    assert table.read(0, 0)[0] == p.ERR_DATA_LENGTH
+
+
+def test_write_spanning_fields_is_stored(table: ControlTable) -> None:
+    data = p.le_bytes(300, 4) + p.le_bytes(2100, 4)  # profile velocity + goal position
+    assert table.write(112, data) == p.ERR_NONE
+    assert table.get("profile_velocity") == 300
+    assert table.get("goal_position") == 2100
+    assert [f.name for f in table.fields_in(112, 8)] == ["profile_velocity", "goal_position"]
+
+
+def test_read_only_is_an_access_error(table: ControlTable) -> None:
+    assert table.write(132, p.le_bytes(5, 4)) == p.ERR_ACCESS
+    assert table.write(0, b"\x00\x00") == p.ERR_ACCESS
+    assert table.get("present_position") == 0
+
+
+def test_no_field_in_span_is_an_access_error(table: ControlTable) -> None:
+    assert table.write(66, b"\x01\x01") == p.ERR_ACCESS
+    assert table.write(200, b"\x01") == p.ERR_ACCESS
+
+
+def test_partial_field_is_a_data_length_error(table: ControlTable) -> None:
+    assert table.write(116, b"\x00\x08") == p.ERR_DATA_LENGTH  # 2 of goal position's 4 bytes
+    assert table.write(118, b"\x00\x08\x00\x00") == p.ERR_DATA_LENGTH
+    assert table.write(64, b"") == p.ERR_DATA_LENGTH
+
+
+def test_out_of_range_is_a_data_range_error_and_changes_nothing(table: ControlTable) -> None:
+    assert table.write(7, b"\xfd") == p.ERR_DATA_RANGE  # ID 253
+    assert table.get("id") == 1
+    # an atomic write: the first field is fine, the second is out of range -> nothing stored
+    assert table.write(64, b"\x01\x07") == p.ERR_DATA_RANGE
+    assert table.get("torque_enable") == 0
+    assert table.write(20, p.le_bytes(-1_044_480, 4)) == p.ERR_DATA_RANGE
+    assert table.write(20, p.le_bytes(-1_044_479, 4)) == p.ERR_NONE
+    assert table.get("homing_offset") == -1_044_479
+
+
+def test_range_relative_to_another_field(table: ControlTable) -> None:
+    assert table.write(104, p.le_bytes(-265, 4)) == p.ERR_NONE
+    assert table.write(104, p.le_bytes(-266, 4)) == p.ERR_DATA_RANGE
+    assert table.write(44, p.le_bytes(100, 4)) == p.ERR_NONE
+    assert table.write(104, p.le_bytes(101, 4)) == p.ERR_DATA_RANGE
+
+
+def test_eeprom_is_locked_while_torque_is_on(table: ControlTable) -> None:
+    assert table.write(64, b"\x01") == p.ERR_NONE
+    assert table.torque_locked()
+    assert table.write(7, b"\x05") == p.ERR_ACCESS
+    assert table.write(44, p.le_bytes(100, 4)) == p.ERR_ACCESS
+    assert table.write(65, b"\x01") == p.ERR_NONE  # RAM stays writable
+    assert table.write(64, b"\x00") == p.ERR_NONE
+    assert table.write(7, b"\x05") == p.ERR_NONE
+    assert table.get("id") == 5
+
+
+def test_check_does_not_store(table: ControlTable) -> None:
+    assert table.check(65, b"\x01") == p.ERR_NONE
+    assert table.get("led") == 0
+
+
+def test_factory_reset_options(table: ControlTable) -> None:
+    table.write(7, b"\x09")
+    table.write(8, b"\x03")
+    table.write(65, b"\x01")
+    table.reset(keep_id=True, keep_baud=True)
+    assert (table.get("id"), table.get("baud_rate"), table.get("led")) == (9, 3, 0)
+    table.reset(keep_id=True)
+    assert (table.get("id"), table.get("baud_rate")) == (9, 1)
+    table.reset()
+    assert table.get("id") == 1
+
+
+def test_reset_ram_keeps_eeprom(table: ControlTable) -> None:
+    table.write(7, b"\x09")
+    table.write(65, b"\x01")
+    table.reset_ram()
+    assert (table.get("id"), table.get("led")) == (9, 0)
+
+
+def test_bad_specs_are_refused() -> None:
+    with pytest.raises(ValueError, match="overlaps"):
+        ControlTable(
+            [
+                ("a", 0, 2, "R", "RAM", 0, None, None, False),
+                ("b", 1, 1, "R", "RAM", 0, None, None, False),
+            ]
+        )
+    with pytest.raises(ValueError, match="size"):
+        ControlTable([("a", 0, 3, "R", "RAM", 0, None, None, False)])
+    with pytest.raises(ValueError, match="access"):
+        ControlTable([("a", 0, 1, "W", "RAM", 0, None, None, False)])
+    with pytest.raises(KeyError, match="nope"):
+        ControlTable(FIELDS).get("nope")
