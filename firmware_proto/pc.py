@@ -1,0 +1,247 @@
+"""Run the servo node on a PC, on a pty, with a recorded pulse log (CPython only).
+
+The same node code as on a board, with the PC HAL: a pty for the UART, the wall clock, and a
+:class:`~firmware_proto.hal_sim.PulseLog` per channel. Any Dynamixel client opens the pty
+path as a serial port (``dynamixel_sdk.PortHandler("/dev/pts/N")``)::
+
+    python -m firmware_proto.pc --pty --ids 4,5
+    python -m firmware_proto.pc --pty --config node_config.json --pulse-log pulses.csv
+
+The first stdout line is the device path (flushed). It serves until SIGINT or SIGTERM, then
+prints its counters as one JSON line and, with ``--pulse-log``, writes every pulse width set
+(``t_ms,id,pulse_us``; an empty pulse_us where the pulses were released).
+
+In-process (tests)::
+
+    with PtyNode(config) as node:
+        port = dynamixel_sdk.PortHandler(node.path)
+        ...
+        node.pulse_logs[4].entries    # [(t_ms, pulse_us or None), ...]
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import json
+import os
+import select
+import signal
+import sys
+import threading
+import time
+import tty
+from collections.abc import Sequence
+from types import TracebackType
+from typing import Any
+
+from firmware_proto.config import ChannelSpec, ConfigError, NodeConfig, load_config
+from firmware_proto.hal import Clock, Uart
+from firmware_proto.hal_sim import PulseLog
+from firmware_proto.node import FRAME_MS, ServoNode
+
+
+class MonotonicClock(Clock):
+    """The PC's monotonic clock in milliseconds (never wraps)."""
+
+    def __init__(self) -> None:
+        self._t0 = time.monotonic()
+
+    def ticks_ms(self) -> int:
+        return int((time.monotonic() - self._t0) * 1000)
+
+    def ticks_diff(self, a: int, b: int) -> int:
+        return a - b
+
+    def sleep_us(self, us: int) -> None:
+        time.sleep(us / 1e6)
+
+
+class PtyUart(Uart):
+    """The master side of a pty; clients open :attr:`path` (the slave) as a serial port.
+
+    The slave stays open here too, so the master never reads EOF between client opens.
+    """
+
+    def __init__(self) -> None:
+        self.master, self._slave = os.openpty()
+        tty.setraw(self._slave)
+        tty.setraw(self.master)
+        os.set_blocking(self.master, False)
+        self.path = os.ttyname(self._slave)
+        self.baudrate = 1_000_000
+
+    def read(self) -> bytes | None:
+        try:
+            data = os.read(self.master, 4096)
+        except (BlockingIOError, InterruptedError):
+            return None
+        return data or None
+
+    def write(self, data: bytes) -> None:
+        view = memoryview(bytes(data))
+        while view:
+            try:
+                sent = os.write(self.master, view)
+            except BlockingIOError:
+                select.select([], [self.master], [], 0.01)
+                continue
+            view = view[sent:]
+
+    def set_baudrate(self, bps: int) -> None:
+        self.baudrate = bps  # a pty has no line rate; kept for the report
+
+    def wait_readable(self, timeout_s: float) -> None:
+        """Block until bytes arrive or ``timeout_s`` passes."""
+        select.select([self.master], [], [], timeout_s)
+
+    def close(self) -> None:
+        """Close both ends (clients then see the port vanish)."""
+        for fd in (self.master, self._slave):
+            with contextlib.suppress(OSError):
+                os.close(fd)
+
+
+class PtyNode:
+    """A :class:`ServoNode` served on a pty from a background thread."""
+
+    def __init__(self, config: NodeConfig, clock: Clock | None = None) -> None:
+        self.config = config
+        self.clock = clock if clock is not None else MonotonicClock()
+        self.pulse_logs: dict[int, PulseLog] = {}
+        self.uart = PtyUart()
+        self.path = self.uart.path
+        self.node = ServoNode(config, self.clock, self._pwm)
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self.error: BaseException | None = None
+
+    def _pwm(self, spec: ChannelSpec) -> PulseLog:
+        log = PulseLog(self.clock)
+        self.pulse_logs[spec.id] = log
+        return log
+
+    def serve_forever(self) -> None:
+        """Serve in this thread until :meth:`stop` (or a signal handler) sets the stop flag."""
+        node, uart = self.node, self.uart
+        try:
+            while not self._stop.is_set():
+                node.poll(uart)
+                # Sleep until bytes come, or at most a few ms so frames and the watchdog run.
+                uart.wait_readable(FRAME_MS / 4000.0)
+        except BaseException as exc:  # reported by stop(); the thread must not die silently
+            self.error = exc
+            raise
+
+    def start(self) -> str:
+        """Start serving in a background thread; returns the device path."""
+        self._thread = threading.Thread(target=self.serve_forever, name="pty-node", daemon=True)
+        self._thread.start()
+        return self.path
+
+    def stop(self) -> dict[str, Any]:
+        """Stop serving, close the pty, return the node's counters."""
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=5)
+        self.uart.close()
+        if self.error is not None:
+            raise RuntimeError(f"the node's serve loop failed: {self.error!r}") from self.error
+        return self.node.stats()
+
+    def __enter__(self) -> PtyNode:
+        self.start()
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        self.stop()
+
+    def write_pulse_log(self, path: str) -> int:
+        """Write every recorded pulse as CSV ``t_ms,id,pulse_us``; returns the row count."""
+        rows = sorted(
+            (t, dxl_id, us) for dxl_id, log in self.pulse_logs.items() for t, us in log.entries
+        )
+        with open(path, "w", encoding="utf-8") as fh:
+            fh.write("t_ms,id,pulse_us\n")
+            for t, dxl_id, us in rows:
+                fh.write(f"{t},{dxl_id},{'' if us is None else f'{us:.3f}'}\n")
+        return len(rows)
+
+
+def parse_ids(text: str) -> list[int]:
+    """``"4,5"`` -> ``[4, 5]``; ValueError naming the bad item otherwise."""
+    ids = []
+    for item in text.split(","):
+        item = item.strip()
+        if not item.isdigit() or not 0 <= int(item) <= 252:
+            raise ValueError(f"--ids: {item!r} is not a Dynamixel ID; use numbers 0..252, e.g. 4,5")
+        ids.append(int(item))
+    return ids
+
+
+def build_config(args: argparse.Namespace) -> NodeConfig:
+    """The node configuration the command line asks for."""
+    if args.config and args.ids:
+        raise ValueError("give either --config FILE or --ids LIST, not both")
+    if args.config:
+        config = load_config(args.config)
+        if args.watchdog_ms is not None:
+            config = NodeConfig(
+                config.channels,
+                baud_rate=config.baud_rate,
+                return_delay_us=2 * config.return_delay,
+                watchdog_ms=args.watchdog_ms,
+                uart=config.uart,
+            )
+        return config
+    ids = parse_ids(args.ids or "4,5")
+    kwargs: dict[str, Any] = {"return_delay_us": args.return_delay_us}
+    if args.watchdog_ms is not None:
+        kwargs["watchdog_ms"] = args.watchdog_ms
+    return NodeConfig([ChannelSpec(i) for i in ids], **kwargs)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m firmware_proto.pc``: serve the node on a pty until SIGINT/SIGTERM."""
+    parser = argparse.ArgumentParser(
+        prog="python -m firmware_proto.pc",
+        description="Serve the MicroPython servo node on a pty (PC HAL: pty, wall clock, "
+        "recorded pulses). Prints the device path first.",
+    )
+    parser.add_argument("--pty", action="store_true", required=True, help="serve on a new pty")
+    parser.add_argument("--config", help="node configuration JSON (see firmware_proto/README.md)")
+    parser.add_argument("--ids", help="channel IDs with default calibration, e.g. 4,5 (default)")
+    parser.add_argument("--watchdog-ms", type=int, help="watchdog timeout, 20 ms steps, 0 = off")
+    parser.add_argument(
+        "--return-delay-us", type=int, default=0, help="reply delay with --ids (default 0)"
+    )
+    parser.add_argument("--pulse-log", help="write every pulse width to this CSV at exit")
+    args = parser.parse_args(argv)
+    try:
+        config = build_config(args)
+    except (ConfigError, ValueError) as exc:
+        print(f"firmware_proto.pc: error: {exc}", file=sys.stderr)
+        return 2
+    node = PtyNode(config)
+    print(node.path, flush=True)
+
+    def _stop(signum: int, frame: object) -> None:
+        node._stop.set()
+
+    signal.signal(signal.SIGINT, _stop)
+    signal.signal(signal.SIGTERM, _stop)
+    node.serve_forever()
+    stats = node.stop()
+    if args.pulse_log:
+        stats["pulse_log_rows"] = node.write_pulse_log(args.pulse_log)
+    print(json.dumps(stats), flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
