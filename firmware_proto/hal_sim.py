@@ -84,3 +84,23 @@ class BufferUart(Uart):
 
     def set_baudrate(self, bps):
         self.baudrate = bps
+
+
+class SecondsClock(Clock):
+    """A Clock HAL over any ``now()`` in seconds (e.g. the simulator's bus clock).
+
+    It lets the node's channels sit on another bus's dispatcher and keep that bus's time.
+    ``sleep_us`` does not wait: the host bus models reply delays itself.
+    """
+
+    def __init__(self, now):
+        self._now = now
+
+    def ticks_ms(self):
+        return int(self._now() * 1000)
+
+    def ticks_diff(self, a, b):
+        return a - b
+
+    def sleep_us(self, us):
+        pass

@@ -21,6 +21,7 @@ PORTABLE_MODULES = (
     "test_calibration",  # ticks -> pulse map, rate limit, slew model
     "test_node",  # the node on a byte-buffer UART
     "test_watchdog",  # the watchdog on a simulated clock
+    "test_board",  # board start-up and hal_board, on a fake `machine`
 )
 
 UNAVAILABLE = harness.unavailable_reason()
