@@ -44,7 +44,7 @@ Reserved bytes inside a write span are ignored. A failed write changes nothing.
 try:
     from firmware_proto import protocol as _p
 except ImportError:  # flat layout on a MicroPython board
-    import protocol as _p
+    import protocol as _p  # type: ignore[no-redef]
 
 ERR_NONE = _p.ERR_NONE
 ERR_DATA_RANGE = _p.ERR_DATA_RANGE
@@ -64,9 +64,9 @@ class Field:
         size: int,
         access: str,
         area: str,
-        initial: object,
-        low: object,
-        high: object,
+        initial: "int | str",
+        low: "int | str | None",
+        high: "int | str | None",
         signed: bool,
     ) -> None:
         if size not in (1, 2, 4):
@@ -102,8 +102,8 @@ class Field:
 class ControlTable:
     """The register file of one device, built from a model's field specs."""
 
-    def __init__(self, fields: object, size: object = None) -> None:
-        built = []
+    def __init__(self, fields: "list | tuple", size: "int | None" = None) -> None:
+        built: list[Field] = []
         for spec in fields:
             built.append(spec if isinstance(spec, Field) else Field(*spec))
         built.sort(key=lambda f: f.address)
@@ -116,7 +116,7 @@ class ControlTable:
         if self.size < end:
             raise ValueError("table size %d is smaller than its fields (%d)" % (self.size, end))
         self.fields = built
-        self._by_name = {}
+        self._by_name: dict[str, Field] = {}
         # _owner[a] is the index of the field holding byte a, or -1 for a reserved byte.
         self._owner = [-1] * self.size
         for index, f in enumerate(built):
@@ -164,7 +164,7 @@ class ControlTable:
 
     def reset(self, keep_id: bool = False, keep_baud: bool = False) -> None:
         """All fields to their factory values; optionally keep ID and baud rate."""
-        kept = {}
+        kept: dict[str, int] = {}
         if keep_id and self.has("id"):
             kept["id"] = self.get("id")
         if keep_baud and self.has("baud_rate"):
@@ -182,7 +182,7 @@ class ControlTable:
 
     # -- bus-side access ----------------------------------------------------------------
 
-    def read(self, address: int, length: int) -> tuple:
+    def read(self, address: int, length: int) -> "tuple[int, bytes]":
         """``(error, data)`` for a READ of ``length`` bytes at ``address``."""
         if length <= 0:
             return ERR_DATA_LENGTH, b""
@@ -190,9 +190,9 @@ class ControlTable:
             return ERR_ACCESS, b""
         return ERR_NONE, bytes(self._mem[address : address + length])
 
-    def fields_in(self, address: int, length: int) -> list:
+    def fields_in(self, address: int, length: int) -> "list[Field]":
         """The fields with at least one byte in ``[address, address + length)``."""
-        out = []
+        out: list[Field] = []
         last = -1
         owner = self._owner
         for a in range(max(address, 0), min(address + length, self.size)):
@@ -202,14 +202,14 @@ class ControlTable:
                 last = index
         return out
 
-    def _limit(self, bound: object) -> object:
+    def _limit(self, bound: "int | str | None") -> "int | None":
         if bound is None or isinstance(bound, int):
             return bound
         if bound[0] == "-":
             return -self.get(bound[1:])
         return self.get(bound)
 
-    def check(self, address: int, data: bytes) -> int:
+    def check(self, address: int, data: "bytes | bytearray") -> int:
         """The status error a WRITE of ``data`` at ``address`` would get (0 if allowed)."""
         length = len(data)
         if length == 0:
@@ -237,7 +237,7 @@ class ControlTable:
                 return ERR_DATA_RANGE
         return ERR_NONE
 
-    def commit(self, address: int, data: bytes) -> list:
+    def commit(self, address: int, data: bytes) -> "list[Field]":
         """Store a write already accepted by :meth:`check`; returns the fields written."""
         fields = self.fields_in(address, len(data))
         for f in fields:

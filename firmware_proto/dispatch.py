@@ -44,8 +44,10 @@ Public API (stable):
 
 try:
     from firmware_proto import protocol as _p
+    from firmware_proto.control_table import ControlTable, Field
 except ImportError:  # flat layout on a MicroPython board
-    import protocol as _p
+    import protocol as _p  # type: ignore[no-redef]
+    from control_table import ControlTable, Field  # type: ignore[no-redef]
 
 # Status Return Level values (e-manual, Status Return Level(68)).
 SRL_PING_ONLY = 0
@@ -58,9 +60,9 @@ _CLEAR_MULTI_TURN = b"\x01\x44\x58\x4c\x22"
 class Device:
     """One addressable device: a control table plus the hooks a subclass overrides."""
 
-    def __init__(self, table: object) -> None:
+    def __init__(self, table: ControlTable) -> None:
         self.table = table
-        self.registered = None
+        self.registered: "tuple[int, bytes] | None" = None
 
     @property
     def id(self) -> int:
@@ -105,11 +107,11 @@ class Device:
     def refresh(self) -> None:
         """Update present values before they are read (dynamics, sensors)."""
 
-    def receive(self, packet: object) -> bool:
+    def receive(self, packet: _p.Packet) -> bool:
         """Whether the device processes ``packet`` (it is addressed to it)."""
         return True
 
-    def validate_write(self, address: int, data: bytes, fields: list) -> int:
+    def validate_write(self, address: int, data: bytes, fields: "list[Field]") -> int:
         """Device rules beyond the table's; default: no torque after a shutdown."""
         if self.hardware_error and self.table.has("torque_enable"):
             torque = self.table.field("torque_enable")
@@ -118,7 +120,7 @@ class Device:
                     return _p.ERR_RESULT_FAIL
         return _p.ERR_NONE
 
-    def on_write(self, fields: list) -> None:
+    def on_write(self, fields: "list[Field]") -> None:
         """Called after a write committed."""
 
     def on_reboot(self) -> None:
@@ -150,10 +152,10 @@ class Reply:
 class Dispatcher:
     """Executes instruction packets against the devices of one bus."""
 
-    def __init__(self, devices: object = ()) -> None:
-        self.devices = []
-        self.counts = {}
-        self.errors = {}
+    def __init__(self, devices: "list | tuple" = ()) -> None:
+        self.devices: list[Device] = []
+        self.counts: dict[str, int] = {}
+        self.errors: dict[str, int] = {}
         for device in devices:
             self.add(device)
 
@@ -167,14 +169,14 @@ class Dispatcher:
         """Take a device off the bus."""
         self.devices.remove(device)
 
-    def find(self, dxl_id: int) -> object:
+    def find(self, dxl_id: int) -> "Device | None":
         """The device answering to ``dxl_id``, or None."""
         for device in self.devices:
             if device.id == dxl_id:
                 return device
         return None
 
-    def _sorted(self) -> list:
+    def _sorted(self) -> "list[Device]":
         return sorted(self.devices, key=lambda d: d.id)
 
     def _count_error(self, error: int) -> None:
@@ -182,7 +184,9 @@ class Dispatcher:
             name = _p.ERROR_NAMES.get(error & 0x7F, "unknown")
             self.errors[name] = self.errors.get(name, 0) + 1
 
-    def _reply(self, out: list, device: Device, dxl_id: int, error: int, data: bytes) -> None:
+    def _reply(
+        self, out: "list[Reply]", device: Device, dxl_id: int, error: int, data: bytes
+    ) -> None:
         self._count_error(error)
         if device.hardware_error:
             error |= _p.ERR_ALERT
@@ -202,18 +206,18 @@ class Dispatcher:
         device.on_write(fields)
         return _p.ERR_NONE
 
-    def _read(self, device: Device, address: int, length: int) -> tuple:
+    def _read(self, device: Device, address: int, length: int) -> "tuple[int, bytes]":
         device.refresh()
         return device.table.read(address, length)
 
-    def handle(self, packet: object) -> list:
+    def handle(self, packet: _p.Packet) -> "list[Reply]":
         """Execute one instruction packet; the status replies in bus order."""
         instruction = packet.instruction
         if instruction == _p.INST_STATUS:
             return []  # another device's reply seen on the half-duplex line
         name = _p.INSTRUCTION_NAMES.get(instruction, "unknown")
         self.counts[name] = self.counts.get(name, 0) + 1
-        out = []
+        out: list[Reply] = []
         if instruction in _MULTI:
             if packet.id == _p.BROADCAST_ID:
                 _MULTI[instruction](self, packet, out)
@@ -232,18 +236,20 @@ class Dispatcher:
                 self._execute(device, packet, out, False)
         return out
 
-    def _target(self, packet: object) -> object:
+    def _target(self, packet: _p.Packet) -> "Device | None":
         return self._target_id(packet, packet.id)
 
     def _reply_if(
-        self, out: list, device: Device, dxl_id: int, error: int, data: bytes, level: int
+        self, out: "list[Reply]", device: Device, dxl_id: int, error: int, data: bytes, level: int
     ) -> None:
         if device.status_return_level >= level:
             self._reply(out, device, dxl_id, error, data)
         else:
             self._count_error(error)
 
-    def _execute(self, device: Device, packet: object, out: list, broadcast: bool) -> None:
+    def _execute(
+        self, device: Device, packet: _p.Packet, out: "list[Reply]", broadcast: bool
+    ) -> None:
         instruction = packet.instruction
         params = packet.params
         dxl_id = device.id
@@ -330,7 +336,7 @@ class Dispatcher:
 
     # -- broadcast-only multi-device instructions ---------------------------------------
 
-    def _sync_read(self, packet: object, out: list) -> None:
+    def _sync_read(self, packet: _p.Packet, out: "list[Reply]") -> None:
         params = packet.params
         if len(params) < 5:
             return
@@ -342,7 +348,7 @@ class Dispatcher:
                 error, data = self._read(device, address, length)
                 self._reply_if(out, device, dxl_id, error, data, SRL_READ)
 
-    def _sync_write(self, packet: object, out: list) -> None:
+    def _sync_write(self, packet: _p.Packet, out: "list[Reply]") -> None:
         params = packet.params
         if len(params) < 4:
             return
@@ -356,7 +362,7 @@ class Dispatcher:
             if device is not None:
                 self._count_error(self.write(device, address, params[offset + 1 : offset + step]))
 
-    def _bulk_read(self, packet: object, out: list) -> None:
+    def _bulk_read(self, packet: _p.Packet, out: "list[Reply]") -> None:
         params = packet.params
         if len(params) % 5:
             return
@@ -369,7 +375,7 @@ class Dispatcher:
                 error, data = self._read(device, address, length)
                 self._reply_if(out, device, dxl_id, error, data, SRL_READ)
 
-    def _bulk_write(self, packet: object, out: list) -> None:
+    def _bulk_write(self, packet: _p.Packet, out: "list[Reply]") -> None:
         params = packet.params
         offset = 0
         while offset + 5 <= len(params):
@@ -384,7 +390,7 @@ class Dispatcher:
             if device is not None:
                 self._count_error(self.write(device, address, data))
 
-    def _target_id(self, packet: object, dxl_id: int) -> object:
+    def _target_id(self, packet: _p.Packet, dxl_id: int) -> "Device | None":
         device = self.find(dxl_id)
         if device is None or not device.receive(packet):
             return None

@@ -113,9 +113,9 @@ _PATTERN = b"\xff\xff\xfd"
 _STUFFED = b"\xff\xff\xfd\xfd"
 
 
-def _make_crc_table() -> list:
+def _make_crc_table() -> list[int]:
     # MSB-first table for x^16 + x^15 + x^2 + 1; entry 1 is 0x8005 as in the e-manual's table.
-    table = []
+    table: list[int] = []
     for i in range(256):
         crc = i << 8
         for _ in range(8):
@@ -130,7 +130,7 @@ def _make_crc_table() -> list:
 _CRC_TABLE = _make_crc_table()
 
 
-def crc16(data: bytes, crc: int = 0) -> int:
+def crc16(data: "bytes | bytearray", crc: int = 0) -> int:
     """CRC-16 of ``data`` as Protocol 2.0 computes it (header through last parameter)."""
     table = _CRC_TABLE
     for byte in data:
@@ -138,12 +138,12 @@ def crc16(data: bytes, crc: int = 0) -> int:
     return crc
 
 
-def stuff(body: bytes) -> bytes:
+def stuff(body: "bytes | bytearray") -> bytes:
     """Byte-stuff INST..PARAM: append 0xFD after every FF FF FD (occurrences cannot overlap)."""
     return bytes(body).replace(_PATTERN, _STUFFED)
 
 
-def unstuff(body: bytes) -> bytes:
+def unstuff(body: "bytes | bytearray") -> bytes:
     """Undo :func:`stuff`: every FF FF FD FD becomes FF FF FD."""
     return bytes(body).replace(_STUFFED, _PATTERN)
 
@@ -157,7 +157,7 @@ def le_bytes(value: int, size: int) -> bytes:
     return bytes(out)
 
 
-def le_value(data: bytes, offset: int, size: int, signed: bool = False) -> int:
+def le_value(data: "bytes | bytearray", offset: int, size: int, signed: bool = False) -> int:
     """The little-endian integer of ``size`` bytes at ``offset``; sign handled by hand."""
     value = 0
     for i in range(size - 1, -1, -1):
@@ -187,7 +187,7 @@ def build_status(dxl_id: int, error: int, data: bytes = b"") -> bytes:
 
 def error_text(error: int) -> str:
     """A readable form of a status error byte: ``"none"``, ``"alert|access"``..."""
-    parts = []
+    parts: list[str] = []
     if error & ERR_ALERT:
         parts.append("alert")
     number = error & 0x7F
@@ -254,15 +254,15 @@ class Parser:
         self.discarded_bytes += len(self._buf)
         self._buf = bytearray()
 
-    def feed(self, data: bytes) -> list:
+    def feed(self, data: bytes) -> "list[Packet]":
         """Add received bytes; return the list of packets they completed, in order."""
         if data:
             self._buf.extend(data)
         return self._scan()
 
-    def expire(self) -> list:
+    def expire(self) -> "list[Packet]":
         """The line went idle with a partial packet buffered: drop it and rescan the rest."""
-        out = []
+        out: list[Packet] = []
         while self._buf:
             self.expired += 1
             self._drop(1)
@@ -273,8 +273,8 @@ class Parser:
         self.discarded_bytes += count
         self._buf = self._buf[count:]
 
-    def _scan(self) -> list:
-        out = []
+    def _scan(self) -> "list[Packet]":
+        out: list[Packet] = []
         while True:
             buf = self._buf
             start = buf.find(_PATTERN)
