@@ -47,6 +47,7 @@ class NodeChannel(Device):
         self.spec = spec
         self.calibration = cal
         self.motion = Channel(cal, pwm)
+        self.updated_ms = None  # when the pulse was last written (None: at the node's frames)
         fields = node_table.channel_fields(
             cal,
             spec.id,
@@ -105,6 +106,8 @@ class NodeChannel(Device):
             eeprom = eeprom or f.eeprom
             if name == "torque_enable":
                 motion.set_torque(table.get(name) == 1)
+                # Pulses start now, between frames: the next step counts from here.
+                self.updated_ms = self.node.now_ms()
             elif name == "goal_position":
                 motion.set_goal_ticks(table.get(name))
             elif name in ("profile_velocity", "profile_acceleration", "velocity_limit"):
@@ -237,9 +240,11 @@ class ServoNode:
         if elapsed < FRAME_MS:
             return
         self._frame_ms = now_ms
-        dt = min(elapsed, MAX_FRAME_MS) / 1000.0
+        diff = self.clock.ticks_diff
         for channel in self.channels:
-            channel.motion.update(dt)
+            since = elapsed if channel.updated_ms is None else diff(now_ms, channel.updated_ms)
+            channel.updated_ms = now_ms
+            channel.motion.update(min(since, MAX_FRAME_MS) / 1000.0)
 
     # -- packets --------------------------------------------------------------------------
 

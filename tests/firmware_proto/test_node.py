@@ -87,6 +87,19 @@ def test_torque_on_and_goal_drive_the_pulse_at_the_rate_limit():
     assert bench.read(4, 122, 1) == 0
 
 
+def test_torque_on_between_frames_keeps_the_first_step_within_the_rate_limit():
+    cal = Calibration(rate_us_per_s=1000.0)
+    bench = make_bench([ChannelSpec(4, calibration=cal)])
+    bench.write(4, GOAL, 3072, 4)
+    bench.run_ms(FRAME_MS + 7, step=1)  # the frame clock is now mid-frame
+    bench.write(4, TORQUE, 1, 1)
+    bench.run_ms(3 * FRAME_MS, step=1)
+    entries = [e for e in bench.logs[4].entries if e[1] is not None]
+    assert len(entries) >= 3
+    for (t0, u0), (t1, u1) in zip(entries, entries[1:]):
+        assert abs(u1 - u0) <= 1000.0 * (t1 - t0) / 1000.0 + 1e-9
+
+
 def test_sync_write_and_sync_read_cover_only_our_channels():
     bench = make_bench()
     for dxl_id in (4, 5):

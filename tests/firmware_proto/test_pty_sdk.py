@@ -23,7 +23,7 @@ import pytest
 
 from firmware_proto import node_table
 from firmware_proto.calibration import Calibration
-from firmware_proto.config import ChannelSpec, NodeConfig
+from firmware_proto.config import ChannelSpec, NodeConfig, load_config
 from firmware_proto.pc import PtyNode
 
 REPO = Path(__file__).resolve().parents[2]
@@ -77,7 +77,9 @@ def test_sync_write_goals_and_sync_read_positions_follow_within_the_rate_limit(
     for dxl_id in GOALS:
         assert reader.addParam(dxl_id)
 
-    started = {i: node.pulse_logs[i].entries[-1][0] for i in GOALS}
+    # Index and time of each channel's torque-on pulse: the motion starts there.
+    first = {i: len(node.pulse_logs[i].entries) - 1 for i in GOALS}
+    started = {i: node.pulse_logs[i].entries[first[i]][0] for i in GOALS}
     assert writer.txPacket() == sdk.COMM_SUCCESS
     seen: dict[int, list[int]] = {i: [] for i in GOALS}
     deadline = time.monotonic() + 10.0
@@ -103,7 +105,7 @@ def test_sync_write_goals_and_sync_read_positions_follow_within_the_rate_limit(
 
     for dxl_id, goal in GOALS.items():
         cal = CALIBRATIONS[dxl_id]
-        entries = [(t, us) for t, us in node.pulse_logs[dxl_id].entries if t >= started[dxl_id]]
+        entries = node.pulse_logs[dxl_id].entries[first[dxl_id] :]
         pulses = [us for _, us in entries]
         assert all(us is not None and cal.min_us <= us <= cal.max_us for us in pulses)
         assert pulses[-1] == pytest.approx(cal.us_from_ticks(goal))
@@ -182,3 +184,16 @@ def test_command_line_runner_refuses_bad_ids() -> None:
     assert proc.returncode == 2
     assert "--ids" in proc.stderr and "'300'" in proc.stderr
     assert "Traceback" not in proc.stderr
+
+
+def test_the_shipped_example_config_loads_and_serves(tmp_path: Path) -> None:
+    example = REPO / "firmware_proto" / "node_config.example.json"
+    config = load_config(str(example))
+    assert config.ids == [4, 5] and config.watchdog_units == 25
+    assert [c.pin for c in config.channels] == [14, 15]
+    with PtyNode(config) as node:
+        port = sdk.PortHandler(node.path)
+        assert port.openPort()
+        handler = sdk.PacketHandler(2.0)
+        assert handler.read1ByteTxRx(port, 5, 98) == (25, sdk.COMM_SUCCESS, 0)
+        port.closePort()
