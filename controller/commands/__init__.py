@@ -4,4 +4,14 @@ A module's ``register`` adds its parser and sets ``func`` to a callable taking t
 namespace and returning an exit status.
 """
 
-COMMAND_MODULES: tuple[str, ...] = ("phones",)
+COMMAND_MODULES: tuple[str, ...] = (
+    "phones",
+    "say",
+    "scan",
+    "calibrate",
+    "torque",
+    "sim",
+    "trajectory",
+    "train",
+    "evaluate",
+)

@@ -1,0 +1,68 @@
+"""``talkinghead calibrate``: step each servo to its limits and write a calibration file."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from controller.calibration import CalibrationAborted, calibrate
+from controller.config import load_head
+from controller.session import connected
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add the ``calibrate`` subcommand."""
+    p = sub.add_parser(
+        "calibrate",
+        help="find each servo's limits by stepping it, write a calibration file",
+        description=(
+            "Moves one servo at a time in small steps toward its minimum, then its maximum, "
+            "asking at each step (Enter = step, m = mark here, b = back one and mark, "
+            "q = quit); a stall ends a side by itself. Answers may come from a script on "
+            'stdin. Use the file with [head] calibration = "FILE" in the head file.'
+        ),
+    )
+    p.add_argument("--out", type=Path, required=True, help="calibration file to write (TOML)")
+    p.add_argument("--head", type=Path, help="head file (default: the shipped mouth)")
+    p.add_argument("--port", help="serial port, or 'sim' (default: the head file's)")
+    p.add_argument("--servo", action="append", help="calibrate only this servo (repeatable)")
+    p.add_argument("--step", type=int, default=16, help="step size in ticks (default 16)")
+    p.add_argument("--span", type=int, default=600, help="search at most this far from neutral")
+    p.add_argument("--auto", action="store_true", help="ask nothing: stop each side at a stall")
+    p.set_defaults(func=run)
+
+
+def _ask(prompt: str) -> str:
+    print(prompt, end="", flush=True)
+    line = sys.stdin.readline()
+    if not line:
+        raise CalibrationAborted("stdin ended before calibration finished")
+    return line
+
+
+def run(args: argparse.Namespace) -> int:
+    """Calibrate and write ``--out``."""
+    head = load_head(args.head, apply_calibration=False)
+    for name in args.servo or []:
+        head.servo(name)  # a bad name fails before anything moves
+    if not args.out.parent.exists():
+        raise ValueError(f"directory of {args.out} does not exist")
+    with connected(head, args.port, setup=False) as bus:
+        try:
+            cal = calibrate(
+                bus,
+                head,
+                _ask,
+                print,
+                names=args.servo,
+                step=args.step,
+                span=args.span,
+                auto=args.auto,
+            )
+        except CalibrationAborted as exc:
+            print(f"talkinghead calibrate: {exc}; nothing written", file=sys.stderr)
+            return 1
+    cal.save(args.out)
+    print(f'wrote {args.out}; add  calibration = "{args.out}"  to the [head] table to use it')
+    return 0

@@ -1,0 +1,75 @@
+"""``talkinghead say``: speak through the head (simulated bus unless hardware is named)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from controller.session import SayOptions, say
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add the ``say`` subcommand."""
+    p = sub.add_parser(
+        "say",
+        help="speak TEXT through the head: audio, servos, video and a report",
+        description=(
+            "Synthesize TEXT (or play --trajectory) on the head's servos in sync with the "
+            "audio. With no hardware named the simulated bus is started on a pty and the "
+            "real dynamixel-sdk drives it."
+        ),
+    )
+    p.add_argument("text", nargs="?", help="what to say (sentences are streamed one by one)")
+    p.add_argument("--trajectory", type=Path, help="play this trajectory CSV instead of TEXT")
+    p.add_argument("--lang", default="cs", help="language of TEXT (default cs)")
+    p.add_argument("--model", help="articulatory model name or path (default cohen-massaro)")
+    p.add_argument("--head", type=Path, help="head file (default: the shipped six-servo mouth)")
+    p.add_argument("--bus", help="'sim' or a serial port such as /dev/ttyUSB0 (default: head's)")
+    p.add_argument("--video", type=Path, help="write commanded | measured side by side, MP4")
+    p.add_argument("--audio", type=Path, help="write the speech audio as WAV")
+    p.add_argument("--report", type=Path, help="write the run report as JSON")
+    p.add_argument(
+        "--sink",
+        choices=("auto", "sounddevice", "wav"),
+        default="auto",
+        help="audio output: auto picks a sound card if there is one, else WAV",
+    )
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run ``say``; exit 1 (with the report written) when the bus failed."""
+    opts = SayOptions(
+        text=args.text,
+        trajectory=args.trajectory,
+        language=args.lang,
+        model=args.model,
+        head=args.head,
+        bus=args.bus,
+        video=args.video,
+        audio=args.audio,
+        report=args.report,
+        sink=args.sink,
+    )
+    for path in (args.video, args.audio, args.report):
+        if path is not None and not path.parent.exists():
+            raise ValueError(f"directory of {path} does not exist; create it or pick another path")
+    result = say(opts)
+    rep = result.report
+    summary = {
+        "frames_sent": rep["frames"]["sent"],
+        "audio_s": rep["audio_duration_s"],
+        "sink": (rep["audio_sink"] or {}).get("kind"),
+        "faults": rep["faults"]["counts"],
+        "ended": rep["exit"]["ended"],
+    }
+    print(json.dumps(summary, ensure_ascii=False))
+    if isinstance(result.error, KeyboardInterrupt):
+        raise KeyboardInterrupt
+    if result.error is not None:
+        where = f"; report written to {args.report}" if args.report else ""
+        print(f"talkinghead say: error: {result.error}{where}", file=sys.stderr)
+        return 1
+    return 0

@@ -1,0 +1,414 @@
+"""The head file: typed, validated dataclasses filled from TOML.
+
+A head file (see ``controller/heads/default.toml``) has a ``[head]`` table, a ``[bus]`` table
+and one ``[[servos]]`` table per servo; an optional ``[sim]`` table belongs to the simulator
+and is kept here unread. Every error is a :class:`ConfigError` naming the file, the key and
+the fix.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass, field, replace
+from importlib import resources
+from pathlib import Path
+from typing import Any, Literal, cast
+
+from controller.control_table import MODELS, POSITION_RANGE
+from synthesis.types import PARAMETERS
+
+ExitAction = Literal["hold", "neutral", "torque_off"]
+EXIT_ACTIONS: tuple[str, ...] = ("hold", "neutral", "torque_off")
+
+SDK_BAUDRATES: tuple[int, ...] = (
+    9600,
+    19200,
+    38400,
+    57600,
+    115200,
+    230400,
+    460800,
+    500000,
+    576000,
+    921600,
+    1000000,
+    1152000,
+    2000000,
+    2500000,
+    3000000,
+    3500000,
+    4000000,
+)
+"""Baud rates dynamixel-sdk's PortHandler accepts."""
+
+
+class ConfigError(ValueError):
+    """A bad head or calibration file: names the file, the key and the fix."""
+
+    def __init__(self, key: str, problem: str, fix: str, source: str = "") -> None:
+        self.key, self.problem, self.fix, self.source = key, problem, fix, source
+        where = f"{source}: " if source else ""
+        super().__init__(f"{where}key '{key}': {problem}; fix: {fix}")
+
+    def at(self, source: str, prefix: str = "") -> ConfigError:
+        """The same error, located in ``source`` under the key prefix ``prefix``."""
+        key = ".".join(k for k in (prefix, self.key) if k)
+        return ConfigError(key, self.problem, self.fix, source or self.source)
+
+
+def _number(key: str, value: object, *, positive: bool = False, low: float | None = None) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        raise ConfigError(key, f"must be a finite number, got {value!r}", f"set {key} to a number")
+    if positive and value <= 0:
+        raise ConfigError(key, f"must be positive, got {value!r}", f"set {key} above 0")
+    if low is not None and value < low:
+        raise ConfigError(key, f"must be at least {low}, got {value!r}", f"set {key} >= {low}")
+    return float(value)
+
+
+def _integer(key: str, value: object) -> int:
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise ConfigError(key, f"must be an integer, got {value!r}", f"set {key} to a whole number")
+    return value
+
+
+@dataclass(frozen=True)
+class BusConfig:
+    """The serial bus: ``port`` is ``"sim"`` or a device path such as ``/dev/ttyUSB0``.
+
+    ``latency_timer_ms`` is the receive allowance dynamixel-sdk adds to every packet
+    timeout (16 ms suits an FTDI adapter at its default latency timer; a pty needs far
+    less). ``retries`` is how many times a failed transaction is repeated; a servo that
+    fails ``lost_after`` frames in a row is marked lost and skipped.
+    """
+
+    port: str = "sim"
+    baudrate: int = 1_000_000
+    protocol: float = 2.0
+    update_rate_hz: float = 50.0
+    on_exit: ExitAction = "neutral"
+    on_fault: ExitAction = "hold"
+    latency_timer_ms: float = 16.0
+    retries: int = 1
+    lost_after: int = 3
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.port, str) or not self.port:
+            raise ConfigError(
+                "port",
+                f"must be 'sim' or a device path, got {self.port!r}",
+                'set port = "sim" or port = "/dev/ttyUSB0"',
+            )
+        if _integer("baudrate", self.baudrate) not in SDK_BAUDRATES:
+            raise ConfigError(
+                "baudrate",
+                f"{self.baudrate} is not a rate dynamixel-sdk accepts",
+                f"use one of {', '.join(map(str, SDK_BAUDRATES))}",
+            )
+        if self.protocol != 2.0:
+            raise ConfigError(
+                "protocol",
+                f"only Protocol 2.0 is supported, got {self.protocol!r}",
+                "set protocol = 2.0",
+            )
+        rate = _number("update_rate_hz", self.update_rate_hz, positive=True)
+        if rate > 1000:
+            raise ConfigError(
+                "update_rate_hz",
+                f"{rate} Hz is beyond what a serial bus serves",
+                "use 10 to 200 (50 is the default)",
+            )
+        for key in ("on_exit", "on_fault"):
+            if getattr(self, key) not in EXIT_ACTIONS:
+                raise ConfigError(
+                    key,
+                    f"unknown action {getattr(self, key)!r}",
+                    f"use one of {', '.join(EXIT_ACTIONS)}",
+                )
+        _number("latency_timer_ms", self.latency_timer_ms, low=0.0)
+        if _integer("retries", self.retries) < 0:
+            raise ConfigError("retries", f"must be >= 0, got {self.retries}", "set retries = 1")
+        if _integer("lost_after", self.lost_after) < 1:
+            raise ConfigError(
+                "lost_after", f"must be >= 1, got {self.lost_after}", "set lost_after = 3"
+            )
+
+    @property
+    def period(self) -> float:
+        """Seconds between servo frames."""
+        return 1.0 / self.update_rate_hz
+
+
+@dataclass(frozen=True)
+class ServoConfig:
+    """One servo: identity, calibration, limits and its map from articulatory parameters.
+
+    The servo's drive ``u`` is ``sum(map[p] * params[p])``, passed through ``curve`` (a
+    piecewise-linear response, points ``(u, u')`` with increasing ``u`` and ``u'``) if
+    given. ``u = 0`` is ``neutral``; ``u = 1`` is full travel in the servo's positive sense
+    (``max`` for ``direction = 1``, ``min`` for ``-1``); ``u = -1`` the opposite end. Goals
+    saturate into ``[min, max]``.
+    """
+
+    name: str
+    id: int
+    model: str
+    neutral: int
+    min: int
+    max: int
+    direction: int = 1
+    velocity_limit: float = 3000.0
+    acceleration_limit: float = 50000.0
+    lead_time: float = 0.0
+    map: Mapping[str, float] = field(default_factory=dict)
+    curve: tuple[tuple[float, float], ...] | None = None
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.name, str) or not self.name.isidentifier():
+            raise ConfigError(
+                "name",
+                f"must be an identifier like 'jaw', got {self.name!r}",
+                "use letters, digits and underscores",
+            )
+        if not 0 <= _integer("id", self.id) <= 252:
+            raise ConfigError("id", f"must be 0..252, got {self.id}", "give each servo its bus ID")
+        if self.model not in MODELS:
+            raise ConfigError(
+                "model", f"unknown model {self.model!r}", f"use one of {', '.join(MODELS)}"
+            )
+        lo, hi = POSITION_RANGE
+        for key in ("neutral", "min", "max"):
+            value = _integer(key, getattr(self, key))
+            if not lo <= value <= hi:
+                raise ConfigError(
+                    key,
+                    f"{value} is outside the position range {lo}..{hi}",
+                    f"set {key} between {lo} and {hi}",
+                )
+        if not self.min <= self.neutral <= self.max or self.min == self.max:
+            raise ConfigError(
+                "neutral",
+                f"need min <= neutral <= max and min < max, got "
+                f"min={self.min} neutral={self.neutral} max={self.max}",
+                "run 'talkinghead calibrate' or fix min/neutral/max",
+            )
+        if self.direction not in (1, -1):
+            raise ConfigError(
+                "direction", f"must be 1 or -1, got {self.direction!r}", "set direction = 1 or -1"
+            )
+        _number("velocity_limit", self.velocity_limit, positive=True)
+        _number("acceleration_limit", self.acceleration_limit, positive=True)
+        lead = _number("lead_time", self.lead_time, low=0.0)
+        if lead > 0.5:
+            raise ConfigError(
+                "lead_time",
+                f"{lead} s is implausibly long",
+                "use the servo's lag, typically 0.01..0.1 s",
+            )
+        if not isinstance(self.map, Mapping) or not self.map:
+            raise ConfigError(
+                "map",
+                "must be a non-empty table of parameter weights",
+                "e.g. map = { jaw_rotation = 1.0 }",
+            )
+        for param, weight in self.map.items():
+            if param not in PARAMETERS:
+                raise ConfigError(
+                    f"map.{param}",
+                    "not an articulatory parameter",
+                    f"use one of {', '.join(PARAMETERS)}",
+                )
+            _number(f"map.{param}", weight)
+        object.__setattr__(self, "map", {p: float(w) for p, w in self.map.items()})
+        if self.curve is not None:
+            object.__setattr__(self, "curve", _check_curve(self.curve))
+
+    @property
+    def weights(self) -> tuple[float, ...]:
+        """The map as a vector in :data:`synthesis.types.PARAMETERS` order."""
+        return tuple(self.map.get(p, 0.0) for p in PARAMETERS)
+
+
+def _check_curve(curve: object) -> tuple[tuple[float, float], ...]:
+    fix = "give at least two [u, response] pairs, both increasing, e.g. [[0,0],[0.5,0.3],[1,1]]"
+    if not isinstance(curve, list | tuple) or len(curve) < 2:
+        raise ConfigError("curve", f"must be a list of [u, response] pairs, got {curve!r}", fix)
+    points: list[tuple[float, float]] = []
+    for i, pair in enumerate(curve):
+        if not isinstance(pair, list | tuple) or len(pair) != 2:
+            raise ConfigError(f"curve[{i}]", f"must be a pair [u, response], got {pair!r}", fix)
+        points.append((_number(f"curve[{i}]", pair[0]), _number(f"curve[{i}]", pair[1])))
+    for i in range(1, len(points)):
+        if points[i][0] <= points[i - 1][0] or points[i][1] <= points[i - 1][1]:
+            raise ConfigError(
+                f"curve[{i}]",
+                f"{points[i]} does not increase from {points[i - 1]} in both u and response",
+                fix,
+            )
+    return tuple(points)
+
+
+@dataclass(frozen=True)
+class HeadConfig:
+    """A whole head: its name, its bus and its servos (names and IDs unique)."""
+
+    name: str
+    bus: BusConfig
+    servos: tuple[ServoConfig, ...]
+    source: str = "<memory>"
+    calibration: str | None = None
+    sim: Mapping[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if not self.servos:
+            raise ConfigError("servos", "no servos", "add at least one [[servos]] table")
+        for attr in ("name", "id"):
+            seen: dict[object, int] = {}
+            for i, servo in enumerate(self.servos):
+                value = getattr(servo, attr)
+                if value in seen:
+                    raise ConfigError(
+                        f"servos[{i}].{attr}",
+                        f"{value!r} is also servo {seen[value]}'s",
+                        f"give each servo its own {attr}",
+                    )
+                seen[value] = i
+
+    def servo(self, name: str) -> ServoConfig:
+        """The servo called ``name``."""
+        for servo in self.servos:
+            if servo.name == name:
+                return servo
+        raise ValueError(f"head {self.name!r} has no servo {name!r}; it has {self.names}")
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """Servo names in file order."""
+        return tuple(s.name for s in self.servos)
+
+    def with_port(self, port: str) -> HeadConfig:
+        """A copy whose bus uses ``port``."""
+        return self.with_bus(port=port)
+
+    def with_bus(self, **changes: Any) -> HeadConfig:
+        """A copy with bus settings changed (validated again)."""
+        try:
+            return replace(self, bus=replace(self.bus, **changes))
+        except ConfigError as exc:
+            raise exc.at(self.source, "bus") from None
+
+
+_SERVO_KEYS = {f for f in ServoConfig.__dataclass_fields__}
+_BUS_KEYS = {f for f in BusConfig.__dataclass_fields__}
+
+
+def _table(data: Mapping[str, Any], key: str) -> dict[str, Any]:
+    value = data.get(key, {})
+    if not isinstance(value, dict):
+        raise ConfigError(key, f"must be a table, got {value!r}", f"write it as [{key}]")
+    return value
+
+
+def _unknown(table: Mapping[str, Any], known: set[str], prefix: str) -> None:
+    for key in table:
+        if key not in known:
+            raise ConfigError(
+                ".".join(k for k in (prefix, key) if k),
+                "unknown key",
+                f"remove it or use one of {', '.join(sorted(known))}",
+            )
+
+
+def head_from_dict(data: Mapping[str, Any], source: str = "<memory>") -> HeadConfig:
+    """Build a :class:`HeadConfig` from parsed TOML; errors name ``source`` and the key."""
+    try:
+        head = _table(data, "head")
+        _unknown(head, {"name", "calibration"}, "head")
+        bus_table = _table(data, "bus")
+        _unknown(bus_table, _BUS_KEYS, "bus")
+    except ConfigError as exc:
+        raise exc.at(source) from None
+    try:
+        bus = BusConfig(**bus_table)
+    except ConfigError as exc:
+        raise exc.at(source, "bus") from None
+    raw_servos = data.get("servos")
+    if not isinstance(raw_servos, list) or not raw_servos:
+        raise ConfigError("servos", "missing or empty", "add [[servos]] tables", source)
+    servos = []
+    for i, raw in enumerate(raw_servos):
+        prefix = f"servos[{i}]"
+        try:
+            if not isinstance(raw, dict):
+                raise ConfigError("", f"must be a table, got {raw!r}", "write it as [[servos]]")
+            _unknown(raw, _SERVO_KEYS, "")
+            missing = [
+                k for k in ("name", "id", "model", "neutral", "min", "max", "map") if k not in raw
+            ]
+            if missing:
+                raise ConfigError(missing[0], "is missing", f"add {missing[0]} = ... to this servo")
+            values = dict(raw)
+            if "curve" in values:
+                values["curve"] = _check_curve(values["curve"])
+            servos.append(ServoConfig(**values))
+        except ConfigError as exc:
+            name = raw.get("name") if isinstance(raw, dict) else None
+            label = f"{prefix}({name})" if isinstance(name, str) else prefix
+            raise exc.at(source, label) from None
+    name = head.get("name", Path(source).stem)
+    if not isinstance(name, str):
+        raise ConfigError(
+            "head.name", f"must be a string, got {name!r}", 'name = "my-head"', source
+        )
+    calibration = head.get("calibration")
+    if calibration is not None and not isinstance(calibration, str):
+        raise ConfigError(
+            "head.calibration",
+            f"must be a path, got {calibration!r}",
+            'calibration = "my-head.calibration.toml"',
+            source,
+        )
+    sim = data.get("sim", {})
+    try:
+        return HeadConfig(name, bus, tuple(servos), source, calibration, cast(dict, sim))
+    except ConfigError as exc:
+        raise exc.at(source) from None
+
+
+def default_head_path() -> Path:
+    """The default head file shipped with the package."""
+    return Path(str(resources.files("controller") / "heads" / "default.toml"))
+
+
+def load_head(path: str | Path | None = None, *, apply_calibration: bool = True) -> HeadConfig:
+    """Read and validate a head file (``None``: the default head).
+
+    If the head names a calibration file (``[head] calibration``, relative to the head
+    file) and ``apply_calibration`` is true, its limits replace the head file's.
+    """
+    p = default_head_path() if path is None else Path(path)
+    source = str(p)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ConfigError(
+            "",
+            f"cannot read the head file ({exc.strerror})",
+            "pass an existing file to --head",
+            source,
+        ) from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError("", f"not valid TOML ({exc})", "fix the TOML syntax", source) from None
+    head = head_from_dict(data, source)
+    if apply_calibration and head.calibration:
+        from controller.calibration import Calibration
+
+        cal_path = Path(head.calibration)
+        if not cal_path.is_absolute():
+            cal_path = p.parent / cal_path
+        head = Calibration.load(cal_path).apply(head)
+    return head

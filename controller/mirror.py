@@ -1,0 +1,100 @@
+"""Mirroring: the virtual head follows the commanded parameters or what the servos really did.
+
+Present positions read back at the frame rate go through the inverse map
+(:meth:`controller.mapping.ServoMap.inverse`) to *measured* parameters: a digital twin of
+the physical head. Tracking error compares, per servo, present position with the
+intended position (the saturated map of the timeline at the same instant, the lead time
+having cancelled the lag), and, per parameter, measured with commanded parameters.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from controller.mapping import ServoMap
+from controller.player import Recording
+from synthesis.types import Trajectory
+
+
+@dataclass(frozen=True)
+class Tracking:
+    """RMS and maximum absolute error; ``frames`` is how many frames entered them."""
+
+    rms: float
+    max: float
+    frames: int
+
+    def as_dict(self) -> dict[str, float | int | None]:
+        """JSON-ready, NaN as ``None``."""
+        return {
+            "rms": None if np.isnan(self.rms) else self.rms,
+            "max": None if np.isnan(self.max) else self.max,
+            "frames": self.frames,
+        }
+
+
+def _tracking(err: NDArray[np.float64]) -> Tracking:
+    e = err[np.isfinite(err)]
+    if e.size == 0:
+        return Tracking(float("nan"), float("nan"), 0)
+    return Tracking(float(np.sqrt(np.mean(e**2))), float(np.max(np.abs(e))), int(e.size))
+
+
+def fill_missing(measured: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Forward-fill NaN readings per servo (then back-fill a leading gap); (n, m)."""
+    out = measured.copy()
+    for j in range(out.shape[1]):
+        col = out[:, j]
+        ok = np.isfinite(col)
+        if not ok.any():
+            continue
+        idx = np.where(ok, np.arange(col.size), 0)
+        np.maximum.accumulate(idx, out=idx)
+        filled = col[idx]
+        first = int(np.argmax(ok))
+        filled[:first] = col[first]
+        out[:, j] = filled
+    return out
+
+
+def measured_parameters(servo_map: ServoMap, rec: Recording) -> NDArray[np.float64]:
+    """Parameters (n, k) reconstructed from the recorded present positions.
+
+    Servos that never answered are left out of the least squares; parameters no
+    answering servo depends on take the commanded value (they are unobservable).
+    """
+    commanded = rec.array("commanded")
+    measured = rec.array("measured")
+    if measured.shape[0] == 0:
+        return commanded
+    valid = np.isfinite(measured).any(axis=0)
+    return servo_map.inverse(fill_missing(measured), commanded, valid)
+
+
+def measured_trajectory(servo_map: ServoMap, rec: Recording) -> Trajectory | None:
+    """The digital twin's trajectory on the frame times, or ``None`` with under 2 frames."""
+    if rec.frames_sent < 2:
+        return None
+    return Trajectory(np.asarray(rec.times), measured_parameters(servo_map, rec), servo_map.names)
+
+
+def tracking_report(servo_map: ServoMap, rec: Recording) -> dict[str, dict[str, Tracking]]:
+    """Tracking per servo (ticks) and per observable parameter (normalized units)."""
+    per_servo: dict[str, Tracking] = {}
+    per_param: dict[str, Tracking] = {}
+    if rec.frames_sent == 0:
+        return {"servos": per_servo, "parameters": per_param}
+    measured = rec.array("measured")
+    intended = rec.array("intended")
+    for j, name in enumerate(rec.names):
+        per_servo[name] = _tracking(measured[:, j] - intended[:, j])
+    valid = np.isfinite(measured).any(axis=0)
+    observable = servo_map.observable(valid)
+    diff = measured_parameters(servo_map, rec) - rec.array("commanded")
+    for j, name in enumerate(servo_map.names):
+        if observable[j]:
+            per_param[name] = _tracking(diff[:, j])
+    return {"servos": per_servo, "parameters": per_param}

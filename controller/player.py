@@ -1,0 +1,191 @@
+"""The real-time player: servo frames against deadlines on one monotonic clock.
+
+Audio start is ``t0`` on the clock; servo frame ``k`` is due at ``t0 + k / rate``. The loop
+sleeps until the deadline (it never accumulates sleeps), sends the frame, reads the servos
+back, and records both. A frame whose slot has passed when the loop gets to it is skipped,
+not queued; a frame sent more than ``late_tolerance`` periods after its deadline is counted
+late; a frame whose work outlasts its period is an overrun. Each servo is commanded
+``lead_time`` ahead of the timeline to cancel its lag.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from controller.bus import Bus
+from controller.config import HeadConfig
+from controller.mapping import ServoMap
+from controller.safety import SafetyLimiter
+from controller.timeline import Timeline
+
+
+@dataclass
+class Recording:
+    """What the player did, frame by frame (``n`` frames sent, ``m`` servos, ``k`` params).
+
+    ``times`` (n,) timeline seconds of each frame; ``sent_at`` (n,) clock offsets from
+    ``t0`` at which they went out; ``goals`` (n, m) ticks sent; ``intended`` (n, m) the
+    saturated map of the timeline at ``times`` (what the servo should be at, lag
+    cancelled); ``measured`` (n, m) present positions read back, NaN where a servo did not
+    answer; ``commanded`` (n, k) the parameters at ``times``.
+    """
+
+    names: tuple[str, ...]
+    period: float
+    times: list[float] = field(default_factory=list)
+    sent_at: list[float] = field(default_factory=list)
+    work: list[float] = field(default_factory=list)
+    goals: list[NDArray[np.int64]] = field(default_factory=list)
+    intended: list[NDArray[np.float64]] = field(default_factory=list)
+    measured: list[NDArray[np.float64]] = field(default_factory=list)
+    commanded: list[NDArray[np.float64]] = field(default_factory=list)
+    late: int = 0
+    skipped: int = 0
+    overruns: int = 0
+    first_frame_clock: float | None = None
+
+    @property
+    def frames_sent(self) -> int:
+        """Frames that went out."""
+        return len(self.times)
+
+    def array(self, name: str) -> NDArray[np.float64]:
+        """One recorded series as an array: (n,) or (n, m|k); empty (0, m) if no frame."""
+        rows = getattr(self, name)
+        if not rows:
+            width = len(self.names) if name in ("goals", "intended", "measured") else 0
+            return np.zeros((0, width)) if name not in ("times", "sent_at", "work") else np.zeros(0)
+        return np.asarray(rows, dtype=np.float64)
+
+    def jitter_ms(self) -> dict[str, float]:
+        """Send time minus deadline over the frames sent, in ms: p50, p99, max."""
+        if not self.times:
+            return {"p50": math.nan, "p99": math.nan, "max": math.nan}
+        lateness = (np.asarray(self.sent_at) - np.asarray(self.times)) * 1e3
+        return {
+            "p50": float(np.percentile(lateness, 50)),
+            "p99": float(np.percentile(lateness, 99)),
+            "max": float(lateness.max()),
+        }
+
+
+class Player:
+    """Plays a :class:`Timeline` on a bus through a map and a safety limiter."""
+
+    def __init__(
+        self,
+        head: HeadConfig,
+        bus: Bus,
+        servo_map: ServoMap,
+        limiter: SafetyLimiter,
+        *,
+        clock: Callable[[], float] = time.monotonic,
+        sleep: Callable[[float], None] = time.sleep,
+        late_tolerance: float = 0.25,
+    ) -> None:
+        self.head = head
+        self.bus = bus
+        self.map = servo_map
+        self.limiter = limiter
+        self.clock = clock
+        self.sleep = sleep
+        self.late_tolerance = late_tolerance
+        self.period = head.bus.period
+        self.leads = np.array([s.lead_time for s in head.servos], dtype=np.float64)
+        self.recording = Recording(head.names, self.period)
+        self._last_k: int | None = None
+
+    def _wait_until(self, deadline: float) -> None:
+        # Sleep short of the deadline, then the rest: the OS wakes a sleep late by up to
+        # a scheduler tick, and a spin would starve an in-process simulator.
+        while True:
+            remaining = deadline - self.clock()
+            if remaining <= 0:
+                return
+            self.sleep(remaining - 0.001 if remaining > 0.002 else remaining)
+
+    def send_frame(self, k: int, t: float, targets: NDArray[np.float64], t0: float) -> None:
+        """Limit, send and read back one frame due at timeline time ``t``."""
+        start = self.clock()
+        steps = 1 if self._last_k is None else k - self._last_k
+        goals = self.limiter.step(targets, steps * self.period)
+        self._last_k = k
+        active = set(self.bus.active)
+        self.bus.write_goals(
+            {n: int(g) for n, g in zip(self.head.names, goals, strict=True) if n in active}
+        )
+        rec = self.recording
+        if rec.first_frame_clock is None:
+            rec.first_frame_clock = start
+        states = self.bus.read_states()
+        measured = np.array([states[n].position if n in states else np.nan for n in rec.names])
+        done = self.clock()
+        rec.times.append(t)
+        rec.sent_at.append(start - t0)
+        rec.work.append(done - start)
+        rec.goals.append(goals)
+        rec.measured.append(measured)
+        if done - start > self.period:
+            rec.overruns += 1
+        if start - (t0 + t) > self.late_tolerance * self.period:
+            rec.late += 1
+
+    def play(
+        self,
+        timeline: Timeline,
+        t0: float,
+        stop: threading.Event | None = None,
+        hold_after: float = 0.0,
+    ) -> Recording:
+        """Play frames from ``t0`` until the closed timeline's end plus ``hold_after`` s."""
+        rec = self.recording
+        k = 0
+        while stop is None or not stop.is_set():
+            deadline = t0 + k * self.period
+            self._wait_until(deadline)
+            now = self.clock()
+            behind = int((now - deadline) // self.period)
+            if behind >= 1:  # this frame's slot is over: skip to the current one
+                rec.skipped += behind
+                k += behind
+                continue
+            t = k * self.period
+            if timeline.closed and t > timeline.end + hold_after + 1e-9:
+                break
+            rows = timeline.at(t + self.leads)  # (m, k): each servo at its own lead
+            now_params = timeline.at(t)
+            self.send_frame(k, t, self.map.ticks_per_servo(rows), t0)
+            rec.commanded.append(now_params)
+            rec.intended.append(self.map.ticks(now_params))
+            k += 1
+        return rec
+
+    def move_to(
+        self, targets: NDArray[np.float64], max_time: float = 3.0, tolerance: float = 1.0
+    ) -> bool:
+        """Ramp every servo to ``targets`` (m,) ticks through the limiter (not recorded).
+
+        Returns True when all goals reached the targets within ``max_time`` seconds.
+        """
+        clamped = np.clip(targets, self.limiter.low, self.limiter.high)
+        t0 = self.clock()
+        k = 0
+        while True:
+            goals = self.limiter.step(clamped, self.period)
+            active = set(self.bus.active)
+            self.bus.write_goals(
+                {n: int(g) for n, g in zip(self.head.names, goals, strict=True) if n in active}
+            )
+            if np.all(np.abs(goals - clamped) <= tolerance):
+                return True
+            k += 1
+            if k * self.period > max_time:
+                return False
+            self._wait_until(t0 + k * self.period)

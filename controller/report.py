@@ -1,0 +1,122 @@
+"""The ``say`` report (``--report OUT.json``): one JSON object, written even after a failure.
+
+Fields (all always present; ``null`` where not known):
+
+- ``text``, ``language``, ``phones`` (``[symbol, start, end]`` on the timeline),
+  ``audio_duration_s``, ``gaps`` (silences inserted because synthesis ran late);
+- ``frames``: ``sent``, ``late``, ``skipped``, ``overruns``, ``rate_hz``;
+- ``goals_clamped``: totals by kind (``nonfinite``, ``range``, ``rate``, ``accel``,
+  ``total``) and ``by_servo``;
+- ``faults``: counts by kind, ``events`` (the first ones, in order), ``lost_servos``;
+- ``tracking``: ``servos`` (ticks) and ``parameters`` (normalized units), each
+  ``{rms, max, frames}``;
+- ``audio_sink`` ``{kind, reason, device}``, ``time_to_first_motion_s``,
+  ``jitter_ms`` ``{p50, p99, max}``;
+- ``timelines``: ``audio_s``, ``servo_s`` (last frame time), ``video_s``,
+  ``video_frames``, ``frame_s`` (one video frame);
+- ``bus`` (port, kind, baud rate, limits written), ``exit`` (action applied, how the run
+  ended), ``error`` (a message, or ``null``), ``sim`` (the simulator's stats, if it ran).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from controller.bus import FaultLog
+from controller.mirror import Tracking
+from controller.player import Recording
+from controller.safety import SafetyLimiter
+from controller.timeline import Timeline
+
+
+def _clean(value: Any) -> Any:
+    """JSON-ready: NaN/inf become ``None``, numpy scalars and arrays plain Python."""
+    if isinstance(value, dict):
+        return {str(k): _clean(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_clean(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return _clean(value.tolist())
+    if isinstance(value, np.generic):
+        return _clean(value.item())
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, Tracking):
+        return value.as_dict()
+    return value
+
+
+def build_report(
+    *,
+    timeline: Timeline | None,
+    language: str,
+    recording: Recording | None,
+    limiter: SafetyLimiter | None,
+    faults: FaultLog | None,
+    lost: tuple[str, ...],
+    tracking: dict[str, dict[str, Tracking]] | None,
+    audio_sink: dict[str, Any] | None,
+    time_to_first_motion: float | None,
+    video: dict[str, Any] | None,
+    bus: dict[str, Any],
+    exit_info: dict[str, Any],
+    error: str | None,
+    sim_stats: Any = None,
+) -> dict[str, Any]:
+    """Assemble the report from the parts of a run (any of which may be missing)."""
+    segs = timeline.segments if timeline is not None else ()
+    audio_s = timeline.end if timeline is not None and segs else None
+    rec = recording
+    clamps: dict[str, Any] = {"nonfinite": 0, "range": 0, "rate": 0, "accel": 0}
+    by_servo: dict[str, Any] = {}
+    if limiter is not None:
+        clamps = dict(limiter.counts_by_kind())
+        by_servo = limiter.counts_by_servo()
+    clamps["total"] = sum(clamps.values())
+    clamps["by_servo"] = by_servo
+    report = {
+        "text": timeline.text() if timeline is not None else None,
+        "language": language,
+        "phones": [[p.symbol, p.start, p.end] for p in timeline.phones()] if timeline else [],
+        "audio_duration_s": audio_s,
+        "gaps": [list(g) for g in timeline.gaps] if timeline is not None else [],
+        "frames": {
+            "sent": rec.frames_sent if rec else 0,
+            "late": rec.late if rec else 0,
+            "skipped": rec.skipped if rec else 0,
+            "overruns": rec.overruns if rec else 0,
+            "rate_hz": 1.0 / rec.period if rec else None,
+        },
+        "goals_clamped": clamps,
+        "faults": {
+            "counts": dict(faults.counts) if faults else {},
+            "total": sum(faults.counts.values()) if faults else 0,
+            "events": list(faults.events) if faults else [],
+            "lost_servos": list(lost),
+        },
+        "tracking": tracking or {"servos": {}, "parameters": {}},
+        "audio_sink": audio_sink,
+        "time_to_first_motion_s": time_to_first_motion,
+        "jitter_ms": rec.jitter_ms() if rec else {"p50": None, "p99": None, "max": None},
+        "timelines": {
+            "audio_s": audio_s,
+            "servo_s": rec.times[-1] if rec and rec.times else None,
+            "servo_frames": rec.frames_sent if rec else 0,
+            **(video or {"video_s": None, "video_frames": None, "frame_s": None}),
+        },
+        "bus": bus,
+        "exit": exit_info,
+        "error": error,
+        "sim": sim_stats,
+    }
+    return dict(_clean(report))
+
+
+def write_report(path: str | Path, report: dict[str, Any]) -> None:
+    """Write the report as indented JSON."""
+    Path(path).write_text(json.dumps(report, indent=2, ensure_ascii=False) + "\n", "utf-8")

@@ -1,0 +1,113 @@
+"""Safety as a property: whatever the trajectory holds, every goal sent is in range and no
+frame-to-frame step exceeds the servo's velocity limit.
+
+The property is checked twice: on the limiter alone, and through the whole path a frame
+takes (timeline → per-servo lead → map → limiter → bus) with ``RecordingBus``, a fake at
+the serial boundary that records every goal written (see ``fakes.py``).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
+
+from controller.config import load_head
+from controller.mapping import ServoMap
+from controller.player import Player
+from controller.safety import SafetyLimiter
+from controller.timeline import Timeline
+from synthesis.types import Trajectory
+from tests.controller.fakes import FakeClock, RecordingBus
+
+HEAD = load_head()
+LOW = np.array([s.min for s in HEAD.servos])
+HIGH = np.array([s.max for s in HEAD.servos])
+VMAX = np.array([s.velocity_limit for s in HEAD.servos])
+
+wild = st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.sampled_from([math.nan, math.inf, -math.inf, 1e300, -1e300, 0.0, 4095.0, -5.0]),
+    st.floats(-5000, 10000),
+)
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    arrays(np.float64, st.tuples(st.integers(1, 40), st.just(6)), elements=wild),
+    st.lists(st.sampled_from([0.005, 0.02, 0.04, 0.1]), min_size=40, max_size=40),
+    arrays(np.float64, 6, elements=wild),
+)
+def test_limiter_keeps_range_and_rate(
+    targets: np.ndarray, dts: list[float], start: np.ndarray
+) -> None:
+    lim = SafetyLimiter(HEAD.servos)
+    lim.reset(start)
+    prev = lim.last
+    assert np.all((prev >= LOW) & (prev <= HIGH))
+    for row, dt in zip(targets, dts, strict=False):
+        goal = lim.step(row, dt)
+        assert goal.dtype.kind == "i"
+        assert np.all((goal >= LOW) & (goal <= HIGH)), (row, goal)
+        assert np.all(np.abs(goal - prev) <= VMAX * dt + 1e-9), (prev, goal, dt)
+        prev = goal
+
+
+def test_clamps_are_counted_by_kind() -> None:
+    lim = SafetyLimiter(HEAD.servos)
+    lim.reset()
+    lim.step(np.array([math.nan, 99999.0, 2048, 2048, 2048, 2048]), 0.02)
+    counts = lim.counts_by_servo()
+    assert counts["jaw"]["nonfinite"] == 1
+    assert counts["lower_lip"]["range"] == 1
+    # 99999 clamps to max 2450, 402 ticks away: far beyond 3000 t/s * 0.02 s = 60
+    assert counts["lower_lip"]["rate"] + counts["lower_lip"]["accel"] == 1
+    assert lim.counts_by_kind()["nonfinite"] == 1
+
+
+def test_reaches_a_reachable_target_and_holds() -> None:
+    lim = SafetyLimiter(HEAD.servos)
+    lim.reset()
+    target = np.array([2300, 2000, 2000, 2100, 2000, 2100], dtype=float)
+    for _ in range(200):
+        goal = lim.step(target, 0.02)
+    np.testing.assert_array_equal(goal, target)
+
+
+trajectory_values = arrays(
+    np.float64,
+    st.tuples(st.integers(2, 30), st.just(4)),
+    elements=st.one_of(st.floats(-3, 3), st.sampled_from([1e6, -1e6, 40.0, -40.0])),
+)
+
+
+@settings(max_examples=60, deadline=None)
+@given(trajectory_values, st.floats(0.01, 0.2), st.sets(st.integers(1, 40), max_size=5))
+def test_every_goal_sent_through_the_player_is_safe(
+    values: np.ndarray, step: float, slow: set[int]
+) -> None:
+    # Trajectory itself must be finite (its type refuses NaN); huge values and steps stand
+    # in for garbage here, NaN/inf are covered on the limiter above.
+    times = np.arange(values.shape[0]) * step
+    timeline = Timeline()
+    timeline.append(Trajectory(times, values))
+    timeline.close()
+    clock = FakeClock()
+    bus = RecordingBus(HEAD.names, clock, work=0.002)
+    bus.slow_frames = slow  # these frames overrun, so the next slots get skipped
+    lim = SafetyLimiter(HEAD.servos)
+    lim.reset()
+    player = Player(HEAD, bus, ServoMap(HEAD.servos), lim, clock=clock, sleep=clock.sleep)
+    rec = player.play(timeline, clock())
+    assert bus.sent, "no frame sent"
+    prev = np.array([s.neutral for s in HEAD.servos])
+    prev_t = -HEAD.bus.period
+    for frame, t in zip(bus.sent, rec.times, strict=True):
+        goal = np.array([frame[n] for n in HEAD.names])
+        assert np.all((goal >= LOW) & (goal <= HIGH))
+        dt = t - prev_t
+        assert np.all(np.abs(goal - prev) <= VMAX * dt + 1e-6)
+        prev, prev_t = goal, t
