@@ -133,6 +133,10 @@ class PtyNode:
             self.error = exc
             raise
 
+    def request_stop(self) -> None:
+        """Ask the serve loop to end (safe from a signal handler)."""
+        self._stop.set()
+
     def start(self) -> str:
         """Start serving in a background thread; returns the device path."""
         self._thread = threading.Thread(target=self.serve_forever, name="pty-node", daemon=True)
@@ -141,7 +145,7 @@ class PtyNode:
 
     def stop(self) -> dict[str, Any]:
         """Stop serving, close the pty, return the node's counters."""
-        self._stop.set()
+        self.request_stop()
         if self._thread is not None:
             self._thread.join(timeout=5)
         self.uart.close()
@@ -230,11 +234,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     node = PtyNode(config)
     print(node.path, flush=True)
 
-    def _stop(signum: int, frame: object) -> None:
-        node._stop.set()
+    def _on_signal(signum: int, frame: object) -> None:
+        node.request_stop()
 
-    signal.signal(signal.SIGINT, _stop)
-    signal.signal(signal.SIGTERM, _stop)
+    signal.signal(signal.SIGINT, _on_signal)
+    signal.signal(signal.SIGTERM, _on_signal)
     node.serve_forever()
     stats = node.stop()
     if args.pulse_log:

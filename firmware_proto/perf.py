@@ -22,6 +22,7 @@ BITS_PER_BYTE = 10  # start + 8 data + stop
 ALL_IDS = (1, 2, 3, 4, 5, 6)
 OUR_IDS = (4, 5)
 CHUNK = 64  # bytes per UART read, as a board's main loop picks them up
+BLOCK = 10  # frames cut into chunks once and replayed, so a board's RAM is not filled
 
 
 def control_frame(goal=2100):
@@ -72,22 +73,26 @@ def measure(frames=300):
     """Parser-only and full-node throughput over ``frames`` control frames (a dict)."""
     now = _timer()
     frame, packets_per_frame = control_frame()
-    stream = frame * frames
-    chunks = [stream[i : i + CHUNK] for i in range(0, len(stream), CHUNK)]
+    block = frame * BLOCK
+    chunks = [block[i : i + CHUNK] for i in range(0, len(block), CHUNK)]
+    frames = max(BLOCK, frames - frames % BLOCK)
+    rounds = range(frames // BLOCK)
 
     parser = _p.Parser()
     start = now()
     parsed = 0
-    for chunk in chunks:
-        parsed += len(parser.feed(chunk))
-    parse_s = now() - start
+    for _ in rounds:
+        for chunk in chunks:
+            parsed += len(parser.feed(chunk))
+    parse_s = max(now() - start, 1e-6)  # a coarse timer can read 0 for a short run
 
     node = _node()
     replies = 0
     start = now()
-    for chunk in chunks:
-        replies += len(node.feed(chunk))
-    node_s = now() - start
+    for _ in rounds:
+        for chunk in chunks:
+            replies += len(node.feed(chunk))
+    node_s = max(now() - start, 1e-6)
 
     expected = frames * packets_per_frame
     if parsed != expected or replies != 2 * frames:

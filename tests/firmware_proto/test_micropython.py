@@ -22,6 +22,7 @@ PORTABLE_MODULES = (
     "test_node",  # the node on a byte-buffer UART
     "test_watchdog",  # the watchdog on a simulated clock
     "test_board",  # board start-up and hal_board, on a fake `machine`
+    "test_perf",  # the benchmark workload
 )
 
 UNAVAILABLE = harness.unavailable_reason()
