@@ -58,11 +58,12 @@ __all__ = [
 class UnknownPhoneError(ValueError):
     """A phone symbol the inventory does not know; the message names it."""
 
-    def __init__(self, symbol: str, raw: str | None = None) -> None:
+    def __init__(self, symbol: str, raw: str | None = None, where: str = "") -> None:
         self.symbol = symbol
         shown = repr(symbol) if raw is None or raw == symbol else f"{raw!r} (read as {symbol!r})"
+        prefix = f"{where}: " if where else ""
         super().__init__(
-            f"unknown phone {shown}: not in the phone inventory; use an IPA symbol from "
+            f"{prefix}unknown phone {shown}: not in the phone inventory; use an IPA symbol from "
             f"synthesis.inventory.symbols() (e.g. 'a', 't͡s', 'r̝') or a pause "
             f"({', '.join(sorted(a for a in PAUSE_ALIASES if a))})"
         )

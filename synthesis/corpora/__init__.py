@@ -1,0 +1,122 @@
+"""Articulatory corpora: recordings of timed phones with measured parameter trajectories.
+
+**CORPUS on the command line** (``talkinghead train CORPUS``, ``talkinghead evaluate CORPUS``)
+is one of:
+
+- a **recording file**, its format taken from the extension (or ``--format``):
+
+  ================  ========================================================================
+  ``.mat``          Haskins/HPRC MVIEW (sensors, audio, ARPAbet phones in one file)
+  ``.txy``          Wisconsin XRMB pellets; phones in the same-stem ``.lab``/``.TextGrid``
+  ``.ema``          MOCHA-TIMIT EMA (EST binary or ASCII, or a headerless ASCII table);
+                    phones in the same-stem ``.lab``, audio in the same-stem ``.wav``
+  ``.csv``          generic marker tracks (``t,<m>_x,<m>_y[,<m>_z]...``, reduced by PCA) or
+                    parameter tracks (``t,lip_opening,...``); phones in ``.lab``/``.TextGrid``
+  ================  ========================================================================
+
+- a **directory**: every recording file in it and its subdirectories with one of those
+  extensions (label, audio and other files are picked up as companions), sorted by path;
+- ``synthetic:N`` or ``synthetic:N:SEED``: N generated utterances with the known context
+  rule of :mod:`synthesis.corpora.synthetic`.
+
+Labels may be IPA or ARPAbet/TIMIT (detected, or forced with ``alphabet``). Every speaker
+(file stem up to the first underscore) is normalized on their own
+(:mod:`synthesis.corpora.normalize`); marker tracks go through the speaker's PCA first.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from synthesis.corpora.base import Corpus, Recording
+from synthesis.corpora.haskins import load_haskins
+from synthesis.corpora.markers import MarkerTrack, load_csv, tracks_to_recordings
+from synthesis.corpora.mocha import load_mocha
+from synthesis.corpora.normalize import SpeakerNormalization, normalize_speakers
+from synthesis.corpora.synthetic import synthetic_corpus
+from synthesis.corpora.xrmb import load_xrmb
+
+FORMATS: dict[str, tuple[str, Callable[..., tuple[list[Any], list[str]]]]] = {
+    "haskins": (".mat", load_haskins),
+    "xrmb": (".txy", load_xrmb),
+    "mocha": (".ema", load_mocha),
+    "csv": (".csv", load_csv),
+}
+"""Format name -> (file extension, loader)."""
+
+
+def _format_of(path: Path, fmt: str | None) -> str:
+    if fmt is not None:
+        if fmt not in FORMATS:
+            raise ValueError(f"unknown corpus format {fmt!r}; use one of {', '.join(FORMATS)}")
+        return fmt
+    for name, (ext, _) in FORMATS.items():
+        if path.suffix.lower() == ext:
+            return name
+    raise ValueError(
+        f"cannot tell the corpus format of {path} from its extension; use "
+        f"{', '.join(e for e, _ in FORMATS.values())} or --format {{{','.join(FORMATS)}}}"
+    )
+
+
+def recording_files(root: Path, fmt: str | None = None) -> list[Path]:
+    """The recording files a directory CORPUS holds (companions such as .lab left out)."""
+    exts = {FORMATS[fmt][0]} if fmt else {e for e, _ in FORMATS.values()}
+    return sorted(p for p in root.rglob("*") if p.is_file() and p.suffix.lower() in exts)
+
+
+def load_corpus(spec: str | Path, fmt: str | None = None, alphabet: str = "auto") -> Corpus:
+    """Load CORPUS (see the module docstring) into normalized recordings."""
+    text = str(spec)
+    if text.startswith("synthetic:"):
+        parts = text.split(":")
+        try:
+            n = int(parts[1])
+            seed = int(parts[2]) if len(parts) > 2 else 0
+        except (IndexError, ValueError):
+            raise ValueError(f"corpus {text!r}: write synthetic:N or synthetic:N:SEED") from None
+        return synthetic_corpus(n, seed)
+    path = Path(spec)
+    if path.is_dir():
+        files = recording_files(path, fmt)
+        if not files:
+            raise ValueError(
+                f"corpus directory {path} holds no recording files "
+                f"({', '.join(e for e, _ in FORMATS.values())})"
+            )
+    elif path.is_file():
+        files = [path]
+    else:
+        raise ValueError(f"corpus {path} does not exist; give a recording file or a directory")
+    items: list[Recording | MarkerTrack] = []
+    notes: list[str] = []
+    for f in files:
+        loaded, file_notes = FORMATS[_format_of(f, fmt)][1](f, alphabet=alphabet)
+        items += loaded
+        notes += file_notes
+    tracks = [i for i in items if isinstance(i, MarkerTrack)]
+    ready = [i for i in items if isinstance(i, Recording) and i.raw_units == "normalized"]
+    raw = [i for i in items if isinstance(i, Recording) and i.raw_units != "normalized"]
+    normalization: dict[str, object] = {}
+    if tracks:
+        from_pca, bases, pca_notes = tracks_to_recordings(tracks)
+        raw += from_pca
+        notes += pca_notes
+        normalization.update({f"{s}:pca": b for s, b in bases.items()})
+    normalized, norms, norm_notes = normalize_speakers(raw) if raw else ([], {}, [])
+    normalization.update(norms)
+    ordered = sorted(ready + normalized, key=lambda r: str(r.source or r.name))
+    return Corpus(tuple(ordered), normalization, tuple(notes + norm_notes))
+
+
+__all__ = [
+    "FORMATS",
+    "Corpus",
+    "Recording",
+    "SpeakerNormalization",
+    "load_corpus",
+    "recording_files",
+    "synthetic_corpus",
+]
