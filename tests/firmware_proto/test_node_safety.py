@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import itertools
 
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from firmware_proto import protocol as p
@@ -63,6 +63,8 @@ events = st.one_of(
 
 @settings(max_examples=150, deadline=None)
 @given(st.lists(events, max_size=60))
+# A bogus header announcing 256 bytes swallows the next packet until the line goes quiet.
+@example([b"\xff\xff\xfd\x00\x00\x00\x01", p.build_packet(4, p.INST_REBOOT)])
 def test_no_input_breaks_the_calibrated_range_or_the_rate_limit(script: list[object]) -> None:
     config = NodeConfig(
         [ChannelSpec(i, calibration=c) for i, c in CALS.items()],
@@ -90,5 +92,6 @@ def test_no_input_breaks_the_calibrated_range_or_the_rate_limit(script: list[obj
     # Nothing wedged: whatever came before (IDs may have changed), a broadcast ping is
     # answered by both channels once the line has been quiet.
     sim.run_ms(20, step=1)
+    sim.uart.take()  # replies still owed to earlier packets (e.g. one freed by an expiry)
     replies = sim.ask(p.BROADCAST_ID, p.INST_PING)
     assert len(replies) == 2 and all(r.error & 0x7F == 0 for r in replies)
