@@ -34,8 +34,6 @@ MAX_FRAME_MS = 50
 IDLE_EXPIRE_MS = 10  # a partial packet older than this on a quiet line is dropped
 PREDECESSOR_TIMEOUT_MS = 5  # how long a reply waits for the reply of the ID before it
 
-_MULTI_READS = (_p.INST_SYNC_READ, _p.INST_BULK_READ)
-
 
 class NodeChannel(Device):
     """One PWM channel on the bus. ``node`` is the :class:`ServoNode` it belongs to."""
