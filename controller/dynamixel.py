@@ -12,6 +12,7 @@ from __future__ import annotations
 import contextlib
 import logging
 import select
+import termios
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from functools import partial
 from typing import Any, TypeVar
@@ -46,7 +47,9 @@ _STATUS_ERRORS: dict[int, str] = {
     6: "data_limit_error",
     7: "access_error",
 }
-_PORT_ERRORS = (serial.SerialException, OSError, TypeError)  # TypeError: SDK on a closed port
+# What a vanished port raises inside pyserial and the SDK: termios.error comes from flushing
+# a closed pty, TypeError from the SDK reading a port pyserial has already closed.
+_PORT_ERRORS = (serial.SerialException, OSError, termios.error, TypeError)
 _RETRYABLE = {"timeout", "corrupt", "rx_fail", "port_busy"}
 
 DEFAULT_SCAN_BAUDRATES: tuple[int, ...] = (1_000_000, 57_600, 115_200, 2_000_000, 3_000_000)
@@ -72,6 +75,14 @@ class _Port(sdk.PortHandler):
         if self.ser.in_waiting == 0:
             select.select([self.ser.fileno()], [], [], 0.0005)
         return bytes(self.ser.read(length))
+
+
+def _vanished(port: str, op: str, exc: BaseException) -> BusDisconnected:
+    why = exc.args[-1] if isinstance(exc, OSError | termios.error) and exc.args else exc
+    return BusDisconnected(
+        f"port {port} went away during {op} ({why}): the adapter was unplugged, lost power, "
+        "or the simulator closed its pty"
+    )
 
 
 def _check(result: int, error: int, servo: str, op: str) -> None:
@@ -200,7 +211,7 @@ class DynamixelBus(Bus):
             try:
                 value, result, error = call()
             except _PORT_ERRORS as exc:
-                raise BusDisconnected(f"port {self.port_name} failed during {op}: {exc}") from None
+                raise _vanished(self.port_name, op, exc) from None
             try:
                 _check(result, error, name, op)
                 return value
@@ -338,9 +349,7 @@ class DynamixelBus(Bus):
             try:
                 result = self._sync_write.txPacket()
             except _PORT_ERRORS as exc:
-                raise BusDisconnected(
-                    f"port {self.port_name} failed during sync write: {exc}"
-                ) from None
+                raise _vanished(self.port_name, "sync write", exc) from None
             if result == sdk.COMM_SUCCESS:
                 return
         raise BusDisconnected(f"port {self.port_name}: sync write failed (SDK code {result})")
@@ -353,7 +362,7 @@ class DynamixelBus(Bus):
         try:
             result = self._ph.syncReadTx(self._port, address, length, ids, len(ids), False)
         except _PORT_ERRORS as exc:
-            raise BusDisconnected(f"port {self.port_name} failed during sync read: {exc}") from None
+            raise _vanished(self.port_name, "sync read", exc) from None
         states: dict[str, ServoState] = {}
         pending = names  # servos still to ask one by one
         if result == sdk.COMM_SUCCESS:
@@ -455,7 +464,7 @@ def scan(
                             fw, result, _ = ph.read1ByteTxRx(handler, sid, ct.FIRMWARE_VERSION[0])
                             answers[sid] = (int(number), int(fw) if result == 0 else -1)
             except _PORT_ERRORS as exc:
-                raise BusDisconnected(f"port {port} failed during scan: {exc}") from None
+                raise _vanished(port, "scan", exc) from None
             handler.is_using = False
             for sid, (number, fw) in sorted(answers.items()):
                 found.append(FoundServo(sid, baud, number, ct.model_name(number), fw))

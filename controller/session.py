@@ -76,6 +76,8 @@ class SayResult:
 
     report: dict[str, Any]
     error: BaseException | None = None
+    recording: Recording | None = None
+    timeline: Timeline | None = None
 
 
 def _produce(
@@ -162,10 +164,16 @@ def connected(
             server.stop()
 
 
-def _apply_exit(action: str, player: Player | None, bus: DynamixelBus | None) -> str:
+def _apply_exit(
+    action: str, player: Player | None, bus: DynamixelBus | None, gone: bool = False
+) -> str:
     """Leave the head as ``action`` says; returns what was done."""
     if bus is None:
         return "none (no bus)"
+    if gone:
+        with contextlib.suppress(BusError):
+            bus.close(torque_off=False)
+        return f"{action} not possible: the bus is gone"
     try:
         if action == "neutral" and player is not None:
             reached = player.move_to(player.limiter.neutral.astype(np.float64))
@@ -240,6 +248,8 @@ def say(opts: SayOptions, clock: Callable[[], float] = time.monotonic) -> SayRes
                     bus_info["pty"] = path
                     latency = min(head.bus.latency_timer_ms, SIM_LATENCY_MS)
                     head = head.with_bus(port=path, latency_timer_ms=latency)
+                else:
+                    head = head.with_port(port)
                 bus = DynamixelBus(
                     head, torque_off_on_close=head.bus.on_exit == "torque_off", clock=clock
                 )
@@ -257,6 +267,7 @@ def say(opts: SayOptions, clock: Callable[[], float] = time.monotonic) -> SayRes
                 t0 = clock()
                 start_clock.append(t0)
                 sink.start(timeline)
+                log.info("playback started on %s (audio: %s)", head.bus.port, sink.choice.kind)
                 player.play(timeline, t0)
                 sink.stop()
                 if timeline.error is not None:
@@ -267,7 +278,8 @@ def say(opts: SayOptions, clock: Callable[[], float] = time.monotonic) -> SayRes
                 exit_done = _apply_exit(head.bus.on_exit, player, bus)
             except BaseException as exc:
                 ended, error = ("bus_fault" if isinstance(exc, BusError) else "error"), exc
-                exit_done = _apply_exit(head.bus.on_fault, player, bus)
+                gone = isinstance(exc, BusDisconnected)
+                exit_done = _apply_exit(head.bus.on_fault, player, bus, gone)
             finally:
                 if sink is not None:
                     sink.stop()
@@ -310,7 +322,7 @@ def say(opts: SayOptions, clock: Callable[[], float] = time.monotonic) -> SayRes
     )
     if opts.report is not None:
         write_report(opts.report, report)
-    return SayResult(report, error)
+    return SayResult(report, error, recording, timeline)
 
 
 def _jsonable(stats: Any) -> Any:

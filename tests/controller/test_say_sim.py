@@ -1,0 +1,113 @@
+"""``say`` end to end on the simulated bus: the sim serves a real pty, the real dynamixel-sdk
+drives it. Faked here: only the audio device (there is none on this machine; the WAV sink
+stands in for it, and the test checks the choice is reported)."""
+
+from __future__ import annotations
+
+import json
+import wave
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from controller.config import load_head
+from controller.session import SayOptions, say
+from synthesis.pipeline import text_to_trajectory
+
+pytestmark = pytest.mark.slow
+
+SENTENCE = "Dobrý den, jak se máte?"
+JAW_CORRELATION_BOUND = 0.9
+"""Measured jaw position vs the synthesized jaw_rotation at the same instants. The lead time
+cancels the servo lag, so no time shift is allowed; 0.96 was seen on this machine."""
+
+
+def _wav_seconds(path: Path) -> float:
+    with wave.open(str(path)) as w:
+        return w.getnframes() / w.getframerate()
+
+
+def test_servos_follow_the_synthesized_jaw(tmp_path: Path) -> None:
+    report_path, wav = tmp_path / "r.json", tmp_path / "a.wav"
+    result = say(SayOptions(text=SENTENCE, report=report_path, audio=wav))
+    assert result.error is None
+    rec = result.recording
+    assert rec is not None and rec.frames_sent > 50
+    # The synthesized jaw, computed independently of the run.
+    utt, traj = text_to_trajectory(SENTENCE, "cs", fps=100)
+    jaw_cmd = traj.at(np.asarray(rec.times))[:, traj.names.index("jaw_rotation")]
+    jaw_measured = rec.array("measured")[:, 0]
+    r = np.corrcoef(jaw_measured, jaw_cmd)[0, 1]
+    assert r > JAW_CORRELATION_BOUND, r
+
+    head = load_head()
+    goals = rec.array("goals")
+    low = np.array([s.min for s in head.servos])
+    high = np.array([s.max for s in head.servos])
+    vmax = np.array([s.velocity_limit for s in head.servos])
+    assert np.all((goals >= low) & (goals <= high))
+    assert np.all(np.abs(np.diff(goals, axis=0)) <= vmax * head.bus.period + 1e-9)
+
+    report = json.loads(report_path.read_text(encoding="utf-8"))
+    frame = head.bus.period
+    # audio, servo timelines agree within one frame; the WAV is the audio timeline
+    assert abs(_wav_seconds(wav) - utt.duration) <= frame
+    assert abs(report["timelines"]["servo_s"] - _wav_seconds(wav)) <= frame
+    assert abs(report["audio_duration_s"] - _wav_seconds(wav)) < 1e-3
+    assert report["frames"]["sent"] == rec.frames_sent
+    assert report["audio_sink"]["kind"] == "wav"
+    assert (
+        "PortAudio" in report["audio_sink"]["reason"] or "device" in report["audio_sink"]["reason"]
+    )
+    assert [p[0] for p in report["phones"]] == list(utt.symbols)
+    assert report["time_to_first_motion_s"] > 0
+    for key in ("p50", "p99", "max"):
+        assert report["jitter_ms"][key] >= 0
+    assert set(report["tracking"]["servos"]) == set(head.names)
+    assert report["tracking"]["servos"]["jaw"]["rms"] < 60  # ticks, of a 512-tick range
+    assert report["exit"] == {"ended": "finished", "action": "neutral"}
+    assert report["bus"]["limits_written"] == list(head.names)  # fresh sim: all written
+    # the sim saw the Min/Max Position Limit writes: its registers hold the calibrated range
+    assert report["sim"]["instructions"]["write"] > 0
+
+
+def test_unresponsive_servo_the_others_finish(
+    head_file: Callable[..., Path], tmp_path: Path
+) -> None:
+    # upper_lip (ID 3) goes silent after 60 packets: mid-utterance
+    head = head_file("[sim.servos.upper_lip]\nstop_after = 60\n")
+    result = say(SayOptions(text=SENTENCE, head=head, report=tmp_path / "r.json"))
+    assert result.error is None
+    report = json.loads((tmp_path / "r.json").read_text(encoding="utf-8"))
+    assert report["faults"]["lost_servos"] == ["upper_lip"]
+    assert report["faults"]["counts"]["servo_lost"] == 1
+    assert report["faults"]["counts"].get("timeout", 0) >= 3
+    assert report["sim"]["faults"]["silenced"] > 0
+    rec = result.recording
+    assert rec is not None
+    measured = rec.array("measured")
+    # every other servo answered to the last frame, which is at the end of the audio
+    others = [i for i, n in enumerate(rec.names) if n != "upper_lip"]
+    assert np.all(np.isfinite(measured[-10:, others]))
+    assert np.isnan(measured[-1, rec.names.index("upper_lip")])
+    assert abs(rec.times[-1] - report["audio_duration_s"]) <= 0.02
+    assert report["tracking"]["servos"]["jaw"]["frames"] == rec.frames_sent
+    assert report["exit"]["ended"] == "finished"
+
+
+def test_unplugged_bus_clean_error_and_report(
+    head_file: Callable[..., Path], jaw_csv: Callable[[float], Path], tmp_path: Path
+) -> None:
+    head = head_file("[sim.faults]\nunplug_at = 1.0\n")
+    report_path = tmp_path / "r.json"
+    result = say(SayOptions(trajectory=jaw_csv(4.0), head=head, report=report_path))
+    from controller.bus import BusDisconnected
+
+    assert isinstance(result.error, BusDisconnected)
+    report = json.loads(report_path.read_text(encoding="utf-8"))
+    assert report["error"].startswith("BusDisconnected")
+    assert report["exit"]["ended"] == "bus_fault"
+    assert 0 < report["frames"]["sent"] < 4.0 * 50
+    assert report["sim"]["unplugged"] is True
