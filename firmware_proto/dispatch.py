@@ -208,7 +208,12 @@ class Dispatcher:
 
     def _read(self, device: Device, address: int, length: int) -> "tuple[int, bytes]":
         device.refresh()
-        return device.table.read(address, length)
+        error, data = device.table.read(address, length)
+        if error and 0 < length <= _p.MAX_PACKET_LENGTH:
+            # A failed read still carries the requested number of bytes (zeros): the SDK's
+            # readNByteTxRx index the data whatever the error byte says.
+            data = bytes(length)
+        return error, data
 
     def handle(self, packet: _p.Packet) -> "list[Reply]":
         """Execute one instruction packet; the status replies in bus order."""

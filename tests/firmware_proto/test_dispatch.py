@@ -90,7 +90,8 @@ def test_read_refreshes_then_reads(bus: tuple) -> None:
 
 def test_read_errors(bus: tuple) -> None:
     dispatcher, _ = bus
-    assert run(dispatcher, 1, p.INST_READ, b"\x90\x01\x04\x00")[0].error == p.ERR_ACCESS
+    (failed,) = run(dispatcher, 1, p.INST_READ, b"\x90\x01\x04\x00")
+    assert (failed.error, failed.data) == (p.ERR_ACCESS, bytes(4))  # zeros, the asked length
     assert run(dispatcher, 1, p.INST_READ, b"\x84\x00")[0].error == p.ERR_DATA_LENGTH
     assert run(dispatcher, p.BROADCAST_ID, p.INST_READ, b"\x84\x00\x04\x00") == []
 

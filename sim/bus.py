@@ -1,0 +1,236 @@
+"""The simulated bus, independent of any transport: bytes in, timed status packets out.
+
+:class:`SimBus` owns the servos, the shared Protocol 2.0 parser and dispatcher, the fault
+injector and the wire-timing model. A transport (the pty server, the in-process pyserial
+port) hands it received bytes with :meth:`SimBus.receive` and writes each returned
+:class:`Outgoing` chunk when its time comes.
+
+Wire timing (optional): a real half-duplex bus at ``baudrate`` moves 10 bits per byte
+(start, 8 data, stop). An instruction the client wrote at ``t`` has fully arrived at
+``t + 10 * len / baudrate``; each servo then waits its Return Delay Time and sends its
+status packet, which has fully arrived at the client ``10 * len / baudrate`` later.
+Replies to one instruction (broadcast ping, sync and bulk read) follow each other on the
+line in order. Without wire timing, replies are available at once. Latency jitter is added
+on top and never reorders replies.
+"""
+
+from __future__ import annotations
+
+import threading
+from collections import Counter
+from collections.abc import Iterable
+from dataclasses import dataclass
+
+from firmware_proto import protocol as proto
+from firmware_proto.dispatch import Dispatcher
+from sim.clock import Clock, RealClock
+from sim.faults import FaultConfig, FaultCounter, ReplyInjector
+from sim.servo import SimServo
+
+BITS_PER_BYTE = 10
+DEFAULT_PACKET_TIMEOUT_S = 0.005
+
+
+@dataclass(frozen=True)
+class Outgoing:
+    """Bytes to put on the line at time ``at`` (the bus clock's seconds)."""
+
+    at: float
+    data: bytes
+    servo_id: int
+
+
+def wire_seconds(n_bytes: int, baudrate: int) -> float:
+    """Seconds ``n_bytes`` take on a UART line at ``baudrate`` (10 bits a byte)."""
+    return n_bytes * BITS_PER_BYTE / baudrate
+
+
+class SimBus:
+    """Servos on one simulated Protocol 2.0 bus."""
+
+    def __init__(
+        self,
+        servos: Iterable[SimServo],
+        *,
+        baudrate: int = 1_000_000,
+        wire_timing: bool = False,
+        faults: FaultConfig | None = None,
+        seed: int = 0,
+        clock: Clock | None = None,
+        packet_timeout_s: float = DEFAULT_PACKET_TIMEOUT_S,
+    ) -> None:
+        if baudrate <= 0:
+            raise ValueError(f"baudrate must be positive, got {baudrate}")
+        self.clock: Clock = clock or RealClock()
+        self.baudrate = baudrate
+        self.line_baudrate = baudrate
+        self.wire_timing = wire_timing
+        self.faults = faults or FaultConfig()
+        self.seed = seed
+        self.packet_timeout_s = packet_timeout_s
+        self.lock = threading.RLock()
+        self.parser = proto.Parser()
+        self.dispatcher = Dispatcher()
+        self.servos: dict[int, SimServo] = {}
+        for servo in servos:
+            self.add(servo)
+        self.fault_counter = FaultCounter()
+        self._injector = ReplyInjector(self.faults, seed, self.fault_counter)
+        self.bytes_received = 0
+        self.bytes_sent = 0
+        self.packets_received = 0
+        self.replies = 0
+        self.replies_per_servo: Counter[int] = Counter()
+        self.unplugged = False
+        self.started_at = self.clock.now()
+        self._last_rx = self.started_at
+        self._line_free = self.started_at
+
+    def add(self, servo: SimServo) -> None:
+        """Put a servo on the bus (its clock becomes the bus clock)."""
+        servo.clock = self.clock
+        servo.bus_baudrate = self.line_baudrate
+        if servo.id in self.faults.servos:
+            servo.set_faults(self.faults.servos[servo.id])
+        self.dispatcher.add(servo)
+        self.servos[servo.id] = servo
+
+    def start(self) -> None:
+        """Start the fault schedule: ``*_at`` times count from now."""
+        with self.lock:
+            self.started_at = self.clock.now()
+            self._line_free = self.started_at
+            for servo in self.servos.values():
+                servo.start(self.started_at)
+
+    @property
+    def unplug_time(self) -> float | None:
+        """Clock time at which the bus is unplugged, or None."""
+        at = self.faults.bus.unplug_at
+        return None if at is None else self.started_at + at
+
+    def unplug_due(self, now: float) -> bool:
+        """True once the unplug time has come (counted once)."""
+        at = self.unplug_time
+        if at is None or now < at:
+            return False
+        if not self.unplugged:
+            self.unplugged = True
+            self.fault_counter.count("unplug")
+        return True
+
+    def set_line_baudrate(self, baudrate: int | None) -> None:
+        """The rate the client set its port to (None = unknown: the bus rate).
+
+        A servo only hears the line if its Baud Rate(8) matches, as on a real bus; wire
+        timing uses this rate.
+        """
+        rate = baudrate or self.baudrate
+        if rate != self.line_baudrate:
+            self.line_baudrate = rate
+            for servo in self.servos.values():
+                servo.bus_baudrate = rate
+
+    def receive(
+        self, data: bytes, now: float | None = None, line_baudrate: int | None = None
+    ) -> list[Outgoing]:
+        """Feed received bytes; the status packets they cause, with their send times."""
+        with self.lock:
+            now = self.clock.now() if now is None else now
+            if line_baudrate is not None:
+                self.set_line_baudrate(line_baudrate)
+            self.bytes_received += len(data)
+            self._last_rx = now
+            return self._handle(self.parser.feed(data), now)
+
+    def poll(self, now: float | None = None) -> list[Outgoing]:
+        """Called when idle: a partial packet older than the packet timeout is dropped."""
+        with self.lock:
+            now = self.clock.now() if now is None else now
+            if self.parser.pending and now - self._last_rx >= self.packet_timeout_s:
+                return self._handle(self.parser.expire(), now)
+            return []
+
+    def _handle(self, packets: list[proto.Packet], now: float) -> list[Outgoing]:
+        out: list[Outgoing] = []
+        arrival = max(now, self._line_free)
+        for packet in packets:
+            if packet.is_status:
+                continue
+            self.packets_received += 1
+            if self.wire_timing:
+                arrival += wire_seconds(packet.wire_length, self.line_baudrate)
+            cursor = arrival
+            delivered = arrival
+            for reply in self.dispatcher.handle(packet):
+                servo_faults = reply.device.faults  # type: ignore[attr-defined]
+                data, extra = self._injector.apply(reply.id, servo_faults, reply.packet)
+                if self.wire_timing:
+                    cursor += reply.delay_us * 1e-6
+                    cursor += wire_seconds(len(reply.packet), self.line_baudrate)
+                if data is None:
+                    continue
+                delivered = max(delivered, cursor + extra)
+                out.append(Outgoing(delivered, data, reply.id))
+                self.replies += 1
+                self.replies_per_servo[reply.id] += 1
+                self.bytes_sent += len(data)
+            arrival = cursor
+        if self.wire_timing:
+            self._line_free = arrival
+        return out
+
+    def stats(self) -> dict[str, object]:
+        """Everything counted so far (see ``sim/README.md`` for the format)."""
+        with self.lock:
+            faults = Counter(self.fault_counter.total)
+            hardware: Counter[str] = Counter()
+            servos: dict[str, object] = {}
+            for dxl_id, servo in sorted(self.servos.items()):
+                servo.refresh()
+                faults.update(servo.fault_counts)
+                hardware.update(servo.hardware_error_counts)
+                own = Counter(self.fault_counter.per_servo.get(dxl_id, Counter()))
+                own.update(servo.fault_counts)
+                servos[str(dxl_id)] = {
+                    "name": servo.name,
+                    "model": servo.model.name,
+                    "id": servo.id,
+                    "packets": servo.packets,
+                    "ignored": servo.ignored,
+                    "replies": self.replies_per_servo.get(dxl_id, 0),
+                    "faults": dict(own),
+                    "hardware_errors": dict(servo.hardware_error_counts),
+                    "hardware_error_status": servo.table.get("hardware_error_status"),
+                    "torque_enable": servo.table.get("torque_enable"),
+                    "present_position": servo.table.get("present_position"),
+                    "present_temperature": servo.table.get("present_temperature"),
+                }
+            counter = FaultCounter()
+            counter.total = faults
+            return {
+                "uptime_s": round(self.clock.now() - self.started_at, 6),
+                "baudrate": self.baudrate,
+                "line_baudrate": self.line_baudrate,
+                "wire_timing": self.wire_timing,
+                "seed": self.seed,
+                "bytes_received": self.bytes_received,
+                "bytes_sent": self.bytes_sent,
+                "packets_received": self.packets_received,
+                "replies_sent": self.replies,
+                "instructions": dict(self.dispatcher.counts),
+                "status_errors": dict(self.dispatcher.errors),
+                "parser": {
+                    "crc_errors": self.parser.crc_errors,
+                    "malformed": self.parser.malformed,
+                    "discarded_bytes": self.parser.discarded_bytes,
+                    "expired": self.parser.expired,
+                },
+                "faults": counter.as_dict(),
+                "hardware_errors": {
+                    "overload": hardware.get("overload", 0),
+                    "overheating": hardware.get("overheating", 0),
+                },
+                "unplugged": self.unplugged,
+                "servos": servos,
+            }

@@ -1,0 +1,1 @@
+"""pyserial URL handlers of the simulator (``sim://NAME``); see :mod:`sim.serial_port`."""
