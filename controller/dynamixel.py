@@ -268,7 +268,16 @@ class DynamixelBus(Bus):
         """
         for servo in self.head.servos:
             try:
-                number = self.ping(servo.name)
+                # Setup is not time critical: a servo gets more tries than in a frame.
+                sid = servo.id
+                number = int(
+                    self._transact(
+                        servo.name,
+                        "ping",
+                        partial(self._ph.ping, self._port, sid),
+                        retries=max(3, self.head.bus.retries),
+                    )
+                )
             except ServoError as exc:
                 self._fault(exc)
                 self._lost.add(servo.name)

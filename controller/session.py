@@ -13,6 +13,7 @@ import contextlib
 import logging
 import re
 import signal
+import sys
 import tempfile
 import threading
 import time
@@ -125,6 +126,24 @@ def _sigterm_as_interrupt() -> Iterator[None]:
         yield
     finally:
         signal.signal(signal.SIGTERM, old)
+
+
+@contextlib.contextmanager
+def _quick_thread_switches(enabled: bool) -> Iterator[None]:
+    """With the simulator in this process, let threads take turns every 0.5 ms.
+
+    The sim's thread needs the GIL to answer a packet; at Python's default 5 ms switch
+    interval a busy synthesis thread can hold it past the SDK's receive timeout.
+    """
+    if not enabled:
+        yield
+        return
+    old = sys.getswitchinterval()
+    sys.setswitchinterval(0.0005)
+    try:
+        yield
+    finally:
+        sys.setswitchinterval(old)
 
 
 def _start_sim(head: HeadConfig, options: dict[str, Any]) -> Any:
@@ -240,7 +259,7 @@ def say(opts: SayOptions, clock: Callable[[], float] = time.monotonic) -> SayRes
     sim_stats: Any = None
     bus_info: dict[str, Any] = {"port": port, "kind": "sim" if port == "sim" else "serial"}
     try:
-        with _sigterm_as_interrupt():
+        with _sigterm_as_interrupt(), _quick_thread_switches(port == "sim"):
             try:
                 if port == "sim":
                     server = _start_sim(head, opts.sim_options)

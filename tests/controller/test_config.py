@@ -43,7 +43,7 @@ def _write(tmp_path: Path, text: str) -> Path:
         ('on_exit = "neutral"', 'on_exit = "explode"', "bus.on_exit"),
         ("baudrate = 1000000", "baudrate = 1234", "bus.baudrate"),
         (
-            "direction = 1\nvelocity_limit = 2400.0",
+            "direction = 1\nvelocity_limit = 3000.0",
             "direction = 2\nvelocity_limit = 2400.0",
             "servos[0](jaw).direction",
         ),
@@ -53,8 +53,8 @@ def _write(tmp_path: Path, text: str) -> Path:
             "servos[0](jaw).map.jaw_rotatoin",
         ),
         ("id = 2", "id = 1", "servos[1].id"),
-        ("lead_time = 0.03", "lead_time = 0.03\nspeed = 3", "servos[0](jaw).speed"),
-        ("velocity_limit = 2400.0", 'velocity_limit = "fast"', "servos[0](jaw).velocity_limit"),
+        ("lead_time = 0.045", "lead_time = 0.045\nspeed = 3", "servos[0](jaw).speed"),
+        ("velocity_limit = 3000.0", 'velocity_limit = "fast"', "servos[0](jaw).velocity_limit"),
     ],
 )
 def test_bad_head_names_the_key(tmp_path: Path, old: str, new: str, key: str) -> None:

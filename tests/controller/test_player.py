@@ -68,8 +68,10 @@ def test_late_frames_are_skipped_not_queued() -> None:
 def test_lead_time_commands_ahead() -> None:
     player, tl, clock, _bus = make(1.0)
     rec = player.play(tl, clock())
-    # The jaw (lead 0.03 s) at frame t sees the trajectory at t + 0.03; unlimited by the
-    # limiter once the ramp (512 ticks/s) runs under its 2400 ticks/s velocity limit.
+    # The jaw (its lead_time) at frame t sees the trajectory at t + lead; unlimited by the
+    # limiter once the ramp (512 ticks/s) runs under the jaw's velocity limit.
     jaw = rec.array("goals")[:, 0]
-    expected = 2048 + 512 * np.clip(np.asarray(rec.times) + 0.03, 0, 1)
+    lead = HEAD.servo("jaw").lead_time
+    assert lead > 0
+    expected = 2048 + 512 * np.clip(np.asarray(rec.times) + lead, 0, 1)
     assert np.max(np.abs(jaw[10:40] - expected[10:40])) <= 1.0
