@@ -11,6 +11,9 @@ The first stdout line is the device path (flushed). It serves until SIGINT or SI
 prints its counters as one JSON line and, with ``--pulse-log``, writes every pulse width set
 (``t_ms,id,pulse_us``; an empty pulse_us where the pulses were released).
 
+Several devices on one pty (:class:`SharedWire`): a node next to, for example, the
+simulator's X-series servos, every byte reaching every device as on a real half-duplex bus.
+
 In-process (tests)::
 
     with PtyNode(config) as node:
@@ -33,11 +36,11 @@ import time
 import tty
 from collections.abc import Sequence
 from types import TracebackType
-from typing import Any
+from typing import Any, Protocol
 
 from firmware_proto.config import ChannelSpec, ConfigError, NodeConfig, load_config
 from firmware_proto.hal import Clock, Uart
-from firmware_proto.hal_sim import PulseLog
+from firmware_proto.hal_sim import BufferUart, PulseLog
 from firmware_proto.node import FRAME_MS, ServoNode
 
 
@@ -175,6 +178,95 @@ class PtyNode:
             for t, dxl_id, us in rows:
                 fh.write(f"{t},{dxl_id},{'' if us is None else f'{us:.3f}'}\n")
         return len(rows)
+
+
+class WireTap(Protocol):
+    """A device on a :class:`SharedWire`: it hears every byte, and says what it sends."""
+
+    def hear(self, data: bytes) -> None:
+        """Bytes that went over the wire (from the client or from another device)."""
+
+    def speak(self) -> list[bytes]:
+        """What the device puts on the wire now (called often; [] when nothing is due)."""
+        ...
+
+
+class NodeTap:
+    """A :class:`ServoNode` on a shared wire, as a board would sit on a real bus."""
+
+    def __init__(self, node: ServoNode) -> None:
+        self.node = node
+        self.uart = BufferUart()
+
+    def hear(self, data: bytes) -> None:
+        self.uart.inject(data)
+
+    def speak(self) -> list[bytes]:
+        self.node.poll(self.uart)
+        data = self.uart.take()
+        return [data] if data else []
+
+
+class SharedWire:
+    """One pty standing for a half-duplex bus with several devices on it.
+
+    Every byte the client writes reaches every tap, and every byte a tap sends reaches the
+    client and every other tap, as on the one data wire of a real bus. So a firmware node
+    (:class:`NodeTap`) hears the other servos' replies and orders its own after them, exactly
+    as on hardware. Served from a background thread: ``start() -> path``, ``stop()``.
+    """
+
+    def __init__(self, taps: Sequence[WireTap]) -> None:
+        self.taps = list(taps)
+        self.uart = PtyUart()
+        self.path = self.uart.path
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self.error: BaseException | None = None
+        self.bytes_from_client = 0
+        self.bytes_from_taps = 0
+
+    def _spread(self, data: bytes, source: WireTap | None) -> None:
+        for tap in self.taps:
+            if tap is not source:
+                tap.hear(data)
+
+    def serve_forever(self) -> None:
+        """Carry bytes until :meth:`stop`."""
+        try:
+            while not self._stop.is_set():
+                data = self.uart.read()
+                if data:
+                    self.bytes_from_client += len(data)
+                    self._spread(data, None)
+                busy = True
+                while busy:  # replies may release further replies (a sync read's order)
+                    busy = False
+                    for tap in self.taps:
+                        for chunk in tap.speak():
+                            busy = True
+                            self.bytes_from_taps += len(chunk)
+                            self.uart.write(chunk)
+                            self._spread(chunk, tap)
+                self.uart.wait_readable(0.001)
+        except BaseException as exc:  # reported by stop()
+            self.error = exc
+            raise
+
+    def start(self) -> str:
+        """Serve in a background thread; returns the pty path."""
+        self._thread = threading.Thread(target=self.serve_forever, name="shared-wire", daemon=True)
+        self._thread.start()
+        return self.path
+
+    def stop(self) -> None:
+        """Stop serving and close the pty."""
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=5)
+        self.uart.close()
+        if self.error is not None:
+            raise RuntimeError(f"the shared wire failed: {self.error!r}") from self.error
 
 
 def parse_ids(text: str) -> list[int]:
