@@ -27,10 +27,11 @@ TONGUE_BACK = ("TR", "TD", "TB")
 
 def _elements(path: Path) -> dict[str, Any]:
     from scipy.io import loadmat
+    from scipy.io.matlab import MatReadError
 
     try:
         mat = loadmat(str(path), squeeze_me=True, struct_as_record=False)
-    except (OSError, ValueError, NotImplementedError) as exc:
+    except (OSError, ValueError, NotImplementedError, MatReadError) as exc:
         raise ValueError(f"Haskins file {path} cannot be read as a MATLAB file: {exc}") from None
     arrays = [v for k, v in mat.items() if not k.startswith("__")]
     if len(arrays) != 1:

@@ -30,8 +30,8 @@ def _raw_lines(path: Path) -> list[tuple[float, float, str]]:
         raise ValueError(f"label file {path} cannot be read as UTF-8 text: {exc}") from None
     out = []
     for lineno, line in enumerate(text.splitlines(), start=1):
-        fields = line.split("#", 1)[0].split()
-        if not fields:
+        fields = line.split()
+        if not fields or fields[0].startswith("#"):  # comment lines; TIMIT's h# is a label
             continue
         try:
             if len(fields) != 3:
@@ -80,7 +80,14 @@ def labelled_phones(
             phones = map_arpabet(phones)
         except ValueError as exc:
             raise ValueError(f"{source}: {exc}") from None
-    return contiguous_phones(phones, source)
+    try:
+        return contiguous_phones(phones, source)
+    except ValueError as exc:
+        if alphabet == "ipa" and choose_alphabet([p.symbol for p in phones]) == "arpabet":
+            raise ValueError(
+                f"{exc}; these labels read as ARPAbet: use alphabet 'arpabet'"
+            ) from None
+        raise
 
 
 def read_labels(path: str | Path, alphabet: str = "auto") -> tuple[Phone, ...]:
