@@ -1,7 +1,8 @@
 """Control-table data of the Dynamixel X-series models the head uses (Protocol 2.0).
 
 Source: ROBOTIS e-Manual, "Control Table" sections of XM430-W350-T, XL430-W250-T and
-XL330-M288-T (https://emanual.robotis.com/docs/en/dxl/x/). The X series share one layout
+XL330-M288-T (https://emanual.robotis.com/docs/en/dxl/x/), and the project's PWM node
+(``firmware_proto/node_table.py``), which copies the X-series layout. They share one layout
 for every register used here; the models differ in the unit of register 126 (Present Load
 for the XL430, Present Current for the XM430 and XL330) and in model number.
 """
@@ -73,6 +74,9 @@ MODELS: dict[str, ModelInfo] = {
     "XL430-W250-T": ModelInfo("XL430-W250-T", 1060, "load", 1000.0),
     "XL330-M288-T": ModelInfo("XL330-M288-T", 1200, "current", 1750.0),
     "XL330-M077-T": ModelInfo("XL330-M077-T", 1190, "current", 1750.0),
+    # The project's PWM servo node (firmware_proto/node_table.py): X-series layout, no load
+    # sensor (register 126 reads 0).
+    "TH-PWM-NODE": ModelInfo("TH-PWM-NODE", 30001, "load", 1000.0),
 }
 """Known models by name (the ``model`` key of a head file)."""
 

@@ -3,7 +3,9 @@
 Fields (all always present; ``null`` where not known):
 
 - ``text``, ``language``, ``phones`` (``[symbol, start, end]`` on the timeline),
-  ``audio_duration_s``, ``gaps`` (silences inserted because synthesis ran late);
+  ``audio_duration_s``, ``gaps`` (silences inserted because synthesis ran late),
+  ``sentences`` (each one's place on the timeline and when its synthesis was ready,
+  seconds after the command started);
 - ``frames``: ``sent``, ``late``, ``skipped``, ``overruns``, ``rate_hz``;
 - ``goals_clamped``: totals by kind (``nonfinite``, ``range``, ``rate``, ``accel``,
   ``total``) and ``by_servo``;
@@ -67,6 +69,7 @@ def build_report(
     exit_info: dict[str, Any],
     error: str | None,
     sim_stats: Any = None,
+    t_start: float | None = None,
 ) -> dict[str, Any]:
     """Assemble the report from the parts of a run (any of which may be missing)."""
     segs = timeline.segments if timeline is not None else ()
@@ -85,6 +88,15 @@ def build_report(
         "phones": [[p.symbol, p.start, p.end] for p in timeline.phones()] if timeline else [],
         "audio_duration_s": audio_s,
         "gaps": [list(g) for g in timeline.gaps] if timeline is not None else [],
+        "sentences": [
+            {
+                "text": seg.utterance.text if seg.utterance else None,
+                "start_s": seg.start,
+                "end_s": seg.end,
+                "ready_s": None if seg.ready is None or t_start is None else seg.ready - t_start,
+            }
+            for seg in segs
+        ],
         "frames": {
             "sent": rec.frames_sent if rec else 0,
             "late": rec.late if rec else 0,

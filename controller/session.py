@@ -68,6 +68,7 @@ class SayOptions:
     audio: Path | None = None
     report: Path | None = None
     sink: str = "auto"
+    mirror: str = "both"  # video: "commanded", "measured" (the digital twin) or "both"
     sim_options: dict[str, Any] = field(default_factory=dict)
 
 
@@ -102,8 +103,9 @@ def _produce(
             utterance = text_to_utterance(sentence, opts.language)
             trajectory = model.trajectory(utterance, fps=SYNTH_FPS)
             # Playing already? Then this sentence cannot start in the past.
-            not_before = clock() - start_clock[0] + period if start_clock else 0.0
-            timeline.append(trajectory, utterance, not_before)
+            now = clock()
+            not_before = now - start_clock[0] + period if start_clock else 0.0
+            timeline.append(trajectory, utterance, not_before, ready=now)
     except BaseException as exc:
         timeline.close(exc)
         return
@@ -206,18 +208,37 @@ def _apply_exit(
         return f"{action} failed: {exc}"
 
 
+MIRRORS = ("both", "commanded", "measured")
+
+
 def _write_video(
     path: Path,
     timeline: Timeline,
     measured: Trajectory | None,
     audio_path: Path | None,
+    mirror: str = "both",
 ) -> dict[str, Any]:
+    """Render the virtual head: commanded, measured (the servos' twin), or side by side.
+
+    Video frame k is at k / VIDEO_FPS on the same timeline as the audio and servo frames;
+    the measured trajectory is resampled there from the servo frame times.
+    """
     from face.video import write_video
 
     commanded = timeline.sample(VIDEO_FPS)
-    trajectories = [commanded] if measured is None else [commanded, measured]
-    labels = ["commanded", "measured (servos)"][: len(trajectories)]
-    write_video(path, trajectories, audio_path, fps=VIDEO_FPS, labels=labels)
+    shown: list[tuple[str, Trajectory]] = []
+    if mirror in ("both", "commanded") or measured is None:
+        shown.append(("commanded", commanded))
+    if mirror in ("both", "measured") and measured is not None:
+        shown.append(
+            (
+                "measured (servos)",
+                Trajectory(commanded.times, measured.at(commanded.times), measured.names),
+            )
+        )
+    write_video(
+        path, [t for _, t in shown], audio_path, fps=VIDEO_FPS, labels=[n for n, _ in shown]
+    )
     import imageio_ffmpeg
 
     frames, _secs = imageio_ffmpeg.count_frames_and_secs(str(path))
@@ -229,6 +250,8 @@ def say(opts: SayOptions, clock: Callable[[], float] = time.monotonic) -> SayRes
     t_start = clock()
     if (opts.text is None) == (opts.trajectory is None):
         raise ValueError("give either TEXT or --trajectory IN.csv, not both or neither")
+    if opts.mirror not in MIRRORS:
+        raise ValueError(f"--mirror {opts.mirror!r}: use one of {', '.join(MIRRORS)}")
     if opts.text is not None and not split_sentences(opts.text):
         raise ValueError("TEXT is empty; give something to say")
     head = load_head(opts.head)
@@ -310,7 +333,7 @@ def say(opts: SayOptions, clock: Callable[[], float] = time.monotonic) -> SayRes
         measured = measured_trajectory(servo_map, recording) if recording else None
         if opts.video is not None and ended != "interrupted" and timeline.segments:
             try:
-                video_info = _write_video(opts.video, timeline, measured, audio_path)
+                video_info = _write_video(opts.video, timeline, measured, audio_path, opts.mirror)
             except Exception as exc:  # the report must still be written
                 error = error or exc
                 ended = ended if ended != "finished" else "video_failed"
@@ -338,6 +361,7 @@ def say(opts: SayOptions, clock: Callable[[], float] = time.monotonic) -> SayRes
         exit_info={"ended": ended, "action": exit_done},
         error=None if error is None else f"{type(error).__name__}: {error}",
         sim_stats=_jsonable(sim_stats),
+        t_start=t_start,
     )
     if opts.report is not None:
         write_report(opts.report, report)

@@ -23,6 +23,7 @@ class Segment:
     start: float
     trajectory: Trajectory
     utterance: Utterance | None
+    ready: float | None = None  # when the producer delivered it (its own clock), if known
 
     @property
     def end(self) -> float:
@@ -49,9 +50,16 @@ class Timeline:
     # --- producer side ------------------------------------------------------------------
 
     def append(
-        self, trajectory: Trajectory, utterance: Utterance | None = None, not_before: float = 0.0
+        self,
+        trajectory: Trajectory,
+        utterance: Utterance | None = None,
+        not_before: float = 0.0,
+        ready: float | None = None,
     ) -> Segment:
-        """Place a sentence after the last one, no earlier than ``not_before`` seconds."""
+        """Place a sentence after the last one, no earlier than ``not_before`` seconds.
+
+        ``ready`` records when it was delivered (for the report), on any clock.
+        """
         if trajectory.names != self.names:
             trajectory = trajectory.select(self.names)
         if utterance is not None and utterance.sample_rate != self.sample_rate:
@@ -69,7 +77,7 @@ class Timeline:
             if start > end + 1e-9 and self._segments:
                 self.gaps.append((end, start))
             # A segment's own t = 0 (its audio start) sits at ``start`` on the timeline.
-            seg = Segment(start, trajectory, utterance)
+            seg = Segment(start, trajectory, utterance, ready)
             self._segments.append(seg)
             self._changed.notify_all()
             return seg

@@ -36,6 +36,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         default="auto",
         help="audio output: auto picks a sound card if there is one, else WAV",
     )
+    p.add_argument(
+        "--mirror",
+        choices=("both", "commanded", "measured"),
+        default="both",
+        help="video shows the commanded face, the servos' measured twin, or both side by side",
+    )
     p.set_defaults(func=run)
 
 
@@ -52,6 +58,7 @@ def run(args: argparse.Namespace) -> int:
         audio=args.audio,
         report=args.report,
         sink=args.sink,
+        mirror=args.mirror,
     )
     for path in (args.video, args.audio, args.report):
         if path is not None and not path.parent.exists():
