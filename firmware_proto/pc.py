@@ -41,7 +41,7 @@ from typing import Any, Protocol
 from firmware_proto.config import ChannelSpec, ConfigError, NodeConfig, load_config
 from firmware_proto.hal import Clock, Uart
 from firmware_proto.hal_sim import BufferUart, PulseLog
-from firmware_proto.node import FRAME_MS, ServoNode
+from firmware_proto.node import ServoNode
 
 
 class MonotonicClock(Clock):
@@ -103,81 +103,6 @@ class PtyUart(Uart):
         for fd in (self.master, self._slave):
             with contextlib.suppress(OSError):
                 os.close(fd)
-
-
-class PtyNode:
-    """A :class:`ServoNode` served on a pty from a background thread."""
-
-    def __init__(self, config: NodeConfig, clock: Clock | None = None) -> None:
-        self.config = config
-        self.clock = clock if clock is not None else MonotonicClock()
-        self.pulse_logs: dict[int, PulseLog] = {}
-        self.uart = PtyUart()
-        self.path = self.uart.path
-        self.node = ServoNode(config, self.clock, self._pwm)
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
-        self.error: BaseException | None = None
-
-    def _pwm(self, spec: ChannelSpec) -> PulseLog:
-        log = PulseLog(self.clock)
-        self.pulse_logs[spec.id] = log
-        return log
-
-    def serve_forever(self) -> None:
-        """Serve in this thread until :meth:`stop` (or a signal handler) sets the stop flag."""
-        node, uart = self.node, self.uart
-        try:
-            while not self._stop.is_set():
-                node.poll(uart)
-                # Sleep until bytes come, or at most a few ms so frames and the watchdog run.
-                uart.wait_readable(FRAME_MS / 4000.0)
-        except BaseException as exc:  # reported by stop(); the thread must not die silently
-            self.error = exc
-            raise
-
-    def request_stop(self) -> None:
-        """Ask the serve loop to end (safe from a signal handler)."""
-        self._stop.set()
-
-    def start(self) -> str:
-        """Start serving in a background thread; returns the device path."""
-        self._thread = threading.Thread(target=self.serve_forever, name="pty-node", daemon=True)
-        self._thread.start()
-        return self.path
-
-    def stop(self) -> dict[str, Any]:
-        """Stop serving, close the pty, return the node's counters."""
-        self.request_stop()
-        if self._thread is not None:
-            self._thread.join(timeout=5)
-        self.uart.close()
-        if self.error is not None:
-            raise RuntimeError(f"the node's serve loop failed: {self.error!r}") from self.error
-        return self.node.stats()
-
-    def __enter__(self) -> PtyNode:
-        self.start()
-        return self
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
-        self.stop()
-
-    def write_pulse_log(self, path: str) -> int:
-        """Write every recorded pulse as CSV ``t_ms,id,pulse_us``; returns the row count."""
-        rows = sorted(
-            (t, dxl_id, us) for dxl_id, log in self.pulse_logs.items() for t, us in log.entries
-        )
-        with open(path, "w", encoding="utf-8") as fh:
-            fh.write("t_ms,id,pulse_us\n")
-            for t, dxl_id, us in rows:
-                fh.write(f"{t},{dxl_id},{'' if us is None else f'{us:.3f}'}\n")
-        return len(rows)
 
 
 class WireTap(Protocol):
@@ -248,10 +173,15 @@ class SharedWire:
                             self.bytes_from_taps += len(chunk)
                             self.uart.write(chunk)
                             self._spread(chunk, tap)
+                # Sleep until bytes come, or 1 ms so frames and watchdogs keep running.
                 self.uart.wait_readable(0.001)
         except BaseException as exc:  # reported by stop()
             self.error = exc
             raise
+
+    def request_stop(self) -> None:
+        """Ask the serve loop to end (safe from a signal handler)."""
+        self._stop.set()
 
     def start(self) -> str:
         """Serve in a background thread; returns the pty path."""
@@ -259,14 +189,66 @@ class SharedWire:
         self._thread.start()
         return self.path
 
+    def __enter__(self) -> SharedWire:
+        self.start()
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        self.stop()
+
     def stop(self) -> None:
         """Stop serving and close the pty."""
-        self._stop.set()
+        self.request_stop()
         if self._thread is not None:
             self._thread.join(timeout=5)
         self.uart.close()
         if self.error is not None:
-            raise RuntimeError(f"the shared wire failed: {self.error!r}") from self.error
+            raise RuntimeError(f"the serve loop failed: {self.error!r}") from self.error
+
+
+class PtyNode(SharedWire):
+    """A :class:`ServoNode` alone on a pty (a :class:`SharedWire` with one tap).
+
+    ``pulse_logs`` holds each channel's recorded pulses by ID; ``stop()`` returns the node's
+    counters.
+    """
+
+    def __init__(self, config: NodeConfig, clock: Clock | None = None) -> None:
+        self.config = config
+        self.clock = clock if clock is not None else MonotonicClock()
+        self.pulse_logs: dict[int, PulseLog] = {}
+        self.node = ServoNode(config, self.clock, self._pwm)
+        super().__init__([NodeTap(self.node)])
+
+    def _pwm(self, spec: ChannelSpec) -> PulseLog:
+        log = PulseLog(self.clock)
+        self.pulse_logs[spec.id] = log
+        return log
+
+    def stop(self) -> dict[str, Any]:  # type: ignore[override]
+        """Stop serving, close the pty, return the node's counters."""
+        super().stop()
+        return self.node.stats()
+
+    def __enter__(self) -> PtyNode:
+        self.start()
+        return self
+
+    def write_pulse_log(self, path: str) -> int:
+        """Write every recorded pulse as CSV ``t_ms,id,pulse_us``; returns the row count."""
+        rows = sorted(
+            (t, dxl_id, us) for dxl_id, log in self.pulse_logs.items() for t, us in log.entries
+        )
+        with open(path, "w", encoding="utf-8") as fh:
+            fh.write("t_ms,id,pulse_us\n")
+            for t, dxl_id, us in rows:
+                fh.write(f"{t},{dxl_id},{'' if us is None else f'{us:.3f}'}\n")
+        return len(rows)
 
 
 def parse_ids(text: str) -> list[int]:
