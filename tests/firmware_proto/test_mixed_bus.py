@@ -7,10 +7,6 @@ node, and every reply reaches the controller and the other device, as on a real 
 wire. So in each sync read (jaw, corner, corner) the node hears the XL430's reply and sends
 its own after it, as it must on hardware. The controller runs its real ``say`` pipeline
 (connect, limits, torque, the real-time player, sync write/read, mirroring, report).
-
-The controller's model table does not yet list the node's model (``TH-PWM-NODE``, Model
-Number 30001, Present Load at 126); where it is missing, this test adds exactly that entry
-for its own duration (pytest's monkeypatch), as the controller's table would have it.
 """
 
 from __future__ import annotations
@@ -109,15 +105,11 @@ map = {{ lip_protrusion = -1.0 }}
 """
 
 
-@pytest.fixture
-def node_model_known(monkeypatch: pytest.MonkeyPatch) -> None:
-    info = ct.ModelInfo(node_table.MODEL_NAME, node_table.MODEL_NUMBER, "load", 1000.0)
-    known = ct.MODELS.get(node_table.MODEL_NAME)
-    if known is not None:
-        assert known.model_number == node_table.MODEL_NUMBER
-        return
-    monkeypatch.setitem(ct.MODELS, node_table.MODEL_NAME, info)
-    monkeypatch.setitem(ct.MODELS_BY_NUMBER, node_table.MODEL_NUMBER, info)
+def test_the_controller_knows_the_node_model_as_the_firmware_defines_it() -> None:
+    info = ct.MODELS[node_table.MODEL_NAME]
+    assert info.model_number == node_table.MODEL_NUMBER
+    assert info.effort_register == "load"  # register 126, which the node reads as 0
+    assert ct.STATE_BLOCK == (126, 10)  # the sync read the node's table is laid out for
 
 
 @pytest.fixture
@@ -171,7 +163,6 @@ def _best_correlation(times_s: np.ndarray, values: np.ndarray, sign: float) -> f
 
 def test_controller_drives_a_jaw_servo_and_firmware_lip_corners_on_one_bus(
     tmp_path: Path,
-    node_model_known: None,
     mixed_bus: tuple[str, SimBus, ServoNode, dict[int, PulseLog]],
 ) -> None:
     path, bus, node, logs = mixed_bus
