@@ -213,3 +213,20 @@ def test_bilabials_close_with_real_espeak_timing(word: str) -> None:
     bilabial = [i for i, p in enumerate(utt.phones) if p.symbol in ("p", "b", "m")]
     assert len(bilabial) == 2, utt.symbols
     assert all(values[i][OPEN] <= 0.1 for i in bilabial)
+
+
+def test_load_model_errors_name_the_spec(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    import joblib
+
+    with pytest.raises(ValueError, match="'nonsense'.*cohen-massaro, mean-targets"):
+        load_model("nonsense")
+    with pytest.raises(ValueError, match="talkinghead train"):
+        load_model("cart")  # a kind that needs training first
+    foreign = tmp_path / "dict.joblib"
+    joblib.dump({"not": "a model"}, foreign)
+    with pytest.raises(ValueError, match="dict.joblib holds a dict"):
+        load_model(str(foreign))
+    garbage = tmp_path / "garbage.joblib"
+    garbage.write_bytes(b"\x00\x01 not a pickle")
+    with pytest.raises(ValueError, match="garbage.joblib cannot be loaded"):
+        load_model(str(garbage))
