@@ -85,12 +85,16 @@ def _vanished(port: str, op: str, exc: BaseException) -> BusDisconnected:
     )
 
 
-def _check(result: int, error: int, servo: str, op: str) -> None:
-    """Raise the :class:`ServoError` an SDK result code and status error byte stand for."""
+def _check(result: int, error: int, servo: str, op: str, alert_ok: bool = False) -> None:
+    """Raise the :class:`ServoError` an SDK result code and status error byte stand for.
+
+    The alert bit (0x80) says the servo has a hardware error; the packet itself is good,
+    so ``alert_ok`` lets a caller that reads the error status take the data.
+    """
     if result != sdk.COMM_SUCCESS:
         kind = _RESULT_KINDS.get(result, f"result_{result}")
         raise ServoError(servo, kind, f"{op}: {kind.replace('_', ' ')} (SDK code {result})")
-    if error & 0x80:
+    if error & 0x80 and not alert_ok:
         raise ServoError(servo, "hardware_alert", f"{op}: the servo reports a hardware error")
     if error & 0x7F:
         kind = _STATUS_ERRORS.get(error & 0x7F, f"status_error_{error & 0x7F}")
@@ -201,6 +205,7 @@ class DynamixelBus(Bus):
         op: str,
         call: Callable[[], tuple[T, int, int]],
         retries: int | None = None,
+        alert_ok: bool = False,
     ) -> T:
         """Run one SDK call with the configured retries; port errors end the bus."""
         if self._closed:
@@ -213,7 +218,7 @@ class DynamixelBus(Bus):
             except _PORT_ERRORS as exc:
                 raise _vanished(self.port_name, op, exc) from None
             try:
-                _check(result, error, name, op)
+                _check(result, error, name, op, alert_ok)
                 return value
             except ServoError as exc:
                 last = exc
@@ -230,13 +235,13 @@ class DynamixelBus(Bus):
 
     # --- registers ------------------------------------------------------------------------
 
-    def read_register(self, name: str, register: tuple[int, int]) -> int:
+    def read_register(self, name: str, register: tuple[int, int], *, alert_ok: bool = False) -> int:
         """Read an unsigned register ``(address, size)`` of servo ``name``."""
         address, size = register
         sid = self._id(name)
         fn = {1: self._ph.read1ByteTxRx, 2: self._ph.read2ByteTxRx, 4: self._ph.read4ByteTxRx}
         call = partial(fn[size], self._port, sid, address)
-        return int(self._transact(name, f"read {address}", call))
+        return int(self._transact(name, f"read {address}", call, alert_ok=alert_ok))
 
     def write_register(self, name: str, register: tuple[int, int], value: int) -> None:
         """Write a register ``(address, size)`` of servo ``name`` and wait for its status."""
@@ -257,7 +262,8 @@ class DynamixelBus(Bus):
         return int(self._transact(name, "ping", partial(self._ph.ping, self._port, sid)))
 
     def read_hardware_error(self, name: str) -> list[str]:
-        return ct.hardware_error_names(self.read_register(name, ct.HARDWARE_ERROR_STATUS))
+        status = self.read_register(name, ct.HARDWARE_ERROR_STATUS, alert_ok=True)
+        return ct.hardware_error_names(status)
 
     def connect(self) -> None:
         """Check every servo (ping, model, hardware error) and write its position limits.

@@ -208,3 +208,59 @@ def test_calibrate_scripted_answers(served: Callable[[Path | None], str], tmp_pa
     assert abs(jaw.min - (2048 - 96)) <= 2
     assert abs(jaw.max - (2048 + 32)) <= 2
     assert jaw.neutral == 2048
+
+
+def test_say_drives_the_firmware_pwm_node(head_file: Callable[..., Path], tmp_path: Path) -> None:
+    """The project's PWM servo node (firmware_proto, on its PC pty runner) as two servos."""
+    text = head_file().read_text(encoding="utf-8")
+    head_part, *blocks = text.split("[[servos]]")
+    corners = [
+        b.replace('model = "XL330-M288-T"', 'model = "TH-PWM-NODE"')
+        for b in blocks
+        if 'name = "corner_' in b
+    ]
+    head = tmp_path / "node-head.toml"
+    head.write_text(head_part + "".join("[[servos]]" + b for b in corners), encoding="utf-8")
+    csv = tmp_path / "prot.csv"
+    csv.write_text(
+        "t,lip_opening,lip_protrusion,upper_lip_raise,jaw_rotation\n"
+        "0,0,0,0,0\n0.5,0,-0.8,0,0\n1.0,0,0.8,0,0\n1.5,0,0,0,0\n",
+        encoding="utf-8",
+    )
+    node = subprocess.Popen(
+        [sys.executable, "-m", "firmware_proto.pc", "--pty", "--ids", "4,5"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        assert node.stdout is not None
+        port = node.stdout.readline().strip()
+        assert port.startswith("/dev/"), port
+        report = tmp_path / "r.json"
+        proc = subprocess.run(
+            [
+                *CLI,
+                "say",
+                "--trajectory",
+                str(csv),
+                "--head",
+                str(head),
+                "--bus",
+                port,
+                "--report",
+                str(report),
+            ],
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+        assert proc.returncode == 0, proc.stderr
+    finally:
+        node.send_signal(signal.SIGINT)
+        node.communicate(timeout=30)
+    data = json.loads(report.read_text(encoding="utf-8"))
+    assert data["faults"]["lost_servos"] == [] and data["exit"]["ended"] == "finished"
+    assert data["bus"]["limits_written"] == ["corner_left", "corner_right"]
+    # the node's present position is its slew-model estimate: it follows within ~1/10 range
+    assert data["tracking"]["parameters"]["lip_protrusion"]["max"] < 0.2

@@ -111,3 +111,33 @@ def test_unplugged_bus_clean_error_and_report(
     assert report["exit"]["ended"] == "bus_fault"
     assert 0 < report["frames"]["sent"] < 4.0 * 50
     assert report["sim"]["unplugged"] is True
+
+
+def test_hardware_error_servo_is_reported_and_left_alone(
+    head_file: Callable[..., Path], tmp_path: Path
+) -> None:
+    # The jaw's horn jams 0.3 s in while it opens; the goal stays far away, the motor
+    # saturates, and after the model's overload time the servo trips its overload error.
+    head = head_file("[sim.servos.jaw]\nstall_at = 0.3\n")
+    csv = tmp_path / "open.csv"
+    csv.write_text(
+        "t,lip_opening,lip_protrusion,upper_lip_raise,jaw_rotation\n"
+        "0,0,0,0,0\n1.0,0.5,0,0,0.9\n3.0,0.5,0,0,0.9\n",
+        encoding="utf-8",
+    )
+    result = say(SayOptions(trajectory=csv, head=head, report=tmp_path / "r.json"))
+    assert result.error is None
+    report = json.loads((tmp_path / "r.json").read_text(encoding="utf-8"))
+    counts = report["faults"]["counts"]
+    assert counts.get("hardware_alert", 0) >= 1 and counts.get("hardware_error", 0) >= 1
+    assert report["faults"]["lost_servos"] == ["jaw"]
+    assert any(
+        e["kind"] == "hardware_error" and "overload" in e["message"]
+        for e in report["faults"]["events"]
+    )
+    assert report["sim"]["hardware_errors"]["overload"] == 1
+    rec = result.recording
+    assert rec is not None
+    measured = rec.array("measured")
+    assert np.all(np.isfinite(measured[-5:, 1:]))  # the rest of the head kept going
+    assert abs(rec.times[-1] - 3.0) <= 0.02
