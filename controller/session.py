@@ -255,6 +255,8 @@ def say(opts: SayOptions, clock: Callable[[], float] = time.monotonic) -> SayRes
     if opts.text is not None and not split_sentences(opts.text):
         raise ValueError("TEXT is empty; give something to say")
     head = load_head(opts.head)
+    if opts.trajectory is not None:
+        Trajectory.from_csv(opts.trajectory)  # a bad file fails here, before anything moves
     port = opts.bus or head.bus.port
     servo_map = ServoMap(head.servos)
     limiter = SafetyLimiter(head.servos)

@@ -77,6 +77,8 @@ def run(args: argparse.Namespace) -> int:
         raise KeyboardInterrupt
     if result.error is not None:
         where = f"; report written to {args.report}" if args.report else ""
+        if isinstance(result.error, ValueError):  # bad input found mid-way (e.g. --lang)
+            raise ValueError(f"{result.error}{where}")
         print(f"talkinghead say: error: {result.error}{where}", file=sys.stderr)
         return 1
     return 0

@@ -264,3 +264,45 @@ def test_say_drives_the_firmware_pwm_node(head_file: Callable[..., Path], tmp_pa
     assert data["bus"]["limits_written"] == ["corner_left", "corner_right"]
     # the node's present position is its slew-model estimate: it follows within ~1/10 range
     assert data["tracking"]["parameters"]["lip_protrusion"]["max"] < 0.2
+
+
+@pytest.mark.parametrize(("on_fault", "torque"), [("torque_off", False), ("hold", True)])
+def test_exception_leaves_torque_as_on_fault_says(
+    on_fault: str,
+    torque: bool,
+    served: Callable[[Path | None], str],
+    head_file: Callable[..., Path],
+    tmp_path: Path,
+) -> None:
+    # Synthesis fails (an unknown language) after the servos were connected and torqued.
+    head_path = head_file(replace={'on_fault = "hold"': f'on_fault = "{on_fault}"'})
+    port = served(head_path)
+    report = tmp_path / "r.json"
+    proc = subprocess.run(
+        [
+            *CLI,
+            "say",
+            "Ahoj.",
+            "--lang",
+            "xx-nope",
+            "--head",
+            str(head_path),
+            "--bus",
+            port,
+            "--report",
+            str(report),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert proc.returncode == 2, proc.stderr
+    assert "xx-nope" in proc.stderr and "Traceback" not in proc.stderr
+    data = json.loads(report.read_text(encoding="utf-8"))
+    assert data["exit"] == {"ended": "error", "action": on_fault}
+    head = load_head(head_path).with_bus(port=port, latency_timer_ms=8.0)
+    bus = DynamixelBus(head, torque_off_on_close=False)
+    try:
+        assert bus.read_torque() == {n: torque for n in head.names}
+    finally:
+        bus.close()
