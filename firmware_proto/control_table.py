@@ -25,7 +25,10 @@ Public API (stable; the firmware node and the simulator use it):
     ``write(address, data) -> error``             ``check`` then ``commit``.
     ``fields_in(address, length) -> list[Field]`` fields whose bytes lie in the span.
     ``get(name) -> int`` / ``set(name, value)``   device-side access (no access checks),
-                   the value decoded with the field's signedness.
+                   the value decoded with the field's signedness; ``value(field)`` and
+                   ``put(field, value)`` do the same for a Field already looked up.
+    ``version``    a counter bumped by every change except ``put`` (so a device can cache
+                   what it derives from its configuration registers).
     ``has(name)``, ``field(name)``, ``fields`` (in address order), ``size``,
     ``torque_locked()`` (Torque Enable != 0 locks the EEPROM area),
     ``reset(keep_id=False, keep_baud=False)``  factory values (FACTORY_RESET options),
@@ -41,6 +44,8 @@ Write checks, in this order (the e-manual's status errors):
 Reserved bytes inside a write span are ignored. A failed write changes nothing.
 """
 
+import struct
+
 try:
     from firmware_proto import protocol as _p
 except ImportError:  # flat layout on a MicroPython board
@@ -52,6 +57,9 @@ ERR_DATA_LENGTH = _p.ERR_DATA_LENGTH
 ERR_ACCESS = _p.ERR_ACCESS
 
 TORQUE_ENABLE = "torque_enable"
+
+# struct formats by size: unsigned, signed (little-endian).
+_FORMATS = {1: ("<B", "<b"), 2: ("<H", "<h"), 4: ("<I", "<i")}
 
 
 class Field:
@@ -84,6 +92,10 @@ class Field:
         self.low = low
         self.high = high
         self.signed = signed
+        # Precomputed for get/set, which the device calls for every packet.
+        self.ufmt = _FORMATS[size][0]
+        self.fmt = _FORMATS[size][1] if signed else self.ufmt
+        self.mask = (1 << (8 * size)) - 1
 
     @property
     def writable(self) -> bool:
@@ -126,6 +138,9 @@ class ControlTable:
             for a in range(f.address, f.end):
                 self._owner[a] = index
         self._mem = bytearray(self.size)
+        # Bumped by every change except put(): a device may cache what it derives from the
+        # table and rebuild it when the version moves (put is for present values).
+        self.version = 0
         self.reset()
 
     # -- device-side access -------------------------------------------------------------
@@ -136,20 +151,29 @@ class ControlTable:
 
     def field(self, name: str) -> Field:
         """The field called ``name``; KeyError naming it otherwise."""
-        try:
-            return self._by_name[name]
-        except KeyError:
+        f = self._by_name.get(name)
+        if f is None:
             raise KeyError("no control table field %r" % (name,))
+        return f
 
     def get(self, name: str) -> int:
         """The field's current value, signed where the field is signed."""
         f = self.field(name)
-        return _p.le_value(self._mem, f.address, f.size, f.signed)
+        return struct.unpack_from(f.fmt, self._mem, f.address)[0]
 
     def set(self, name: str, value: int) -> None:
         """Store a value with no access or range check (the device updating its own state)."""
         f = self.field(name)
-        self._mem[f.address : f.end] = _p.le_bytes(int(value), f.size)
+        struct.pack_into(f.ufmt, self._mem, f.address, int(value) & f.mask)
+        self.version += 1
+
+    def value(self, f: Field) -> int:
+        """:meth:`get` for a :class:`Field` already looked up (hot paths)."""
+        return struct.unpack_from(f.fmt, self._mem, f.address)[0]
+
+    def put(self, f: Field, value: int) -> None:
+        """:meth:`set` for a Field already looked up, without bumping ``version``."""
+        struct.pack_into(f.ufmt, self._mem, f.address, int(value) & f.mask)
 
     def torque_locked(self) -> bool:
         """True while Torque Enable is on, which locks the EEPROM area."""
@@ -243,6 +267,7 @@ class ControlTable:
         for f in fields:
             offset = f.address - address
             self._mem[f.address : f.end] = data[offset : offset + f.size]
+        self.version += 1
         return fields
 
     def write(self, address: int, data: bytes) -> int:

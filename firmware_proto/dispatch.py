@@ -156,6 +156,7 @@ class Dispatcher:
         self.devices: list[Device] = []
         self.counts: dict[str, int] = {}
         self.errors: dict[str, int] = {}
+        self._by_id: dict[int, Device] = {}
         for device in devices:
             self.add(device)
 
@@ -164,17 +165,30 @@ class Dispatcher:
         if self.find(device.id) is not None:
             raise ValueError("ID %d is already on the bus" % device.id)
         self.devices.append(device)
+        self._by_id = {}
 
     def remove(self, device: Device) -> None:
         """Take a device off the bus."""
         self.devices.remove(device)
+        self._by_id = {}
 
     def find(self, dxl_id: int) -> "Device | None":
         """The device answering to ``dxl_id``, or None."""
-        for device in self.devices:
-            if device.id == dxl_id:
-                return device
-        return None
+        # A cached map, checked against the device's current ID (IDs change by writes and
+        # factory resets); any miss rebuilds it, so it is never wrong, only sometimes slow.
+        device = self._by_id.get(dxl_id)
+        if device is not None and device.id == dxl_id:
+            return device
+        found = None
+        by_id = {}
+        for candidate in self.devices:
+            current = candidate.id
+            if current not in by_id:
+                by_id[current] = candidate
+            if current == dxl_id and found is None:
+                found = candidate
+        self._by_id = by_id
+        return found
 
     def _sorted(self) -> "list[Device]":
         return sorted(self.devices, key=lambda d: d.id)

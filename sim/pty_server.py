@@ -7,6 +7,10 @@ without the master side ever reading end-of-file (see shared/NOTES.md). Unpluggi
 (fault ``unplug_at``) closes both ends: the client's next read or write fails as if the
 adapter had been pulled.
 
+The server reads back (termios) the baud rate the client set on its end of the pty: a servo
+answers only if its Baud Rate(8) matches, and wire timing runs at that rate. ``baudrate``
+is the servos' initial Baud Rate register and the rate assumed when it cannot be read.
+
 Usage::
 
     server = PtyServer(servos, wire_timing=False, baudrate=1_000_000, faults=None, seed=0)
@@ -47,7 +51,7 @@ _SPEEDS = {
     for name in dir(termios)
     if name.startswith("B") and name[1:].isdigit()
 }
-_SPIN_S = 0.0003  # wait the last fraction of a reply's delay by spinning: select is coarse
+_SPIN_S = 0.0003  # the last fraction of a reply's delay: select alone is late
 # The SDK busy-waits for replies in the client's thread while holding the GIL between
 # syscalls; with CPython's default 5 ms switch interval the serving thread can wait that
 # long for the GIL at each step. While a server runs in-process the interval is lowered.
@@ -66,7 +70,12 @@ class PtyServer:
         baudrate: int = 1_000_000,
         faults: FaultConfig | None = None,
         seed: int = 0,
+        client_in_process: bool = True,
     ) -> None:
+        """``client_in_process``: the client runs in this process (it then shares the GIL
+        with the serving thread, which lowers the switch interval while it serves and
+        yields while it waits out wire-timing delays). ``python -m sim`` passes False."""
+        self.client_in_process = client_in_process
         self.bus = SimBus(
             servos,
             baudrate=baudrate,
@@ -96,6 +105,7 @@ class PtyServer:
         wire_timing: bool | None = None,
         faults: FaultConfig | None = None,
         seed: int | None = None,
+        client_in_process: bool = True,
     ) -> PtyServer:
         """A server for the servos of a head file (None = the default head).
 
@@ -112,6 +122,7 @@ class PtyServer:
             baudrate=setup.baudrate,
             faults=config,
             seed=setup.seed if seed is None else seed,
+            client_in_process=client_in_process,
         )
 
     @property
@@ -135,8 +146,9 @@ class PtyServer:
         self._wake_r, self._wake_w = os.pipe()
         self.path = os.ttyname(self._slave)
         self.bus.start()
-        self._old_switch_interval = sys.getswitchinterval()
-        sys.setswitchinterval(min(self._old_switch_interval, _SWITCH_INTERVAL_S))
+        if self.client_in_process:
+            self._old_switch_interval = sys.getswitchinterval()
+            sys.setswitchinterval(min(self._old_switch_interval, _SWITCH_INTERVAL_S))
         self._thread = threading.Thread(target=self._serve, name="sim-pty", daemon=True)
         self._thread.start()
         return self.path
@@ -218,8 +230,10 @@ class PtyServer:
                 else:
                     ready, _, _ = select.select([self._master, self._wake_r], [], [], 0)
                     if not ready and queue:
+                        yield_gil = self.client_in_process
                         while time.monotonic() < queue[0][0]:
-                            pass
+                            if yield_gil:
+                                time.sleep(0)  # let the client's thread have the GIL
                 now = time.monotonic()
                 if self._master in ready:
                     out = bus.receive(self._read(), now, self._line_rate())

@@ -21,6 +21,7 @@ Positions: the dynamics run in raw encoder ticks; the registers report
 from __future__ import annotations
 
 from collections import Counter
+from dataclasses import dataclass, replace
 
 from firmware_proto import protocol as proto
 from firmware_proto.control_table import ControlTable, Field
@@ -93,6 +94,13 @@ class SimServo(Device):
         self._stalled = False
         self._overheating = False
         self._profile_override: tuple[float, float] | None = None
+        self._cache: _Settings | None = None
+        self._cache_version = -1
+        self._fields = {f.name: f for f in self.table.fields}
+        if self.model.load_register == "present_load":
+            self._load_scale = 1000.0  # 0.1 % units
+        else:
+            self._load_scale = self.model.stall_current_a * 1000 / (self.model.current_unit_ma or 1)
         self._publish_goal()
         self._publish()
 
@@ -108,7 +116,7 @@ class SimServo(Device):
     def velocity(self) -> float:
         """The horn's velocity in ticks/s, in the register frame."""
         self.advance()
-        return self._direction() * self.motor.velocity
+        return self._settings().direction * self.motor.velocity
 
     @property
     def temperature(self) -> float:
@@ -162,10 +170,8 @@ class SimServo(Device):
     def receive(self, packet: object) -> bool:
         """Advance to now; a dead, mis-clocked or non-2.0 servo ignores the packet."""
         self.advance()
-        if (
-            self.model.baud_rates.get(self.table.get("baud_rate")) != self.bus_baudrate
-            or self.table.get("protocol_type") != 2
-        ):
+        settings = self._settings()
+        if settings.line_rate != self.bus_baudrate or settings.protocol_type != 2:
             self.ignored += 1
             return False
         self.packets += 1
@@ -195,6 +201,10 @@ class SimServo(Device):
 
     def on_write(self, fields: list[Field]) -> None:
         """Apply a committed write to the physics."""
+        if len(fields) == 1 and fields[0].name == "goal_position" and self._goal_fast_path():
+            self._publish()
+            return
+        self._invalidate()
         names = {f.name for f in fields}
         if names & {"torque_enable", "operating_mode"}:
             self.motor.hold_trajectory()
@@ -218,7 +228,7 @@ class SimServo(Device):
             return proto.ERR_RESULT_FAIL
         present = self._to_register(self.motor.position)
         wrapped = present % 4096
-        shift = (wrapped - present) * self._direction()
+        shift = (wrapped - present) * self._settings().direction
         self.motor.position += shift
         self.motor.traj_position += shift
         self._publish_goal()
@@ -237,7 +247,8 @@ class SimServo(Device):
                 target = max(pending, self._last)
             dt = target - self._last
             if dt > 0.0:
-                done, event = self.motor.advance(dt, self._command(), self._limits())
+                settings = self._settings()
+                done, event = self.motor.advance(dt, settings.command, settings.limits)
             else:
                 done, event = 0.0, None
             if event is not None:
@@ -267,27 +278,17 @@ class SimServo(Device):
             self.motor.extra_heat_c_per_s = faults.overheat_rate
             self.fault_counts["overheat"] += 1
 
-    def _limits(self) -> Limits:
-        shutdown = self.table.get("shutdown")
-        error = self.table.get("hardware_error_status")
-        torque = self.table.get("torque_enable") != 0
-        overload = None
-        if shutdown & OVERLOAD_BIT and not error & OVERLOAD_BIT and torque:
-            overload = self.model.overload_time_s
-        temperature = None
-        if shutdown & OVERHEATING_BIT and not error & OVERHEATING_BIT:
-            temperature = float(self.table.get("temperature_limit"))
-        return Limits(overload, temperature)
-
     def _trip(self, event: str) -> None:
         bit = _EVENT_BITS[event]
         self.table.set("hardware_error_status", self.table.get("hardware_error_status") | bit)
         self.table.set("torque_enable", 0)
+        self._invalidate()
         self.motor.hold_trajectory()
         self.motor.saturated_for = 0.0
         self.hardware_error_counts[event] += 1
 
     def _restart(self) -> None:
+        self._invalidate()
         self.advance()
         self.motor.hold_trajectory()
         self.motor.saturated_for = 0.0
@@ -298,23 +299,102 @@ class SimServo(Device):
 
     # -- table <-> physics --------------------------------------------------------------
 
-    def _direction(self) -> float:
-        return -1.0 if self.table.get("drive_mode") & DRIVE_MODE_REVERSE else 1.0
+    def _invalidate(self) -> None:
+        """Something the snapshot depends on changed outside the table (profile plan)."""
+        self._cache = None
+
+    def _settings(self) -> _Settings:
+        """What the table asks of the motor, rebuilt only when the table changed."""
+        if self._cache is None or self._cache_version != self.table.version:
+            self._cache = self._read_settings()
+            self._cache_version = self.table.version
+        return self._cache
+
+    def _read_settings(self) -> _Settings:
+        table = self.table
+        get = table.get
+        direction = -1.0 if get("drive_mode") & DRIVE_MODE_REVERSE else 1.0
+        offset = get("homing_offset")
+        mode = get("operating_mode")
+        goal = get("goal_position")
+        raw_goal = direction * (goal - offset)
+        if self._profile_override is not None:
+            profile_velocity, profile_acceleration = self._profile_override
+        else:
+            profile_velocity = get("profile_velocity") * VELOCITY_UNIT
+            profile_acceleration = get("profile_acceleration") * ACCEL_UNIT
+        if mode == MODE_CURRENT and table.has("goal_current"):
+            effort = get("goal_current") / max(get("current_limit"), 1)
+        else:
+            effort = get("goal_pwm") / max(get("pwm_limit"), 1)
+        default_gain = float(table.field("position_p_gain").initial)
+        torque = get("torque_enable") != 0
+        command = Command(
+            torque=torque,
+            mode=mode,
+            goal_position=raw_goal,
+            goal_velocity=direction * get("goal_velocity") * VELOCITY_UNIT,
+            effort=direction * effort,
+            profile_velocity=profile_velocity,
+            profile_acceleration=profile_acceleration,
+            speed_cap=min(get("velocity_limit") * VELOCITY_UNIT, self.model.max_speed_ticks),
+            time_constant=self.model.position_time_constant_s
+            * default_gain
+            / max(get("position_p_gain"), 1),
+        )
+        shutdown = get("shutdown")
+        error = get("hardware_error_status")
+        overload = None
+        if shutdown & OVERLOAD_BIT and not error & OVERLOAD_BIT and torque:
+            overload = self.model.overload_time_s
+        temperature = None
+        if shutdown & OVERHEATING_BIT and not error & OVERHEATING_BIT:
+            temperature = float(get("temperature_limit"))
+        return _Settings(
+            direction=direction,
+            offset=offset,
+            command=command,
+            limits=Limits(overload, temperature),
+            goal=goal,
+            pwm_limit=get("pwm_limit"),
+            moving_threshold=get("moving_threshold") * VELOCITY_UNIT,
+            profile_type=self._profile_type(profile_velocity, profile_acceleration, raw_goal),
+            line_rate=self.model.baud_rates.get(get("baud_rate"), 0),
+            protocol_type=get("protocol_type"),
+        )
+
+    def _goal_fast_path(self) -> bool:
+        """A new Goal Position alone (the every-frame write): patch the snapshot in place."""
+        cached = self._cache
+        if (
+            cached is None
+            or self._cache_version != self.table.version - 1  # only this write since
+            or self._profile_override is not None
+            or self.table.get("drive_mode") & DRIVE_MODE_TIME_BASED
+        ):
+            return False
+        goal = self.table.get("goal_position")
+        raw_goal = cached.direction * (goal - cached.offset)
+        command = replace(cached.command, goal_position=raw_goal)
+        profile = self._profile_type(
+            command.profile_velocity, command.profile_acceleration, raw_goal
+        )
+        self._cache = replace(cached, command=command, goal=goal, profile_type=profile)
+        self._cache_version = self.table.version
+        return True
 
     def _to_register(self, raw: float) -> float:
-        return self._direction() * raw + self.table.get("homing_offset")
+        settings = self._settings()
+        return settings.direction * raw + settings.offset
 
     def _to_raw(self, register: float) -> float:
-        return self._direction() * (register - self.table.get("homing_offset"))
-
-    def _time_constant(self) -> float:
-        default = self.table.field("position_p_gain").initial
-        gain = max(self.table.get("position_p_gain"), 1)
-        return self.model.position_time_constant_s * float(default) / gain
+        settings = self._settings()
+        return settings.direction * (register - settings.offset)
 
     def _plan_profile(self) -> None:
         """Time-based profile (Drive Mode bit 2): derive velocity and acceleration per move."""
         self._profile_override = None
+        self._invalidate()
         if not self.table.get("drive_mode") & DRIVE_MODE_TIME_BASED:
             return
         total = self.table.get("profile_velocity") / 1000.0
@@ -325,88 +405,77 @@ class SimServo(Device):
         cruise = distance / (total - accel_time) if total > accel_time else 0.0
         acceleration = cruise / accel_time if accel_time > 0 else 0.0
         self._profile_override = (cruise, acceleration)
+        self._invalidate()
 
-    def _command(self) -> Command:
-        table = self.table
-        mode = table.get("operating_mode")
-        vmax = self.model.max_speed_ticks
-        cap = min(table.get("velocity_limit") * VELOCITY_UNIT, vmax)
-        if self._profile_override is not None:
-            profile_velocity, profile_acceleration = self._profile_override
-        else:
-            profile_velocity = table.get("profile_velocity") * VELOCITY_UNIT
-            profile_acceleration = table.get("profile_acceleration") * ACCEL_UNIT
-        if mode == MODE_CURRENT and table.has("goal_current"):
-            effort = table.get("goal_current") / max(table.get("current_limit"), 1)
-        else:
-            effort = table.get("goal_pwm") / max(table.get("pwm_limit"), 1)
-        return Command(
-            torque=table.get("torque_enable") != 0,
-            mode=mode,
-            goal_position=self._to_raw(table.get("goal_position")),
-            goal_velocity=self._direction() * table.get("goal_velocity") * VELOCITY_UNIT,
-            effort=self._direction() * effort,
-            profile_velocity=profile_velocity,
-            profile_acceleration=profile_acceleration,
-            speed_cap=cap,
-            time_constant=self._time_constant(),
-        )
+    def _profile_type(self, velocity: float, acceleration: float, raw_goal: float) -> int:
+        """Moving Status(123) bits 4-5: trapezoid 0x30, triangle 0x20, rectangle 0x10, step 0."""
+        if velocity == 0:
+            return 0x00
+        if acceleration == 0:
+            return 0x10
+        distance = abs(raw_goal - self.motor.traj_position)
+        return 0x30 if distance >= velocity * velocity / acceleration else 0x20
 
     def _publish_goal(self) -> None:
         """Goal Position = present position (at power-up and after a reboot)."""
         self.table.set("goal_position", round(self._to_register(self.motor.position)))
+        self._invalidate()
 
     def _publish(self) -> None:
         table = self.table
+        put = table.put
+        f = self._fields
         motor = self.motor
-        direction = self._direction()
-        torque = table.get("torque_enable") != 0
+        settings = self._settings()
+        direction = settings.direction
+        offset = settings.offset
+        torque = settings.command.torque
         velocity = direction * motor.velocity
-        table.set("present_position", round(self._to_register(motor.position)))
-        table.set("present_velocity", round(velocity / VELOCITY_UNIT))
-        table.set("position_trajectory", round(self._to_register(motor.traj_position)))
-        table.set("velocity_trajectory", round(direction * motor.traj_velocity / VELOCITY_UNIT))
+        present = direction * motor.position + offset
+        put(f["present_position"], round(present))
+        put(f["present_velocity"], round(velocity / VELOCITY_UNIT))
+        put(f["position_trajectory"], round(direction * motor.traj_position + offset))
+        put(f["velocity_trajectory"], round(direction * motor.traj_velocity / VELOCITY_UNIT))
         effort = direction * motor.effort if torque else 0.0
-        table.set("present_pwm", round(effort * table.get("pwm_limit")))
+        put(f["present_pwm"], round(effort * settings.pwm_limit))
         load = direction * motor.load if torque else 0.0
-        if self.model.load_register == "present_load":
-            table.set("present_load", round(load * 1000))
-        else:
-            unit = self.model.current_unit_ma or 1.0
-            table.set("present_current", round(load * self.model.stall_current_a * 1000 / unit))
-        table.set("present_temperature", max(0, min(255, round(motor.temperature))))
-        table.set("present_input_voltage", round(self.model.nominal_voltage_v * 10))
-        table.set("realtime_tick", int((self._last - self._boot) * 1000) % 32768)
-        threshold = table.get("moving_threshold") * VELOCITY_UNIT
-        goal = table.get("goal_position")
-        mode = table.get("operating_mode")
+        put(f[self.model.load_register], round(load * self._load_scale))
+        put(f["present_temperature"], max(0, min(255, round(motor.temperature))))
+        put(f["present_input_voltage"], round(self.model.nominal_voltage_v * 10))
+        put(f["realtime_tick"], int((self._last - self._boot) * 1000) % 32768)
+        mode = settings.command.mode
         profile_busy = torque and (
-            motor.traj_position != self._to_raw(goal) or motor.traj_velocity != 0.0
+            motor.traj_position != settings.command.goal_position or motor.traj_velocity != 0.0
         )
-        moving = abs(velocity) > threshold or (mode in POSITION_MODES and profile_busy)
-        table.set("moving", 1 if moving else 0)
+        moving = abs(velocity) > settings.moving_threshold or (
+            mode in POSITION_MODES and profile_busy
+        )
+        put(f["moving"], 1 if moving else 0)
         status = 0
         if mode in POSITION_MODES and torque:
-            if abs(self._to_register(motor.position) - goal) <= IN_POSITION_TICKS:
+            if abs(present - settings.goal) <= IN_POSITION_TICKS:
                 status |= 0x01
             if profile_busy:
                 status |= 0x02
             if abs(motor.traj_position - motor.position) > FOLLOWING_ERROR_TICKS:
                 status |= 0x08
-            status |= self._profile_type()
-        elif mode == MODE_VELOCITY and torque and motor.traj_velocity != velocity * direction:
+            status |= settings.profile_type
+        elif mode == MODE_VELOCITY and torque and motor.traj_velocity != motor.velocity:
             status |= 0x02
-        table.set("moving_status", status)
+        put(f["moving_status"], status)
 
-    def _profile_type(self) -> int:
-        """Moving Status(123) bits 4-5: trapezoid 0x30, triangle 0x20, rectangle 0x10, step 0."""
-        velocity = self.table.get("profile_velocity")
-        acceleration = self.table.get("profile_acceleration")
-        if velocity == 0:
-            return 0x00
-        if acceleration == 0:
-            return 0x10
-        v = velocity * VELOCITY_UNIT
-        a = acceleration * ACCEL_UNIT
-        distance = abs(self._to_raw(self.table.get("goal_position")) - self.motor.traj_position)
-        return 0x30 if distance >= v * v / a else 0x20
+
+@dataclass(frozen=True)
+class _Settings:
+    """A snapshot of the registers the physics needs, in physical units."""
+
+    direction: float
+    offset: int
+    command: Command
+    limits: Limits
+    goal: int
+    pwm_limit: int
+    moving_threshold: float
+    profile_type: int
+    line_rate: int  # bits/s of Baud Rate(8)
+    protocol_type: int

@@ -14,7 +14,7 @@ import dynamixel_sdk as sdk
 import pytest
 import serial
 
-from sim import SimBus, SimServo
+from sim import PtyServer, SimBus, SimServo
 from sim.faults import FaultConfig, ServoFaults
 from sim.serial_port import SimSerial, register_bus, register_url_handler, unregister_bus
 
@@ -105,6 +105,32 @@ def test_cli_bad_input_is_one_line_and_exit_2(args: list[str], message: str) -> 
     assert result.returncode == 2
     assert message in result.stderr
     assert "Traceback" not in result.stderr
+
+
+def test_python_m_sim_serves_without_the_controller() -> None:
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "sim", "--servos", "5:XM430", "--wire-timing"],
+        stdout=subprocess.PIPE,
+        text=True,
+        cwd=ROOT,
+    )
+    assert proc.stdout is not None
+    path = proc.stdout.readline().strip()
+    port = sdk.PortHandler(path)
+    assert port.openPort()
+    assert sdk.PacketHandler(2.0).ping(port, 5)[:2] == (1020, sdk.COMM_SUCCESS)
+    port.closePort()
+    stats = stop_cli(proc)
+    assert stats["wire_timing"] is True and stats["instructions"] == {"ping": 1}
+
+
+def test_in_process_server_restores_the_switch_interval() -> None:
+    before = sys.getswitchinterval()
+    server = PtyServer([SimServo(1, "XL430")])
+    server.start()
+    assert sys.getswitchinterval() <= min(before, 0.0005)
+    server.stop()
+    assert sys.getswitchinterval() == before
 
 
 # -- in-process transport ---------------------------------------------------------------

@@ -1,0 +1,127 @@
+"""The simulator's command line: ``python -m sim`` and ``talkinghead sim`` share it.
+
+``add_arguments(parser)`` declares the options, ``run(args)`` serves until SIGINT or
+SIGTERM (or ``--duration``, or an unplug fault): it prints the pty device path as its first
+stdout line (flushed) and the statistics as one JSON line at the end. Bad input raises
+``ValueError`` with a message naming the input and the fix.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import signal
+import sys
+import threading
+import time
+from collections.abc import Sequence
+from types import FrameType
+
+from sim.faults import parse_fault_specs
+from sim.head import setup_from_servo_list
+from sim.pty_server import PtyServer
+
+DESCRIPTION = (
+    "Serve simulated Dynamixel servos (real Protocol 2.0, real control tables, motor "
+    "dynamics) on a pty. Prints the device path first, then serves until SIGINT/SIGTERM and "
+    "prints statistics as JSON. With no --head and no --servos it serves the default head."
+)
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """Declare the simulator's options on ``p``."""
+    p.add_argument(
+        "--pty", action="store_true", help="serve on a pty (the only transport; the default)"
+    )
+    source = p.add_mutually_exclusive_group()
+    source.add_argument("--head", help="head file (TOML) whose servos to serve")
+    source.add_argument("--servos", help="servos without a head file, e.g. 1:XL430,2:XM430,3:XL330")
+    p.add_argument(
+        "--wire-timing",
+        action="store_true",
+        default=None,
+        help="delay replies as the real bus would (10 bits a byte + return delay)",
+    )
+    p.add_argument(
+        "--baudrate",
+        type=int,
+        help="bus baud rate for --servos (default 1000000; a head file gives its own)",
+    )
+    p.add_argument(
+        "--fault",
+        action="append",
+        default=[],
+        metavar="[ID:]KIND=VALUE",
+        help="inject a fault (repeatable): drop=0.1, corrupt=0.05, jitter=2ms, unplug=30s, "
+        "ID:stop-after=N, ID:stall=SECONDS, ID:overheat=SECONDS, ID:obstacle=TICKS",
+    )
+    p.add_argument("--seed", type=int, help="random seed for the faults (default 0)")
+    p.add_argument("--duration", type=float, help="stop after this many seconds instead of waiting")
+
+
+def build_server(args: argparse.Namespace) -> PtyServer:
+    """The server the parsed options describe (ValueError for bad input)."""
+    faults = parse_fault_specs(args.fault)
+    if args.duration is not None and not args.duration > 0:
+        raise ValueError(f"--duration {args.duration}: give a positive number of seconds")
+    if args.servos is not None:
+        setup = setup_from_servo_list(
+            args.servos, baudrate=args.baudrate or 1_000_000, faults=faults
+        )
+        return PtyServer(
+            setup.build_servos(),
+            wire_timing=bool(args.wire_timing),
+            baudrate=setup.baudrate,
+            faults=setup.faults,
+            seed=args.seed or 0,
+            client_in_process=False,
+        )
+    if args.baudrate is not None:
+        raise ValueError("--baudrate goes with --servos; a head file sets [bus] baudrate")
+    return PtyServer.from_head(
+        args.head,
+        wire_timing=args.wire_timing,
+        faults=faults,
+        seed=args.seed,
+        client_in_process=False,
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    """Serve until a signal, the duration, or an unplug fault; print the stats."""
+    server = build_server(args)
+    done = threading.Event()
+
+    def _stop(signum: int, frame: FrameType | None) -> None:
+        done.set()
+
+    old = {s: signal.signal(s, _stop) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        path = server.start()
+        print(path, flush=True)
+        end = None if args.duration is None else time.monotonic() + args.duration
+        while not done.is_set() and server.running:  # not running: unplugged (or failed)
+            if end is not None and time.monotonic() >= end:
+                break
+            done.wait(0.05)
+    finally:
+        stats = server.stop()
+        for s, handler in old.items():
+            signal.signal(s, handler)
+    print(json.dumps(stats, sort_keys=True), flush=True)
+    if stats.get("server_error"):
+        print(f"sim: error: {stats['server_error']}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m sim``: the same as ``talkinghead sim``."""
+    parser = argparse.ArgumentParser(prog="python -m sim", description=DESCRIPTION)
+    add_arguments(parser)
+    args = parser.parse_args(argv)
+    try:
+        return run(args)
+    except ValueError as exc:
+        print(f"sim: error: {exc}", file=sys.stderr)
+        return 2
