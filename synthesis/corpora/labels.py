@@ -16,32 +16,12 @@ from pathlib import Path
 
 from synthesis import inventory
 from synthesis.corpora.base import contiguous_phones
+from synthesis.frontend.base import FrontendError
+from synthesis.frontend.labels import read_raw_labels
 from synthesis.inventory.arpabet import TIMIT_CLOSURES, arpabet_to_ipa, is_arpabet
-from synthesis.textgrid import read_phones_textgrid
-from synthesis.types import PAUSE, PAUSE_ALIASES, Phone
+from synthesis.types import PAUSE_ALIASES, Phone
 
 ALPHABETS: tuple[str, ...] = ("auto", "ipa", "arpabet")
-
-
-def _raw_lines(path: Path) -> list[tuple[float, float, str]]:
-    try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ValueError(f"label file {path} cannot be read as UTF-8 text: {exc}") from None
-    out = []
-    for lineno, line in enumerate(text.splitlines(), start=1):
-        fields = line.split()
-        if not fields or fields[0].startswith("#"):  # comment lines; TIMIT's h# is a label
-            continue
-        try:
-            if len(fields) != 3:
-                raise ValueError
-            out.append((float(fields[0]), float(fields[1]), fields[2]))
-        except ValueError:
-            raise ValueError(
-                f"label file {path}, line {lineno}: expected 'start end phone', got {line!r}"
-            ) from None
-    return out
 
 
 def choose_alphabet(labels: Sequence[str]) -> str:
@@ -92,17 +72,8 @@ def labelled_phones(
 
 def read_labels(path: str | Path, alphabet: str = "auto") -> tuple[Phone, ...]:
     """Phones of a ``start end label`` file or a TextGrid's phone tier."""
-    p = Path(path)
-    if not p.is_file():
-        raise ValueError(f"label file {p} does not exist")
-    if p.suffix.lower() == ".textgrid":
-        raw = read_phones_textgrid(p)
-    else:
-        raw = []
-        for lineno, (start, end, label) in enumerate(_raw_lines(p), start=1):
-            try:
-                symbol = PAUSE if label.lower() in PAUSE_ALIASES else label
-                raw.append(Phone(symbol, start, end))
-            except ValueError as exc:
-                raise ValueError(f"label file {p}, label {lineno}: {exc}") from None
-    return labelled_phones(raw, f"label file {p}", alphabet)
+    try:
+        raw = read_raw_labels(path)
+    except FrontendError as exc:
+        raise ValueError(str(exc)) from None
+    return labelled_phones(raw, f"label file {path}", alphabet)

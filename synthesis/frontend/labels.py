@@ -30,10 +30,13 @@ def _parse_lines(path: Path) -> list[Phone]:
         raise FrontendError(f"label file {path} is not UTF-8 text; save it as UTF-8") from None
     phones: list[Phone] = []
     for lineno, raw in enumerate(text.splitlines(), start=1):
-        line = raw.split("#", 1)[0].strip()
-        if not line:
+        fields = raw.split()
+        # A comment is a field that starts with '#' where no label can stand: first on the
+        # line, or after the three fields. TIMIT's 'h#' label survives.
+        if not fields or fields[0].startswith("#"):
             continue
-        fields = line.split()
+        if len(fields) > 3 and fields[3].startswith("#"):
+            fields = fields[:3]
         where = f"label file {path}, line {lineno}"
         if len(fields) != 3:
             raise FrontendError(f"{where}: expected 'start end phone', got {raw.strip()!r}")
@@ -54,6 +57,24 @@ def _parse_lines(path: Path) -> list[Phone]:
     if not phones:
         raise FrontendError(f"label file {path} has no labels; expected 'start end phone' lines")
     return phones
+
+
+def read_raw_labels(path: str | Path) -> list[Phone]:
+    """The labels of a label file or TextGrid as written: symbols not yet checked against the
+    inventory (pause spellings become :data:`PAUSE`), times validated per label but not yet
+    for order or gaps. Corpus loaders use it to map another alphabet (ARPAbet) first."""
+    p = Path(path)
+    if not p.is_file():
+        raise FrontendError(f"label file {p} does not exist")
+    if p.suffix.lower() != ".textgrid":
+        return _parse_lines(p)
+    try:
+        raw = read_phones_textgrid(p)
+    except ValueError as exc:
+        raise FrontendError(str(exc)) from None
+    if not raw:
+        raise FrontendError(f"TextGrid {p} has an empty phone tier")
+    return raw
 
 
 def _check_order(phones: Sequence[Phone], path: Path) -> list[Phone]:
@@ -85,18 +106,7 @@ def _check_order(phones: Sequence[Phone], path: Path) -> list[Phone]:
 def read_label_file(path: str | Path) -> list[Phone]:
     """Read a label file or TextGrid into phones covering ``[0, last end]``, symbols canonical."""
     p = Path(path)
-    if not p.is_file():
-        raise FrontendError(f"label file {p} does not exist")
-    if p.suffix.lower() == ".textgrid":
-        try:
-            raw = read_phones_textgrid(p)
-        except ValueError as exc:
-            raise FrontendError(str(exc)) from None
-        if not raw:
-            raise FrontendError(f"TextGrid {p} has an empty phone tier")
-    else:
-        raw = _parse_lines(p)
-    return canonical_phones(_check_order(raw, p), source=f"label file {p}")
+    return canonical_phones(_check_order(read_raw_labels(p), p), source=f"label file {p}")
 
 
 def write_label_file(phones: Sequence[Phone], path: str | Path) -> None:

@@ -102,3 +102,11 @@ def test_labels_longer_than_the_audio_are_refused(tmp_path: Path) -> None:
     write_label_file(PHONES, tmp_path / "x.lab")
     with pytest.raises(FrontendError, match="do not belong"):
         get_backend("labels").utterance(str(tmp_path / "x.lab"))
+
+
+def test_raw_labels_keep_timit_h_sharp(tmp_path: Path) -> None:
+    from synthesis.frontend.labels import read_raw_labels
+
+    path = tmp_path / "x.lab"
+    path.write_text("0 0.1 h#  # TIMIT's silence label, then a comment\n0.1 0.2 dh\n")
+    assert [p.symbol for p in read_raw_labels(path)] == ["h#", "dh"]
