@@ -89,6 +89,7 @@ class SimBus:
     def add(self, servo: SimServo) -> None:
         """Put a servo on the bus (its clock becomes the bus clock)."""
         servo.clock = self.clock
+        servo.lock = self.lock
         servo.bus_baudrate = self.line_baudrate
         if servo.id in self.faults.servos:
             servo.set_faults(self.faults.servos[servo.id])

@@ -127,7 +127,7 @@ class PtyServer:
 
     @property
     def servos(self) -> dict[int, SimServo]:
-        """The simulated servos by ID (lock ``server.bus.lock`` to inspect while serving)."""
+        """The simulated servos by ID (their inspection methods take the bus lock)."""
         return self.bus.servos
 
     @property

@@ -20,6 +20,7 @@ Positions: the dynamics run in raw encoder ticks; the registers report
 
 from __future__ import annotations
 
+import threading
 from collections import Counter
 from dataclasses import dataclass, replace
 
@@ -73,6 +74,9 @@ class SimServo(Device):
             raise ValueError(f"servo ID must be 0..252, got {dxl_id}")
         self.name = name or f"servo{dxl_id}"
         self.clock: Clock = clock or RealClock()
+        # Inspection from another thread (tests, stats) takes this; a bus replaces it with
+        # its own lock, which its transport holds while the dispatcher runs the hooks.
+        self.lock: threading.RLock = threading.RLock()
         self.bus_baudrate = baudrate
         self.faults = ServoFaults()
         self.table.set("id", dxl_id)
@@ -109,26 +113,30 @@ class SimServo(Device):
     @property
     def position(self) -> float:
         """The horn's position in register units (ticks, homing offset applied)."""
-        self.advance()
-        return self._to_register(self.motor.position)
+        with self.lock:
+            self.advance()
+            return self._to_register(self.motor.position)
 
     @property
     def velocity(self) -> float:
         """The horn's velocity in ticks/s, in the register frame."""
-        self.advance()
-        return self._settings().direction * self.motor.velocity
+        with self.lock:
+            self.advance()
+            return self._settings().direction * self.motor.velocity
 
     @property
     def temperature(self) -> float:
         """Motor temperature in degC."""
-        self.advance()
-        return self.motor.temperature
+        with self.lock:
+            self.advance()
+            return self.motor.temperature
 
     @property
     def torque_enabled(self) -> bool:
         """Torque Enable(64)."""
-        self.advance()
-        return self.table.get("torque_enable") != 0
+        with self.lock:
+            self.advance()
+            return self.table.get("torque_enable") != 0
 
     @property
     def dead(self) -> bool:
@@ -138,11 +146,16 @@ class SimServo(Device):
 
     def read_field(self, name: str) -> int:
         """A register's value as a client would read it now."""
-        self.refresh()
-        return self.table.get(name)
+        with self.lock:
+            self.refresh()
+            return self.table.get(name)
 
     def write_field(self, name: str, value: int) -> int:
         """Write a register through the same checks as a bus WRITE; returns the error."""
+        with self.lock:
+            return self._write_field(name, value)
+
+    def _write_field(self, name: str, value: int) -> int:
         self.advance()
         f = self.table.field(name)
         data = proto.le_bytes(value, f.size)
