@@ -341,8 +341,6 @@ def say(opts: SayOptions, clock: Callable[[], float] = time.monotonic) -> SayRes
                 ended = ended if ended != "finished" else "video_failed"
     finally:
         tmpdir.cleanup()
-    if error is not None and isinstance(error, BusDisconnected):
-        log.error("bus: %s", error)
     first = recording.first_frame_clock if recording else None
     report = build_report(
         timeline=timeline,

@@ -146,19 +146,27 @@ def test_unplugged_bus_cli_exits_cleanly_with_report(
     assert data["exit"]["ended"] == "bus_fault" and data["frames"]["sent"] > 0
 
 
-def test_scan_lists_the_heads_servos(served: Callable[[Path | None], str]) -> None:
-    port = served(None)
+def test_scan_lists_the_heads_servos_across_baud_rates(
+    served: Callable[[Path | None], str], head_file: Callable[..., Path]
+) -> None:
+    # The simulated servos answer only at their own line rate, as real ones do.
+    port = served(head_file(replace={"baudrate = 1000000": "baudrate = 57600"}))
     proc = subprocess.run(
-        [*CLI, "scan", "--port", port, "--baud", "1000000", "--json"],
-        capture_output=True,
-        text=True,
-        timeout=60,
+        [*CLI, "scan", "--port", port, "--json"], capture_output=True, text=True, timeout=120
     )
     assert proc.returncode == 0, proc.stderr
     found = json.loads(proc.stdout)
     head = load_head()
     assert [(f["id"], f["model"]) for f in found] == [(s.id, s.model) for s in head.servos]
-    assert all(f["baudrate"] == 1000000 and f["firmware"] >= 0 for f in found)
+    assert {f["baudrate"] for f in found} == {57600}
+    assert all(f["firmware"] >= 0 for f in found)
+    text = subprocess.run(
+        [*CLI, "scan", "--port", port, "--baud", "1000000"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert text.returncode == 1 and "0 servo(s) found" in text.stdout
 
 
 def test_torque_on_then_off(served: Callable[[Path | None], str]) -> None:
