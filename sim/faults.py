@@ -133,18 +133,32 @@ class FaultConfig:
 
     bus: BusFaults = field(default_factory=BusFaults)
     servos: Mapping[int, ServoFaults] = field(default_factory=dict)
+    # The settings written out explicitly, as (servo ID or None for the bus, key): what
+    # merged() lays over another config. Empty = every non-default setting counts.
+    given: frozenset[tuple[int | None, str]] = frozenset()
 
     def for_servo(self, dxl_id: int) -> ServoFaults:
         """The faults of servo ``dxl_id`` (none configured = no faults)."""
         return self.servos.get(dxl_id, ServoFaults())
 
     def merged(self, other: FaultConfig) -> FaultConfig:
-        """This config with ``other``'s non-default settings laid over it."""
-        bus = _overlay(self.bus, other.bus)
+        """This config with ``other``'s settings laid over it, key by key.
+
+        A setting of ``other`` counts if it was given explicitly (``--fault drop=0``
+        turns a head file's drop off), or, for a config built in code, if it is not
+        the default.
+        """
+        bus = _overlay(self.bus, other.bus, other._keys(None))
         servos = dict(self.servos)
         for dxl_id, faults in other.servos.items():
-            servos[dxl_id] = _overlay(servos.get(dxl_id, ServoFaults()), faults)
-        return FaultConfig(bus, servos)
+            base = servos.get(dxl_id, ServoFaults())
+            servos[dxl_id] = _overlay(base, faults, other._keys(dxl_id))
+        return FaultConfig(bus, servos, self.given | other.given)
+
+    def _keys(self, target: int | None) -> frozenset[str] | None:
+        if not self.given:
+            return None
+        return frozenset(key for where, key in self.given if where == target)
 
     @property
     def active(self) -> bool:
@@ -152,12 +166,14 @@ class FaultConfig:
         return self.bus != BusFaults() or any(f != ServoFaults() for f in self.servos.values())
 
 
-def _overlay(base: _F, top: _F) -> _F:
+def _overlay(base: _F, top: _F, keys: frozenset[str] | None) -> _F:
     default = type(top)()
     changes = {
         f.name: getattr(top, f.name)
         for f in fields(top)
-        if getattr(top, f.name) != getattr(default, f.name)
+        if (
+            f.name in keys if keys is not None else getattr(top, f.name) != getattr(default, f.name)
+        )
     }
     return replace(base, **changes)
 
@@ -203,9 +219,12 @@ def parse_fault_specs(specs: Sequence[str]) -> FaultConfig:
             if key not in BUS_KEYS:
                 raise ValueError(f"bad fault {spec!r}: {kind} needs a servo, as ID:{assignment}")
             bus[key] = number
+    given: set[tuple[int | None, str]] = {(None, key) for key in bus}
+    given.update((dxl_id, key) for dxl_id, kw in servos.items() for key in kw)
     return FaultConfig(
         BusFaults(**bus),
         {i: ServoFaults(**kw) for i, kw in servos.items()},  # type: ignore[arg-type]
+        frozenset(given),
     )
 
 

@@ -33,9 +33,10 @@ import termios
 import threading
 import time
 import tty
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
 from pathlib import Path
 from types import TracebackType
+from typing import Any
 
 from sim.bus import SimBus
 from sim.clock import RealClock
@@ -100,14 +101,15 @@ class PtyServer:
     @classmethod
     def from_head(
         cls,
-        head: str | Path | None = None,
+        head: str | Path | Mapping[str, Any] | None = None,
         *,
         wire_timing: bool | None = None,
         faults: FaultConfig | None = None,
         seed: int | None = None,
         client_in_process: bool = True,
     ) -> PtyServer:
-        """A server for the servos of a head file (None = the default head).
+        """A server for the servos of a head file (a path, its parsed TOML, or None for the
+        default head).
 
         ``wire_timing``, ``faults`` and ``seed`` override the head's ``[sim]`` table
         (faults are laid over the head's, key by key).

@@ -45,6 +45,10 @@ def test_merge_lays_cli_over_the_head() -> None:
     assert merged.bus == BusFaults(drop=0.05, jitter_ms=1.0)
     assert merged.servos[1] == ServoFaults(obstacle=2100.0, stall_at=2.0)
     assert merged.active and not FaultConfig().active
+    # an explicit default value on the command line overrides the head file
+    assert head.merged(parse_fault_specs(["drop=0"])).bus.drop == 0.0
+    # a config built in code lays only its non-default settings over
+    assert head.merged(FaultConfig(BusFaults(jitter_ms=0.0))).bus.jitter_ms == 1.0
 
 
 def test_default_head_is_the_six_servo_mouth() -> None:

@@ -17,7 +17,7 @@ import pytest
 import serial
 
 from firmware_proto import protocol as p
-from sim import BusFaults, FaultConfig, PtyServer, ServoFaults, SimServo
+from sim import BusFaults, FaultConfig, PtyServer, ServoFaults, SimServo, parse_fault_specs
 from sim.servo import OVERLOAD_BIT
 
 VELOCITY_UNIT = 0.229 * 4096 / 60
@@ -262,3 +262,25 @@ def test_default_head_served_from_its_file() -> None:
         port.closePort()
     finally:
         server.stop()
+
+
+def test_from_head_takes_parsed_toml_and_overrides() -> None:
+    head = {
+        "bus": {"baudrate": 1_000_000},
+        "servos": [{"name": "jaw", "id": 7, "model": "XL330-M288-T", "neutral": 1900}],
+        "sim": {"faults": {"drop": 0.5}},
+    }
+    server = PtyServer.from_head(head, faults=parse_fault_specs(["drop=0"]), seed=1)
+    path = server.start()
+    try:
+        port = sdk.PortHandler(path)
+        assert port.openPort()
+        ph = sdk.PacketHandler(2.0)
+        assert ph.read4ByteTxRx(port, 7, ADDR_POSITION)[:2] == (1900, sdk.COMM_SUCCESS)
+        assert server.servos[7].position == 1900  # inspection while serving is locked
+        port.closePort()
+    finally:
+        stats = server.stop()
+    assert server.bus.faults.bus.drop == 0.0  # an explicit --fault drop=0 wins
+    assert stats["faults"]["drop"] == 0
+    assert stats["servos"]["7"]["name"] == "jaw"
