@@ -243,7 +243,9 @@ class DynamixelBus(Bus):
         call = partial(fn[size], self._port, sid, address)
         return int(self._transact(name, f"read {address}", call, alert_ok=alert_ok))
 
-    def write_register(self, name: str, register: tuple[int, int], value: int) -> None:
+    def write_register(
+        self, name: str, register: tuple[int, int], value: int, *, retries: int | None = None
+    ) -> None:
         """Write a register ``(address, size)`` of servo ``name`` and wait for its status."""
         address, size = register
         sid = self._id(name)
@@ -253,7 +255,7 @@ class DynamixelBus(Bus):
             result, error = fn[size](self._port, sid, address, int(value) & (2 ** (8 * size) - 1))
             return None, result, error
 
-        self._transact(name, f"write {address}", call)
+        self._transact(name, f"write {address}", call, retries=retries)
 
     # --- the Bus interface ----------------------------------------------------------------
 
@@ -424,7 +426,13 @@ class DynamixelBus(Bus):
     def set_torque(self, enabled: bool, names: Sequence[str] | None = None) -> None:
         for name in self.active if names is None else names:
             try:
-                self.write_register(name, ct.TORQUE_ENABLE, 1 if enabled else 0)
+                # Torque changes are rare and matter: more tries than a frame gets.
+                self.write_register(
+                    name,
+                    ct.TORQUE_ENABLE,
+                    1 if enabled else 0,
+                    retries=max(3, self.head.bus.retries),
+                )
             except ServoError as exc:
                 self._failed(exc)
 

@@ -168,11 +168,12 @@ class Player:
         return rec
 
     def move_to(
-        self, targets: NDArray[np.float64], max_time: float = 3.0, tolerance: float = 1.0
+        self, targets: NDArray[np.float64], max_time: float = 3.0, tolerance: float = 3.0
     ) -> bool:
         """Ramp every servo to ``targets`` (m,) ticks through the limiter (not recorded).
 
-        Returns True when all goals reached the targets within ``max_time`` seconds.
+        Returns True once every goal is at its target and every answering servo has
+        arrived within ``tolerance`` ticks, False if that takes over ``max_time`` seconds.
         """
         clamped = np.clip(targets, self.limiter.low, self.limiter.high)
         t0 = self.clock()
@@ -183,8 +184,14 @@ class Player:
             self.bus.write_goals(
                 {n: int(g) for n, g in zip(self.head.names, goals, strict=True) if n in active}
             )
-            if np.all(np.abs(goals - clamped) <= tolerance):
-                return True
+            if np.all(np.abs(goals - clamped) <= 1.0):
+                states = self.bus.read_states()
+                if all(
+                    abs(states[n].position - clamped[i]) <= tolerance
+                    for i, n in enumerate(self.head.names)
+                    if n in states
+                ):
+                    return True
             k += 1
             if k * self.period > max_time:
                 return False

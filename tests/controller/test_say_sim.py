@@ -68,6 +68,11 @@ def test_servos_follow_the_synthesized_jaw(tmp_path: Path) -> None:
     assert set(report["tracking"]["servos"]) == set(head.names)
     assert report["tracking"]["servos"]["jaw"]["rms"] < 60  # ticks, of a 512-tick range
     assert report["exit"] == {"ended": "finished", "action": "neutral"}
+    # on_exit = "neutral": the sim's servos end at neutral with torque still on
+    for servo in head.servos:
+        sim_servo = report["sim"]["servos"][str(servo.id)]
+        assert sim_servo["torque_enable"] == 1
+        assert abs(sim_servo["present_position"] - servo.neutral) <= 3
     assert report["bus"]["limits_written"] == list(head.names)  # fresh sim: all written
     # the sim saw the Min/Max Position Limit writes: its registers hold the calibrated range
     assert report["sim"]["instructions"]["write"] > 0
