@@ -21,19 +21,28 @@ from synthesis.types import Trajectory
 
 @dataclass(frozen=True)
 class Tracking:
-    """RMS and maximum absolute error; ``frames`` is how many frames entered them."""
+    """RMS and maximum absolute error; ``frames`` is how many frames entered them.
+
+    ``lag_s`` (servos only) is the residual lag: the shift of the measured series against
+    the intended one that correlates best, in whole frames. With the right ``lead_time``
+    it is 0; a positive value is lag the lead time has not cancelled.
+    """
 
     rms: float
     max: float
     frames: int
+    lag_s: float | None = None
 
     def as_dict(self) -> dict[str, float | int | None]:
         """JSON-ready, NaN as ``None``."""
-        return {
+        out: dict[str, float | int | None] = {
             "rms": None if np.isnan(self.rms) else self.rms,
             "max": None if np.isnan(self.max) else self.max,
             "frames": self.frames,
         }
+        if self.lag_s is not None:
+            out["lag_s"] = self.lag_s
+        return out
 
 
 def _tracking(err: NDArray[np.float64]) -> Tracking:
@@ -41,6 +50,29 @@ def _tracking(err: NDArray[np.float64]) -> Tracking:
     if e.size == 0:
         return Tracking(float("nan"), float("nan"), 0)
     return Tracking(float(np.sqrt(np.mean(e**2))), float(np.max(np.abs(e))), int(e.size))
+
+
+def residual_lag(
+    intended: NDArray[np.float64], measured: NDArray[np.float64], period: float, max_s: float = 0.2
+) -> float | None:
+    """Shift (s, whole frames) of ``measured`` (n,) behind ``intended`` (n,) that correlates best.
+
+    ``None`` when there is too little motion or data to tell.
+    """
+    ok = np.isfinite(measured)
+    if ok.sum() < 10 or np.std(intended[ok]) < 1.0:
+        return None
+    a, b = intended.copy(), fill_missing(measured[:, None])[:, 0]
+    best, best_r = 0, -np.inf
+    for shift in range(-int(max_s / period), int(max_s / period) + 1):
+        x = a[: a.size - shift] if shift >= 0 else a[-shift:]
+        y = b[shift:] if shift >= 0 else b[: b.size + shift]
+        if x.size < 10 or np.std(x) == 0 or np.std(y) == 0:
+            continue
+        r = float(np.corrcoef(x, y)[0, 1])
+        if r > best_r:
+            best, best_r = shift, r
+    return best * period
 
 
 def fill_missing(measured: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -90,7 +122,9 @@ def tracking_report(servo_map: ServoMap, rec: Recording) -> dict[str, dict[str, 
     measured = rec.array("measured")
     intended = rec.array("intended")
     for j, name in enumerate(rec.names):
-        per_servo[name] = _tracking(measured[:, j] - intended[:, j])
+        t = _tracking(measured[:, j] - intended[:, j])
+        lag = residual_lag(intended[:, j], measured[:, j], rec.period)
+        per_servo[name] = Tracking(t.rms, t.max, t.frames, lag)
     valid = np.isfinite(measured).any(axis=0)
     observable = servo_map.observable(valid)
     diff = measured_parameters(servo_map, rec) - rec.array("commanded")

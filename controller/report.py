@@ -10,8 +10,8 @@ Fields (all always present; ``null`` where not known):
 - ``goals_clamped``: totals by kind (``nonfinite``, ``range``, ``rate``, ``accel``,
   ``total``) and ``by_servo``;
 - ``faults``: counts by kind, ``events`` (the first ones, in order), ``lost_servos``;
-- ``tracking``: ``servos`` (ticks) and ``parameters`` (normalized units), each
-  ``{rms, max, frames}``;
+- ``tracking``: ``servos`` (ticks, with ``lag_s``, the lag the lead time left) and
+  ``parameters`` (normalized units), each ``{rms, max, frames}``;
 - ``audio_sink`` ``{kind, reason, device}``, ``time_to_first_motion_s``,
   ``jitter_ms`` ``{p50, p99, max}``;
 - ``timelines``: ``audio_s``, ``servo_s`` (last frame time), ``video_s``,

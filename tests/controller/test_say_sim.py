@@ -5,6 +5,7 @@ stands in for it, and the test checks the choice is reported)."""
 from __future__ import annotations
 
 import json
+import re
 import wave
 from collections.abc import Callable
 from pathlib import Path
@@ -146,3 +147,17 @@ def test_hardware_error_servo_is_reported_and_left_alone(
     measured = rec.array("measured")
     assert np.all(np.isfinite(measured[-5:, 1:]))  # the rest of the head kept going
     assert abs(rec.times[-1] - 3.0) <= 0.02
+
+
+def test_lead_time_cancels_the_servo_lag(head_file: Callable[..., Path]) -> None:
+    text = head_file().read_text(encoding="utf-8")
+    no_lead = head_file(
+        replace={m: "lead_time = 0.0" for m in re.findall(r"lead_time = [\d.]+", text)},
+        name="no-lead",
+    )
+    with_lead = say(SayOptions(text=SENTENCE)).report["tracking"]["servos"]["jaw"]
+    without = say(SayOptions(text=SENTENCE, head=no_lead)).report["tracking"]["servos"]["jaw"]
+    frame = load_head().bus.period
+    assert without["lag_s"] >= frame  # the servo lags its goals by a frame or more
+    assert abs(with_lead["lag_s"]) <= frame / 2  # the default head's lead time cancels it
+    assert with_lead["rms"] < without["rms"]
