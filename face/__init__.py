@@ -1,1 +1,59 @@
-"""The virtual head: meshes, MPEG-4 feature points, spline-curve animation, rendering, video."""
+"""The virtual head: meshes, MPEG-4 feature points, spline-curve animation, rendering, video.
+
+Public API (paper §3; see each module for details)::
+
+    from face import load_default_head, load_head, save_head, Animator, Renderer
+    head = load_default_head()              # procedural default head, built once per process
+    head = load_head("features.json", mesh="scan.ply", open_mouth=True)   # a user's head
+    anim = Animator(head)                   # precomputes zones, weights, the linear map
+    anim.deform(params)                     # (4,) in PARAMETERS order -> {mesh: (n_i, 3)}
+    anim.deform_feature_points({"8.2": (0, -0.005, 0)})   # the schema below the basis
+    r = Renderer(head, width=640, height=480, view="front")  # or "three_quarter"
+    r.render(params) -> (h, w, 3) uint8;  r.close()
+
+    from face.video import write_video, write_wav, probe
+    write_video(path, trajectories, audio_wav, fps=25, labels=None, width=640, height=480)
+    from face.contact_sheet import contact_sheet
+    contact_sheet(path, trajectory, phones)
+
+Modules: :mod:`face.model` (dataclasses), :mod:`face.default_head` (with :mod:`face.skin`,
+:mod:`face.parts`, :mod:`face.sdf`), :mod:`face.loader`, :mod:`face.splines`,
+:mod:`face.zones`, :mod:`face.weights`, :mod:`face.animator`, :mod:`face.render`,
+:mod:`face.video`, :mod:`face.contact_sheet`.
+
+``Renderer`` is imported lazily (it pulls in OpenGL); on a machine without a display set
+``PYOPENGL_PLATFORM=egl`` (the render module does when no ``DISPLAY`` is set).
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+from face.animator import Animator
+from face.default_head import load_default_head
+from face.loader import load_head, save_head
+from face.model import Curve, FeaturePoint, Head, JawRotation, MeshPart
+
+if TYPE_CHECKING:
+    from face.render import Renderer
+
+__all__ = [
+    "Animator",
+    "Curve",
+    "FeaturePoint",
+    "Head",
+    "JawRotation",
+    "MeshPart",
+    "Renderer",
+    "load_default_head",
+    "load_head",
+    "save_head",
+]
+
+
+def __getattr__(name: str) -> Any:
+    if name == "Renderer":
+        from face.render import Renderer
+
+        return Renderer
+    raise AttributeError(f"module 'face' has no attribute {name!r}")

@@ -1,0 +1,323 @@
+"""Rendering the head with pyrender: offscreen (EGL, also on Mesa's llvmpipe) or in a window.
+
+Each frame the deformed vertices and their normals are written into the meshes' existing
+vertex buffers (``glBufferSubData``); pyrender itself would not notice new positions (see
+NOTES.md). ``in_place=False`` rebuilds the mesh nodes every frame instead, the slow path the
+benchmark compares against.
+
+Set ``PYOPENGL_PLATFORM=egl`` before anything imports OpenGL on a machine without a display;
+this module sets it when the variable is unset and no display is present.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Mapping
+from types import TracebackType
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.sparse import csr_matrix
+
+if "PYOPENGL_PLATFORM" not in os.environ and not os.environ.get("DISPLAY"):
+    os.environ["PYOPENGL_PLATFORM"] = "egl"
+
+import pyrender
+from OpenGL import GL
+
+from face.animator import Animator
+from face.model import Framing, Head, MeshPart
+
+FloatArray = NDArray[np.float64]
+
+VIEWS: dict[str, tuple[float, float]] = {
+    "front": (0.0, 4.0),
+    "three_quarter": (38.0, 6.0),
+    "profile": (90.0, 3.0),
+}
+"""Camera azimuth and elevation in degrees by view name (azimuth toward the subject's left)."""
+
+BACKGROUND = (0.36, 0.40, 0.46)
+YFOV = math.radians(20.0)
+
+
+def vertex_normals_operator(n_vertices: int, faces: NDArray[np.int64]) -> csr_matrix:
+    """Sparse (n, m) incidence matrix: summing face normals onto their vertices."""
+    m = len(faces)
+    rows = faces.ravel()
+    cols = np.repeat(np.arange(m), 3)
+    return csr_matrix((np.ones(3 * m), (rows, cols)), shape=(n_vertices, m))
+
+
+def vertex_normals(
+    vertices: FloatArray, faces: NDArray[np.int64], incidence: csr_matrix
+) -> FloatArray:
+    """Area-weighted unit vertex normals (n, 3)."""
+    tri = vertices[faces]
+    fn = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    vn = np.asarray(incidence @ fn)
+    norm = np.linalg.norm(vn, axis=1, keepdims=True)
+    return np.asarray(vn / np.where(norm > 0, norm, 1.0))
+
+
+def _look_at(eye: FloatArray, target: FloatArray) -> FloatArray:
+    forward = target - eye
+    forward /= np.linalg.norm(forward)
+    right = np.cross(forward, [0.0, 1.0, 0.0])
+    right /= np.linalg.norm(right)
+    up = np.cross(right, forward)
+    pose = np.eye(4)
+    pose[:3, 0], pose[:3, 1], pose[:3, 2], pose[:3, 3] = right, up, -forward, eye
+    return pose
+
+
+def default_framing(head: Head) -> Framing:
+    """The head's framing, or one fitted to the bounding box of all its meshes."""
+    if head.framing is not None:
+        return head.framing
+    allv = np.concatenate([m.vertices for m in head.meshes.values()])
+    lo, hi = allv.min(axis=0), allv.max(axis=0)
+    centre = (lo + hi) / 2
+    return Framing(
+        target=(float(centre[0]), float(centre[1]), float(hi[2] - 0.3 * (hi[2] - lo[2]))),
+        height=float(1.15 * (hi[1] - lo[1])),
+    )
+
+
+def camera_pose(head: Head, view: str, framing: Framing | None = None) -> FloatArray:
+    """The (4, 4) camera pose for a named view, framing the head's face (or ``framing``)."""
+    if view not in VIEWS:
+        raise ValueError(f"unknown view {view!r}; choose one of {sorted(VIEWS)}")
+    framing = framing if framing is not None else default_framing(head)
+    az, el = (math.radians(a) for a in VIEWS[view])
+    dist = framing.height / 2 / math.tan(YFOV / 2)
+    target = np.asarray(framing.target)
+    eye = target + dist * np.array(
+        [math.sin(az) * math.cos(el), math.sin(el), math.cos(az) * math.cos(el)]
+    )
+    return _look_at(eye, target)
+
+
+def _material(part: MeshPart) -> pyrender.MetallicRoughnessMaterial:
+    m = part.material
+    return pyrender.MetallicRoughnessMaterial(
+        baseColorFactor=m.base_color,
+        metallicFactor=m.metallic,
+        roughnessFactor=m.roughness,
+        doubleSided=m.double_sided,
+    )
+
+
+class Renderer:
+    """Renders a head for parameter vectors, offscreen, at a fixed size and view.
+
+    ``render(params)`` returns an (height, width, 3) uint8 image. ``in_place`` (default) keeps
+    the meshes and rewrites their vertex buffers; ``False`` rebuilds the mesh nodes each
+    frame. Use as a context manager or call :meth:`close`.
+    """
+
+    def __init__(
+        self,
+        head: Head,
+        width: int = 640,
+        height: int = 480,
+        view: str = "front",
+        *,
+        animator: Animator | None = None,
+        in_place: bool = True,
+        background: tuple[float, float, float] = BACKGROUND,
+        framing: Framing | None = None,
+    ) -> None:
+        for name, value in (("width", width), ("height", height)):
+            if not isinstance(value, int) or not 16 <= value <= 8192:
+                raise ValueError(
+                    f"{name} must be an integer pixel count in [16, 8192], got {value!r}"
+                )
+        self.head = head
+        self.width, self.height, self.view = width, height, view
+        self.animator = animator if animator is not None else Animator(head)
+        self.in_place = in_place
+        self._scene = pyrender.Scene(bg_color=(*background, 1.0), ambient_light=(0.2, 0.19, 0.19))
+        pose = camera_pose(head, view, framing)
+        self._scene.add(
+            pyrender.PerspectiveCamera(yfov=YFOV, aspectRatio=width / height, znear=0.05, zfar=5.0),
+            pose=pose,
+        )
+        self._add_lights(pose)
+        self._incidence = {
+            n: vertex_normals_operator(m.n_vertices, m.faces) for n, m in head.meshes.items()
+        }
+        self._nodes: dict[str, pyrender.Node] = {}
+        self._interleaved: dict[str, NDArray[np.float32]] = {}
+        for name, part in head.meshes.items():
+            mesh = self._make_mesh(part, part.vertices)
+            self._nodes[name] = self._scene.add(mesh, name=name)
+            buf = np.zeros((part.n_vertices, 10), dtype=np.float32)
+            buf[:, 6:] = mesh.primitives[0].color_0
+            self._interleaved[name] = buf
+        self._current: dict[str, FloatArray] = {n: m.vertices for n, m in head.meshes.items()}
+        try:
+            self._renderer = pyrender.OffscreenRenderer(width, height)
+        except Exception as exc:  # the GL platform's own errors vary by backend
+            raise RuntimeError(
+                f"cannot open an offscreen OpenGL context ({type(exc).__name__}: {exc}); "
+                "on a machine "
+                "without a display set PYOPENGL_PLATFORM=egl and install Mesa's EGL"
+            ) from exc
+
+    def _add_lights(self, camera: FloatArray) -> None:
+        # Key light from the upper left, a softer fill from the right, a weak one from below the
+        # camera that lifts the shadow under the nose and shows the teeth inside the mouth.
+        eye = camera[:3, 3]
+        target = eye - camera[:3, 2]
+        right, up = camera[:3, 0], camera[:3, 1]
+        for offset, intensity in (((-0.6, 0.7), 2.3), ((0.8, 0.15), 0.8), ((0.0, -0.5), 0.45)):
+            source = eye + (offset[0] * right + offset[1] * up) * np.linalg.norm(eye - target)
+            self._scene.add(
+                pyrender.DirectionalLight(color=np.ones(3), intensity=intensity),
+                pose=_look_at(source, target),
+            )
+
+    def _make_mesh(self, part: MeshPart, vertices: FloatArray) -> pyrender.Mesh:
+        normals = vertex_normals(vertices, part.faces, self._incidence[part.name])
+        colors = (
+            part.colors
+            if part.colors is not None
+            else np.tile(part.material.base_color, (part.n_vertices, 1))
+        )
+        prim = pyrender.Primitive(
+            positions=vertices.astype(np.float32),
+            normals=normals.astype(np.float32),
+            color_0=np.asarray(colors, dtype=np.float32),
+            indices=part.faces.astype(np.uint32),
+            material=_material(part),
+        )
+        return pyrender.Mesh([prim], name=part.name)
+
+    def project(self, points: ArrayLike) -> FloatArray:
+        """Pixel coordinates (n, 2) as (column, row) of world points (n, 3) in the image."""
+        p = np.atleast_2d(np.asarray(points, dtype=np.float64))
+        cam_node = self._scene.main_camera_node
+        view = np.linalg.inv(self._scene.get_pose(cam_node))
+        proj = cam_node.camera.get_projection_matrix(self.width, self.height)
+        h = np.column_stack([p, np.ones(len(p))]) @ (proj @ view).T
+        ndc = h[:, :2] / h[:, 3:4]
+        return np.column_stack(
+            [(ndc[:, 0] + 1) / 2 * self.width, (1 - ndc[:, 1]) / 2 * self.height]
+        )
+
+    def render(self, params: ArrayLike) -> NDArray[np.uint8]:
+        """The image (height, width, 3) for a parameter vector (see :meth:`Animator.deform`)."""
+        return self.render_vertices(self.animator.deform(params))
+
+    def render_vertices(self, vertices: Mapping[str, FloatArray]) -> NDArray[np.uint8]:
+        """The image for explicit per-mesh vertices ``{name: (n_i, 3)}`` (others stay)."""
+        for name, v in vertices.items():
+            if name not in self._nodes:
+                raise ValueError(f"unknown mesh {name!r}; the head has {sorted(self._nodes)}")
+            if v is self._current[name]:
+                continue
+            part = self.head.meshes[name]
+            if np.shape(v) != (part.n_vertices, 3):
+                raise ValueError(
+                    f"mesh {name!r}: vertices must have shape ({part.n_vertices}, 3), "
+                    f"got {np.shape(v)}"
+                )
+            self._update(name, part, np.asarray(v, dtype=np.float64))
+            self._current[name] = v
+        color, _ = self._renderer.render(self._scene)
+        return np.ascontiguousarray(color[:, :, :3])
+
+    def _update(self, name: str, part: MeshPart, v: FloatArray) -> None:
+        if not self.in_place:
+            self._scene.remove_node(self._nodes[name])
+            self._nodes[name] = self._scene.add(self._make_mesh(part, v), name=name)
+            return
+        prim = self._nodes[name].mesh.primitives[0]
+        normals = vertex_normals(v, part.faces, self._incidence[name])
+        if prim._vaid is None:
+            # Not on the GPU yet: pyrender uploads whatever the primitive holds at first draw.
+            prim.positions = v.astype(np.float32)
+            prim.normals = normals.astype(np.float32)
+            return
+        buf = self._interleaved[name]
+        buf[:, 0:3] = v
+        buf[:, 3:6] = normals
+        self._renderer._platform.make_current()
+        GL.glBindBuffer(GL.GL_ARRAY_BUFFER, prim._buffers[0])
+        GL.glBufferSubData(GL.GL_ARRAY_BUFFER, 0, buf.nbytes, buf)
+        GL.glBindBuffer(GL.GL_ARRAY_BUFFER, 0)
+
+    def close(self) -> None:
+        """Release the OpenGL context (other renderers in the process keep working)."""
+        renderer = getattr(self, "_renderer", None)
+        if renderer is None:
+            return
+        self._renderer = None
+        platform = renderer._platform
+        platform.make_current()
+        renderer._renderer.delete()
+        display = getattr(platform, "_egl_display", None)
+        context = getattr(platform, "_egl_context", None)
+        if display is not None and context is not None:
+            # pyrender's own delete_context() also calls eglTerminate on the display, which
+            # every EGL context of the process shares: it would break the other renderers.
+            from OpenGL import EGL
+
+            EGL.eglMakeCurrent(display, EGL.EGL_NO_SURFACE, EGL.EGL_NO_SURFACE, EGL.EGL_NO_CONTEXT)
+            EGL.eglDestroyContext(display, context)
+            # Forget both, so pyrender's __del__ hooks find nothing left to terminate.
+            platform._egl_context = None
+            platform._egl_display = None
+        else:
+            platform.delete_context()
+
+    def __enter__(self) -> Renderer:
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        self.close()
+
+
+def show_in_window(head: Head, frames: Any, fps: float = 25.0, view: str = "front") -> None:
+    """Play parameter frames (an iterable of parameter vectors) in an interactive window.
+
+    Needs a display. The viewer draws in its own thread, so frames replace the mesh nodes
+    under the viewer's render lock rather than writing the buffers in place.
+    """
+    import time
+
+    if not os.environ.get("DISPLAY") and os.environ.get("PYOPENGL_PLATFORM") == "egl":
+        raise RuntimeError("no display: a window needs DISPLAY set (offscreen rendering does not)")
+    anim = Animator(head)
+    scene = pyrender.Scene(bg_color=(*BACKGROUND, 1.0), ambient_light=(0.28, 0.27, 0.27))
+    helper = Renderer.__new__(Renderer)
+    helper.head = head
+    helper._incidence = {
+        n: vertex_normals_operator(m.n_vertices, m.faces) for n, m in head.meshes.items()
+    }
+    nodes = {n: scene.add(helper._make_mesh(m, m.vertices), name=n) for n, m in head.meshes.items()}
+    scene.add(pyrender.PerspectiveCamera(yfov=YFOV), pose=camera_pose(head, view))
+    viewer = pyrender.Viewer(scene, run_in_thread=True, use_raymond_lighting=True)
+    for params in frames:
+        if not viewer.is_active:
+            break
+        verts = anim.deform(params)
+        viewer.render_lock.acquire()
+        try:
+            for name, v in verts.items():
+                if v is head.meshes[name].vertices:
+                    continue
+                scene.remove_node(nodes[name])
+                nodes[name] = scene.add(helper._make_mesh(head.meshes[name], v), name=name)
+        finally:
+            viewer.render_lock.release()
+        time.sleep(1.0 / fps)
+    viewer.close_external()

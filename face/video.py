@@ -1,0 +1,225 @@
+"""Video export: H.264 MP4 at 25 fps with the speech audio muxed in (imageio-ffmpeg).
+
+Frame k shows the head at t = k / fps on the audio's clock (audio start is t = 0). With audio
+the video has ``round(audio_seconds * fps)`` frames, so the two end within half a frame of
+each other. Several trajectories are rendered side by side in one frame, e.g. the commanded
+articulation next to the one measured back from the servos.
+"""
+
+from __future__ import annotations
+
+import logging
+import re
+import subprocess
+import wave
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import imageio_ffmpeg
+import numpy as np
+from numpy.typing import NDArray
+from PIL import Image, ImageDraw, ImageFont
+
+from face.model import Head
+from synthesis.types import Trajectory
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class VideoInfo:
+    """What :func:`write_video` wrote: frame count, rate, size, and the durations in seconds."""
+
+    path: Path
+    frames: int
+    fps: float
+    width: int
+    height: int
+    video_s: float
+    audio_s: float | None
+
+
+def write_wav(path: str | Path, audio: NDArray[np.floating], sample_rate: int) -> Path:
+    """Write mono float audio in [-1, 1] (n,) as 16-bit PCM WAV; returns the path."""
+    a = np.asarray(audio, dtype=np.float64)
+    if a.ndim != 1 or not np.all(np.isfinite(a)):
+        raise ValueError(f"audio must be finite samples of shape (n,), got shape {a.shape}")
+    if not isinstance(sample_rate, int) or sample_rate <= 0:
+        raise ValueError(f"sample_rate must be a positive integer, got {sample_rate!r}")
+    pcm = np.round(np.clip(a, -1.0, 1.0) * 32767).astype("<i2")
+    with wave.open(str(path), "wb") as w:
+        w.setnchannels(1)
+        w.setsampwidth(2)
+        w.setframerate(sample_rate)
+        w.writeframes(pcm.tobytes())
+    return Path(path)
+
+
+def audio_duration(path: str | Path) -> float:
+    """Length in seconds of an audio file (WAV read directly, anything else through ffmpeg)."""
+    p = Path(path)
+    if not p.is_file():
+        raise ValueError(f"audio file {p} does not exist")
+    try:
+        with wave.open(str(p), "rb") as w:
+            return w.getnframes() / float(w.getframerate())
+    except (wave.Error, EOFError):
+        secs = probe(p).get("audio_s")
+        if secs is None:
+            raise ValueError(f"audio file {p} has no audio stream ffmpeg can read") from None
+        return secs
+
+
+_TIME = re.compile(r"time=(\d+):(\d+):(\d+(?:\.\d+)?)")
+
+
+def _decoded_seconds(path: Path, stream: str) -> float | None:
+    cmd = [
+        imageio_ffmpeg.get_ffmpeg_exe(),
+        "-hide_banner",
+        "-nostdin",
+        "-i",
+        str(path),
+        "-map",
+        f"0:{stream}:0",
+        "-f",
+        "null",
+        "-",
+    ]
+    proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
+    found = _TIME.findall(proc.stderr)
+    if proc.returncode != 0 or not found:
+        return None
+    h, m, s = found[-1]
+    return int(h) * 3600 + int(m) * 60 + float(s)
+
+
+def probe(path: str | Path) -> dict[str, float | None]:
+    """Decoded durations of a media file's streams: ``video_s``, ``frames``, ``fps``, ``audio_s``.
+
+    Streams are decoded to a null sink with the ffmpeg binary of imageio-ffmpeg, so the
+    durations are what a player gets, not what the container header claims.
+    """
+    p = Path(path)
+    frames, secs = imageio_ffmpeg.count_frames_and_secs(str(p))
+    fps = frames / secs if secs > 0 else None
+    return {
+        "frames": float(frames),
+        "video_s": float(secs),
+        "fps": fps,
+        "audio_s": _decoded_seconds(p, "a"),
+    }
+
+
+FONT_FILES = (
+    "DejaVuSans.ttf",
+    "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
+    "LiberationSans-Regular.ttf",
+)
+"""Fonts tried in turn for labels (they cover IPA and Czech); Pillow's own font is the fallback."""
+
+
+def font(size: int) -> ImageFont.ImageFont | ImageFont.FreeTypeFont:
+    """A label font at ``size`` pixels with IPA and Czech letters where the system has one."""
+    for name in FONT_FILES:
+        try:
+            return ImageFont.truetype(name, size)
+        except OSError:
+            continue
+    try:
+        return ImageFont.load_default(size=size)
+    except TypeError:  # Pillow before 10.1 has only the bitmap font
+        return ImageFont.load_default()
+
+
+def label_image(image: NDArray[np.uint8], text: str, size: int = 18) -> NDArray[np.uint8]:
+    """``image`` (h, w, 3) with ``text`` written in its top-left corner on a dark band."""
+    pil = Image.fromarray(image)
+    draw = ImageDraw.Draw(pil)
+    face = font(size)
+    box = draw.textbbox((0, 0), text, font=face)
+    draw.rectangle((0, 0, box[2] + 12, box[3] + 10), fill=(20, 22, 26))
+    draw.text((6, 4), text, fill=(235, 235, 235), font=face)
+    return np.asarray(pil)
+
+
+def write_video(
+    path: str | Path,
+    trajectories: Sequence[Trajectory],
+    audio: str | Path | None = None,
+    fps: float = 25.0,
+    labels: Sequence[str] | None = None,
+    width: int = 640,
+    height: int = 480,
+    *,
+    head: Head | None = None,
+    view: str = "front",
+    progress: Callable[[int, int], None] | None = None,
+) -> VideoInfo:
+    """Render ``trajectories`` side by side to an H.264 MP4 at ``path``, with ``audio`` muxed.
+
+    Each trajectory gets a panel of ``width`` x ``height`` pixels (the frame is
+    ``len(trajectories) * width`` wide), labelled with ``labels`` when given. ``audio`` is a
+    sound file (WAV) whose start is t = 0; without it the video runs to the end of the
+    longest trajectory. ``head`` defaults to :func:`face.load_default_head`.
+    """
+    from face.animator import Animator
+    from face.default_head import load_default_head
+    from face.render import Renderer
+
+    trajs = list(trajectories)
+    if not trajs or not all(isinstance(t, Trajectory) for t in trajs):
+        raise ValueError("write_video needs one or more synthesis.types.Trajectory objects")
+    if labels is not None and len(labels) != len(trajs):
+        raise ValueError(f"labels has {len(labels)} entries for {len(trajs)} trajectories")
+    if not (isinstance(fps, int | float) and 1 <= fps <= 240):
+        raise ValueError(f"fps must be a number in [1, 240], got {fps!r}")
+    for name, value in (("width", width), ("height", height)):
+        if not isinstance(value, int) or value < 16 or value % 2:
+            raise ValueError(
+                f"{name} must be an even pixel count >= 16 (H.264 needs even sizes), got {value!r}"
+            )
+    out = Path(path)
+    if out.suffix.lower() != ".mp4":
+        raise ValueError(f"video path {out} must end in .mp4")
+    audio_s = audio_duration(audio) if audio is not None else None
+    if audio_s is not None:
+        n_frames = max(1, round(audio_s * fps))
+    else:
+        n_frames = int(np.floor(max(t.duration for t in trajs) * fps + 1e-9)) + 1
+    head = head if head is not None else load_default_head()
+    anim = Animator(head)
+    times = np.arange(n_frames) / float(fps)
+    params = [anim.params_from_trajectory(t, times) for t in trajs]
+    out.parent.mkdir(parents=True, exist_ok=True)
+    kwargs: dict[str, object] = {
+        "fps": fps,
+        "codec": "libx264",
+        "pix_fmt_out": "yuv420p",
+        "macro_block_size": 1,
+        "quality": 7,
+    }
+    if audio is not None:
+        kwargs.update(audio_path=str(audio), audio_codec="aac", output_params=["-ar", "48000"])
+    writer = imageio_ffmpeg.write_frames(
+        str(out), (width * len(trajs), height), ffmpeg_log_level="error", **kwargs
+    )
+    writer.send(None)
+    try:
+        with Renderer(head, width, height, view=view, animator=anim) as renderer:
+            for k in range(n_frames):
+                panels = []
+                for i, p in enumerate(params):
+                    img = renderer.render(p[k])
+                    if labels is not None:
+                        img = label_image(img, labels[i])
+                    panels.append(img)
+                writer.send(np.ascontiguousarray(np.concatenate(panels, axis=1)))
+                if progress is not None:
+                    progress(k + 1, n_frames)
+    finally:
+        writer.close()
+    return VideoInfo(
+        out, n_frames, float(fps), width * len(trajs), height, n_frames / float(fps), audio_s
+    )

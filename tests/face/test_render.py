@@ -1,0 +1,109 @@
+"""Offscreen rendering through EGL (Mesa's llvmpipe here): small frames to stay quick."""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+
+from face import Animator, Renderer
+from face.contact_sheet import mouth_framing
+from face.model import Head
+
+W, H = 160, 120
+
+
+@pytest.fixture(scope="module")
+def renderer(default_head: Head, default_animator: Animator) -> Renderer:
+    r = Renderer(default_head, W, H, animator=default_animator)
+    yield r
+    r.close()
+
+
+def _mouth_box(r: Renderer, head: Head) -> tuple[slice, slice]:
+    fp = head.feature_points
+    px = r.project([fp[n].position for n in ("8.3", "8.4", "8.1", "2.1")])
+    x0, x1 = int(px[:, 0].min()) - 2, int(px[:, 0].max()) + 3
+    y0, y1 = int(px[2, 1]) - 4, int(px[3, 1])  # from above the upper lip down to the chin
+    return slice(max(y0, 0), min(y1, H)), slice(max(x0, 0), min(x1, W))
+
+
+def _dark(img: np.ndarray) -> int:
+    return int((img.max(axis=2) < 60).sum())
+
+
+def _teeth(img: np.ndarray) -> int:
+    return int(((img.min(axis=2) > 170) & (img.max(axis=2) - img.min(axis=2) < 40)).sum())
+
+
+def test_open_mouth_differs_from_closed_in_the_mouth_region(
+    renderer: Renderer, default_head: Head
+) -> None:
+    closed = renderer.render([0, 0, 0, 0]).astype(int)
+    opened = renderer.render([0.8, 0, 0, 0.6]).astype(int)
+    rows, cols = _mouth_box(renderer, default_head)
+    diff = np.abs(opened - closed).sum(axis=2)
+    assert diff[rows, cols].mean() > 20
+    # The forehead does not move.
+    eye = renderer.project([default_head.meshes["eyes"].vertices.mean(axis=0)])[0]
+    top = slice(0, int(eye[1]) - 8)
+    assert diff[top].mean() < 1.0
+    # Teeth show when the mouth is open, not when it is closed.
+    assert _teeth(opened[rows, cols].astype(np.uint8)) > 10
+    assert _teeth(closed[rows, cols].astype(np.uint8)) < 3
+
+
+def test_dark_mouth_cavity_grows_with_lip_opening(
+    default_head: Head, default_animator: Animator
+) -> None:
+    """Seen close up (the contact sheet's framing), the mouth opening grows with lip_opening."""
+    levels = [0.0, 0.25, 0.5, 0.75, 1.0]
+    with Renderer(
+        default_head, W, H, animator=default_animator, framing=mouth_framing(default_head)
+    ) as r:
+        # With the jaw opening along, the dark cavity between the teeth grows.
+        dark = [_dark(r.render([v, 0.0, 0.0, v])) for v in levels]
+        # With the jaw still (teeth together), the visible opening, cavity or teeth, grows.
+        seen = []
+        for v in levels:
+            img = r.render([v, 0.0, 0.0, 0.0])
+            seen.append(_dark(img) + _teeth(img))
+    assert dark[0] < 5 and all(b > a for a, b in itertools.pairwise(dark)), dark
+    assert all(b > a for a, b in itertools.pairwise(seen)), seen
+
+
+def test_in_place_updates_give_the_same_image_as_rebuilding(
+    default_head: Head, default_animator: Animator
+) -> None:
+    seq = [[0.0, 0, 0, 0], [0.9, 0.3, 0.2, 0.7], [0.2, -0.8, 0.0, 0.1], [0.6, 1.0, 0.5, 0.4]]
+    with Renderer(default_head, W, H, animator=default_animator, in_place=True) as fast:
+        a = [fast.render(p) for p in seq]
+    with Renderer(default_head, W, H, animator=default_animator, in_place=False) as slow:
+        b = [slow.render(p) for p in seq]
+    for x, y in zip(a, b, strict=True):
+        assert np.abs(x.astype(int) - y.astype(int)).max() <= 1
+    assert np.abs(a[0].astype(int) - a[1].astype(int)).max() > 50  # and the frames did change
+
+
+def test_three_quarter_view(
+    default_head: Head, default_animator: Animator, renderer: Renderer
+) -> None:
+    front = renderer.render([0.5, 0, 0, 0.5])
+    with Renderer(default_head, W, H, view="three_quarter", animator=default_animator) as r:
+        side = r.render([0.5, 0, 0, 0.5])
+        # The mouth is in the frame and the head fills a good part of it.
+        mouth = r.project([default_head.feature_points["2.2"].position])[0]
+        assert 0 < mouth[0] < W and 0 < mouth[1] < H
+    background = np.all(np.abs(side.astype(int) - [92, 102, 117]) < 4, axis=2)
+    assert 0.2 < 1 - background.mean() < 0.95
+    assert np.abs(front.astype(int) - side.astype(int)).mean() > 10
+
+
+def test_render_rejects_bad_input(default_head: Head, renderer: Renderer) -> None:
+    with pytest.raises(ValueError, match="shape"):
+        renderer.render([0.1])
+    with pytest.raises(ValueError, match="unknown mesh"):
+        renderer.render_vertices({"hat": np.zeros((3, 3))})
+    with pytest.raises(ValueError, match="unknown view"):
+        Renderer(default_head, W, H, view="top")
