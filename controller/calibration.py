@@ -18,6 +18,7 @@ File format::
 
 from __future__ import annotations
 
+import contextlib
 import time
 import tomllib
 from collections.abc import Callable, Mapping, Sequence
@@ -25,6 +26,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 from controller import control_table as ct
+from controller.bus import BusError
 from controller.config import ConfigError, HeadConfig
 from controller.dynamixel import DynamixelBus
 
@@ -192,60 +194,68 @@ def calibrate(
         hi_win = min(ct.POSITION_RANGE[1], servo.neutral + span)
         tell(f"{name} (ID {servo.id}): searching {lo_win}..{hi_win} in steps of {step} ticks")
         bus.set_position_limits(name, lo_win, hi_win)
-        bus.write_register(name, ct.TORQUE_ENABLE, 1)
-        probe = _Probe(bus, name, settle, sleep, clock)
-        state = bus.read_states().get(name)
-        home = int(min(max(state.position if state else servo.neutral, lo_win), hi_win))
-        limits: dict[int, int] = {}
-        for sense, side in ((-1, "min"), (1, "max")):
-            goal = home
-            position, effort = probe.move(goal)
-            while sense not in limits:
-                answer = (
-                    ""
-                    if auto
-                    else ask(
-                        f"{name} {side}: at {position:.0f} ticks (effort {effort:+.2f}). "
-                        "Enter = step, m = mark here, b = back one step and mark, q = quit: "
-                    )
-                    .strip()
-                    .lower()
-                )
-                if answer == "q":
-                    raise CalibrationAborted(f"calibration of {name} aborted by the user")
-                if answer in ("m", "b"):
-                    limits[sense] = round(position - (sense * step if answer == "b" else 0))
-                    break
-                if answer:
-                    tell(f"unknown answer {answer!r}; use Enter, m, b or q")
-                    continue
-                edge = lo_win if sense < 0 else hi_win
-                if goal == edge:
-                    tell(f"{name} {side}: reached the search window edge at {edge}")
-                    limits[sense] = edge
-                    break
-                goal = min(max(goal + sense * step, lo_win), hi_win)
+        try:
+            bus.write_register(name, ct.TORQUE_ENABLE, 1)
+            probe = _Probe(bus, name, settle, sleep, clock)
+            state = bus.read_states().get(name)
+            home = int(min(max(state.position if state else servo.neutral, lo_win), hi_win))
+            limits: dict[int, int] = {}
+            for sense, side in ((-1, "min"), (1, "max")):
+                goal = home
                 position, effort = probe.move(goal)
-                if abs(position - goal) > stall_ticks or abs(effort) > effort_limit:
-                    limits[sense] = round(position - sense * step)
-                    tell(
-                        f"{name} {side}: stall at {position:.0f} (goal {goal}, effort "
-                        f"{effort:+.2f}); limit one step inside, {limits[sense]}"
+                while sense not in limits:
+                    answer = (
+                        ""
+                        if auto
+                        else ask(
+                            f"{name} {side}: at {position:.0f} ticks (effort {effort:+.2f}). "
+                            "Enter = step, m = mark here, b = back one step and mark, q = quit: "
+                        )
+                        .strip()
+                        .lower()
                     )
-            for g in range(goal, home, step if home > goal else -step):
-                probe.move(g)  # back home in steps, never a jump
-            probe.move(home)
-        low, high = sorted((limits[-1], limits[1]))
-        neutral = min(max(servo.neutral, low), high)
-        if not auto:
-            answer = ask(f"{name} neutral: Enter = {neutral}, or type ticks: ").strip()
-            if answer:
-                try:
-                    neutral = int(answer)
-                except ValueError:
-                    raise CalibrationAborted(f"{answer!r} is not a tick count") from None
-        found[name] = ServoCalibration(low, high, min(max(neutral, low), high))
-        bus.set_position_limits(name, low, high)
-        bus.write_register(name, ct.TORQUE_ENABLE, 0)
-        tell(f"{name}: min {low}, max {high}, neutral {found[name].neutral}")
+                    if answer == "q":
+                        raise CalibrationAborted(f"calibration of {name} aborted by the user")
+                    if answer in ("m", "b"):
+                        limits[sense] = round(position - (sense * step if answer == "b" else 0))
+                        break
+                    if answer:
+                        tell(f"unknown answer {answer!r}; use Enter, m, b or q")
+                        continue
+                    edge = lo_win if sense < 0 else hi_win
+                    if goal == edge:
+                        tell(f"{name} {side}: reached the search window edge at {edge}")
+                        limits[sense] = edge
+                        break
+                    goal = min(max(goal + sense * step, lo_win), hi_win)
+                    position, effort = probe.move(goal)
+                    if abs(position - goal) > stall_ticks or abs(effort) > effort_limit:
+                        limits[sense] = round(position - sense * step)
+                        tell(
+                            f"{name} {side}: stall at {position:.0f} (goal {goal}, effort "
+                            f"{effort:+.2f}); limit one step inside, {limits[sense]}"
+                        )
+                for g in range(goal, home, step if home > goal else -step):
+                    probe.move(g)  # back home in steps, never a jump
+                probe.move(home)
+            low, high = sorted((limits[-1], limits[1]))
+            neutral = min(max(servo.neutral, low), high)
+            if not auto:
+                answer = ask(f"{name} neutral: Enter = {neutral}, or type ticks: ").strip()
+                if answer:
+                    try:
+                        neutral = int(answer)
+                    except ValueError:
+                        raise CalibrationAborted(f"{answer!r} is not a tick count") from None
+            found[name] = ServoCalibration(low, high, min(max(neutral, low), high))
+            bus.set_position_limits(name, low, high)
+            bus.write_register(name, ct.TORQUE_ENABLE, 0)
+            tell(f"{name}: min {low}, max {high}, neutral {found[name].neutral}")
+        except BaseException:
+            # Aborted mid-search: leave the servo as safe as it was found, with the head
+            # file's range back in its limit registers and torque off.
+            with contextlib.suppress(BusError):
+                bus.write_register(name, ct.TORQUE_ENABLE, 0)
+                bus.set_position_limits(name, servo.min, servo.max)
+            raise
     return Calibration(head.name, found)

@@ -6,6 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from controller.bus import BusError
 from controller.calibration import CalibrationAborted, calibrate
 from controller.config import load_head
 from controller.session import connected
@@ -48,8 +49,8 @@ def run(args: argparse.Namespace) -> int:
         head.servo(name)  # a bad name fails before anything moves
     if not args.out.parent.exists():
         raise ValueError(f"directory of {args.out} does not exist")
-    with connected(head, args.port, setup=False) as bus:
-        try:
+    try:
+        with connected(head, args.port, setup=False) as bus:
             cal = calibrate(
                 bus,
                 head,
@@ -60,9 +61,9 @@ def run(args: argparse.Namespace) -> int:
                 span=args.span,
                 auto=args.auto,
             )
-        except CalibrationAborted as exc:
-            print(f"talkinghead calibrate: {exc}; nothing written", file=sys.stderr)
-            return 1
+    except (CalibrationAborted, BusError) as exc:
+        print(f"talkinghead calibrate: error: {exc}; nothing written", file=sys.stderr)
+        return 1
     cal.save(args.out)
     print(f'wrote {args.out}; add  calibration = "{args.out}"  to the [head] table to use it')
     return 0

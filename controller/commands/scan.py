@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 
+from controller.bus import BusError
 from controller.config import SDK_BAUDRATES
 from controller.dynamixel import DEFAULT_SCAN_BAUDRATES, scan
 
@@ -47,7 +48,10 @@ def run(args: argparse.Namespace) -> int:
                 f"--baud {b} is not a rate dynamixel-sdk accepts; use one of "
                 f"{', '.join(map(str, SDK_BAUDRATES))}"
             )
-    found = scan(args.port, bauds, args.ids)
+    try:
+        found = scan(args.port, bauds, args.ids)
+    except BusError as exc:
+        raise ValueError(str(exc)) from None
     if args.json:
         print(json.dumps([vars(f) for f in found]))
     else:

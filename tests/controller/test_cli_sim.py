@@ -314,3 +314,30 @@ def test_exception_leaves_torque_as_on_fault_says(
         assert bus.read_torque() == {n: torque for n in head.names}
     finally:
         bus.close()
+
+
+def test_calibrate_quit_restores_the_servo(
+    served: Callable[[Path | None], str], tmp_path: Path
+) -> None:
+    port = served(None)
+    out = tmp_path / "cal.toml"
+    proc = subprocess.run(
+        [*CLI, "calibrate", "--port", port, "--servo", "jaw", "--span", "300", "--out", str(out)],
+        input="\n\nq\n",
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert proc.returncode == 1 and "aborted" in proc.stderr and "Traceback" not in proc.stderr
+    assert not out.exists()
+    from controller import control_table as ct
+
+    head = load_head().with_bus(port=port, latency_timer_ms=8.0)
+    bus = DynamixelBus(head, torque_off_on_close=False)
+    try:
+        jaw = head.servo("jaw")
+        assert bus.read_register("jaw", ct.MIN_POSITION_LIMIT) == jaw.min  # not the window
+        assert bus.read_register("jaw", ct.MAX_POSITION_LIMIT) == jaw.max
+        assert bus.read_torque(["jaw"]) == {"jaw": False}
+    finally:
+        bus.close()
