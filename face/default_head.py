@@ -38,7 +38,7 @@ CM = 0.01
 SKIN = (0.82, 0.61, 0.51)
 LIP = (0.74, 0.38, 0.40)
 LIP_INNER = (0.58, 0.26, 0.29)
-BROW = (0.30, 0.21, 0.16)
+BROW = (0.24, 0.16, 0.12)
 HAIR = (0.22, 0.15, 0.11)
 NOSTRIL = (0.32, 0.17, 0.16)
 
@@ -88,10 +88,10 @@ def _skin_colors(sk: skin.SkinMesh) -> NDArray[np.float32]:
         side = math.copysign(1.0, ex)
         u = (v[:, 0] - ex) * side  # + toward the temple
         centre = ey + 1.55 + 0.25 * (1 - ((u - 0.1) / 1.9) ** 2) - 0.1 * np.clip(u, 0, None)
-        half = 0.28 * np.clip(1.0 - (u + 0.2) / 2.6, 0.35, 1.0)
+        half = 0.34 * np.clip(1.0 - (u + 0.2) / 2.6, 0.35, 1.0)
         band = np.clip((half - np.abs(v[:, 1] - centre)) / 0.12, 0, 1)
         along = np.clip((2.0 - np.abs(u - 0.15)) / 0.35, 0, 1)
-        mix(BROW, 0.85 * band * along * front)
+        mix(BROW, 0.92 * band * along * front)
     for sx in (1.0, -1.0):
         d = np.linalg.norm((v - [0.6 * sx, -4.78, 9.72]) / [0.33, 0.22, 0.5], axis=1)
         mix(NOSTRIL, np.clip((1.0 - d) / 0.4, 0, 1) * (v[:, 1] < -4.4))
@@ -361,6 +361,6 @@ def load_default_head() -> Head:
         jaw=jaw,
         overlap=OVERLAP,
         parameters=PARAMETERS + EXTRA_PARAMETERS,
-        framing=Framing(target=(0.0, -0.037, 0.05), height=0.215),
+        framing=Framing(target=(0.0, -0.034, 0.05), height=0.23),
         notes=("procedural default head; lengths in metres",),
     )

@@ -198,12 +198,12 @@ def eye(centre: tuple[float, float, float], radius: float) -> Part:
     f = f[:, [0, 2, 1]]
     angle = np.degrees(np.arccos(np.clip(v[:, 2], -1, 1)))
     colors = np.tile(SCLERA, (len(v), 1))
-    colors[angle < 30] = IRIS
-    ring = (angle >= 26) & (angle < 30)
+    colors[angle < 33] = IRIS
+    ring = (angle >= 29) & (angle < 33)
     colors[ring] = np.asarray(IRIS) * 0.6 + [0, 0, 0, 0.4]
-    colors[angle < 12] = PUPIL
+    colors[angle < 13] = PUPIL
     # The cornea bulges a little over the iris.
-    v[angle < 30] *= 1.0 + 0.05 * np.cos(np.radians(angle[angle < 30]) * 3.0)[:, None]
+    v[angle < 33] *= 1.0 + 0.05 * np.cos(np.radians(angle[angle < 33]) * 2.7)[:, None]
     return v * radius + np.asarray(centre), f, colors
 
 

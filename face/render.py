@@ -25,6 +25,7 @@ if "PYOPENGL_PLATFORM" not in os.environ and not os.environ.get("DISPLAY"):
     os.environ["PYOPENGL_PLATFORM"] = "egl"
 
 import pyrender
+import pyrender.renderer as pyrender_renderer
 from OpenGL import GL
 
 from face.animator import Animator
@@ -44,22 +45,28 @@ YFOV = math.radians(20.0)
 
 
 def vertex_normals_operator(n_vertices: int, faces: NDArray[np.int64]) -> csr_matrix:
-    """Sparse (n, m) incidence matrix: summing face normals onto their vertices."""
+    """Sparse (n, m) float32 incidence matrix: summing face normals onto their vertices."""
     m = len(faces)
     rows = faces.ravel()
     cols = np.repeat(np.arange(m), 3)
-    return csr_matrix((np.ones(3 * m), (rows, cols)), shape=(n_vertices, m))
+    return csr_matrix((np.ones(3 * m, dtype=np.float32), (rows, cols)), shape=(n_vertices, m))
 
 
 def vertex_normals(
     vertices: FloatArray, faces: NDArray[np.int64], incidence: csr_matrix
-) -> FloatArray:
-    """Area-weighted unit vertex normals (n, 3)."""
-    tri = vertices[faces]
-    fn = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+) -> NDArray[np.float32]:
+    """Area-weighted unit vertex normals (n, 3), in float32 as the GPU takes them."""
+    v = vertices.astype(np.float32)
+    a, b, c = v[faces[:, 0]], v[faces[:, 1]], v[faces[:, 2]]
+    e1, e2 = b - a, c - a
+    fn = np.empty_like(e1)
+    # The cross product written out: np.cross is several times slower on (m, 3) arrays.
+    fn[:, 0] = e1[:, 1] * e2[:, 2] - e1[:, 2] * e2[:, 1]
+    fn[:, 1] = e1[:, 2] * e2[:, 0] - e1[:, 0] * e2[:, 2]
+    fn[:, 2] = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
     vn = np.asarray(incidence @ fn)
-    norm = np.linalg.norm(vn, axis=1, keepdims=True)
-    return np.asarray(vn / np.where(norm > 0, norm, 1.0))
+    norm = np.sqrt(np.einsum("ij,ij->i", vn, vn))[:, None]
+    return np.asarray(vn / np.where(norm > 0, norm, 1.0), dtype=np.float32)
 
 
 def _look_at(eye: FloatArray, target: FloatArray) -> FloatArray:
@@ -115,7 +122,9 @@ class Renderer:
 
     ``render(params)`` returns an (height, width, 3) uint8 image. ``in_place`` (default) keeps
     the meshes and rewrites their vertex buffers; ``False`` rebuilds the mesh nodes each
-    frame. Use as a context manager or call :meth:`close`.
+    frame. ``samples`` is the multisampling (4 is pyrender's own; 0 turns it off, which
+    halves the frame time on Mesa's software renderer). Use as a context manager or call
+    :meth:`close`.
     """
 
     def __init__(
@@ -127,6 +136,7 @@ class Renderer:
         *,
         animator: Animator | None = None,
         in_place: bool = True,
+        samples: int = 4,
         background: tuple[float, float, float] = BACKGROUND,
         framing: Framing | None = None,
     ) -> None:
@@ -135,7 +145,11 @@ class Renderer:
                 raise ValueError(
                     f"{name} must be an integer pixel count in [16, 8192], got {value!r}"
                 )
+        if samples not in (0, 2, 4, 8):
+            raise ValueError(f"samples must be 0 (off), 2, 4 or 8 (multisampling), got {samples!r}")
         self.head = head
+        self.samples = samples
+        self._framebuffer_made = False
         self.width, self.height, self.view = width, height, view
         self.animator = animator if animator is not None else Animator(head)
         self.in_place = in_place
@@ -163,8 +177,7 @@ class Renderer:
         except Exception as exc:  # the GL platform's own errors vary by backend
             raise RuntimeError(
                 f"cannot open an offscreen OpenGL context ({type(exc).__name__}: {exc}); "
-                "on a machine "
-                "without a display set PYOPENGL_PLATFORM=egl and install Mesa's EGL"
+                "on a machine without a display set PYOPENGL_PLATFORM=egl and install Mesa's EGL"
             ) from exc
 
     def _add_lights(self, camera: FloatArray) -> None:
@@ -227,7 +240,22 @@ class Renderer:
                 )
             self._update(name, part, np.asarray(v, dtype=np.float64))
             self._current[name] = v
-        color, _ = self._renderer.render(self._scene)
+        if self._framebuffer_made:
+            color, _ = self._renderer.render(self._scene)
+        else:
+            # pyrender makes its framebuffer on the first draw with 4 samples hard-wired; for
+            # that one call its GL function is wrapped to ask for ``samples`` instead.
+            original = pyrender_renderer.glRenderbufferStorageMultisample
+
+            def storage(target: int, _samples: int, fmt: int, w: int, h: int) -> None:
+                original(target, self.samples, fmt, w, h)
+
+            pyrender_renderer.glRenderbufferStorageMultisample = storage
+            try:
+                color, _ = self._renderer.render(self._scene)
+            finally:
+                pyrender_renderer.glRenderbufferStorageMultisample = original
+            self._framebuffer_made = True
         return np.ascontiguousarray(color[:, :, :3])
 
     def _update(self, name: str, part: MeshPart, v: FloatArray) -> None:

@@ -104,3 +104,44 @@ def ray_cast(
         lo = np.where(inner, mid, lo)
         hi = np.where(inner, hi, mid)
     return np.asarray(0.5 * (lo + hi))
+
+
+def ray_exit(
+    sdf: Sdf,
+    origin: FloatArray,
+    directions: FloatArray,
+    far: float,
+    step: float,
+    iterations: int = 30,
+) -> FloatArray:
+    """Distances (n,) along unit ``directions`` from ``origin`` (inside) to where rays leave.
+
+    The innermost crossing: a ray that leaves the shape and would enter it again further out
+    (beside the nose, say) stops at the first exit, so steep sides facing the origin are
+    sampled continuously. Marches outward by half the distance to the surface, at least
+    ``0.2 * step``, then bisects. ``ValueError`` if the origin is outside or a ray never leaves.
+    """
+    n = directions.shape[0]
+    if np.any(sdf(np.atleast_2d(origin)) > 0):
+        raise ValueError("ray_exit needs an origin inside the shape")
+    t = np.zeros(n)
+    prev = t.copy()
+    todo = np.ones(n, dtype=bool)
+    while todo.any():
+        idx = np.flatnonzero(todo)
+        d = sdf(origin + t[idx, None] * directions[idx])
+        out = d > 0
+        todo[idx[out]] = False
+        go = idx[~out]
+        prev[go] = t[go]
+        t[go] += np.maximum(0.5 * -d[~out], 0.2 * step)
+        if np.any(t[go] > far):
+            raise ValueError(f"{int(np.sum(t[go] > far))} rays never left the shape")
+    lo, hi = prev, t
+    for _ in range(iterations):
+        mid = 0.5 * (lo + hi)
+        d = sdf(origin + mid[:, None] * directions)
+        inner = d <= 0
+        lo = np.where(inner, mid, lo)
+        hi = np.where(inner, hi, mid)
+    return np.asarray(0.5 * (lo + hi))

@@ -52,12 +52,12 @@ N_EYE = 72
 
 def head_sdf(p: FloatArray) -> FloatArray:
     """Signed distance (n,) of points (n, 3) in cm to the head shape without lips."""
-    s = sdf.ellipsoid(p, (0.0, 2.3, -0.9), (7.7, 10.0, 9.9))  # cranium
-    s = sdf.smin(s, sdf.ellipsoid(p, (0.0, -2.8, 2.4), (6.4, 7.6, 7.0)), 2.0)  # midface
-    s = sdf.smin(s, sdf.ellipsoid(p, (0.0, -7.0, 2.4), (5.6, 4.6, 6.5)), 1.8)  # jaw
+    s = sdf.ellipsoid(p, (0.0, 2.3, -0.9), (7.35, 9.9, 9.9))  # cranium
+    s = sdf.smin(s, sdf.ellipsoid(p, (0.0, -2.8, 2.4), (6.6, 7.6, 7.0)), 2.0)  # midface
+    s = sdf.smin(s, sdf.ellipsoid(p, (0.0, -7.0, 2.2), (5.9, 4.6, 6.6)), 1.8)  # jaw
     s = sdf.smin(s, sdf.ellipsoid(p, (0.0, -10.0, 7.5), (2.5, 1.7, 1.9)), 1.2)  # chin
     s = sdf.smin(s, sdf.ellipsoid(sdf.arch(p, ARCH), (0.0, -7.2, 6.0), (3.4, 2.6, 3.55)), 1.2)
-    s = sdf.smin(s, sdf.ellipsoid(p, (0.0, -26.0, -1.4), (5.7, 20.0, 6.1)), 2.4)  # neck
+    s = sdf.smin(s, sdf.ellipsoid(p, (0.0, -26.0, -1.4), (6.0, 20.0, 6.3)), 2.4)  # neck
     for sx in (1.0, -1.0):
         s = sdf.smin(s, sdf.ellipsoid(p, (4.3 * sx, -2.5, 5.3), (2.6, 2.2, 2.3)), 2.0)  # cheek
         s = sdf.smin(s, sdf.ellipsoid(p, (2.9 * sx, -3.3, 6.9), (1.7, 1.6, 1.5)), 1.4)  # malar pad
@@ -66,15 +66,16 @@ def head_sdf(p: FloatArray) -> FloatArray:
         s, sdf.round_cone(sdf.arch(p, 0.1), (-4.2, 1.7, 7.7), (4.2, 1.7, 7.7), 0.95, 0.95), 1.0
     )
     for ex, ey, ez in EYE_CENTRES:
-        socket = sdf.ellipsoid(p, (ex, ey + 0.2, ez + 1.6), (2.0, 1.45, 1.3))
-        s = sdf.smax(s, -socket, 0.8)
+        socket = sdf.ellipsoid(p, (ex * 1.04, ey + 0.2, ez + 1.6), (1.75, 1.4, 1.25))
+        s = sdf.smax(s, -socket, 1.0)
         s = sdf.smin(s, sdf.ellipsoid(p, (ex, ey, ez), (1.38, 1.32, 1.36)), 0.35)  # eyelids
-    nose = sdf.round_cone(p, (0.0, 0.6, 8.55), (0.0, -3.2, 10.9), 0.5, 0.72)
+    nose = sdf.round_cone(p, (0.0, 0.6, 8.45), (0.0, -3.2, 10.85), 0.62, 0.75)  # ridge
+    nose = sdf.smin(nose, sdf.round_cone(p, (0.0, 0.3, 7.8), (0.0, -3.6, 9.5), 0.8, 1.35), 0.6)
     nose = sdf.smin(nose, sdf.ellipsoid(p, (0.0, -3.75, 10.75), (0.95, 0.9, 1.0)), 0.5)
     nose = sdf.smin(nose, sdf.ellipsoid(p, (0.0, -4.45, 9.75), (0.95, 0.6, 1.2)), 0.5)
     for sx in (1.0, -1.0):
         nose = sdf.smin(nose, sdf.ellipsoid(p, (1.2 * sx, -4.3, 9.25), (0.72, 0.62, 0.85)), 0.45)
-    return sdf.smin(s, nose, 0.7)
+    return sdf.smin(s, nose, 1.1)
 
 
 def surface_z(xy: FloatArray) -> FloatArray:
@@ -145,7 +146,7 @@ def eye_patch(centre: tuple[float, float, float]) -> RingPatch:
     c, s = np.cos(t), np.sin(t)
     # Almond: the outer corner a little higher than the inner one, the upper lid arched.
     x = ex + side * (1.45 * c + 0.1)
-    height = np.where(s >= 0, 0.55, 0.38) * np.abs(s) ** 0.9
+    height = np.where(s >= 0, 0.5, 0.36) * np.abs(s) ** 0.9
     fissure = np.stack([x, ey + 0.08 * side * (x - ex) / 1.45 + np.sign(s) * height], axis=1)
     ellipse = np.stack(
         [ex + side * (2.15 * c + 0.05), ey + 0.1 + np.where(s >= 0, 1.45, 1.25) * s], axis=1
@@ -203,96 +204,118 @@ class SkinMesh:
     eye_lam: FloatArray
 
 
-def build_skin() -> SkinMesh:
-    """Mesh the head: directions, hull triangulation, ray cast, lip cross-section."""
-    mouth = mouth_patch()
-    eyes = [eye_patch(c) for c in EYE_CENTRES]
+REFINE_ROUNDS = 4
+"""Rounds of splitting over-long stitching edges (where rays graze a steep side, the nose)."""
+REFINE_LENGTH = 0.45
+"""Stitching edges on the face longer than this (cm) get a new ray through their middle."""
+
+
+def _lattice(patches: list[RingPatch], phi_min: float) -> FloatArray:
+    """Background directions: a coarse spherical lattice, finer over the face, none in patches."""
     coarse = _fibonacci(5200)
     fine = _fibonacci(26000)
 
-    # The face region gets the fine lattice, everything else the coarse one.
     def in_face(d: FloatArray) -> NDArray[np.bool_]:
         theta = np.degrees(np.arctan2(d[:, 0], d[:, 2]))
         phi = np.degrees(np.arcsin(d[:, 1]))
         return np.asarray((np.abs(theta) < 62) & (phi > -78) & (phi < 42))
 
-    background = np.concatenate([coarse[~in_face(coarse)], fine[in_face(fine)]])
-    phi_bg = np.arcsin(background[:, 1])
-    phi_min = np.arctan2(NECK_BOTTOM - CENTRE[1], 5.6)
-    background = background[phi_bg > phi_min]
-    # Remove lattice points inside (or right next to) a ring patch, in the directions' chart.
-    r_bg = sdf.ray_cast(head_sdf, CENTRE, background, far=34.0, step=0.15)
-    keep = np.ones(len(background), dtype=bool)
-    chart = _chart(background)
-    for patch in (mouth, *eyes):
+    background = np.concatenate([coarse[~in_face(coarse)], fine[in_face(fine)], [[0.0, 1.0, 0.0]]])
+    background = background[np.arcsin(np.clip(background[:, 1], -1, 1)) > phi_min]
+    return background[_outside_patches(background, patches)]
+
+
+def _outside_patches(d: FloatArray, patches: list[RingPatch]) -> NDArray[np.bool_]:
+    """Directions (n, 3) not inside, nor right next to, any ring patch (in the chart)."""
+    keep = np.ones(len(d), dtype=bool)
+    chart = _chart(d)
+    for patch in patches:
         ring = _chart(_frontal_directions(patch.points[-1]))
         centre = ring.mean(axis=0)
         grown = centre + (ring - centre) * 1.06 + np.sign(ring - centre) * 0.004
         keep &= ~_inside(chart, grown)
-    background, r_bg = background[keep], r_bg[keep]
+    return keep
 
+
+def _stitch(
+    directions: FloatArray,
+    patch_id: IntArray,
+    patch_ring: IntArray,
+    outer_ring: IntArray,
+    phi_min: float,
+) -> IntArray:
+    """Triangles joining the lattice and each patch's outermost ring (a convex hull of rays).
+
+    Inside a patch the rings' own quads are used, so the openings' borders are exact and
+    nothing spans the mouth slit; raises if the hull misses a patch border edge.
+    """
+    is_outer = (patch_id >= 0) & (patch_ring == outer_ring[np.maximum(patch_id, 0)])
+    stitch = np.flatnonzero((patch_id < 0) | is_outer)
+    hull = stitch[ConvexHull(directions[stitch]).simplices.astype(np.int64)]
+    same = (patch_id[hull] == patch_id[hull][:, :1]).all(axis=1)
+    hull = hull[~((patch_id[hull] >= 0).all(axis=1) & same)]
+    have = {tuple(sorted(e)) for t in hull for e in ((t[0], t[1]), (t[1], t[2]), (t[2], t[0]))}
+    for k in range(len(outer_ring)):
+        ring_idx = np.flatnonzero(is_outer & (patch_id == k))
+        nxt = np.roll(ring_idx, -1)
+        missing = sum(tuple(sorted((a, b))) not in have for a, b in zip(ring_idx, nxt, strict=True))
+        if missing:
+            raise ValueError(
+                f"patch {k}: {missing} border edges are not in the stitching; "
+                "widen the lattice margin"
+            )
+    centroid = directions[hull].mean(axis=1)
+    return hull[np.arcsin(centroid[:, 1] / np.linalg.norm(centroid, axis=1)) >= phi_min]
+
+
+def build_skin() -> SkinMesh:
+    """Mesh the head: directions, hull triangulation, ray cast, lip cross-section."""
+    mouth = mouth_patch()
+    eyes = [eye_patch(c) for c in EYE_CENTRES]
     groups = [mouth, *eyes]
-    ring_dirs = np.concatenate(
-        [_frontal_directions(g.points.reshape(-1, 2)) for g in groups] + [[[0.0, 1.0, 0.0]]]
-    )
-    r_ring = sdf.ray_cast(head_sdf, CENTRE, ring_dirs, far=34.0, step=0.15)
-    directions = np.concatenate([ring_dirs[:-1], background, ring_dirs[-1:]])
-    radius = np.concatenate([r_ring[:-1], r_bg, r_ring[-1:]])
-    n_mouth = mouth.points.shape[0] * mouth.points.shape[1]
-    n_eye = eyes[0].points.shape[0] * eyes[0].points.shape[1]
-    n = len(directions)
-    mouth_ring = np.full(n, -1, dtype=np.int64)
-    mouth_index = np.full(n, -1, dtype=np.int64)
-    mouth_lam = np.full(n, np.inf)
-    eye_ring = np.full(n, -1, dtype=np.int64)
-    eye_lam = np.full(n, np.inf)
-    rings, per = mouth.points.shape[:2]
-    mouth_ring[:n_mouth] = np.repeat(np.arange(rings), per)
-    mouth_index[:n_mouth] = np.tile(np.arange(per), rings)
-    mouth_lam[:n_mouth] = np.repeat(mouth.lam, per)
-    for k, eye in enumerate(eyes):
-        sl = slice(n_mouth + k * n_eye, n_mouth + (k + 1) * n_eye)
-        er, ep = eye.points.shape[:2]
-        eye_ring[sl] = np.repeat(np.arange(er), ep)
-        eye_lam[sl] = np.repeat(eye.lam, ep)
+    phi_min = float(np.arctan2(NECK_BOTTOM - CENTRE[1], 5.6))
+    ring_dirs = np.concatenate([_frontal_directions(g.points.reshape(-1, 2)) for g in groups])
+    n_ring = len(ring_dirs)
+    background = _lattice(groups, phi_min)
+    directions = np.concatenate([ring_dirs, background])
+    radius = sdf.ray_exit(head_sdf, CENTRE, directions, far=34.0, step=0.15)
 
-    patch_id = np.full(n, -1, dtype=np.int64)
-    patch_ring = np.full(n, -1, dtype=np.int64)
-    start = 0
+    patch_id = np.full(n_ring, -1, dtype=np.int64)
+    patch_ring = np.full(n_ring, -1, dtype=np.int64)
     patch_faces = []
+    start = 0
     for k, g in enumerate(groups):
         r, per = g.points.shape[:2]
         patch_id[start : start + r * per] = k
         patch_ring[start : start + r * per] = np.repeat(np.arange(r), per)
         patch_faces.append(_ring_faces(r, per) + start)
         start += r * per
-
-    # The hull of the lattice and each patch's outermost ring stitches the patches in; inside
-    # a patch the rings' own quads are used, so the openings' borders are exact and nothing
-    # spans the mouth slit.
     outer_ring = np.array([g.points.shape[0] - 1 for g in groups])
-    is_outer = (patch_id >= 0) & (patch_ring == outer_ring[np.maximum(patch_id, 0)])
-    stitch = np.flatnonzero((patch_id < 0) | is_outer)
-    hull = stitch[ConvexHull(directions[stitch]).simplices.astype(np.int64)]
-    covered = (patch_id[hull] >= 0).all(axis=1) & (patch_id[hull] == patch_id[hull][:, :1]).all(
-        axis=1
-    )
-    hull = hull[~covered]
-    for k in range(len(groups)):
-        ring_idx = np.flatnonzero(is_outer & (patch_id == k))
-        have = {tuple(sorted(e)) for t in hull for e in ((t[0], t[1]), (t[1], t[2]), (t[2], t[0]))}
-        missing = [
-            i
-            for i, a in enumerate(ring_idx)
-            if tuple(sorted((a, ring_idx[(i + 1) % len(ring_idx)]))) not in have
-        ]
-        if missing:
-            raise ValueError(
-                f"patch {k}: {len(missing)} border edges are not in the stitching; "
-                "widen the lattice margin"
-            )
-    centroid = directions[hull].mean(axis=1)
-    hull = hull[np.arcsin(centroid[:, 1] / np.linalg.norm(centroid, axis=1)) >= phi_min]
+
+    for round_ in range(REFINE_ROUNDS + 1):
+        n = len(directions)
+        pid = np.concatenate([patch_id, np.full(n - n_ring, -1)])
+        pring = np.concatenate([patch_ring, np.full(n - n_ring, -1)])
+        hull = _stitch(directions, pid, pring, outer_ring, phi_min)
+        if round_ == REFINE_ROUNDS:
+            break
+        # Rays that graze a steep side (the nose) land far apart: split such edges.
+        points = CENTRE + radius[:, None] * directions
+        e = np.unique(
+            np.sort(np.concatenate([hull[:, [0, 1]], hull[:, [1, 2]], hull[:, [2, 0]]]), axis=1),
+            axis=0,
+        )
+        length = np.linalg.norm(points[e[:, 0]] - points[e[:, 1]], axis=1)
+        on_face = (points[e].mean(axis=1)[:, 2] > 6.0) & (points[e].mean(axis=1)[:, 1] > -13.0)
+        long = e[(length > REFINE_LENGTH) & on_face]
+        if len(long) == 0:
+            break
+        mid = directions[long[:, 0]] + directions[long[:, 1]]
+        mid /= np.linalg.norm(mid, axis=1, keepdims=True)
+        mid = mid[_outside_patches(mid, groups)]
+        directions = np.concatenate([directions, mid])
+        radius = np.concatenate([radius, sdf.ray_exit(head_sdf, CENTRE, mid, far=34.0, step=0.15)])
+
     faces = np.concatenate([hull, *patch_faces])
     # Orient every triangle outward (seen from the centre the directions are star-shaped).
     tri = directions[faces]
@@ -300,8 +323,26 @@ def build_skin() -> SkinMesh:
     flip = np.einsum("ij,ij->i", normal, tri.mean(axis=1)) < 0
     faces[flip] = faces[flip][:, [0, 2, 1]]
 
+    n = len(directions)
+    mouth_ring = np.full(n, -1, dtype=np.int64)
+    mouth_index = np.full(n, -1, dtype=np.int64)
+    mouth_lam = np.full(n, np.inf)
+    eye_ring = np.full(n, -1, dtype=np.int64)
+    eye_lam = np.full(n, np.inf)
+    rings, per = mouth.points.shape[:2]
+    n_mouth = rings * per
+    mouth_ring[:n_mouth] = np.repeat(np.arange(rings), per)
+    mouth_index[:n_mouth] = np.tile(np.arange(per), rings)
+    mouth_lam[:n_mouth] = np.repeat(mouth.lam, per)
+    start = n_mouth
+    for eye in eyes:
+        er, ep = eye.points.shape[:2]
+        eye_ring[start : start + er * ep] = np.repeat(np.arange(er), ep)
+        eye_lam[start : start + er * ep] = np.repeat(eye.lam, ep)
+        start += er * ep
+
     vertices = CENTRE + radius[:, None] * directions
-    vertices = _lip_cross_section(vertices, mouth_ring, mouth_index, mouth_lam, mouth)
+    vertices = _lip_cross_section(vertices, mouth_ring, mouth_lam)
     vertices = _eyelid_roll(vertices, eye_lam, eye_ring)
     used = np.zeros(n, dtype=bool)
     used[faces] = True
@@ -324,9 +365,7 @@ def _ring_faces(rings: int, per: int) -> IntArray:
     return np.concatenate([quads[:, [0, 1, 2]], quads[:, [0, 2, 3]]]).astype(np.int64)
 
 
-def _lip_cross_section(
-    v: FloatArray, ring: IntArray, index: IntArray, lam: FloatArray, mouth: RingPatch
-) -> FloatArray:
+def _lip_cross_section(v: FloatArray, ring: IntArray, lam: FloatArray) -> FloatArray:
     """Give the lips volume: a vermilion bulge and a roll-in toward the teeth at the border."""
     v = v.copy()
     on = ring >= 0

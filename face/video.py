@@ -155,6 +155,7 @@ def write_video(
     *,
     head: Head | None = None,
     view: str = "front",
+    samples: int = 0,
     progress: Callable[[int, int], None] | None = None,
 ) -> VideoInfo:
     """Render ``trajectories`` side by side to an H.264 MP4 at ``path``, with ``audio`` muxed.
@@ -162,7 +163,9 @@ def write_video(
     Each trajectory gets a panel of ``width`` x ``height`` pixels (the frame is
     ``len(trajectories) * width`` wide), labelled with ``labels`` when given. ``audio`` is a
     sound file (WAV) whose start is t = 0; without it the video runs to the end of the
-    longest trajectory. ``head`` defaults to :func:`face.load_default_head`.
+    longest trajectory. ``head`` defaults to :func:`face.load_default_head`. ``samples`` is
+    the renderer's multisampling (off by default: at 25 fps it is not seen, and it halves
+    the rendering time on a software renderer).
     """
     from face.animator import Animator
     from face.default_head import load_default_head
@@ -207,7 +210,7 @@ def write_video(
     )
     writer.send(None)
     try:
-        with Renderer(head, width, height, view=view, animator=anim) as renderer:
+        with Renderer(head, width, height, view=view, animator=anim, samples=samples) as renderer:
             for k in range(n_frames):
                 panels = []
                 for i, p in enumerate(params):

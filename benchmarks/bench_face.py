@@ -1,0 +1,148 @@
+"""Speed of the virtual head: deformation, offscreen rendering, MP4 export.
+
+Run: .venv/bin/python benchmarks/bench_face.py [--quick]
+
+Figures (last line, JSON):
+- ``head_build_s``, ``animator_init_s``: one-off costs (procedural head; zones and linear map);
+- ``deform_fps``: ``Animator.deform`` calls per second for the default head (all meshes);
+- ``render_fps_in_place`` / ``render_fps_rebuild`` at 640x480 with pyrender's 4x multisampling:
+  vertex buffers rewritten in place vs the mesh nodes rebuilt each frame (the baseline),
+  and ``render_speedup_in_place`` their ratio; the same without multisampling (``_no_msaa``,
+  what videos use) and at 64x48, where pixel work is small and the per-frame geometry path
+  (normals, upload or rebuild) is most of the frame;
+- ``mp4_10s_wall_s`` and ``mp4_realtime_factor`` (wall time / 10 s): a 10 s 640x480 H.264
+  MP4 with audio muxed, as ``talkinghead render --out OUT.mp4`` writes it.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+import numpy as np
+
+from face import Animator, Head
+from synthesis.types import PARAMETERS, Trajectory
+
+
+def _params(n: int, seed: int = 0) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    p = rng.uniform(0, 1, size=(n, 4))
+    p[:, 1] = rng.uniform(-1, 1, size=n)
+    return p
+
+
+def _render_fps(
+    head: Head, anim: Animator, frames: int, size: tuple[int, int] = (640, 480), **kwargs: Any
+) -> float:
+    """Frames per second of ``Renderer.render`` for random parameters (first frame excluded)."""
+    from face.render import Renderer
+
+    params = _params(frames + 1, seed=1)
+    with Renderer(head, size[0], size[1], animator=anim, **kwargs) as r:
+        r.render(params[0])  # context, shaders and first upload are not per-frame costs
+        t = time.perf_counter()
+        for p in params[1:]:
+            r.render(p)
+        return frames / (time.perf_counter() - t)
+
+
+def main() -> None:
+    quick = "--quick" in sys.argv
+    from face.default_head import load_default_head
+    from face.video import write_video, write_wav
+
+    t = time.perf_counter()
+    head = load_default_head()
+    build_s = time.perf_counter() - t
+    t = time.perf_counter()
+    anim = Animator(head)
+    init_s = time.perf_counter() - t
+
+    params = _params(2000)
+    t = time.perf_counter()
+    for p in params:
+        anim.deform(p)
+    deform_fps = len(params) / (time.perf_counter() - t)
+
+    n = 8 if quick else 15
+    tiny = (64, 48)  # little pixel work: the per-frame geometry path is most of the frame
+    cases = {
+        "in_place": {},
+        "rebuild": {"in_place": False},
+        "no_msaa": {"samples": 0},
+        "no_msaa_rebuild": {"samples": 0, "in_place": False},
+        "tiny": {"samples": 0, "size": tiny},
+        "tiny_rebuild": {"samples": 0, "in_place": False, "size": tiny},
+    }
+    # Each case twice, interleaved, best of two: other load on the machine hits both alike.
+    fps = {k: 0.0 for k in cases}
+    for _ in range(2):
+        for k, kw in cases.items():
+            frames = 3 * n if "tiny" in k else n
+            fps[k] = max(fps[k], _render_fps(head, anim, frames, **kw))
+
+    seconds = 2.0 if quick else 10.0
+    times = np.arange(0.0, seconds + 1e-9, 0.01)
+    wave = 0.5 + 0.5 * np.sin(2 * np.pi * 4 * times)
+    traj = Trajectory(
+        times, np.stack([wave, 0.4 * np.sin(times), 0 * times, 0.7 * wave], 1), PARAMETERS
+    )
+    with tempfile.TemporaryDirectory() as tmp:
+        rate = 22050
+        audio = write_wav(
+            Path(tmp) / "a.wav",
+            0.1 * np.sin(2 * np.pi * 200 * np.arange(int(seconds * rate)) / rate),
+            rate,
+        )
+        t = time.perf_counter()
+        info = write_video(Path(tmp) / "v.mp4", [traj], audio, head=head)
+        mp4_s = time.perf_counter() - t
+
+    figures = {
+        "skin_vertices": head.meshes["skin"].n_vertices,
+        "all_vertices": sum(m.n_vertices for m in head.meshes.values()),
+        "head_build_s": round(build_s, 3),
+        "animator_init_s": round(init_s, 3),
+        "deform_fps": round(deform_fps, 1),
+        "render_fps_in_place": round(fps["in_place"], 2),
+        "render_fps_rebuild": round(fps["rebuild"], 2),
+        "render_speedup_in_place": round(fps["in_place"] / fps["rebuild"], 3),
+        "render_fps_no_msaa": round(fps["no_msaa"], 2),
+        "render_fps_no_msaa_rebuild": round(fps["no_msaa_rebuild"], 2),
+        "render_speedup_in_place_no_msaa": round(fps["no_msaa"] / fps["no_msaa_rebuild"], 3),
+        "render_fps_64x48_in_place": round(fps["tiny"], 2),
+        "render_fps_64x48_rebuild": round(fps["tiny_rebuild"], 2),
+        "render_speedup_in_place_64x48": round(fps["tiny"] / fps["tiny_rebuild"], 3),
+        "mp4_seconds": seconds,
+        "mp4_frames": info.frames,
+        "mp4_10s_wall_s" if not quick else "mp4_wall_s": round(mp4_s, 2),
+        "mp4_realtime_factor": round(mp4_s / seconds, 3),
+        "gl_renderer": _gl_renderer(),
+    }
+    for k, v in figures.items():
+        print(f"{k:>26}: {v}")
+    print(json.dumps(figures))
+
+
+def _gl_renderer() -> str:
+    from face.default_head import load_default_head
+    from face.render import Renderer
+
+    with Renderer(load_default_head(), 16, 16) as r:
+        r._renderer._platform.make_current()
+        from OpenGL import GL
+
+        return str(GL.glGetString(GL.GL_RENDERER).decode())
+
+
+if __name__ == "__main__":
+    main()
