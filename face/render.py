@@ -13,9 +13,8 @@ from __future__ import annotations
 
 import math
 import os
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from types import TracebackType
-from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -117,6 +116,24 @@ def _material(part: MeshPart) -> pyrender.MetallicRoughnessMaterial:
     )
 
 
+def pyrender_mesh(part: MeshPart, vertices: FloatArray, incidence: csr_matrix) -> pyrender.Mesh:
+    """A pyrender mesh of ``part`` at ``vertices`` (n, 3), with normals and vertex colours."""
+    normals = vertex_normals(vertices, part.faces, incidence)
+    colors = (
+        part.colors
+        if part.colors is not None
+        else np.tile(part.material.base_color, (part.n_vertices, 1))
+    )
+    prim = pyrender.Primitive(
+        positions=vertices.astype(np.float32),
+        normals=normals,
+        color_0=np.asarray(colors, dtype=np.float32),
+        indices=part.faces.astype(np.uint32),
+        material=_material(part),
+    )
+    return pyrender.Mesh([prim], name=part.name)
+
+
 class Renderer:
     """Renders a head for parameter vectors, offscreen, at a fixed size and view.
 
@@ -194,20 +211,7 @@ class Renderer:
             )
 
     def _make_mesh(self, part: MeshPart, vertices: FloatArray) -> pyrender.Mesh:
-        normals = vertex_normals(vertices, part.faces, self._incidence[part.name])
-        colors = (
-            part.colors
-            if part.colors is not None
-            else np.tile(part.material.base_color, (part.n_vertices, 1))
-        )
-        prim = pyrender.Primitive(
-            positions=vertices.astype(np.float32),
-            normals=normals.astype(np.float32),
-            color_0=np.asarray(colors, dtype=np.float32),
-            indices=part.faces.astype(np.uint32),
-            material=_material(part),
-        )
-        return pyrender.Mesh([prim], name=part.name)
+        return pyrender_mesh(part, vertices, self._incidence[part.name])
 
     def project(self, points: ArrayLike) -> FloatArray:
         """Pixel coordinates (n, 2) as (column, row) of world points (n, 3) in the image."""
@@ -314,11 +318,14 @@ class Renderer:
         self.close()
 
 
-def show_in_window(head: Head, frames: Any, fps: float = 25.0, view: str = "front") -> None:
+def show_in_window(
+    head: Head, frames: Iterable[ArrayLike], fps: float = 25.0, view: str = "front"
+) -> None:
     """Play parameter frames (an iterable of parameter vectors) in an interactive window.
 
-    Needs a display. The viewer draws in its own thread, so frames replace the mesh nodes
-    under the viewer's render lock rather than writing the buffers in place.
+    Needs a display (not tried on this project's display-less build machine). The viewer
+    draws in its own thread, so frames replace the mesh nodes under the viewer's render
+    lock rather than writing the buffers in place.
     """
     import time
 
@@ -326,12 +333,11 @@ def show_in_window(head: Head, frames: Any, fps: float = 25.0, view: str = "fron
         raise RuntimeError("no display: a window needs DISPLAY set (offscreen rendering does not)")
     anim = Animator(head)
     scene = pyrender.Scene(bg_color=(*BACKGROUND, 1.0), ambient_light=(0.28, 0.27, 0.27))
-    helper = Renderer.__new__(Renderer)
-    helper.head = head
-    helper._incidence = {
-        n: vertex_normals_operator(m.n_vertices, m.faces) for n, m in head.meshes.items()
+    incidence = {n: vertex_normals_operator(m.n_vertices, m.faces) for n, m in head.meshes.items()}
+    nodes = {
+        n: scene.add(pyrender_mesh(m, m.vertices, incidence[n]), name=n)
+        for n, m in head.meshes.items()
     }
-    nodes = {n: scene.add(helper._make_mesh(m, m.vertices), name=n) for n, m in head.meshes.items()}
     scene.add(pyrender.PerspectiveCamera(yfov=YFOV), pose=camera_pose(head, view))
     viewer = pyrender.Viewer(scene, run_in_thread=True, use_raymond_lighting=True)
     for params in frames:
@@ -344,7 +350,8 @@ def show_in_window(head: Head, frames: Any, fps: float = 25.0, view: str = "fron
                 if v is head.meshes[name].vertices:
                     continue
                 scene.remove_node(nodes[name])
-                nodes[name] = scene.add(helper._make_mesh(head.meshes[name], v), name=name)
+                part = head.meshes[name]
+                nodes[name] = scene.add(pyrender_mesh(part, v, incidence[name]), name=name)
         finally:
             viewer.render_lock.release()
         time.sleep(1.0 / fps)

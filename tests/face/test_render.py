@@ -107,3 +107,12 @@ def test_render_rejects_bad_input(default_head: Head, renderer: Renderer) -> Non
         renderer.render_vertices({"hat": np.zeros((3, 3))})
     with pytest.raises(ValueError, match="unknown view"):
         Renderer(default_head, W, H, view="top")
+
+
+def test_window_needs_a_display(default_head: Head, monkeypatch: pytest.MonkeyPatch) -> None:
+    from face.render import show_in_window
+
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.setenv("PYOPENGL_PLATFORM", "egl")
+    with pytest.raises(RuntimeError, match="no display"):
+        show_in_window(default_head, [[0.0, 0, 0, 0]])
