@@ -16,15 +16,19 @@ class CliError(Exception):
     """An error the user can fix; printed as one line, without a traceback."""
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The full argument parser, with every subcommand registered."""
+def build_parser(only: str | None = None) -> argparse.ArgumentParser:
+    """The argument parser, with every subcommand registered, or just ``only``.
+
+    Registering one subcommand imports only its module: ``talkinghead sim`` need not pay for
+    scikit-learn or OpenGL.
+    """
     parser = argparse.ArgumentParser(
         prog="talkinghead",
         description="A Czech talking head: speech, a 3D face and a Dynamixel head in sync.",
     )
     parser.add_argument("-v", "--verbose", action="store_true", help="log progress to stderr")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
-    for name in COMMAND_MODULES:
+    for name in COMMAND_MODULES if only not in COMMAND_MODULES else (only,):
         module = importlib.import_module(f"controller.commands.{name}")
         module.register(sub)
     return parser
@@ -32,7 +36,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the process exit status."""
-    parser = build_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
+    chosen = next((a for a in argv if not a.startswith("-")), None)
+    parser = build_parser(chosen)
     args = parser.parse_args(argv)
     logging.basicConfig(
         level=logging.INFO if args.verbose else logging.WARNING,

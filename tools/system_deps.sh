@@ -22,6 +22,13 @@ if ! "$PYTHON" -c 'import venv, ensurepip' >/dev/null 2>&1; then
         { echo "error: Python's venv module is missing; fix with: sudo apt-get install -y python$ver-venv"; exit 1; }
 fi
 
+# Labels on contact sheets and videos need a font with IPA and Czech letters; without one
+# they fall back to Pillow's font (IPA shows as boxes), so a missing font is only a note.
+if [ ! -f /usr/share/fonts/truetype/dejavu/DejaVuSans.ttf ]; then
+    as_root_apt fonts-dejavu-core ||
+        echo "note: no DejaVu font; IPA labels will show as boxes. Fix with: sudo apt-get install -y fonts-dejavu-core"
+fi
+
 GL_PKGS="libegl1 libgl1 libegl-mesa0 libgl1-mesa-dri libgbm1"
 have_lib() { ldconfig -p 2>/dev/null | grep -q "$1"; }
 if have_lib 'libEGL.so.1' && have_lib 'libGL.so.1' && have_lib 'libEGL_mesa.so.0'; then
