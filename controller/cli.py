@@ -11,6 +11,20 @@ from collections.abc import Sequence
 
 from controller.commands import COMMAND_MODULES
 
+OPTIONAL_MODULES: dict[str, str] = {
+    "dynamixel_sdk": "hardware",
+    "serial": "hardware",
+    "sounddevice": "hardware",
+    "pyrender": "render",
+    "OpenGL": "render",
+    "trimesh": "render",
+    "imageio": "render",
+    "imageio_ffmpeg": "render",
+    "PIL": "render",
+    "networkx": "render",
+}
+"""Top-level modules of the optional extras, so a missing one names the extra to install."""
+
 
 class CliError(Exception):
     """An error the user can fix; printed as one line, without a traceback."""
@@ -34,11 +48,26 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
     return parser
 
 
+def _missing_extra(command: str, exc: ModuleNotFoundError) -> int:
+    extra = OPTIONAL_MODULES.get((exc.name or "").split(".")[0])
+    if extra is None:
+        raise exc
+    print(
+        f"talkinghead {command}: error: {exc.name} is not installed; it comes with the "
+        f"'{extra}' extra: pip install 'talkinghead[{extra}]' (or run make install)",
+        file=sys.stderr,
+    )
+    return 2
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the process exit status."""
     argv = list(sys.argv[1:] if argv is None else argv)
     chosen = next((a for a in argv if not a.startswith("-")), None)
-    parser = build_parser(chosen)
+    try:
+        parser = build_parser(chosen)
+    except ModuleNotFoundError as exc:
+        return _missing_extra(chosen or "", exc)
     args = parser.parse_args(argv)
     logging.basicConfig(
         level=logging.INFO if args.verbose else logging.WARNING,
@@ -50,6 +79,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         message = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc
         print(f"talkinghead {args.command}: error: {message}", file=sys.stderr)
         return 2
+    except ModuleNotFoundError as exc:
+        return _missing_extra(args.command, exc)
     except KeyboardInterrupt:
         print(f"talkinghead {args.command}: interrupted", file=sys.stderr)
         return 130

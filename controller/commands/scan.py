@@ -58,5 +58,6 @@ def run(args: argparse.Namespace) -> int:
         print(f"{'baud':>8} {'id':>4}  {'model':<16} {'number':>6} {'firmware':>8}")
         for f in found:
             print(f"{f.baudrate:>8} {f.id:>4}  {f.model:<16} {f.model_number:>6} {f.firmware:>8}")
-        print(f"{len(found)} servo(s) found on {args.port} at {', '.join(map(str, bauds))} baud")
+        scanned = ", ".join(map(str, bauds))
+        print(f"{len(found)} servo(s) found on {args.port}; baud rates scanned: {scanned}")
     return 0 if found else 1
