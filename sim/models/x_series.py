@@ -25,6 +25,19 @@ FieldSpec = tuple[str, int, int, str, str, int | str, int | str | None, int | st
 # which a static table cannot express; the simulated servo checks it (sim.servo).
 EXTENDED_POSITION_LIMIT = 1_048_575
 
+# Baud Rate(8) register value -> bits per second, as the X-series pages list them; the
+# XL330 stops at 6 (4 Mbps), the XL430 and XM430 add 7 (4.5 Mbps).
+X_SERIES_BAUD_RATES: Mapping[int, int] = {
+    0: 9600,
+    1: 57600,
+    2: 115200,
+    3: 1_000_000,
+    4: 2_000_000,
+    5: 3_000_000,
+    6: 4_000_000,
+    7: 4_500_000,
+}
+
 COMMON: tuple[FieldSpec, ...] = (
     # EEPROM area
     ("model_number", 0, 2, "R", "EEPROM", 0, None, None, False),

@@ -51,16 +51,8 @@ MODEL = ServoModel(
     name="XL330-M288-T",
     model_number=1200,
     fields=FIELDS,
-    # Baud Rate(8): 0 9600, 1 57600 (default), 2 115200, 3 1M, 4 2M, 5 3M, 6 4M.
-    baud_rates={
-        0: 9600,
-        1: 57600,
-        2: 115200,
-        3: 1_000_000,
-        4: 2_000_000,
-        5: 3_000_000,
-        6: 4_000_000,
-    },
+    # The XL330 has no 4.5 Mbps (Baud Rate 7).
+    baud_rates={k: v for k, v in x_series.X_SERIES_BAUD_RATES.items() if k <= 6},
     source="https://emanual.robotis.com/docs/en/dxl/x/xl330-m288/",
     nominal_voltage_v=5.0,
     no_load_speed_rpm=103.0,

@@ -35,17 +35,7 @@ MODEL = ServoModel(
     name="XL430-W250-T",
     model_number=1060,
     fields=FIELDS,
-    # Baud Rate(8): 0 9600, 1 57600 (default), 2 115200, 3 1M, 4 2M, 5 3M, 6 4M, 7 4.5M.
-    baud_rates={
-        0: 9600,
-        1: 57600,
-        2: 115200,
-        3: 1_000_000,
-        4: 2_000_000,
-        5: 3_000_000,
-        6: 4_000_000,
-        7: 4_500_000,
-    },
+    baud_rates=x_series.X_SERIES_BAUD_RATES,
     source="https://emanual.robotis.com/docs/en/dxl/x/xl430-w250/",
     nominal_voltage_v=11.1,
     no_load_speed_rpm=57.0,
