@@ -148,11 +148,18 @@ def _quick_thread_switches(enabled: bool) -> Iterator[None]:
         sys.setswitchinterval(old)
 
 
-def _start_sim(head: HeadConfig, options: dict[str, Any]) -> Any:
-    """The simulator for ``head``'s file (its ``[sim]`` table: faults, wire timing)."""
+def _start_sim(head: HeadConfig, options: dict[str, Any]) -> tuple[Any, HeadConfig]:
+    """Start the simulator for ``head``'s file (its ``[sim]`` table: faults, wire timing).
+
+    Returns the running server and the head re-pointed at its pty, with the receive
+    allowance of a pty (no USB latency timer).
+    """
     from sim import PtyServer
 
-    return PtyServer.from_head(head.source, **options)
+    server = PtyServer.from_head(head.source, **options)
+    path = server.start()
+    latency = min(head.bus.latency_timer_ms, SIM_LATENCY_MS)
+    return server, head.with_bus(port=path, latency_timer_ms=latency)
 
 
 @contextlib.contextmanager
@@ -167,11 +174,8 @@ def connected(
     port = port or head.bus.port
     server = None
     if port == "sim":
-        server = _start_sim(head, {})
-        port = server.start()
-        head = head.with_bus(
-            port=port, latency_timer_ms=min(head.bus.latency_timer_ms, SIM_LATENCY_MS)
-        )
+        server, head = _start_sim(head, {})
+        port = head.bus.port
     try:
         bus = DynamixelBus(head, port, torque_off_on_close=False)
         try:
@@ -287,11 +291,8 @@ def say(opts: SayOptions, clock: Callable[[], float] = time.monotonic) -> SayRes
         with _sigterm_as_interrupt(), _quick_thread_switches(port == "sim"):
             try:
                 if port == "sim":
-                    server = _start_sim(head, opts.sim_options)
-                    path = server.start()
-                    bus_info["pty"] = path
-                    latency = min(head.bus.latency_timer_ms, SIM_LATENCY_MS)
-                    head = head.with_bus(port=path, latency_timer_ms=latency)
+                    server, head = _start_sim(head, opts.sim_options)
+                    bus_info["pty"] = head.bus.port
                 else:
                     head = head.with_port(port)
                 bus = DynamixelBus(
