@@ -89,6 +89,7 @@ class Player:
         clock: Callable[[], float] = time.monotonic,
         sleep: Callable[[float], None] = time.sleep,
         late_tolerance: float = 0.25,
+        on_frame: Callable[[NDArray[np.float64], NDArray[np.float64]], None] | None = None,
     ) -> None:
         self.head = head
         self.bus = bus
@@ -97,6 +98,9 @@ class Player:
         self.clock = clock
         self.sleep = sleep
         self.late_tolerance = late_tolerance
+        # Called after each frame with the commanded parameters (k,) and the present
+        # positions read back (m,), e.g. to mirror the head in a window. It must be quick.
+        self.on_frame = on_frame
         self.period = head.bus.period
         self.leads = np.array([s.lead_time for s in head.servos], dtype=np.float64)
         self.recording = Recording(head.names, self.period)
@@ -164,6 +168,8 @@ class Player:
             self.send_frame(k, t, self.map.ticks_per_servo(rows), t0)
             rec.commanded.append(now_params)
             rec.intended.append(self.map.ticks(now_params))
+            if self.on_frame is not None:
+                self.on_frame(now_params, rec.measured[-1])
             k += 1
         return rec
 

@@ -17,7 +17,8 @@ Fields (all always present; ``null`` where not known):
 - ``timelines``: ``audio_s``, ``servo_s`` (last frame time), ``video_s``,
   ``video_frames``, ``frame_s`` (one video frame);
 - ``bus`` (port, kind, baud rate, limits written), ``exit`` (action applied, how the run
-  ended), ``error`` (a message, or ``null``), ``sim`` (the simulator's stats, if it ran).
+  ended), ``error`` (a message, or ``null``), ``sim`` (the simulator's stats, if it ran),
+  ``window`` (the live window's mode and draw count, if one was open).
 """
 
 from __future__ import annotations
@@ -70,6 +71,7 @@ def build_report(
     error: str | None,
     sim_stats: Any = None,
     t_start: float | None = None,
+    window: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     """Assemble the report from the parts of a run (any of which may be missing)."""
     segs = timeline.segments if timeline is not None else ()
@@ -125,6 +127,7 @@ def build_report(
         "exit": exit_info,
         "error": error,
         "sim": sim_stats,
+        "window": window,
     }
     return dict(_clean(report))
 

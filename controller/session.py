@@ -69,6 +69,7 @@ class SayOptions:
     report: Path | None = None
     sink: str = "auto"
     mirror: str = "both"  # video: "commanded", "measured" (the digital twin) or "both"
+    window: str | None = None  # live window: "measured", "commanded", or None for none
     sim_options: dict[str, Any] = field(default_factory=dict)
 
 
@@ -213,6 +214,34 @@ def _apply_exit(
 
 
 MIRRORS = ("both", "commanded", "measured")
+WINDOWS = ("measured", "commanded")
+
+
+def _open_window(
+    mode: str, servo_map: ServoMap
+) -> tuple[Any, Callable[[np.ndarray, np.ndarray], None]]:
+    """A live window of the virtual head, and the player's per-frame hook that feeds it.
+
+    ``measured`` shows the digital twin: the present positions read back, through the
+    inverse map; ``commanded`` shows what the servos were told.
+    """
+    from face import load_default_head
+    from face.window import LiveWindow
+
+    try:
+        window = LiveWindow(load_default_head(), title=f"talkinghead say ({mode})")
+    except RuntimeError as exc:
+        raise ValueError(f"--window: {exc}") from None
+
+    def on_frame(commanded: np.ndarray, measured: np.ndarray) -> None:
+        if mode == "commanded":
+            window.show(commanded)
+            return
+        valid = np.isfinite(measured)
+        ticks = np.where(valid, measured, 0.0)[None]
+        window.show(servo_map.inverse(ticks, commanded[None], valid)[0])
+
+    return window, on_frame
 
 
 def _write_video(
@@ -256,6 +285,8 @@ def say(opts: SayOptions, clock: Callable[[], float] = time.monotonic) -> SayRes
         raise ValueError("give either TEXT or --trajectory IN.csv, not both or neither")
     if opts.mirror not in MIRRORS:
         raise ValueError(f"--mirror {opts.mirror!r}: use one of {', '.join(MIRRORS)}")
+    if opts.window is not None and opts.window not in WINDOWS:
+        raise ValueError(f"--window {opts.window!r}: use one of {', '.join(WINDOWS)}")
     if opts.text is not None and not split_sentences(opts.text):
         raise ValueError("TEXT is empty; give something to say")
     head = load_head(opts.head)
@@ -273,6 +304,9 @@ def say(opts: SayOptions, clock: Callable[[], float] = time.monotonic) -> SayRes
         daemon=True,
     )
     producer.start()
+    # While the first sentence is synthesized, and before anything moves: a window that
+    # cannot open is bad input, not a bus fault.
+    window, on_frame = _open_window(opts.window, servo_map) if opts.window else (None, None)
 
     server: Any = None
     bus: DynamixelBus | None = None
@@ -304,7 +338,7 @@ def say(opts: SayOptions, clock: Callable[[], float] = time.monotonic) -> SayRes
                 states = bus.read_states()
                 limiter.reset([states[n].position if n in states else np.nan for n in head.names])
                 bus.set_torque(True)
-                player = Player(head, bus, servo_map, limiter, clock=clock)
+                player = Player(head, bus, servo_map, limiter, clock=clock, on_frame=on_frame)
                 recording = player.recording
                 sink = choose_sink(audio_path, opts.sink)
                 if not timeline.wait_first(timeout=120.0):
@@ -342,6 +376,8 @@ def say(opts: SayOptions, clock: Callable[[], float] = time.monotonic) -> SayRes
                 ended = ended if ended != "finished" else "video_failed"
     finally:
         tmpdir.cleanup()
+        if window is not None:
+            window.close()
     first = recording.first_frame_clock if recording else None
     report = build_report(
         timeline=timeline,
@@ -363,6 +399,7 @@ def say(opts: SayOptions, clock: Callable[[], float] = time.monotonic) -> SayRes
         error=None if error is None else f"{type(error).__name__}: {error}",
         sim_stats=_jsonable(sim_stats),
         t_start=t_start,
+        window=None if window is None else {"mode": opts.window, "draws": window.draws},
     )
     if opts.report is not None:
         write_report(opts.report, report)

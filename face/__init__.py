@@ -15,11 +15,13 @@ Public API (paper §3; see each module for details)::
     write_video(path, trajectories, audio_wav, fps=25, labels=None, width=640, height=480)
     from face.contact_sheet import contact_sheet
     contact_sheet(path, trajectory, phones)
+    from face.window import LiveWindow, show_in_window   # needs a display
+    with LiveWindow(head) as w: w.show(params)            # from any thread; newest wins
 
 Modules: :mod:`face.model` (dataclasses), :mod:`face.default_head` (with :mod:`face.skin`,
 :mod:`face.parts`, :mod:`face.sdf`), :mod:`face.loader`, :mod:`face.splines`,
 :mod:`face.zones`, :mod:`face.weights`, :mod:`face.animator`, :mod:`face.render`,
-:mod:`face.video`, :mod:`face.contact_sheet`.
+:mod:`face.video`, :mod:`face.contact_sheet`, :mod:`face.window`.
 
 ``Renderer`` is imported lazily (it pulls in OpenGL); on a machine without a display set
 ``PYOPENGL_PLATFORM=egl`` (the render module does when no ``DISPLAY`` is set).

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 import os
-from collections.abc import Iterable, Mapping
+from collections.abc import Mapping
 from types import TracebackType
 
 import numpy as np
@@ -134,6 +134,49 @@ def pyrender_mesh(part: MeshPart, vertices: FloatArray, incidence: csr_matrix) -
     return pyrender.Mesh([prim], name=part.name)
 
 
+def add_lights(scene: pyrender.Scene, camera: FloatArray) -> None:
+    """The head's lighting for a camera at pose ``camera`` (4, 4)."""
+    # Key light from the upper left, a softer fill from the right, a weak one from below the
+    # camera that lifts the shadow under the nose and shows the teeth inside the mouth.
+    eye = camera[:3, 3]
+    target = eye - camera[:3, 2]
+    right, up = camera[:3, 0], camera[:3, 1]
+    for offset, intensity in (((-0.6, 0.7), 2.3), ((0.8, 0.15), 0.8), ((0.0, -0.5), 0.45)):
+        source = eye + (offset[0] * right + offset[1] * up) * np.linalg.norm(eye - target)
+        scene.add(
+            pyrender.DirectionalLight(color=np.ones(3), intensity=intensity),
+            pose=_look_at(source, target),
+        )
+
+
+def interleaved_buffer(mesh: pyrender.Mesh) -> NDArray[np.float32]:
+    """A host copy (n, 10) of the mesh's vertex buffer layout: position, normal, colour."""
+    prim = mesh.primitives[0]
+    buf = np.zeros((len(prim.positions), 10), dtype=np.float32)
+    buf[:, 6:] = prim.color_0
+    return buf
+
+
+def upload_vertices(
+    mesh: pyrender.Mesh, buf: NDArray[np.float32], vertices: FloatArray, normals: ArrayLike
+) -> None:
+    """Write new positions (n, 3) and normals (n, 3) into the mesh's GPU vertex buffer.
+
+    The GL context that drew the mesh must be current. Before its first draw the mesh has no
+    buffer yet, and pyrender uploads whatever the primitive holds, so those are set instead.
+    """
+    prim = mesh.primitives[0]
+    if prim._vaid is None:
+        prim.positions = vertices.astype(np.float32)
+        prim.normals = np.asarray(normals, dtype=np.float32)
+        return
+    buf[:, 0:3] = vertices
+    buf[:, 3:6] = normals
+    GL.glBindBuffer(GL.GL_ARRAY_BUFFER, prim._buffers[0])
+    GL.glBufferSubData(GL.GL_ARRAY_BUFFER, 0, buf.nbytes, buf)
+    GL.glBindBuffer(GL.GL_ARRAY_BUFFER, 0)
+
+
 class Renderer:
     """Renders a head for parameter vectors, offscreen, at a fixed size and view.
 
@@ -176,7 +219,7 @@ class Renderer:
             pyrender.PerspectiveCamera(yfov=YFOV, aspectRatio=width / height, znear=0.05, zfar=5.0),
             pose=pose,
         )
-        self._add_lights(pose)
+        add_lights(self._scene, pose)
         self._incidence = {
             n: vertex_normals_operator(m.n_vertices, m.faces) for n, m in head.meshes.items()
         }
@@ -185,9 +228,7 @@ class Renderer:
         for name, part in head.meshes.items():
             mesh = self._make_mesh(part, part.vertices)
             self._nodes[name] = self._scene.add(mesh, name=name)
-            buf = np.zeros((part.n_vertices, 10), dtype=np.float32)
-            buf[:, 6:] = mesh.primitives[0].color_0
-            self._interleaved[name] = buf
+            self._interleaved[name] = interleaved_buffer(mesh)
         self._current: dict[str, FloatArray] = {n: m.vertices for n, m in head.meshes.items()}
         try:
             self._renderer = pyrender.OffscreenRenderer(width, height)
@@ -196,19 +237,6 @@ class Renderer:
                 f"cannot open an offscreen OpenGL context ({type(exc).__name__}: {exc}); "
                 "on a machine without a display set PYOPENGL_PLATFORM=egl and install Mesa's EGL"
             ) from exc
-
-    def _add_lights(self, camera: FloatArray) -> None:
-        # Key light from the upper left, a softer fill from the right, a weak one from below the
-        # camera that lifts the shadow under the nose and shows the teeth inside the mouth.
-        eye = camera[:3, 3]
-        target = eye - camera[:3, 2]
-        right, up = camera[:3, 0], camera[:3, 1]
-        for offset, intensity in (((-0.6, 0.7), 2.3), ((0.8, 0.15), 0.8), ((0.0, -0.5), 0.45)):
-            source = eye + (offset[0] * right + offset[1] * up) * np.linalg.norm(eye - target)
-            self._scene.add(
-                pyrender.DirectionalLight(color=np.ones(3), intensity=intensity),
-                pose=_look_at(source, target),
-            )
 
     def _make_mesh(self, part: MeshPart, vertices: FloatArray) -> pyrender.Mesh:
         return pyrender_mesh(part, vertices, self._incidence[part.name])
@@ -267,20 +295,9 @@ class Renderer:
             self._scene.remove_node(self._nodes[name])
             self._nodes[name] = self._scene.add(self._make_mesh(part, v), name=name)
             return
-        prim = self._nodes[name].mesh.primitives[0]
         normals = vertex_normals(v, part.faces, self._incidence[name])
-        if prim._vaid is None:
-            # Not on the GPU yet: pyrender uploads whatever the primitive holds at first draw.
-            prim.positions = v.astype(np.float32)
-            prim.normals = normals.astype(np.float32)
-            return
-        buf = self._interleaved[name]
-        buf[:, 0:3] = v
-        buf[:, 3:6] = normals
         self._renderer._platform.make_current()
-        GL.glBindBuffer(GL.GL_ARRAY_BUFFER, prim._buffers[0])
-        GL.glBufferSubData(GL.GL_ARRAY_BUFFER, 0, buf.nbytes, buf)
-        GL.glBindBuffer(GL.GL_ARRAY_BUFFER, 0)
+        upload_vertices(self._nodes[name].mesh, self._interleaved[name], v, normals)
 
     def close(self) -> None:
         """Release the OpenGL context (other renderers in the process keep working)."""
@@ -316,43 +333,3 @@ class Renderer:
         tb: TracebackType | None,
     ) -> None:
         self.close()
-
-
-def show_in_window(
-    head: Head, frames: Iterable[ArrayLike], fps: float = 25.0, view: str = "front"
-) -> None:
-    """Play parameter frames (an iterable of parameter vectors) in an interactive window.
-
-    Needs a display (not tried on this project's display-less build machine). The viewer
-    draws in its own thread, so frames replace the mesh nodes under the viewer's render
-    lock rather than writing the buffers in place.
-    """
-    import time
-
-    if not os.environ.get("DISPLAY") and os.environ.get("PYOPENGL_PLATFORM") == "egl":
-        raise RuntimeError("no display: a window needs DISPLAY set (offscreen rendering does not)")
-    anim = Animator(head)
-    scene = pyrender.Scene(bg_color=(*BACKGROUND, 1.0), ambient_light=(0.28, 0.27, 0.27))
-    incidence = {n: vertex_normals_operator(m.n_vertices, m.faces) for n, m in head.meshes.items()}
-    nodes = {
-        n: scene.add(pyrender_mesh(m, m.vertices, incidence[n]), name=n)
-        for n, m in head.meshes.items()
-    }
-    scene.add(pyrender.PerspectiveCamera(yfov=YFOV), pose=camera_pose(head, view))
-    viewer = pyrender.Viewer(scene, run_in_thread=True, use_raymond_lighting=True)
-    for params in frames:
-        if not viewer.is_active:
-            break
-        verts = anim.deform(params)
-        viewer.render_lock.acquire()
-        try:
-            for name, v in verts.items():
-                if v is head.meshes[name].vertices:
-                    continue
-                scene.remove_node(nodes[name])
-                part = head.meshes[name]
-                nodes[name] = scene.add(pyrender_mesh(part, v, incidence[name]), name=name)
-        finally:
-            viewer.render_lock.release()
-        time.sleep(1.0 / fps)
-    viewer.close_external()

@@ -1,14 +1,19 @@
 #!/bin/sh
 # Checks what wheels cannot ship: Python >= 3.11 with venv, and EGL plus Mesa's software GL
-# driver for offscreen rendering. Installs missing pieces with apt-get when run as root on
+# driver for offscreen rendering (required); a DejaVu font for IPA labels and Xvfb for the
+# live-window tests (optional). Installs missing pieces with apt-get when run as root on
 # Debian/Ubuntu; otherwise prints the one command that fixes it.
 set -u
 PYTHON=${PYTHON:-python3}
+APT_UPDATED=""
 as_root_apt() {
     [ "$(id -u)" = "0" ] && command -v apt-get >/dev/null 2>&1 || return 1
     echo "installing system packages: $*"
-    DEBIAN_FRONTEND=noninteractive apt-get update -qq >/dev/null &&
-        DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "$@" >/dev/null
+    if [ -z "$APT_UPDATED" ]; then
+        DEBIAN_FRONTEND=noninteractive apt-get update -qq >/dev/null || return 1
+        APT_UPDATED=yes
+    fi
+    DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "$@" >/dev/null
 }
 
 if ! command -v "$PYTHON" >/dev/null 2>&1 ||
@@ -27,6 +32,12 @@ fi
 if [ ! -f /usr/share/fonts/truetype/dejavu/DejaVuSans.ttf ]; then
     as_root_apt fonts-dejavu-core ||
         echo "note: no DejaVu font; IPA labels will show as boxes. Fix with: sudo apt-get install -y fonts-dejavu-core"
+fi
+
+# The live-window tests run on Xvfb, an X server in memory; without it they skip.
+if ! command -v Xvfb >/dev/null 2>&1; then
+    as_root_apt xvfb ||
+        echo "note: no Xvfb; the live-window tests will be skipped. Fix with: sudo apt-get install -y xvfb"
 fi
 
 GL_PKGS="libegl1 libgl1 libegl-mesa0 libgl1-mesa-dri libgbm1"

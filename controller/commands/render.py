@@ -72,9 +72,9 @@ def run(args: argparse.Namespace) -> int:
     """Render what was asked; prints the path of every file written."""
     out = Path(args.out) if args.out is not None else None
     sheet = Path(args.contact_sheet) if args.contact_sheet is not None else None
-    if out is None and sheet is None:
+    if out is None and sheet is None and not args.window:
         raise CliError(
-            "nothing to write: give --out OUT.png|OUT.mp4 and/or --contact-sheet OUT.png"
+            "nothing to do: give --out OUT.png|OUT.mp4, --contact-sheet OUT.png or --window"
         )
     _check_out(out, (".png", ".mp4"), "--out")
     _check_out(sheet, (".png",), "--contact-sheet")
@@ -90,6 +90,8 @@ def run(args: argparse.Namespace) -> int:
         _png(out, head, traj, args)
     elif out is not None:
         _mp4(out, head, traj, utterance, args)
+    if args.window:
+        _window(head, traj, args)
     if sheet is not None:
         from face.contact_sheet import contact_sheet
 
@@ -136,6 +138,19 @@ def _png(out: Path, head: Head, traj: Trajectory, args: argparse.Namespace) -> N
     out.parent.mkdir(parents=True, exist_ok=True)
     Image.fromarray(image).save(out)
     print(out)
+
+
+def _window(head: Head, traj: Trajectory, args: argparse.Namespace) -> None:
+    """Play the trajectory in a window, in real time, at ``--fps``."""
+    from face import Animator
+    from face.window import show_in_window
+
+    times = np.arange(traj.times[0], traj.times[-1] + 1e-9, 1.0 / args.fps)
+    frames = Animator(head).params_from_trajectory(traj, times)
+    try:
+        show_in_window(head, frames, fps=args.fps, view=args.view)
+    except RuntimeError as exc:
+        raise CliError(f"--window: {exc}") from None
 
 
 def _mp4(
@@ -198,6 +213,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--trajectory", type=Path, help="trajectory CSV (t,lip_opening,...) instead of TEXT"
     )
     p.add_argument("--labels", type=Path, help="label file or TextGrid of phones instead of TEXT")
+    p.add_argument(
+        "--window", action="store_true", help="play it in a window in real time (needs a display)"
+    )
     p.add_argument("--audio", type=Path, help="WAV to mux with --trajectory")
     p.add_argument("--out", help="OUT.png (one frame) or OUT.mp4 (video)")
     p.add_argument(

@@ -37,6 +37,14 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="audio output: auto picks a sound card if there is one, else WAV",
     )
     p.add_argument(
+        "--window",
+        nargs="?",
+        const="measured",
+        choices=("measured", "commanded"),
+        help="show the head live in a window (needs a display): the servos' measured twin "
+        "(default) or the commanded articulation",
+    )
+    p.add_argument(
         "--mirror",
         choices=("both", "commanded", "measured"),
         default="both",
@@ -59,6 +67,7 @@ def run(args: argparse.Namespace) -> int:
         report=args.report,
         sink=args.sink,
         mirror=args.mirror,
+        window=args.window,
     )
     for path in (args.video, args.audio, args.report):
         if path is not None and not path.parent.exists():

@@ -110,7 +110,7 @@ def test_render_rejects_bad_input(default_head: Head, renderer: Renderer) -> Non
 
 
 def test_window_needs_a_display(default_head: Head, monkeypatch: pytest.MonkeyPatch) -> None:
-    from face.render import show_in_window
+    from face.window import show_in_window
 
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.setenv("PYOPENGL_PLATFORM", "egl")

@@ -126,7 +126,7 @@ def test_render_png_from_a_trajectory_csv(
 @pytest.mark.parametrize(
     ("argv", "message"),
     [
-        (["render", "--trajectory", "x.csv"], "nothing to write"),
+        (["render", "--trajectory", "x.csv"], "nothing to do"),
         (["render", "--trajectory", "x.csv", "--out", "x.gif"], "ending in .png or .mp4"),
         (["render", "Ahoj", "--trajectory", "x.csv", "--out", "x.png"], "exactly one"),
         (
