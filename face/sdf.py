@@ -96,14 +96,7 @@ def ray_cast(
         dead = go[t[go] <= 0]
         if dead.size:
             raise ValueError(f"{dead.size} rays never entered the shape")
-    lo, hi = t, prev
-    for _ in range(iterations):
-        mid = 0.5 * (lo + hi)
-        d = sdf(origin + mid[:, None] * directions)
-        inner = d <= 0
-        lo = np.where(inner, mid, lo)
-        hi = np.where(inner, hi, mid)
-    return np.asarray(0.5 * (lo + hi))
+    return _bisect(sdf, origin, directions, inside=t, outside=prev, iterations=iterations)
 
 
 def ray_exit(
@@ -137,7 +130,20 @@ def ray_exit(
         t[go] += np.maximum(0.5 * -d[~out], 0.2 * step)
         if np.any(t[go] > far):
             raise ValueError(f"{int(np.sum(t[go] > far))} rays never left the shape")
-    lo, hi = prev, t
+    return _bisect(sdf, origin, directions, inside=prev, outside=t, iterations=iterations)
+
+
+def _bisect(
+    sdf: Sdf,
+    origin: FloatArray,
+    directions: FloatArray,
+    inside: FloatArray,
+    outside: FloatArray,
+    iterations: int,
+) -> FloatArray:
+    """Ray distances (n,) of the surface, bisected between bracketing ``inside`` and
+    ``outside`` distances (n,) along unit ``directions``."""
+    lo, hi = inside, outside
     for _ in range(iterations):
         mid = 0.5 * (lo + hi)
         d = sdf(origin + mid[:, None] * directions)
