@@ -193,8 +193,9 @@ def events_to_phones(
 ) -> list[Phone]:
     """Turn espeak-ng phoneme events into contiguous phones covering ``[0, n_samples]``.
 
-    Each event starts a phone that ends at the next event; empty names are pauses; adjacent
-    pauses merge; audio before the first event is a leading pause. A named phone with zero
+    Each event starts a phone that ends at the next event; empty names are pauses (adjacent
+    ones are merged by :func:`~synthesis.frontend.phones.canonical_phones`, with every other
+    pause spelling); audio before the first event is a leading pause. A named phone with zero
     samples (espeak emits a few) is merged into the phone that follows and logged.
     """
     if n_samples <= 0 or not events:
@@ -215,9 +216,6 @@ def events_to_phones(
         if pending:
             log.info("espeak-ng gave zero-length phone(s) %s; merged into %r", pending, symbol)
             pending = []
-        if symbol == PAUSE and phones and phones[-1].symbol == PAUSE:
-            phones[-1] = Phone(PAUSE, phones[-1].start, end / sample_rate)
-            continue
         phones.append(Phone(symbol, start / sample_rate, end / sample_rate))
     if pending:
         log.info("espeak-ng gave zero-length phone(s) %s at the end; dropped", pending)
