@@ -241,8 +241,11 @@ class PtyNode(SharedWire):
 
     def write_pulse_log(self, path: str) -> int:
         """Write every recorded pulse as CSV ``t_ms,id,pulse_us``; returns the row count."""
+        # Sort on time and ID only: two pulses of one servo in the same millisecond may
+        # differ in that one is None (output off), which does not order against a float.
         rows = sorted(
-            (t, dxl_id, us) for dxl_id, log in self.pulse_logs.items() for t, us in log.entries
+            ((t, dxl_id, us) for dxl_id, log in self.pulse_logs.items() for t, us in log.entries),
+            key=lambda row: (row[0], row[1]),
         )
         with open(path, "w", encoding="utf-8") as fh:
             fh.write("t_ms,id,pulse_us\n")
