@@ -1,9 +1,24 @@
-"""The small bus interface the rest of the controller talks to (named servos, ticks, seconds).
+"""The bus interface the rest of the controller talks to (named servos, ticks, seconds).
 
 Only :mod:`controller.dynamixel` implements it over dynamixel-sdk; tests may implement it
-with a recording fake. Faults are exceptions from this module: a single servo's trouble is
-a :class:`ServoError` (the caller skips that servo), the bus itself going away is
-:class:`BusDisconnected` (the caller stops).
+with a recording fake. Faults are exceptions from this module:
+
+- a single servo's trouble is a :class:`ServoError` (the caller skips that servo);
+- the bus no longer usable is :class:`BusDisconnected`; its subclass :class:`PortGone` means
+  the operating system says the port itself is gone (EIO/ENXIO, the descriptor closed, the
+  device node removed), so nothing more can be sent. Every other failure, however many
+  servos it hits, leaves the port open and the exit policy runs
+  (:mod:`controller.exit_policy`);
+- a port another controller holds is :class:`PortInUse` (nothing was sent).
+
+Registers are named as in the control table (snake case, the e-Manual's names:
+``torque_enable``, ``goal_position``, ``min_position_limit``, ...); which address and size a
+name stands for is the driver's business, so a Protocol 1.0 driver can serve the same names.
+
+Fault counting (:class:`FaultLog`) has two parts: ``counts`` of what the controller did about
+faults (timeouts after retries, servos lost, ...), and ``replies``, one entry per *expected
+status packet*, the unit the simulator counts its injected faults in
+(:class:`ReplyLedger`).
 """
 
 from __future__ import annotations
@@ -11,6 +26,7 @@ from __future__ import annotations
 import abc
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 
 class BusError(RuntimeError):
@@ -20,9 +36,25 @@ class BusError(RuntimeError):
 
 
 class BusDisconnected(BusError):
-    """The port is gone (adapter unplugged, pty closed) or no servo answers any more."""
+    """The bus cannot be used any more (the port is gone, or no servo answers any more)."""
 
     kind = "bus_disconnected"
+
+
+class PortGone(BusDisconnected):
+    """The operating system says the port is gone: nothing can be sent or received."""
+
+    kind = "port_gone"
+
+
+class PortInUse(BusError):
+    """Another process (``holder``, a pid, if known) holds the port; nothing was sent."""
+
+    kind = "port_in_use"
+
+    def __init__(self, message: str, holder: int | None = None) -> None:
+        super().__init__(message)
+        self.holder = holder
 
 
 class ServoError(BusError):
@@ -54,13 +86,162 @@ class FoundServo:
     firmware: int
 
 
+@dataclass(frozen=True)
+class SetupFailure:
+    """A servo that could not be set up at connect, and the torque state it was left in.
+
+    ``stage``: ``ping`` (silent), ``model`` (another model answers), ``hardware_error``,
+    ``limits`` (lost while its position limits were written, with torque off for the
+    EEPROM). ``torque`` is ``on``/``off``/``unknown``; ``confirmed`` says it was read back.
+    """
+
+    servo: str
+    stage: str
+    reason: str
+    torque: str
+    confirmed: bool
+
+    def as_dict(self) -> dict[str, Any]:
+        """JSON-ready form."""
+        return dict(vars(self))
+
+
+REPLY_OUTCOMES: tuple[str, ...] = ("answered", "no_reply", "corrupt", "swallowed")
+"""What became of one expected status packet: it came and parsed; nothing came; bytes came
+that did not parse (a damaged packet); or it was swallowed by an earlier damaged packet
+whose length field claimed more bytes (one injected fault, two failures)."""
+
+
+@dataclass
+class ReplyLedger:
+    """Expected status packets per servo, by outcome, plus packets sent per servo.
+
+    ``packets`` counts every instruction addressed to a servo (a sync write too, which has
+    no reply); ``since_reply`` how many went to it since its last answer, and
+    ``expected_since_reply`` how many of those expected one. ``stray_bytes`` counts bytes
+    that arrived outside any reply window (a late reply), discarded before a new packet.
+    """
+
+    outcomes: dict[str, dict[str, int]] = field(default_factory=dict)
+    packets: dict[str, int] = field(default_factory=dict)
+    since_reply: dict[str, int] = field(default_factory=dict)
+    expected_since_reply: dict[str, int] = field(default_factory=dict)
+    first_unanswered_packets: dict[str, int] = field(default_factory=dict)
+    stray_bytes: int = 0
+
+    def sent(self, servo: str, expects_reply: bool) -> None:
+        """One instruction addressed to ``servo`` went out."""
+        self.packets[servo] = self.packets.get(servo, 0) + 1
+        self.since_reply[servo] = self.since_reply.get(servo, 0) + 1
+        if expects_reply:
+            self.expected_since_reply[servo] = self.expected_since_reply.get(servo, 0) + 1
+
+    def outcome(self, servo: str, kind: str) -> None:
+        """The expected reply of ``servo``'s last instruction ended as ``kind``."""
+        if kind not in REPLY_OUTCOMES:
+            raise ValueError(f"unknown reply outcome {kind!r}; one of {REPLY_OUTCOMES}")
+        per = self.outcomes.setdefault(servo, dict.fromkeys(REPLY_OUTCOMES, 0))
+        per[kind] += 1
+        if kind != "no_reply":  # any bytes from it: it was alive then
+            self.since_reply[servo] = 0
+            self.expected_since_reply[servo] = 0
+            self.first_unanswered_packets.pop(servo, None)
+        elif kind == "no_reply" and servo not in self.first_unanswered_packets:
+            # Packets sent to it from this one on: what a servo silent from here received.
+            self.first_unanswered_packets[servo] = self.since_reply.get(servo, 0)
+
+    def sync_read(
+        self,
+        names: Sequence[str],
+        ends: Sequence[tuple[int, str]],
+        received: int,
+        size: int,
+        swallowed: int,
+    ) -> None:
+        """Ledger one sync read of ``names`` (in request order) from the bytes it brought.
+
+        Every status packet is ``size`` bytes and a damaged one still delivers all of them,
+        so byte counts tell how many replies came. ``ends`` holds, for each reply that
+        parsed, the bytes received when it ended, and its servo; ``received`` is all bytes
+        of the read; ``swallowed`` how many replies a damaged length field made the parser
+        read into. The replies missing between two parsed ones (or after the last) are
+        placed by count: the first that came in such a gap is damaged, later ones in it
+        swallowed while any are, else damaged; the rest did not come.
+        """
+        order = {n: i for i, n in enumerate(names)}
+        marks = [(round(end / size), order[n]) for end, n in ends]
+        marks.append((round(received / size), len(names)))
+        previous_count, previous_index = 0, -1
+        for count, index in marks:
+            gap = names[previous_index + 1 : index]
+            came = max(0, min(len(gap), count - previous_count - (index < len(names))))
+            for k, name in enumerate(gap):
+                self.sent(name, expects_reply=True)
+                if k >= came:
+                    self.outcome(name, "no_reply")
+                elif k > 0 and swallowed:
+                    swallowed -= 1
+                    self.outcome(name, "swallowed")
+                else:
+                    self.outcome(name, "corrupt")
+            if index < len(names):
+                self.sent(names[index], expects_reply=True)
+                self.outcome(names[index], "answered")
+            previous_count, previous_index = count, index
+
+    def totals(self) -> dict[str, int]:
+        """Outcome counts over all servos."""
+        out = dict.fromkeys(REPLY_OUTCOMES, 0)
+        for per in self.outcomes.values():
+            for kind, n in per.items():
+                out[kind] += n
+        return out
+
+    def as_dict(self) -> dict[str, Any]:
+        """The report's ``faults.replies``: totals, per servo, and silence since last answer.
+
+        ``silent`` lists, per servo that has not answered since some point, the packets sent
+        to it since then: ``packets_min`` counts from its first unanswered expected reply,
+        ``packets_max`` from just after its last answer (sync writes between the two may
+        or may not have reached it alive), ``expected_replies`` the replies it owed.
+        """
+        silent = {}
+        for servo, first in self.first_unanswered_packets.items():
+            n = self.since_reply.get(servo, 0)
+            silent[servo] = {
+                "expected_replies": self.expected_since_reply.get(servo, 0),
+                "packets_min": n - first + 1,
+                "packets_max": n,
+            }
+        return {
+            "totals": self.totals(),
+            "by_servo": {s: dict(v) for s, v in self.outcomes.items()},
+            "packets": dict(self.packets),
+            "silent": silent,
+            "stray_bytes": self.stray_bytes,
+            "reconcile": dict(RECONCILE),
+        }
+
+
+RECONCILE: dict[str, str] = {
+    "no_reply": "sim drop + sim silenced (expected replies only); a servo silent since its "
+    "last answer owes 'silent.expected_replies' of them",
+    "corrupt": "sim corrupt, less those whose damaged length field swallowed later replies",
+    "swallowed": "no sim fault of its own: the reply was eaten by an earlier corrupt one",
+    "silent.packets_min..packets_max": "sim silenced as counted today (every packet a dead "
+    "servo receives, sync writes included)",
+}
+"""How the ledger's counts map onto the simulator's injected faults (``sim/faults.py``)."""
+
+
 @dataclass
 class FaultLog:
-    """Every fault seen on the bus: counts by kind, and the events in order (capped)."""
+    """Every fault seen on the bus: counts by kind, events in order (capped), reply ledger."""
 
     counts: dict[str, int] = field(default_factory=dict)
     events: list[dict[str, object]] = field(default_factory=list)
     max_events: int = 200
+    replies: ReplyLedger = field(default_factory=ReplyLedger)
 
     def add(self, kind: str, servo: str | None, message: str, t: float | None = None) -> None:
         """Count one fault of ``kind`` (on ``servo``, if one), with a message."""
@@ -70,7 +251,11 @@ class FaultLog:
 
 
 class Bus(abc.ABC):
-    """A servo bus with named servos. ``close()`` leaves torque off unless told otherwise."""
+    """A servo bus with named servos. ``close()`` leaves torque off unless told otherwise.
+
+    Every method that talks to a servo raises :class:`ServoError` for that servo's failure
+    (after the configured retries) and :class:`BusDisconnected` when the bus is unusable.
+    """
 
     faults: FaultLog
 
@@ -83,6 +268,50 @@ class Bus(abc.ABC):
     @abc.abstractmethod
     def active(self) -> tuple[str, ...]:
         """The servos still in use (not lost), in head order."""
+
+    @property
+    def lost(self) -> tuple[str, ...]:
+        """Servos marked lost (silent, faulty or wrong model), in head order."""
+        active = set(self.active)
+        return tuple(n for n in self.names if n not in active)
+
+    @property
+    def setup_failures(self) -> tuple[SetupFailure, ...]:
+        """Servos :meth:`connect` could not set up, with the torque state each was left in."""
+        return ()
+
+    @abc.abstractmethod
+    def connect(self) -> None:
+        """Check every servo and write its position limits; the ones that fail are lost."""
+
+    @abc.abstractmethod
+    def set_position_limits(self, name: str, low: int, high: int) -> bool:
+        """Position control between ``low`` and ``high`` ticks; True if anything was written."""
+
+    @abc.abstractmethod
+    def read_register(
+        self, name: str, register: str, *, retries: int | None = None, alert_ok: bool = False
+    ) -> int:
+        """Register ``register`` (a control-table name) of servo ``name``, unsigned.
+
+        ``alert_ok`` takes the value even when the servo flags a hardware error.
+        """
+
+    @abc.abstractmethod
+    def write_register(
+        self,
+        name: str,
+        register: str,
+        value: int,
+        *,
+        retries: int | None = None,
+        alert_ok: bool = False,
+    ) -> None:
+        """Write ``value`` to register ``register`` of servo ``name`` and wait for its status."""
+
+    @abc.abstractmethod
+    def mark_lost(self, name: str, reason: str) -> None:
+        """Stop using servo ``name`` (reported as a ``servo_lost`` fault)."""
 
     @abc.abstractmethod
     def write_goals(self, goals: Mapping[str, int]) -> None:
@@ -101,12 +330,16 @@ class Bus(abc.ABC):
         """Torque Enable of the servos that answered."""
 
     @abc.abstractmethod
-    def ping(self, name: str) -> int:
+    def ping(self, name: str, *, retries: int | None = None) -> int:
         """The model number of servo ``name``; raises :class:`ServoError` if it is silent."""
 
     @abc.abstractmethod
     def read_hardware_error(self, name: str) -> list[str]:
         """Names of the hardware error bits servo ``name`` reports (empty: healthy)."""
+
+    def port_gone(self) -> str | None:
+        """Why the operating system says the port is gone, or None while it is there."""
+        return None
 
     @abc.abstractmethod
     def close(self, torque_off: bool | None = None) -> None:

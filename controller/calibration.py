@@ -1,145 +1,37 @@
-"""Calibration: each servo's found limits and neutral, a dataclass persisted as TOML.
+"""The calibration procedure behind ``talkinghead calibrate``: step servos to their limits.
 
-:func:`calibrate` is the interactive procedure behind ``talkinghead calibrate``. It moves one
-servo at a time in small steps, first toward its minimum, then toward its maximum, and
-stops a side when the user marks it or when the servo stalls (it no longer reaches its
-goal, or its effort is high: a mechanical stop). Questions go through an ``ask`` callable,
-so a script (or a test) can answer on stdin.
+:func:`calibrate` moves one servo at a time in small steps, first toward its minimum, then
+toward its maximum, and stops a side when the user marks it or when the servo stalls (it no
+longer reaches its goal, or its effort is high: a mechanical stop). Questions go through an
+``ask`` callable, so a script (or a test) can answer on stdin. It works on any
+:class:`~controller.bus.Bus`.
 
-File format::
-
-    [calibration]
-    head = "default-mouth"
-    [servos.jaw]
-    min = 2048
-    max = 2560
-    neutral = 2048
+The data it finds is a :class:`~controller.calibration_data.Calibration` (re-exported here),
+which the head file applies without importing this module.
 """
 
 from __future__ import annotations
 
 import contextlib
 import time
-import tomllib
-from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, replace
-from pathlib import Path
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 
 from controller import control_table as ct
-from controller.bus import BusError
-from controller.config import ConfigError, HeadConfig
-from controller.dynamixel import DynamixelBus
+from controller.bus import Bus, BusError
+from controller.calibration_data import Calibration, ServoCalibration
+from controller.config import HeadConfig
+
+__all__ = ["Calibration", "CalibrationAborted", "ServoCalibration", "calibrate"]
 
 
 class CalibrationAborted(RuntimeError):
     """The user quit (or stdin ended) before every servo was calibrated."""
 
 
-@dataclass(frozen=True)
-class ServoCalibration:
-    """Limits and neutral of one servo, in ticks."""
-
-    min: int
-    max: int
-    neutral: int
-
-    def __post_init__(self) -> None:
-        lo, hi = ct.POSITION_RANGE
-        for key in ("min", "max", "neutral"):
-            value = getattr(self, key)
-            if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
-                raise ConfigError(
-                    key,
-                    f"must be an integer tick in {lo}..{hi}, got {value!r}",
-                    "re-run 'talkinghead calibrate'",
-                )
-        if not self.min <= self.neutral <= self.max or self.min >= self.max:
-            raise ConfigError(
-                "neutral",
-                f"need min <= neutral <= max and min < max, got "
-                f"{self.min}, {self.neutral}, {self.max}",
-                "re-run 'talkinghead calibrate'",
-            )
-
-
-@dataclass(frozen=True)
-class Calibration:
-    """The calibration of one head: servo name → :class:`ServoCalibration`."""
-
-    head: str
-    servos: Mapping[str, ServoCalibration]
-
-    def apply(self, head: HeadConfig) -> HeadConfig:
-        """``head`` with these limits; every calibrated servo must exist in it."""
-        unknown = set(self.servos) - set(head.names)
-        if unknown:
-            raise ConfigError(
-                f"servos.{sorted(unknown)[0]}",
-                f"head {head.name!r} has no such servo (it has {', '.join(head.names)})",
-                "calibrate this head, or remove the servo from the file",
-            )
-        servos = tuple(
-            replace(s, min=c.min, max=c.max, neutral=c.neutral)
-            if (c := self.servos.get(s.name))
-            else s
-            for s in head.servos
-        )
-        return replace(head, servos=servos)
-
-    def to_toml(self) -> str:
-        """The file's text."""
-        lines = ["# Written by 'talkinghead calibrate'.", "[calibration]", f'head = "{self.head}"']
-        for name, c in self.servos.items():
-            lines += [
-                "",
-                f"[servos.{name}]",
-                f"min = {c.min}",
-                f"max = {c.max}",
-                f"neutral = {c.neutral}",
-            ]
-        return "\n".join(lines) + "\n"
-
-    def save(self, path: str | Path) -> None:
-        """Write the TOML file."""
-        Path(path).write_text(self.to_toml(), encoding="utf-8")
-
-    @classmethod
-    def load(cls, path: str | Path) -> Calibration:
-        """Read a calibration file; errors name the file and the key."""
-        source = str(path)
-        try:
-            data = tomllib.loads(Path(path).read_text(encoding="utf-8"))
-        except OSError as exc:
-            raise ConfigError(
-                "",
-                f"cannot read the calibration file ({exc.strerror})",
-                "run 'talkinghead calibrate --out FILE' first",
-                source,
-            ) from None
-        except tomllib.TOMLDecodeError as exc:
-            raise ConfigError("", f"not valid TOML ({exc})", "fix the syntax", source) from None
-        head = data.get("calibration", {}).get("head", "")
-        servos = data.get("servos")
-        if not isinstance(servos, dict) or not servos:
-            raise ConfigError("servos", "missing or empty", "add [servos.NAME] tables", source)
-        out = {}
-        for name, table in servos.items():
-            try:
-                if not isinstance(table, dict) or set(table) != {"min", "max", "neutral"}:
-                    raise ConfigError(
-                        "",
-                        f"must have exactly min, max and neutral, got {table!r}",
-                        "write min = .., max = .., neutral = ..",
-                    )
-                out[name] = ServoCalibration(table["min"], table["max"], table["neutral"])
-            except ConfigError as exc:
-                raise exc.at(source, f"servos.{name}") from None
-        return cls(str(head), out)
-
-
 @dataclass
 class _Probe:
-    bus: DynamixelBus
+    bus: Bus
     name: str
     settle: float
     sleep: Callable[[float], None]
@@ -163,7 +55,7 @@ class _Probe:
 
 
 def calibrate(
-    bus: DynamixelBus,
+    bus: Bus,
     head: HeadConfig,
     ask: Callable[[str], str],
     tell: Callable[[str], None],
@@ -195,7 +87,7 @@ def calibrate(
         tell(f"{name} (ID {servo.id}): searching {lo_win}..{hi_win} in steps of {step} ticks")
         bus.set_position_limits(name, lo_win, hi_win)
         try:
-            bus.write_register(name, ct.TORQUE_ENABLE, 1)
+            bus.write_register(name, "torque_enable", 1)
             probe = _Probe(bus, name, settle, sleep, clock)
             state = bus.read_states().get(name)
             home = int(min(max(state.position if state else servo.neutral, lo_win), hi_win))
@@ -249,13 +141,13 @@ def calibrate(
                         raise CalibrationAborted(f"{answer!r} is not a tick count") from None
             found[name] = ServoCalibration(low, high, min(max(neutral, low), high))
             bus.set_position_limits(name, low, high)
-            bus.write_register(name, ct.TORQUE_ENABLE, 0)
+            bus.write_register(name, "torque_enable", 0)
             tell(f"{name}: min {low}, max {high}, neutral {found[name].neutral}")
         except BaseException:
             # Aborted mid-search: leave the servo as safe as it was found, with the head
             # file's range back in its limit registers and torque off.
             with contextlib.suppress(BusError):
-                bus.write_register(name, ct.TORQUE_ENABLE, 0)
+                bus.write_register(name, "torque_enable", 0)
                 bus.set_position_limits(name, servo.min, servo.max)
             raise
     return Calibration(head.name, found)

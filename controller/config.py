@@ -2,25 +2,43 @@
 
 A head file (see ``controller/heads/default.toml``) has a ``[head]`` table, a ``[bus]`` table
 and one ``[[servos]]`` table per servo; an optional ``[sim]`` table belongs to the simulator
-and is kept here unread. Every error is a :class:`ConfigError` naming the file, the key and
-the fix.
+and is kept here unread. Any other top-level table is refused (a misspelled ``[buss]`` would
+otherwise leave the defaults in force). Every error is a :class:`ConfigError` naming the
+file, the key and the fix; every number is checked against a stated range.
 """
 
 from __future__ import annotations
 
-import math
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from importlib import resources
 from pathlib import Path
 from typing import Any, Literal, cast
 
+from controller.calibration_data import Calibration
+from controller.config_base import ConfigError, check_known, integer, number, read_toml
 from controller.control_table import MODELS, POSITION_RANGE
 from synthesis.types import PARAMETERS
 
+__all__ = [
+    "EXIT_ACTIONS",
+    "SDK_BAUDRATES",
+    "TOP_LEVEL_TABLES",
+    "BusConfig",
+    "ConfigError",
+    "ExitAction",
+    "HeadConfig",
+    "ServoConfig",
+    "default_head_path",
+    "head_from_dict",
+    "load_head",
+]
+
 ExitAction = Literal["hold", "neutral", "torque_off"]
 EXIT_ACTIONS: tuple[str, ...] = ("hold", "neutral", "torque_off")
+
+TOP_LEVEL_TABLES: tuple[str, ...] = ("head", "bus", "servos", "sim")
+"""The tables a head file may have (``[sim]`` is the simulator's)."""
 
 SDK_BAUDRATES: tuple[int, ...] = (
     9600,
@@ -43,35 +61,14 @@ SDK_BAUDRATES: tuple[int, ...] = (
 )
 """Baud rates dynamixel-sdk's PortHandler accepts."""
 
+MAX_LATENCY_TIMER_MS = 255.0
+"""An FTDI adapter's latency timer is 1..255 ms; nothing needs a longer receive allowance."""
 
-class ConfigError(ValueError):
-    """A bad head or calibration file: names the file, the key and the fix."""
+MAX_VELOCITY_LIMIT = 20_000.0
+"""ticks/s (about 290 rpm): above every X-series no-load speed, below nonsense."""
 
-    def __init__(self, key: str, problem: str, fix: str, source: str = "") -> None:
-        self.key, self.problem, self.fix, self.source = key, problem, fix, source
-        where = f"{source}: " if source else ""
-        super().__init__(f"{where}key '{key}': {problem}; fix: {fix}")
-
-    def at(self, source: str, prefix: str = "") -> ConfigError:
-        """The same error, located in ``source`` under the key prefix ``prefix``."""
-        key = ".".join(k for k in (prefix, self.key) if k)
-        return ConfigError(key, self.problem, self.fix, source or self.source)
-
-
-def _number(key: str, value: object, *, positive: bool = False, low: float | None = None) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-        raise ConfigError(key, f"must be a finite number, got {value!r}", f"set {key} to a number")
-    if positive and value <= 0:
-        raise ConfigError(key, f"must be positive, got {value!r}", f"set {key} above 0")
-    if low is not None and value < low:
-        raise ConfigError(key, f"must be at least {low}, got {value!r}", f"set {key} >= {low}")
-    return float(value)
-
-
-def _integer(key: str, value: object) -> int:
-    if isinstance(value, bool) or not isinstance(value, int):
-        raise ConfigError(key, f"must be an integer, got {value!r}", f"set {key} to a whole number")
-    return value
+MAX_ACCELERATION_LIMIT = 10_000_000.0
+"""ticks/s^2."""
 
 
 @dataclass(frozen=True)
@@ -80,8 +77,15 @@ class BusConfig:
 
     ``latency_timer_ms`` is the receive allowance dynamixel-sdk adds to every packet
     timeout (16 ms suits an FTDI adapter at its default latency timer; a pty needs far
-    less). ``retries`` is how many times a failed transaction is repeated; a servo that
-    fails ``lost_after`` frames in a row is marked lost and skipped.
+    less; at most 255). It bounds every bus call: one attempt waits at most the packet's
+    wire time plus ``2 * latency_timer_ms + 2`` ms. ``retries`` is how many times a failed
+    transaction is repeated; a servo that fails ``lost_after`` frames in a row is marked
+    lost and skipped.
+
+    ``exit_deadline_s`` bounds the exit policy (``on_exit``/``on_fault``): each servo is
+    retried until it confirms its torque state or the deadline passes. ``allow_degraded``
+    lets the head run (exit status 0) when a servo cannot be set up; by default that is
+    an error after the run.
     """
 
     port: str = "sim"
@@ -93,6 +97,8 @@ class BusConfig:
     latency_timer_ms: float = 16.0
     retries: int = 1
     lost_after: int = 3
+    exit_deadline_s: float = 2.0
+    allow_degraded: bool = False
 
     def __post_init__(self) -> None:
         if not isinstance(self.port, str) or not self.port:
@@ -101,7 +107,7 @@ class BusConfig:
                 f"must be 'sim' or a device path, got {self.port!r}",
                 'set port = "sim" or port = "/dev/ttyUSB0"',
             )
-        if _integer("baudrate", self.baudrate) not in SDK_BAUDRATES:
+        if integer("baudrate", self.baudrate) not in SDK_BAUDRATES:
             raise ConfigError(
                 "baudrate",
                 f"{self.baudrate} is not a rate dynamixel-sdk accepts",
@@ -113,13 +119,13 @@ class BusConfig:
                 f"only Protocol 2.0 is supported, got {self.protocol!r}",
                 "set protocol = 2.0",
             )
-        rate = _number("update_rate_hz", self.update_rate_hz, positive=True)
-        if rate > 1000:
-            raise ConfigError(
-                "update_rate_hz",
-                f"{rate} Hz is beyond what a serial bus serves",
-                "use 10 to 200 (50 is the default)",
-            )
+        number(
+            "update_rate_hz",
+            self.update_rate_hz,
+            low=1.0,
+            high=1000.0,
+            fix="use 10 to 200 (50 is the default)",
+        )
         for key in ("on_exit", "on_fault"):
             if getattr(self, key) not in EXIT_ACTIONS:
                 raise ConfigError(
@@ -127,12 +133,21 @@ class BusConfig:
                     f"unknown action {getattr(self, key)!r}",
                     f"use one of {', '.join(EXIT_ACTIONS)}",
                 )
-        _number("latency_timer_ms", self.latency_timer_ms, low=0.0)
-        if _integer("retries", self.retries) < 0:
-            raise ConfigError("retries", f"must be >= 0, got {self.retries}", "set retries = 1")
-        if _integer("lost_after", self.lost_after) < 1:
+        number(
+            "latency_timer_ms",
+            self.latency_timer_ms,
+            low=0.0,
+            high=MAX_LATENCY_TIMER_MS,
+            fix="use the adapter's latency timer: 16 for an FTDI default, 1 after tuning it",
+        )
+        integer("retries", self.retries, low=0, high=10)
+        integer("lost_after", self.lost_after, low=1, high=1000)
+        number("exit_deadline_s", self.exit_deadline_s, low=0.1, high=30.0)
+        if not isinstance(self.allow_degraded, bool):
             raise ConfigError(
-                "lost_after", f"must be >= 1, got {self.lost_after}", "set lost_after = 3"
+                "allow_degraded",
+                f"must be true or false, got {self.allow_degraded!r}",
+                "set allow_degraded = true to let the head run without a servo that fails setup",
             )
 
     @property
@@ -172,15 +187,14 @@ class ServoConfig:
                 f"must be an identifier like 'jaw', got {self.name!r}",
                 "use letters, digits and underscores",
             )
-        if not 0 <= _integer("id", self.id) <= 252:
-            raise ConfigError("id", f"must be 0..252, got {self.id}", "give each servo its bus ID")
+        integer("id", self.id, low=0, high=252)
         if self.model not in MODELS:
             raise ConfigError(
                 "model", f"unknown model {self.model!r}", f"use one of {', '.join(MODELS)}"
             )
         lo, hi = POSITION_RANGE
         for key in ("neutral", "min", "max"):
-            value = _integer(key, getattr(self, key))
+            value = integer(key, getattr(self, key))
             if not lo <= value <= hi:
                 raise ConfigError(
                     key,
@@ -198,15 +212,20 @@ class ServoConfig:
             raise ConfigError(
                 "direction", f"must be 1 or -1, got {self.direction!r}", "set direction = 1 or -1"
             )
-        _number("velocity_limit", self.velocity_limit, positive=True)
-        _number("acceleration_limit", self.acceleration_limit, positive=True)
-        lead = _number("lead_time", self.lead_time, low=0.0)
-        if lead > 0.5:
-            raise ConfigError(
-                "lead_time",
-                f"{lead} s is implausibly long",
-                "use the servo's lag, typically 0.01..0.1 s",
-            )
+        number("velocity_limit", self.velocity_limit, positive=True, high=MAX_VELOCITY_LIMIT)
+        number(
+            "acceleration_limit",
+            self.acceleration_limit,
+            positive=True,
+            high=MAX_ACCELERATION_LIMIT,
+        )
+        number(
+            "lead_time",
+            self.lead_time,
+            low=0.0,
+            high=0.5,
+            fix="use the servo's lag, typically 0.01..0.1 s",
+        )
         if not isinstance(self.map, Mapping) or not self.map:
             raise ConfigError(
                 "map",
@@ -220,7 +239,7 @@ class ServoConfig:
                     "not an articulatory parameter",
                     f"use one of {', '.join(PARAMETERS)}",
                 )
-            _number(f"map.{param}", weight)
+            number(f"map.{param}", weight, low=-10.0, high=10.0)
         object.__setattr__(self, "map", {p: float(w) for p, w in self.map.items()})
         if self.curve is not None:
             object.__setattr__(self, "curve", _check_curve(self.curve))
@@ -239,7 +258,7 @@ def _check_curve(curve: object) -> tuple[tuple[float, float], ...]:
     for i, pair in enumerate(curve):
         if not isinstance(pair, list | tuple) or len(pair) != 2:
             raise ConfigError(f"curve[{i}]", f"must be a pair [u, response], got {pair!r}", fix)
-        points.append((_number(f"curve[{i}]", pair[0]), _number(f"curve[{i}]", pair[1])))
+        points.append((number(f"curve[{i}]", pair[0]), number(f"curve[{i}]", pair[1])))
     for i in range(1, len(points)):
         if points[i][0] <= points[i - 1][0] or points[i][1] <= points[i - 1][1]:
             raise ConfigError(
@@ -311,23 +330,14 @@ def _table(data: Mapping[str, Any], key: str) -> dict[str, Any]:
     return value
 
 
-def _unknown(table: Mapping[str, Any], known: set[str], prefix: str) -> None:
-    for key in table:
-        if key not in known:
-            raise ConfigError(
-                ".".join(k for k in (prefix, key) if k),
-                "unknown key",
-                f"remove it or use one of {', '.join(sorted(known))}",
-            )
-
-
 def head_from_dict(data: Mapping[str, Any], source: str = "<memory>") -> HeadConfig:
     """Build a :class:`HeadConfig` from parsed TOML; errors name ``source`` and the key."""
     try:
+        check_known(data, TOP_LEVEL_TABLES, "", "table")
         head = _table(data, "head")
-        _unknown(head, {"name", "calibration"}, "head")
+        check_known(head, {"name", "calibration"}, "head", "key")
         bus_table = _table(data, "bus")
-        _unknown(bus_table, _BUS_KEYS, "bus")
+        check_known(bus_table, _BUS_KEYS, "bus", "key")
     except ConfigError as exc:
         raise exc.at(source) from None
     try:
@@ -343,7 +353,7 @@ def head_from_dict(data: Mapping[str, Any], source: str = "<memory>") -> HeadCon
         try:
             if not isinstance(raw, dict):
                 raise ConfigError("", f"must be a table, got {raw!r}", "write it as [[servos]]")
-            _unknown(raw, _SERVO_KEYS, "")
+            check_known(raw, _SERVO_KEYS, "", "key")
             missing = [
                 k for k in ("name", "id", "model", "neutral", "min", "max", "map") if k not in raw
             ]
@@ -389,24 +399,9 @@ def load_head(path: str | Path | None = None, *, apply_calibration: bool = True)
     file) and ``apply_calibration`` is true, its limits replace the head file's.
     """
     p = default_head_path() if path is None else Path(path)
-    source = str(p)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ConfigError(
-            "",
-            f"cannot read the head file ({exc.strerror})",
-            "pass an existing file to --head",
-            source,
-        ) from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError("", f"not valid TOML ({exc})", "fix the TOML syntax", source) from None
-    head = head_from_dict(data, source)
+    data = read_toml(p, "head file", "pass an existing file to --head")
+    head = head_from_dict(data, str(p))
     if apply_calibration and head.calibration:
-        from controller.calibration import Calibration
-
         cal_path = Path(head.calibration)
         if not cal_path.is_absolute():
             cal_path = p.parent / cal_path

@@ -2,9 +2,22 @@
 
 SDK result codes and status error bytes become :mod:`controller.bus` exceptions in one place
 (:func:`_check`); every transaction is retried explicitly (``BusConfig.retries``); a servo
-that fails ``BusConfig.lost_after`` frames in a row is marked lost, warned about and skipped;
-a port that raises (pty closed, adapter unplugged) or a bus where no servo answers any more
-is :class:`~controller.bus.BusDisconnected`.
+that fails ``BusConfig.lost_after`` frames in a row is marked lost, warned about and skipped.
+An I/O error from the port (the OS says the adapter or pty is gone) is
+:class:`~controller.bus.PortGone`; a bus where no servo answers any more is
+:class:`~controller.bus.BusDisconnected` with the port still open, so the exit policy can
+keep trying. The port is opened exclusively (:mod:`controller.serial_port`).
+
+Every bus call is bounded: one attempt waits at most the packet's wire time plus
+``2 * latency_timer_ms + 2`` ms (latency at most 255 ms), and a call makes at most
+``1 + retries`` attempts (retries at most 10).
+
+Each expected status packet is accounted once in the :class:`~controller.bus.ReplyLedger`
+(answered, nothing came, damaged bytes came, or swallowed by an earlier damaged packet),
+from the bytes the port received: the simulator counts its injected faults in the same unit.
+
+Protocol-specific knowledge (register addresses, packet layout) lives in :data:`REGISTERS`
+and the ``_PKT_*`` constants only.
 """
 
 from __future__ import annotations
@@ -19,14 +32,44 @@ from typing import Any, TypeVar
 
 import dynamixel_sdk as sdk
 import serial
+from dynamixel_sdk import protocol2_packet_handler as p2
 
 from controller import control_table as ct
-from controller.bus import Bus, BusDisconnected, FaultLog, FoundServo, ServoError, ServoState
-from controller.config import HeadConfig, ServoConfig
+from controller.bus import (
+    BusDisconnected,
+    FoundServo,
+    PortGone,
+    ServoError,
+    ServoState,
+)
+from controller.config import HeadConfig
+from controller.serial_port import gone_reason, io_error_reason, open_exclusive
+from controller.servo_bus import ServoBus
 
 log = logging.getLogger(__name__)
 
 T = TypeVar("T")
+
+REGISTERS: dict[str, tuple[int, int]] = {
+    "model_number": ct.MODEL_NUMBER,
+    "firmware_version": ct.FIRMWARE_VERSION,
+    "return_delay_time": (9, 1),
+    "operating_mode": ct.OPERATING_MODE,
+    "velocity_limit": ct.VELOCITY_LIMIT,
+    "max_position_limit": ct.MAX_POSITION_LIMIT,
+    "min_position_limit": ct.MIN_POSITION_LIMIT,
+    "torque_enable": ct.TORQUE_ENABLE,
+    "hardware_error_status": ct.HARDWARE_ERROR_STATUS,
+    "profile_velocity": ct.PROFILE_VELOCITY,
+    "goal_position": ct.GOAL_POSITION,
+    "present_load": ct.PRESENT_LOAD,
+    "present_velocity": ct.PRESENT_VELOCITY,
+    "present_position": ct.PRESENT_POSITION,
+}
+"""Register name (the control table's) → (address, size) in Protocol 2.0 X-series servos."""
+
+_PKT_ID, _PKT_ERROR, _PKT_DATA = p2.PKT_ID, p2.PKT_ERROR, p2.PKT_PARAMETER0 + 1
+_STATUS_OVERHEAD = 11  # header 4, ID, length 2, instruction, error, CRC 2
 
 _RESULT_KINDS: dict[int, str] = {
     sdk.COMM_PORT_BUSY: "port_busy",
@@ -51,21 +94,45 @@ _STATUS_ERRORS: dict[int, str] = {
 # a closed pty, TypeError from the SDK reading a port pyserial has already closed.
 _PORT_ERRORS = (serial.SerialException, OSError, termios.error, TypeError)
 _RETRYABLE = {"timeout", "corrupt", "rx_fail", "port_busy"}
+_NOT_SENT = {sdk.COMM_PORT_BUSY, sdk.COMM_TX_FAIL, sdk.COMM_TX_ERROR, sdk.COMM_NOT_AVAILABLE}
 
 DEFAULT_SCAN_BAUDRATES: tuple[int, ...] = (1_000_000, 57_600, 115_200, 2_000_000, 3_000_000)
 
 
 class _Port(sdk.PortHandler):
-    """PortHandler with a configurable latency allowance and a receive wait that sleeps.
+    """PortHandler: exclusive open, bounded latency, a receive wait that sleeps, byte counts.
 
     The SDK adds ``2 * LATENCY_TIMER`` (16 ms, an FTDI adapter's default) to every packet
     timeout and polls the port in a tight loop; a pty needs neither, and on a busy machine
     the spin starves the simulator's thread. Waiting in ``select`` frees the GIL.
+    ``rx_bytes`` counts the bytes received since the last packet went out (the SDK clears
+    the input before each); ``stray_bytes`` those thrown away then (late replies).
     """
 
     def __init__(self, port_name: str, latency_ms: float) -> None:
         super().__init__(port_name)
+        self.is_open: bool = False
+        self.ser: Any = None  # a serial.Serial once open
         self.latency_ms = latency_ms
+        self.rx_bytes = 0
+        self.stray_bytes = 0
+
+    def setupPort(self, cflag_baud: int) -> bool:
+        if self.is_open and self.ser is not None:
+            self.ser.baudrate = self.baudrate  # keep the descriptor, and with it the lock
+        else:
+            self.ser = open_exclusive(self.port_name, self.baudrate)
+            self.is_open = True
+        self.ser.reset_input_buffer()
+        self.tx_time_per_byte = (1000.0 / self.baudrate) * 10.0
+        return True
+
+    def clearPort(self) -> None:
+        waiting = self.ser.in_waiting
+        if waiting:
+            self.stray_bytes += waiting
+        self.ser.reset_input_buffer()
+        self.rx_bytes = 0
 
     def setPacketTimeout(self, packet_length: int) -> None:
         self.packet_start_time = self.getCurrentTime()
@@ -74,15 +141,16 @@ class _Port(sdk.PortHandler):
     def readPort(self, length: int) -> bytes:
         if self.ser.in_waiting == 0:
             select.select([self.ser.fileno()], [], [], 0.0005)
-        return bytes(self.ser.read(length))
+        data = bytes(self.ser.read(length))
+        self.rx_bytes += len(data)
+        return data
 
-
-def _vanished(port: str, op: str, exc: BaseException) -> BusDisconnected:
-    why = exc.args[-1] if isinstance(exc, OSError | termios.error) and exc.args else exc
-    return BusDisconnected(
-        f"port {port} went away during {op} ({why}): the adapter was unplugged, lost power, "
-        "or the simulator closed its pty"
-    )
+    def drain(self) -> int:
+        """Read (and count) whatever has arrived and not been read; returns the count."""
+        waiting = self.ser.in_waiting
+        if waiting:
+            self.rx_bytes += len(self.ser.read(waiting))
+        return waiting
 
 
 def _check(result: int, error: int, servo: str, op: str, alert_ok: bool = False) -> None:
@@ -106,7 +174,7 @@ def _open_port(port: str, baudrate: int, latency_ms: float) -> tuple[_Port, Any]
     try:
         ok = handler.openPort()
     except _PORT_ERRORS as exc:
-        raise BusDisconnected(
+        raise PortGone(
             f"cannot open port {port} ({exc}); check that the adapter is plugged in, or pass "
             "the right device with --bus / --port"
         ) from None
@@ -122,7 +190,7 @@ def _decode(data: Sequence[int], offset: int, size: int) -> int:
     return ct.to_signed(value, size)
 
 
-class DynamixelBus(Bus):
+class DynamixelBus(ServoBus):
     """The head's servos on one serial port (a USB adapter or the simulator's pty)."""
 
     def __init__(
@@ -133,71 +201,38 @@ class DynamixelBus(Bus):
         torque_off_on_close: bool = True,
         clock: Callable[[], float] | None = None,
     ) -> None:
-        self.head = head
-        self.port_name = port or head.bus.port
-        self.torque_off_on_close = torque_off_on_close
-        self.faults = FaultLog()
-        self._clock = clock
-        self._servos: dict[str, ServoConfig] = {s.name: s for s in head.servos}
-        self._lost: set[str] = set()
-        self._streak: dict[str, int] = {s.name: 0 for s in head.servos}
+        super().__init__(head, port, torque_off_on_close=torque_off_on_close, clock=clock)
+        self._gone: str | None = None
         self._port, self._ph = _open_port(
             self.port_name, head.bus.baudrate, head.bus.latency_timer_ms
         )
-        self._closed = False
-        self._sync_write = sdk.GroupSyncWrite(self._port, self._ph, *ct.GOAL_POSITION)
-        self.limits_written: list[str] = []
+        self._sync_write = sdk.GroupSyncWrite(self._port, self._ph, *REGISTERS["goal_position"])
 
-    # --- bookkeeping --------------------------------------------------------------------
+    def port_gone(self) -> str | None:
+        if self._gone is None and not self._closed:
+            self._gone = gone_reason(self.port_name, self._port.ser)
+        return self._gone
 
-    @property
-    def names(self) -> tuple[str, ...]:
-        return self.head.names
+    def _vanished(self, op: str, exc: BaseException) -> PortGone:
+        why = io_error_reason(exc) or gone_reason(self.port_name, self._port.ser) or str(exc)
+        self._gone = why
+        return PortGone(
+            f"port {self.port_name} went away during {op} ({why}): the adapter was unplugged, "
+            "lost power, or the simulator closed its pty"
+        )
 
-    @property
-    def active(self) -> tuple[str, ...]:
-        return tuple(n for n in self.head.names if n not in self._lost)
-
-    @property
-    def lost(self) -> tuple[str, ...]:
-        """Servos marked lost (silent, faulty or wrong model), in head order."""
-        return tuple(n for n in self.head.names if n in self._lost)
-
-    def _now(self) -> float | None:
-        return self._clock() if self._clock else None
-
-    def _fault(self, exc: ServoError) -> None:
-        self.faults.add(exc.kind, exc.servo, str(exc), self._now())
-
-    def mark_lost(self, name: str, reason: str) -> None:
-        """Stop using servo ``name`` (warned about and counted as a ``servo_lost`` fault)."""
-        if name in self._lost:
+    def _account(self, name: str, result: int) -> None:
+        """Ledger one expected reply of ``name`` from the SDK result and the bytes seen."""
+        if result in _NOT_SENT:
             return
-        self._lost.add(name)
-        log.warning("servo %s lost (%s); the rest of the head carries on", name, reason)
-        self.faults.add("servo_lost", name, reason, self._now())
-        if not self.active:
-            raise BusDisconnected(
-                f"no servo answers on {self.port_name} any more (last: {name}, {reason}); "
-                "is the bus unplugged or unpowered?"
-            )
-
-    def _failed(self, exc: ServoError) -> None:
-        self._fault(exc)
-        if exc.kind == "hardware_alert":
-            try:
-                bits = self.read_hardware_error(exc.servo)
-            except ServoError:
-                bits = []
-            self.faults.add("hardware_error", exc.servo, ",".join(bits) or "unknown")
-            self.mark_lost(exc.servo, f"hardware error {','.join(bits) or 'unknown'}")
+        ledger = self.faults.replies
+        ledger.sent(name, expects_reply=True)
+        if result == sdk.COMM_SUCCESS:
+            ledger.outcome(name, "answered")
             return
-        self._streak[exc.servo] += 1
-        if self._streak[exc.servo] >= self.head.bus.lost_after:
-            self.mark_lost(exc.servo, f"{self._streak[exc.servo]} failures in a row ({exc.kind})")
-
-    def _ok(self, name: str) -> None:
-        self._streak[name] = 0
+        self._port.drain()
+        ledger.stray_bytes = self._port.stray_bytes
+        ledger.outcome(name, "corrupt" if self._port.rx_bytes else "no_reply")
 
     def _transact(
         self,
@@ -210,13 +245,16 @@ class DynamixelBus(Bus):
         """Run one SDK call with the configured retries; port errors end the bus."""
         if self._closed:
             raise BusDisconnected(f"bus {self.port_name} is closed")
+        if self._gone:
+            raise PortGone(f"port {self.port_name} is gone ({self._gone})")
         last: ServoError | None = None
         for _ in range(1 + (self.head.bus.retries if retries is None else retries)):
             self._port.is_using = False  # an earlier exception inside the SDK leaves it set
             try:
                 value, result, error = call()
+                self._account(name, result)
             except _PORT_ERRORS as exc:
-                raise _vanished(self.port_name, op, exc) from None
+                raise self._vanished(op, exc) from None
             try:
                 _check(result, error, name, op, alert_ok)
                 return value
@@ -227,27 +265,39 @@ class DynamixelBus(Bus):
         assert last is not None
         raise last
 
-    def _id(self, name: str) -> int:
-        try:
-            return self._servos[name].id
-        except KeyError:
-            raise ValueError(f"no servo {name!r}; the head has {self.names}") from None
-
     # --- registers ------------------------------------------------------------------------
 
-    def read_register(self, name: str, register: tuple[int, int], *, alert_ok: bool = False) -> int:
-        """Read an unsigned register ``(address, size)`` of servo ``name``."""
-        address, size = register
+    @staticmethod
+    def register(register: str) -> tuple[int, int]:
+        """(address, size) of a register name; ValueError names the known ones."""
+        try:
+            return REGISTERS[register]
+        except KeyError:
+            raise ValueError(
+                f"no register {register!r}; known: {', '.join(sorted(REGISTERS))}"
+            ) from None
+
+    def read_register(
+        self, name: str, register: str, *, retries: int | None = None, alert_ok: bool = False
+    ) -> int:
+        address, size = self.register(register)
         sid = self._id(name)
         fn = {1: self._ph.read1ByteTxRx, 2: self._ph.read2ByteTxRx, 4: self._ph.read4ByteTxRx}
         call = partial(fn[size], self._port, sid, address)
-        return int(self._transact(name, f"read {address}", call, alert_ok=alert_ok))
+        return int(
+            self._transact(name, f"read {register}", call, retries=retries, alert_ok=alert_ok)
+        )
 
     def write_register(
-        self, name: str, register: tuple[int, int], value: int, *, retries: int | None = None
+        self,
+        name: str,
+        register: str,
+        value: int,
+        *,
+        retries: int | None = None,
+        alert_ok: bool = False,
     ) -> None:
-        """Write a register ``(address, size)`` of servo ``name`` and wait for its status."""
-        address, size = register
+        address, size = self.register(register)
         sid = self._id(name)
         fn = {1: self._ph.write1ByteTxRx, 2: self._ph.write2ByteTxRx, 4: self._ph.write4ByteTxRx}
 
@@ -255,120 +305,40 @@ class DynamixelBus(Bus):
             result, error = fn[size](self._port, sid, address, int(value) & (2 ** (8 * size) - 1))
             return None, result, error
 
-        self._transact(name, f"write {address}", call, retries=retries)
+        self._transact(name, f"write {register}", call, retries=retries, alert_ok=alert_ok)
 
     # --- the Bus interface ----------------------------------------------------------------
 
-    def ping(self, name: str) -> int:
-        sid = self._id(name)
-        return int(self._transact(name, "ping", partial(self._ph.ping, self._port, sid)))
-
-    def read_hardware_error(self, name: str) -> list[str]:
-        status = self.read_register(name, ct.HARDWARE_ERROR_STATUS, alert_ok=True)
-        return ct.hardware_error_names(status)
-
-    def connect(self) -> None:
-        """Check every servo (ping, model, hardware error) and write its position limits.
-
-        A silent, faulty or mismatched servo is marked lost; the rest go on. The Min/Max
-        Position Limit registers (EEPROM, so torque goes off first) are set to the
-        calibrated range wherever they differ, and Operating Mode to position control.
-        """
-        for servo in self.head.servos:
-            try:
-                # Setup is not time critical: a servo gets more tries than in a frame.
-                sid = servo.id
-                number = int(
-                    self._transact(
-                        servo.name,
-                        "ping",
-                        partial(self._ph.ping, self._port, sid),
-                        retries=max(3, self.head.bus.retries),
-                    )
-                )
-            except ServoError as exc:
-                self._fault(exc)
-                self._lost.add(servo.name)
-                self.faults.add("servo_lost", servo.name, f"no answer at connect ({exc.kind})")
-                log.warning("servo %s (ID %d) does not answer; skipped", servo.name, servo.id)
-                continue
-            expected = ct.MODELS[servo.model].model_number
-            if number != expected:
-                self._lost.add(servo.name)
-                self.faults.add(
-                    "model_mismatch",
-                    servo.name,
-                    f"ID {servo.id} is a {ct.model_name(number)}, the head file says {servo.model}",
-                )
-                log.warning("servo %s: model mismatch; skipped", servo.name)
-                continue
-            try:
-                errors = self.read_hardware_error(servo.name)
-                if errors:
-                    self._lost.add(servo.name)
-                    self.faults.add("hardware_error", servo.name, ",".join(errors))
-                    log.warning("servo %s reports %s; left alone", servo.name, errors)
-                    continue
-                self._write_limits(servo)
-            except ServoError as exc:
-                self._fault(exc)
-                self._lost.add(servo.name)
-                self.faults.add("servo_lost", servo.name, f"setup failed ({exc.kind})")
-        if not self.active:
-            raise BusDisconnected(
-                f"no servo of head {self.head.name!r} answers on {self.port_name} at "
-                f"{self.head.bus.baudrate} baud; check power and wiring, or run "
-                f"'talkinghead scan --port {self.port_name}'"
-            )
-
-    def _write_limits(self, servo: ServoConfig) -> None:
-        if self.set_position_limits(servo.name, servo.min, servo.max):
-            self.limits_written.append(servo.name)
-
-    def set_position_limits(self, name: str, low: int, high: int) -> bool:
-        """Set Operating Mode to position control and the Min/Max Position Limit registers.
-
-        They are EEPROM registers, so torque goes off first when a write is needed (and
-        stays off). Returns True if anything was written; the values are read back.
-        """
-        wanted = {
-            ct.OPERATING_MODE: ct.POSITION_CONTROL_MODE,
-            ct.MAX_POSITION_LIMIT: int(high),
-            ct.MIN_POSITION_LIMIT: int(low),
-        }
-        current = {reg: self.read_register(name, reg) for reg in wanted}
-        if current == wanted:
-            return False
-        self.write_register(name, ct.TORQUE_ENABLE, 0)
-        for reg, value in wanted.items():
-            if current[reg] != value:
-                self.write_register(name, reg, value)
-        readback = {reg: self.read_register(name, reg) for reg in wanted}
-        if readback != wanted:
-            raise ServoError(
-                name, "limit_write_failed", f"position limits read back {readback}, wrote {wanted}"
-            )
-        return True
+    def ping(self, name: str, *, retries: int | None = None) -> int:
+        call = partial(self._ph.ping, self._port, self._id(name))
+        return int(self._transact(name, "ping", call, retries=retries))
 
     def write_goals(self, goals: Mapping[str, int]) -> None:
         if self._closed:
             raise BusDisconnected(f"bus {self.port_name} is closed")
         self._sync_write.clearParam()
+        included = []
         for name, goal in goals.items():
             if name in self._lost:
                 continue
             value = int(goal) & 0xFFFFFFFF
             self._sync_write.addParam(self._id(name), list(value.to_bytes(4, "little")))
-        if not self._sync_write.data_dict:
+            included.append(name)
+        if not included:
             return
+        result = sdk.COMM_TX_FAIL
         for _ in range(1 + self.head.bus.retries):
             self._port.is_using = False
             try:
                 result = self._sync_write.txPacket()
             except _PORT_ERRORS as exc:
-                raise _vanished(self.port_name, "sync write", exc) from None
+                raise self._vanished("sync write", exc) from None
             if result == sdk.COMM_SUCCESS:
+                for name in included:
+                    self.faults.replies.sent(name, expects_reply=False)
                 return
+        if self.port_gone():
+            raise PortGone(f"port {self.port_name} is gone ({self._gone}) during sync write")
         raise BusDisconnected(f"port {self.port_name}: sync write failed (SDK code {result})")
 
     def read_states(self) -> dict[str, ServoState]:
@@ -378,35 +348,30 @@ class DynamixelBus(Bus):
         self._port.is_using = False
         try:
             result = self._ph.syncReadTx(self._port, address, length, ids, len(ids), False)
+            replies = self._sync_replies(names, length) if result == sdk.COMM_SUCCESS else {}
         except _PORT_ERRORS as exc:
-            raise _vanished(self.port_name, "sync read", exc) from None
+            raise self._vanished("sync read", exc) from None
         states: dict[str, ServoState] = {}
-        pending = names  # servos still to ask one by one
-        if result == sdk.COMM_SUCCESS:
-            pending = []
-            for i, (name, sid) in enumerate(zip(names, ids, strict=True)):
+        for name in names:
+            if name in replies:
+                error, data = replies[name]
                 try:
-                    data = self._transact(
-                        name,
-                        "sync read",
-                        partial(self._ph.readRx, self._port, sid, length),
-                        retries=0,
-                    )
+                    _check(sdk.COMM_SUCCESS, error, name, "sync read")
                 except ServoError as exc:
                     self._failed(exc)
-                    # The answers after a missing one are out of step: ask those directly.
-                    pending = names[i + 1 :]
-                    break
+                    continue
                 states[name] = self._state(name, data)
                 self._ok(name)
-        for name in pending:
+                continue
             if name in self._lost:
                 continue
             try:
+                # Its sync-read reply did not come (or came damaged): ask it once directly.
                 data = self._transact(
                     name,
                     "read state",
                     partial(self._ph.readTxRx, self._port, self._id(name), address, length),
+                    retries=0,
                 )
             except ServoError as exc:
                 self._failed(exc)
@@ -414,6 +379,35 @@ class DynamixelBus(Bus):
             states[name] = self._state(name, data)
             self._ok(name)
         return states
+
+    def _sync_replies(self, names: list[str], length: int) -> dict[str, tuple[int, list[int]]]:
+        """Collect the status packets of one sync read; ledger every expected reply.
+
+        A damaged length field can make the SDK read on into the next packets: the packet
+        it returns is then longer than one status packet, and the replies it reached into
+        are counted as swallowed, not as faults of their own (see ``ReplyLedger.sync_read``).
+        """
+        size = _STATUS_OVERHEAD + length
+        wanted = {self._id(n): n for n in names}
+        got: dict[str, tuple[int, list[int]]] = {}
+        ends: list[tuple[int, str]] = []  # (bytes received when it ended, servo) per good one
+        swallowed = 0
+        while len(got) < len(names):
+            packet, result = self._ph.rxPacket(self._port, False)
+            if result == sdk.COMM_SUCCESS:
+                name = wanted.get(int(packet[_PKT_ID]))
+                if name is not None and name not in got:
+                    got[name] = (int(packet[_PKT_ERROR]), packet[_PKT_DATA : _PKT_DATA + length])
+                    ends.append((self._port.rx_bytes, name))
+                continue
+            if result == sdk.COMM_RX_CORRUPT and len(packet) > size:
+                swallowed += -(-(len(packet) - size) // size)  # ceil: replies it reached into
+            if result != sdk.COMM_RX_CORRUPT or self._port.isPacketTimeout():
+                break
+        self._port.drain()
+        self.faults.replies.sync_read(names, ends, self._port.rx_bytes, size, swallowed)
+        self.faults.replies.stray_bytes = self._port.stray_bytes
+        return got
 
     def _state(self, name: str, data: Sequence[int]) -> ServoState:
         info = ct.MODELS[self._servos[name].model]
@@ -423,41 +417,9 @@ class DynamixelBus(Bus):
             effort=_decode(data, 0, 2) / info.effort_full_scale,
         )
 
-    def set_torque(self, enabled: bool, names: Sequence[str] | None = None) -> None:
-        for name in self.active if names is None else names:
-            try:
-                # Torque changes are rare and matter: more tries than a frame gets.
-                self.write_register(
-                    name,
-                    ct.TORQUE_ENABLE,
-                    1 if enabled else 0,
-                    retries=max(3, self.head.bus.retries),
-                )
-            except ServoError as exc:
-                self._failed(exc)
-
-    def read_torque(self, names: Sequence[str] | None = None) -> dict[str, bool]:
-        out = {}
-        for name in self.active if names is None else names:
-            try:
-                out[name] = bool(self.read_register(name, ct.TORQUE_ENABLE))
-            except ServoError as exc:
-                self._fault(exc)
-        return out
-
-    def close(self, torque_off: bool | None = None) -> None:
-        if self._closed:
-            return
-        off = self.torque_off_on_close if torque_off is None else torque_off
-        try:
-            if off:
-                self.set_torque(False)
-        except BusDisconnected as exc:
-            log.warning("could not turn torque off: %s", exc)
-        finally:
-            self._closed = True
-            with contextlib.suppress(*_PORT_ERRORS):
-                self._port.closePort()
+    def _close_port(self) -> None:
+        with contextlib.suppress(*_PORT_ERRORS):
+            self._port.closePort()
 
 
 def scan(
@@ -469,6 +431,7 @@ def scan(
     """Servos answering on ``port`` at each baud rate: broadcast ping, or ping ``ids``."""
     found: list[FoundServo] = []
     handler, ph = _open_port(port, 1_000_000, latency_ms)
+    firmware = REGISTERS["firmware_version"][0]
     try:
         for baud in baudrates:
             if not handler.setBaudRate(baud):
@@ -484,10 +447,11 @@ def scan(
                         handler.is_using = False
                         number, result, _ = ph.ping(handler, sid)
                         if result == sdk.COMM_SUCCESS:
-                            fw, result, _ = ph.read1ByteTxRx(handler, sid, ct.FIRMWARE_VERSION[0])
+                            fw, result, _ = ph.read1ByteTxRx(handler, sid, firmware)
                             answers[sid] = (int(number), int(fw) if result == 0 else -1)
             except _PORT_ERRORS as exc:
-                raise _vanished(port, "scan", exc) from None
+                why = io_error_reason(exc) or str(exc)
+                raise PortGone(f"port {port} went away during scan ({why})") from None
             handler.is_using = False
             for sid, (number, fw) in sorted(answers.items()):
                 found.append(FoundServo(sid, baud, number, ct.model_name(number), fw))

@@ -26,9 +26,10 @@ from typing import Any
 import numpy as np
 
 from controller.audio import AudioSink, WavSink, choose_sink, write_wav
-from controller.bus import BusDisconnected, BusError
+from controller.bus import BusError, PortGone
 from controller.config import HeadConfig, load_head
 from controller.dynamixel import DynamixelBus
+from controller.exit_policy import ExitOutcome, TorqueUnconfirmed, apply_exit_policy
 from controller.mapping import ServoMap
 from controller.mirror import measured_trajectory, tracking_report
 from controller.player import Player, Recording
@@ -192,25 +193,32 @@ def connected(
 
 def _apply_exit(
     action: str, player: Player | None, bus: DynamixelBus | None, gone: bool = False
-) -> str:
-    """Leave the head as ``action`` says; returns what was done."""
-    if bus is None:
-        return "none (no bus)"
-    if gone:
-        with contextlib.suppress(BusError):
-            bus.close(torque_off=False)
-        return f"{action} not possible: the bus is gone"
-    try:
-        if action == "neutral" and player is not None:
-            reached = player.move_to(player.limiter.neutral.astype(np.float64))
-            bus.close(torque_off=False)
-            return "neutral" if reached else "neutral (not reached in time)"
-        bus.close(torque_off=action == "torque_off")
-        return action
-    except BusError as exc:
-        with contextlib.suppress(BusError):
-            bus.close(torque_off=False)
-        return f"{action} failed: {exc}"
+) -> ExitOutcome:
+    """Leave the head as ``action`` says, confirmed servo by servo (see exit_policy)."""
+    deadline = bus.head.bus.exit_deadline_s if bus is not None else 1.0
+    return apply_exit_policy(bus, action, player=player, port_gone=gone, deadline_s=deadline)
+
+
+class HeadDegraded(BusError):
+    """Servos could not be set up and the head file does not allow running degraded."""
+
+    kind = "head_degraded"
+
+
+def _safety_error(bus: DynamixelBus | None, outcome: ExitOutcome | None) -> BusError | None:
+    """The error a run ends with when its servos were not all set up, or not left confirmed."""
+    if outcome is not None and outcome.unconfirmed:
+        return TorqueUnconfirmed(
+            f"after {outcome.action}, the torque of {', '.join(outcome.unconfirmed)} could not "
+            f"be confirmed (no read-back within {outcome.deadline_s:g} s); check those servos"
+        )
+    if bus is not None and bus.setup_failures and not bus.head.bus.allow_degraded:
+        failed = "; ".join(f"{f.servo}: {f.reason} (torque {f.torque})" for f in bus.setup_failures)
+        return HeadDegraded(
+            f"servos could not be set up ({failed}); the head ran without them. Set "
+            "[bus] allow_degraded = true in the head file to accept that"
+        )
+    return None
 
 
 MIRRORS = ("both", "commanded", "measured")
@@ -316,6 +324,7 @@ def say(opts: SayOptions, clock: Callable[[], float] = time.monotonic) -> SayRes
     error: BaseException | None = None
     ended = "finished"
     exit_done = "none"
+    outcome: ExitOutcome | None = None
     tmpdir = tempfile.TemporaryDirectory(prefix="talkinghead-")
     audio_path = opts.audio or (Path(tmpdir.name) / "audio.wav" if opts.video else None)
     video_info: dict[str, Any] | None = None
@@ -351,19 +360,22 @@ def say(opts: SayOptions, clock: Callable[[], float] = time.monotonic) -> SayRes
                 sink.stop()
                 if timeline.error is not None:
                     raise timeline.error
-                exit_done = _apply_exit(head.bus.on_exit, player, bus)
+                outcome = _apply_exit(head.bus.on_exit, player, bus)
             except KeyboardInterrupt as exc:
                 ended, error = "interrupted", exc
-                exit_done = _apply_exit(head.bus.on_exit, player, bus)
+                outcome = _apply_exit(head.bus.on_exit, player, bus)
             except BaseException as exc:
                 ended, error = ("bus_fault" if isinstance(exc, BusError) else "error"), exc
-                gone = isinstance(exc, BusDisconnected)
-                exit_done = _apply_exit(head.bus.on_fault, player, bus, gone)
+                gone = isinstance(exc, PortGone)
+                outcome = _apply_exit(head.bus.on_fault, player, bus, gone)
             finally:
                 if sink is not None:
                     sink.stop()
                 if server is not None:
                     sim_stats = server.stop()
+        if outcome is not None:
+            exit_done = outcome.summary
+            error = error or _safety_error(bus, outcome)
         # The WAV sink has written the file already; after a sound card, record it too.
         if audio_path is not None and timeline.segments and not isinstance(sink, WavSink):
             write_wav(audio_path, timeline.audio(), timeline.sample_rate)
@@ -401,6 +413,12 @@ def say(opts: SayOptions, clock: Callable[[], float] = time.monotonic) -> SayRes
         t_start=t_start,
         window=None if window is None else {"mode": opts.window, "draws": window.draws},
     )
+    report["torque"] = outcome.as_dict() if outcome is not None else None
+    report["setup"] = {
+        "failures": [f.as_dict() for f in bus.setup_failures] if bus else [],
+        "allow_degraded": head.bus.allow_degraded,
+    }
+    report["faults"]["replies"] = bus.faults.replies.as_dict() if bus else None
     if opts.report is not None:
         write_report(opts.report, report)
     return SayResult(report, error, recording, timeline)

@@ -2,15 +2,16 @@
 
 ``FakeClock`` stands in for ``time.monotonic``/``time.sleep`` so deadline logic is exact;
 ``RecordingBus`` stands in for the serial bus (a perfect servo: it is wherever it was last
-told to go) so the map → safety → bus path can be checked over thousands of hypothesis
-cases. The end-to-end tests use the real dynamixel-sdk on the simulator's pty instead.
+told to go; ``silent`` servos time out every register transaction, each costing ``work`` on
+the fake clock) so the map → safety → bus path and the exit policy's deadline logic can be
+checked over many cases. The end-to-end tests use the real dynamixel-sdk on the simulator's pty instead.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 
-from controller.bus import Bus, FaultLog, ServoState
+from controller.bus import Bus, FaultLog, ServoError, ServoState
 
 
 class FakeClock:
@@ -44,6 +45,10 @@ class RecordingBus(Bus):
         self.sent: list[dict[str, int]] = []
         self.torque = {n: False for n in names}
         self.slow_frames: set[int] = set()
+        self.registers: dict[str, dict[str, int]] = {n: {} for n in names}
+        self.silent: set[str] = set()  # servos whose register transactions time out
+        self.lost_names: list[str] = []
+        self.transactions = 0
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -51,7 +56,46 @@ class RecordingBus(Bus):
 
     @property
     def active(self) -> tuple[str, ...]:
-        return self._names
+        return tuple(n for n in self._names if n not in self.lost_names)
+
+    def connect(self) -> None:
+        pass
+
+    def mark_lost(self, name: str, reason: str) -> None:
+        self.lost_names.append(name)
+
+    def _register_call(self, name: str) -> None:
+        self.transactions += 1
+        if self.clock is not None:
+            self.clock.now += self.work
+        if name in self.silent:
+            raise ServoError(name, "timeout", "fake: no reply")
+
+    def read_register(
+        self, name: str, register: str, *, retries: int | None = None, alert_ok: bool = False
+    ) -> int:
+        self._register_call(name)
+        if register == "torque_enable":
+            return int(self.torque[name])
+        return self.registers[name].get(register, 0)
+
+    def write_register(
+        self,
+        name: str,
+        register: str,
+        value: int,
+        *,
+        retries: int | None = None,
+        alert_ok: bool = False,
+    ) -> None:
+        self._register_call(name)
+        if register == "torque_enable":
+            self.torque[name] = bool(value)
+        self.registers[name][register] = int(value)
+
+    def set_position_limits(self, name: str, low: int, high: int) -> bool:
+        self.registers[name].update(min_position_limit=low, max_position_limit=high)
+        return True
 
     def write_goals(self, goals: Mapping[str, int]) -> None:
         self.sent.append(dict(goals))
@@ -70,7 +114,7 @@ class RecordingBus(Bus):
     def read_torque(self, names: Sequence[str] | None = None) -> dict[str, bool]:
         return {n: self.torque[n] for n in names or self._names}
 
-    def ping(self, name: str) -> int:
+    def ping(self, name: str, *, retries: int | None = None) -> int:
         return 1020
 
     def read_hardware_error(self, name: str) -> list[str]:

@@ -330,14 +330,12 @@ def test_calibrate_quit_restores_the_servo(
     )
     assert proc.returncode == 1 and "aborted" in proc.stderr and "Traceback" not in proc.stderr
     assert not out.exists()
-    from controller import control_table as ct
-
     head = load_head().with_bus(port=port, latency_timer_ms=8.0)
     bus = DynamixelBus(head, torque_off_on_close=False)
     try:
         jaw = head.servo("jaw")
-        assert bus.read_register("jaw", ct.MIN_POSITION_LIMIT) == jaw.min  # not the window
-        assert bus.read_register("jaw", ct.MAX_POSITION_LIMIT) == jaw.max
+        assert bus.read_register("jaw", "min_position_limit") == jaw.min  # not the window
+        assert bus.read_register("jaw", "max_position_limit") == jaw.max
         assert bus.read_torque(["jaw"]) == {"jaw": False}
     finally:
         bus.close()

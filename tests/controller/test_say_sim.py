@@ -85,8 +85,12 @@ def test_unresponsive_servo_the_others_finish(
     # upper_lip (ID 3) goes silent after 60 packets: mid-utterance
     head = head_file("[sim.servos.upper_lip]\nstop_after = 60\n")
     result = say(SayOptions(text=SENTENCE, head=head, report=tmp_path / "r.json"))
-    assert result.error is None
+    # The others finished; the silent one's torque cannot be confirmed, and the run says so.
+    from controller.exit_policy import TorqueUnconfirmed
+
+    assert isinstance(result.error, TorqueUnconfirmed), result.error
     report = json.loads((tmp_path / "r.json").read_text(encoding="utf-8"))
+    assert report["torque"]["unconfirmed"] == ["upper_lip"]
     assert report["faults"]["lost_servos"] == ["upper_lip"]
     assert report["faults"]["counts"]["servo_lost"] == 1
     assert report["faults"]["counts"].get("timeout", 0) >= 3
@@ -113,8 +117,9 @@ def test_unplugged_bus_clean_error_and_report(
 
     assert isinstance(result.error, BusDisconnected)
     report = json.loads(report_path.read_text(encoding="utf-8"))
-    assert report["error"].startswith("BusDisconnected")
+    assert report["error"].startswith("PortGone")  # the OS said so: nothing more was tried
     assert report["exit"]["ended"] == "bus_fault"
+    assert report["torque"]["port_gone"] is True
     assert 0 < report["frames"]["sent"] < 4.0 * 50
     assert report["sim"]["unplugged"] is True
 

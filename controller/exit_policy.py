@@ -1,0 +1,239 @@
+"""The exit policy: leave every servo as ``on_exit`` / ``on_fault`` says, and prove it.
+
+:func:`apply_exit_policy` runs whenever the port is still there, however badly replies are
+failing. Only when the operating system says the port is gone (``port_gone``) is nothing
+tried. Otherwise:
+
+- ``torque_off``: every servo the run touched, lost ones included (a servo lost to failing
+  replies may still be powered), is told Torque Enable = 0 and read back;
+- ``hold``: torque stays as it is; every servo's Torque Enable is read back;
+- ``neutral``: the active servos ramp to neutral through the safety limiter (at most half the
+  deadline), then as ``hold``.
+
+Each servo is retried explicitly, one attempt per servo per round (so one dead servo cannot
+starve the others), until it confirms by a read-back of Torque Enable or ``deadline_s``
+passes. The outcome lists each servo's final torque state (``on``/``off``/``unknown``) and
+whether it was confirmed. A servo never set up at connect (silent, another model, a
+hardware error) was never powered by this run and is left alone (``touched`` false).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+from controller.bus import Bus, BusDisconnected, BusError, PortGone, ServoError
+
+if TYPE_CHECKING:
+    from controller.player import Player
+
+ACTIONS: tuple[str, ...] = ("hold", "neutral", "torque_off")
+
+
+@dataclass(frozen=True)
+class ServoExit:
+    """One servo's final torque state (``on``/``off``/``unknown``), and how it was known.
+
+    ``confirmed``: read back from the servo. ``touched``: this run powered or changed it
+    (false for a servo never set up at connect, which was left alone).
+    """
+
+    torque: str
+    confirmed: bool
+    attempts: int = 0
+    touched: bool = True
+    note: str = ""
+
+    def as_dict(self) -> dict[str, Any]:
+        """JSON-ready form."""
+        return dict(vars(self))
+
+
+@dataclass(frozen=True)
+class ExitOutcome:
+    """What the exit policy did: the action, a one-line summary, every servo's torque."""
+
+    action: str
+    summary: str
+    servos: Mapping[str, ServoExit] = field(default_factory=dict)
+    port_gone: bool = False
+    deadline_s: float = 0.0
+    elapsed_s: float = 0.0
+
+    @property
+    def unconfirmed(self) -> tuple[str, ...]:
+        """Servos this run touched whose torque state was not read back."""
+        return tuple(n for n, s in self.servos.items() if s.touched and not s.confirmed)
+
+    @property
+    def confirmed(self) -> bool:
+        """True when every touched servo confirmed its torque state."""
+        return not self.unconfirmed
+
+    def as_dict(self) -> dict[str, Any]:
+        """The report's ``torque`` field."""
+        return {
+            "action": self.action,
+            "summary": self.summary,
+            "confirmed": self.confirmed,
+            "unconfirmed": list(self.unconfirmed),
+            "port_gone": self.port_gone,
+            "deadline_s": self.deadline_s,
+            "elapsed_s": round(self.elapsed_s, 4),
+            "servos": {n: s.as_dict() for n, s in self.servos.items()},
+        }
+
+
+class TorqueUnconfirmed(BusError):
+    """The exit policy ended with servos whose torque state it could not read back."""
+
+    kind = "torque_unconfirmed"
+
+
+def _state(value: bool) -> str:
+    return "on" if value else "off"
+
+
+def settle(
+    bus: Bus,
+    wants: Mapping[str, bool | None],
+    *,
+    deadline_s: float,
+    clock: Callable[[], float] = time.monotonic,
+) -> dict[str, ServoExit]:
+    """Bring each servo's Torque Enable to ``wants[name]`` (None: leave it) and read it back.
+
+    Round robin: each round makes one write (until one is acknowledged) and one read per
+    servo not yet confirmed; stops when all are confirmed or ``deadline_s`` has passed
+    (the first round always runs whole; after it, no attempt starts past the deadline, so
+    the call ends within ``deadline_s`` plus one attempt). A servo whose write was
+    acknowledged but never read back reports that state, unconfirmed. A gone port ends it at once.
+    """
+    end = clock() + deadline_s
+    known: dict[str, str] = dict.fromkeys(wants, "unknown")
+    acked: set[str] = set()
+    attempts: dict[str, int] = dict.fromkeys(wants, 0)
+    done: dict[str, ServoExit] = {}
+    note = ""
+    first_round = True
+    while len(done) < len(wants) and not note:
+        for name, want in wants.items():
+            if name in done:
+                continue
+            if not first_round and clock() >= end:
+                note = f"no read-back within {deadline_s:g} s"
+                break
+            attempts[name] += 1
+            try:
+                if want is not None and name not in acked:
+                    bus.write_register(name, "torque_enable", int(want), retries=0, alert_ok=True)
+                    acked.add(name)
+                    known[name] = _state(want)
+                value = bool(bus.read_register(name, "torque_enable", retries=0, alert_ok=True))
+            except ServoError:
+                continue
+            except BusDisconnected as exc:  # gone, or closed: no further attempt can work
+                note = f"stopped: {exc}"
+                break
+            known[name] = _state(value)
+            if want is None or value == want:
+                done[name] = ServoExit(known[name], True, attempts[name])
+            else:
+                acked.discard(name)  # it did not take: write again next round
+        first_round = False
+    for name in wants:
+        if name not in done:
+            why = note or f"no read-back within {deadline_s:g} s"
+            done[name] = ServoExit(known[name], False, attempts[name], note=why)
+    return {name: done[name] for name in wants}
+
+
+def settle_torque(bus: Bus, name: str, want: bool | None, *, deadline_s: float) -> ServoExit:
+    """:func:`settle` for one servo."""
+    return settle(bus, {name: want}, deadline_s=deadline_s)[name]
+
+
+def apply_exit_policy(
+    bus: Bus | None,
+    action: str,
+    *,
+    player: Player | None,
+    port_gone: bool,
+    deadline_s: float,
+    close: bool = True,
+    clock: Callable[[], float] = time.monotonic,
+) -> ExitOutcome:
+    """Leave the head as ``action`` says (see the module docstring); never raises a BusError.
+
+    ``port_gone``: the caller saw the OS say the port is gone (also checked here through
+    :meth:`Bus.port_gone`). With ``close`` the bus is closed afterwards, torque left as set.
+    """
+    if action not in ACTIONS:
+        raise ValueError(f"exit action {action!r}: use one of {', '.join(ACTIONS)}")
+    if not deadline_s > 0:
+        raise ValueError(f"deadline_s must be positive, got {deadline_s!r}")
+    if bus is None:
+        return ExitOutcome(action, "none (no bus)", deadline_s=deadline_s)
+    start = clock()
+    untouched = {f.servo: f for f in bus.setup_failures if f.stage != "limits"}
+    gone = bus.port_gone()
+    if port_gone or gone:
+        reason = gone or "the OS reported an I/O error on it"
+        unknown = {
+            n: ServoExit("unknown", False, 0, n not in untouched, f"port gone: {reason}")
+            for n in bus.names
+        }
+        _close(bus, close)
+        return ExitOutcome(
+            action,
+            f"{action} not possible: the port is gone ({reason})",
+            unknown,
+            True,
+            deadline_s,
+            clock() - start,
+        )
+    moved = ""
+    if action == "neutral":
+        moved = _to_neutral(player, bus, deadline_s / 2)
+    touched = [n for n in bus.names if n not in untouched]
+    want = False if action == "torque_off" else None
+    remaining = max(deadline_s - (clock() - start), deadline_s / 2)
+    settled = settle(bus, dict.fromkeys(touched, want), deadline_s=remaining, clock=clock)
+    servos: dict[str, ServoExit] = {}
+    for name in bus.names:
+        if name in untouched:
+            f = untouched[name]
+            servos[name] = ServoExit(
+                "unknown", False, 0, False, f"not set up at connect ({f.stage}): left alone"
+            )
+        else:
+            servos[name] = settled[name]
+    outcome_gone = bus.port_gone() is not None
+    _close(bus, close)
+    unconfirmed = [n for n in touched if not servos[n].confirmed]
+    summary = action if not moved else f"{action} ({moved})"
+    if unconfirmed:
+        summary += f": torque of {', '.join(unconfirmed)} not confirmed within {remaining:.1f} s"
+    return ExitOutcome(action, summary, servos, outcome_gone, deadline_s, clock() - start)
+
+
+def _to_neutral(player: Player | None, bus: Bus, max_time: float) -> str:
+    """Ramp the active servos to neutral; returns what fell short ('' when reached)."""
+    if player is None:
+        return "no player yet: held where they were"
+    try:
+        reached = player.move_to(player.limiter.neutral.astype(float), max_time=max_time)
+    except PortGone as exc:
+        return f"move stopped: {exc}"
+    except BusError as exc:
+        return f"move interrupted: {exc}"
+    return "" if reached else "not reached in time"
+
+
+def _close(bus: Bus, close: bool) -> None:
+    if close:
+        with contextlib.suppress(BusError):
+            bus.close(torque_off=False)

@@ -1,0 +1,111 @@
+"""The serial port under the Dynamixel driver: opened exclusively, and watched for going away.
+
+One controller per port: :func:`open_exclusive` opens the device with pyserial's
+``exclusive=True`` (a ``flock(LOCK_EX | LOCK_NB)`` on the descriptor), so a second
+controller, in this process or another, is refused with :class:`~controller.bus.PortInUse`
+naming the port and, from ``/proc/locks``, the process that holds it.
+
+"The port is gone" is what the operating system says, never a guess from missing replies:
+:func:`gone_reason` checks that the device node still exists and the descriptor is still
+open, and :func:`io_error_reason` reads the errno of an I/O exception (EIO, ENXIO, ENODEV,
+EBADF: the adapter was unplugged or the pty's other end closed).
+"""
+
+from __future__ import annotations
+
+import errno
+import os
+import re
+from pathlib import Path
+
+import serial
+
+from controller.bus import PortInUse
+
+GONE_ERRNOS = frozenset({errno.EIO, errno.ENXIO, errno.ENODEV, errno.EBADF, errno.ENOENT})
+"""errno values with which the OS says a serial device is no longer there."""
+
+_LOCK_LINE = re.compile(r"^\d+:\s+FLOCK\s+\S+\s+WRITE\s+(\d+)\s+([0-9a-f]+):([0-9a-f]+):(\d+)\s")
+
+
+def lock_holder(path: str) -> int | None:
+    """The pid holding an exclusive ``flock`` on the device ``path``, from ``/proc/locks``."""
+    try:
+        st = os.stat(path)
+        text = Path("/proc/locks").read_text(encoding="ascii", errors="replace")
+    except OSError:
+        return None
+    for line in text.splitlines():
+        m = _LOCK_LINE.match(line)
+        if m is None:
+            continue
+        pid, major, minor, inode = int(m[1]), int(m[2], 16), int(m[3], 16), int(m[4])
+        if (major, minor, inode) == (os.major(st.st_dev), os.minor(st.st_dev), st.st_ino):
+            return pid
+    return None
+
+
+def describe_pid(pid: int) -> str:
+    """``pid`` with its command line, where ``/proc`` shows it."""
+    try:
+        raw = Path(f"/proc/{pid}/cmdline").read_bytes()
+    except OSError:
+        return f"pid {pid}"
+    command = " ".join(part.decode("utf-8", "replace") for part in raw.split(b"\0") if part)
+    return f"pid {pid} ({command[:120]})" if command else f"pid {pid}"
+
+
+def open_exclusive(path: str, baudrate: int) -> serial.Serial:
+    """Open ``path`` raw, non-blocking reads (timeout 0), holding an exclusive lock.
+
+    Raises :class:`PortInUse` if another open file holds the lock, and lets pyserial's
+    ``SerialException`` through for every other failure (no such device, permissions).
+    """
+    try:
+        return serial.Serial(
+            port=path, baudrate=baudrate, bytesize=serial.EIGHTBITS, timeout=0, exclusive=True
+        )
+    except serial.SerialException as exc:
+        if exc.errno not in (errno.EAGAIN, errno.EWOULDBLOCK, errno.EACCES):
+            raise
+        if exc.errno == errno.EACCES and "lock" not in str(exc).lower():
+            raise
+        holder = lock_holder(path)
+        who = describe_pid(holder) if holder is not None else "another process"
+        if holder == os.getpid():
+            who = f"this process (pid {holder}): a bus on it is still open"
+        raise PortInUse(
+            f"port {path} is in use by {who}; one controller per port: stop the other "
+            "controller (or close its bus) first",
+            holder,
+        ) from None
+
+
+def io_error_reason(exc: BaseException) -> str | None:
+    """The OS's word that the port is gone, if ``exc`` (from pyserial or the SDK) says so."""
+    code = getattr(exc, "errno", None)
+    if code in GONE_ERRNOS:
+        return os.strerror(code)
+    text = str(exc)
+    # pyserial wraps os errors in SerialException messages: "write failed: [Errno 5] ..."
+    m = re.search(r"\[Errno (\d+)\]", text)
+    if m and int(m[1]) in GONE_ERRNOS:
+        return os.strerror(int(m[1]))
+    if "device disconnected" in text or "returned no data" in text:
+        return "the device reports readiness to read but returns no data (disconnected)"
+    if isinstance(exc, TypeError | AttributeError):  # the SDK reading a port already closed
+        return "the port's descriptor is closed"
+    return None
+
+
+def gone_reason(path: str, ser: serial.Serial | None) -> str | None:
+    """Why the port ``path`` (open as ``ser``) is gone, or None if the OS still has it."""
+    if ser is None or not ser.is_open or ser.fd is None:
+        return "the port's descriptor is closed"
+    try:
+        os.fstat(ser.fd)
+    except OSError as exc:
+        return os.strerror(exc.errno or errno.EBADF)
+    if path.startswith("/dev/") and not os.path.exists(path):
+        return f"the device node {path} is gone"
+    return None

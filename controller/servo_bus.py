@@ -1,0 +1,186 @@
+"""What every servo-bus driver shares, whatever its protocol: names, lost servos, setup, torque.
+
+:class:`ServoBus` keeps the head's bookkeeping (which servos are active or lost, failure
+streaks, setup failures, the fault log) and implements the parts of :class:`~controller.bus.Bus`
+that are sequences of register transactions (setup at connect, torque, hardware errors). A
+driver (:class:`controller.dynamixel.DynamixelBus` for Protocol 2.0) subclasses it and
+supplies the transactions themselves: ``read_register``, ``write_register``, ``ping``,
+``write_goals``, ``read_states`` and ``_close_port``.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Callable, Sequence
+
+from controller import control_table as ct
+from controller.bus import Bus, BusDisconnected, FaultLog, ServoError, SetupFailure
+from controller.config import HeadConfig, ServoConfig
+from controller.servo_setup import setup_servo, write_position_limits
+
+log = logging.getLogger(__name__)
+
+SETUP_RETRIES = 3
+"""Setup and torque changes are rare and matter: at least this many retries, more than a frame's."""
+
+
+class ServoBus(Bus):
+    """The protocol-independent half of a driver for ``head``'s servos on ``port``."""
+
+    def __init__(
+        self,
+        head: HeadConfig,
+        port: str | None = None,
+        *,
+        torque_off_on_close: bool = True,
+        clock: Callable[[], float] | None = None,
+    ) -> None:
+        self.head = head
+        self.port_name = port or head.bus.port
+        self.torque_off_on_close = torque_off_on_close
+        self.faults = FaultLog()
+        self.limits_written: list[str] = []
+        self._clock = clock
+        self._servos: dict[str, ServoConfig] = {s.name: s for s in head.servos}
+        self._lost: set[str] = set()
+        self._streak: dict[str, int] = {s.name: 0 for s in head.servos}
+        self._setup_failures: list[SetupFailure] = []
+        self._closed = False
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return self.head.names
+
+    @property
+    def active(self) -> tuple[str, ...]:
+        return tuple(n for n in self.head.names if n not in self._lost)
+
+    @property
+    def lost(self) -> tuple[str, ...]:
+        return tuple(n for n in self.head.names if n in self._lost)
+
+    @property
+    def setup_failures(self) -> tuple[SetupFailure, ...]:
+        return tuple(self._setup_failures)
+
+    @property
+    def setup_retries(self) -> int:
+        """Retries of setup and torque transactions."""
+        return max(SETUP_RETRIES, self.head.bus.retries)
+
+    def _now(self) -> float | None:
+        return self._clock() if self._clock else None
+
+    def _id(self, name: str) -> int:
+        try:
+            return self._servos[name].id
+        except KeyError:
+            raise ValueError(f"no servo {name!r}; the head has {self.names}") from None
+
+    def _fault(self, exc: ServoError) -> None:
+        self.faults.add(exc.kind, exc.servo, str(exc), self._now())
+
+    def mark_lost(self, name: str, reason: str) -> None:
+        """Stop using servo ``name`` (warned about and counted as a ``servo_lost`` fault)."""
+        if name in self._lost:
+            return
+        self._lost.add(name)
+        log.warning("servo %s lost (%s); the rest of the head carries on", name, reason)
+        self.faults.add("servo_lost", name, reason, self._now())
+        if not self.active:
+            raise BusDisconnected(
+                f"no servo answers on {self.port_name} any more (last: {name}, {reason}); "
+                "is the bus unpowered? (the port itself is still there)"
+            )
+
+    def _failed(self, exc: ServoError) -> None:
+        """Count a servo's failed transaction; lose it after a hardware error or a streak."""
+        self._fault(exc)
+        if exc.kind == "hardware_alert":
+            try:
+                bits = self.read_hardware_error(exc.servo)
+            except ServoError:
+                bits = []
+            self.faults.add("hardware_error", exc.servo, ",".join(bits) or "unknown")
+            self.mark_lost(exc.servo, f"hardware error {','.join(bits) or 'unknown'}")
+            return
+        self._streak[exc.servo] += 1
+        if self._streak[exc.servo] >= self.head.bus.lost_after:
+            self.mark_lost(exc.servo, f"{self._streak[exc.servo]} failures in a row ({exc.kind})")
+
+    def _ok(self, name: str) -> None:
+        self._streak[name] = 0
+
+    def read_hardware_error(self, name: str) -> list[str]:
+        status = self.read_register(name, "hardware_error_status", alert_ok=True)
+        return ct.hardware_error_names(status)
+
+    def connect(self) -> None:
+        """Set every servo up (:func:`controller.servo_setup.setup_servo`).
+
+        A silent, faulty or mismatched servo, or one lost while its position limits were
+        written, is marked lost, warned about and recorded in :attr:`setup_failures` with
+        the torque state it was left in; the rest go on. No servo at all is
+        :class:`BusDisconnected`.
+        """
+        for servo in self.head.servos:
+            written, failure, kind = setup_servo(
+                self, servo, retries=self.setup_retries, deadline_s=self.head.bus.exit_deadline_s
+            )
+            if written:
+                self.limits_written.append(servo.name)
+            if failure is None:
+                continue
+            self._lost.add(servo.name)
+            self._setup_failures.append(failure)
+            state = f"torque {failure.torque}" + ("" if failure.confirmed else " (not confirmed)")
+            self.faults.add(kind, servo.name, f"{failure.reason}; {state}", self._now())
+            log.warning(
+                "servo %s (ID %d) could not be set up: %s; %s; the rest of the head goes on",
+                servo.name,
+                servo.id,
+                failure.reason,
+                state,
+            )
+        if not self.active:
+            raise BusDisconnected(
+                f"no servo of head {self.head.name!r} answers on {self.port_name} at "
+                f"{self.head.bus.baudrate} baud; check power and wiring, or run "
+                f"'talkinghead scan --port {self.port_name}'"
+            )
+
+    def set_position_limits(self, name: str, low: int, high: int) -> bool:
+        return write_position_limits(self, name, low, high, self.setup_retries)
+
+    def set_torque(self, enabled: bool, names: Sequence[str] | None = None) -> None:
+        for name in self.active if names is None else names:
+            try:
+                value = 1 if enabled else 0
+                self.write_register(name, "torque_enable", value, retries=self.setup_retries)
+            except ServoError as exc:
+                self._failed(exc)
+
+    def read_torque(self, names: Sequence[str] | None = None) -> dict[str, bool]:
+        out = {}
+        for name in self.active if names is None else names:
+            try:
+                out[name] = bool(self.read_register(name, "torque_enable"))
+            except ServoError as exc:
+                self._fault(exc)
+        return out
+
+    def _close_port(self) -> None:
+        """Release the port (the driver's part of :meth:`close`)."""
+
+    def close(self, torque_off: bool | None = None) -> None:
+        if self._closed:
+            return
+        off = self.torque_off_on_close if torque_off is None else torque_off
+        try:
+            if off and self.port_gone() is None:
+                self.set_torque(False)
+        except BusDisconnected as exc:
+            log.warning("could not turn torque off: %s", exc)
+        finally:
+            self._closed = True
+            self._close_port()

@@ -1,0 +1,84 @@
+"""Setting one servo up at connect, on any :class:`~controller.bus.Bus`: the procedure only.
+
+:func:`setup_servo` pings the servo, checks its model and hardware error status, and writes
+its position limits (:func:`write_position_limits`: Operating Mode and Min/Max Position Limit
+are EEPROM registers, so torque goes off first). A servo lost during those writes would be
+left limp: it gets its torque back as it was before, confirmed by reading it back
+(:func:`~controller.exit_policy.settle_torque`), and the failure records the state it is in.
+"""
+
+from __future__ import annotations
+
+from controller import control_table as ct
+from controller.bus import Bus, ServoError, SetupFailure
+from controller.config import ServoConfig
+from controller.exit_policy import settle_torque
+
+
+def write_position_limits(bus: Bus, name: str, low: int, high: int, retries: int) -> bool:
+    """Position control within ``[low, high]``; True if anything was written (read back).
+
+    Torque goes off first when a write is needed, and stays off.
+    """
+    wanted = {
+        "operating_mode": ct.POSITION_CONTROL_MODE,
+        "max_position_limit": int(high),
+        "min_position_limit": int(low),
+    }
+    current = {reg: bus.read_register(name, reg, retries=retries) for reg in wanted}
+    if current == wanted:
+        return False
+    bus.write_register(name, "torque_enable", 0, retries=retries)
+    for reg, value in wanted.items():
+        if current[reg] != value:
+            bus.write_register(name, reg, value, retries=retries)
+    readback = {reg: bus.read_register(name, reg, retries=retries) for reg in wanted}
+    if readback != wanted:
+        raise ServoError(
+            name, "limit_write_failed", f"position limits read back {readback}, wrote {wanted}"
+        )
+    return True
+
+
+def setup_servo(
+    bus: Bus, servo: ServoConfig, *, retries: int, deadline_s: float
+) -> tuple[bool, SetupFailure | None, str]:
+    """Set ``servo`` up; ``(limits written, failure or None, fault kind of the failure)``.
+
+    Transaction faults are counted in ``bus.faults`` as they happen; the caller marks a
+    failed servo lost.
+    """
+    name = servo.name
+    try:
+        number = bus.ping(name, retries=retries)
+    except ServoError as exc:
+        bus.faults.add(exc.kind, name, str(exc))
+        reason = f"no answer at connect ({exc.kind})"
+        return False, SetupFailure(name, "ping", reason, "unknown", False), "servo_lost"
+    expected = ct.MODELS[servo.model].model_number
+    if number != expected:
+        reason = f"ID {servo.id} is a {ct.model_name(number)}, the head says {servo.model}"
+        return False, SetupFailure(name, "model", reason, "unknown", False), "model_mismatch"
+    try:
+        errors = bus.read_hardware_error(name)
+    except ServoError as exc:
+        bus.faults.add(exc.kind, name, str(exc))
+        reason = f"setup failed ({exc.kind})"
+        return False, SetupFailure(name, "ping", reason, "unknown", False), "servo_lost"
+    if errors:
+        failure = SetupFailure(name, "hardware_error", ",".join(errors), "unknown", False)
+        return False, failure, "hardware_error"
+    before: bool | None = None
+    try:
+        before = bool(bus.read_register(name, "torque_enable", retries=retries))
+        return write_position_limits(bus, name, servo.min, servo.max, retries), None, ""
+    except ServoError as exc:
+        bus.faults.add(exc.kind, name, str(exc))
+        # Torque may have gone off for the EEPROM writes: put it back as it was, confirmed.
+        state = settle_torque(bus, name, before, deadline_s=deadline_s)
+        reason = f"setup failed ({exc.kind}) while writing position limits"
+        return (
+            False,
+            SetupFailure(name, "limits", reason, state.torque, state.confirmed),
+            ("servo_lost"),
+        )
