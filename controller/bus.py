@@ -106,10 +106,9 @@ class SetupFailure:
         return dict(vars(self))
 
 
-REPLY_OUTCOMES: tuple[str, ...] = ("answered", "no_reply", "corrupt", "swallowed")
-"""What became of one expected status packet: it came and parsed; nothing came; bytes came
-that did not parse (a damaged packet); or it was swallowed by an earlier damaged packet
-whose length field claimed more bytes (one injected fault, two failures)."""
+REPLY_OUTCOMES: tuple[str, ...] = ("answered", "no_reply", "corrupt")
+"""What became of one expected status packet: it came and parsed; nothing came; or bytes
+came that did not parse (a damaged packet)."""
 
 
 @dataclass
@@ -119,7 +118,8 @@ class ReplyLedger:
     ``packets`` counts every instruction addressed to a servo (a sync write too, which has
     no reply); ``since_reply`` how many went to it since its last answer, and
     ``expected_since_reply`` how many of those expected one. ``stray_bytes`` counts bytes
-    that arrived outside any reply window (a late reply), discarded before a new packet.
+    that arrived outside any reply window (a late reply), discarded before a new packet;
+    ``late_replies`` whole replies that came in a later read's window (a duplicate).
     """
 
     outcomes: dict[str, dict[str, int]] = field(default_factory=dict)
@@ -128,6 +128,16 @@ class ReplyLedger:
     expected_since_reply: dict[str, int] = field(default_factory=dict)
     first_unanswered_packets: dict[str, int] = field(default_factory=dict)
     stray_bytes: int = 0
+    late_replies: int = 0
+
+    @property
+    def late_max(self) -> int:
+        """At most this many expected replies were counted ``no_reply`` only for being late.
+
+        A late reply is either seen again (``late_replies``) or thrown away as stray bytes,
+        at least 11 bytes (the shortest status packet) each.
+        """
+        return self.late_replies + -(-self.stray_bytes // 11)
 
     def sent(self, servo: str, expects_reply: bool) -> None:
         """One instruction addressed to ``servo`` went out."""
@@ -151,22 +161,16 @@ class ReplyLedger:
             self.first_unanswered_packets[servo] = self.since_reply.get(servo, 0)
 
     def sync_read(
-        self,
-        names: Sequence[str],
-        ends: Sequence[tuple[int, str]],
-        received: int,
-        size: int,
-        swallowed: int,
+        self, names: Sequence[str], ends: Sequence[tuple[int, str]], received: int, size: int
     ) -> None:
         """Ledger one sync read of ``names`` (in request order) from the bytes it brought.
 
         Every status packet is ``size`` bytes and a damaged one still delivers all of them,
         so byte counts tell how many replies came. ``ends`` holds, for each reply that
-        parsed, the bytes received when it ended, and its servo; ``received`` is all bytes
-        of the read; ``swallowed`` how many replies a damaged length field made the parser
-        read into. The replies missing between two parsed ones (or after the last) are
-        placed by count: the first that came in such a gap is damaged, later ones in it
-        swallowed while any are, else damaged; the rest did not come.
+        parsed, the stream position where it ended, and its servo; ``received`` is all bytes
+        of the read. Replies come in request order, so between two parsed ones (or after
+        the last) the count of bytes says how many of the missing servos' replies came
+        damaged; which of them is not known, and the first ones are taken.
         """
         order = {n: i for i, n in enumerate(names)}
         marks = [(round(end / size), order[n]) for end, n in ends]
@@ -177,13 +181,7 @@ class ReplyLedger:
             came = max(0, min(len(gap), count - previous_count - (index < len(names))))
             for k, name in enumerate(gap):
                 self.sent(name, expects_reply=True)
-                if k >= came:
-                    self.outcome(name, "no_reply")
-                elif k > 0 and swallowed:
-                    swallowed -= 1
-                    self.outcome(name, "swallowed")
-                else:
-                    self.outcome(name, "corrupt")
+                self.outcome(name, "corrupt" if k < came else "no_reply")
             if index < len(names):
                 self.sent(names[index], expects_reply=True)
                 self.outcome(names[index], "answered")
@@ -219,6 +217,8 @@ class ReplyLedger:
             "packets": dict(self.packets),
             "silent": silent,
             "stray_bytes": self.stray_bytes,
+            "late_replies": self.late_replies,
+            "late_max": self.late_max,
             "reconcile": dict(RECONCILE),
         }
 
@@ -226,8 +226,11 @@ class ReplyLedger:
 RECONCILE: dict[str, str] = {
     "no_reply": "sim drop + sim silenced (expected replies only); a servo silent since its "
     "last answer owes 'silent.expected_replies' of them",
-    "corrupt": "sim corrupt, less those whose damaged length field swallowed later replies",
-    "swallowed": "no sim fault of its own: the reply was eaten by an earlier corrupt one",
+    "corrupt": "sim corrupt (a damaged length field that made the parser read into the "
+    "next replies is undone: those bytes are parsed again, so one fault is one failure)",
+    "late_max": "replies that came after their window closed (a loaded machine): each was "
+    "counted no_reply although the sim sent it, so sim drop + silenced is within "
+    "no_reply - late_max .. no_reply",
     "silent.packets_min..packets_max": "sim silenced as counted today (every packet a dead "
     "servo receives, sync writes included)",
 }

@@ -405,5 +405,8 @@ def load_head(path: str | Path | None = None, *, apply_calibration: bool = True)
         cal_path = Path(head.calibration)
         if not cal_path.is_absolute():
             cal_path = p.parent / cal_path
-        head = Calibration.load(cal_path).apply(head)
+        try:
+            head = Calibration.load(cal_path).apply(head)
+        except ConfigError as exc:
+            raise exc.at(exc.source or str(cal_path)) from None
     return head

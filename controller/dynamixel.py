@@ -13,7 +13,7 @@ Every bus call is bounded: one attempt waits at most the packet's wire time plus
 ``1 + retries`` attempts (retries at most 10).
 
 Each expected status packet is accounted once in the :class:`~controller.bus.ReplyLedger`
-(answered, nothing came, damaged bytes came, or swallowed by an earlier damaged packet),
+(answered, nothing came, or damaged bytes came),
 from the bytes the port received: the simulator counts its injected faults in the same unit.
 
 Protocol-specific knowledge (register addresses, packet layout) lives in :data:`REGISTERS`
@@ -107,6 +107,7 @@ class _Port(sdk.PortHandler):
     the spin starves the simulator's thread. Waiting in ``select`` frees the GIL.
     ``rx_bytes`` counts the bytes received since the last packet went out (the SDK clears
     the input before each); ``stray_bytes`` those thrown away then (late replies).
+    :meth:`push_back` returns bytes to be read again (see ``DynamixelBus._sync_replies``).
     """
 
     def __init__(self, port_name: str, latency_ms: float) -> None:
@@ -116,6 +117,20 @@ class _Port(sdk.PortHandler):
         self.latency_ms = latency_ms
         self.rx_bytes = 0
         self.stray_bytes = 0
+        self._pushback = b""
+
+    @property
+    def position(self) -> int:
+        """Bytes of the current reply window handed to the SDK so far."""
+        return self.rx_bytes - len(self._pushback)
+
+    def pending(self) -> int:
+        """Bytes ready to read now: handed back, or waiting in the OS buffer."""
+        return len(self._pushback) + int(self.ser.in_waiting)
+
+    def push_back(self, data: Sequence[int]) -> None:
+        """Hand ``data`` to the next reads again, before anything new from the port."""
+        self._pushback = bytes(data) + self._pushback
 
     def setupPort(self, cflag_baud: int) -> bool:
         if self.is_open and self.ser is not None:
@@ -133,12 +148,16 @@ class _Port(sdk.PortHandler):
             self.stray_bytes += waiting
         self.ser.reset_input_buffer()
         self.rx_bytes = 0
+        self._pushback = b""
 
     def setPacketTimeout(self, packet_length: int) -> None:
         self.packet_start_time = self.getCurrentTime()
         self.packet_timeout = self.tx_time_per_byte * packet_length + 2.0 * self.latency_ms + 2.0
 
     def readPort(self, length: int) -> bytes:
+        if self._pushback:
+            data, self._pushback = self._pushback[:length], self._pushback[length:]
+            return data
         if self.ser.in_waiting == 0:
             select.select([self.ser.fileno()], [], [], 0.0005)
         data = bytes(self.ser.read(length))
@@ -383,30 +402,40 @@ class DynamixelBus(ServoBus):
     def _sync_replies(self, names: list[str], length: int) -> dict[str, tuple[int, list[int]]]:
         """Collect the status packets of one sync read; ledger every expected reply.
 
-        A damaged length field can make the SDK read on into the next packets: the packet
-        it returns is then longer than one status packet, and the replies it reached into
-        are counted as swallowed, not as faults of their own (see ``ReplyLedger.sync_read``).
+        Every status packet of the read is ``11 + length`` bytes. A damaged length field can
+        make the SDK read on into the following packets (one fault, several failures): the
+        packet it returns is then longer, and the bytes past its own length are handed back
+        to the SDK to parse, so each reply is judged on its own bytes.
         """
         size = _STATUS_OVERHEAD + length
         wanted = {self._id(n): n for n in names}
         got: dict[str, tuple[int, list[int]]] = {}
-        ends: list[tuple[int, str]] = []  # (bytes received when it ended, servo) per good one
-        swallowed = 0
+        ends: list[tuple[int, str]] = []  # (stream position where it ended, servo)
+        port = self._port
+        late = 0
         while len(got) < len(names):
-            packet, result = self._ph.rxPacket(self._port, False)
+            packet, result = self._ph.rxPacket(port, False)
             if result == sdk.COMM_SUCCESS:
                 name = wanted.get(int(packet[_PKT_ID]))
-                if name is not None and name not in got:
-                    got[name] = (int(packet[_PKT_ERROR]), packet[_PKT_DATA : _PKT_DATA + length])
-                    ends.append((self._port.rx_bytes, name))
+                if name is None or name in got:  # a late reply to an earlier packet
+                    late += 1
+                    port.rx_bytes -= len(packet)  # not one of this read's replies
+                    continue
+                got[name] = (int(packet[_PKT_ERROR]), packet[_PKT_DATA : _PKT_DATA + length])
+                ends.append((port.position, name))
                 continue
-            if result == sdk.COMM_RX_CORRUPT and len(packet) > size:
-                swallowed += -(-(len(packet) - size) // size)  # ceil: replies it reached into
-            if result != sdk.COMM_RX_CORRUPT or self._port.isPacketTimeout():
+            if result != sdk.COMM_RX_CORRUPT:
                 break
-        self._port.drain()
-        self.faults.replies.sync_read(names, ends, self._port.rx_bytes, size, swallowed)
-        self.faults.replies.stray_bytes = self._port.stray_bytes
+            if len(packet) > size:
+                port.push_back(packet[size:])
+                continue
+            if port.isPacketTimeout() and not port.pending():
+                break  # bytes already here are parsed even past the window: they came in time
+        port.drain()
+        ledger = self.faults.replies
+        ledger.sync_read(names, ends, port.rx_bytes, size)
+        ledger.late_replies += late
+        ledger.stray_bytes = port.stray_bytes
         return got
 
     def _state(self, name: str, data: Sequence[int]) -> ServoState:

@@ -14,7 +14,8 @@ Each servo is retried explicitly, one attempt per servo per round (so one dead s
 starve the others), until it confirms by a read-back of Torque Enable or ``deadline_s``
 passes. The outcome lists each servo's final torque state (``on``/``off``/``unknown``) and
 whether it was confirmed. A servo never set up at connect (silent, another model, a
-hardware error) was never powered by this run and is left alone (``touched`` false).
+hardware error) was never powered by this run and is left alone (``touched`` false), as is
+one whose setup ended with its torque off (see :func:`left_alone`).
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
-from controller.bus import Bus, BusDisconnected, BusError, PortGone, ServoError
+from controller.bus import Bus, BusDisconnected, BusError, PortGone, ServoError, SetupFailure
 
 if TYPE_CHECKING:
     from controller.player import Player
@@ -103,8 +104,11 @@ def settle(
     *,
     deadline_s: float,
     clock: Callable[[], float] = time.monotonic,
+    known: Mapping[str, str] | None = None,
 ) -> dict[str, ServoExit]:
     """Bring each servo's Torque Enable to ``wants[name]`` (None: leave it) and read it back.
+
+    ``known`` gives a servo's state as last acknowledged, reported if nothing is read back.
 
     Round robin: each round makes one write (until one is acknowledged) and one read per
     servo not yet confirmed; stops when all are confirmed or ``deadline_s`` has passed
@@ -113,7 +117,7 @@ def settle(
     acknowledged but never read back reports that state, unconfirmed. A gone port ends it at once.
     """
     end = clock() + deadline_s
-    known: dict[str, str] = dict.fromkeys(wants, "unknown")
+    state: dict[str, str] = {n: (known or {}).get(n, "unknown") for n in wants}
     acked: set[str] = set()
     attempts: dict[str, int] = dict.fromkeys(wants, 0)
     done: dict[str, ServoExit] = {}
@@ -131,29 +135,33 @@ def settle(
                 if want is not None and name not in acked:
                     bus.write_register(name, "torque_enable", int(want), retries=0, alert_ok=True)
                     acked.add(name)
-                    known[name] = _state(want)
+                    state[name] = _state(want)
                 value = bool(bus.read_register(name, "torque_enable", retries=0, alert_ok=True))
             except ServoError:
                 continue
             except BusDisconnected as exc:  # gone, or closed: no further attempt can work
                 note = f"stopped: {exc}"
                 break
-            known[name] = _state(value)
+            state[name] = _state(value)
             if want is None or value == want:
-                done[name] = ServoExit(known[name], True, attempts[name])
+                done[name] = ServoExit(state[name], True, attempts[name])
             else:
                 acked.discard(name)  # it did not take: write again next round
         first_round = False
     for name in wants:
         if name not in done:
             why = note or f"no read-back within {deadline_s:g} s"
-            done[name] = ServoExit(known[name], False, attempts[name], note=why)
+            done[name] = ServoExit(state[name], False, attempts[name], note=why)
     return {name: done[name] for name in wants}
 
 
-def settle_torque(bus: Bus, name: str, want: bool | None, *, deadline_s: float) -> ServoExit:
-    """:func:`settle` for one servo."""
-    return settle(bus, {name: want}, deadline_s=deadline_s)[name]
+def left_alone(failure: SetupFailure) -> bool:
+    """True if a servo that failed setup is not the exit policy's to handle.
+
+    It was never powered by this run (silent, another model, a hardware error), or its
+    setup ended with its torque acknowledged or read back off.
+    """
+    return failure.stage != "limits" or failure.torque == "off"
 
 
 def apply_exit_policy(
@@ -178,7 +186,7 @@ def apply_exit_policy(
     if bus is None:
         return ExitOutcome(action, "none (no bus)", deadline_s=deadline_s)
     start = clock()
-    untouched = {f.servo: f for f in bus.setup_failures if f.stage != "limits"}
+    untouched = {f.servo: f for f in bus.setup_failures if left_alone(f)}
     gone = bus.port_gone()
     if port_gone or gone:
         reason = gone or "the OS reported an I/O error on it"
@@ -207,7 +215,7 @@ def apply_exit_policy(
         if name in untouched:
             f = untouched[name]
             servos[name] = ServoExit(
-                "unknown", False, 0, False, f"not set up at connect ({f.stage}): left alone"
+                f.torque, f.confirmed, 0, False, f"failed setup ({f.stage}): left alone"
             )
         else:
             servos[name] = settled[name]

@@ -20,8 +20,9 @@ from controller.servo_setup import setup_servo, write_position_limits
 
 log = logging.getLogger(__name__)
 
-SETUP_RETRIES = 3
-"""Setup and torque changes are rare and matter: at least this many retries, more than a frame's."""
+SETUP_RETRIES = 8
+"""Setup and torque changes are rare and matter: at least this many retries (a frame gets
+``BusConfig.retries``), so a bus losing half its replies still sets a servo up."""
 
 
 class ServoBus(Bus):

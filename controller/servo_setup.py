@@ -4,7 +4,7 @@
 its position limits (:func:`write_position_limits`: Operating Mode and Min/Max Position Limit
 are EEPROM registers, so torque goes off first). A servo lost during those writes would be
 left limp: it gets its torque back as it was before, confirmed by reading it back
-(:func:`~controller.exit_policy.settle_torque`), and the failure records the state it is in.
+(:func:`~controller.exit_policy.settle`), and the failure records the state it is in.
 """
 
 from __future__ import annotations
@@ -12,13 +12,21 @@ from __future__ import annotations
 from controller import control_table as ct
 from controller.bus import Bus, ServoError, SetupFailure
 from controller.config import ServoConfig
-from controller.exit_policy import settle_torque
+from controller.exit_policy import settle
 
 
-def write_position_limits(bus: Bus, name: str, low: int, high: int, retries: int) -> bool:
+def write_position_limits(
+    bus: Bus,
+    name: str,
+    low: int,
+    high: int,
+    retries: int,
+    progress: dict[str, str] | None = None,
+) -> bool:
     """Position control within ``[low, high]``; True if anything was written (read back).
 
-    Torque goes off first when a write is needed, and stays off.
+    Torque goes off first when a write is needed, and stays off; once the servo has
+    acknowledged that, ``progress["torque"]`` is ``"off"``.
     """
     wanted = {
         "operating_mode": ct.POSITION_CONTROL_MODE,
@@ -29,6 +37,8 @@ def write_position_limits(bus: Bus, name: str, low: int, high: int, retries: int
     if current == wanted:
         return False
     bus.write_register(name, "torque_enable", 0, retries=retries)
+    if progress is not None:
+        progress["torque"] = "off"
     for reg, value in wanted.items():
         if current[reg] != value:
             bus.write_register(name, reg, value, retries=retries)
@@ -60,25 +70,30 @@ def setup_servo(
         reason = f"ID {servo.id} is a {ct.model_name(number)}, the head says {servo.model}"
         return False, SetupFailure(name, "model", reason, "unknown", False), "model_mismatch"
     try:
-        errors = bus.read_hardware_error(name)
+        status = bus.read_register(name, "hardware_error_status", retries=retries, alert_ok=True)
     except ServoError as exc:
         bus.faults.add(exc.kind, name, str(exc))
-        reason = f"setup failed ({exc.kind})"
-        return False, SetupFailure(name, "ping", reason, "unknown", False), "servo_lost"
+        reason = f"its hardware error status could not be read ({exc.kind})"
+        return False, SetupFailure(name, "hardware_error", reason, "unknown", False), "servo_lost"
+    errors = ct.hardware_error_names(status)
     if errors:
         failure = SetupFailure(name, "hardware_error", ",".join(errors), "unknown", False)
         return False, failure, "hardware_error"
     before: bool | None = None
+    progress: dict[str, str] = {}
     try:
         before = bool(bus.read_register(name, "torque_enable", retries=retries))
-        return write_position_limits(bus, name, servo.min, servo.max, retries), None, ""
+        written = write_position_limits(bus, name, servo.min, servo.max, retries, progress)
+        return written, None, ""
     except ServoError as exc:
         bus.faults.add(exc.kind, name, str(exc))
-        # Torque may have gone off for the EEPROM writes: put it back as it was, confirmed.
-        state = settle_torque(bus, name, before, deadline_s=deadline_s)
-        reason = f"setup failed ({exc.kind}) while writing position limits"
-        return (
-            False,
-            SetupFailure(name, "limits", reason, state.torque, state.confirmed),
-            ("servo_lost"),
-        )
+    # Torque may have gone off for the EEPROM writes: put it back as it was, confirmed.
+    known = progress.get("torque", "unknown" if before is None else _state(before))
+    state = settle(bus, {name: before}, deadline_s=deadline_s, known={name: known})[name]
+    reason = "setup failed while writing position limits"
+    failure = SetupFailure(name, "limits", reason, state.torque, state.confirmed)
+    return False, failure, "servo_lost"
+
+
+def _state(on: bool) -> str:
+    return "on" if on else "off"

@@ -375,6 +375,12 @@ def say(opts: SayOptions, clock: Callable[[], float] = time.monotonic) -> SayRes
                     sim_stats = server.stop()
         if outcome is not None:
             exit_done = outcome.summary
+            if outcome.unconfirmed:
+                log.warning(
+                    "after %s the torque of %s could not be confirmed; check those servos",
+                    outcome.action,
+                    ", ".join(outcome.unconfirmed),
+                )
             error = error or _safety_error(bus, outcome)
         # The WAV sink has written the file already; after a sound card, record it too.
         if audio_path is not None and timeline.segments and not isinstance(sink, WavSink):

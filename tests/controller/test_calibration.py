@@ -8,9 +8,11 @@ from pathlib import Path
 
 import pytest
 
-from controller.calibration import Calibration, ServoCalibration, calibrate
+from controller.calibration import calibrate
+from controller.calibration_data import Calibration, ServoCalibration
 from controller.config import ConfigError, load_head
 from controller.session import connected
+from tests.controller.fakes import FakeClock, RecordingBus
 
 
 def test_round_trip_and_apply(tmp_path: Path) -> None:
@@ -62,3 +64,61 @@ def test_auto_calibration_stops_at_an_obstacle(head_file: Callable[..., Path]) -
     assert 2200 - 16 - 2 <= jaw.max <= 2200 - 16 + 2  # one step inside the obstacle
     assert any("stall" in line for line in lines), lines
     assert jaw.neutral == 2048
+
+
+def test_calibration_of_another_head_names_the_calibration_file(
+    head_file: Callable[..., Path], tmp_path: Path
+) -> None:
+    Calibration("x", {"nose": ServoCalibration(2040, 2400, 2050)}).save(tmp_path / "c.toml")
+    path = head_file(
+        replace={'name = "default-mouth"': 'name = "default-mouth"\ncalibration = "c.toml"'}
+    )
+    with pytest.raises(ConfigError) as info:
+        load_head(path)
+    assert str(tmp_path / "c.toml") in str(info.value) and "servos.nose" in str(info.value)
+
+
+def test_non_utf8_calibration_names_the_file(tmp_path: Path) -> None:
+    path = tmp_path / "c.toml"
+    path.write_bytes(b"[calibration]\nhead = '\xff'\n")
+    with pytest.raises(ConfigError, match=r"c\.toml: .*not UTF-8"):
+        Calibration.load(path)
+
+
+def test_save_replaces_the_file_whole(tmp_path: Path) -> None:
+    path = tmp_path / "c.toml"
+    path.write_text("old", encoding="utf-8")
+    Calibration("h", {"jaw": ServoCalibration(2000, 2500, 2010)}).save(path)
+    assert Calibration.load(path).servos["jaw"].max == 2500
+    assert [p.name for p in tmp_path.iterdir()] == ["c.toml"]  # no temporary left behind
+
+
+def test_calibrate_runs_on_any_bus() -> None:
+    # The procedure is typed on the Bus interface: here the recording fake stands in for
+    # the serial bus (a perfect servo that never stalls), so each side ends at the edge of
+    # its search window, neutral -/+ span, and torque is left off.
+    head = load_head()
+    clock = FakeClock()
+    bus = RecordingBus(head.names, clock)
+    cal = calibrate(
+        bus,
+        head,
+        lambda prompt: "",
+        lambda line: None,
+        names=["lower_lip"],
+        step=50,
+        span=200,
+        auto=True,
+        sleep=clock.sleep,
+        clock=clock,
+    )
+    low = head.servo("lower_lip")
+    assert cal.servos["lower_lip"] == ServoCalibration(
+        low.neutral - 200, low.neutral + 200, low.neutral
+    )
+    limits = bus.registers["lower_lip"]
+    assert (limits["min_position_limit"], limits["max_position_limit"]) == (
+        low.neutral - 200,
+        low.neutral + 200,
+    )
+    assert bus.torque["lower_lip"] is False
