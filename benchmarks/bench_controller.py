@@ -11,6 +11,9 @@ head), through the real dynamixel-sdk:
 3. *Text to first servo frame*: ``say`` of a three-sentence text, the first run in this
    process (cold: imports, espeak and model set-up included) and a second (warm); with
    the baseline of synthesizing the whole text before moving (what streaming avoids).
+4. *Exit policy*: ``torque_off`` confirmed servo by servo (write, then read Torque Enable
+   back) on a clean bus and on one losing half its replies, against the baseline of a
+   plain unconfirmed ``set_torque(False)`` on the clean bus, in the same run.
 
 Run: ``.venv/bin/python benchmarks/bench_controller.py``; the last line is JSON.
 """
@@ -61,7 +64,7 @@ def bench_bus(seconds: float = 3.0) -> dict[str, float]:
         bus = DynamixelBus(head.with_bus(port=port, latency_timer_ms=SIM_LATENCY_MS))
         bus.connect()
         bus.set_torque(True)
-        rdt = bus.read_register(head.names[0], (9, 1)) * 2e-6  # Return Delay Time, 2 us units
+        rdt = bus.read_register(head.names[0], "return_delay_time") * 2e-6  # 2 us units
         goals = {s.name: s.neutral for s in head.servos}
         n = 0
         start = time.perf_counter()
@@ -147,6 +150,48 @@ def bench_first_motion() -> dict[str, float]:
     return out
 
 
+def bench_exit_policy(repeats: int = 20) -> dict[str, float]:
+    """Seconds to leave six servos torque-off: confirmed (clean, drop=0.5) vs unconfirmed."""
+    from controller.exit_policy import apply_exit_policy
+    from sim.faults import parse_fault_specs
+
+    head = load_head()
+    out: dict[str, float] = {}
+    for label, faults in (("clean", []), ("drop50", ["drop=0.5"])):
+        server = PtyServer.from_head(None, faults=parse_fault_specs(faults), seed=1)
+        port = server.start()
+        times, attempts, unconfirmed = [], 0, 0
+        try:
+            for _ in range(repeats):
+                bus = DynamixelBus(head.with_bus(port=port, latency_timer_ms=SIM_LATENCY_MS))
+                for name in head.names:  # torque on, retried until it takes
+                    bus.write_register(name, "torque_enable", 1, retries=20)
+                start = time.perf_counter()
+                outcome = apply_exit_policy(
+                    bus, "torque_off", player=None, port_gone=False, deadline_s=2.0
+                )
+                times.append(time.perf_counter() - start)
+                attempts += sum(s.attempts for s in outcome.servos.values())
+                unconfirmed += len(outcome.unconfirmed)
+            if label == "clean":
+                plain = []
+                for _ in range(repeats):
+                    bus = DynamixelBus(head.with_bus(port=port, latency_timer_ms=SIM_LATENCY_MS))
+                    bus.set_torque(True)
+                    start = time.perf_counter()
+                    bus.set_torque(False)
+                    plain.append(time.perf_counter() - start)
+                    bus.close(torque_off=False)
+                out["unconfirmed_clean_s"] = float(np.median(plain))
+        finally:
+            server.stop()
+        out[f"confirmed_{label}_s"] = float(np.median(times))
+        out[f"attempts_per_servo_{label}"] = attempts / (repeats * len(head.names))
+        out[f"unconfirmed_servos_{label}"] = unconfirmed
+    out["confirm_cost_ratio"] = out["confirmed_clean_s"] / out["unconfirmed_clean_s"]
+    return out
+
+
 def main() -> None:
     figures: dict[str, object] = {}
     bus = bench_bus()
@@ -179,6 +224,15 @@ def main() -> None:
     figures["streaming_wait_ratio"] = (
         first["synthesize_first_sentence_s"] / first["synthesize_all_first_s"]
     )
+    exits = bench_exit_policy()
+    print(
+        f"exit policy torque_off, 6 servos: confirmed {exits['confirmed_clean_s'] * 1e3:.1f} ms "
+        f"(plain unconfirmed {exits['unconfirmed_clean_s'] * 1e3:.1f} ms, ratio "
+        f"{exits['confirm_cost_ratio']:.2f}); with half the replies lost "
+        f"{exits['confirmed_drop50_s'] * 1e3:.0f} ms, {exits['attempts_per_servo_drop50']:.1f} "
+        f"attempts a servo, {exits['unconfirmed_servos_drop50']:.0f} unconfirmed"
+    )
+    figures["exit_policy"] = exits
     print(json.dumps(figures))
 
 

@@ -87,10 +87,11 @@ def setup_servo(
         return written, None, ""
     except ServoError as exc:
         bus.faults.add(exc.kind, name, str(exc))
+        kind = exc.kind
     # Torque may have gone off for the EEPROM writes: put it back as it was, confirmed.
     known = progress.get("torque", "unknown" if before is None else _state(before))
     state = settle(bus, {name: before}, deadline_s=deadline_s, known={name: known})[name]
-    reason = "setup failed while writing position limits"
+    reason = f"setup failed ({kind}) while writing position limits"
     failure = SetupFailure(name, "limits", reason, state.torque, state.confirmed)
     return False, failure, "servo_lost"
 

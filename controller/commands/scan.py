@@ -9,17 +9,31 @@ from controller.bus import BusError
 from controller.config import SDK_BAUDRATES
 from controller.dynamixel import DEFAULT_SCAN_BAUDRATES, scan
 
+MAX_ID = 252
+"""Highest servo ID (253..255 are reserved; 254 is broadcast)."""
+
 
 def _ids(text: str) -> list[int]:
+    fix = f"use a range like 1-20 or a list like 1,2,3 of IDs 0..{MAX_ID}"
+    parts = text.split("-")
     try:
-        if "-" in text:
-            lo, hi = (int(x) for x in text.split("-", 1))
-            return list(range(lo, hi + 1))
-        return [int(x) for x in text.split(",")]
+        if len(parts) == 2 and parts[0] and parts[1]:
+            lo, hi = int(parts[0]), int(parts[1])
+            if lo > hi:
+                raise argparse.ArgumentTypeError(
+                    f"--ids {text!r}: the range runs backwards ({lo} > {hi}); {fix}"
+                )
+            ids = [lo, hi]  # checked below before the range is built
+        else:
+            ids = [int(x) for x in text.split(",")]
     except ValueError:
+        raise argparse.ArgumentTypeError(f"--ids {text!r}: {fix}") from None
+    bad = [i for i in ids if not 0 <= i <= MAX_ID]
+    if bad:
         raise argparse.ArgumentTypeError(
-            f"--ids {text!r}: use a range like 1-20 or 1,2,3"
-        ) from None
+            f"--ids {text!r}: ID {bad[0]} is not in 0..{MAX_ID}; {fix}"
+        )
+    return list(range(ids[0], ids[1] + 1)) if len(parts) == 2 and parts[0] else ids
 
 
 def register(sub: argparse._SubParsersAction) -> None:

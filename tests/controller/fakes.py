@@ -4,7 +4,8 @@
 ``RecordingBus`` stands in for the serial bus (a perfect servo: it is wherever it was last
 told to go; ``silent`` servos time out every register transaction, each costing ``work`` on
 the fake clock) so the map → safety → bus path and the exit policy's deadline logic can be
-checked over many cases. The end-to-end tests use the real dynamixel-sdk on the simulator's pty instead.
+checked over many cases. The end-to-end tests use the real dynamixel-sdk on the
+simulator's pty instead.
 """
 
 from __future__ import annotations

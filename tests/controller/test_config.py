@@ -143,9 +143,9 @@ def test_brackets_inside_strings_and_comments_are_not_nesting(tmp_path: Path) ->
         ("retries = 1", "retries = -1", "bus.retries"),
         ("lost_after = 3", "lost_after = 0", "bus.lost_after"),
         ("lost_after = 3", "lost_after = 10000000", "bus.lost_after"),
-        ("lost_after = 3", "lost_after = 3\nexit_deadline_s = 0", "bus.exit_deadline_s"),
-        ("lost_after = 3", "lost_after = 3\nexit_deadline_s = 1e9", "bus.exit_deadline_s"),
-        ("lost_after = 3", 'lost_after = 3\nallow_degraded = "yes"', "bus.allow_degraded"),
+        ("exit_deadline_s = 2.0", "exit_deadline_s = 0", "bus.exit_deadline_s"),
+        ("exit_deadline_s = 2.0", "exit_deadline_s = 1e9", "bus.exit_deadline_s"),
+        ("allow_degraded = false", 'allow_degraded = "yes"', "bus.allow_degraded"),
         ("velocity_limit = 3000.0", "velocity_limit = 1e12", "servos[0](jaw).velocity_limit"),
         (
             "acceleration_limit = 100000.0",

@@ -1,0 +1,113 @@
+"""Fault counts that reconcile with the simulator (issue 14 item 10).
+
+The simulator counts each injected fault once per status packet (drop, corrupt) and each
+packet a dead servo receives (silenced). The controller's reply ledger counts each expected
+status packet once, from the bytes that arrived, so the two agree; what can still differ
+(a reply that came late on a loaded machine, a silent servo's sync writes) is bounded by
+fields of the report, which these tests check. Real pty, real dynamixel-sdk, the sim served
+from this process; the ledger's arithmetic is checked by hand on a made-up sync read.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from controller.bus import ReplyLedger
+from controller.session import SayOptions, say
+from sim import PtyServer
+from sim.faults import parse_fault_specs
+
+
+def test_sync_read_ledger_by_hand() -> None:
+    # Four servos asked in the order a, b, c, d; every reply is 21 bytes. a's came damaged
+    # (21 bytes that parsed to nothing), b's parsed and ended at byte 42, c sent nothing,
+    # d's parsed and ended at byte 63, the last byte received.
+    ledger = ReplyLedger()
+    ledger.sync_read(["a", "b", "c", "d"], [(42, "b"), (63, "d")], received=63, size=21)
+    assert ledger.outcomes["a"] == {"answered": 0, "no_reply": 0, "corrupt": 1}
+    assert ledger.outcomes["b"]["answered"] == 1 and ledger.outcomes["d"]["answered"] == 1
+    assert ledger.outcomes["c"] == {"answered": 0, "no_reply": 1, "corrupt": 0}
+    assert ledger.packets == {"a": 1, "b": 1, "c": 1, "d": 1}
+
+
+def test_trailing_gap_and_silence_bounds_by_hand() -> None:
+    ledger = ReplyLedger()
+    # a and b answered; then c's reply is damaged (21 bytes after b's end at 42).
+    ledger.sync_read(["a", "b", "c"], [(21, "a"), (42, "b")], received=63, size=21)
+    assert ledger.totals() == {"answered": 2, "no_reply": 0, "corrupt": 1}
+    # Then c goes silent: a sync write reaches it, then two reads go unanswered.
+    ledger.sent("c", expects_reply=False)
+    for _ in range(2):
+        ledger.sent("c", expects_reply=True)
+        ledger.outcome("c", "no_reply")
+    silent = ledger.as_dict()["silent"]["c"]
+    # Dead from the first unanswered read (2 packets) or already before the sync write (3).
+    assert silent == {"expected_replies": 2, "packets_min": 2, "packets_max": 3}
+    ledger.stray_bytes, ledger.late_replies = 23, 1
+    assert ledger.late_max == 1 + 3  # 23 stray bytes are at most 3 replies of >= 11 bytes
+
+
+def _run(
+    head_file: Callable[..., Path],
+    jaw_csv: Callable[[float], Path],
+    faults: list[str],
+    extra: str = "",
+) -> tuple[dict[str, Any], dict[str, Any]]:
+    head = head_file(extra)
+    server = PtyServer.from_head(head, faults=parse_fault_specs(faults), seed=7)
+    path = server.start()
+    try:
+        result = say(SayOptions(trajectory=jaw_csv(2.0), head=head, bus=path))
+    finally:
+        stats = server.stop()
+    replies = result.report["faults"]["replies"]
+    assert replies["reconcile"]  # the report says how its counts map onto the sim's
+    return replies, stats
+
+
+@pytest.mark.slow
+def test_dropped_replies_reconcile(
+    head_file: Callable[..., Path], jaw_csv: Callable[[float], Path]
+) -> None:
+    replies, stats = _run(head_file, jaw_csv, ["drop=0.1"])
+    totals, late = replies["totals"], replies["late_max"]
+    injected = stats["faults"]["drop"]
+    assert injected > 20
+    assert totals["no_reply"] - late <= injected <= totals["no_reply"], (totals, late, injected)
+    assert totals["corrupt"] == 0
+    for sid, servo in stats["servos"].items():
+        own = servo["faults"].get("drop", 0)
+        counted = replies["by_servo"].get(servo["name"], {}).get("no_reply", 0)
+        assert counted - late <= own <= counted, (sid, own, counted)
+
+
+@pytest.mark.slow
+def test_corrupt_replies_reconcile(
+    head_file: Callable[..., Path], jaw_csv: Callable[[float], Path]
+) -> None:
+    replies, stats = _run(head_file, jaw_csv, ["corrupt=0.1"])
+    totals, late = replies["totals"], replies["late_max"]
+    injected = stats["faults"]["corrupt"]
+    assert injected > 20
+    # One damaged packet is one failure, even when its damaged length field made the
+    # SDK read into the next replies (those bytes are parsed again).
+    assert totals["corrupt"] <= injected <= totals["corrupt"] + late, (totals, late, injected)
+    assert totals["no_reply"] <= late
+
+
+@pytest.mark.slow
+def test_silenced_packets_reconcile(
+    head_file: Callable[..., Path], jaw_csv: Callable[[float], Path]
+) -> None:
+    replies, stats = _run(head_file, jaw_csv, [], "[sim.servos.upper_lip]\nstop_after = 60\n")
+    silenced = stats["servos"]["3"]["faults"]["silenced"]
+    silent = replies["silent"]["upper_lip"]
+    # The sim counts every packet the dead servo received, sync writes included; the
+    # report bounds it by when, between its last answer and its first silence, it died.
+    assert silent["packets_min"] <= silenced <= silent["packets_max"], (silent, silenced)
+    assert replies["by_servo"]["upper_lip"]["no_reply"] == silent["expected_replies"]
+    assert set(replies["silent"]) == {"upper_lip"}
