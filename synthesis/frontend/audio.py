@@ -37,14 +37,33 @@ def write_wav(path: str | Path, audio: NDArray[np.floating], sample_rate: int) -
     wavfile.write(str(path), int(sample_rate), pcm)
 
 
+_ENERGY_BLOCK = 1 << 18
+"""Samples squared at a time by :func:`phone_energy`, so memory stays flat in the length."""
+
+
 def phone_energy(
     audio: NDArray[np.floating], phones: Sequence[Phone], sample_rate: int
 ) -> NDArray[np.float64]:
-    """RMS of ``audio`` (shape (n,)) inside each phone; returns shape (len(phones),)."""
+    """RMS of ``audio`` (shape (n,)) inside each phone; returns shape (len(phones),).
+
+    Sums of squares are taken block by block (float64 within a block), so a long utterance
+    never needs a float64 copy of its audio.
+    """
     if len(phones) == 0:
         return np.zeros(0)
     bounds = np.round(np.array([[p.start, p.end] for p in phones]) * sample_rate).astype(np.int64)
     bounds = np.clip(bounds, 0, audio.shape[0])
-    cum = np.concatenate(([0.0], np.cumsum(np.square(audio, dtype=np.float64))))
+    # Square sums over [0, b) for every boundary b, from block-wise cumulative sums.
+    points = np.unique(bounds)
+    cum_at = np.zeros(points.shape[0])
+    total = 0.0
+    for lo in range(0, audio.shape[0], _ENERGY_BLOCK):
+        hi = min(lo + _ENERGY_BLOCK, audio.shape[0])
+        sel = (points > lo) & (points <= hi)
+        block = np.cumsum(np.square(audio[lo:hi], dtype=np.float64))
+        cum_at[sel] = total + block[points[sel] - lo - 1]
+        total += float(block[-1])
+    start = cum_at[np.searchsorted(points, bounds[:, 0])]
+    end = cum_at[np.searchsorted(points, bounds[:, 1])]
     counts = np.maximum(bounds[:, 1] - bounds[:, 0], 1)
-    return np.sqrt(np.maximum(cum[bounds[:, 1]] - cum[bounds[:, 0]], 0.0) / counts)
+    return np.sqrt(np.maximum(end - start, 0.0) / counts)

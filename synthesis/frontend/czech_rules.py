@@ -112,6 +112,31 @@ def _assimilate(phrase: list[str]) -> list[str]:
     return out
 
 
+def typical_duration(symbol: str) -> float:
+    """The class-average duration (seconds) of a phone in any spelling the inventory reads
+    (stress marks and missing tie bars are fine). Phones outside the Czech tables take the
+    duration of their inventory class (a long vowel, a stop ...); unknown ones a liquid's."""
+    from synthesis import inventory
+
+    ph = inventory.canonical(symbol)
+    czech = T.VOWELS | T.DIPHTHONGS | T.STOPS | T.AFFRICATES | T.FRICATIVES | T.NASALS
+    if ph in czech or ph in ("r̝", "j", "l", "r") or not inventory.is_known(ph):
+        return _duration(ph)
+    classes = inventory.get(ph).classes
+    for cls, key in (
+        ("diphthong", "diphthong"),
+        ("long", "long_vowel"),
+        ("vowel", "vowel"),
+        ("affricate", "affricate"),
+        ("stop", "stop"),
+        ("fricative", "fricative"),
+        ("nasal", "nasal"),
+    ):
+        if cls in classes:
+            return T.DURATION[key]
+    return _duration(ph)
+
+
 def _duration(ph: str) -> float:
     if ph in T.DIPHTHONGS:
         return T.DURATION["diphthong"]

@@ -4,12 +4,26 @@ Phones and times come from the synthesis itself: a synth callback receives the a
 and ``espeakEVENT_PHONEME`` events (IPA names, with the IPA option set at initialization), and
 each event's ``sample`` field is the phone's first sample in the delivered audio. Pauses are
 the events with empty names. So the phones line up with the audio to the sample and the last
-boundary is the sample count. C API: ``espeak-ng/speak_lib.h`` (espeak-ng 1.52).
+boundary is the sample count. ``espeakEVENT_WORD`` events say which text each run of phones
+speaks (the aligner's word tier). C API: ``espeak-ng/speak_lib.h`` (espeak-ng 1.52).
+
+Two things the raw events do not give, and this module adds:
+
+- **No phone is lost.** espeak-ng emits some phonemes with zero samples, typically a
+  word-final or pre-consonantal *l* (``byl``, ``vůl``, ``palma``) whose sound lies inside the
+  vowel before it. Such a phone gets its share of that neighbour (the previous speech phone,
+  else the next one), split by the phones' typical durations
+  (:func:`~synthesis.frontend.czech_rules.typical_duration`).
+- **The leading pause is always there.** Words starting with a sonorant (``les``, ``mír``)
+  have their first event at sample 0, others (``dům``) after a few ms of silence; every
+  synthesis is padded so that at least :data:`MIN_LEADING_PAUSE_S` of silence precedes the
+  first phone, and every utterance starts with a pause.
 """
 
 from __future__ import annotations
 
 import ctypes
+import math
 import logging
 import threading
 from dataclasses import dataclass
@@ -34,8 +48,18 @@ INITIALIZE_DONT_EXIT = 0x8000
 CHARS_UTF8 = 1
 POS_CHARACTER = 1
 EVENT_LIST_TERMINATED = 0
+EVENT_WORD = 1
 EVENT_PHONEME = 7
 EE_OK = 0
+PHONEMES_IPA = 0x02
+
+MIN_LEADING_PAUSE_S = 0.010
+"""Least silence before the first phone of every espeak-ng utterance (padded where shorter)."""
+
+# Audio is gathered in blocks of about this many samples: the callback's small chunks are
+# joined per block, so a long text holds a few hundred large arrays instead of 10^5 small
+# ones (which the allocator would not give back).
+_BLOCK_SAMPLES = 1 << 20
 
 
 class _EventId(ctypes.Union):
@@ -81,11 +105,17 @@ _SynthCallback = ctypes.CFUNCTYPE(
 
 @dataclass(frozen=True)
 class RawSynthesis:
-    """What one espeak-ng synthesis delivered: int16 audio and (sample, name) phoneme events."""
+    """What one espeak-ng synthesis delivered: int16 audio and (sample, name) phoneme events.
+
+    ``words`` has one ``(event_index, text_position, length)`` per espeak-ng word event: the
+    index into ``events`` of the first phoneme event after it, and the word's place in the
+    text (0-based character offset and length, in the text as given).
+    """
 
     audio: NDArray[np.int16]
     events: tuple[tuple[int, str], ...]
     sample_rate: int
+    words: tuple[tuple[int, int, int], ...] = ()
 
 
 class _Engine:
@@ -120,6 +150,12 @@ class _Engine:
         )
         self.lib.espeak_ListVoices.restype = ctypes.POINTER(ctypes.POINTER(_Voice))
         self.lib.espeak_ListVoices.argtypes = (ctypes.c_void_p,)
+        self.lib.espeak_TextToPhonemes.restype = ctypes.c_char_p
+        self.lib.espeak_TextToPhonemes.argtypes = (
+            ctypes.POINTER(ctypes.c_void_p),
+            ctypes.c_int,
+            ctypes.c_int,
+        )
         options = INITIALIZE_PHONEME_EVENTS | INITIALIZE_PHONEME_IPA | INITIALIZE_DONT_EXIT
         data = espeakng_loader.get_data_path().encode()
         rate = self.lib.espeak_Initialize(AUDIO_OUTPUT_SYNCHRONOUS, 0, data, options)
@@ -127,7 +163,10 @@ class _Engine:
             raise FrontendError(f"espeak-ng failed to initialize with data at {data.decode()}")
         self.sample_rate = int(rate)
         self._chunks: list[NDArray[np.int16]] = []
+        self._blocks: list[NDArray[np.int16]] = []
+        self._pending = 0
         self._events: list[tuple[int, str]] = []
+        self._words: list[tuple[int, int, int]] = []
         # Keep a reference: ctypes frees the trampoline when the Python object dies.
         self._callback = _SynthCallback(self._on_synth)
         self.lib.espeak_SetSynthCallback(self._callback)
@@ -161,20 +200,38 @@ class _Engine:
     def _on_synth(self, wav: Any, n: int, events: Any) -> int:
         if n > 0:
             self._chunks.append(np.ctypeslib.as_array(wav, shape=(n,)).copy())
+            self._pending += n
+            if self._pending >= _BLOCK_SAMPLES:
+                self._flush_chunks()
         i = 0
         while events[i].type != EVENT_LIST_TERMINATED:
             ev = events[i]
             if ev.type == EVENT_PHONEME:
                 name = bytes(ev.id.string).split(b"\0", 1)[0].decode("utf-8", "replace")
                 self._events.append((int(ev.sample), name))
+            elif ev.type == EVENT_WORD:
+                # text_position counts characters from 1 (POS_CHARACTER).
+                self._words.append((len(self._events), int(ev.text_position) - 1, int(ev.length)))
             i += 1
         return 0
 
-    def synthesize(self, text: str, voice: str) -> RawSynthesis:
+    def _flush_chunks(self) -> None:
+        if self._chunks:
+            self._blocks.append(np.concatenate(self._chunks))
+        self._chunks, self._pending = [], 0
+
+    def synthesize(
+        self, text: str, voice: str, as_float: bool = False
+    ) -> tuple[NDArray[Any], tuple[tuple[int, str], ...], tuple[tuple[int, int, int], ...]]:
+        """Audio (int16, or float32 in [-1, 1) with ``as_float``), phoneme and word events.
+
+        The leading pause is padded to :data:`MIN_LEADING_PAUSE_S` here, while the audio is
+        joined, so a long text is never copied twice."""
         with self.lock:
             if self.lib.espeak_SetVoiceByName(voice.encode()) != EE_OK:
                 raise FrontendError(f"espeak-ng has no voice {voice!r}")
-            self._chunks, self._events = [], []
+            self._chunks, self._blocks, self._pending = [], [], 0
+            self._events, self._words = [], []
             data = text.encode("utf-8") + b"\0"
             status = self.lib.espeak_Synth(
                 data, len(data), 0, POS_CHARACTER, 0, CHARS_UTF8, None, None
@@ -184,8 +241,90 @@ class _Engine:
                     f"espeak-ng synthesis failed (status {status}) for {text[:40]!r}"
                 )
             self.lib.espeak_Synchronize()
-            audio = np.concatenate(self._chunks) if self._chunks else np.zeros(0, np.int16)
-            return RawSynthesis(audio.astype(np.int16), tuple(self._events), self.sample_rate)
+            self._flush_chunks()
+            blocks, self._blocks = self._blocks, []
+            events, words = tuple(self._events), tuple(self._words)
+            self._events, self._words = [], []
+        need = math.ceil(MIN_LEADING_PAUSE_S * self.sample_rate)
+        pad = max(0, need - events[0][0]) if events else 0
+        audio = _join_blocks(blocks, pad, np.float32 if as_float else np.int16)
+        return audio, tuple((s + pad, name) for s, name in events), words
+
+    def text_to_phonemes(self, text: str, voice: str) -> list[list[str]]:
+        """espeak-ng's own transcription (``espeak_TextToPhonemes``, IPA): one list of phoneme
+        names per word, clause after clause, stress marks kept. No audio is made."""
+        sep = ord("_")
+        with self.lock:
+            if self.lib.espeak_SetVoiceByName(voice.encode()) != EE_OK:
+                raise FrontendError(f"espeak-ng has no voice {voice!r}")
+            buf = ctypes.create_string_buffer(text.encode("utf-8") + b"\0")
+            ptr = ctypes.c_void_p(ctypes.addressof(buf))
+            words: list[list[str]] = []
+            while ptr.value:
+                out = self.lib.espeak_TextToPhonemes(
+                    ctypes.byref(ptr), CHARS_UTF8, PHONEMES_IPA | (sep << 8)
+                )
+                for word in (out or b"").decode("utf-8", "replace").split():
+                    names = [n for n in word.split("_") if n]
+                    if names:
+                        words.append(names)
+            return words
+
+
+def _join_blocks(
+    blocks: list[NDArray[np.int16]], pad: int, dtype: type[np.generic]
+) -> NDArray[Any]:
+    """One array of ``pad`` zeros and then ``blocks`` (int16 samples), as int16 or as float32
+    scaled to [-1, 1); each block is released once it is copied, so the peak is one copy."""
+    out = np.empty(pad + sum(b.shape[0] for b in blocks), dtype=dtype)
+    out[:pad] = 0
+    pos = pad
+    scale = np.float32(1.0 / 32768.0)
+    while blocks:
+        block = blocks.pop(0)
+        view = out[pos : pos + block.shape[0]]
+        view[:] = block
+        if dtype is np.float32:
+            view *= scale
+        pos += block.shape[0]
+    return out
+
+
+def _zero_length_shares(symbols: list[str], bounds: list[int], zero: list[bool]) -> list[int]:
+    """Give each zero-length phone its share of a neighbour; returns the new boundaries.
+
+    ``bounds`` has len(symbols) + 1 sample positions; ``zero[i]`` marks a named phone with no
+    samples. A run of zero-length phones takes time from the speech phone before it (its
+    sound is inside that phone), else from the speech phone after it, split by typical
+    durations. Pauses never donate.
+    """
+    from synthesis.frontend.czech_rules import typical_duration
+
+    out = list(bounds)
+    n = len(symbols)
+    i = 0
+    while i < n:
+        if not zero[i]:
+            i += 1
+            continue
+        j = i
+        while j < n and zero[j]:
+            j += 1
+        run = list(range(i, j))
+        before = i - 1 if i > 0 and symbols[i - 1] != PAUSE else None
+        after = j if j < n and symbols[j] != PAUSE else None
+        donor = before if before is not None else after
+        if donor is None:
+            i = j
+            continue
+        members = [donor, *run] if donor == before else [*run, donor]
+        weights = np.array([typical_duration(symbols[k]) for k in members])
+        lo, hi = out[members[0]], out[members[-1] + 1]
+        cuts = lo + np.round(np.cumsum(weights) / weights.sum() * (hi - lo)).astype(int)
+        for k, cut in zip(members, cuts, strict=True):
+            out[k + 1] = int(cut)
+        i = j
+    return out
 
 
 def events_to_phones(
@@ -196,30 +335,45 @@ def events_to_phones(
     Each event starts a phone that ends at the next event; empty names are pauses (adjacent
     ones are merged by :func:`~synthesis.frontend.phones.canonical_phones`, with every other
     pause spelling); audio before the first event is a leading pause. A named phone with zero
-    samples (espeak emits a few) is merged into the phone that follows and logged.
+    samples (espeak emits a few, e.g. a coda *l*) gets its share of a neighbour
+    (:func:`_zero_length_shares`), so every named event gives exactly one phone.
     """
+    return event_phones(events, n_samples, sample_rate)[0]
+
+
+def event_phones(
+    events: tuple[tuple[int, str], ...], n_samples: int, sample_rate: int
+) -> tuple[list[Phone], list[int]]:
+    """:func:`events_to_phones` and, per event, the index of its phone in the list (-1 for a
+    pause event with no samples of its own)."""
     if n_samples <= 0 or not events:
         raise FrontendError("espeak-ng produced no audio or no phoneme events for this text")
-    marks: list[tuple[int, str]] = []
+    marks: list[tuple[int, str, int]] = []
     if events[0][0] > 0:
-        marks.append((0, ""))
-    marks.extend((min(max(s, 0), n_samples), name) for s, name in events)
+        marks.append((0, "", -1))
+    marks.extend((min(max(s, 0), n_samples), name, k) for k, (s, name) in enumerate(events))
+    # Events out of order (never seen, but the phones must not overlap) keep the latest start.
+    starts = np.maximum.accumulate([m[0] for m in marks]).tolist()
+    symbols = [m[1].strip() or PAUSE for m in marks]
+    bounds = [*starts, n_samples]
+    zero = [bounds[i + 1] <= bounds[i] and symbols[i] != PAUSE for i in range(len(marks))]
+    if any(zero):
+        log.info(
+            "espeak-ng gave zero-length phone(s) %s; each takes a share of its neighbour",
+            [symbols[i] for i, z in enumerate(zero) if z],
+        )
+        bounds = _zero_length_shares(symbols, bounds, zero)
     phones: list[Phone] = []
-    pending: list[str] = []
-    for i, (start, name) in enumerate(marks):
-        end = marks[i + 1][0] if i + 1 < len(marks) else n_samples
-        symbol = name.strip() or PAUSE
-        if end <= start:
-            if symbol != PAUSE:
-                pending.append(symbol)
+    index = [-1] * len(events)
+    for i, (_, _, k) in enumerate(marks):
+        if bounds[i + 1] <= bounds[i]:
+            if symbols[i] != PAUSE:
+                log.warning("espeak-ng phone %r has no room to take time from", symbols[i])
             continue
-        if pending:
-            log.info("espeak-ng gave zero-length phone(s) %s; merged into %r", pending, symbol)
-            pending = []
-        phones.append(Phone(symbol, start / sample_rate, end / sample_rate))
-    if pending:
-        log.info("espeak-ng gave zero-length phone(s) %s at the end; dropped", pending)
-    return phones
+        if k >= 0:
+            index[k] = len(phones)
+        phones.append(Phone(symbols[i], bounds[i] / sample_rate, bounds[i + 1] / sample_rate))
+    return phones, index
 
 
 class EspeakBackend(Backend):
@@ -240,29 +394,54 @@ class EspeakBackend(Backend):
         return _Engine.get().languages
 
     def synthesize(self, text: str, language: str = "cs") -> RawSynthesis:
-        """The raw synthesis: int16 audio and phoneme events, for callers that want them."""
+        """The raw synthesis: int16 audio and phoneme events, for callers that want them.
+
+        The audio starts with at least :data:`MIN_LEADING_PAUSE_S` of silence."""
         self.check_language(language)
-        return _Engine.get().synthesize(clean_text(text), language)
+        engine = _Engine.get()
+        audio, events, words = engine.synthesize(clean_text(text), language)
+        return RawSynthesis(audio, events, engine.sample_rate, words)
+
+    def text_to_phonemes(self, text: str, language: str = "cs") -> list[list[str]]:
+        """espeak-ng's own transcription of ``text`` without synthesis: one list of IPA
+        phoneme names per word (``espeak_TextToPhonemes``; stress marks kept)."""
+        self.check_language(language)
+        return _Engine.get().text_to_phonemes(clean_text(text), language)
 
     def utterance(self, text: str, language: str = "cs") -> Utterance:
-        """Synthesize ``text`` with the espeak-ng voice for ``language``."""
-        return self.to_utterance(self.synthesize(text, language), text, language)
+        """Synthesize ``text`` with the espeak-ng voice for ``language``.
+
+        The audio goes straight from espeak-ng's blocks into one float32 array, so memory is
+        about one copy of the audio (4 bytes a sample) at any length."""
+        self.check_language(language)
+        engine = _Engine.get()
+        audio, events, _ = engine.synthesize(clean_text(text), language, as_float=True)
+        return _utterance(audio, events, engine.sample_rate, text, language)
 
     @staticmethod
     def to_utterance(raw: RawSynthesis, text: str, language: str) -> Utterance:
         """The :class:`Utterance` of one raw synthesis: its phones, float audio and energy."""
-        phones = events_to_phones(raw.events, raw.audio.shape[0], raw.sample_rate)
-        if all(p.symbol == PAUSE for p in phones):
-            raise FrontendError(
-                f"espeak-ng found nothing to say in {text[:60]!r}; give words to say"
-            )
-        audio = raw.audio.astype(np.float32) / 32768.0
-        phones = canonical_phones(phones, source="espeak-ng")
-        return Utterance(
-            text=text,
-            language=language,
-            phones=tuple(phones),
-            audio=audio,
-            sample_rate=raw.sample_rate,
-            energy=phone_energy(audio, phones, raw.sample_rate),
-        )
+        audio = raw.audio.astype(np.float32)
+        audio *= np.float32(1.0 / 32768.0)
+        return _utterance(audio, raw.events, raw.sample_rate, text, language)
+
+
+def _utterance(
+    audio: NDArray[np.float32],
+    events: tuple[tuple[int, str], ...],
+    sample_rate: int,
+    text: str,
+    language: str,
+) -> Utterance:
+    phones = events_to_phones(events, audio.shape[0], sample_rate)
+    if all(p.symbol == PAUSE for p in phones):
+        raise FrontendError(f"espeak-ng found nothing to say in {text[:60]!r}; give words to say")
+    phones = canonical_phones(phones, source="espeak-ng")
+    return Utterance(
+        text=text,
+        language=language,
+        phones=tuple(phones),
+        audio=audio,
+        sample_rate=sample_rate,
+        energy=phone_energy(audio, phones, sample_rate),
+    )

@@ -22,6 +22,10 @@ from synthesis.types import PAUSE, PAUSE_ALIASES, Phone, Utterance
 
 _EPS = 1e-6
 
+MAX_LABEL_SECONDS = 3 * 3600.0
+"""Latest time a label file may reach (3 hours): longer timelines would need gigabytes of
+frames downstream. Split longer recordings into several files."""
+
 
 def _parse_lines(path: Path) -> list[Phone]:
     try:
@@ -50,6 +54,7 @@ def _parse_lines(path: Path) -> list[Phone]:
             raise FrontendError(f"{where}: times must be finite, got {raw.strip()!r}")
         if start < 0 or end < 0:
             raise FrontendError(f"{where}: negative time in {raw.strip()!r}; times start at 0")
+        _check_bound(max(start, end), where)
         if end <= start:
             raise FrontendError(f"{where}: end {end} is not after start {start}")
         symbol = PAUSE if fields[2].lower() in PAUSE_ALIASES else fields[2]
@@ -57,6 +62,31 @@ def _parse_lines(path: Path) -> list[Phone]:
     if not phones:
         raise FrontendError(f"label file {path} has no labels; expected 'start end phone' lines")
     return phones
+
+
+def _check_bound(t: float, where: str) -> None:
+    if t > MAX_LABEL_SECONDS:
+        raise FrontendError(
+            f"{where}: time {t:g} s is past the limit of {MAX_LABEL_SECONDS:g} s "
+            f"({MAX_LABEL_SECONDS / 3600:g} hours) for one label file; split the recording"
+        )
+
+
+def _check_textgrid_encoding(path: Path) -> None:
+    """Praat writes UTF-8 or UTF-16 (with a byte-order mark); anything else names the file."""
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise FrontendError(f"TextGrid {path} cannot be read: {exc.strerror}") from None
+    if data.startswith((b"\xff\xfe", b"\xfe\xff")):
+        return
+    try:
+        data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise FrontendError(
+            f"TextGrid {path} is not UTF-8 text (byte 0x{data[exc.start]:02x} at offset "
+            f"{exc.start}); save it from Praat as UTF-8 or UTF-16"
+        ) from None
 
 
 def read_raw_labels(path: str | Path) -> list[Phone]:
@@ -68,12 +98,15 @@ def read_raw_labels(path: str | Path) -> list[Phone]:
         raise FrontendError(f"label file {p} does not exist")
     if p.suffix.lower() != ".textgrid":
         return _parse_lines(p)
+    _check_textgrid_encoding(p)
     try:
         raw = read_phones_textgrid(p)
     except ValueError as exc:
         raise FrontendError(str(exc)) from None
     if not raw:
         raise FrontendError(f"TextGrid {p} has an empty phone tier")
+    for i, ph in enumerate(raw, start=1):
+        _check_bound(ph.end, f"TextGrid {p}, interval {i}")
     return raw
 
 
