@@ -15,7 +15,7 @@ $(STAMP): pyproject.toml tools/system_deps.sh tools/npm_deps.sh
 	@PYTHON=$(PYTHON) sh tools/system_deps.sh
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet -e '.[hardware,render,dev]'
+	$(BIN)/pip install --quiet -e '.[hardware,render,capture,dev]'
 	@sh tools/npm_deps.sh
 	@touch $(STAMP)
 
@@ -28,7 +28,7 @@ demo: install
 
 lint: install
 	$(BIN)/ruff check .
-	$(BIN)/ruff format --check synthesis face controller sim tests benchmarks
+	$(BIN)/ruff format --check synthesis face controller sim capture tests benchmarks
 	$(BIN)/mypy
 
 test: lint

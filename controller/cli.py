@@ -22,6 +22,7 @@ OPTIONAL_MODULES: dict[str, str] = {
     "imageio_ffmpeg": "render",
     "PIL": "render",
     "networkx": "render",
+    "cv2": "capture",
 }
 """Top-level modules of the optional extras, so a missing one names the extra to install."""
 

@@ -15,4 +15,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "train",
     "evaluate",
     "render",
+    "align",
+    "capture",
+    "templates",
 )

@@ -23,8 +23,8 @@ Two things the raw events do not give, and this module adds:
 from __future__ import annotations
 
 import ctypes
-import math
 import logging
+import math
 import threading
 from dataclasses import dataclass
 from typing import Any

@@ -1,0 +1,338 @@
+"""Align a recording to its text: synthesize the text, warp the synthetic speech onto the
+recording (MFCC + DTW), refine the phone boundaries by Viterbi training, and read off phones,
+words, per-word confidence and warnings.
+
+1. The text is checked (speakable, in ``language``: :mod:`synthesis.align.languages`) and
+   synthesized by espeak-ng, which gives every phone with its exact samples and the words of
+   the text (:mod:`synthesis.align.words`).
+2. Both signals become 5 ms MFCC frames (:mod:`synthesis.align.features`). The synthetic
+   speech, stretched evenly to the length of the recording's speech span, is warped onto it
+   by DTW on cosine distance (:mod:`synthesis.align.dtw`), 10 ms frames.
+3. The mapped boundaries seed small HMMs trained on the recording itself, which re-segment it
+   by Viterbi within 80 ms of the DTW places, with optional pauses between words
+   (:mod:`synthesis.align.hmm`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from functools import cache
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from synthesis import inventory
+from synthesis.align import dtw, hmm
+from synthesis.align.features import HOP_S, Features, features, speech_span
+from synthesis.align.languages import language_problem
+from synthesis.align.words import text_words
+from synthesis.frontend.base import FrontendError
+from synthesis.frontend.espeak import EspeakBackend, event_phones
+from synthesis.frontend.text import clean_text
+from synthesis.types import PAUSE, Phone
+
+MAX_AUDIO_S = 60.0
+"""Longest recording aligned in one piece (DTW needs memory quadratic in the length)."""
+MIN_AUDIO_S = 0.1
+MIN_PAUSE_S = 0.03
+"""Pauses the aligner finds shorter than this are given to the phone before them."""
+LONG_SILENCE_S = 0.5
+"""A pause inside the speech at least this long is reported as a warning."""
+LOW_CONFIDENCE = 0.5
+"""Words below this confidence are named in the mismatch warning."""
+
+_DTW_DECIMATE = 2  # DTW on every other 5 ms frame
+_OPEN_END_SHARE = 0.15  # the DTW path may skip this share of the speech span at either end
+
+
+class AlignError(ValueError):
+    """Input the aligner cannot label; the message names the input and the fix."""
+
+
+@dataclass(frozen=True)
+class AlignedWord:
+    """A word of the text placed in the recording, with a confidence in [0, 1]."""
+
+    text: str
+    start: float
+    end: float
+    confidence: float
+
+
+@dataclass(frozen=True, eq=False)
+class Alignment:
+    """Phones (contiguous from 0 to the end of the audio) and words of one recording."""
+
+    phones: tuple[Phone, ...]
+    words: tuple[AlignedWord, ...]
+    duration: float
+    warnings: tuple[str, ...] = field(default=())
+    source: str = "audio"
+
+    @property
+    def confidence(self) -> float:
+        """The mean word confidence."""
+        return float(np.mean([w.confidence for w in self.words])) if self.words else 0.0
+
+
+@cache
+def _phone_count(token: str, language: str) -> int:
+    try:
+        return sum(len(w) for w in EspeakBackend().text_to_phonemes(token, language))
+    except FrontendError:
+        return len(token)
+
+
+def _canonical(symbol: str, where: str) -> str:
+    sym = inventory.canonical(symbol)
+    if not inventory.is_known(sym):
+        raise AlignError(f"{where}: espeak-ng gave the phone {symbol!r}, which the inventory lacks")
+    return sym
+
+
+def check_text(text: str, language: str, source: str = "text") -> str:
+    """``text`` cleaned for synthesis, or :class:`AlignError` naming why it cannot be aligned."""
+    try:
+        cleaned = clean_text(text)
+    except FrontendError as exc:
+        raise AlignError(f"{source}: {exc}") from None
+    problem = language_problem(cleaned, language)
+    if problem is not None:
+        raise AlignError(f"{source}: {problem}")
+    return cleaned
+
+
+def check_audio(audio: NDArray[np.floating], rate: int, source: str) -> NDArray[np.float64]:
+    """``audio`` as finite mono float64, or :class:`AlignError` naming what is wrong."""
+    x = np.asarray(audio, dtype=np.float64)
+    if x.ndim != 1:
+        raise AlignError(f"{source}: audio must be mono, shape (n,), got {x.shape}")
+    if x.shape[0] == 0:
+        raise AlignError(f"{source} holds no audio samples; record the utterance again")
+    if not np.all(np.isfinite(x)):
+        raise AlignError(f"{source} has NaN or infinite samples; re-export it as PCM WAV")
+    seconds = x.shape[0] / rate
+    if seconds < MIN_AUDIO_S:
+        raise AlignError(f"{source} is only {seconds * 1000:.0f} ms long; nothing to align")
+    if seconds > MAX_AUDIO_S:
+        raise AlignError(
+            f"{source} is {seconds:.1f} s long, more than the {MAX_AUDIO_S:g} s one alignment "
+            f"takes; cut it at pauses into sentences and align each"
+        )
+    return x
+
+
+def _stretch(x: NDArray[np.float64], n: int) -> NDArray[np.float64]:
+    """Rows of ``x`` (k, d) resampled linearly to ``n`` rows."""
+    pos = np.linspace(0.0, x.shape[0] - 1.0, n)
+    lo = np.floor(pos).astype(np.int64)
+    hi = np.minimum(lo + 1, x.shape[0] - 1)
+    frac = (pos - lo)[:, None]
+    return x[lo] * (1.0 - frac) + x[hi] * frac
+
+
+def _warp(
+    synth: Features,
+    rec: Features,
+    s_span: tuple[int, int],
+    r_span: tuple[int, int],
+    points: NDArray[np.float64],
+) -> tuple[NDArray[np.float64], float]:
+    """Map synthetic frame positions ``points`` (k,) into the recording by DTW of the
+    synthetic speech onto the recording's speech span, with open ends inside the span's
+    first and last :data:`_OPEN_END_SHARE` (the span is found generously, so noise or a
+    breath may lie at its edges). Also returns the mean cosine distance along the path."""
+    d = _DTW_DECIMATE
+    a = synth.matrix(False, s_span)[s_span[0] : s_span[1] : d]
+    b = rec.matrix(False, r_span)[r_span[0] : r_span[1] : d]
+    if a.shape[0] < 2 or b.shape[0] < 2:
+        raise AlignError("the speech is too short to align (under 20 ms)")
+    slack = int(_OPEN_END_SHARE * b.shape[0])
+    target = max(b.shape[0] - slack, 2)
+    stretched = _stretch(a, target)
+    cost = dtw.cosine_cost(stretched, b)
+    path = dtw.dtw_path(cost, open_begin=slack, open_end=slack)
+    scale = (target - 1) / max(a.shape[0] - 1, 1)
+    local = (np.asarray(points) - s_span[0]) / d * scale
+    mapped = dtw.path_map(path, np.clip(local, 0, target - 1)) * d + r_span[0]
+    return mapped, float(cost[path[:, 0], path[:, 1]].mean())
+
+
+def _units(
+    symbols: Sequence[str],
+    starts: NDArray[np.float64],
+    ends: NDArray[np.float64],
+    word_last: set[int],
+    n_frames: int,
+) -> tuple[list[hmm.Segment], list[int]]:
+    """The HMM units: a leading and a trailing pause, the speech phones, optional pauses
+    after every word. Returns the units and, per unit, the synthetic phone index (-1 for an
+    inserted pause)."""
+    units = [hmm.Segment(PAUSE, 0, round(starts[0]), optional=True)]
+    owner = [-1]
+    for k, sym in enumerate(symbols):
+        a, b = round(starts[k]), round(ends[k])
+        if sym == PAUSE:
+            units.append(hmm.Segment(PAUSE, a, b, optional=True))
+            owner.append(k)
+            continue
+        units.append(hmm.Segment(sym, a, b))
+        owner.append(k)
+        nxt = symbols[k + 1] if k + 1 < len(symbols) else None
+        if k in word_last and nxt is not None and nxt != PAUSE:
+            units.append(hmm.Segment(PAUSE, b, b, optional=True))
+            owner.append(-1)
+    units.append(hmm.Segment(PAUSE, round(ends[-1]), n_frames, optional=True))
+    owner.append(-1)
+    return units, owner
+
+
+def _confidence(llr: NDArray[np.float64]) -> float:
+    """Word confidence from the per-frame forced-versus-best log-likelihood ratio (<= 0)."""
+    if llr.size == 0:
+        return 0.0
+    return float(np.mean(np.exp(np.maximum(llr, -50.0) / 10.0)))
+
+
+def align(
+    audio: NDArray[np.floating],
+    rate: int,
+    text: str,
+    language: str = "cs",
+    source: str = "audio",
+    rounds: int = hmm.ROUNDS,
+) -> Alignment:
+    """Label ``audio`` (n,) sampled at ``rate`` Hz with the phones and words of ``text``.
+
+    ``rounds`` of Viterbi re-estimation refine the DTW boundaries (0: DTW only).
+
+    Raises :class:`AlignError` for input that cannot be aligned (no speech, empty or too long
+    audio, unspeakable text, text in another language than ``language``).
+    """
+    x = check_audio(audio, rate, source)
+    cleaned = check_text(text, language, f"the text for {source}")
+    backend = EspeakBackend()
+    try:
+        raw = backend.synthesize(cleaned, language)
+        phones, event_phone = event_phones(raw.events, raw.audio.shape[0], raw.sample_rate)
+    except FrontendError as exc:
+        raise AlignError(f"the text for {source}: {exc}") from None
+    words = text_words(
+        cleaned, phones, event_phone, raw.words, lambda tok: _phone_count(tok, language)
+    )
+    speech = [i for i, p in enumerate(phones) if p.symbol != PAUSE]
+    if not speech or not words:
+        raise AlignError(f"the text for {source} has nothing espeak-ng speaks")
+    rec = features(x, rate)
+    r_span = speech_span(rec.energy_db)
+    if r_span is None:
+        raise AlignError(
+            f"no speech in {source}: its level never rises 20 dB above its own noise floor "
+            f"(peak {20 * np.log10(np.abs(x).max() + 1e-12):.0f} dBFS); check the recording"
+        )
+    synth = features(raw.audio.astype(np.float64) / 32768.0, raw.sample_rate)
+    first, last = speech[0], speech[-1]
+    inner = phones[first : last + 1]
+    s_span = (round(inner[0].start / HOP_S), round(inner[-1].end / HOP_S))
+    s_span = (
+        min(s_span[0], synth.n_frames - 2),
+        min(max(s_span[1], s_span[0] + 2), synth.n_frames),
+    )
+    edges = np.array([p.start / HOP_S for p in inner] + [inner[-1].end / HOP_S])
+    mapped, path_cost = _warp(synth, rec, s_span, r_span, edges)
+    symbols = [
+        _canonical(p.symbol, f"the text for {source}") if p.symbol != PAUSE else PAUSE
+        for p in inner
+    ]
+    word_last = {w.last - first for w in words}
+    units, owner = _units(symbols, mapped[:-1], mapped[1:], word_last, rec.n_frames)
+    feats = rec.matrix(True, r_span)
+    bounds, llr = hmm.refine(feats, units, rounds=rounds, window_frames=round(hmm.WINDOW_S / HOP_S))
+    duration = x.shape[0] / rate
+    times = np.clip((bounds - 0.5) * HOP_S, 0.0, duration)
+    times[0], times[-1] = 0.0, duration
+    out_phones, unit_phone = _phones(units, times, duration)
+    aligned_words = []
+    for w in words:
+        a = owner.index(w.first - first)
+        b = owner.index(w.last - first)
+        frames = llr[int(bounds[a]) : int(bounds[b + 1])]
+        aligned_words.append(
+            AlignedWord(w.text, float(times[a]), float(times[b + 1]), _confidence(frames))
+        )
+    warnings = _warnings(out_phones, aligned_words, source, path_cost)
+    del unit_phone
+    return Alignment(tuple(out_phones), tuple(aligned_words), duration, tuple(warnings), source)
+
+
+def _phones(
+    units: Sequence[hmm.Segment], times: NDArray[np.float64], duration: float
+) -> tuple[list[Phone], list[int]]:
+    """Contiguous phones from the units' times: empty units dropped, pauses merged, short
+    pauses given to the phone before (or after) them."""
+    raw: list[tuple[str, float, float]] = []
+    for u, unit in enumerate(units):
+        a, b = float(times[u]), float(times[u + 1])
+        if b <= a:
+            continue
+        if raw and unit.symbol == PAUSE and raw[-1][0] == PAUSE:
+            raw[-1] = (PAUSE, raw[-1][1], b)
+        else:
+            raw.append((unit.symbol, a, b))
+    merged: list[tuple[str, float, float]] = []
+    for i, (sym, a, b) in enumerate(raw):
+        inner = 0 < i < len(raw) - 1
+        if sym == PAUSE and inner and b - a < MIN_PAUSE_S and merged:
+            merged[-1] = (merged[-1][0], merged[-1][1], b)
+            continue
+        merged.append((sym, a, b))
+    phones = [Phone(s, a, b) for s, a, b in merged]
+    return phones, []
+
+
+def _warnings(
+    phones: Sequence[Phone], words: Sequence[AlignedWord], source: str, path_cost: float
+) -> list[str]:
+    out = []
+    speech = [p for p in phones if p.symbol != PAUSE]
+    if speech:
+        lo, hi = speech[0].start, speech[-1].end
+        for p in phones:
+            if p.symbol == PAUSE and p.start >= lo and p.end <= hi and p.duration >= LONG_SILENCE_S:
+                before = [w.text for w in words if w.end <= p.start + 1e-9]
+                after = [w.text for w in words if w.start >= p.end - 1e-9]
+                between = f" between {before[-1]!r} and {after[0]!r}" if before and after else ""
+                out.append(
+                    f"{source}: long silence of {p.duration:.2f} s at {p.start:.2f}-{p.end:.2f} s"
+                    f"{between}; check that the text has nothing missing there"
+                )
+    low = [w for w in words if w.confidence < LOW_CONFIDENCE]
+    if words and len(low) > len(words) / 2:
+        shown = ", ".join(f"{w.text!r} ({w.confidence:.2f})" for w in low[:5])
+        out.append(
+            f"{source}: the audio does not seem to match the text: {len(low)} of {len(words)} "
+            f"words have low confidence ({shown}); check the text"
+        )
+    elif low:
+        shown = ", ".join(f"{w.text!r} at {w.start:.2f} s ({w.confidence:.2f})" for w in low[:5])
+        out.append(f"{source}: doubtful words: {shown}")
+    del path_cost
+    return out
+
+
+def align_file(wav: str | Path, text: str, language: str = "cs") -> Alignment:
+    """:func:`align` on a WAV file, with one-line errors for a missing or unreadable file."""
+    from synthesis.frontend.audio import read_wav
+
+    p = Path(wav)
+    if not p.is_file():
+        raise AlignError(f"audio file {p} does not exist")
+    if p.stat().st_size == 0:
+        raise AlignError(f"audio file {p} is empty (0 bytes); record it again")
+    try:
+        audio, rate = read_wav(p)
+    except FrontendError as exc:
+        raise AlignError(f"{exc}; give a PCM WAV file") from None
+    return align(audio, rate, text, language, source=str(p))
