@@ -42,6 +42,12 @@ LONG_SILENCE_S = 0.5
 """A pause inside the speech at least this long is reported as a warning."""
 LOW_CONFIDENCE = 0.5
 """Words below this confidence are named in the mismatch warning."""
+RATIO_NONE = 0.55
+RATIO_FULL = 0.85
+"""Mean DTW match ratio of a word's frames that gives confidence 0 and 1. Measured here:
+the right text on a real speaker (Haskins F01, cross-speaker) about 0.76, a wrong sentence on
+the same audio about 0.67; espeak-ng's own voice time-stretched about 0.88 with its text and
+0.46-0.57 with another."""
 
 _DTW_DECIMATE = 2  # DTW on every other 5 ms frame
 _OPEN_END_SHARE = 0.15  # the DTW path may skip this share of the speech span at either end
@@ -139,11 +145,14 @@ def _warp(
     s_span: tuple[int, int],
     r_span: tuple[int, int],
     points: NDArray[np.float64],
+    pause_frames: NDArray[np.bool_],
 ) -> tuple[NDArray[np.float64], float]:
     """Map synthetic frame positions ``points`` (k,) into the recording by DTW of the
     synthetic speech onto the recording's speech span, with open ends inside the span's
     first and last :data:`_OPEN_END_SHARE` (the span is found generously, so noise or a
-    breath may lie at its edges). Also returns the mean cosine distance along the path."""
+    breath may lie at its edges). ``pause_frames`` marks the synthetic frames inside pauses,
+    which may stretch or shrink freely. Also returns the mean cosine distance along the
+    path."""
     d = _DTW_DECIMATE
     a = synth.matrix(False, s_span)[s_span[0] : s_span[1] : d]
     b = rec.matrix(False, r_span)[r_span[0] : r_span[1] : d]
@@ -152,12 +161,19 @@ def _warp(
     slack = int(_OPEN_END_SHARE * b.shape[0])
     target = max(b.shape[0] - slack, 2)
     stretched = _stretch(a, target)
+    marks = pause_frames[s_span[0] : s_span[1] : d].astype(np.float64)[:, None]
+    pauses = _stretch(marks, target)[:, 0] > 0.5
     cost = dtw.cosine_cost(stretched, b)
-    path = dtw.dtw_path(cost, open_begin=slack, open_end=slack)
+    path = dtw.dtw_path(cost, open_begin=slack, open_end=slack, pause_rows=pauses)
     scale = (target - 1) / max(a.shape[0] - 1, 1)
     local = (np.asarray(points) - s_span[0]) / d * scale
     mapped = dtw.path_map(path, np.clip(local, 0, target - 1)) * d + r_span[0]
-    return mapped, float(cost[path[:, 0], path[:, 1]].mean())
+    on_path = cost[path[:, 0], path[:, 1]]
+    visits = np.bincount(path[:, 1], minlength=b.shape[0])
+    col_cost = np.bincount(path[:, 1], weights=on_path, minlength=b.shape[0])
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ratio = np.where(visits > 0, cost.min(axis=0) / (col_cost / np.maximum(visits, 1)), np.nan)
+    return mapped, np.clip(ratio, 0.0, 1.0)
 
 
 def _units(
@@ -189,11 +205,13 @@ def _units(
     return units, owner
 
 
-def _confidence(llr: NDArray[np.float64]) -> float:
-    """Word confidence from the per-frame forced-versus-best log-likelihood ratio (<= 0)."""
-    if llr.size == 0:
+def _confidence(ratio: NDArray[np.float64]) -> float:
+    """Word confidence from the DTW match ratios of its frames (see :func:`_warp`), mapped
+    linearly from :data:`RATIO_NONE` (0) to :data:`RATIO_FULL` (1)."""
+    r = ratio[np.isfinite(ratio)]
+    if r.size == 0:
         return 0.0
-    return float(np.mean(np.exp(np.maximum(llr, -50.0) / 10.0)))
+    return float(np.clip((r.mean() - RATIO_NONE) / (RATIO_FULL - RATIO_NONE), 0.0, 1.0))
 
 
 def align(
@@ -241,7 +259,11 @@ def align(
         min(max(s_span[1], s_span[0] + 2), synth.n_frames),
     )
     edges = np.array([p.start / HOP_S for p in inner] + [inner[-1].end / HOP_S])
-    mapped, path_cost = _warp(synth, rec, s_span, r_span, edges)
+    pause_frames = np.zeros(synth.n_frames, dtype=bool)
+    for p in inner:
+        if p.symbol == PAUSE:
+            pause_frames[round(p.start / HOP_S) : round(p.end / HOP_S)] = True
+    mapped, ratio = _warp(synth, rec, s_span, r_span, edges, pause_frames)
     symbols = [
         _canonical(p.symbol, f"the text for {source}") if p.symbol != PAUSE else PAUSE
         for p in inner
@@ -249,27 +271,26 @@ def align(
     word_last = {w.last - first for w in words}
     units, owner = _units(symbols, mapped[:-1], mapped[1:], word_last, rec.n_frames)
     feats = rec.matrix(True, r_span)
-    bounds, llr = hmm.refine(feats, units, rounds=rounds, window_frames=round(hmm.WINDOW_S / HOP_S))
+    bounds, _ = hmm.refine(feats, units, rounds=rounds, window_frames=round(hmm.WINDOW_S / HOP_S))
     duration = x.shape[0] / rate
     times = np.clip((bounds - 0.5) * HOP_S, 0.0, duration)
     times[0], times[-1] = 0.0, duration
-    out_phones, unit_phone = _phones(units, times, duration)
+    out_phones = _phones(units, times)
     aligned_words = []
     for w in words:
         a = owner.index(w.first - first)
         b = owner.index(w.last - first)
-        frames = llr[int(bounds[a]) : int(bounds[b + 1])]
+        lo = (int(bounds[a]) - r_span[0]) // _DTW_DECIMATE
+        hi = -(-(int(bounds[b + 1]) - r_span[0]) // _DTW_DECIMATE)
+        frames = ratio[max(lo, 0) : max(hi, lo + 1, 0)]
         aligned_words.append(
             AlignedWord(w.text, float(times[a]), float(times[b + 1]), _confidence(frames))
         )
-    warnings = _warnings(out_phones, aligned_words, source, path_cost)
-    del unit_phone
+    warnings = _warnings(out_phones, aligned_words, source)
     return Alignment(tuple(out_phones), tuple(aligned_words), duration, tuple(warnings), source)
 
 
-def _phones(
-    units: Sequence[hmm.Segment], times: NDArray[np.float64], duration: float
-) -> tuple[list[Phone], list[int]]:
+def _phones(units: Sequence[hmm.Segment], times: NDArray[np.float64]) -> list[Phone]:
     """Contiguous phones from the units' times: empty units dropped, pauses merged, short
     pauses given to the phone before (or after) them."""
     raw: list[tuple[str, float, float]] = []
@@ -288,13 +309,10 @@ def _phones(
             merged[-1] = (merged[-1][0], merged[-1][1], b)
             continue
         merged.append((sym, a, b))
-    phones = [Phone(s, a, b) for s, a, b in merged]
-    return phones, []
+    return [Phone(s, a, b) for s, a, b in merged]
 
 
-def _warnings(
-    phones: Sequence[Phone], words: Sequence[AlignedWord], source: str, path_cost: float
-) -> list[str]:
+def _warnings(phones: Sequence[Phone], words: Sequence[AlignedWord], source: str) -> list[str]:
     out = []
     speech = [p for p in phones if p.symbol != PAUSE]
     if speech:
@@ -318,7 +336,6 @@ def _warnings(
     elif low:
         shown = ", ".join(f"{w.text!r} at {w.start:.2f} s ({w.confidence:.2f})" for w in low[:5])
         out.append(f"{source}: doubtful words: {shown}")
-    del path_cost
     return out
 
 

@@ -27,6 +27,7 @@ def dtw_path(
     open_begin: int = 0,
     open_end: int = 0,
     skip_cost: float | None = None,
+    pause_rows: NDArray[np.bool_] | None = None,
 ) -> NDArray[np.int64]:
     """The cheapest warping path through ``cost`` (n, m) from row 0 to row n-1.
 
@@ -35,28 +36,41 @@ def dtw_path(
     have unmatched frames at its ends (silence or noise around the speech). Each frame left
     unmatched costs ``skip_cost`` (default: the median over the second sequence's frames of
     their best match, so skipping pays what matching a frame well would), which keeps the
-    path from skipping speech just because a shorter path is cheaper. Returns (k, 2) index
-    pairs, increasing in both columns. Raises ``ValueError`` when no path fits the slopes.
+    path from skipping speech just because a shorter path is cheaper.
+
+    ``pause_rows`` (n,) marks rows of the first sequence that are a pause: there the path may
+    also step (0, 1) and (1, 0), weight 1, so a pause may last any time in the second
+    sequence (a speaker who stops for a second where the text has a comma, or not at all).
+    A same-row step makes the row a min-plus scan, still one vectorized operation.
+    Returns (k, 2) index pairs, non-decreasing in both columns. Raises ``ValueError`` when
+    no path fits the slopes.
     """
     c = np.asarray(cost, dtype=np.float64)
     n, m = c.shape
     if n < 1 or m < 1:
         raise ValueError(f"cost must be a non-empty (n, m) matrix, got shape {c.shape}")
     skip = float(np.median(c.min(axis=0))) if skip_cost is None else float(skip_cost)
+    pauses = np.zeros(n, dtype=bool) if pause_rows is None else np.asarray(pause_rows, bool)
     acc = np.full((n, m), _INF)
-    step = np.zeros((n, m), dtype=np.int8)  # 0: (1,1), 1: (1,2), 2: (2,1)
+    step = np.zeros((n, m), dtype=np.int8)  # 0: (1,1), 1: (1,2), 2: (2,1), 3: (1,0), 4: (0,1)
     first = min(open_begin, m - 1) + 1
     acc[0, :first] = 2.0 * c[0, :first] + skip * np.arange(first)
+    if pauses[0]:
+        _row_scan(acc[0], step[0], c[0])
     cols = np.arange(m)
     for i in range(1, n):
-        cands = np.full((3, m), _INF)
+        cands = np.full((4, m), _INF)
         cands[0, 1:] = acc[i - 1, :-1] + 2.0 * c[i, 1:]
         cands[1, 2:] = acc[i - 1, :-2] + 3.0 * c[i, 2:]
         if i >= 2:
             cands[2, 1:] = acc[i - 2, :-1] + 3.0 * c[i, 1:]
+        if pauses[i] or pauses[i - 1]:
+            cands[3] = acc[i - 1] + c[i]
         best = np.argmin(cands, axis=0)
         acc[i] = cands[best, cols]
         step[i] = best
+        if pauses[i]:
+            _row_scan(acc[i], step[i], c[i])
     ends = np.arange(max(m - 1 - open_end, 0), m)
     total = acc[n - 1, ends] + skip * (m - 1 - ends)
     if not np.isfinite(total).any():
@@ -66,12 +80,25 @@ def dtw_path(
         )
     i, j = n - 1, int(ends[int(np.argmin(total))])
     path = [(i, j)]
-    moves = ((1, 1), (1, 2), (2, 1))
-    while i > 0:
+    moves = ((1, 1), (1, 2), (2, 1), (1, 0), (0, 1))
+    while i > 0 or step[i, j] == 4:
         di, dj = moves[step[i, j]]
         i, j = i - di, j - dj
         path.append((i, j))
     return np.array(path[::-1], dtype=np.int64)
+
+
+def _row_scan(acc: NDArray[np.float64], step: NDArray[np.int8], c: NDArray[np.float64]) -> None:
+    """Allow (0, 1) steps within one row, in place: acc[j] = min(acc[j], acc[j-1] + c[j]).
+
+    With S = cumsum(c), the recurrence's solution is S[j] + min over k <= j of
+    (acc[k] - S[k]); cells whose minimum comes from an earlier k took the step."""
+    s = np.cumsum(c)
+    best = np.minimum.accumulate(acc - s)
+    scanned = s + best
+    took = scanned < acc - 1e-12
+    acc[took] = scanned[took]
+    step[took] = 4
 
 
 def path_map(path: NDArray[np.int64], points: NDArray[np.float64]) -> NDArray[np.float64]:
