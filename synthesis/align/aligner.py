@@ -146,7 +146,7 @@ def _warp(
     r_span: tuple[int, int],
     points: NDArray[np.float64],
     pause_frames: NDArray[np.bool_],
-) -> tuple[NDArray[np.float64], float]:
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Map synthetic frame positions ``points`` (k,) into the recording by DTW of the
     synthetic speech onto the recording's speech span, with open ends inside the span's
     first and last :data:`_OPEN_END_SHARE` (the span is found generously, so noise or a

@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import itertools
 import subprocess
 import sys
 from pathlib import Path
@@ -80,8 +81,8 @@ def test_blockwise_energy_equals_the_direct_sum() -> None:
     rate = 1000
     # Phones whose edges fall on, just before and just after block edges.
     edges = [0, 5, _ENERGY_BLOCK - 1, _ENERGY_BLOCK, _ENERGY_BLOCK + 1, 2 * _ENERGY_BLOCK + 7, n]
-    phones = [Phone("a", a / rate, b / rate) for a, b in zip(edges, edges[1:], strict=False)]
+    phones = [Phone("a", a / rate, b / rate) for a, b in itertools.pairwise(edges)]
     got = phone_energy(audio, phones, rate)
     a64 = audio.astype(np.float64)
-    want = [np.sqrt(np.mean(a64[a:b] ** 2)) for a, b in zip(edges, edges[1:], strict=False)]
+    want = [np.sqrt(np.mean(a64[a:b] ** 2)) for a, b in itertools.pairwise(edges)]
     np.testing.assert_allclose(got, want, rtol=1e-9)

@@ -5,6 +5,7 @@ a pause. Runs the real espeak-ng."""
 from __future__ import annotations
 
 import difflib
+import itertools
 import math
 from collections import Counter
 
@@ -107,7 +108,7 @@ def test_a_zero_length_phone_after_a_pause_takes_from_the_next_phone() -> None:
     share = typical_duration("l") / (typical_duration("a") + typical_duration("l"))
     assert phones[1].duration == pytest.approx(round(100 * share) / 1000)
     assert phones[2].end == pytest.approx(0.15)
-    for a, b in zip(phones, phones[1:], strict=False):
+    for a, b in itertools.pairwise(phones):
         assert a.end == b.start
 
 
