@@ -10,6 +10,12 @@
 ``controller`` (``talkinghead templates`` renders a set from the project's head).
 """
 
+import os
+
+# FFmpeg inside OpenCV prints its own diagnostics ("moov atom not found") to stderr; bad
+# input gets one line of ours instead. Read when OpenCV loads, so set before any cv2 import.
+os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "-8")
+
 from capture.templates import CaptureError, TemplateSet, load_templates, save_templates
 from capture.track import MouthTracker, smooth
 from capture.video import SCORE_COLUMN, Capture, capture_video, frames
