@@ -28,7 +28,7 @@ demo: install
 
 lint: install
 	$(BIN)/ruff check .
-	$(BIN)/ruff format --check synthesis face controller sim tests benchmarks
+	$(BIN)/ruff format --check synthesis face controller sim talkinghead tests benchmarks
 	$(BIN)/mypy
 
 test: lint

@@ -28,10 +28,10 @@ from controller.dynamixel import DynamixelBus
 from controller.mapping import ServoMap
 from controller.player import Player
 from controller.safety import SafetyLimiter
-from controller.session import SIM_LATENCY_MS, SayOptions, say, split_sentences
 from controller.timeline import Timeline
 from sim import PtyServer
 from synthesis.types import Trajectory
+from talkinghead.session import SIM_LATENCY_MS, SayOptions, say, split_sentences
 
 TEXTS = (
     "Dobrý den, jak se máte? Dnes je krásný den. Pojďme se projít do parku.",

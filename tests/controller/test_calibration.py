@@ -10,7 +10,7 @@ import pytest
 
 from controller.calibration import Calibration, ServoCalibration, calibrate
 from controller.config import ConfigError, load_head
-from controller.session import connected
+from talkinghead.session import connected
 
 
 def test_round_trip_and_apply(tmp_path: Path) -> None:

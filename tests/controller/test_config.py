@@ -89,7 +89,7 @@ def test_curve_must_increase(tmp_path: Path) -> None:
 def test_cli_reports_bad_head_in_one_line(tmp_path: Path) -> None:
     path = _write(tmp_path, DEFAULT.replace("min = 2048\nmax = 2560", "min = 2048\nmax = 9000"))
     proc = subprocess.run(
-        [sys.executable, "-m", "controller", "say", "Ahoj.", "--head", str(path)],
+        [sys.executable, "-m", "talkinghead", "say", "Ahoj.", "--head", str(path)],
         capture_output=True,
         text=True,
         timeout=60,

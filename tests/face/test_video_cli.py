@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from controller.cli import main
 from face.video import probe, write_video, write_wav
 from synthesis.types import PARAMETERS, Phone, Trajectory
+from talkinghead.cli import main
 
 FPS = 25.0
 

@@ -117,7 +117,7 @@ def test_say_mirrors_the_servos_in_a_window(xvfb: str, tmp_path: Path) -> None:
         [
             sys.executable,
             "-m",
-            "controller",
+            "talkinghead",
             "say",
             "Dobrý den",
             "--window",
@@ -140,7 +140,7 @@ def test_window_without_a_display_is_refused_before_anything_moves(tmp_path: Pat
     env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
     report = tmp_path / "report.json"
     proc = subprocess.run(
-        [sys.executable, "-m", "controller", "say", "ahoj", "--window", "--report", str(report)],
+        [sys.executable, "-m", "talkinghead", "say", "ahoj", "--window", "--report", str(report)],
         env=env,
         capture_output=True,
         text=True,

@@ -19,7 +19,6 @@ import numpy as np
 import pytest
 
 import controller.control_table as ct
-from controller.session import SayOptions, say
 from firmware_proto import node_table
 from firmware_proto.calibration import Calibration
 from firmware_proto.config import ChannelSpec, NodeConfig
@@ -27,6 +26,7 @@ from firmware_proto.hal_sim import PulseLog
 from firmware_proto.node import ServoNode
 from firmware_proto.pc import MonotonicClock, NodeTap, SharedWire
 from sim import RealClock, SimBus, SimServo
+from talkinghead.session import SayOptions, say
 
 RATE_US = 3000.0
 CALS = {

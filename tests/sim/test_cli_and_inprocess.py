@@ -25,7 +25,7 @@ cli = pytest.mark.slow
 
 def start_cli(*args: str) -> tuple[subprocess.Popen[str], str]:
     proc = subprocess.Popen(
-        [sys.executable, "-m", "controller", "sim", *args],
+        [sys.executable, "-m", "talkinghead", "sim", *args],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
@@ -95,7 +95,7 @@ def test_cli_unplug_ends_the_server() -> None:
 )
 def test_cli_bad_input_is_one_line_and_exit_2(args: list[str], message: str) -> None:
     result = subprocess.run(
-        [sys.executable, "-m", "controller", "sim", *args],
+        [sys.executable, "-m", "talkinghead", "sim", *args],
         capture_output=True,
         text=True,
         cwd=ROOT,

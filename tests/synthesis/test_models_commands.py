@@ -8,9 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from controller.cli import main
 from synthesis.frontend import available_backends, write_label_file
 from synthesis.types import PAUSE, Phone, Trajectory
+from talkinghead.cli import main
 from tests.synthesis.test_corpora_real import SAMPLES, needs_samples
 
 MAMA = (

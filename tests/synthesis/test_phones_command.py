@@ -15,7 +15,7 @@ from synthesis.frontend import read_label_file
 
 def _run(*args: str) -> subprocess.CompletedProcess[str]:
     return subprocess.run(
-        [sys.executable, "-m", "controller", "phones", *args],
+        [sys.executable, "-m", "talkinghead", "phones", *args],
         capture_output=True,
         text=True,
         timeout=120,

@@ -1,4 +1,4 @@
-"""The ``talkinghead`` command line: one subcommand a module under :mod:`controller.commands`."""
+"""The ``talkinghead`` command line: one subcommand a module under :mod:`talkinghead.commands`."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import os
 import sys
 from collections.abc import Sequence
 
-from controller.commands import COMMAND_MODULES
+from talkinghead.commands import COMMAND_MODULES
 
 OPTIONAL_MODULES: dict[str, str] = {
     "dynamixel_sdk": "hardware",
@@ -43,7 +43,7 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
     parser.add_argument("-v", "--verbose", action="store_true", help="log progress to stderr")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for name in COMMAND_MODULES if only not in COMMAND_MODULES else (only,):
-        module = importlib.import_module(f"controller.commands.{name}")
+        module = importlib.import_module(f"talkinghead.commands.{name}")
         module.register(sub)
     return parser
 

@@ -5,10 +5,10 @@ from __future__ import annotations
 import argparse
 import json
 
-from controller.commands.train import add_corpus_arguments
 from synthesis.corpora import load_corpus
 from synthesis.evaluation import evaluate
 from synthesis.models import TRAINABLE
+from talkinghead.commands.train import add_corpus_arguments
 
 
 def run(args: argparse.Namespace) -> int:

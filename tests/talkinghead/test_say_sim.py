@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 
 from controller.config import load_head
-from controller.session import SayOptions, say
 from synthesis.pipeline import text_to_trajectory
+from talkinghead.session import SayOptions, say
 
 pytestmark = pytest.mark.slow
 

@@ -24,7 +24,7 @@ def test_demo_timelines_agree_within_one_frame(tmp_path: Path) -> None:
         [
             sys.executable,
             "-m",
-            "controller",
+            "talkinghead",
             "say",
             "Dobrý den, jak se máte?",
             "--video",

@@ -25,17 +25,17 @@ from typing import Any
 
 import numpy as np
 
-from controller.audio import AudioSink, WavSink, choose_sink, write_wav
 from controller.bus import BusDisconnected, BusError
 from controller.config import HeadConfig, load_head
 from controller.dynamixel import DynamixelBus
 from controller.mapping import ServoMap
 from controller.mirror import measured_trajectory, tracking_report
 from controller.player import Player, Recording
-from controller.report import build_report, write_report
 from controller.safety import SafetyLimiter
 from controller.timeline import Timeline
 from synthesis.types import Trajectory
+from talkinghead.audio import AudioSink, WavSink, choose_sink, write_wav
+from talkinghead.report import build_report, write_report
 
 log = logging.getLogger(__name__)
 

@@ -22,7 +22,7 @@ import pytest
 def test_missing_extra_is_one_line(absent: str, argv: list[str], extra: str) -> None:
     code = (
         f"import sys; sys.modules[{absent!r}] = None\n"
-        "from controller.cli import main\n"
+        "from talkinghead.cli import main\n"
         f"sys.exit(main({argv!r}))\n"
     )
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
@@ -37,7 +37,7 @@ def test_trajectories_need_no_extra() -> None:
         "import sys\n"
         "for m in ('pyrender', 'OpenGL', 'trimesh', 'dynamixel_sdk', 'serial'):\n"
         "    sys.modules[m] = None\n"
-        "from controller.cli import main\n"
+        "from talkinghead.cli import main\n"
         "sys.exit(main(['trajectory', 'mama', '--backend', 'czech-rules']))\n"
     )
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)

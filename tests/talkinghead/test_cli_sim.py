@@ -21,7 +21,7 @@ from sim import PtyServer
 
 pytestmark = pytest.mark.slow
 
-CLI = [sys.executable, "-m", "controller"]
+CLI = [sys.executable, "-m", "talkinghead"]
 
 
 @pytest.fixture

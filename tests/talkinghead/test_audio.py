@@ -11,9 +11,9 @@ from typing import Any
 
 import numpy as np
 
-from controller.audio import SounddeviceSink, WavSink, choose_sink
 from controller.timeline import Timeline
 from synthesis.types import Phone, Trajectory, Utterance
+from talkinghead.audio import SounddeviceSink, WavSink, choose_sink
 
 
 def timeline(n: int = 2500, sr: int = 1000) -> Timeline:

@@ -8,7 +8,7 @@ from pathlib import Path
 
 from controller.bus import BusError
 from controller.config import load_head
-from controller.session import connected
+from talkinghead.session import connected
 
 
 def register(sub: argparse._SubParsersAction) -> None:

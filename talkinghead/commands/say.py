@@ -7,7 +7,7 @@ import json
 import sys
 from pathlib import Path
 
-from controller.session import SayOptions, say
+from talkinghead.session import SayOptions, say
 
 
 def register(sub: argparse._SubParsersAction) -> None:

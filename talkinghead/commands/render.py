@@ -11,9 +11,9 @@ from typing import Any
 
 import numpy as np
 
-from controller.cli import CliError
 from face.model import Head
 from synthesis.types import PARAMETERS, Trajectory, Utterance
+from talkinghead.cli import CliError
 
 log = logging.getLogger(__name__)
 

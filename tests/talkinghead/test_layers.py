@@ -1,0 +1,100 @@
+"""The dependency direction of DESIGN.md, checked on the source: every ``import`` statement
+(module level or inside a function) of every package is parsed, and a fresh interpreter that
+imports all of ``controller`` must not have loaded ``face``, ``sim`` or the app layer."""
+
+from __future__ import annotations
+
+import ast
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+PROJECT = ("synthesis", "face", "controller", "sim", "firmware_proto", "talkinghead")
+FORBIDDEN: dict[str, set[str]] = {
+    "synthesis": {"face", "controller", "sim", "firmware_proto", "talkinghead"},
+    "face": {"controller", "sim", "firmware_proto", "talkinghead"},
+    "controller": {"face", "sim", "firmware_proto", "talkinghead"},
+    "sim": {"synthesis", "face", "controller", "talkinghead"},
+    "firmware_proto": {"synthesis", "face", "controller", "sim", "talkinghead"},
+}
+"""Packages each package must not import; the app layer (talkinghead) may import them all."""
+
+
+def imported_packages(path: Path) -> set[str]:
+    """Top-level names of every module ``path`` imports (absolute imports only)."""
+    tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
+    names: set[str] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            names.update(alias.name.split(".")[0] for alias in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+            names.add(node.module.split(".")[0])
+        elif (
+            isinstance(node, ast.Call)
+            and isinstance(node.func, ast.Attribute)
+            and node.func.attr == "import_module"
+            and node.args
+            and isinstance(node.args[0], ast.Constant)
+            and isinstance(node.args[0].value, str)
+        ):
+            names.add(node.args[0].value.split(".")[0])
+    return names
+
+
+def test_the_parser_sees_function_level_imports(tmp_path: Path) -> None:
+    src = tmp_path / "m.py"
+    src.write_text(
+        "import os\ndef f():\n    from sim import PtyServer\n    import face.video\n"
+        "    importlib.import_module('talkinghead.cli')\n",
+        encoding="utf-8",
+    )
+    assert imported_packages(src) == {"os", "sim", "face", "talkinghead"}
+
+
+@pytest.mark.parametrize("package", sorted(FORBIDDEN))
+def test_package_imports_only_what_it_may(package: str) -> None:
+    offenders = [
+        f"{path.relative_to(ROOT)} imports {name}"
+        for path in sorted((ROOT / package).rglob("*.py"))
+        for name in sorted(imported_packages(path) & FORBIDDEN[package])
+    ]
+    assert offenders == []
+
+
+def test_only_the_driver_imports_the_sdk() -> None:
+    importers = [
+        str(path.relative_to(ROOT))
+        for package in PROJECT
+        for path in sorted((ROOT / package).rglob("*.py"))
+        if "dynamixel_sdk" in imported_packages(path)
+    ]
+    assert importers == ["controller/dynamixel.py"]
+
+
+def test_importing_all_of_controller_loads_no_face_sim_or_app() -> None:
+    modules = sorted(
+        "controller." + ".".join(p.relative_to(ROOT / "controller").with_suffix("").parts)
+        for p in (ROOT / "controller").rglob("*.py")
+        if p.name != "__init__.py"
+    )
+    code = (
+        "import importlib, sys\n"
+        f"for m in {modules!r}:\n"
+        "    importlib.import_module(m)\n"
+        "print(sorted({n.split('.')[0] for n in sys.modules} & "
+        "{'face', 'sim', 'talkinghead', 'firmware_proto'}))\n"
+    )
+    proc = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=120, cwd=ROOT
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip() == "[]"
+    assert len(modules) >= 10  # the hardware layer is all there, not an empty package
+
+
+def test_there_is_no_app_code_left_in_controller() -> None:
+    for moved in ("cli.py", "__main__.py", "session.py", "report.py", "audio.py", "commands"):
+        assert not (ROOT / "controller" / moved).exists(), moved
