@@ -135,3 +135,16 @@ def build_report(
 def write_report(path: str | Path, report: dict[str, Any]) -> None:
     """Write the report as indented JSON."""
     Path(path).write_text(json.dumps(report, indent=2, ensure_ascii=False) + "\n", "utf-8")
+
+
+def jsonable(stats: Any) -> Any:
+    """The simulator's stats (a dataclass, an object with ``as_dict``, or plain) as JSON data."""
+    if stats is None or isinstance(stats, dict | list | str | int | float):
+        return stats
+    if hasattr(stats, "as_dict"):
+        return stats.as_dict()
+    if hasattr(stats, "__dataclass_fields__"):
+        from dataclasses import asdict
+
+        return asdict(stats)
+    return repr(stats)

@@ -1,26 +1,30 @@
-"""``talkinghead say`` end to end: text → sentences → timeline → servos, audio, video, report.
+"""``talkinghead say`` as a composition of reusable stages.
 
-Synthesis runs in a producer thread, one sentence at a time, so playback of sentence n
-overlaps synthesis of sentence n+1. With the port ``sim`` the simulator is started
-in-process on a pty and the real dynamixel-sdk connects to it, exactly as to an adapter.
-Torque is left as ``on_exit`` says on a normal end and on Ctrl-C, as ``on_fault`` says
-after a bus fault or an exception; the report is written in every case.
+- Bus bring-up and exit policy: :class:`HeadSession`, a context manager. With the port
+  ``sim`` the simulator is started in-process on a pty and the real dynamixel-sdk connects to
+  it, exactly as to an adapter. Torque is left as ``on_exit`` says on a normal end and on
+  Ctrl-C, as ``on_fault`` says after a bus fault or an exception. One session can serve many
+  utterances: each gets its own :meth:`HeadSession.player` (and recording).
+- Synthesis: :class:`talkinghead.producer.SynthesisProducer`, text → one
+  :class:`~controller.timeline.Timeline` per utterance, sentence by sentence, in a thread.
+- Playback: :func:`play_utterance` plays one timeline on a player with an audio sink.
+- Outputs: :mod:`talkinghead.outputs` (window, audio file, video), :mod:`talkinghead.report`.
+
+:func:`say` chains them for one utterance; the report is written in every case.
 """
 
 from __future__ import annotations
 
 import contextlib
 import logging
-import re
 import signal
 import sys
 import tempfile
-import threading
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from types import FrameType
+from types import FrameType, TracebackType
 from typing import Any
 
 import numpy as np
@@ -34,24 +38,29 @@ from controller.player import Player, Recording
 from controller.safety import SafetyLimiter
 from controller.timeline import Timeline
 from synthesis.types import Trajectory
-from talkinghead.audio import AudioSink, WavSink, choose_sink, write_wav
-from talkinghead.report import build_report, write_report
+from talkinghead.audio import AudioSink, choose_sink
+from talkinghead.outputs import MIRRORS, WINDOWS, open_window, record_audio, write_video
+from talkinghead.producer import SynthesisProducer, split_sentences
+from talkinghead.report import build_report, jsonable, write_report
 
 log = logging.getLogger(__name__)
 
 SIM_LATENCY_MS = 8.0
 """Receive allowance on the simulator's pty: no USB latency timer to wait for."""
 
-SYNTH_FPS = 100.0
-"""Trajectory frame rate asked of the model; the player interpolates between frames."""
+FIRST_SENTENCE_TIMEOUT_S = 120.0
+"""How long playback waits for the first synthesized sentence."""
 
-VIDEO_FPS = 25.0
-
-
-def split_sentences(text: str) -> list[str]:
-    """Sentences of ``text``: split after . ! ? (and …) and at newlines; empty ones dropped."""
-    parts = re.split(r"(?<=[.!?…])\s+|\n+", text.strip())
-    return [p.strip() for p in parts if p and p.strip()]
+__all__ = [
+    "SIM_LATENCY_MS",
+    "HeadSession",
+    "SayOptions",
+    "SayResult",
+    "connected",
+    "play_utterance",
+    "say",
+    "split_sentences",
+]
 
 
 @dataclass
@@ -81,36 +90,6 @@ class SayResult:
     error: BaseException | None = None
     recording: Recording | None = None
     timeline: Timeline | None = None
-
-
-def _produce(
-    timeline: Timeline,
-    opts: SayOptions,
-    clock: Callable[[], float],
-    start_clock: list[float],
-    period: float,
-) -> None:
-    """Producer thread: synthesize sentence by sentence onto the timeline."""
-    try:
-        if opts.trajectory is not None:
-            timeline.append(Trajectory.from_csv(opts.trajectory))
-            timeline.close()
-            return
-        from synthesis.models import load_model
-        from synthesis.pipeline import text_to_utterance
-
-        model = load_model(opts.model)
-        for sentence in split_sentences(opts.text or ""):
-            utterance = text_to_utterance(sentence, opts.language)
-            trajectory = model.trajectory(utterance, fps=SYNTH_FPS)
-            # Playing already? Then this sentence cannot start in the past.
-            now = clock()
-            not_before = now - start_clock[0] + period if start_clock else 0.0
-            timeline.append(trajectory, utterance, not_before, ready=now)
-    except BaseException as exc:
-        timeline.close(exc)
-        return
-    timeline.close()
 
 
 @contextlib.contextmanager
@@ -213,74 +192,147 @@ def _apply_exit(
         return f"{action} failed: {exc}"
 
 
-MIRRORS = ("both", "commanded", "measured")
-WINDOWS = ("measured", "commanded")
+def ended_by(exc: BaseException | None) -> str:
+    """How a run ended, for the report: ``finished``, ``interrupted``, ``bus_fault``, ``error``."""
+    if exc is None:
+        return "finished"
+    if isinstance(exc, KeyboardInterrupt):
+        return "interrupted"
+    return "bus_fault" if isinstance(exc, BusError) else "error"
 
 
-def _open_window(
-    mode: str, servo_map: ServoMap
-) -> tuple[Any, Callable[[np.ndarray, np.ndarray], None]]:
-    """A live window of the virtual head, and the player's per-frame hook that feeds it.
+class HeadSession:
+    """The head's bus, brought up once and held for any number of utterances.
 
-    ``measured`` shows the digital twin: the present positions read back, through the
-    inverse map; ``commanded`` shows what the servos were told.
+    Entering starts the in-process simulator when the port is ``sim``, connects (checks the
+    servos and writes their position limits), starts the safety limiter from the present
+    positions and turns torque on. Leaving applies the head file's exit policy: ``on_exit``
+    after a normal end or Ctrl-C (``KeyboardInterrupt``), ``on_fault`` after any other
+    exception (``the bus is gone`` when the port went away); then the port is closed and the
+    simulator stopped. A bring-up that fails part-way applies ``on_fault`` the same way.
+    The exception is never swallowed; :attr:`ended`, :attr:`exit_action` and
+    :attr:`sim_stats` tell what happened.
     """
-    from face import load_default_head
-    from face.window import LiveWindow
 
-    try:
-        window = LiveWindow(load_default_head(), title=f"talkinghead say ({mode})")
-    except RuntimeError as exc:
-        raise ValueError(f"--window: {exc}") from None
+    def __init__(
+        self,
+        head: HeadConfig,
+        port: str | None = None,
+        *,
+        sim_options: dict[str, Any] | None = None,
+        clock: Callable[[], float] = time.monotonic,
+    ) -> None:
+        self.port = port or head.bus.port
+        self.head = head if self.port == "sim" else head.with_port(self.port)
+        self.sim_options = dict(sim_options or {})
+        self.clock = clock
+        self.servo_map = ServoMap(head.servos)
+        self.limiter = SafetyLimiter(head.servos)
+        self.bus: DynamixelBus | None = None
+        self.server: Any = None
+        self.bus_info: dict[str, Any] = {
+            "port": self.port,
+            "kind": "sim" if self.port == "sim" else "serial",
+        }
+        self.ended: str | None = None
+        self.exit_action = "none"
+        self.sim_stats: Any = None
+        self._exit_player: Player | None = None
+        self._switches = _quick_thread_switches(self.port == "sim")
 
-    def on_frame(commanded: np.ndarray, measured: np.ndarray) -> None:
-        if mode == "commanded":
-            window.show(commanded)
-            return
-        valid = np.isfinite(measured)
-        ticks = np.where(valid, measured, 0.0)[None]
-        window.show(servo_map.inverse(ticks, commanded[None], valid)[0])
+    def __enter__(self) -> HeadSession:
+        self._switches.__enter__()
+        try:
+            self._bring_up()
+        except BaseException as exc:
+            self._leave(exc)
+            raise
+        return self
 
-    return window, on_frame
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        self._leave(exc)
 
-
-def _write_video(
-    path: Path,
-    timeline: Timeline,
-    measured: Trajectory | None,
-    audio_path: Path | None,
-    mirror: str = "both",
-) -> dict[str, Any]:
-    """Render the virtual head: commanded, measured (the servos' twin), or side by side.
-
-    Video frame k is at k / VIDEO_FPS on the same timeline as the audio and servo frames;
-    the measured trajectory is resampled there from the servo frame times.
-    """
-    from face.video import write_video
-
-    commanded = timeline.sample(VIDEO_FPS)
-    shown: list[tuple[str, Trajectory]] = []
-    if mirror in ("both", "commanded") or measured is None:
-        shown.append(("commanded", commanded))
-    if mirror in ("both", "measured") and measured is not None:
-        shown.append(
-            (
-                "measured (servos)",
-                Trajectory(commanded.times, measured.at(commanded.times), measured.names),
-            )
+    def _bring_up(self) -> None:
+        if self.port == "sim":
+            self.server, self.head = _start_sim(self.head, self.sim_options)
+            self.bus_info["pty"] = self.head.bus.port
+        head = self.head
+        self.bus = DynamixelBus(
+            head, torque_off_on_close=head.bus.on_exit == "torque_off", clock=self.clock
         )
-    write_video(
-        path, [t for _, t in shown], audio_path, fps=VIDEO_FPS, labels=[n for n, _ in shown]
-    )
-    import imageio_ffmpeg
+        self.bus_info.update(baudrate=head.bus.baudrate, latency_ms=head.bus.latency_timer_ms)
+        self.bus.connect()
+        self.bus_info["limits_written"] = list(self.bus.limits_written)
+        states = self.bus.read_states()
+        self.limiter.reset([states[n].position if n in states else np.nan for n in head.names])
+        self.bus.set_torque(True)
+        self._exit_player = self.player()
 
-    frames, _secs = imageio_ffmpeg.count_frames_and_secs(str(path))
-    return {"video_s": frames / VIDEO_FPS, "video_frames": frames, "frame_s": 1.0 / VIDEO_FPS}
+    def player(self, on_frame: Callable[[np.ndarray, np.ndarray], None] | None = None) -> Player:
+        """A player for one utterance (its own recording), sharing the bus and the limiter.
+
+        The limiter carries over between utterances, so the first goal of the next one is
+        rate limited from the last goal of this one.
+        """
+        if self.bus is None:
+            raise RuntimeError("the head session is not brought up")
+        return Player(
+            self.head, self.bus, self.servo_map, self.limiter, clock=self.clock, on_frame=on_frame
+        )
+
+    def _leave(self, exc: BaseException | None) -> None:
+        self.ended = ended_by(exc)
+        policy = self.head.bus.on_exit if exc is None or self.ended == "interrupted" else None
+        try:
+            self.exit_action = _apply_exit(
+                policy or self.head.bus.on_fault,
+                self._exit_player,
+                self.bus,
+                gone=isinstance(exc, BusDisconnected),
+            )
+        finally:
+            try:
+                if self.server is not None:
+                    self.sim_stats = self.server.stop()
+                    self.server = None
+            finally:
+                self._switches.__exit__(None, None, None)
 
 
-def say(opts: SayOptions, clock: Callable[[], float] = time.monotonic) -> SayResult:
-    """Run one ``say``; never raises for a bus fault (the result carries it)."""
-    t_start = clock()
+def play_utterance(
+    player: Player,
+    timeline: Timeline,
+    producer: SynthesisProducer,
+    sink: AudioSink,
+    clock: Callable[[], float] = time.monotonic,
+) -> float:
+    """Play one utterance from its first synthesized sentence to the end of its timeline.
+
+    The audio starts with the first servo frame (t0 on ``clock``, returned). Raises what the
+    producer failed with, after the played part.
+    """
+    if not timeline.wait_first(timeout=FIRST_SENTENCE_TIMEOUT_S):
+        raise timeline.error or RuntimeError("synthesis produced nothing")
+    t0 = clock()
+    producer.playing(t0)
+    sink.start(timeline)
+    try:
+        log.info("playback started on %s (audio: %s)", player.head.bus.port, sink.choice.kind)
+        player.play(timeline, t0)
+    finally:
+        sink.stop()
+    if timeline.error is not None:
+        raise timeline.error
+    return t0
+
+
+def _check(opts: SayOptions) -> tuple[HeadConfig, Trajectory | None]:
+    """Refuse bad options before anything starts; the head, and the trajectory if given."""
     if (opts.text is None) == (opts.trajectory is None):
         raise ValueError("give either TEXT or --trajectory IN.csv, not both or neither")
     if opts.mirror not in MIRRORS:
@@ -290,87 +342,52 @@ def say(opts: SayOptions, clock: Callable[[], float] = time.monotonic) -> SayRes
     if opts.text is not None and not split_sentences(opts.text):
         raise ValueError("TEXT is empty; give something to say")
     head = load_head(opts.head)
-    if opts.trajectory is not None:
-        Trajectory.from_csv(opts.trajectory)  # a bad file fails here, before anything moves
-    port = opts.bus or head.bus.port
-    servo_map = ServoMap(head.servos)
-    limiter = SafetyLimiter(head.servos)
+    # A bad file fails here, before anything moves.
+    trajectory = Trajectory.from_csv(opts.trajectory) if opts.trajectory is not None else None
+    return head, trajectory
+
+
+def say(opts: SayOptions, clock: Callable[[], float] = time.monotonic) -> SayResult:
+    """Run one ``say``; never raises for a bus fault (the result carries it)."""
+    t_start = clock()
+    head, trajectory = _check(opts)
     timeline = Timeline()
-    start_clock: list[float] = []
-    producer = threading.Thread(
-        target=_produce,
-        args=(timeline, opts, clock, start_clock, head.bus.period),
-        name="synthesis",
-        daemon=True,
+    producer = SynthesisProducer(
+        timeline,
+        text=opts.text,
+        trajectory=trajectory,
+        language=opts.language,
+        model=opts.model,
+        period=head.bus.period,
+        clock=clock,
     )
     producer.start()
     # While the first sentence is synthesized, and before anything moves: a window that
     # cannot open is bad input, not a bus fault.
-    window, on_frame = _open_window(opts.window, servo_map) if opts.window else (None, None)
-
-    server: Any = None
-    bus: DynamixelBus | None = None
-    player: Player | None = None
-    sink: AudioSink | None = None
+    session = HeadSession(head, opts.bus, sim_options=opts.sim_options, clock=clock)
+    window, on_frame = open_window(opts.window, session.servo_map) if opts.window else (None, None)
     recording: Recording | None = None
+    sink: AudioSink | None = None
     error: BaseException | None = None
-    ended = "finished"
-    exit_done = "none"
+    video_info: dict[str, Any] | None = None
     tmpdir = tempfile.TemporaryDirectory(prefix="talkinghead-")
     audio_path = opts.audio or (Path(tmpdir.name) / "audio.wav" if opts.video else None)
-    video_info: dict[str, Any] | None = None
-    sim_stats: Any = None
-    bus_info: dict[str, Any] = {"port": port, "kind": "sim" if port == "sim" else "serial"}
     try:
-        with _sigterm_as_interrupt(), _quick_thread_switches(port == "sim"):
+        with _sigterm_as_interrupt():
             try:
-                if port == "sim":
-                    server, head = _start_sim(head, opts.sim_options)
-                    bus_info["pty"] = head.bus.port
-                else:
-                    head = head.with_port(port)
-                bus = DynamixelBus(
-                    head, torque_off_on_close=head.bus.on_exit == "torque_off", clock=clock
-                )
-                bus_info.update(baudrate=head.bus.baudrate, latency_ms=head.bus.latency_timer_ms)
-                bus.connect()
-                bus_info["limits_written"] = list(bus.limits_written)
-                states = bus.read_states()
-                limiter.reset([states[n].position if n in states else np.nan for n in head.names])
-                bus.set_torque(True)
-                player = Player(head, bus, servo_map, limiter, clock=clock, on_frame=on_frame)
-                recording = player.recording
-                sink = choose_sink(audio_path, opts.sink)
-                if not timeline.wait_first(timeout=120.0):
-                    raise timeline.error or RuntimeError("synthesis produced nothing")
-                t0 = clock()
-                start_clock.append(t0)
-                sink.start(timeline)
-                log.info("playback started on %s (audio: %s)", head.bus.port, sink.choice.kind)
-                player.play(timeline, t0)
-                sink.stop()
-                if timeline.error is not None:
-                    raise timeline.error
-                exit_done = _apply_exit(head.bus.on_exit, player, bus)
-            except KeyboardInterrupt as exc:
-                ended, error = "interrupted", exc
-                exit_done = _apply_exit(head.bus.on_exit, player, bus)
+                with session:
+                    player = session.player(on_frame)
+                    recording = player.recording
+                    sink = choose_sink(audio_path, opts.sink)
+                    play_utterance(player, timeline, producer, sink, clock)
             except BaseException as exc:
-                ended, error = ("bus_fault" if isinstance(exc, BusError) else "error"), exc
-                gone = isinstance(exc, BusDisconnected)
-                exit_done = _apply_exit(head.bus.on_fault, player, bus, gone)
-            finally:
-                if sink is not None:
-                    sink.stop()
-                if server is not None:
-                    sim_stats = server.stop()
-        # The WAV sink has written the file already; after a sound card, record it too.
-        if audio_path is not None and timeline.segments and not isinstance(sink, WavSink):
-            write_wav(audio_path, timeline.audio(), timeline.sample_rate)
-        measured = measured_trajectory(servo_map, recording) if recording else None
+                error = exc
+        ended = session.ended or ended_by(error)
+        record_audio(audio_path, timeline, sink)
+        measured = measured_trajectory(session.servo_map, recording) if recording else None
         if opts.video is not None and ended != "interrupted" and timeline.segments:
             try:
-                video_info = _write_video(opts.video, timeline, measured, audio_path, opts.mirror)
+                video_info = write_video(opts.video, timeline, measured, audio_path, opts.mirror)
             except Exception as exc:  # the report must still be written
                 error = error or exc
                 ended = ended if ended != "finished" else "video_failed"
@@ -378,15 +395,16 @@ def say(opts: SayOptions, clock: Callable[[], float] = time.monotonic) -> SayRes
         tmpdir.cleanup()
         if window is not None:
             window.close()
+    bus = session.bus
     first = recording.first_frame_clock if recording else None
     report = build_report(
         timeline=timeline,
         language=opts.language,
         recording=recording,
-        limiter=limiter,
+        limiter=session.limiter,
         faults=bus.faults if bus else None,
         lost=bus.lost if bus else (),
-        tracking=tracking_report(servo_map, recording) if recording else None,
+        tracking=tracking_report(session.servo_map, recording) if recording else None,
         audio_sink=(
             {"kind": sink.choice.kind, "reason": sink.choice.reason, "device": sink.choice.device}
             if sink
@@ -394,25 +412,13 @@ def say(opts: SayOptions, clock: Callable[[], float] = time.monotonic) -> SayRes
         ),
         time_to_first_motion=None if first is None else first - t_start,
         video=video_info,
-        bus=bus_info,
-        exit_info={"ended": ended, "action": exit_done},
+        bus=session.bus_info,
+        exit_info={"ended": ended, "action": session.exit_action},
         error=None if error is None else f"{type(error).__name__}: {error}",
-        sim_stats=_jsonable(sim_stats),
+        sim_stats=jsonable(session.sim_stats),
         t_start=t_start,
         window=None if window is None else {"mode": opts.window, "draws": window.draws},
     )
     if opts.report is not None:
         write_report(opts.report, report)
     return SayResult(report, error, recording, timeline)
-
-
-def _jsonable(stats: Any) -> Any:
-    if stats is None or isinstance(stats, dict | list | str | int | float):
-        return stats
-    if hasattr(stats, "as_dict"):
-        return stats.as_dict()
-    if hasattr(stats, "__dataclass_fields__"):
-        from dataclasses import asdict
-
-        return asdict(stats)
-    return repr(stats)
