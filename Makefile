@@ -28,7 +28,7 @@ demo: install
 
 lint: install
 	$(BIN)/ruff check .
-	$(BIN)/ruff format --check synthesis face controller sim capture tests benchmarks
+	$(BIN)/ruff format --check synthesis face controller sim talkinghead capture tests benchmarks
 	$(BIN)/mypy
 
 test: lint

@@ -35,7 +35,7 @@ TEXT = "Dobrý den, jak se máte? Dnes je krásné počasí a řeřicha roste na
 def _cli(*args: str) -> None:
     env = {**os.environ, "PYOPENGL_PLATFORM": os.environ.get("PYOPENGL_PLATFORM", "egl")}
     done = subprocess.run(
-        [sys.executable, "-m", "controller", *args], capture_output=True, text=True, env=env
+        [sys.executable, "-m", "talkinghead", *args], capture_output=True, text=True, env=env
     )
     if done.returncode != 0:
         raise SystemExit(f"talkinghead {' '.join(args)} failed: {done.stderr}")

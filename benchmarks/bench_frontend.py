@@ -43,7 +43,7 @@ def _phones_peak_rss_mb(text: str) -> tuple[float, float]:
     code = (
         "import resource, subprocess, sys, time\n"
         "t = time.perf_counter()\n"
-        "p = subprocess.run([sys.executable, '-m', 'controller', 'phones', sys.argv[1], '--json'],"
+        "p = subprocess.run([sys.executable, '-m', 'talkinghead', 'phones', sys.argv[1], '--json'],"
         " stdout=subprocess.DEVNULL)\n"
         "assert p.returncode == 0\n"
         "print(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024,"

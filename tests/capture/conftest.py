@@ -21,7 +21,7 @@ TEXT = "Dobrý den, jak se máte? Řeřicha roste na zahradě."
 def cli(*args: str, timeout: float = 600) -> subprocess.CompletedProcess[str]:
     """Run ``python -m controller ARGS`` and return the finished process."""
     return subprocess.run(
-        [sys.executable, "-m", "controller", *args],
+        [sys.executable, "-m", "talkinghead", *args],
         capture_output=True,
         text=True,
         timeout=timeout,

@@ -41,7 +41,7 @@ CZECH = (
 
 def _cli(*args: str, timeout: float = 120) -> subprocess.CompletedProcess[str]:
     return subprocess.run(
-        [sys.executable, "-m", "controller", *args],
+        [sys.executable, "-m", "talkinghead", *args],
         capture_output=True,
         text=True,
         timeout=timeout,

@@ -42,7 +42,7 @@ def test_the_cli_says_it_in_one_line(tmp_path: Path) -> None:
     lab = tmp_path / "huge.lab"
     lab.write_text("0 0.1 a\n0.1 1e12 sil\n", encoding="utf-8")
     out = subprocess.run(
-        [sys.executable, "-m", "controller", "trajectory", "--labels", str(lab)],
+        [sys.executable, "-m", "talkinghead", "trajectory", "--labels", str(lab)],
         capture_output=True,
         text=True,
         timeout=60,

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from capture import save_templates
-from controller.cli import CliError
+from talkinghead.cli import CliError
 from synthesis.types import PARAMETER_RANGES, PARAMETERS
 
 DEFAULT_LEVELS = (5, 5, 2, 3)
