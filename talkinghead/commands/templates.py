@@ -16,8 +16,8 @@ from pathlib import Path
 import numpy as np
 
 from capture import save_templates
-from talkinghead.cli import CliError
 from synthesis.types import PARAMETER_RANGES, PARAMETERS
+from talkinghead.cli import CliError
 
 DEFAULT_LEVELS = (5, 5, 2, 3)
 """Grid levels of lip_opening, lip_protrusion, upper_lip_raise, jaw_rotation (150 templates)."""
