@@ -18,8 +18,6 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from synthesis.types import PAUSE
-
 STATES = 3
 """Emitting states per phone (begin, middle, end)."""
 WINDOW_S = 0.08
@@ -202,8 +200,3 @@ def refine(
                 state_of_frame[edges[k] : edges[k + 1]] = u * STATES + k
     forced = emit[np.arange(t_len), state_of_frame]
     return bounds, forced - emit.max(axis=1)
-
-
-def is_pause(symbol: str) -> bool:
-    """True for the pause symbol."""
-    return symbol == PAUSE
