@@ -17,9 +17,9 @@ import pytest
 from controller.bus import ServoError, SetupFailure
 from controller.config import load_head
 from controller.exit_policy import TorqueUnconfirmed, apply_exit_policy, settle
-from controller.session import SayOptions, say
 from sim import PtyServer
 from sim.faults import parse_fault_specs
+from talkinghead.session import SayOptions, say
 from tests.controller.fakes import FakeClock, RecordingBus
 
 NAMES = ("jaw", "lower_lip", "upper_lip", "corner_left", "corner_right", "lip_pucker")

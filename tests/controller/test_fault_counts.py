@@ -17,9 +17,9 @@ from typing import Any
 import pytest
 
 from controller.bus import ReplyLedger
-from controller.session import SayOptions, say
 from sim import PtyServer
 from sim.faults import parse_fault_specs
+from talkinghead.session import SayOptions, say
 
 
 def test_sync_read_ledger_by_hand() -> None:

@@ -21,7 +21,7 @@ from controller.dynamixel import DynamixelBus
 from controller.serial_port import lock_holder
 from sim import PtyServer
 
-CLI = [sys.executable, "-m", "controller"]
+CLI = [sys.executable, "-m", "talkinghead"]
 HEADER = "t,lip_opening,lip_protrusion,upper_lip_raise,jaw_rotation"
 
 
@@ -104,14 +104,14 @@ def test_scan_ids_backwards_range_is_one_clear_line() -> None:
 
 @pytest.mark.parametrize("ids", ["5-2", "0-253", "1,2,999", "-3", ""])
 def test_scan_rejects_every_bad_id_list(ids: str) -> None:
-    from controller.commands.scan import _ids
+    from talkinghead.commands.scan import _ids
 
     with pytest.raises(Exception, match="--ids"):
         _ids(ids)
 
 
 def test_scan_accepts_ranges_and_lists() -> None:
-    from controller.commands.scan import _ids
+    from talkinghead.commands.scan import _ids
 
     assert _ids("1-3") == [1, 2, 3] and _ids("7") == [7] and _ids("252,0") == [252, 0]
 

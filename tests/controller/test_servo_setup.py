@@ -22,7 +22,7 @@ from controller.servo_setup import setup_servo
 from tests.controller.fakes import FakeClock, RecordingBus
 
 HEAD = load_head()
-CLI = [sys.executable, "-m", "controller"]
+CLI = [sys.executable, "-m", "talkinghead"]
 
 
 class _FailsAt(RecordingBus):
