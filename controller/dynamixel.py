@@ -9,8 +9,9 @@ An I/O error from the port (the OS says the adapter or pty is gone) is
 keep trying. The port is opened exclusively (:mod:`controller.serial_port`).
 
 Every bus call is bounded: one attempt waits at most the packet's wire time plus
-``2 * latency_timer_ms + 2`` ms (latency at most 255 ms), and a call makes at most
-``1 + retries`` attempts (retries at most 10).
+``2 * latency_timer_ms + 2`` ms (latency at most 255 ms) for its reply and
+``serial_port.WRITE_TIMEOUT_S`` for its write, and a call makes at most ``1 + retries``
+attempts (retries at most 10).
 
 Each expected status packet is accounted once in the :class:`~controller.bus.ReplyLedger`
 (answered, nothing came, or damaged bytes came),
@@ -43,7 +44,7 @@ from controller.bus import (
     ServoState,
 )
 from controller.config import HeadConfig
-from controller.serial_port import gone_reason, io_error_reason, open_exclusive
+from controller.serial_port import WRITE_TIMEOUT_S, gone_reason, io_error_reason, open_exclusive
 from controller.servo_bus import ServoBus
 
 log = logging.getLogger(__name__)
@@ -232,7 +233,13 @@ class DynamixelBus(ServoBus):
             self._gone = gone_reason(self.port_name, self._port.ser)
         return self._gone
 
-    def _vanished(self, op: str, exc: BaseException) -> PortGone:
+    def _vanished(self, op: str, exc: BaseException) -> BusDisconnected:
+        if isinstance(exc, serial.SerialTimeoutException):
+            # The port is there but takes no bytes: not gone, yet no transaction can work.
+            return BusDisconnected(
+                f"port {self.port_name} took no bytes for {WRITE_TIMEOUT_S:g} s during {op}: "
+                "is the other end (adapter, simulator) still reading?"
+            )
         why = io_error_reason(exc) or gone_reason(self.port_name, self._port.ser) or str(exc)
         self._gone = why
         return PortGone(

@@ -56,6 +56,18 @@ class Recording:
         """Frames that went out."""
         return len(self.times)
 
+    _SERIES = ("times", "sent_at", "work", "goals", "intended", "measured", "commanded")
+
+    def trim(self) -> None:
+        """Cut every per-frame series to the frames recorded whole.
+
+        A Ctrl-C (or SIGTERM) lands between any two statements, so a frame can be cut off
+        half-recorded; the report and the mirror need series of one length.
+        """
+        n = min(len(getattr(self, name)) for name in self._SERIES)
+        for name in self._SERIES:
+            del getattr(self, name)[n:]
+
     def array(self, name: str) -> NDArray[np.float64]:
         """One recorded series as an array: (n,) or (n, m|k); empty (0, m) if no frame."""
         rows = getattr(self, name)
@@ -148,7 +160,18 @@ class Player:
         stop: threading.Event | None = None,
         hold_after: float = 0.0,
     ) -> Recording:
-        """Play frames from ``t0`` until the closed timeline's end plus ``hold_after`` s."""
+        """Play frames from ``t0`` until the closed timeline's end plus ``hold_after`` s.
+
+        However it ends (an interrupt included), the recording holds whole frames only.
+        """
+        try:
+            return self._play(timeline, t0, stop, hold_after)
+        finally:
+            self.recording.trim()
+
+    def _play(
+        self, timeline: Timeline, t0: float, stop: threading.Event | None, hold_after: float
+    ) -> Recording:
         rec = self.recording
         k = 0
         while stop is None or not stop.is_set():

@@ -25,6 +25,10 @@ from controller.bus import PortInUse
 GONE_ERRNOS = frozenset({errno.EIO, errno.ENXIO, errno.ENODEV, errno.EBADF, errno.ENOENT})
 """errno values with which the OS says a serial device is no longer there."""
 
+WRITE_TIMEOUT_S = 1.0
+"""A write that the port does not take within this long (nobody reads the other end, a hung
+adapter) fails instead of blocking: a packet is at most a few hundred bytes."""
+
 _LOCK_LINE = re.compile(r"^\d+:\s+FLOCK\s+\S+\s+WRITE\s+(\d+)\s+([0-9a-f]+):([0-9a-f]+):(\d+)\s")
 
 
@@ -58,12 +62,19 @@ def describe_pid(pid: int) -> str:
 def open_exclusive(path: str, baudrate: int) -> serial.Serial:
     """Open ``path`` raw, non-blocking reads (timeout 0), holding an exclusive lock.
 
+    Writes give up after :data:`WRITE_TIMEOUT_S` (``serial.SerialTimeoutException``).
+
     Raises :class:`PortInUse` if another open file holds the lock, and lets pyserial's
     ``SerialException`` through for every other failure (no such device, permissions).
     """
     try:
         return serial.Serial(
-            port=path, baudrate=baudrate, bytesize=serial.EIGHTBITS, timeout=0, exclusive=True
+            port=path,
+            baudrate=baudrate,
+            bytesize=serial.EIGHTBITS,
+            timeout=0,
+            write_timeout=WRITE_TIMEOUT_S,
+            exclusive=True,
         )
     except serial.SerialException as exc:
         if exc.errno not in (errno.EAGAIN, errno.EWOULDBLOCK, errno.EACCES):

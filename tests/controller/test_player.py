@@ -6,7 +6,7 @@ import numpy as np
 
 from controller.config import load_head
 from controller.mapping import ServoMap
-from controller.player import Player
+from controller.player import Player, Recording
 from controller.safety import SafetyLimiter
 from controller.timeline import Timeline
 from synthesis.types import Trajectory
@@ -75,3 +75,30 @@ def test_lead_time_commands_ahead() -> None:
     assert lead > 0
     expected = 2048 + 512 * np.clip(np.asarray(rec.times) + lead, 0, 1)
     assert np.max(np.abs(jaw[10:40] - expected[10:40])) <= 1.0
+
+
+def test_an_interrupt_mid_frame_leaves_whole_frames_recorded() -> None:
+    # Ctrl-C can land between any two statements; here it lands after a frame was sent
+    # and half recorded (its commanded parameters in, its intended ticks not yet).
+    import pytest
+
+    from controller.mirror import tracking_report
+
+    player, tl, _clock, _bus = make(1.0)
+    real_ticks = player.map.ticks
+    calls = {"n": 0}
+
+    def ticks(params: np.ndarray) -> np.ndarray:
+        calls["n"] += 1
+        if calls["n"] == 6:
+            raise KeyboardInterrupt
+        return real_ticks(params)
+
+    player.map.ticks = ticks  # type: ignore[method-assign]
+    with pytest.raises(KeyboardInterrupt):
+        player.play(tl, 100.0)
+    rec = player.recording
+    lengths = {name: len(getattr(rec, name)) for name in Recording._SERIES}
+    assert set(lengths.values()) == {5}, lengths  # frames 0..4 whole, frame 5 dropped
+    player.map.ticks = real_ticks  # type: ignore[method-assign]
+    assert tracking_report(player.map, rec)["servos"]["jaw"].frames == 5

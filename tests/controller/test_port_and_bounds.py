@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 
-from controller.bus import PortGone, PortInUse
+from controller.bus import BusDisconnected, PortGone, PortInUse
 from controller.config import load_head
 from controller.dynamixel import DynamixelBus
 from controller.serial_port import lock_holder
@@ -175,3 +175,33 @@ def test_sigterm_ends_say_promptly_with_a_silent_servo(
     # neutral move, the report and the interpreter's exit on a loaded machine.
     bound = load_head(head).bus.exit_deadline_s + 13.0
     assert took < bound, took
+
+
+@pytest.mark.slow
+def test_a_port_nobody_reads_cannot_hang_the_controller() -> None:
+    # A pty whose other end is open but never read (a hung simulator or adapter): the
+    # kernel buffer fills and a plain write would block for ever. The write timeout turns
+    # that into BusDisconnected, not PortGone (the OS still has the port), and the exit
+    # policy then gives up at once instead of blocking.
+    import tty
+
+    from controller.exit_policy import apply_exit_policy
+    from controller.serial_port import WRITE_TIMEOUT_S
+
+    master, slave = os.openpty()
+    tty.setraw(slave)
+    try:
+        head = load_head().with_bus(port=os.ttyname(slave), latency_timer_ms=1.0)
+        bus = DynamixelBus(head)
+        goals = {s.name: s.neutral for s in head.servos}
+        with pytest.raises(BusDisconnected) as info:
+            for _ in range(100_000):  # ~60 bytes each: the buffer is full long before
+                bus.write_goals(goals)
+        assert not isinstance(info.value, PortGone) and "took no bytes" in str(info.value)
+        start = time.monotonic()
+        out = apply_exit_policy(bus, "torque_off", player=None, port_gone=False, deadline_s=2.0)
+        assert set(out.unconfirmed) == set(head.names)
+        assert time.monotonic() - start < 2 * WRITE_TIMEOUT_S + 1.0  # a hang check
+    finally:
+        os.close(master)
+        os.close(slave)
