@@ -6,16 +6,32 @@ from them one matrix per mesh that maps the parameter vector to vertex offsets. 
 then ``V + A @ params`` per mesh, and the jaw's rigid rotation of the meshes it carries:
 
     V'(i) = R_p( sum_k c_k(i) ΔS_k(i) + V(i) )                            (eqs. 4, 5)
-    c_k(i) = w_b,k(D_k(i)) · w_o(D_k(i)) / sum_l w_b,l(D_l(i))            (eq. 5)
+    c_k(i) = w_b,k(D_k(i)) / sum_l w_b,l(D_l(i)) · max_l w_o(D_l(i))      (blend="overlap")
+    c_k(i) = w_b,k(D_k(i)) · w_o(D_k(i)) / sum_l w_b,l(D_l(i))            (eq. 5, blend="eq5")
     ΔS_k = B_k ΔP_k,  ΔP = sum_q params_q · basis_q                       (spline, basis)
 
-This is eq. 5 as the paper prints it: the chosen weight functions w_b share a vertex out
-among the curves whose zones hold it, and the sigmoid w_o of eq. 6 shapes each curve's
-falloff. w_o is rescaled to exactly 1 at d = 0 and 0 at d = 1 (:func:`face.weights.w_overlap`):
-then a vertex on a curve-print with no other zone moves by exactly its shift, and a vertex
-leaving the last zone that holds it stops moving continuously instead of by a step of
-w_o(1). Because w_o stays near 1 over most of the zone (for c2/c1 well above 1/2), two curves
-that move together carry the skin between them along, instead of leaving a dip.
+The chosen weight functions w_b share a vertex out among the curves whose zones hold it,
+and the sigmoid w_o of eq. 6 shapes the falloff. w_o is rescaled to exactly 1 at d = 0 and
+0 at d = 1 (:func:`face.weights.w_overlap`): a vertex leaving the last zone that holds it
+stops moving continuously instead of by a step of w_o(1). Eq. 5 as the paper prints it
+applies each curve's own w_o to its share, so where two zones overlap the coefficients sum
+to less than either falloff: the middle of a lip between its inner and outer contour sags
+(by 30 % on the default head's lower lip when both contours move together). The default
+blend takes the shares of eq. 5 but the largest falloff of the zones holding the vertex as
+the total weight, so the skin between two curves that move together moves with them; where
+one zone alone holds a vertex, both forms are the same.
+
+Beyond the paper: the head's ``rest`` shifts go through the same schema as a constant term
+(so lip_opening 0 is a closed mouth on any head), the expression layer's per-vertex
+``offsets`` add further columns, attached meshes (hair, brows, a default cavity) get their
+parent's rows, and all of it is flattened into ONE matrix over every moving vertex of every
+mesh: a frame is one matrix-vector product, ``d = M @ params + r``, scattered into copies of
+the meshes, then the rigid rotations (jaw, eyes). :meth:`Animator.linear_map` exposes it
+(e.g. for export as morph targets).
+
+With ``exact_points`` (default) the feature-point shifts fed to the curves are solved for so
+that each feature point's own vertex moves by exactly its basis displacement, however the
+zones around it overlap (:meth:`Animator._exact`).
 
 ``blend="nearest"`` is the paper's §3.1 scheme instead: each vertex follows only the curve
 whose print is nearest along the mesh, with falloff w_b (eq. 4). It is kept to show the
@@ -33,7 +49,7 @@ from scipy.sparse import csr_matrix
 from scipy.spatial import cKDTree
 
 from face import splines, weights, zones
-from face.model import Head
+from face.model import Head, Rotation
 from synthesis.types import PARAMETERS, Trajectory
 
 log = logging.getLogger(__name__)
@@ -41,7 +57,7 @@ log = logging.getLogger(__name__)
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
-BLENDS = ("overlap", "nearest")
+BLENDS = ("overlap", "eq5", "nearest")
 
 
 class CurveRig:
@@ -65,41 +81,161 @@ class CurveRig:
 
 
 class Animator:
-    """Deforms a :class:`~face.model.Head` from articulatory parameters.
+    """Deforms a :class:`~face.model.Head` from articulatory (and expression) parameters.
 
     ``deform(params)`` takes shape (4,) in :data:`synthesis.types.PARAMETERS` order (extra
     head parameters are then 0) or shape (len(head.parameters),), and returns
-    ``{mesh name: vertices (n_i, 3)}``.
+    ``{mesh name: vertices (n_i, 3)}`` (fresh arrays; meshes nothing moves come back as
+    their read-only neutral arrays).
     """
 
-    def __init__(self, head: Head, blend: str = "overlap") -> None:
+    def __init__(self, head: Head, blend: str = "overlap", exact_points: bool = True) -> None:
         if blend not in BLENDS:
             raise ValueError(f"blend must be one of {BLENDS}, got {blend!r}")
         self.head = head
         self.blend = blend
         self.parameters = head.parameters
+        q = len(self.parameters)
         self._fp_names = head.feature_point_names
         self._fp_index = {n: i for i, n in enumerate(self._fp_names)}
         self.rigs: dict[str, CurveRig] = {}
-        # Per mesh: affected vertex indices (a,) and the maps (a*3, n_fp) and (a*3, n_params).
+        # Per mesh: the schema's sparse map from feature-point shifts to vertex offsets.
         self._point_maps: dict[str, tuple[IntArray, csr_matrix]] = {}
-        self._param_maps: dict[str, tuple[IntArray, FloatArray]] = {}
         basis = head.basis_array()  # (q, f, 3)
-        basis_fq = basis.transpose(1, 2, 0).reshape(len(self._fp_names), 3 * len(self.parameters))
+        basis_fq = basis.transpose(1, 2, 0).reshape(len(self._fp_names), 3 * q)
+        rest_f = head.rest_array()  # (f, 3)
         for mesh_name, mesh in head.meshes.items():
             curves = [c for c in head.curves if c.mesh == mesh_name]
-            if not curves:
-                continue
-            idx, wmap = self._mesh_map(mesh.vertices, mesh.faces, curves)
-            self._point_maps[mesh_name] = (idx, wmap)
-            dense = np.asarray(wmap @ basis_fq).reshape(len(idx), 3, len(self.parameters))
-            self._param_maps[mesh_name] = (idx, dense.reshape(len(idx) * 3, len(self.parameters)))
+            if curves:
+                self._point_maps[mesh_name] = self._mesh_map(mesh.vertices, mesh.faces, curves)
+        if exact_points:
+            basis_fq, rest_f = self._exact(np.column_stack([basis_fq, rest_f]))
+        # Per mesh: dense (n, 3, q) map and (n, 3) rest offsets over all its vertices.
+        full: dict[str, tuple[FloatArray, FloatArray]] = {}
+        for mesh_name, (idx, wmap) in self._point_maps.items():
+            mesh = head.meshes[mesh_name]
+            a = np.zeros((mesh.n_vertices, 3, q))
+            r = np.zeros((mesh.n_vertices, 3))
+            a[idx] = np.asarray(wmap @ basis_fq).reshape(len(idx), 3, q)
+            r[idx] = np.asarray(wmap @ rest_f)
+            full[mesh_name] = (a, r)
+
+        def mesh_arrays(name: str) -> tuple[FloatArray, FloatArray]:
+            if name not in full:
+                n = head.meshes[name].n_vertices
+                full[name] = (np.zeros((n, 3, q)), np.zeros((n, 3)))
+            return full[name]
+
+        for param, offsets in head.offsets.items():
+            k = self.parameters.index(param)
+            for off in offsets:
+                mesh_arrays(off.mesh)[0][off.index, :, k] += off.delta
+        for att in head.attachments:
+            pa, pr = mesh_arrays(att.parent)
+            w = att.weights
+            a, r = mesh_arrays(att.mesh)
+            a += np.asarray(w @ pa.reshape(len(pa), -1)).reshape(a.shape)
+            r += np.asarray(w @ pr)
+        self._build_flat(full)
         self._jaw_index = self.parameters.index(head.jaw.parameter) if head.jaw else -1
+        rotations = ((head.jaw,) if head.jaw else ()) + head.rotations
+        self._rotations: tuple[tuple[Rotation, int], ...] = tuple(
+            (rot, self.parameters.index(rot.parameter)) for rot in rotations
+        )
+
+    def _exact(self, shifts: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Feature-point shifts (f, 3q + 3) that make every feature point's own vertex move by
+        exactly its basis (and rest) displacement; returns (basis part, rest part).
+
+        Where zones overlap, eq. 5 shares a vertex among the curves, so a feature point on one
+        curve's print, lying inside another's zone too, moves by less than its shift (the
+        lower lip by ~80 % on the default head, the jaw would then squeeze the lips into
+        each other). The vertex offsets at the feature points are linear in the shifts,
+        ``W @ shifts``, with W (a, a) over the feature points that lie on a curve and whose
+        vertex moves; solving ``W X = D`` gives the shifts to feed the curves instead.
+        """
+        head = self.head
+        on_curve = {(p, c.mesh) for c in head.curves for p in c.points}
+        rows: list[NDArray[np.float64]] = []
+        active: list[int] = []
+        for i, name in enumerate(self._fp_names):
+            fp = head.feature_points[name]
+            if fp.vertex is None or (name, fp.mesh) not in on_curve:
+                continue
+            idx, wmap = self._point_maps[fp.mesh]
+            k = np.searchsorted(idx, fp.vertex)
+            if k >= len(idx) or idx[k] != fp.vertex:
+                continue
+            rows.append(wmap[k].toarray().ravel())
+            active.append(i)
+        out = shifts.copy()
+        if not active:
+            return out[:, :-3], out[:, -3:]
+        w = np.asarray(rows)  # (a, f): a feature point vertex's offset per unit shift of each point
+        act = np.asarray(active)
+        fixed = np.setdiff1d(np.arange(len(self._fp_names)), act)
+        target = shifts[act] - w[:, fixed] @ shifts[fixed]
+        out[act] = np.linalg.lstsq(w[:, act], target, rcond=None)[0]
+        return out[:, :-3], out[:, -3:]
+
+    def _build_flat(self, full: dict[str, tuple[FloatArray, FloatArray]]) -> None:
+        """Flatten the per-mesh maps into one matrix over every vertex that moves."""
+        q = len(self.parameters)
+        blocks: list[FloatArray] = []
+        rests: list[FloatArray] = []
+        self._moving: dict[str, tuple[IntArray, int, int]] = {}
+        self._flat: dict[str, IntArray] = {}
+        start = 0
+        for name in self.head.meshes:
+            if name not in full:
+                continue
+            a, r = full[name]
+            moves = np.flatnonzero(np.any(a != 0, axis=(1, 2)) | np.any(r != 0, axis=1))
+            if not len(moves):
+                continue
+            blocks.append(a[moves].reshape(-1, q))
+            rests.append(r[moves].ravel())
+            self._moving[name] = (moves.astype(np.int64), start, start + 3 * len(moves))
+            # Flat (x, y, z) positions of the moving vertices: a 1-D scatter is several
+            # times faster than a row-indexed one.
+            self._flat[name] = (3 * moves[:, None] + np.arange(3)).ravel()
+            start += 3 * len(moves)
+        self._map = np.concatenate(blocks) if blocks else np.zeros((0, q))
+        self._rest = np.concatenate(rests) if rests else np.zeros(0)
+        self._rest_vertices: dict[str, FloatArray] = {}
+        for name, (moves, s, e) in self._moving.items():
+            v = self.head.meshes[name].vertices.copy()
+            v[moves] += self._rest[s:e].reshape(-1, 3)
+            v.setflags(write=False)
+            self._rest_vertices[name] = v
 
     @property
     def zones(self) -> dict[str, zones.InfluenceZone]:
         """Each curve's influence zone, by curve name."""
         return {name: rig.zone for name, rig in self.rigs.items()}
+
+    def linear_map(self) -> dict[str, tuple[IntArray, FloatArray, FloatArray]]:
+        """The precomputed map per mesh: ``{mesh: (index (a,), A (a, 3, q), rest (a, 3))}``.
+
+        Mesh vertices ``index`` move by ``A @ params + rest`` (metres) before the rigid
+        rotations; other vertices stay at their neutral positions. Columns of ``A`` are
+        :attr:`parameters`; ``A[..., k]`` is the displacement at parameter k = 1 (a morph
+        target), ``rest`` the constant part (the rest shifts).
+        """
+        q = len(self.parameters)
+        return {
+            name: (
+                moves.copy(),
+                self._map[s:e].reshape(-1, 3, q).copy(),
+                self._rest[s:e].reshape(-1, 3).copy(),
+            )
+            for name, (moves, s, e) in self._moving.items()
+        }
+
+    @property
+    def rotations(self) -> tuple[Rotation, ...]:
+        """The rigid rotations applied after the linear map, in order (the jaw first)."""
+        return tuple(rot for rot, _ in self._rotations)
 
     def _mesh_map(
         self, vertices: FloatArray, faces: IntArray, curves: list
@@ -133,9 +269,12 @@ class Animator:
         c1, c2 = self.head.overlap.c1, self.head.overlap.c2
         share_total = np.zeros(n)
         nearest = np.full(n, np.inf)
+        falloff = np.zeros(n)  # the largest w_o over the zones holding each vertex
         for curve, _, zone in per_curve:
             share_total[zone.vertices] += weights.WEIGHTS[curve.weight](zone.distance)
             nearest[zone.vertices] = np.minimum(nearest[zone.vertices], zone.distance)
+            wo = weights.w_overlap(zone.distance, c1, c2)
+            falloff[zone.vertices] = np.maximum(falloff[zone.vertices], wo)
         rows: list[IntArray] = []
         cols: list[IntArray] = []
         vals: list[FloatArray] = []
@@ -143,10 +282,11 @@ class Animator:
         for curve, basis, zone in per_curve:
             v, d = zone.vertices, zone.distance
             wb = weights.WEIGHTS[curve.weight](d)
-            if self.blend == "overlap":
+            if self.blend in ("overlap", "eq5"):
                 total = share_total[v]
                 share = np.divide(wb, total, out=np.zeros_like(d), where=total > 0)
-                coef = share * weights.w_overlap(d, c1, c2)
+                own = weights.w_overlap(d, c1, c2) if self.blend == "eq5" else falloff[v]
+                coef = share * own
             else:
                 mine = (d <= nearest[v]) & ~claimed[v]
                 claimed[v[mine]] = True
@@ -167,6 +307,8 @@ class Animator:
         """``params`` as shape (len(parameters),): a (4,) vector is padded with zeros."""
         p = np.asarray(params, dtype=np.float64)
         n = len(self.parameters)
+        if p.shape == (n,) and np.isfinite(p).all():
+            return p
         if p.shape == (len(PARAMETERS),) and n > len(PARAMETERS):
             p = np.concatenate([p, np.zeros(n - len(PARAMETERS))])
         if p.shape != (n,):
@@ -203,18 +345,29 @@ class Animator:
     def deform(self, params: ArrayLike) -> dict[str, FloatArray]:
         """Vertices of every mesh for ``params``: ``{name: (n_i, 3)}``.
 
-        Meshes nothing moves come back as their (read-only) neutral arrays.
+        One product ``M @ params`` gives every moving vertex's offset; meshes nothing moves
+        come back as their (read-only) neutral arrays.
         """
         p = self.full_params(params)
+        d = self._map @ p
+        d += self._rest
         out: dict[str, FloatArray] = {}
         for name, mesh in self.head.meshes.items():
-            v = mesh.vertices
-            if name in self._param_maps:
-                idx, amap = self._param_maps[name]
-                v = v.copy()
-                v[idx] += (amap @ p).reshape(-1, 3)
-            out[name] = v
+            if name in self._moving:
+                _, s, e = self._moving[name]
+                v = mesh.vertices.copy()
+                v.reshape(-1)[self._flat[name]] += d[s:e]
+                out[name] = v
+            else:
+                out[name] = mesh.vertices
         return self._rotate(out, p)
+
+    def rest_vertices(self) -> dict[str, FloatArray]:
+        """Vertices at all parameters 0 (the neutral mesh with the rest shifts applied)."""
+        return {
+            name: self._rest_vertices.get(name, mesh.vertices)
+            for name, mesh in self.head.meshes.items()
+        }
 
     def deform_feature_points(self, shifts: Mapping[str, ArrayLike]) -> dict[str, FloatArray]:
         """Vertices with the named feature points moved by ``shifts`` (metres), no jaw rotation.
@@ -247,10 +400,35 @@ class Animator:
         shifts = np.tensordot(p, self.head.basis_array(), axes=1)
         return {n: shifts[i] for i, n in enumerate(self._fp_names)}
 
+    def rotation_matrices(self, params: ArrayLike) -> dict[str, FloatArray]:
+        """Per mesh, the (4, 4) rigid transform the rotations apply for ``params``.
+
+        Meshes no rotation turns are left out; the transform maps a vertex after the linear
+        map to its final position (and its normal, by the upper-left (3, 3) block).
+        """
+        p = self.full_params(params)
+        out: dict[str, FloatArray] = {}
+        for rot, k in self._rotations:
+            if p[k] == 0.0:
+                continue
+            m = np.eye(4)
+            r = rot.matrix(float(p[k]))
+            p0 = np.asarray(rot.pivot)
+            m[:3, :3] = r
+            m[:3, 3] = p0 - r @ p0
+            for name in rot.meshes:
+                out[name] = m @ out[name] if name in out else m
+        return out
+
     def _rotate(self, verts: dict[str, FloatArray], p: FloatArray) -> dict[str, FloatArray]:
-        jaw = self.head.jaw
-        if jaw is None or p[self._jaw_index] == 0.0:
-            return verts
-        for name in jaw.meshes:
-            verts[name] = jaw.rotate(verts[name], float(p[self._jaw_index]))
+        for rot, k in self._rotations:
+            value = float(p[k])
+            if value == 0.0:
+                continue
+            r = rot.matrix(value)
+            shift = np.asarray(rot.pivot) - r @ np.asarray(rot.pivot)
+            for name in rot.meshes:
+                v = verts[name] @ r.T
+                v += shift
+                verts[name] = v
         return verts

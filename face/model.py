@@ -11,6 +11,7 @@ standard does not name (the extra tongue points) use names outside those groups.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import itertools
 import math
 from collections.abc import Mapping, Sequence
@@ -19,12 +20,14 @@ from types import MappingProxyType
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from scipy.sparse import csr_matrix
 
 from synthesis.types import PARAMETERS
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 Vec3 = tuple[float, float, float]
+_EYE = np.eye(3)
 
 
 def vec3(values: ArrayLike) -> Vec3:
@@ -201,11 +204,13 @@ class Curve:
 
 
 @dataclass(frozen=True)
-class JawRotation:
-    """The jaw hinge: meshes in ``meshes`` rotate rigidly about the axis through ``pivot``.
+class Rotation:
+    """A rigid rotation: meshes in ``meshes`` turn about the axis through ``pivot``.
 
-    The angle is ``max_angle`` radians times the ``parameter`` value (``jaw_rotation``); a
-    positive angle opens the mouth.
+    The angle is ``max_angle`` radians times the ``parameter`` value, right-handed about
+    ``axis``. The jaw hinge is one (``jaw_rotation``; a positive angle opens the mouth), and
+    each eye's gaze is two (``gaze_y`` about a sideways axis, then ``gaze_x`` about an upright
+    one).
     """
 
     pivot: tuple[float, float, float]
@@ -217,25 +222,89 @@ class JawRotation:
     def __post_init__(self) -> None:
         axis = np.asarray(self.axis, dtype=np.float64)
         if axis.shape != (3,) or not np.all(np.isfinite(axis)) or np.linalg.norm(axis) < 1e-9:
-            raise ValueError(f"jaw axis must be a non-zero 3-vector, got {self.axis}")
+            raise ValueError(f"rotation axis must be a non-zero 3-vector, got {self.axis}")
         object.__setattr__(self, "axis", tuple(float(c) for c in axis / np.linalg.norm(axis)))
         object.__setattr__(self, "pivot", tuple(float(c) for c in self.pivot))
         object.__setattr__(self, "meshes", tuple(self.meshes))
         if not math.isfinite(self.max_angle) or abs(self.max_angle) > math.pi / 2:
-            raise ValueError(f"jaw max_angle must be within ±pi/2 radians, got {self.max_angle}")
+            raise ValueError(
+                f"rotation max_angle must be within ±pi/2 radians, got {self.max_angle}"
+            )
 
     def matrix(self, value: float) -> FloatArray:
         """The (3, 3) rotation for parameter ``value`` (Rodrigues' formula)."""
         angle = self.max_angle * value
+        kx, kx2 = self._cross
+        return np.asarray(_EYE + math.sin(angle) * kx + (1 - math.cos(angle)) * kx2)
+
+    @functools.cached_property
+    def _cross(self) -> tuple[FloatArray, FloatArray]:
         k = np.asarray(self.axis)
         kx = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
-        return np.asarray(np.eye(3) + math.sin(angle) * kx + (1 - math.cos(angle)) * kx @ kx)
+        return kx, kx @ kx
 
     def rotate(self, points: FloatArray, value: float) -> FloatArray:
         """``points`` (n, 3) rotated about the hinge by parameter ``value``."""
-        # p + (R - I)(p - p0) rather than p0 + R(p - p0): at value 0 this returns p exactly.
+        if value == 0.0:
+            return np.asarray(points)
+        r = self.matrix(value)
         p0 = np.asarray(self.pivot)
-        return np.asarray(points + (points - p0) @ (self.matrix(value) - np.eye(3)).T)
+        out = points @ r.T
+        out += p0 - r @ p0
+        return np.asarray(out)
+
+
+JawRotation = Rotation
+"""The jaw hinge is a :class:`Rotation` (the name the head's ``jaw`` field has always used)."""
+
+
+@dataclass(frozen=True, eq=False)
+class VertexOffset:
+    """Direct displacements of some vertices of mesh ``mesh`` at parameter value 1.
+
+    This is the expression layer (blinks, brows, smile, frown): a displacement per vertex that
+    adds to what the animation schema does, rather than going through feature points and
+    curves. ``index`` (k,) vertex indices, ``delta`` (k, 3) metres.
+    """
+
+    mesh: str
+    index: IntArray
+    delta: FloatArray
+
+    def __post_init__(self) -> None:
+        idx = np.asarray(self.index, dtype=np.int64)
+        d = np.asarray(self.delta, dtype=np.float64)
+        if idx.ndim != 1 or d.shape != (len(idx), 3) or not np.all(np.isfinite(d)):
+            raise ValueError(
+                f"offset on mesh {self.mesh!r}: index must be (k,) and delta (k, 3) finite, "
+                f"got {idx.shape} and {d.shape}"
+            )
+        if len(np.unique(idx)) != len(idx):
+            raise ValueError(f"offset on mesh {self.mesh!r}: a vertex is listed twice")
+        idx.setflags(write=False)
+        d.setflags(write=False)
+        object.__setattr__(self, "index", idx)
+        object.__setattr__(self, "delta", d)
+
+
+@dataclass(frozen=True, eq=False)
+class Attachment:
+    """Mesh ``mesh`` rides on mesh ``parent``: a vertex moves by a weighted sum of parent moves.
+
+    ``weights`` is a sparse (n_mesh, n_parent) matrix; row i says which parent vertices
+    vertex i follows (rows summing to 1 follow fully, e.g. a hair cap offset from the scalp
+    or a mouth cavity whose rim is the lips' inner edge). Only what the linear map does is
+    followed; rotations apply to the meshes they name.
+    """
+
+    mesh: str
+    parent: str
+    weights: csr_matrix
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "weights", csr_matrix(self.weights, dtype=np.float64))
+        if self.mesh == self.parent:
+            raise ValueError(f"mesh {self.mesh!r} cannot be attached to itself")
 
 
 @dataclass(frozen=True)
@@ -271,7 +340,14 @@ class Head:
     ``basis[p][f]`` is the displacement (metres, (3,)) of feature point ``f`` at parameter
     ``p`` = 1; displacements are linear in the parameters. ``parameters`` lists the head's
     parameters: the four standard ones in :data:`synthesis.types.PARAMETERS` order, then any
-    extras (e.g. tongue parameters) the head defines.
+    extras (tongue parameters, the expressions of :data:`synthesis.types.EXPRESSIONS`).
+
+    ``rest`` shifts feature points at all parameters 0, through the same schema: it closes a
+    mouth that is open in the neutral mesh, and presses the lips together a little, so that
+    lip_opening 0 is a closed mouth. ``offsets`` is the expression layer (per-vertex
+    displacements per parameter, added to the schema's), ``rotations`` the rigid turns beyond
+    the jaw (the eyes' gaze), ``attachments`` meshes that ride on another (hair, brows,
+    a default mouth cavity).
     """
 
     name: str
@@ -284,12 +360,24 @@ class Head:
     parameters: tuple[str, ...] = PARAMETERS
     framing: Framing | None = None
     notes: tuple[str, ...] = ()
+    rest: Mapping[str, Vec3] = field(default_factory=dict)
+    offsets: Mapping[str, tuple[VertexOffset, ...]] = field(default_factory=dict)
+    rotations: tuple[Rotation, ...] = ()
+    attachments: tuple[Attachment, ...] = ()
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "meshes", MappingProxyType(dict(self.meshes)))
         object.__setattr__(self, "feature_points", MappingProxyType(dict(self.feature_points)))
         object.__setattr__(self, "curves", tuple(self.curves))
         object.__setattr__(self, "parameters", tuple(self.parameters))
+        object.__setattr__(
+            self, "rest", MappingProxyType({k: vec3(d) for k, d in self.rest.items()})
+        )
+        object.__setattr__(
+            self, "offsets", MappingProxyType({k: tuple(v) for k, v in self.offsets.items()})
+        )
+        object.__setattr__(self, "rotations", tuple(self.rotations))
+        object.__setattr__(self, "attachments", tuple(self.attachments))
         self._validate()
 
     def _mesh_name(self, name: str, what: str) -> None:
@@ -338,6 +426,45 @@ class Head:
                 self._mesh_name(m, "jaw rotation")
             if self.jaw.parameter not in self.parameters:
                 raise ValueError(f"jaw parameter {self.jaw.parameter!r} is not a head parameter")
+        for fp_name in self.rest:
+            if fp_name not in self.feature_points:
+                raise ValueError(f"rest shift: missing feature point {fp_name!r}")
+        for param, offsets in self.offsets.items():
+            if param not in self.parameters:
+                raise ValueError(
+                    f"offsets: unknown parameter {param!r}; the head has {self.parameters}"
+                )
+            for off in offsets:
+                self._mesh_name(off.mesh, f"offset of {param!r}")
+                n = self.meshes[off.mesh].n_vertices
+                if len(off.index) and (off.index.min() < 0 or off.index.max() >= n):
+                    raise ValueError(
+                        f"offset of {param!r}: vertex indices outside mesh {off.mesh!r}"
+                    )
+        for rot in self.rotations:
+            for m in rot.meshes:
+                self._mesh_name(m, f"rotation by {rot.parameter!r}")
+            if rot.parameter not in self.parameters:
+                raise ValueError(f"rotation parameter {rot.parameter!r} is not a head parameter")
+        attached: set[str] = set()
+        for att in self.attachments:
+            self._mesh_name(att.mesh, "attachment")
+            self._mesh_name(att.parent, f"attachment of {att.mesh!r}")
+            want = (self.meshes[att.mesh].n_vertices, self.meshes[att.parent].n_vertices)
+            if att.weights.shape != want:
+                raise ValueError(
+                    f"attachment of {att.mesh!r} to {att.parent!r}: weights must have shape "
+                    f"{want}, got {att.weights.shape}"
+                )
+            if att.mesh in attached:
+                raise ValueError(f"mesh {att.mesh!r} is attached twice")
+            attached.add(att.mesh)
+        for att in self.attachments:
+            if att.parent in attached:
+                raise ValueError(
+                    f"mesh {att.mesh!r} is attached to {att.parent!r}, which is attached itself; "
+                    "attach it to the first mesh directly"
+                )
         for param, shifts in self.basis.items():
             if param not in self.parameters:
                 raise ValueError(
@@ -365,6 +492,14 @@ class Head:
         for i, param in enumerate(self.parameters):
             for fp_name, shift in self.basis.get(param, {}).items():
                 out[i, names.index(fp_name)] = shift
+        return out
+
+    def rest_array(self) -> FloatArray:
+        """The rest shifts (n_feature_points, 3), rows in :attr:`feature_point_names` order."""
+        names = self.feature_point_names
+        out = np.zeros((len(names), 3))
+        for fp_name, shift in self.rest.items():
+            out[names.index(fp_name)] = shift
         return out
 
     def with_basis(self, basis: Mapping[str, Mapping[str, Sequence[float]]]) -> Head:

@@ -1,7 +1,9 @@
-"""The inner parts of the default head: teeth and gums, tongue, eyes, mouth cavity.
+"""Inner parts of a head: teeth and gums, tongue, eyes, mouth cavity.
 
-Lengths are centimetres in the head frame of :mod:`face.skin`. Each builder returns
-``(vertices (n, 3), faces (m, 3), colors (n, 4))`` with faces counter-clockwise from outside.
+Lengths are centimetres in a head frame with y up and z forward, where the front of the
+upper teeth is at z = UPPER_TEETH_Z and their edge at y = UPPER_EDGE_Y; callers place them.
+Each builder returns ``(vertices (n, 3), faces (m, 3), colors (n, 4))`` with faces
+counter-clockwise from outside.
 """
 
 from __future__ import annotations
@@ -41,6 +43,10 @@ def _arch_slope(x: float) -> float:
 
 UPPER_TEETH_Z = 8.72
 LOWER_TEETH_Z = 8.42
+UPPER_EDGE_Y = -7.47
+LOWER_EDGE_Y = -7.3
+"""Where the arch's front is (z) and the incisal edges are (y): the upper ones overlap the
+lower ones by 1.7 mm and stand 3 mm in front of them."""
 
 
 def uv_sphere(n_lat: int, n_lon: int) -> tuple[FloatArray, IntArray, FloatArray]:
@@ -126,7 +132,7 @@ def teeth(upper: bool) -> Part:
     """A row of teeth along the dental arch, with a gum band, for one jaw."""
     table = _UPPER if upper else _LOWER
     z0 = UPPER_TEETH_Z if upper else LOWER_TEETH_Z
-    edge_y = -7.47 if upper else -7.3  # incisal edges: the upper ones overlap the lower ones
+    edge_y = UPPER_EDGE_Y if upper else LOWER_EDGE_Y
     toward_gum = 1.0 if upper else -1.0
     verts, faces, colors = [], [], []
     count = 0
@@ -136,7 +142,7 @@ def teeth(upper: bool) -> Part:
             centre_arc = side * (arc + w / 2 + 0.005)
             arc += w + 0.01
             x = _arch_x(centre_arc)
-            v, f = superellipsoid((w / 2, h / 2, d / 2), 0.35, 0.6)
+            v, f = superellipsoid((w / 2, h / 2, d / 2), 0.35, 0.6, n_lat=9, n_lon=14)
             # Thin toward the biting edge, as incisors are.
             t = (v[:, 1] / (h / 2)) * toward_gum  # -1 at the edge, +1 at the gum
             v[:, 2] *= 0.55 + 0.45 * (t + 1) / 2 if i < 3 else 1.0
@@ -156,7 +162,7 @@ def teeth(upper: bool) -> Part:
 
 def _gum(upper: bool, z0: float, edge_y: float) -> tuple[FloatArray, IntArray]:
     """A tube along the arch just behind the teeth's roots."""
-    n_along, n_round = 48, 12
+    n_along, n_round = 28, 10
     xs = np.linspace(-2.5, 2.5, n_along)
     ang = np.linspace(0.0, 2.0 * np.pi, n_round, endpoint=False)
     gy = edge_y + (1.12 if upper else -1.02)

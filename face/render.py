@@ -5,6 +5,21 @@ vertex buffers (``glBufferSubData``); pyrender itself would not notice new posit
 NOTES.md). ``in_place=False`` rebuilds the mesh nodes every frame instead, the slow path the
 benchmark compares against.
 
+What makes a frame fast on a software renderer (Mesa's llvmpipe, 2 cores here):
+
+- **shading per vertex** (``shading="vertex"``, the default): ``face/shaders/mesh.vert``
+  evaluates pyrender's metallic-roughness lighting once per vertex and the fragments only
+  interpolate it; fragments are most of a frame's cost, and the head's triangles are a few
+  pixels wide. ``shading="pbr"`` keeps pyrender's per-fragment shader;
+- **normals from a precomputed linear map** (:class:`NormalMap`): like the vertices, the
+  normals of the moving vertices are ``N0 + J @ params`` (J by finite differences, as a
+  glTF morph target's normal deltas), turned by the rotations; the shader normalizes;
+- **colour only, straight into a reused buffer**: pyrender's own readback also reads and
+  converts the depth buffer and blits twice.
+
+``Renderer.timings`` accumulates where the time goes (deform, normals, upload, raster,
+readback), for the benchmark.
+
 Set ``PYOPENGL_PLATFORM=egl`` before anything imports OpenGL on a machine without a display;
 this module sets it when the variable is unset and no display is present.
 """
@@ -23,9 +38,13 @@ from scipy.sparse import csr_matrix
 if "PYOPENGL_PLATFORM" not in os.environ and not os.environ.get("DISPLAY"):
     os.environ["PYOPENGL_PLATFORM"] = "egl"
 
+import time
+from pathlib import Path
+
 import pyrender
 import pyrender.renderer as pyrender_renderer
 from OpenGL import GL
+from pyrender.shader_program import ShaderProgramCache
 
 from face.animator import Animator
 from face.model import Framing, Head, MeshPart
@@ -41,6 +60,10 @@ VIEWS: dict[str, tuple[float, float]] = {
 
 BACKGROUND = (0.36, 0.40, 0.46)
 YFOV = math.radians(20.0)
+SHADINGS = ("vertex", "pbr")
+SHADER_DIR = Path(__file__).resolve().parent / "shaders"
+STAGES = ("deform", "normals", "upload", "raster", "readback")
+"""The stages of a frame that :attr:`Renderer.timings` accounts for."""
 
 
 def vertex_normals_operator(n_vertices: int, faces: NDArray[np.int64]) -> csr_matrix:
@@ -177,14 +200,65 @@ def upload_vertices(
     GL.glBindBuffer(GL.GL_ARRAY_BUFFER, 0)
 
 
+class NormalMap:
+    """Vertex normals of an animated head as a precomputed linear map of the parameters.
+
+    For each mesh the animator moves, ``N(p) = N0 + J @ p`` over the vertices whose normals
+    change (those that move and their neighbours): ``N0`` the normals at rest, column k of
+    ``J`` the change at parameter k = 1 (what a glTF morph target stores as normal deltas).
+    The result is not normalized (the shaders do it); rigidly turned meshes get their normals
+    turned by the same rotation.
+    """
+
+    def __init__(self, animator: Animator, incidence: Mapping[str, csr_matrix]) -> None:
+        head = animator.head
+        self.animator = animator
+        q = len(animator.parameters)
+        rest = animator.rest_vertices()
+        self._rest: dict[str, NDArray[np.float32]] = {}
+        self._maps: dict[str, tuple[NDArray[np.int64], NDArray[np.float32]]] = {}
+        linear = animator.linear_map()
+        for name, part in head.meshes.items():
+            n0 = vertex_normals(rest[name], part.faces, incidence[name])
+            self._rest[name] = n0
+            if name not in linear:
+                continue
+            moves, a, _ = linear[name]
+            cols = []
+            for k in range(q):
+                if not np.any(a[..., k]):
+                    cols.append(np.zeros_like(n0))
+                    continue
+                v = rest[name].copy()
+                v[moves] += a[..., k]
+                cols.append(vertex_normals(v, part.faces, incidence[name]) - n0)
+            j = np.stack(cols, axis=-1)  # (n, 3, q)
+            rows = np.flatnonzero(np.abs(j).max(axis=(1, 2)) > 1e-6)
+            self._maps[name] = (rows, np.ascontiguousarray(j[rows].reshape(-1, q), np.float32))
+
+    def normals(
+        self, name: str, params: NDArray[np.float64], turn: FloatArray | None
+    ) -> FloatArray:
+        """Normals (n, 3) of mesh ``name`` for full ``params``; ``turn`` its (4, 4) rotation."""
+        n = self._rest[name]
+        if name in self._maps:
+            rows, j = self._maps[name]
+            n = n.copy()
+            n[rows] += (j @ params.astype(np.float32)).reshape(-1, 3)
+        if turn is not None:
+            n = n @ turn[:3, :3].T.astype(np.float32)
+        return n
+
+
 class Renderer:
     """Renders a head for parameter vectors, offscreen, at a fixed size and view.
 
     ``render(params)`` returns an (height, width, 3) uint8 image. ``in_place`` (default) keeps
     the meshes and rewrites their vertex buffers; ``False`` rebuilds the mesh nodes each
     frame. ``samples`` is the multisampling (4 is pyrender's own; 0 turns it off, which
-    halves the frame time on Mesa's software renderer). Use as a context manager or call
-    :meth:`close`.
+    halves the frame time on Mesa's software renderer). ``shading`` is ``"vertex"`` (lit per
+    vertex, fast on a software renderer) or ``"pbr"`` (pyrender's per-fragment shader). Use
+    as a context manager or call :meth:`close`.
     """
 
     def __init__(
@@ -199,6 +273,7 @@ class Renderer:
         samples: int = 4,
         background: tuple[float, float, float] = BACKGROUND,
         framing: Framing | None = None,
+        shading: str = "vertex",
     ) -> None:
         for name, value in (("width", width), ("height", height)):
             if not isinstance(value, int) or not 16 <= value <= 8192:
@@ -207,6 +282,8 @@ class Renderer:
                 )
         if samples not in (0, 2, 4, 8):
             raise ValueError(f"samples must be 0 (off), 2, 4 or 8 (multisampling), got {samples!r}")
+        if shading not in SHADINGS:
+            raise ValueError(f"shading must be one of {SHADINGS}, got {shading!r}")
         self.head = head
         self.samples = samples
         self._framebuffer_made = False
@@ -230,6 +307,10 @@ class Renderer:
             self._nodes[name] = self._scene.add(mesh, name=name)
             self._interleaved[name] = interleaved_buffer(mesh)
         self._current: dict[str, FloatArray] = {n: m.vertices for n, m in head.meshes.items()}
+        self._normal_map = NormalMap(self.animator, self._incidence)
+        self.timings: dict[str, float] = dict.fromkeys(STAGES, 0.0)
+        self.frames = 0
+        self._image = np.empty((height, width, 3), dtype=np.uint8)
         try:
             self._renderer = pyrender.OffscreenRenderer(width, height)
         except Exception as exc:  # the GL platform's own errors vary by backend
@@ -237,6 +318,12 @@ class Renderer:
                 f"cannot open an offscreen OpenGL context ({type(exc).__name__}: {exc}); "
                 "on a machine without a display set PYOPENGL_PLATFORM=egl and install Mesa's EGL"
             ) from exc
+        inner = self._renderer._renderer
+        if shading == "vertex":
+            inner._program_cache = ShaderProgramCache(shader_dir=str(SHADER_DIR))
+        # pyrender's readback also reads and converts depth; this one reads colour only.
+        inner._read_main_framebuffer = self._read_color
+        self.shading = shading
 
     def _make_mesh(self, part: MeshPart, vertices: FloatArray) -> pyrender.Mesh:
         return pyrender_mesh(part, vertices, self._incidence[part.name])
@@ -255,7 +342,28 @@ class Renderer:
 
     def render(self, params: ArrayLike) -> NDArray[np.uint8]:
         """The image (height, width, 3) for a parameter vector (see :meth:`Animator.deform`)."""
-        return self.render_vertices(self.animator.deform(params))
+        t0 = time.perf_counter()
+        p = self.animator.full_params(params)
+        verts = self.animator.deform(p)
+        t1 = time.perf_counter()
+        self.timings["deform"] += t1 - t0
+        if not self.in_place:
+            return self.render_vertices(verts)
+        turns = self.animator.rotation_matrices(p)
+        changed = {}
+        for name, v in verts.items():
+            if v is self._current[name]:
+                continue
+            changed[name] = (v, self._normal_map.normals(name, p, turns.get(name)))
+        t2 = time.perf_counter()
+        self.timings["normals"] += t2 - t1
+        if changed:
+            self._renderer._platform.make_current()
+        for name, (v, normals) in changed.items():
+            upload_vertices(self._nodes[name].mesh, self._interleaved[name], v, normals)
+            self._current[name] = v
+        self.timings["upload"] += time.perf_counter() - t2
+        return self._draw()
 
     def render_vertices(self, vertices: Mapping[str, FloatArray]) -> NDArray[np.uint8]:
         """The image for explicit per-mesh vertices ``{name: (n_i, 3)}`` (others stay)."""
@@ -272,6 +380,11 @@ class Renderer:
                 )
             self._update(name, part, np.asarray(v, dtype=np.float64))
             self._current[name] = v
+        return self._draw()
+
+    def _draw(self) -> NDArray[np.uint8]:
+        t0 = time.perf_counter()
+        read_before = self.timings["readback"]
         if self._framebuffer_made:
             color, _ = self._renderer.render(self._scene)
         else:
@@ -288,7 +401,31 @@ class Renderer:
             finally:
                 pyrender_renderer.glRenderbufferStorageMultisample = original
             self._framebuffer_made = True
-        return np.ascontiguousarray(color[:, :, :3])
+        read = self.timings["readback"] - read_before
+        self.timings["raster"] += time.perf_counter() - t0 - read
+        self.frames += 1
+        return color
+
+    def _read_color(self, scene: pyrender.Scene, flags: int) -> tuple[NDArray[np.uint8], None]:
+        """pyrender's hook after its forward pass: the colour buffer, flipped upright."""
+        inner = self._renderer._renderer
+        w, h = inner._main_fb_dims
+        GL.glFinish()  # the rasterization ends here, so the readback is timed alone
+        t0 = time.perf_counter()
+        if self.samples:
+            GL.glBindFramebuffer(GL.GL_READ_FRAMEBUFFER, inner._main_fb_ms)
+            GL.glBindFramebuffer(GL.GL_DRAW_FRAMEBUFFER, inner._main_fb)
+            GL.glBlitFramebuffer(0, 0, w, h, 0, 0, w, h, GL.GL_COLOR_BUFFER_BIT, GL.GL_LINEAR)
+            GL.glBindFramebuffer(GL.GL_READ_FRAMEBUFFER, inner._main_fb)
+        else:
+            # Without multisampling the render target is an ordinary buffer: read it as is.
+            GL.glBindFramebuffer(GL.GL_READ_FRAMEBUFFER, inner._main_fb_ms)
+        GL.glPixelStorei(GL.GL_PACK_ALIGNMENT, 1)
+        flipped = self._image
+        GL.glReadPixels(0, 0, w, h, GL.GL_RGB, GL.GL_UNSIGNED_BYTE, flipped)
+        out = np.ascontiguousarray(flipped[::-1])
+        self.timings["readback"] += time.perf_counter() - t0
+        return out, None
 
     def _update(self, name: str, part: MeshPart, v: FloatArray) -> None:
         if not self.in_place:

@@ -4,16 +4,25 @@ Frame k shows the head at t = k / fps on the audio's clock (audio start is t = 0
 the video has ``round(audio_seconds * fps)`` frames, so the two end within half a frame of
 each other. Several trajectories are rendered side by side in one frame, e.g. the commanded
 articulation next to the one measured back from the servos.
+
+Rendering and encoding run as a pipeline: this thread renders frame k + 1 while a writer
+thread labels frame k and hands it to ffmpeg (its own process, encoding frame k - 1), so a
+clip takes about as long as its slowest stage rather than the sum of them. Automatic blinks
+(:func:`face.expressions.blink_track`, seeded) are laid over the trajectory's own ``blink``
+where the head has that parameter; ``blink=False`` leaves them out and nothing else changes.
 """
 
 from __future__ import annotations
 
 import logging
+import queue
 import re
 import subprocess
+import threading
+import time
 import wave
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import imageio_ffmpeg
@@ -38,6 +47,10 @@ class VideoInfo:
     height: int
     video_s: float
     audio_s: float | None
+    timings: dict[str, float] = field(default_factory=dict)
+    """Seconds spent per stage: the renderer's (deform, normals, upload, raster, readback),
+    ``label`` and ``encode`` (the writer thread's time handing frames to ffmpeg, which the
+    renderer does not wait for) and ``wall`` for the whole clip."""
 
 
 def write_wav(path: str | Path, audio: NDArray[np.floating], sample_rate: int) -> Path:
@@ -144,6 +157,13 @@ def label_image(image: NDArray[np.uint8], text: str, size: int = 18) -> NDArray[
     return np.asarray(pil)
 
 
+X264_PRESET = "veryfast"
+"""x264's preset: a talking head at 640x480 is small, and the faster presets keep the encoder
+from being the slow stage of the pipeline on a 2-core machine."""
+QUEUE_FRAMES = 4
+"""Frames in flight between the renderer and the writer thread."""
+
+
 def write_video(
     path: str | Path,
     trajectories: Sequence[Trajectory],
@@ -157,6 +177,8 @@ def write_video(
     view: str = "front",
     samples: int = 0,
     progress: Callable[[int, int], None] | None = None,
+    blink: bool = True,
+    seed: int = 0,
 ) -> VideoInfo:
     """Render ``trajectories`` side by side to an H.264 MP4 at ``path``, with ``audio`` muxed.
 
@@ -165,10 +187,12 @@ def write_video(
     sound file (WAV) whose start is t = 0; without it the video runs to the end of the
     longest trajectory. ``head`` defaults to :func:`face.load_default_head`. ``samples`` is
     the renderer's multisampling (off by default: at 25 fps it is not seen, and it halves
-    the rendering time on a software renderer).
+    the rendering time on a software renderer). ``blink`` adds automatic blinks, the same
+    ones (``seed``) in every panel.
     """
     from face.animator import Animator
     from face.default_head import load_default_head
+    from face.expressions import blink_track
     from face.render import Renderer
 
     trajs = list(trajectories)
@@ -195,7 +219,13 @@ def write_video(
     anim = Animator(head)
     times = np.arange(n_frames) / float(fps)
     params = [anim.params_from_trajectory(t, times) for t in trajs]
+    if blink and "blink" in anim.parameters:
+        k = anim.parameters.index("blink")
+        lids = blink_track(times, seed=seed, duration=n_frames / float(fps))
+        for p in params:
+            p[:, k] = np.maximum(p[:, k], lids)
     out.parent.mkdir(parents=True, exist_ok=True)
+    output_params = ["-preset", X264_PRESET]
     kwargs: dict[str, object] = {
         "fps": fps,
         "codec": "libx264",
@@ -204,25 +234,64 @@ def write_video(
         "quality": 7,
     }
     if audio is not None:
-        kwargs.update(audio_path=str(audio), audio_codec="aac", output_params=["-ar", "48000"])
+        kwargs.update(audio_path=str(audio), audio_codec="aac")
+        output_params += ["-ar", "48000"]
+    kwargs["output_params"] = output_params
     writer = imageio_ffmpeg.write_frames(
         str(out), (width * len(trajs), height), ffmpeg_log_level="error", **kwargs
     )
     writer.send(None)
+    frames: queue.Queue[list[NDArray[np.uint8]] | None] = queue.Queue(maxsize=QUEUE_FRAMES)
+    spent = {"label": 0.0, "encode": 0.0}
+    failure: list[BaseException] = []
+
+    def write() -> None:
+        try:
+            while (panels := frames.get()) is not None:
+                t0 = time.perf_counter()
+                if labels is not None:
+                    panels = [
+                        label_image(img, lab) for img, lab in zip(panels, labels, strict=True)
+                    ]
+                frame = np.ascontiguousarray(np.concatenate(panels, axis=1))
+                t1 = time.perf_counter()
+                writer.send(frame)
+                spent["label"] += t1 - t0
+                spent["encode"] += time.perf_counter() - t1
+        except BaseException as exc:  # reported in the caller's thread below
+            failure.append(exc)
+            while frames.get() is not None:  # drain, so the renderer never blocks on put
+                pass
+
+    start = time.perf_counter()
+    thread = threading.Thread(target=write, name="video-writer", daemon=True)
+    thread.start()
     try:
         with Renderer(head, width, height, view=view, animator=anim, samples=samples) as renderer:
-            for k in range(n_frames):
-                panels = []
-                for i, p in enumerate(params):
-                    img = renderer.render(p[k])
-                    if labels is not None:
-                        img = label_image(img, labels[i])
-                    panels.append(img)
-                writer.send(np.ascontiguousarray(np.concatenate(panels, axis=1)))
-                if progress is not None:
-                    progress(k + 1, n_frames)
+            try:
+                for k in range(n_frames):
+                    frames.put([renderer.render(p[k]) for p in params])
+                    if progress is not None:
+                        progress(k + 1, n_frames)
+                    if failure:
+                        break
+            finally:
+                frames.put(None)
+                thread.join()
+            timings = dict(renderer.timings)
     finally:
         writer.close()
+    if failure:
+        raise failure[0]
+    timings.update(spent)
+    timings["wall"] = time.perf_counter() - start
     return VideoInfo(
-        out, n_frames, float(fps), width * len(trajs), height, n_frames / float(fps), audio_s
+        out,
+        n_frames,
+        float(fps),
+        width * len(trajs),
+        height,
+        n_frames / float(fps),
+        audio_s,
+        timings,
     )
