@@ -147,7 +147,27 @@ def _gaze(centres: FloatArray) -> tuple[Rotation, ...]:
     return tuple(out)
 
 
-def _groups(v: FloatArray, where: makehuman.Hm08Index) -> dict[str, IntArray]:
+def _lips(v: FloatArray, faces: IntArray, where: makehuman.Hm08Index) -> tuple[IntArray, IntArray]:
+    """The upper and lower lip: the lips mask's pieces holding 2.2 and 2.3 once the corners
+    (within 6 mm of 2.4 and 2.5) are taken out; hm08's lips meet only there."""
+    from scipy.sparse.csgraph import connected_components
+
+    from face.zones import edge_graph
+
+    keep = makehuman.asset()["mask_lips"] > 128
+    for name in ("2.4", "2.5"):
+        corner = v[where(hm08.FEATURE_POINTS[name])[1]]
+        keep &= np.linalg.norm(v - corner, axis=1) > 0.006
+    g = edge_graph(v, faces).tocsr()
+    g = g.multiply(keep[:, None]).multiply(keep[None, :]).tocsr()
+    g.eliminate_zeros()
+    _, label = connected_components(g, directed=False)
+    up = label == label[where(hm08.FEATURE_POINTS["2.2"])[1]]
+    lo = label == label[where(hm08.FEATURE_POINTS["2.3"])[1]]
+    return np.flatnonzero(up & keep), np.flatnonzero(lo & keep)
+
+
+def _groups(v: FloatArray, faces: IntArray, where: makehuman.Hm08Index) -> dict[str, IntArray]:
     def rows(ring: tuple[int, ...]) -> IntArray:
         return np.array([where(i)[1] for i in ring], dtype=np.int64)
 
@@ -158,7 +178,10 @@ def _groups(v: FloatArray, where: makehuman.Hm08Index) -> dict[str, IntArray]:
     lower = inner[left : right + 1][::-1]
     lo, hi = (np.asarray(b) * 0.1 for b in hm08.NOSE_BOX_DM)
     nose = np.flatnonzero(np.all((v >= lo) & (v <= hi), axis=1))
+    upper_lip, lower_lip = _lips(v, faces, where)
     return {
+        "upper_lip": upper_lip,
+        "lower_lip": lower_lip,
         "inner_lip_upper": upper,
         "inner_lip_lower": lower,
         "inner_lip_contour": inner,
@@ -190,7 +213,7 @@ def load_default_head() -> Head:
     v = arrays["skin_vertices"].astype(np.float64)
     faces = arrays["skin_faces"].astype(np.int64)
     eye_l, eye_r, centres = makehuman.eyes(arrays)
-    groups = _groups(v, where)
+    groups = _groups(v, faces, where)
     # hm08's lips are 1-2.4 mm apart at rest: close them in the neutral mesh itself.
     frame = lips.mouth_frame(_points(v, where))
     v, _ = lips.close_neutral(v, faces, groups["inner_lip_upper"], groups["inner_lip_lower"], frame)

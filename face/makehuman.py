@@ -74,7 +74,7 @@ class Hm08Index:
         """Local indices in ``mesh`` of ``base_indices`` (k,), and which of them are there."""
         got = [self._where.get(int(b)) for b in base_indices]
         keep = np.array([g is not None and g[0] == mesh for g in got], dtype=bool)
-        idx = np.array([g[1] for g, k in zip(got, keep, strict=True) if k], dtype=np.int64)
+        idx = np.array([g[1] for g in got if g is not None and g[0] == mesh], dtype=np.int64)
         return idx, keep
 
 

@@ -84,8 +84,10 @@ def _units(width: float) -> tuple[str, float, str | None]:
         if 0.025 <= width * factor <= 0.09:
             return unit, 1.0, None
     scale = 0.05 / width
-    return "m", scale, (
-        f"the mouth is {width:.4g} mesh units wide, which fits no unit; scaled to 5 cm"
+    return (
+        "m",
+        scale,
+        (f"the mouth is {width:.4g} mesh units wide, which fits no unit; scaled to 5 cm"),
     )
 
 

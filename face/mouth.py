@@ -76,13 +76,40 @@ def _path(graph: csr_matrix, route: list[int]) -> list[int]:
     return out
 
 
+def lip_line_height(vertices: FloatArray, points: Mapping[str, FeaturePoint]) -> FloatArray:
+    """Each vertex's height (n,) above the lip line, in the mouth's frame (metres).
+
+    The line runs corner 2.5, the midpoints of the facing pairs (2.7, 2.9), (2.2, 2.3),
+    (2.6, 2.8), corner 2.4; heights are measured along the mouth's y at each vertex's x.
+    """
+    from face.lips import mouth_frame
+
+    origin, axes = mouth_frame(points)
+    p = {k: np.asarray(points[k].position) for k in (*UPPER_ROUTE, *LOWER_ROUTE)}
+    line = np.array(
+        [
+            p["2.5"],
+            (p["2.7"] + p["2.9"]) / 2,
+            (p["2.2"] + p["2.3"]) / 2,
+            (p["2.6"] + p["2.8"]) / 2,
+            p["2.4"],
+        ]
+    )
+    lx, ly = ((line - origin) @ axes[0]), ((line - origin) @ axes[1])
+    order = np.argsort(lx)
+    vx = (vertices - origin) @ axes[0]
+    vy = (vertices - origin) @ axes[1]
+    return np.asarray(vy - np.interp(vx, lx[order], ly[order]))
+
+
 def inner_contours(part: MeshPart, points: Mapping[str, FeaturePoint]) -> tuple[IntArray, IntArray]:
     """The upper and lower inner-lip rows (vertex indices, right corner to left corner).
 
     Each is the shortest path along the mesh's edges through the feature points of
-    :data:`UPPER_ROUTE` / :data:`LOWER_ROUTE`; a path may not pass a vertex of the other row
-    except the corners (so, where the lips touch, the upper row cannot wander onto the lower
-    lip). ``ValueError`` names a missing feature point.
+    :data:`UPPER_ROUTE` / :data:`LOWER_ROUTE`, kept to its own side of the lip line (on a
+    mesh whose mouth is closed by faces, a path along the other lip is often as short), and
+    the lower one off the upper row but for the corners. ``ValueError`` names a missing
+    feature point.
     """
     need = set(UPPER_ROUTE) | set(LOWER_ROUTE)
     missing = sorted(p for p in need if p not in points or points[p].vertex is None)
@@ -91,14 +118,20 @@ def inner_contours(part: MeshPart, points: Mapping[str, FeaturePoint]) -> tuple[
             f"the inner lip contours need feature points {sorted(need)} on mesh vertices; "
             f"missing {missing}"
         )
-    graph = edge_graph(part.vertices, part.faces).tolil()
-    upper = _path(graph.tocsr(), [int(points[p].vertex) for p in UPPER_ROUTE])  # type: ignore[arg-type]
-    # Keep the lower path off the upper row (but for the corners).
-    for v in upper[1:-1]:
-        graph[v, :] = 0
-        graph[:, v] = 0
-    lower = _path(graph.tocsr(), [int(points[p].vertex) for p in LOWER_ROUTE])  # type: ignore[arg-type]
-    return np.asarray(upper, dtype=np.int64), np.asarray(lower, dtype=np.int64)
+    height = lip_line_height(part.vertices, points)
+    graph = edge_graph(part.vertices, part.faces).tocsr()
+    rows = []
+    for route, wrong in ((UPPER_ROUTE, height < 0), (LOWER_ROUTE, height > 0)):
+        ends = [int(points[p].vertex) for p in route]  # type: ignore[arg-type]
+        bad = wrong.copy()
+        bad[ends] = False
+        if rows:  # the lower row may not reuse the upper one's vertices
+            bad[rows[0][1:-1]] = True
+        keep = ~bad
+        g = graph.multiply(keep[:, None]).multiply(keep[None, :]).tocsr()
+        g.eliminate_zeros()  # a stored zero would still be an edge to dijkstra
+        rows.append(np.asarray(_path(g, ends), dtype=np.int64))
+    return rows[0], rows[1]
 
 
 def cut_between(part: MeshPart, upper: IntArray, lower: IntArray) -> tuple[MeshPart, int, int]:

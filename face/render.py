@@ -238,7 +238,7 @@ class NormalMap:
 
     def normals(
         self, name: str, params: NDArray[np.float64], turn: FloatArray | None
-    ) -> FloatArray:
+    ) -> NDArray[np.float32]:
         """Normals (n, 3) of mesh ``name`` for full ``params``; ``turn`` its (4, 4) rotation."""
         n = self._rest[name]
         if name in self._maps:
@@ -422,7 +422,7 @@ class Renderer:
             GL.glBindFramebuffer(GL.GL_READ_FRAMEBUFFER, inner._main_fb_ms)
         GL.glPixelStorei(GL.GL_PACK_ALIGNMENT, 1)
         flipped = self._image
-        GL.glReadPixels(0, 0, w, h, GL.GL_RGB, GL.GL_UNSIGNED_BYTE, flipped)
+        GL.glReadPixels(0, 0, w, h, GL.GL_RGB, GL.GL_UNSIGNED_BYTE, flipped)  # type: ignore[arg-type]
         out = np.ascontiguousarray(flipped[::-1])
         self.timings["readback"] += time.perf_counter() - t0
         return out, None

@@ -4,7 +4,8 @@ pyrender's viewer (pyglet, on a real display) draws in its own thread. :meth:`Li
 only stores the newest parameter vector; the viewer's own draw deforms the head and writes
 the vertex buffers in place, in its GL context. So a caller such as the servo player pays
 nothing per frame, and frames the window cannot keep up with are dropped (the newest wins),
-never queued.
+never queued. Automatic blinks (on by default, seeded) are laid over whatever ``blink`` the
+shown parameters hold, on the window's own clock; ``blink=False`` turns them off.
 """
 
 from __future__ import annotations
@@ -22,6 +23,9 @@ from numpy.typing import ArrayLike, NDArray
 
 from face.animator import Animator
 from face.model import Head
+
+BLINK_HORIZON_S = 6 * 3600.0
+"""Automatic blinks are scheduled this far ahead when a window opens."""
 
 
 def _check_display() -> None:
@@ -41,9 +45,10 @@ class LiveWindow:
     """An interactive window showing ``head``; :meth:`show` may be called from any thread.
 
     ``view`` is a camera of :data:`face.render.VIEWS`; ``size`` the window's (width, height).
-    :attr:`draws` counts the window's completed draws. Use as a
-    context manager or call :meth:`close`; the window also closes when the user closes it
-    (then :attr:`is_open` turns false and :meth:`show` is a no-op).
+    :attr:`draws` counts the window's completed draws. ``blink`` adds automatic blinks
+    (seeded by ``seed``) where the head has a ``blink`` parameter. Use as a context manager or
+    call :meth:`close`; the window also closes when the user closes it (then :attr:`is_open`
+    turns false and :meth:`show` is a no-op).
     """
 
     def __init__(
@@ -54,14 +59,26 @@ class LiveWindow:
         title: str = "talkinghead",
         *,
         animator: Animator | None = None,
+        blink: bool = True,
+        seed: int = 0,
     ) -> None:
         _check_display()
         from face import render
+        from face.expressions import blink_starts
 
         self.head = head
         self.animator = animator if animator is not None else Animator(head)
         self._lock = threading.Lock()
         self._pending: NDArray[np.float64] | None = None
+        self._shown: NDArray[np.float64] | None = None
+        self._blink_index = (
+            self.animator.parameters.index("blink")
+            if blink and "blink" in self.animator.parameters
+            else -1
+        )
+        self._blinks = blink_starts(BLINK_HORIZON_S, seed) if self._blink_index >= 0 else None
+        self._last_lids = 0.0
+        self._t0 = time.monotonic()
         self.draws = 0
         scene = render.pyrender.Scene(
             bg_color=(*render.BACKGROUND, 1.0), ambient_light=(0.2, 0.19, 0.19)
@@ -106,12 +123,32 @@ class LiveWindow:
 
         with self._lock:
             params, self._pending = self._pending, None
-        if params is None:
+        if params is not None:
+            self._shown = params
+        lids = self._lids(time.monotonic() - self._t0)
+        if params is None and (self._shown is None or lids == self._last_lids):
             return
+        self._last_lids = lids
+        params = (
+            self._shown.copy()
+            if self._shown is not None
+            else self.animator.full_params(np.zeros(len(self.animator.parameters)))
+        )
+        if self._blink_index >= 0:
+            params[self._blink_index] = max(params[self._blink_index], lids)
         for name, v in self.animator.deform(params).items():
             part = self.head.meshes[name]
             normals = render.vertex_normals(v, part.faces, self._incidence[name])
             render.upload_vertices(self._meshes[name], self._buffers[name], v, normals)
+
+    def _lids(self, t: float) -> float:
+        """The automatic blink's lid closure at ``t`` seconds after the window opened."""
+        if self._blinks is None or not len(self._blinks):
+            return 0.0
+        from face.expressions import blink_shape
+
+        k = int(np.searchsorted(self._blinks, t)) - 1
+        return float(blink_shape(t - self._blinks[k])) if k >= 0 else 0.0
 
     def close(self) -> None:
         """Close the window and stop its thread."""
@@ -151,12 +188,16 @@ def _viewer_class(base: type) -> type:
 
 
 def show_in_window(
-    head: Head, frames: Iterable[ArrayLike], fps: float = 25.0, view: str = "front"
+    head: Head,
+    frames: Iterable[ArrayLike],
+    fps: float = 25.0,
+    view: str = "front",
+    blink: bool = True,
 ) -> None:
     """Play parameter vectors ``frames`` in a window at ``fps``, on the wall clock."""
     if not fps > 0:
         raise ValueError(f"fps must be positive, got {fps!r}")
-    with LiveWindow(head, view) as window:
+    with LiveWindow(head, view, blink=blink) as window:
         t0 = time.monotonic()
         for k, params in enumerate(frames):
             if not window.is_open:

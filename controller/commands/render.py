@@ -54,12 +54,16 @@ def _head(args: argparse.Namespace) -> Head:
     from face import load_default_head, load_head
 
     if args.mesh is not None and args.features is None:
-        raise CliError("--mesh needs --features F.json (the feature points, curves and basis)")
+        raise CliError(
+            "--mesh needs --features F.json (the feature points, curves and basis) "
+            "or --features mediapipe (a mesh in MediaPipe's 468-landmark topology)"
+        )
     if args.features is None:
         return load_default_head()
     head = load_head(args.features, args.mesh, open_mouth=True if args.open_mouth else None)
     for note in head.notes[1:]:
-        print(note)
+        if not note.startswith("warning: "):  # warnings are already logged
+            print(note)
     return head
 
 
@@ -148,7 +152,7 @@ def _window(head: Head, traj: Trajectory, args: argparse.Namespace) -> None:
     times = np.arange(traj.times[0], traj.times[-1] + 1e-9, 1.0 / args.fps)
     frames = Animator(head).params_from_trajectory(traj, times)
     try:
-        show_in_window(head, frames, fps=args.fps, view=args.view)
+        show_in_window(head, frames, fps=args.fps, view=args.view, blink=not args.no_blink)
     except RuntimeError as exc:
         raise CliError(f"--window: {exc}") from None
 
@@ -175,6 +179,7 @@ def _mp4(
             height=args.height,
             head=head,
             view=args.view,
+            blink=not args.no_blink,
         )
     print(f"{out} ({info.frames} frames, {info.video_s:.2f} s)")
 
@@ -223,8 +228,19 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--contact-sheet", help="write a contact sheet PNG (one frame per phone)")
     p.add_argument("--mesh", help="a head mesh trimesh reads (OBJ, PLY, GLB); needs --features")
-    p.add_argument("--features", help="feature-point JSON of a user's head (see face.loader)")
-    p.add_argument("--open-mouth", action="store_true", help="cut faces joining the lips of --mesh")
+    p.add_argument(
+        "--features",
+        help="feature-point JSON of a user's head (docs/feature-file.md), or 'mediapipe' for a "
+        "mesh in MediaPipe's 468-landmark face topology",
+    )
+    p.add_argument(
+        "--open-mouth",
+        action="store_true",
+        help="cut the faces between the inner lip contours of --mesh (it prints what it cut)",
+    )
+    p.add_argument(
+        "--no-blink", action="store_true", help="no automatic blinks in the video or window"
+    )
     p.add_argument("--view", default="front", choices=VIEW_NAMES, help="camera (default front)")
     p.add_argument("--width", type=_pixels, default=640, help="frame width in pixels (default 640)")
     p.add_argument(

@@ -1,103 +1,119 @@
-"""The procedural default head: its geometry and its animation data (paper §3.3 layout)."""
+"""The default head: MakeHuman's hm08 (CC0) cut into a committed asset, annotated and rigged."""
 
 from __future__ import annotations
 
-import numpy as np
+import itertools
+import json
+from pathlib import Path
 
-from face import Animator, zones
+import numpy as np
+import pytest
+
+from face import Animator, hm08, makehuman, zones
 from face.model import Head
 
-
-def _edge_lengths(head: Head) -> tuple[np.ndarray, np.ndarray]:
-    skin = head.meshes["skin"]
-    e = zones.mesh_edges(skin.faces)
-    return e, np.linalg.norm(skin.vertices[e[:, 0]] - skin.vertices[e[:, 1]], axis=1)
+ROOT = Path(__file__).resolve().parents[2]
 
 
-def test_meshes_and_vertex_count(default_head: Head) -> None:
-    assert {"skin", "upper_teeth", "lower_teeth", "tongue", "eyes", "mouth_cavity"} <= set(
-        default_head.meshes
+def test_asset_is_committed_compact_and_says_where_it_came_from() -> None:
+    data = ROOT / "face" / "data"
+    npz = data / "makehuman_head.npz"
+    assert npz.is_file() and npz.stat().st_size < 3_000_000
+    note = (data / "MAKEHUMAN.md").read_text(encoding="utf-8")
+    assert "CC0 1.0 Universal" in note and "anny-0.6.2" in note and "Mika Suominen" in note
+    source = json.loads(str(makehuman.asset()["source"]))
+    assert len(source["wheel_sha256"]) == 64 and source["units"] == 52
+    assert source["wheel_sha256"] in note
+
+
+def test_meshes_of_the_default_head(default_head: Head) -> None:
+    want = {"skin", "hair", "upper_teeth", "lower_teeth", "tongue", "eye_left", "eye_right"}
+    assert want <= set(default_head.meshes)
+    skin = default_head.meshes["skin"]
+    assert skin.n_vertices == len(makehuman.asset()["skin_vertices"]) > 4000
+    # One border only: the neck's cut (the mouth's inner bag and the eye sockets are closed).
+    e = np.sort(
+        np.concatenate([skin.faces[:, [0, 1]], skin.faces[:, [1, 2]], skin.faces[:, [2, 0]]]), 1
     )
-    assert default_head.meshes["skin"].n_vertices >= 5000
+    edges, counts = np.unique(e, axis=0, return_counts=True)
+    assert counts.max() == 2
+    border = edges[counts == 1]
+    assert np.ptp(skin.vertices[np.unique(border), 1]) < 0.04  # all of it around the neck
+    assert (
+        skin.vertices[np.unique(border), 1].max() < default_head.feature_points["2.1"].position[1]
+    )
 
 
-def test_skin_is_denser_around_the_lips(default_head: Head) -> None:
+def test_feature_table_points_are_on_the_lips_they_name(default_head: Head) -> None:
+    fp = default_head.feature_points
     skin = default_head.meshes["skin"]
-    e, length = _edge_lengths(default_head)
-    lips = np.zeros(skin.n_vertices, dtype=bool)
-    lips[skin.groups["upper_lip"]] = lips[skin.groups["lower_lip"]] = True
-    on_lips = lips[e].all(axis=1)
-    # The rest of the face: in front (z > 5 cm), away from the mouth.
-    mid = skin.vertices[e].mean(axis=1)
-    face = (mid[:, 2] > 0.05) & (np.abs(mid[:, 1] + 0.074) > 0.035)
-    assert np.median(length[on_lips]) < 0.5 * np.median(length[face])
-
-
-def test_skin_is_a_clean_surface_with_a_mouth_opening(default_head: Head) -> None:
-    skin = default_head.meshes["skin"]
-    f = skin.faces
-    e = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]])
-    e.sort(axis=1)
-    _, counts = np.unique(e, axis=0, return_counts=True)
-    assert counts.max() == 2  # every edge borders one or two triangles
-    # No edge joins the upper and the lower lip: the mouth is open between the inner contours.
-    upper = np.zeros(skin.n_vertices, dtype=bool)
-    lower = np.zeros(skin.n_vertices, dtype=bool)
-    upper[skin.groups["upper_lip"]] = True
-    lower[skin.groups["lower_lip"]] = True
-    ue = zones.mesh_edges(f)
-    assert not np.any((upper[ue[:, 0]] & lower[ue[:, 1]]) | (lower[ue[:, 0]] & upper[ue[:, 1]]))
-    # The inner contour is a border: each of its vertices has two border edges.
-    border = zones.mesh_edges(f)[np.unique(e, axis=0, return_counts=True)[1] == 1]
+    where = makehuman.Hm08Index(makehuman.asset(), ("skin", "tongue"))
+    for name, base in hm08.FEATURE_POINTS.items():
+        mesh, local = where(base)
+        assert fp[name].mesh == mesh and fp[name].vertex == local
     inner = set(skin.groups["inner_lip_contour"].tolist())
-    per_vertex = np.bincount(border.ravel(), minlength=skin.n_vertices)
-    assert all(per_vertex[v] == 2 for v in inner)
+    outer = set(skin.groups["outer_lip_contour"].tolist())
+    assert {fp[n].vertex for n in ("2.2", "2.3", "2.4", "2.5", "2.6", "2.7", "2.8", "2.9")} <= inner
+    assert {
+        fp[n].vertex for n in ("8.1", "8.2", "8.3", "8.4", "8.5", "8.6", "8.9", "8.10")
+    } <= outer
+    # The outer contour is the vermilion border: the lips mask falls through half there.
+    lips_mask = makehuman.asset()["mask_lips"].astype(float) / 255
+    ring = skin.groups["outer_lip_contour"]
+    assert 0.2 < lips_mask[ring].mean() < 0.7
+    assert lips_mask[skin.groups["inner_lip_contour"]].min() > 0.9
+    # Left points are on the left (+x), mirrored by their right twins.
+    for left, right in (("2.4", "2.5"), ("8.3", "8.4"), ("2.13", "2.14"), ("5.1", "5.2")):
+        a, b = np.asarray(fp[left].position), np.asarray(fp[right].position)
+        assert a[0] > 0.01 and np.allclose(a * [-1, 1, 1], b, atol=1e-6)
+    # The nose tip is the most forward point of the face; the chin the lowest of the front.
+    v = skin.vertices
+    assert fp["9.3"].position[2] == pytest.approx(v[:, 2].max(), abs=1e-4)
 
 
-def test_face_has_nose_eyes_chin_and_neck(default_head: Head) -> None:
-    v = default_head.meshes["skin"].vertices
-    tip = default_head.feature_points["9.3"].position
-    # The nose tip sticks out beyond the lips and the chin.
-    assert tip[2] > default_head.feature_points["8.1"].position[2] + 0.01
-    assert tip[2] > default_head.feature_points["2.10"].position[2] + 0.01
-    # The eyes sit in sockets behind the brow; eyeballs are a separate mesh with openings.
-    eyes = default_head.meshes["eyes"].vertices
-    assert eyes[:, 2].max() < tip[2] - 0.02
-    assert len(default_head.meshes["skin"].groups["eyelid_border"]) > 100
-    # The chin is the lowest point of the face; below it the neck is narrower than the head.
-    chin = default_head.feature_points["2.1"].position
-    head_width = np.ptp(v[np.abs(v[:, 1]) < 0.01, 0])
-    neck = v[(v[:, 1] < chin[1] - 0.04) & (v[:, 1] > chin[1] - 0.06)]
-    assert np.ptp(neck[:, 0]) < 0.85 * head_width
-
-
-def test_curve_layout_follows_the_paper(default_head: Head) -> None:
-    curves = {c.name: c for c in default_head.curves}
-    outer = curves["outer_lip"]
-    assert outer.kind == "closed" and set(outer.points) == {f"8.{i}" for i in range(2, 11)}
-    inner = curves["inner_lip"]
-    assert inner.kind == "closed" and set(inner.points) == {f"2.{i}" for i in range(2, 10)}
-    jaw = curves["jaw"]
-    assert jaw.kind == "open" and set(jaw.points) == {"2.1", "2.13", "2.14"}
-    assert curves["cheek_left"].points == ("5.1",) and curves["cheek_right"].points == ("5.2",)
-    sag = curves["tongue_sagittal"]
-    assert len(sag.points) == 5 and sag.points[0] == "6.1" and "6.2" in sag.points
-    tra = curves["tongue_transversal"]
-    assert len(tra.points) == 5 and {"6.1", "6.3", "6.4"} <= set(tra.points)
-    assert sag.mesh == tra.mesh == "tongue"
-    assert default_head.jaw is not None and {"lower_teeth", "tongue"} <= set(
-        default_head.jaw.meshes
-    )
-
-
-def test_jaw_alone_keeps_the_lips_together(default_animator: Animator, default_head: Head) -> None:
-    """lip_opening is the aperture: the jaw drops the closed mouth, the lips stay touching."""
+def test_the_rows_of_the_inner_lip_run_corner_to_corner(default_head: Head) -> None:
     skin = default_head.meshes["skin"]
     fp = default_head.feature_points
-    out = default_animator.deform([0.0, 0.0, 0.0, 1.0])["skin"]
-    up, lo = fp["2.2"].vertex, fp["2.3"].vertex
-    assert out[up, 1] < skin.vertices[up, 1] - 0.003  # moved down ...
-    # ... together: the gap changes by under 0.3 mm (blending shares differ slightly per lip)
-    assert abs((out[up, 1] - out[lo, 1]) - (skin.vertices[up, 1] - skin.vertices[lo, 1])) < 3e-4
-    opened = default_animator.deform([1.0, 0.0, 0.0, 0.0])["skin"]
-    assert opened[up, 1] - opened[lo, 1] > 0.01  # lip_opening 1 parts them by more than a cm
+    up, lo = skin.groups["inner_lip_upper"], skin.groups["inner_lip_lower"]
+    for row in (up, lo):
+        assert row[0] == fp["2.5"].vertex and row[-1] == fp["2.4"].vertex
+        assert np.all(np.diff(skin.vertices[row, 0]) > 0)  # right to left, monotonic
+        e = zones.mesh_edges(skin.faces)
+        edges = {tuple(x) for x in e.tolist()}
+        assert all(
+            tuple(sorted((int(a), int(b)))) in edges for a, b in itertools.pairwise(row)
+        )
+    assert fp["2.2"].vertex in up and fp["2.3"].vertex in lo
+
+
+def test_whole_head_is_framed_in_every_view(default_head: Head, default_animator: Animator) -> None:
+    from face.render import Renderer
+
+    verts = np.concatenate(
+        [default_head.meshes[n].vertices for n in ("skin", "hair", "eye_left", "eye_right")]
+    )
+    neck = (
+        default_head.meshes["skin"].vertices[:, 1]
+        < default_head.feature_points["2.1"].position[1] - 0.01
+    )
+    head_only = np.concatenate(
+        [default_head.meshes["skin"].vertices[~neck], default_head.meshes["hair"].vertices]
+    )
+    for view in ("front", "three_quarter", "profile"):
+        with Renderer(default_head, 64, 48, view=view, animator=default_animator) as r:
+            px = r.project(head_only)
+            assert px[:, 0].min() > 0 and px[:, 0].max() < 64, view
+            assert px[:, 1].min() > 0 and px[:, 1].max() < 48, view
+            assert np.ptp(r.project(verts)[:, 1]) > 0.6 * 48  # and it is not a speck
+
+
+def test_eyes_have_irises_and_sit_in_the_helper_sockets(default_head: Head) -> None:
+    arrays = makehuman.asset()
+    for mesh, helper in (("eye_left", "eye_l"), ("eye_right", "eye_r")):
+        eye = default_head.meshes[mesh]
+        h = arrays[f"{helper}_vertices"]
+        np.testing.assert_allclose(eye.vertices.mean(axis=0), h.mean(axis=0), atol=2e-4)
+        colors = np.unique(np.round(eye.colors[:, :3], 2), axis=0)
+        assert len(colors) >= 3  # sclera, iris and pupil
+        front = eye.vertices[:, 2] > eye.vertices[:, 2].max() - 0.002
+        assert eye.colors[front, :3].max(axis=1).min() < 0.1  # the pupil is at the front

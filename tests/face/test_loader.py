@@ -65,6 +65,11 @@ def _grid_files(
             },
         ],
         "basis": {"lip_opening": {"2.2": [0, 1.0, 0], "2.3": [0, -2.0, 0]}},
+        # The sheet tests the core loader: no closing, pressing or default parts.
+        "neutral_gap": 0,
+        "lip_press": 0,
+        "default_cavity": False,
+        "default_teeth": False,
     }
     spec.update(spec_extra or {})
     feat = tmp_path / "sheet.json"
@@ -93,7 +98,9 @@ def test_default_head_round_trips_through_files(
     for name, mesh in default_head.meshes.items():
         np.testing.assert_allclose(loaded.meshes[name].vertices, mesh.vertices, atol=1e-6)
         np.testing.assert_array_equal(loaded.meshes[name].faces, mesh.faces)
-    params = [0.6, 0.4, 0.3, 0.5, 0.2]
+    # Speech, tongue and every expression (offsets, gaze rotations, the hair's attachment).
+    params = [0.6, 0.4, 0.3, 0.5, 0.2, 0.7, 0.5, -0.4, 0.6, 0.5, 0.3]
+    assert len(params) == len(default_head.parameters)
     a, b = default_animator.deform(params), Animator(loaded).deform(params)
     for name in default_head.meshes:
         np.testing.assert_allclose(a[name], b[name], atol=2e-6)
@@ -211,8 +218,11 @@ def test_open_mouth_cuts_the_faces_joining_the_lips(tmp_path: Path) -> None:
     opened = load_head(feat, mesh_path, open_mouth=True)
     note = next(n for n in opened.notes if n.startswith("open_mouth: cut"))
     n_cut = int(note.split()[2])
-    # The closing strip had 48 triangles; near the corners one more pair may go.
-    assert 48 <= n_cut <= 52
+    # The closing strip had 48 triangles. The corners snap to the lower row, so the upper row
+    # leaves the left corner along a diagonal and one corner triangle stays outside: rows of
+    # 26 and 25 vertices bound 26 + 25 - 4 = 47 faces, the count the loader expects.
+    assert n_cut == 47
+    assert not any(n.startswith("warning: open_mouth") for n in opened.notes)
     assert len(closed.meshes["skin"].faces) - len(opened.meshes["skin"].faces) == n_cut
     verts = closed.meshes["skin"].vertices
     f = opened.meshes["skin"].faces
@@ -232,10 +242,16 @@ def test_open_mouth_cuts_the_faces_joining_the_lips(tmp_path: Path) -> None:
     assert cut[upper, 1].min() >= -1e-12
 
 
-def test_open_mouth_needs_the_inner_lip_points() -> None:
+def test_open_mouth_needs_the_inner_lip_points(tmp_path: Path) -> None:
     verts, faces = grid_mesh()
     with pytest.raises(ValueError, match="inner lip feature points"):
         open_mouth_cut(MeshPart("skin", verts, faces), {})
+    mesh_path, feat = _grid_files(tmp_path, closed_mouth=True)
+    spec = json.loads(feat.read_text())
+    del spec["feature_points"]["2.9"]
+    feat.write_text(json.dumps(spec))
+    with pytest.raises(ValueError, match="open_mouth needs .* inner lip feature points"):
+        load_head(feat, mesh_path, open_mouth=True)
 
 
 def test_grid_head_curve_constant(tmp_path: Path) -> None:

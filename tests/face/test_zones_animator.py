@@ -59,63 +59,52 @@ def test_default_head_upper_lip_curve_stays_on_the_upper_lip(default_head: Head)
     zone = Animator(head).zones["upper_inner"]
     skin = head.meshes["skin"]
     lower = skin.groups["lower_lip"]
-    assert len(zone.vertices) > 100
+    assert len(zone.vertices) > 40
     assert not set(zone.vertices.tolist()) & set(lower.tolist())
     # ... although the lower lip is well inside the zone size in a straight line.
     d = np.linalg.norm(skin.vertices[lower][:, None] - skin.vertices[zone.chain][None], axis=2)
-    assert d.min() < 0.05 * upper_only.zone_size
+    assert d.min() < 0.15 * upper_only.zone_size  # hm08: the rows are ~1 mm apart
 
 
-def test_inner_lip_print_lies_on_the_lip_of_its_segment(
+def test_inner_lip_prints_lie_on_their_own_lip(
     default_animator: Animator, default_head: Head
 ) -> None:
-    """Where the lips touch, each approximation point prints onto its own lip (eq. 1)."""
-    rig = default_animator.rigs["inner_lip"]
+    """Where the lips touch, each inner-contour curve prints onto its own lip (eq. 1)."""
     skin = default_head.meshes["skin"]
     upper, lower = set(skin.groups["upper_lip"].tolist()), set(skin.groups["lower_lip"].tolist())
-    side = {
-        "2.2": "u",
-        "2.6": "u",
-        "2.7": "u",
-        "2.3": "l",
-        "2.8": "l",
-        "2.9": "l",
-        "2.4": "c",
-        "2.5": "c",
-    }
-    m = len(rig.points)
     corners = skin.vertices[[default_head.feature_points[c].vertex for c in ("2.4", "2.5")]]
     checked = 0
-    for j, v in enumerate(rig.zone.prints):
-        s = int(rig.segment[j])
-        if np.min(np.linalg.norm(corners - skin.vertices[v], axis=1)) < 0.002:
-            continue  # at a corner the lips meet: either side is right
-        sides = {side[rig.points[s]], side[rig.points[(s + 1) % m]]} - {"c"}
-        if sides == {"u"}:
-            assert int(v) not in lower
+    for curve, other in (("inner_lip_upper", lower), ("inner_lip_lower", upper)):
+        for v in default_animator.rigs[curve].zone.prints:
+            if np.min(np.linalg.norm(corners - skin.vertices[v], axis=1)) < 0.002:
+                continue  # at a corner the lips meet: either side is right
+            assert int(v) not in other, curve
             checked += 1
-        elif sides == {"l"}:
-            assert int(v) not in upper
-            checked += 1
-    assert checked >= len(rig.zone.prints) // 3
-    # The contour's upper and lower halves lie within 0.1 mm of each other, so a plain
-    # nearest-vertex search would mix them up.
+    assert checked > 20
+    # The two rows lie within 1.5 mm of each other, so a plain nearest-vertex search on a
+    # spline through both would mix them up.
     gap = np.linalg.norm(
         skin.vertices[default_head.feature_points["2.2"].vertex]
         - skin.vertices[default_head.feature_points["2.3"].vertex]
     )
-    assert gap < 2e-4
+    assert gap < 1.5e-3
 
 
 def test_zero_parameters_leave_every_vertex_exactly_neutral(
     default_animator: Animator, default_head: Head
 ) -> None:
-    out = default_animator.deform(np.zeros(4))
-    for name, mesh in default_head.meshes.items():
-        np.testing.assert_array_equal(out[name], mesh.vertices)
-    out = default_animator.deform(np.zeros(len(default_head.parameters)))
-    for name, mesh in default_head.meshes.items():
-        np.testing.assert_array_equal(out[name], mesh.vertices)
+    """All parameters 0 is the rest pose: the neutral mesh plus the rest shifts, exactly."""
+    rest = default_animator.rest_vertices()
+    for params in (np.zeros(4), np.zeros(len(default_head.parameters))):
+        out = default_animator.deform(params)
+        for name in default_head.meshes:
+            np.testing.assert_array_equal(out[name], rest[name])
+    # Only the lips' closure moves at rest; a head without rest shifts stays neutral.
+    moved = np.linalg.norm(rest["skin"] - default_head.meshes["skin"].vertices, axis=1)
+    assert 0 < moved.max() < 0.003
+    grid = make_grid_head((UPPER_CURVE,))
+    out = Animator(grid).deform(np.zeros(4))
+    np.testing.assert_array_equal(out["skin"], grid.meshes["skin"].vertices)
 
 
 def test_displaced_feature_point_moves_its_print_by_its_shift_and_nothing_outside() -> None:
@@ -153,7 +142,7 @@ def test_default_head_feature_point_moves_its_own_region(
 def test_deformation_is_linear_in_the_parameters_for_the_skin(
     default_animator: Animator, default_head: Head
 ) -> None:
-    neutral = default_head.meshes["skin"].vertices
+    neutral = default_animator.rest_vertices()["skin"]
     a = np.array([0.3, -0.5, 0.2, 0.4])
     b = np.array([0.1, 0.9, 0.0, 0.3])
     da = default_animator.deform(a)["skin"] - neutral
