@@ -80,9 +80,7 @@ def test_the_rows_of_the_inner_lip_run_corner_to_corner(default_head: Head) -> N
         assert np.all(np.diff(skin.vertices[row, 0]) > 0)  # right to left, monotonic
         e = zones.mesh_edges(skin.faces)
         edges = {tuple(x) for x in e.tolist()}
-        assert all(
-            tuple(sorted((int(a), int(b)))) in edges for a, b in itertools.pairwise(row)
-        )
+        assert all(tuple(sorted((int(a), int(b)))) in edges for a, b in itertools.pairwise(row))
     assert fp["2.2"].vertex in up and fp["2.3"].vertex in lo
 
 

@@ -259,3 +259,79 @@ def test_grid_head_curve_constant(tmp_path: Path) -> None:
     mesh_path, feat = _grid_files(tmp_path)
     head = load_head(feat, mesh_path)
     assert head.curves[0].zone_size == pytest.approx(UPPER_CURVE.zone_size)
+
+
+@pytest.mark.parametrize(
+    ("change", "warning"),
+    [
+        ({"units": None}, "no 'units' given"),
+        ({"units": "m"}, "the head is 30 m tall"),
+        ({"curves": []}, "no curves: nothing will move"),
+        ({"basis": {}}, "no basis"),
+        (
+            {"jaw": {"pivot": [0, 30, -40], "axis": [1, 0, 0], "max_angle_deg": 10, "meshes": []}},
+            "no jaw_rotation basis: derived it from the hinge",
+        ),
+    ],
+)
+def test_loader_warns_where_a_head_would_not_move_or_show(
+    tmp_path: Path, change: dict, warning: str, caplog: pytest.LogCaptureFixture
+) -> None:
+    mesh_path, feat = _grid_files(tmp_path)
+    spec = json.loads(feat.read_text())
+    for key, value in change.items():
+        if value is None:
+            del spec[key]
+        else:
+            spec[key] = value
+    feat.write_text(json.dumps(spec))
+    with caplog.at_level("WARNING", logger="face.loader"):
+        head = load_head(feat, mesh_path)
+    assert any(warning in r.getMessage() for r in caplog.records), caplog.text
+    assert any(warning in n for n in head.notes)
+    if "jaw" in change:
+        # The derived jaw basis moves the points it names (here the lips, a third of the turn).
+        assert head.basis["jaw_rotation"]["2.2"] != (0.0, 0.0, 0.0)
+
+
+def test_errors_name_the_right_file(tmp_path: Path) -> None:
+    mesh_path, feat = _grid_files(tmp_path)
+    bad_mesh = tmp_path / "broken.ply"
+    bad_mesh.write_text("ply\nthis is not a mesh\n")
+    with pytest.raises(ValueError, match="broken.ply") as info:
+        load_head(feat, bad_mesh)
+    assert str(feat) not in str(info.value)  # a bad mesh is not the features file's fault
+    spec = json.loads(feat.read_text())
+    spec["curves"][0]["kind"] = "spiral"
+    feat.write_text(json.dumps(spec))
+    with pytest.raises(ValueError, match="spiral") as info:
+        load_head(feat, mesh_path)
+    assert str(feat) in str(info.value)
+
+
+def test_a_head_whose_neutral_mouth_is_open_closes_on_lip_opening_zero(tmp_path: Path) -> None:
+    """A scan open by 5.8 mm at rest: measured and closed, so lip_opening 0 shuts the mouth."""
+    from face import lips
+
+    verts, faces = grid_mesh()
+    verts = verts.copy()
+    lower = verts[:, 1] < -0.0005
+    verts[lower, 1] -= 0.0048  # the slit: 1 mm, plus 4.8 mm
+    mesh_path = tmp_path / "open.ply"
+    trimesh.Trimesh(verts * 1000.0, faces, process=False).export(str(mesh_path))
+    _, feat = _grid_files(tmp_path, {"neutral_gap": "measure", "lip_press": 0.5})
+    spec = json.loads(feat.read_text())
+    for name in ("2.3", "2.8", "2.9"):
+        spec["feature_points"][name]["position"][1] -= 4.8
+    feat.write_text(json.dumps(spec))
+    head = load_head(feat, mesh_path)
+    note = next(n for n in head.notes if n.startswith("neutral mouth open by"))
+    assert 5.6 <= float(note.split()[4]) <= 6.0
+    anim = Animator(head)
+    assert lips.head_aperture(head, anim.rest_vertices()).max() <= lips.CLOSED
+    assert lips.head_aperture(head, anim.deform([1.0, 0, 0, 0])).max() > 0.002
+    # Stated instead of measured: a neutral gap of 0 leaves the mouth as the scan has it.
+    spec["neutral_gap"] = 0
+    feat.write_text(json.dumps(spec))
+    still_open = load_head(feat, mesh_path)
+    assert lips.head_aperture(still_open, Animator(still_open).rest_vertices()).max() > 0.004

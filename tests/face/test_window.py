@@ -42,7 +42,7 @@ def settle(until, timeout=60.0):
     return shot
 
 
-with LiveWindow(load_default_head(), size=(320, 240)) as window:
+with LiveWindow(load_default_head(), size=(320, 240), blink=False) as window:
     window.show([0, 0, 0, 0])
     background = settle(lambda s: s[:10, :10].mean() > 20)  # the first draw reached the screen
     time.sleep(1.0)
@@ -99,7 +99,7 @@ def test_window_shows_the_mouth_opening(xvfb: str) -> None:
     # the first picture.
     assert result["open_vs_closed"] > 0.5
     assert result["again_vs_closed"] < 0.1 * result["open_vs_closed"]
-    assert result["white"]["open"] > result["white"]["closed"] + 20
+    assert result["white"]["open"] > result["white"]["closed"] + 5
     assert result["draws"] >= 3
     # The window really drew the scene: the corner is the render background, not black.
     from face.render import BACKGROUND

@@ -262,3 +262,27 @@ def test_grid_mesh_has_the_slit() -> None:
     mid_x = (a[:, 0] + b[:, 0]) / 2
     assert not np.any(crossing & (np.abs(mid_x) < 11.5 * MM))
     assert np.any(crossing & (np.abs(mid_x) > 12.5 * MM))
+
+
+def test_an_attached_mesh_follows_its_parent_and_offsets_add() -> None:
+    """A mesh attached with weights w moves by w @ (the parent's moves); offsets just add."""
+    from scipy.sparse import csr_matrix
+
+    from face.model import Attachment, MeshPart, VertexOffset
+
+    base = make_grid_head((UPPER_CURVE,), basis={"lip_opening": {"2.2": (0.0, 0.002, 0.0)}})
+    skin = base.meshes["skin"]
+    kids = np.array([vertex_at(skin.vertices, x, 0) for x in (-3, 0, 3)])
+    cap = MeshPart("cap", skin.vertices[kids] + [0, 0, 0.001], np.array([[0, 1, 2]]))
+    w = csr_matrix((np.full(3, 0.5), (np.arange(3), kids)), shape=(3, skin.n_vertices))
+    lift = np.array([[0.0, 0.0, 0.0005]] * 3)
+    head = dataclasses.replace(
+        base,
+        meshes={**base.meshes, "cap": cap},
+        attachments=(Attachment("cap", "skin", w),),
+        offsets={"lip_protrusion": (VertexOffset("cap", np.arange(3), lift),)},
+    )
+    out = Animator(head).deform([1.0, 1.0, 0.0, 0.0])
+    moved = out["skin"] - skin.vertices
+    np.testing.assert_allclose(out["cap"] - cap.vertices, 0.5 * moved[kids] + lift, atol=1e-15)
+    assert moved[kids, 1].max() > 0.001
