@@ -37,8 +37,10 @@ test: lint
 bench: install
 	@for b in benchmarks/bench_*.py; do echo "== $$b"; $(BIN)/python $$b || exit 1; done
 
+# The contact sheet shows u, o and š beside e and i; the views sheet the whole head at rest and on u.
 contact-sheet: install
-	$(BIN)/talkinghead render "Dobrý den, jak se máte?" --contact-sheet docs/contact-sheet.png
+	$(BIN)/talkinghead render "Dobrý den, ušij mi modrou košili." --contact-sheet docs/contact-sheet.png
+	$(BIN)/python -c "from face.contact_sheet import views_sheet; print(views_sheet('docs/views.png'))"
 
 clean:
 	rm -rf $(VENV) .mypy_cache .ruff_cache .pytest_cache node_modules

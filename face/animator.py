@@ -50,7 +50,7 @@ from scipy.spatial import cKDTree
 
 from face import splines, weights, zones
 from face.model import Head, Rotation
-from synthesis.types import PARAMETERS, Trajectory
+from synthesis.types import EXPRESSIONS, PARAMETERS, Trajectory
 
 log = logging.getLogger(__name__)
 
@@ -179,13 +179,26 @@ class Animator:
         return out[:, :-3], out[:, -3:]
 
     def _build_flat(self, full: dict[str, tuple[FloatArray, FloatArray]]) -> None:
-        """Flatten the per-mesh maps into one matrix over every vertex that moves."""
+        """Flatten the per-mesh maps into one matrix over every vertex that moves.
+
+        For speed the rows are split in two blocks: those the speech parameters (or the rest
+        shifts) move, and those only expressions move. A speech-only frame computes the
+        first block alone (about a third of the rows on the default head).
+        """
         q = len(self.parameters)
+        self._expr_cols = np.array(
+            [k for k, n in enumerate(self.parameters) if n in EXPRESSIONS], dtype=np.int64
+        )
+        speech_cols = np.setdiff1d(np.arange(q), self._expr_cols)
         blocks: list[FloatArray] = []
         rests: list[FloatArray] = []
+        s_blocks: list[FloatArray] = []
+        s_rests: list[FloatArray] = []
+        e_blocks: list[FloatArray] = []
         self._moving: dict[str, tuple[IntArray, int, int]] = {}
-        self._flat: dict[str, IntArray] = {}
-        start = 0
+        # Per mesh: flat indices and slices of the speech block and of the expression block.
+        self._split: dict[str, tuple[IntArray, int, int, IntArray, int, int]] = {}
+        start = s_start = e_start = 0
         for name in self.head.meshes:
             if name not in full:
                 continue
@@ -196,16 +209,43 @@ class Animator:
             blocks.append(a[moves].reshape(-1, q))
             rests.append(r[moves].ravel())
             self._moving[name] = (moves.astype(np.int64), start, start + 3 * len(moves))
-            # Flat (x, y, z) positions of the moving vertices: a 1-D scatter is several
-            # times faster than a row-indexed one.
-            self._flat[name] = (3 * moves[:, None] + np.arange(3)).ravel()
             start += 3 * len(moves)
+            speech = np.any(a[moves][:, :, speech_cols] != 0, axis=(1, 2)) | np.any(
+                r[moves] != 0, axis=1
+            )
+            vs, ve = moves[speech], moves[~speech]
+            s_blocks.append(a[vs].reshape(-1, q))
+            s_rests.append(r[vs].ravel())
+            e_blocks.append(a[ve][:, :, self._expr_cols].reshape(3 * len(ve), len(self._expr_cols)))
+            # Flat (x, y, z) positions of the vertices: a 1-D scatter is several times faster
+            # than a row-indexed one.
+            self._split[name] = (
+                (3 * vs[:, None] + np.arange(3)).ravel(),
+                s_start,
+                s_start + 3 * len(vs),
+                (3 * ve[:, None] + np.arange(3)).ravel(),
+                e_start,
+                e_start + 3 * len(ve),
+            )
+            s_start += 3 * len(vs)
+            e_start += 3 * len(ve)
         self._map = np.concatenate(blocks) if blocks else np.zeros((0, q))
         self._rest = np.concatenate(rests) if rests else np.zeros(0)
+        map_s = np.concatenate(s_blocks) if s_blocks else np.zeros((0, q))
+        # The speech block's speech and expression columns apart: a speech-only frame uses
+        # the first alone.
+        self._speech_cols = speech_cols
+        self._map_ss = np.ascontiguousarray(map_s[:, speech_cols])
+        self._map_se = np.ascontiguousarray(map_s[:, self._expr_cols])
+        self._rest_s = np.concatenate(s_rests) if s_rests else np.zeros(0)
+        e = len(self._expr_cols)
+        self._map_e = (
+            np.ascontiguousarray(np.concatenate(e_blocks)) if e_blocks else np.zeros((0, e))
+        )
         self._rest_vertices: dict[str, FloatArray] = {}
-        for name, (moves, s, e) in self._moving.items():
+        for name, (moves, s, e_) in self._moving.items():
             v = self.head.meshes[name].vertices.copy()
-            v[moves] += self._rest[s:e].reshape(-1, 3)
+            v[moves] += self._rest[s:e_].reshape(-1, 3)
             v.setflags(write=False)
             self._rest_vertices[name] = v
 
@@ -349,17 +389,27 @@ class Animator:
         come back as their (read-only) neutral arrays.
         """
         p = self.full_params(params)
-        d = self._map @ p
-        d += self._rest
+        d = self._map_ss @ p[self._speech_cols]
+        d += self._rest_s
+        pe = p[self._expr_cols]
+        de = None
+        if pe.any():
+            d += self._map_se @ pe
+            de = self._map_e @ pe
         out: dict[str, FloatArray] = {}
         for name, mesh in self.head.meshes.items():
-            if name in self._moving:
-                _, s, e = self._moving[name]
-                v = mesh.vertices.copy()
-                v.reshape(-1)[self._flat[name]] += d[s:e]
-                out[name] = v
-            else:
-                out[name] = mesh.vertices
+            split = self._split.get(name)
+            if split is None or (split[1] == split[2] and de is None):
+                out[name] = mesh.vertices  # nothing moves it in this frame
+                continue
+            fs, s0, s1, fe, e0, e1 = split
+            v = mesh.vertices.copy()
+            flat = v.reshape(-1)
+            if s1 > s0:
+                flat[fs] += d[s0:s1]
+            if de is not None and e1 > e0:
+                flat[fe] += de[e0:e1]
+            out[name] = v
         return self._rotate(out, p)
 
     def rest_vertices(self) -> dict[str, FloatArray]:

@@ -104,3 +104,53 @@ def contact_sheet(
     out.parent.mkdir(parents=True, exist_ok=True)
     sheet.save(out)
     return out
+
+
+VIEWS_TEXT = "Dobrý den, ušij mi modrou košili."
+"""The sentence whose first "u" the views sheet shows."""
+
+
+def views_sheet(
+    path: str | Path,
+    text: str = VIEWS_TEXT,
+    symbol: str = "u",
+    *,
+    head: Head | None = None,
+    cell: tuple[int, int] = (320, 320),
+) -> Path:
+    """The head in the front, three-quarter and profile views, at rest and on ``symbol``.
+
+    The phone's parameters come from the real pipeline (espeak-ng's phones for ``text``,
+    the default articulatory model) at the centre of its first occurrence.
+    """
+    from face.animator import Animator
+    from face.default_head import load_default_head
+    from face.render import VIEWS, Renderer
+    from synthesis.models import load_model
+    from synthesis.pipeline import text_to_utterance
+
+    utt = text_to_utterance(text)
+    phone = next((p for p in utt.phones if p.symbol.strip("ˈˌː") == symbol), None)
+    if phone is None:
+        raise ValueError(f"{text!r} has no phone {symbol!r} to show")
+    traj = load_model(None).trajectory(utt, fps=100.0)
+    head = head if head is not None else load_default_head()
+    anim = Animator(head)
+    rows = [("rest", anim.full_params(np.zeros(len(anim.parameters))))]
+    rows.append(
+        (f"{symbol} ({phone.centre:.2f} s)", anim.params_from_trajectory(traj, [phone.centre])[0])
+    )
+    w, h = cell
+    sheet = Image.new("RGB", (len(VIEWS) * w, len(rows) * h), (28, 30, 34))
+    draw = ImageDraw.Draw(sheet)
+    for j, view in enumerate(VIEWS):
+        with Renderer(head, w, h, view=view, animator=anim) as renderer:
+            for i, (label, p) in enumerate(rows):
+                sheet.paste(Image.fromarray(renderer.render(p)), (j * w, i * h))
+                draw.text(
+                    (j * w + 8, i * h + 6), f"{label}, {view}", fill=(240, 240, 240), font=font(16)
+                )
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    sheet.save(out)
+    return out

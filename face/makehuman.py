@@ -123,13 +123,17 @@ def hair_weight(v: FloatArray, eye_y: float, ear_top: float, ear_z: float) -> Fl
 
     The hairline (:data:`HAIRLINE`) is a height per azimuth about the vertical axis through
     the ears: over the forehead, down the temples, over the ears and down to the nape, with
-    a soft 15 mm edge (wider than the skin's triangles on the side of the head).
+    a soft edge (12 mm over the forehead, 32 mm behind the temples, wider than the skin's
+    triangles there).
     """
     theta = np.degrees(np.abs(np.arctan2(v[:, 0], v[:, 2] - ear_z)))
     az = [a for a, _ in HAIRLINE]
     heights = [eye_y + h if h is not None else ear_top + 0.008 for _, h in HAIRLINE]
     line = np.interp(theta, az, heights)
-    return np.asarray(np.clip((v[:, 1] - line) / 0.015, 0.0, 1.0))
+    # The skin's triangles are large over the ears and the back: a wider edge there keeps
+    # the colour's ramp from showing their zigzag.
+    soft = 0.012 + 0.02 * np.clip((theta - 40.0) / 60.0, 0.0, 1.0)
+    return np.asarray(np.clip((v[:, 1] - line) / soft, 0.0, 1.0))
 
 
 def brow_weight(v: FloatArray, eyes: FloatArray) -> FloatArray:
