@@ -3,10 +3,12 @@
 Public API (paper §3; see each module for details)::
 
     from face import load_default_head, load_head, save_head, Animator, Renderer
-    head = load_default_head()              # procedural default head, built once per process
+    head = load_default_head()              # MakeHuman hm08 (CC0), built once per process
     head = load_head("features.json", mesh="scan.ply", open_mouth=True)   # a user's head
+    head = load_head("mediapipe", mesh="face.obj", open_mouth=True)       # MediaPipe topology
     anim = Animator(head)                   # precomputes zones, weights, the linear map
     anim.deform(params)                     # (4,) in PARAMETERS order -> {mesh: (n_i, 3)}
+    anim.linear_map(), anim.rotations       # the map itself (for export as morph targets)
     anim.deform_feature_points({"8.2": (0, -0.005, 0)})   # the schema below the basis
     r = Renderer(head, width=640, height=480, view="front")  # or "three_quarter"
     r.render(params) -> (h, w, 3) uint8;  r.close()
@@ -18,10 +20,11 @@ Public API (paper §3; see each module for details)::
     from face.window import LiveWindow, show_in_window   # needs a display
     with LiveWindow(head) as w: w.show(params)            # from any thread; newest wins
 
-Modules: :mod:`face.model` (dataclasses), :mod:`face.default_head` (with :mod:`face.skin`,
-:mod:`face.parts`, :mod:`face.sdf`), :mod:`face.loader`, :mod:`face.splines`,
-:mod:`face.zones`, :mod:`face.weights`, :mod:`face.animator`, :mod:`face.render`,
-:mod:`face.video`, :mod:`face.contact_sheet`, :mod:`face.window`.
+Modules: :mod:`face.model` (dataclasses), :mod:`face.default_head` (with :mod:`face.hm08`,
+:mod:`face.makehuman`, :mod:`face.parts`), :mod:`face.expressions`, :mod:`face.lips`,
+:mod:`face.mouth`, :mod:`face.loader`, :mod:`face.mediapipe`, :mod:`face.headfile`,
+:mod:`face.splines`, :mod:`face.zones`, :mod:`face.weights`, :mod:`face.animator`,
+:mod:`face.render`, :mod:`face.video`, :mod:`face.contact_sheet`, :mod:`face.window`.
 
 ``Renderer`` is imported lazily (it pulls in OpenGL); on a machine without a display set
 ``PYOPENGL_PLATFORM=egl`` (the render module does when no ``DISPLAY`` is set).
@@ -34,7 +37,7 @@ from typing import TYPE_CHECKING, Any
 from face.animator import Animator
 from face.default_head import load_default_head
 from face.loader import load_head, save_head
-from face.model import Curve, FeaturePoint, Head, JawRotation, MeshPart
+from face.model import Curve, FeaturePoint, Head, JawRotation, MeshPart, Rotation
 
 if TYPE_CHECKING:
     from face.render import Renderer
@@ -47,6 +50,7 @@ __all__ = [
     "JawRotation",
     "MeshPart",
     "Renderer",
+    "Rotation",
     "load_default_head",
     "load_head",
     "save_head",

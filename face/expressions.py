@@ -111,3 +111,17 @@ def blink_track(times: ArrayLike, seed: int = 0, duration: float | None = None) 
     for start in blink_starts(end, seed):
         out = np.maximum(out, blink_shape(t - start))
     return out
+
+
+class BlinkClock:
+    """Automatic blinks on a running clock (the live window's): ``value(t)`` is the lid
+    closure ``t`` seconds after the clock started, for blinks scheduled ``horizon`` seconds
+    ahead from ``seed``."""
+
+    def __init__(self, seed: int = 0, horizon: float = 6 * 3600.0) -> None:
+        self.starts = blink_starts(horizon, seed)
+
+    def value(self, t: float) -> float:
+        """The ``blink`` value (0..1) at ``t`` seconds."""
+        k = int(np.searchsorted(self.starts, t)) - 1
+        return float(blink_shape(t - self.starts[k])) if k >= 0 else 0.0

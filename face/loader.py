@@ -1,39 +1,20 @@
-"""Loading a user's head: any mesh trimesh reads, plus a feature-point file (JSON).
+"""Loading a user's head: any mesh trimesh reads, plus a feature file (JSON) or a preset.
 
 The feature file says where the MPEG-4 feature points are, which curves run through them, how
-the jaw turns and how the parameters move the points. A scanned head of a real speaker is
-used this way, as in the paper. Its shape (all keys but ``feature_points`` optional)::
-
-    {
-      "name": "speaker-a",
-      "units": "m",                          # or "cm" / "mm": scales every length below
-      "meshes": {                             # extra mesh files, relative to this file
-        "skin": {"file": "skin.ply", "roughness": 0.6, "color": [0.8, 0.6, 0.5, 1.0]},
-        "lower_teeth": {"file": "lower.ply"}
-      },
-      "feature_points": {                     # a vertex index or a position on a mesh
-        "8.2": {"mesh": "skin", "vertex": 1234},
-        "2.3": {"mesh": "skin", "position": [0.0, -0.074, 0.093]}
-      },
-      "curves": [{"name": "outer_lip", "mesh": "skin", "kind": "closed",
-                  "points": ["8.3", "8.5", "..."], "zone_size": 0.025, "weight": "gamma"}],
-      "jaw": {"pivot": [0, -0.023, 0.002], "axis": [1, 0, 0], "max_angle_deg": 10,
-              "meshes": ["lower_teeth"]},
-      "basis": {"lip_opening": {"2.2": [0, 0.0036, 0], "2.3": [0, -0.0072, 0]}},
-      "parameters": ["tongue_tip_raise"],     # extra parameters after the standard four
-      "overlap": {"c1": 6.0, "c2": 3.6},
-      "framing": {"target": [0, -0.037, 0.05], "height": 0.215},
-      "open_mouth": false
-    }
+the jaw turns and how the parameters move the points; ``docs/feature-file.md`` documents every
+key with a worked example. ``features="mediapipe"`` annotates a mesh in MediaPipe's
+468-landmark topology instead (:mod:`face.mediapipe`).
 
 A mesh file given separately (``mesh=``, the CLI's ``--mesh``) is read as well: a single mesh
 is named ``skin``, a scene (GLB) gives one mesh per named geometry. Meshes are read with
 ``process=False`` (and ``maintain_order`` for OBJ), so vertex indices are the file's own.
 
-Scanned and tracked meshes usually close the mouth with faces that join the lips.
-``open_mouth`` cuts the faces that span the inner lip contour (feature points 2.2-2.9), so the
-lips part and influence zones cannot leak from one lip to the other; the head's ``notes`` say
-how many faces were cut.
+What the loader does beyond reading (:mod:`face.mouth`, :mod:`face.lips`): it finds the inner
+lip contours, cuts the faces between them with ``open_mouth`` and checks the count, closes a
+neutral mouth that is open, presses the lips at rest, and adds a mouth cavity and teeth where
+the head has none. Problems in a mesh raise :class:`MeshFileError` naming the mesh file,
+problems in the features ``ValueError`` naming the features file; what is suspicious but
+usable is logged as a warning and kept in the head's ``notes``.
 """
 
 from __future__ import annotations

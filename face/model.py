@@ -1,7 +1,7 @@
 """The head model: meshes, MPEG-4 feature points, spline curves, the jaw, the parameter basis.
 
 A :class:`Head` is plain data, validated on construction, so a head read from a file and the
-procedural default head go through the same checks. Lengths are in metres.
+default head go through the same checks. Lengths are in metres.
 
 MPEG-4 naming follows the FDP groups: ``2.x`` inner lips, jaw and chin; ``5.x`` cheeks;
 ``6.x`` tongue; ``8.x`` outer lips; "left" is the subject's left (+x here). Points that the

@@ -120,7 +120,7 @@ def inner_contours(part: MeshPart, points: Mapping[str, FeaturePoint]) -> tuple[
         )
     height = lip_line_height(part.vertices, points)
     graph = edge_graph(part.vertices, part.faces).tocsr()
-    rows = []
+    rows: list[IntArray] = []
     for route, wrong in ((UPPER_ROUTE, height < 0), (LOWER_ROUTE, height > 0)):
         ends = [int(points[p].vertex) for p in route]  # type: ignore[arg-type]
         bad = wrong.copy()

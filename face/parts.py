@@ -1,4 +1,4 @@
-"""Inner parts of a head: teeth and gums, tongue, eyes, mouth cavity.
+"""Inner parts of a head: teeth and gums, tongue, eyes.
 
 Lengths are centimetres in a head frame with y up and z forward, where the front of the
 upper teeth is at z = UPPER_TEETH_Z and their edge at y = UPPER_EDGE_Y; callers place them.
@@ -7,8 +7,6 @@ counter-clockwise from outside.
 """
 
 from __future__ import annotations
-
-from collections.abc import Callable
 
 import numpy as np
 from numpy.typing import NDArray
@@ -21,7 +19,6 @@ ENAMEL = (0.95, 0.93, 0.86, 1.0)
 GUM = (0.80, 0.42, 0.45, 1.0)
 TONGUE = (0.66, 0.29, 0.32, 1.0)
 TONGUE_BACK = (0.38, 0.14, 0.16, 1.0)
-CAVITY = (0.07, 0.02, 0.025, 1.0)
 SCLERA = (0.93, 0.91, 0.87, 1.0)
 IRIS = (0.33, 0.42, 0.50, 1.0)
 PUPIL = (0.03, 0.03, 0.04, 1.0)
@@ -180,22 +177,6 @@ def _gum(upper: bool, z0: float, edge_y: float) -> tuple[FloatArray, IntArray]:
     return v, np.asarray(faces, dtype=np.int64)
 
 
-TONGUE_CENTRE = (0.0, -8.3, 5.3)
-TONGUE_RADII = (1.85, 0.78, 2.6)
-
-
-def tongue() -> Part:
-    """A flattened, front-tapered body resting on the floor of the mouth."""
-    v, f = superellipsoid(TONGUE_RADII, 0.7, 0.85, n_lat=24, n_lon=40)
-    zn = v[:, 2] / TONGUE_RADII[2]
-    v[:, 0] *= np.where(zn > 0, 1.0 - 0.35 * zn**2, 1.0)  # narrower toward the tip
-    v[:, 1] += 0.25 * np.clip(zn, 0, 1) ** 2 * (v[:, 1] > 0)  # the tip curls up slightly
-    v += np.asarray(TONGUE_CENTRE)
-    back = np.clip((TONGUE_CENTRE[2] - v[:, 2]) / TONGUE_RADII[2], 0.0, 1.0)[:, None]
-    colors = np.asarray(TONGUE) * (1 - back) + np.asarray(TONGUE_BACK) * back
-    return v, f, colors
-
-
 def eye(centre: tuple[float, float, float], radius: float) -> Part:
     """An eyeball looking along +z: sclera, iris and pupil as vertex colours."""
     v, f, _ = uv_sphere(40, 64)
@@ -211,49 +192,3 @@ def eye(centre: tuple[float, float, float], radius: float) -> Part:
     # The cornea bulges a little over the iris.
     v[angle < 33] *= 1.0 + 0.05 * np.cos(np.radians(angle[angle < 33]) * 2.7)[:, None]
     return v * radius + np.asarray(centre), f, colors
-
-
-def cavity(surface_z: Callable[[FloatArray], FloatArray]) -> Part:
-    """The dark inside of the mouth: a bowl open toward the lips.
-
-    Its rim runs ``RIM_DEPTH`` behind the face surface (``surface_z`` maps frontal (k, 2)
-    points to the skin's z), around a region larger than the widest mouth opening, so every
-    ray through the lips ends inside; the bowl sweeps back and narrows toward the throat.
-    """
-    n_u, n_w = CAVITY_RIM_POINTS, 14
-    u = np.linspace(0.0, 2.0 * np.pi, n_u, endpoint=False)
-    cy = -8.3
-    rim_xy = np.stack([3.3 * np.cos(u), cy + np.where(np.sin(u) > 0, 2.5, 2.9) * np.sin(u)], axis=1)
-    rim_z = surface_z(rim_xy) - RIM_DEPTH
-    rim = np.column_stack([rim_xy, rim_z])
-    back_centre = np.array([0.0, cy + 0.3, 1.5])
-    w = np.linspace(0.0, 1.0, n_w)
-    verts = []
-    for wk in w:
-        shrink = 1.0 - 0.55 * wk**1.5
-        ring = np.column_stack(
-            [
-                rim[:, 0] * shrink,
-                cy + (rim[:, 1] - cy) * shrink,
-                rim[:, 2] * (1 - wk) + back_centre[2] * wk,
-            ]
-        )
-        verts.append(ring)
-    v = np.concatenate([*verts, back_centre[None]])
-    faces = []
-    for a in range(n_w - 1):
-        for b in range(n_u):
-            p, q = a * n_u + b, a * n_u + (b + 1) % n_u
-            faces += [(p, p + n_u, q), (q, p + n_u, q + n_u)]
-    last, tip = (n_w - 1) * n_u, len(v) - 1
-    faces += [(last + b, tip, last + (b + 1) % n_u) for b in range(n_u)]
-    depth = np.clip((rim_z.max() - v[:, 2]) / 5.0, 0.0, 1.0)[:, None]
-    colors = np.asarray(CAVITY) * (1 - 0.6 * depth)
-    colors[:, 3] = 1.0
-    return v, np.asarray(faces, dtype=np.int64), colors
-
-
-CAVITY_RIM_POINTS = 64
-"""The cavity's first CAVITY_RIM_POINTS vertices are its rim."""
-RIM_DEPTH = 0.75
-"""How far behind the face surface the cavity's rim runs (cm)."""

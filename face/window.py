@@ -24,9 +24,6 @@ from numpy.typing import ArrayLike, NDArray
 from face.animator import Animator
 from face.model import Head
 
-BLINK_HORIZON_S = 6 * 3600.0
-"""Automatic blinks are scheduled this far ahead when a window opens."""
-
 
 def _check_display() -> None:
     if sys.platform.startswith("linux") and not (
@@ -64,7 +61,7 @@ class LiveWindow:
     ) -> None:
         _check_display()
         from face import render
-        from face.expressions import blink_starts
+        from face.expressions import BlinkClock
 
         self.head = head
         self.animator = animator if animator is not None else Animator(head)
@@ -76,7 +73,7 @@ class LiveWindow:
             if blink and "blink" in self.animator.parameters
             else -1
         )
-        self._blinks = blink_starts(BLINK_HORIZON_S, seed) if self._blink_index >= 0 else None
+        self._blinks = BlinkClock(seed) if self._blink_index >= 0 else None
         self._last_lids = 0.0
         self._t0 = time.monotonic()
         self.draws = 0
@@ -143,12 +140,7 @@ class LiveWindow:
 
     def _lids(self, t: float) -> float:
         """The automatic blink's lid closure at ``t`` seconds after the window opened."""
-        if self._blinks is None or not len(self._blinks):
-            return 0.0
-        from face.expressions import blink_shape
-
-        k = int(np.searchsorted(self._blinks, t)) - 1
-        return float(blink_shape(t - self._blinks[k])) if k >= 0 else 0.0
+        return self._blinks.value(t) if self._blinks is not None else 0.0
 
     def close(self) -> None:
         """Close the window and stop its thread."""

@@ -115,3 +115,17 @@ def test_eyes_have_irises_and_sit_in_the_helper_sockets(default_head: Head) -> N
         assert len(colors) >= 3  # sclera, iris and pupil
         front = eye.vertices[:, 2] > eye.vertices[:, 2].max() - 0.002
         assert eye.colors[front, :3].max(axis=1).min() < 0.1  # the pupil is at the front
+
+
+def test_the_feature_file_document_example_is_valid_json_with_known_keys() -> None:
+    import re
+
+    from face import loader
+
+    doc = (ROOT / "docs" / "feature-file.md").read_text(encoding="utf-8")
+    example = json.loads(re.search(r"```json\n(.*?)```", doc, re.S).group(1))
+    documented = set(re.findall(r"^\| `(\w+)`", doc, re.M))
+    assert set(example) <= documented
+    source = Path(loader.__file__).read_text() + (ROOT / "face" / "headfile.py").read_text()
+    for key in documented:
+        assert f'"{key}"' in source, key  # every documented key is one the loader reads

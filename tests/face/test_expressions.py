@@ -118,6 +118,14 @@ def test_blink_track_is_seeded_natural_and_smooth() -> None:
     assert expressions.blink_track(t[t < 1.0], seed=3).max() == 0.0  # not at the very start
 
 
+def test_blink_clock_gives_the_track_on_a_running_clock() -> None:
+    clock = expressions.BlinkClock(seed=5, horizon=60.0)
+    t = np.arange(0.0, 60.0, 0.037)
+    np.testing.assert_allclose(
+        [clock.value(x) for x in t], expressions.blink_track(t, seed=5, duration=60.0), atol=1e-12
+    )
+
+
 def _frames(path: Path, size: tuple[int, int]) -> np.ndarray:
     gen = imageio_ffmpeg.read_frames(str(path))
     next(gen)
