@@ -9,10 +9,10 @@ import imageio_ffmpeg
 import numpy as np
 import pytest
 
-from controller.cli import main
 from face import Animator, expressions, lips
 from face.model import Head
 from synthesis.types import EXPRESSIONS
+from talkinghead.cli import main
 
 TEN_SECONDS = (
     "Dobrý den, jak se máte? Dnes je krásný den a já vám povím, jak se mluví česky. "

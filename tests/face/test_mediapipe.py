@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from controller.cli import main
 from face import Animator, lips, load_head, mediapipe
 from face.loader import MeshFileError
 from synthesis.types import PARAMETERS, Trajectory
+from talkinghead.cli import main
 from tests.face.mediapipe_mesh import mediapipe_mesh, write_obj
 
 BACKGROUND = np.array([92, 102, 117])
