@@ -39,7 +39,7 @@ bench: install
 
 # The contact sheet shows u, o and š beside e and i; the views sheet the whole head at rest and on u.
 contact-sheet: install
-	$(BIN)/talkinghead render "Dobrý den, ušij mi modrou košili." --contact-sheet docs/contact-sheet.png
+	$(BIN)/talkinghead render "Dobrý den, ušij mi modrou košili a kabát." --contact-sheet docs/contact-sheet.png
 	$(BIN)/python -c "from face.contact_sheet import views_sheet; print(views_sheet('docs/views.png'))"
 
 clean:

@@ -142,6 +142,7 @@ class Animator:
         self._rotations: tuple[tuple[Rotation, int], ...] = tuple(
             (rot, self.parameters.index(rot.parameter)) for rot in rotations
         )
+        self._pivots = [np.asarray(rot.pivot) for rot in rotations]
 
     def _exact(self, shifts: FloatArray) -> tuple[FloatArray, FloatArray]:
         """Feature-point shifts (f, 3q + 3) that make every feature point's own vertex move by
@@ -242,6 +243,7 @@ class Animator:
         self._map_e = (
             np.ascontiguousarray(np.concatenate(e_blocks)) if e_blocks else np.zeros((0, e))
         )
+        self._meshes = [(n, m.vertices, self._split.get(n)) for n, m in self.head.meshes.items()]
         self._rest_vertices: dict[str, FloatArray] = {}
         for name, (moves, s, e_) in self._moving.items():
             v = self.head.meshes[name].vertices.copy()
@@ -350,7 +352,9 @@ class Animator:
         if p.shape == (n,) and np.isfinite(p).all():
             return p
         if p.shape == (len(PARAMETERS),) and n > len(PARAMETERS):
-            p = np.concatenate([p, np.zeros(n - len(PARAMETERS))])
+            full = np.zeros(n)
+            full[: len(PARAMETERS)] = p
+            p = full
         if p.shape != (n,):
             raise ValueError(
                 f"params must have shape ({len(PARAMETERS)},) in order {PARAMETERS} or ({n},) "
@@ -397,13 +401,12 @@ class Animator:
             d += self._map_se @ pe
             de = self._map_e @ pe
         out: dict[str, FloatArray] = {}
-        for name, mesh in self.head.meshes.items():
-            split = self._split.get(name)
+        for name, base, split in self._meshes:
             if split is None or (split[1] == split[2] and de is None):
-                out[name] = mesh.vertices  # nothing moves it in this frame
+                out[name] = base  # nothing moves it in this frame
                 continue
             fs, s0, s1, fe, e0, e1 = split
-            v = mesh.vertices.copy()
+            v = base.copy()
             flat = v.reshape(-1)
             if s1 > s0:
                 flat[fs] += d[s0:s1]
@@ -471,12 +474,12 @@ class Animator:
         return out
 
     def _rotate(self, verts: dict[str, FloatArray], p: FloatArray) -> dict[str, FloatArray]:
-        for rot, k in self._rotations:
+        for (rot, k), pivot in zip(self._rotations, self._pivots, strict=True):
             value = float(p[k])
             if value == 0.0:
                 continue
             r = rot.matrix(value)
-            shift = np.asarray(rot.pivot) - r @ np.asarray(rot.pivot)
+            shift = pivot - r @ pivot
             for name in rot.meshes:
                 v = verts[name] @ r.T
                 v += shift

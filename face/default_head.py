@@ -190,9 +190,22 @@ def _groups(v: FloatArray, faces: IntArray, where: makehuman.Hm08Index) -> dict[
     }
 
 
-def _mouth_depth(v: FloatArray, inner: IntArray) -> FloatArray:
-    """How far (metres) each vertex lies behind the inner lip contour's mean depth."""
-    return np.asarray(np.clip(v[inner, 2].mean() - v[:, 2], 0.0, None))
+def _mouth_depth(v: FloatArray, faces: IntArray, inner: IntArray, inside: int) -> FloatArray:
+    """How far (metres, along the mesh) each vertex inside the mouth lies from where the lips
+    meet; -1 outside the mouth. The inside is what lies beyond the inner lip contour from the
+    vertex ``inside`` (one in the mouth's bag)."""
+    from scipy.sparse.csgraph import dijkstra
+
+    from face.zones import edge_graph
+
+    keep = np.ones(len(v), dtype=bool)
+    keep[inner] = False
+    g = edge_graph(v, faces).tocsr()
+    walled = g.multiply(keep[:, None]).multiply(keep[None, :]).tocsr()
+    walled.eliminate_zeros()
+    reach = np.isfinite(dijkstra(walled, directed=False, indices=inside))
+    dist = dijkstra(g, directed=False, indices=inner, min_only=True)
+    return np.asarray(np.where(reach, dist, -1.0))
 
 
 def _points(v: FloatArray, where: makehuman.Hm08Index) -> dict[str, FeaturePoint]:
@@ -223,7 +236,12 @@ def load_default_head() -> Head:
     )
     brows = makehuman.brow_weight(v, centres)
     colors = makehuman.skin_colors(
-        arrays, hair, brows, _mouth_depth(v, groups["inner_lip_contour"])
+        arrays,
+        hair,
+        brows,
+        _mouth_depth(
+            v, faces, groups["inner_lip_contour"], where(hm08.FEATURE_POINTS["floor.mid"])[1]
+        ),
     )
     skin = MeshPart("skin", v, faces, colors, Material(roughness=0.6), groups)
     hair_part, hair_att = makehuman.hair_cap(skin, hair)

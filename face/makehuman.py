@@ -87,7 +87,8 @@ def skin_colors(
     arrays: dict[str, Any], hair: FloatArray, brows: FloatArray, mouth_depth: FloatArray
 ) -> NDArray[np.float32]:
     """Vertex colours (n, 4) of the skin from the masks, the hair and brow weights (n,) and
-    each inner-mouth vertex's depth (n,) (metres behind the lips)."""
+    each vertex's depth inside the mouth (n,) (metres from where the lips meet; < 0 outside):
+    the inner side of the lips darkens into the mouth's colour, deeper still darker."""
     n = len(arrays["skin_vertices"])
     col = np.tile(np.asarray(SKIN), (n, 1))
     m = {k: arrays[f"mask_{k}"].astype(np.float64) / 255.0 for k in ("face", "lips", "eyelids")}
@@ -97,8 +98,9 @@ def skin_colors(
     _mix(col, EAR, 0.5 * m["ears"])
     _mix(col, EYELID, 0.5 * m["eyelids"])
     _mix(col, LIP, m["lips"])
-    _mix(col, MOUTH, inside)
-    _mix(col, MOUTH_DEEP, inside * np.clip(mouth_depth / 0.012, 0.0, 1.0))
+    within = mouth_depth >= 0
+    _mix(col, MOUTH, np.maximum(inside, within * np.clip(mouth_depth / 0.004, 0.0, 1.0)))
+    _mix(col, MOUTH_DEEP, within * np.clip((mouth_depth - 0.004) / 0.015, 0.0, 1.0))
     _mix(col, HAIR, hair)
     _mix(col, BROW, 0.92 * brows)
     rgba = np.ones((n, 4), dtype=np.float32)
@@ -250,15 +252,20 @@ def mouth_shade(v: FloatArray, front_z: float) -> FloatArray:
     return np.asarray(np.clip(1.0 - (front_z - v[:, 2]) / 0.035, 0.3, 1.0))
 
 
+TONGUE_DROP = (0.0, -0.008, -0.003)
+"""hm08's helper tongue rises above the lips' line; a tongue at rest lies behind the lower
+teeth, so it is set 8 mm lower and 3 mm back (otherwise it fills an open mouth)."""
+
+
 def tongue(arrays: dict[str, Any]) -> MeshPart:
-    """hm08's helper tongue, shaded from tip to root."""
-    v = arrays["tongue_vertices"].astype(np.float64)
+    """hm08's helper tongue, lowered to rest behind the lower teeth, shaded tip to root."""
+    v = arrays["tongue_vertices"].astype(np.float64) + np.asarray(TONGUE_DROP)
     z = v[:, 2]
     back = np.clip((z.max() - z) / (z.max() - z.min()), 0.0, 1.0)[:, None]
     colors = np.ones((len(v), 4), dtype=np.float32)
     colors[:, :3] = (
         np.asarray(parts.TONGUE[:3]) * (1 - back) + np.asarray(parts.TONGUE_BACK[:3]) * back
-    ) * (0.8 * mouth_shade(v, float(z.max()) + 0.006))[:, None]
+    ) * (0.62 * mouth_shade(v, float(z.max()) + 0.006))[:, None]
     return MeshPart(
         "tongue", v, arrays["tongue_faces"].astype(np.int64), colors, Material(roughness=0.4)
     )

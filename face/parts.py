@@ -139,7 +139,7 @@ def teeth(upper: bool) -> Part:
             centre_arc = side * (arc + w / 2 + 0.005)
             arc += w + 0.01
             x = _arch_x(centre_arc)
-            v, f = superellipsoid((w / 2, h / 2, d / 2), 0.35, 0.6, n_lat=9, n_lon=14)
+            v, f = superellipsoid((w / 2, h / 2, d / 2), 0.35, 0.6, n_lat=7, n_lon=11)
             # Thin toward the biting edge, as incisors are.
             t = (v[:, 1] / (h / 2)) * toward_gum  # -1 at the edge, +1 at the gum
             v[:, 2] *= 0.55 + 0.45 * (t + 1) / 2 if i < 3 else 1.0
