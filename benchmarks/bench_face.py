@@ -5,7 +5,8 @@ Run: .venv/bin/python benchmarks/bench_face.py [--quick]
 Figures (last line, JSON):
 - ``head_build_s``, ``animator_init_s``: one-off costs (the MakeHuman head from its asset;
   zones and the linear map);
-- ``deform_fps``: ``Animator.deform`` calls per second for the default head (all meshes);
+- ``deform_fps``: ``Animator.deform`` calls per second for the default head (all meshes),
+  the best of five rounds;
 - ``render_fps_in_place`` / ``render_fps_rebuild`` at 640x480 with 4x multisampling:
   vertex buffers rewritten in place vs the mesh nodes rebuilt each frame (the baseline),
   and ``render_speedup_in_place`` their ratio; the same without multisampling (``_no_msaa``,
@@ -106,11 +107,15 @@ def main() -> None:
     anim = Animator(head)
     init_s = time.perf_counter() - t
 
-    params = _params(2000)
-    t = time.perf_counter()
-    for p in params:
-        anim.deform(p)
-    deform_fps = len(params) / (time.perf_counter() - t)
+    # Best of five rounds of 1000 calls: the shared machine's other load only slows a round
+    # down, so the fastest is the closest to the deform's own cost (as timeit advises).
+    params = _params(1000)
+    deform_fps = 0.0
+    for _ in range(5):
+        t = time.perf_counter()
+        for p in params:
+            anim.deform(p)
+        deform_fps = max(deform_fps, len(params) / (time.perf_counter() - t))
 
     n = 8 if quick else 15
     tiny = (64, 48)  # little pixel work: the per-frame geometry path is most of the frame
