@@ -98,7 +98,7 @@ def skin_colors(
     _mix(col, EAR, 0.5 * m["ears"])
     _mix(col, EYELID, 0.5 * m["eyelids"])
     _mix(col, LIP, m["lips"])
-    within = mouth_depth >= 0
+    within = (mouth_depth >= 0).astype(np.float64)
     _mix(col, MOUTH, np.maximum(inside, within * np.clip(mouth_depth / 0.004, 0.0, 1.0)))
     _mix(col, MOUTH_DEEP, within * np.clip((mouth_depth - 0.004) / 0.015, 0.0, 1.0))
     _mix(col, HAIR, hair)
