@@ -49,7 +49,10 @@ def test_servos_follow_the_synthesized_jaw(tmp_path: Path) -> None:
     high = np.array([s.max for s in head.servos])
     vmax = np.array([s.velocity_limit for s in head.servos])
     assert np.all((goals >= low) & (goals <= high))
-    assert np.all(np.abs(np.diff(goals, axis=0)) <= vmax * head.bus.period + 1e-9)
+    # At most velocity_limit x dt between two frames sent; dt is more than one period where
+    # the player skipped frames (a loaded machine).
+    dt = np.diff(np.asarray(rec.times))[:, None]
+    assert np.all(np.abs(np.diff(goals, axis=0)) <= vmax * dt + 1e-6)
 
     report = json.loads(report_path.read_text(encoding="utf-8"))
     frame = head.bus.period
