@@ -392,12 +392,12 @@ class DynamixelBus(ServoBus):
             if name in self._lost:
                 continue
             try:
-                # Its sync-read reply did not come (or came damaged): ask it once directly.
+                # Its sync-read reply did not come (or came damaged): ask it directly, with
+                # the configured retries.
                 data = self._transact(
                     name,
                     "read state",
                     partial(self._ph.readTxRx, self._port, self._id(name), address, length),
-                    retries=0,
                 )
             except ServoError as exc:
                 self._failed(exc)
