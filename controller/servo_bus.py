@@ -165,7 +165,8 @@ class ServoBus(Bus):
         out = {}
         for name in self.active if names is None else names:
             try:
-                out[name] = bool(self.read_register(name, "torque_enable"))
+                value = self.read_register(name, "torque_enable", retries=self.setup_retries)
+                out[name] = bool(value)
             except ServoError as exc:
                 self._fault(exc)
         return out
