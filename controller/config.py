@@ -150,6 +150,10 @@ class ServoConfig:
     given. ``u = 0`` is ``neutral``; ``u = 1`` is full travel in the servo's positive sense
     (``max`` for ``direction = 1``, ``min`` for ``-1``); ``u = -1`` the opposite end. Goals
     saturate into ``[min, max]``.
+
+    ``time_constant`` and ``delay`` (s) are the servo's measured lag, a first-order lag after
+    a dead time (``talkinghead calibrate --lag``); the planner models the servo with them.
+    Without ``time_constant`` it infers one from ``lead_time``.
     """
 
     name: str
@@ -164,6 +168,8 @@ class ServoConfig:
     lead_time: float = 0.0
     map: Mapping[str, float] = field(default_factory=dict)
     curve: tuple[tuple[float, float], ...] | None = None
+    time_constant: float | None = None
+    delay: float = 0.0
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name.isidentifier():
@@ -207,6 +213,17 @@ class ServoConfig:
                 f"{lead} s is implausibly long",
                 "use the servo's lag, typically 0.01..0.1 s",
             )
+        for key in ("time_constant", "delay"):
+            value = getattr(self, key)
+            if value is None:
+                continue
+            if _number(key, value, low=0.0) > 0.5:
+                raise ConfigError(
+                    key,
+                    f"{value} s is implausibly long",
+                    "measure it with 'talkinghead calibrate --lag' (typically 0.001..0.1 s)",
+                )
+            object.__setattr__(self, key, float(value))
         if not isinstance(self.map, Mapping) or not self.map:
             raise ConfigError(
                 "map",

@@ -21,7 +21,9 @@ from numpy.typing import NDArray
 
 from controller.bus import Bus
 from controller.config import HeadConfig
+from controller.goalplan import GoalPlan
 from controller.mapping import ServoMap
+from controller.planner import ramp
 from controller.safety import SafetyLimiter
 from controller.timeline import Timeline
 
@@ -90,6 +92,7 @@ class Player:
         sleep: Callable[[float], None] = time.sleep,
         late_tolerance: float = 0.25,
         on_frame: Callable[[NDArray[np.float64], NDArray[np.float64]], None] | None = None,
+        plan: GoalPlan | None = None,
     ) -> None:
         self.head = head
         self.bus = bus
@@ -101,6 +104,7 @@ class Player:
         # Called after each frame with the commanded parameters (k,) and the present
         # positions read back (m,), e.g. to mirror the head in a window. It must be quick.
         self.on_frame = on_frame
+        self.plan = plan
         self.period = head.bus.period
         self.leads = np.array([s.lead_time for s in head.servos], dtype=np.float64)
         self.recording = Recording(head.names, self.period)
@@ -150,6 +154,8 @@ class Player:
     ) -> Recording:
         """Play frames from ``t0`` until the closed timeline's end plus ``hold_after`` s."""
         rec = self.recording
+        if self.plan is not None and not self.plan.started:
+            self.plan.start(timeline, self.limiter.last, self.limiter.velocity * self.period)
         k = 0
         while stop is None or not stop.is_set():
             deadline = t0 + k * self.period
@@ -163,9 +169,13 @@ class Player:
             t = k * self.period
             if timeline.closed and t > timeline.end + hold_after + 1e-9:
                 break
-            rows = timeline.at(t + self.leads)  # (m, k): each servo at its own lead
+            if self.plan is not None:
+                targets = self.plan.targets(k, timeline)
+            else:
+                rows = timeline.at(t + self.leads)  # (m, k): each servo at its own lead
+                targets = self.map.ticks_per_servo(rows)
             now_params = timeline.at(t)
-            self.send_frame(k, t, self.map.ticks_per_servo(rows), t0)
+            self.send_frame(k, t, targets, t0)
             rec.commanded.append(now_params)
             rec.intended.append(self.map.ticks(now_params))
             if self.on_frame is not None:
@@ -182,10 +192,16 @@ class Player:
         arrived within ``tolerance`` ticks, False if that takes over ``max_time`` seconds.
         """
         clamped = np.clip(targets, self.limiter.low, self.limiter.high)
+        # With a plan, the way there is planned too: a time-optimal ramp the limiter passes.
+        path = None
+        if self.plan is not None:
+            lim = self.limiter
+            path = ramp(self.plan.limits, lim.last, lim.velocity * self.period, clamped)
         t0 = self.clock()
         k = 0
         while True:
-            goals = self.limiter.step(clamped, self.period)
+            aim = clamped if path is None or k >= len(path) else path[k].astype(np.float64)
+            goals = self.limiter.step(aim, self.period)
             active = set(self.bus.active)
             self.bus.write_goals(
                 {n: int(g) for n, g in zip(self.head.names, goals, strict=True) if n in active}

@@ -42,6 +42,11 @@ class SafetyLimiter:
         """The last goals returned (or the reset positions), shape (m,)."""
         return self._last.copy()
 
+    @property
+    def velocity(self) -> NDArray[np.float64]:
+        """The velocity (m,) ticks/s of the last goals returned (0 after a reset)."""
+        return self._vel.copy()
+
     def reset(self, positions: ArrayLike | None = None) -> None:
         """Start from ``positions`` (m,) ticks, at rest; unknown (NaN) or ``None``: neutral.
 

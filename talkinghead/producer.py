@@ -33,7 +33,8 @@ class SynthesisProducer:
     """Fills ``timeline`` from ``text`` (with ``language`` and ``model``) or a ``trajectory``.
 
     ``period`` is the servo frame period: a late sentence starts at least one frame after
-    the moment it is ready. ``clock`` is the playback clock.
+    the moment it is ready. ``clock`` is the playback clock. ``on_append`` is called with
+    the timeline in this thread after each sentence is appended (e.g. to plan its goals).
     """
 
     def __init__(
@@ -47,6 +48,7 @@ class SynthesisProducer:
         period: float = 0.02,
         clock: Callable[[], float] = time.monotonic,
         fps: float = SYNTH_FPS,
+        on_append: Callable[[Timeline], None] | None = None,
     ) -> None:
         if (text is None) == (trajectory is None):
             raise ValueError("a producer takes either text or a trajectory, not both or neither")
@@ -58,6 +60,7 @@ class SynthesisProducer:
         self.period = period
         self.clock = clock
         self.fps = fps
+        self.on_append = on_append
         self._t0: float | None = None
         self._thread = threading.Thread(target=self._run, name="synthesis", daemon=True)
 
@@ -81,6 +84,7 @@ class SynthesisProducer:
         try:
             if self.trajectory is not None:
                 self.timeline.append(self.trajectory)
+                self._appended()
             else:
                 self._synthesize(self.text or "")
         except BaseException as exc:
@@ -98,3 +102,8 @@ class SynthesisProducer:
             trajectory = model.trajectory(utterance, fps=self.fps)
             now = self.clock()
             self.timeline.append(trajectory, utterance, self._not_before(now), ready=now)
+            self._appended()
+
+    def _appended(self) -> None:
+        if self.on_append is not None:
+            self.on_append(self.timeline)

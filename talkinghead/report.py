@@ -18,7 +18,12 @@ Fields (all always present; ``null`` where not known):
   ``video_frames``, ``frame_s`` (one video frame);
 - ``bus`` (port, kind, baud rate, limits written), ``exit`` (action applied, how the run
   ended), ``error`` (a message, or ``null``), ``sim`` (the simulator's stats, if it ran),
-  ``window`` (the live window's mode and draw count, if one was open).
+  ``window`` (the live window's mode and draw count, if one was open);
+- ``plan``: ``mode`` (``on``: goals planned within the servos' limits, or ``off``) and, when
+  on, the windows solved and their cost (:meth:`controller.goalplan.GoalPlan.summary`);
+- ``fidelity``: the measured twin against the ideal trajectory, per parameter ``r``,
+  ``rmse``, ``lag_s``, and ``targets_reached`` per key target
+  (:mod:`controller.fidelity`).
 """
 
 from __future__ import annotations
@@ -72,6 +77,8 @@ def build_report(
     sim_stats: Any = None,
     t_start: float | None = None,
     window: dict[str, Any] | None = None,
+    plan: dict[str, Any] | None = None,
+    fidelity: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     """Assemble the report from the parts of a run (any of which may be missing)."""
     segs = timeline.segments if timeline is not None else ()
@@ -128,6 +135,8 @@ def build_report(
         "error": error,
         "sim": sim_stats,
         "window": window,
+        "plan": plan,
+        "fidelity": fidelity,
     }
     return dict(_clean(report))
 

@@ -32,6 +32,8 @@ import numpy as np
 from controller.bus import BusDisconnected, BusError
 from controller.config import HeadConfig, load_head
 from controller.dynamixel import DynamixelBus
+from controller.fidelity import fidelity_report
+from controller.goalplan import GoalPlan
 from controller.mapping import ServoMap
 from controller.mirror import measured_trajectory, tracking_report
 from controller.player import Player, Recording
@@ -79,6 +81,7 @@ class SayOptions:
     sink: str = "auto"
     mirror: str = "both"  # video: "commanded", "measured" (the digital twin) or "both"
     window: str | None = None  # live window: "measured", "commanded", or None for none
+    plan: bool = True  # plan goals within the servos' limits (False: lead times, limiter)
     sim_options: dict[str, Any] = field(default_factory=dict)
 
 
@@ -273,17 +276,29 @@ class HeadSession:
         self.bus.set_torque(True)
         self._exit_player = self.player()
 
-    def player(self, on_frame: Callable[[np.ndarray, np.ndarray], None] | None = None) -> Player:
+    def player(
+        self,
+        on_frame: Callable[[np.ndarray, np.ndarray], None] | None = None,
+        plan: GoalPlan | None = None,
+    ) -> Player:
         """A player for one utterance (its own recording), sharing the bus and the limiter.
 
         The limiter carries over between utterances, so the first goal of the next one is
-        rate limited from the last goal of this one.
+        rate limited from the last goal of this one. With ``plan`` the goals come from it.
+        The exit policy's move to neutral is made by the latest player (planned, if it is).
         """
         if self.bus is None:
             raise RuntimeError("the head session is not brought up")
-        return Player(
-            self.head, self.bus, self.servo_map, self.limiter, clock=self.clock, on_frame=on_frame
+        self._exit_player = Player(
+            self.head,
+            self.bus,
+            self.servo_map,
+            self.limiter,
+            clock=self.clock,
+            on_frame=on_frame,
+            plan=plan,
         )
+        return self._exit_player
 
     def _leave(self, exc: BaseException | None) -> None:
         self.ended = ended_by(exc)
@@ -318,6 +333,9 @@ def play_utterance(
     """
     if not timeline.wait_first(timeout=FIRST_SENTENCE_TIMEOUT_S):
         raise timeline.error or RuntimeError("synthesis produced nothing")
+    if player.plan is not None:  # plan what is there before the clock starts
+        lim = player.limiter
+        player.plan.start(timeline, lim.last, lim.velocity * player.period)
     t0 = clock()
     producer.playing(t0)
     sink.start(timeline)
@@ -352,6 +370,7 @@ def say(opts: SayOptions, clock: Callable[[], float] = time.monotonic) -> SayRes
     t_start = clock()
     head, trajectory = _check(opts)
     timeline = Timeline()
+    plan = GoalPlan(head, ServoMap(head.servos)) if opts.plan else None
     producer = SynthesisProducer(
         timeline,
         text=opts.text,
@@ -360,6 +379,7 @@ def say(opts: SayOptions, clock: Callable[[], float] = time.monotonic) -> SayRes
         model=opts.model,
         period=head.bus.period,
         clock=clock,
+        on_append=None if plan is None else plan.extend,
     )
     producer.start()
     # While the first sentence is synthesized, and before anything moves: a window that
@@ -376,7 +396,7 @@ def say(opts: SayOptions, clock: Callable[[], float] = time.monotonic) -> SayRes
         with _sigterm_as_interrupt():
             try:
                 with session:
-                    player = session.player(on_frame)
+                    player = session.player(on_frame, plan)
                     recording = player.recording
                     sink = choose_sink(audio_path, opts.sink)
                     play_utterance(player, timeline, producer, sink, clock)
@@ -418,6 +438,8 @@ def say(opts: SayOptions, clock: Callable[[], float] = time.monotonic) -> SayRes
         sim_stats=jsonable(session.sim_stats),
         t_start=t_start,
         window=None if window is None else {"mode": opts.window, "draws": window.draws},
+        plan={"mode": "off"} if plan is None else plan.summary(),
+        fidelity=fidelity_report(session.servo_map, recording, timeline) if recording else None,
     )
     if opts.report is not None:
         write_report(opts.report, report)

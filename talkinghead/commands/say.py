@@ -50,6 +50,14 @@ def register(sub: argparse._SubParsersAction) -> None:
         default="both",
         help="video shows the commanded face, the servos' measured twin, or both side by side",
     )
+    p.add_argument(
+        "--plan",
+        choices=("on", "off"),
+        default="on",
+        help="on: plan the servo goals within each servo's velocity and acceleration limits "
+        "and lag, early enough to reach the key targets (default); off: command each servo "
+        "its lead time ahead and let the safety limiter clamp",
+    )
     p.set_defaults(func=run)
 
 
@@ -68,6 +76,7 @@ def run(args: argparse.Namespace) -> int:
         sink=args.sink,
         mirror=args.mirror,
         window=args.window,
+        plan=args.plan == "on",
     )
     for path in (args.video, args.audio, args.report):
         if path is not None and not path.parent.exists():

@@ -1,0 +1,375 @@
+"""Servo goals each servo can follow: a constrained least-squares plan over a window of frames.
+
+The model of one servo (``a = exp(-T / tau)``, frame period ``T``, lag time constant
+``tau``, dead time ``delay``): goal ``g_k``, written at frame ``k``, holds for one frame;
+the horn follows it through a first-order lag, exactly for a held goal,
+
+    x_{k+1} = a x_k + (1 - a) g_k,
+
+in servo time (real time minus ``delay``). The plan chooses the goals so that the horn
+``x`` follows the ideal servo position ``y`` (the map of the ideal trajectory at
+``t + delay``) in weighted least squares, subject to exactly the limits the
+:class:`~controller.safety.SafetyLimiter` enforces, so that it has nothing to clamp:
+
+- range: ``min <= g_k <= max``;
+- velocity: ``|g_k - g_{k-1}| <= S`` with ``S = min(v_max T, 2 a_max T^2)`` (the second
+  term is the limiter's braking rule, ``|v| <= sqrt(2 a_max |step|)``);
+- acceleration: ``|g_k - 2 g_{k-1} + g_{k-2}| <= a_max T^2``;
+- a window may be asked to end at rest (the last two steps 0).
+
+The horn positions are the unknowns (``g_k = (x_{k+1} - a x_k) / (1 - a)`` is then a
+two-term difference), so every term is banded: tracking is diagonal, each constraint row
+touches at most four consecutive unknowns. The constraints are enforced by an exact
+penalty of weight ``PENALTY`` solved by finite Newton: for the constraints violated at the
+current point, solve the banded normal equations (one ``solveh_banded`` for all servos,
+whose blocks do not couple), step with a backtracking line search, stop when the violated
+set repeats, which makes the point the exact minimizer of the penalized problem. The
+remaining violation (of order multiplier / penalty) is far below a tick; the goals are then
+made whole ticks by :func:`integer_goals`, which keeps every integer step and step change
+inside the limiter's bounds exactly.
+
+Weights (:func:`frame_weights`) rise at the centres of the phones whose targets matter
+(:mod:`controller.key_targets`), on the servos those targets are read from, so the plan
+moves early and late elsewhere to reach them: that is the anticipation.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from controller.config import HeadConfig, ServoConfig
+from controller.plan_qp import SMOOTHING, TrackingQP
+
+Array = NDArray[np.float64]
+
+
+def lag_time_constant(servo: ServoConfig, period: float) -> float:
+    """The servo's lag time constant (s): measured if the head has it, else from its lead time.
+
+    Without a measured ``time_constant`` the lead time is read as the ramp lag of the
+    first-order model with no dead time, ``lead = T / (1 - exp(-T / tau))``; a lead time of
+    at most one frame means no lag at all (0).
+    """
+    if servo.time_constant is not None:
+        return float(servo.time_constant)
+    lead = servo.lead_time - servo.delay
+    if lead <= period:
+        return 0.0
+    return -period / math.log(1.0 - period / lead)
+
+
+@dataclass(frozen=True)
+class PlanLimits:
+    """The plan's view of ``m`` servos at frame period ``period`` (arrays of shape (m,)).
+
+    ``step`` and ``accel`` are the limiter's bounds on a goal step and a step change in
+    ticks per frame (``step_int``, ``accel_int``: the whole-tick bounds the integer goals
+    keep); ``lag`` is ``a = exp(-T / tau)``; ``delay`` seconds of dead time.
+    """
+
+    names: tuple[str, ...]
+    period: float
+    low: Array
+    high: Array
+    step: Array
+    accel: Array
+    step_int: NDArray[np.int64]
+    accel_int: NDArray[np.int64]
+    lag: Array
+    delay: Array
+
+    @classmethod
+    def from_head(cls, head: HeadConfig, period: float | None = None) -> PlanLimits:
+        """Limits of ``head``'s servos; ValueError if a limit allows no motion at this rate."""
+        T = head.bus.period if period is None else float(period)
+        servos = head.servos
+        vmax = np.array([s.velocity_limit for s in servos])
+        amax = np.array([s.acceleration_limit for s in servos])
+        # Whole ticks strictly inside the limiter's bounds (its checks are strict > on floats).
+        shrink = 1.0 - 1e-9
+        step_int = np.floor(np.minimum(vmax * T, 2.0 * amax * T * T) * shrink).astype(np.int64)
+        accel_int = np.floor(amax * T * T * shrink).astype(np.int64)
+        for i, s in enumerate(servos):
+            if step_int[i] < 1 or accel_int[i] < 1:
+                raise ValueError(
+                    f"servo {s.name}: velocity_limit {s.velocity_limit} ticks/s and "
+                    f"acceleration_limit {s.acceleration_limit} ticks/s^2 allow no whole-tick "
+                    f"motion in a {T * 1e3:.1f} ms frame; raise them or lower update_rate_hz"
+                )
+        # The real-valued plan keeps a tick of room, so rounding it stays inside.
+        step = np.maximum(step_int - 1.0, 0.5 * step_int)
+        accel = np.maximum(accel_int - 1.0, 0.5 * accel_int)
+        tau = np.array([lag_time_constant(s, T) for s in servos])
+        with np.errstate(divide="ignore"):
+            lag = np.where(tau > 0, np.exp(-T / np.where(tau > 0, tau, 1.0)), 0.0)
+        return cls(
+            names=tuple(s.name for s in servos),
+            period=T,
+            low=np.array([s.min for s in servos], dtype=np.float64),
+            high=np.array([s.max for s in servos], dtype=np.float64),
+            step=step,
+            accel=accel,
+            step_int=step_int,
+            accel_int=accel_int,
+            lag=lag,
+            delay=np.array([s.delay for s in servos], dtype=np.float64),
+        )
+
+    @property
+    def size(self) -> int:
+        """Number of servos ``m``."""
+        return len(self.names)
+
+
+@dataclass(frozen=True)
+class PlanState:
+    """Where a plan starts, per servo (m,): the horn ``position`` when the first planned
+    goal takes effect, the last ``goal`` sent before it and that goal's ``step``."""
+
+    position: Array
+    goal: Array
+    step: Array
+
+    @classmethod
+    def at_rest(cls, goals: ArrayLike, step: ArrayLike | None = None) -> PlanState:
+        """The horn at the last goals (m,), moving by ``step`` ticks a frame (default 0)."""
+        g = np.asarray(goals, dtype=np.float64).copy()
+        s = np.zeros_like(g) if step is None else np.asarray(step, dtype=np.float64).copy()
+        return cls(g.copy(), g, s)
+
+
+@dataclass(frozen=True)
+class Plan:
+    """A solved window of ``n`` frames for ``m`` servos.
+
+    ``goals`` (n, m) whole ticks; ``positions`` (n + 1, m) the model's horn positions,
+    row 0 the start state's; ``iterations`` Newton steps; ``converged`` whether the set of
+    active constraints settled; ``violation`` the worst bound excess of the real-valued
+    goals before rounding, in ticks.
+    """
+
+    goals: NDArray[np.int64]
+    positions: Array
+    iterations: int
+    converged: bool
+    violation: float
+
+
+def solve(
+    ideal: ArrayLike,
+    weights: ArrayLike,
+    state: PlanState,
+    limits: PlanLimits,
+    *,
+    end_at_rest: bool = True,
+    smoothing: float = SMOOTHING,
+) -> Plan:
+    """Plan goals for ``n`` frames: ``ideal`` (n, m) horn targets in ticks for the horn
+    positions x_1..x_n (frame k's goal is judged where it has acted, one frame on), with
+    ``weights`` (n, m) > 0, from ``state``, within ``limits``.
+
+    Returns whole-tick goals the limiter passes unchanged when played one frame apart.
+    """
+    y = np.asarray(ideal, dtype=np.float64)
+    w = np.asarray(weights, dtype=np.float64)
+    m = limits.size
+    if y.ndim != 2 or y.shape[1] != m or w.shape != y.shape:
+        raise ValueError(f"ideal and weights must be (n, {m}), got {y.shape} and {w.shape}")
+    if y.shape[0] == 0:
+        return Plan(np.zeros((0, m), np.int64), state.position[None, :].copy(), 0, True, 0.0)
+    if not (np.all(np.isfinite(y)) and np.all(np.isfinite(w)) and np.all(w > 0)):
+        raise ValueError("ideal must be finite and weights finite and positive")
+    y = np.clip(y, limits.low, limits.high)
+    # A start near the feasible set saves the interior-point method most of its iterations.
+    start = predict(_follow_all(_lag_compensated(y, state, limits), state, limits), state, limits)
+    problem = TrackingQP(
+        y.T,
+        w.T,
+        lag=limits.lag,
+        bounds=(limits.low, limits.high, limits.step, limits.accel),
+        state=(state.position, state.goal, state.step),
+        end_at_rest=end_at_rest,
+        smoothing=smoothing,
+    )
+    result = problem.solve(start[1:].T)
+    goals = integer_goals(result.goals.T, state, limits)
+    return Plan(
+        goals,
+        predict(goals, state, limits),
+        result.iterations,
+        result.converged,
+        result.violation,
+    )
+
+
+def _follow(
+    want: list[float], last: float, step: float, vmax: float, amax: float, low: float, high: float
+) -> list[float]:
+    """Goals as close to ``want`` as the bounds allow, frame by frame, from ``last`` moving by
+    ``step``: each step within ``amax`` of the last and within ``vmax``, each goal in
+    [low, high] (the limiter's rule, without its look-ahead)."""
+    out = []
+    for target in want:
+        s = target - last
+        if s < step - amax:
+            s = step - amax
+        elif s > step + amax:
+            s = step + amax
+        if s < -vmax:
+            s = -vmax
+        elif s > vmax:
+            s = vmax
+        nxt = last + s
+        if nxt < low:
+            nxt = low
+        elif nxt > high:
+            nxt = high
+        step, last = nxt - last, nxt
+        out.append(nxt)
+    return out
+
+
+def _lag_compensated(y: Array, state: PlanState, limits: PlanLimits) -> Array:
+    """Goals (n, m) that would put the horn exactly on ``y`` (n, m): the model inverted."""
+    a = limits.lag
+    prev = np.concatenate([state.position[None, :], y[:-1]])
+    return (y - a * prev) / (1.0 - a)
+
+
+def _follow_all(want: Array, state: PlanState, limits: PlanLimits) -> Array:
+    """Real goals (n, m) following ``want`` (n, m) as closely as the bounds allow."""
+    return np.array(
+        [
+            _follow(
+                want[:, i].tolist(),
+                float(state.goal[i]),
+                float(state.step[i]),
+                float(limits.step[i]),
+                float(limits.accel[i]),
+                float(limits.low[i]),
+                float(limits.high[i]),
+            )
+            for i in range(limits.size)
+        ]
+    ).T
+
+
+def integer_goals(goals: ArrayLike, state: PlanState, limits: PlanLimits) -> NDArray[np.int64]:
+    """Whole-tick goals (n, m) closest to real ``goals`` (n, m), frame by frame, inside the
+    limiter's bounds: each integer step within ``step_int``, each step change within
+    ``accel_int``, every goal in [min, max]. A rounding error is carried into the next
+    frame, never accumulated (the real goals are inside slightly tighter bounds, so the
+    integer ones follow them within a tick)."""
+    g = np.rint(np.asarray(goals, dtype=np.float64))
+    n, m = g.shape
+    out = np.empty((n, m), dtype=np.int64)
+    for i in range(m):
+        out[:, i] = _follow(
+            g[:, i].tolist(),
+            float(round(float(state.goal[i]))),
+            float(round(float(state.step[i]))),
+            float(limits.step_int[i]),
+            float(limits.accel_int[i]),
+            float(math.ceil(limits.low[i])),
+            float(math.floor(limits.high[i])),
+        )
+    return out
+
+
+def _stopping(speed: int, accel: int) -> int:
+    """Ticks still covered after a step of ``speed`` ticks while braking ``accel`` a frame."""
+    q = speed // accel
+    return q * speed - accel * q * (q + 1) // 2
+
+
+def _ramp_1d(start: int, step: int, target: int, vmax: int, amax: int) -> list[int]:
+    """Whole-tick goals from ``start`` (moving ``step`` a frame) to rest at ``target``, as
+    fast as |step| <= vmax and |step change| <= amax allow: each frame takes the largest
+    step toward the target from which it can still brake to a stop exactly there."""
+    out: list[int] = []
+    pos, s = start, step
+    for _ in range(100_000):  # far beyond any range / step; a guard, never reached
+        rem = target - pos
+        if rem == 0 and s == 0:
+            break
+        toward = 1 if rem > 0 else -1 if rem < 0 else (-1 if s > 0 else 1)
+        lo, hi = max(s - amax, -vmax), min(s + amax, vmax)
+        order = range(hi, lo - 1, -1) if toward > 0 else range(lo, hi + 1)
+        chosen = lo if toward > 0 else hi  # brake as hard as allowed if nothing stops in time
+        for c in order:
+            if toward * c >= 0 and toward * (rem - c) >= _stopping(abs(c), amax):
+                chosen = c
+                break
+        pos, s = pos + chosen, chosen
+        out.append(pos)
+    return out
+
+
+def ramp(
+    limits: PlanLimits, goal: ArrayLike, step: ArrayLike, target: ArrayLike
+) -> NDArray[np.int64]:
+    """Whole-tick goals (n, m) from the last ``goal`` (m,) moving ``step`` (m,) ticks a frame
+    to rest at ``target`` (m,) (clipped into each range), time optimal within the
+    limiter's bounds, so that it passes them unchanged; every servo holds once there."""
+    low = np.ceil(limits.low).astype(np.int64)
+    high = np.floor(limits.high).astype(np.int64)
+    aim = np.clip(np.rint(np.asarray(target, dtype=np.float64)), low, high).astype(np.int64)
+    start = np.rint(np.asarray(goal, dtype=np.float64)).astype(np.int64)
+    moving = np.rint(np.asarray(step, dtype=np.float64)).astype(np.int64)
+    paths = [
+        _ramp_1d(
+            int(start[i]),
+            int(moving[i]),
+            int(aim[i]),
+            int(limits.step_int[i]),
+            int(limits.accel_int[i]),
+        )
+        for i in range(limits.size)
+    ]
+    n = max((len(p) for p in paths), default=0)
+    out = np.empty((n, limits.size), dtype=np.int64)
+    for i, p in enumerate(paths):
+        out[: len(p), i] = p
+        out[len(p) :, i] = p[-1] if p else start[i]
+    return np.clip(out, low, high)
+
+
+def predict(goals: ArrayLike, state: PlanState, limits: PlanLimits) -> Array:
+    """The model's horn positions (n + 1, m) under ``goals`` (n, m), row 0 the start."""
+    g = np.asarray(goals, dtype=np.float64)
+    out = np.empty((g.shape[0] + 1, g.shape[1]))
+    out[0] = state.position
+    for i, a in enumerate(limits.lag.tolist()):
+        x, b = float(state.position[i]), 1.0 - a
+        column = out[1:, i]
+        for k, goal in enumerate(g[:, i].tolist()):
+            x = a * x + b * goal  # x_{k+1} = a x_k + (1 - a) g_k
+            column[k] = x
+    return out
+
+
+def frame_weights(
+    times: ArrayLike,
+    centres: Sequence[tuple[float, NDArray[np.bool_]]],
+    n_servos: int,
+    key_weight: float,
+    width: float,
+) -> Array:
+    """Weights (n, m): 1 everywhere, up to ``1 + key_weight`` near each key phone centre.
+
+    ``times`` (n,) are the real times the planned horn positions stand for; ``centres``
+    pairs a phone's centre time with the servos (m,) bool its target is read from. The
+    bump is triangular, ``width`` seconds each side.
+    """
+    t = np.asarray(times, dtype=np.float64)
+    w = np.ones((t.size, n_servos))
+    for centre, servos in centres:
+        bump = np.clip(1.0 - np.abs(t - centre) / width, 0.0, None)
+        if bump.any():
+            w[:, servos] = np.maximum(w[:, servos], 1.0 + key_weight * bump[:, None])
+    return w
