@@ -14,6 +14,9 @@ File format::
     min = 2048
     max = 2560
     neutral = 2048
+    lead_time = 0.0318       # optional, from 'calibrate --lag' (seconds)
+    time_constant = 0.0199
+    delay = 0.0002
 """
 
 from __future__ import annotations
@@ -35,13 +38,20 @@ class CalibrationAborted(RuntimeError):
     """The user quit (or stdin ended) before every servo was calibrated."""
 
 
+LAG_KEYS: tuple[str, ...] = ("lead_time", "time_constant", "delay")
+"""Optional keys of a servo's calibration, written by ``calibrate --lag`` (seconds)."""
+
+
 @dataclass(frozen=True)
 class ServoCalibration:
-    """Limits and neutral of one servo, in ticks."""
+    """Limits and neutral of one servo, in ticks; its measured lag (s) if calibrated."""
 
     min: int
     max: int
     neutral: int
+    lead_time: float | None = None
+    time_constant: float | None = None
+    delay: float | None = None
 
     def __post_init__(self) -> None:
         lo, hi = ct.POSITION_RANGE
@@ -79,7 +89,13 @@ class Calibration:
                 "calibrate this head, or remove the servo from the file",
             )
         servos = tuple(
-            replace(s, min=c.min, max=c.max, neutral=c.neutral)
+            replace(
+                s,
+                min=c.min,
+                max=c.max,
+                neutral=c.neutral,
+                **{k: getattr(c, k) for k in LAG_KEYS if getattr(c, k) is not None},
+            )
             if (c := self.servos.get(s.name))
             else s
             for s in head.servos
@@ -97,6 +113,7 @@ class Calibration:
                 f"max = {c.max}",
                 f"neutral = {c.neutral}",
             ]
+            lines += [f"{k} = {getattr(c, k):.6g}" for k in LAG_KEYS if getattr(c, k) is not None]
         return "\n".join(lines) + "\n"
 
     def save(self, path: str | Path) -> None:
@@ -125,16 +142,29 @@ class Calibration:
         out = {}
         for name, table in servos.items():
             try:
-                if not isinstance(table, dict) or set(table) != {"min", "max", "neutral"}:
+                keys = set(table) if isinstance(table, dict) else set()
+                if not {"min", "max", "neutral"} <= keys <= {"min", "max", "neutral", *LAG_KEYS}:
                     raise ConfigError(
                         "",
-                        f"must have exactly min, max and neutral, got {table!r}",
+                        f"must have min, max and neutral (and optionally "
+                        f"{', '.join(LAG_KEYS)}), got {table!r}",
                         "write min = .., max = .., neutral = ..",
                     )
-                out[name] = ServoCalibration(table["min"], table["max"], table["neutral"])
+                lag = {k: _seconds(k, table[k]) for k in LAG_KEYS if k in table}
+                out[name] = ServoCalibration(table["min"], table["max"], table["neutral"], **lag)
             except ConfigError as exc:
                 raise exc.at(source, f"servos.{name}") from None
         return cls(str(head), out)
+
+
+def _seconds(key: str, value: object) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float) or not 0 <= value <= 0.5:
+        raise ConfigError(
+            key,
+            f"must be a number of seconds in 0..0.5, got {value!r}",
+            "re-run 'talkinghead calibrate --lag'",
+        )
+    return float(value)
 
 
 @dataclass

@@ -3,11 +3,13 @@
 The measured twin is the present positions read back each frame, through the inverse map
 (:func:`controller.mirror.measured_parameters`), at the instant each frame went out (its
 send time, not its deadline: a late frame read the head late). It is compared with the
-ideal trajectory (the timeline) at the same instants:
+ideal trajectory (the timeline) at the same instants, over the speech (t >= 0; a planned
+lead-in before the audio is left out):
 
-- per observable parameter: Pearson ``r``, ``rmse`` (normalized units) and ``lag_s``, the
-  shift of the twin behind the ideal that correlates best (sub-frame: a parabola through
-  the best whole-frame shift and its neighbours; positive = the head is late);
+- per parameter the answering servos determine (:func:`identifiable`): Pearson ``r``,
+  ``rmse`` (normalized units) and ``lag_s``, the shift of the twin behind the ideal that
+  correlates best (sub-frame: a parabola through the best whole-frame shift and its
+  neighbours; positive = the head is late);
 - ``targets_reached``: for each key target of :mod:`controller.key_targets`, the fraction
   of its phones at whose centre the twin was within ``tolerance`` of the ideal.
 """
@@ -58,6 +60,17 @@ def best_lag(
     return float((shifts[i] + offset) * period)
 
 
+def identifiable(servo_map: ServoMap, valid: NDArray[np.bool_]) -> NDArray[np.bool_]:
+    """Which parameters (k,) the ``valid`` servos (m,) determine: those whose unit vector
+    lies in the row space of the valid servos' weights (the least-squares inverse then
+    recovers them exactly, not a split of a sum with another parameter)."""
+    w = servo_map.weights[valid]
+    if w.size == 0:
+        return np.zeros(len(servo_map.names), dtype=bool)
+    projector = np.linalg.pinv(w) @ w  # (k, k)
+    return np.isclose(np.diag(projector), 1.0, atol=1e-9)
+
+
 def fidelity_report(
     servo_map: ServoMap, rec: Recording, timeline: Timeline, tolerance: float = TOLERANCE
 ) -> dict[str, Any]:
@@ -72,9 +85,13 @@ def fidelity_report(
         return out
     measured = rec.array("measured")
     valid = np.isfinite(measured).any(axis=0)
-    observable = servo_map.observable(valid)
-    when = np.asarray(rec.sent_at, dtype=np.float64)
-    twin = measured_parameters(servo_map, rec)  # (n, k)
+    observable = identifiable(servo_map, valid)
+    speech = np.asarray(rec.times) >= 0  # not the lead-in before the audio
+    when = np.asarray(rec.sent_at, dtype=np.float64)[speech]
+    twin = measured_parameters(servo_map, rec)[speech]  # (n, k)
+    out["frames"] = int(when.size)
+    if when.size < 2:
+        return out
     ideal = timeline.at(when)  # (n, k)
     for j, name in enumerate(servo_map.names):
         if not observable[j]:

@@ -9,6 +9,9 @@ continuous with what was planned and played, and the end of one sentence moves e
 the start of the next. Each window ends at rest: if the next sentence comes late, the head
 holds. :meth:`GoalPlan.targets` gives the player frame ``k``'s goals.
 
+The plan may begin before the audio (:attr:`GoalPlan.lead_in`): the servos then move to
+the first phone's pose while the audio waits, so the first targets are reached as well.
+
 Thread safety: ``extend`` may run in the producer's thread while the player calls
 ``targets``; one lock serializes planning, another guards the arrays (held only to read or
 swap them, never while solving).
@@ -27,7 +30,7 @@ from numpy.typing import ArrayLike, NDArray
 from controller.config import HeadConfig
 from controller.key_targets import key_phones
 from controller.mapping import ServoMap
-from controller.planner import PlanLimits, PlanState, frame_weights, predict, solve
+from controller.planner import PlanLimits, PlanState, frame_weights, predict, ramp, solve
 from controller.timeline import Timeline
 
 KEY_WEIGHT = 20.0
@@ -36,6 +39,9 @@ elsewhere to reach it)."""
 
 KEY_WIDTH_FRAMES = 1.5
 """Half width of a key phone's weight bump, in frames."""
+
+MAX_LEAD_IN_S = 0.3
+"""The longest the servos may start before the audio to reach the first phone's pose."""
 
 
 def target_servos(servo_map: ServoMap) -> dict[str, NDArray[np.bool_]]:
@@ -46,7 +52,12 @@ def target_servos(servo_map: ServoMap) -> dict[str, NDArray[np.bool_]]:
 
 
 class GoalPlan:
-    """The planned goals of one utterance on ``head`` through ``servo_map``."""
+    """The planned goals of one utterance on ``head`` through ``servo_map``.
+
+    Frames are numbered on the timeline (frame ``k`` at ``k T``); the plan starts at
+    :attr:`first_frame` <= 0, the lead-in: frames before the audio, so that the servos can
+    be where the first phone needs them when it is heard (at most ``max_lead_in`` s).
+    """
 
     def __init__(
         self,
@@ -56,6 +67,7 @@ class GoalPlan:
         key_weight: float = KEY_WEIGHT,
         lookback: float = 0.5,
         guard: float = 0.1,
+        max_lead_in: float = MAX_LEAD_IN_S,
     ) -> None:
         self.limits = PlanLimits.from_head(head)
         self.map = servo_map
@@ -63,13 +75,15 @@ class GoalPlan:
         self.key_weight = key_weight
         self.lookback_frames = max(0, round(lookback / self.period))
         self.guard_frames = max(1, math.ceil(guard / self.period))
+        self.max_lead_in_frames = max(0, math.floor(max_lead_in / self.period + 1e-9))
+        self.first_frame = 0
         self._servos_of = target_servos(servo_map)
         m = self.limits.size
-        self._goals = np.zeros((0, m), dtype=np.int64)
-        self._positions = np.zeros((1, m))
+        self._goals = np.zeros((0, m), dtype=np.int64)  # row i: frame first_frame + i
+        self._positions = np.zeros((1, m))  # row i: the horn when row i's goal takes effect
         self._start: PlanState | None = None
         self._planned = 0  # segments planned
-        self._played = -1  # highest frame the player took
+        self._played: int | None = None  # highest frame the player took
         self._plan_lock = threading.Lock()
         self._lock = threading.Lock()
         self.windows: list[dict[str, Any]] = []
@@ -80,12 +94,28 @@ class GoalPlan:
         """Whether :meth:`start` has given the plan its starting state."""
         return self._start is not None
 
+    @property
+    def lead_in(self) -> float:
+        """Seconds the plan starts before the audio (``-first_frame`` frames)."""
+        return -self.first_frame * self.period
+
     def start(self, timeline: Timeline, goals: ArrayLike, step: ArrayLike | None = None) -> None:
         """Begin at the last goals sent (m,) ticks, moving ``step`` ticks a frame, and plan
-        what the timeline holds so far."""
+        what the timeline holds so far. The lead-in is what the fastest move to the first
+        frame's pose takes, plus three time constants to settle (none if already there)."""
+        state = PlanState.at_rest(goals, step)
+        lead = 0
+        if timeline.segments:
+            first_pose = self._ideal(timeline, np.zeros(1))[0]
+            moves = ramp(self.limits, state.goal, state.step, first_pose).shape[0]
+            if moves:
+                tau = -self.period / np.log(np.clip(self.limits.lag, 1e-12, 1.0 - 1e-12))
+                settle = math.ceil(3.0 * float(np.max(tau, initial=0.0)) / self.period)
+                lead = min(moves + settle, self.max_lead_in_frames)
         with self._lock:
-            self._start = PlanState.at_rest(goals, step)
-            self._positions = self._start.position[None, :].copy()
+            self._start = state
+            self.first_frame = -lead
+            self._positions = state.position[None, :].copy()
         self.extend(timeline)
 
     def extend(self, timeline: Timeline) -> None:
@@ -97,32 +127,35 @@ class GoalPlan:
             t_begin = time.perf_counter()
             with self._lock:
                 played = self._played
-            first = math.floor(segments[self._planned].start / self.period + 1e-9)
-            if self._planned == 0:
-                k_from = max(played + 1 + self.guard_frames, 0) if played >= 0 else 0
-            elif played < 0:
-                k_from = max(first - self.lookback_frames, 0)
-            else:
-                k_from = max(first - self.lookback_frames, played + 1 + self.guard_frames)
+            # The first frame to (re)plan: never one the player may already be taking.
+            soonest = self.first_frame if played is None else played + 1 + self.guard_frames
+            if self._planned:
+                first = math.floor(segments[self._planned].start / self.period + 1e-9)
+                soonest = max(soonest, first - self.lookback_frames)
             last = math.floor(timeline.end / self.period + 1e-9)  # last frame the player plays
-            n = last - k_from + 1
+            n = last - soonest + 1
             self._planned = len(segments)
             if n <= 0:
                 return
+            i_from = soonest - self.first_frame
             with self._lock:
-                self._hold_until(k_from)
-            state = self._state_at(k_from)
+                self._hold_until(i_from)
+            state = self._state_at(i_from)
             # x_{k+1} is where goal k is judged
-            times = (k_from + 1 + np.arange(n, dtype=np.float64)) * self.period
-            ideal = self._ideal(timeline, times)
-            weights = self._weights(timeline, times)
-            plan = solve(ideal, weights, state, self.limits, end_at_rest=True)
+            times = (soonest + 1 + np.arange(n, dtype=np.float64)) * self.period
+            plan = solve(
+                self._ideal(timeline, times),
+                self._weights(timeline, times),
+                state,
+                self.limits,
+                end_at_rest=True,
+            )
             with self._lock:
-                start = k_from
-                if self._played >= k_from:  # planning outlasted the guard: splice later
-                    self.late_splices += 1
-                    start = self._played + 1
-                cut = start - k_from
+                start = i_from
+                if self._played is not None and self._played - self.first_frame >= i_from:
+                    self.late_splices += 1  # planning outlasted the guard: splice later
+                    start = self._played - self.first_frame + 1
+                cut = start - i_from
                 self._hold_until(start)
                 self._goals = np.concatenate([self._goals[:start], plan.goals[cut:]])
                 self._positions = np.concatenate(
@@ -130,7 +163,7 @@ class GoalPlan:
                 )
             self.windows.append(
                 {
-                    "from_s": k_from * self.period,
+                    "from_s": soonest * self.period,
                     "frames": n,
                     "iterations": plan.iterations,
                     "converged": plan.converged,
@@ -139,31 +172,33 @@ class GoalPlan:
                 }
             )
 
-    def _hold_until(self, k: int) -> None:
-        """Make the plan at least ``k`` frames long by holding its last goal (lock held)."""
+    def _hold_until(self, rows: int) -> None:
+        """Make the plan at least ``rows`` frames long by holding its last goal (lock held)."""
         known = self._goals.shape[0]
-        if k <= known:
+        if rows <= known:
             return
         assert self._start is not None
         last = self._goals[-1] if known else np.rint(self._start.goal).astype(np.int64)
-        hold = np.repeat(last[None, :], k - known, axis=0)
+        hold = np.repeat(last[None, :], rows - known, axis=0)
         tail = predict(hold, PlanState.at_rest(self._positions[-1]), self.limits)
         self._goals = np.concatenate([self._goals, hold])
         self._positions = np.concatenate([self._positions, tail[1:]])
 
-    def _state_at(self, k: int) -> PlanState:
-        """The plan's state when frame ``k``'s goal takes effect."""
+    def _state_at(self, row: int) -> PlanState:
+        """The plan's state when row ``row``'s goal takes effect."""
         assert self._start is not None
         with self._lock:
             goals, positions = self._goals, self._positions
         history = np.concatenate(
-            [(self._start.goal - self._start.step)[None], self._start.goal[None], goals[:k]]
+            [(self._start.goal - self._start.step)[None], self._start.goal[None], goals[:row]]
         )
-        return PlanState(positions[k].copy(), history[-1].astype(float), history[-1] - history[-2])
+        return PlanState(
+            positions[row].copy(), history[-1].astype(float), history[-1] - history[-2]
+        )
 
     def _ideal(self, timeline: Timeline, times: NDArray[np.float64]) -> NDArray[np.float64]:
         """Ideal horn positions (n, m): each servo's map of the timeline at ``times`` plus
-        its dead time."""
+        its dead time (before t = 0 the first frame's pose)."""
         out = np.empty((times.size, self.limits.size))
         for delay in np.unique(self.limits.delay):
             cols = self.limits.delay == delay
@@ -189,17 +224,17 @@ class GoalPlan:
     def targets(self, k: int, timeline: Timeline) -> NDArray[np.float64]:
         """Goals (m,) ticks for frame ``k``; plans sentences not yet planned first. Past the
         plan's end the last goal holds (the plan ends at rest)."""
-        if len(timeline.segments) > self._planned or self._start is None:
-            if self._start is None:
-                raise RuntimeError("GoalPlan.targets before start()")
+        if self._start is None:
+            raise RuntimeError("GoalPlan.targets before start()")
+        if len(timeline.segments) > self._planned:
             self.extend(timeline)
         with self._lock:
-            self._played = max(self._played, k)
-            if k < self._goals.shape[0]:
-                return self._goals[k].astype(np.float64)
-            if self._goals.shape[0]:
+            self._played = k if self._played is None else max(self._played, k)
+            row = k - self.first_frame
+            if 0 <= row < self._goals.shape[0]:
+                return self._goals[row].astype(np.float64)
+            if self._goals.shape[0] and row >= 0:
                 return self._goals[-1].astype(np.float64)
-            assert self._start is not None
             return self._start.goal.copy()
 
     def summary(self) -> dict[str, Any]:

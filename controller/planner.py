@@ -197,7 +197,13 @@ def solve(
         smoothing=smoothing,
     )
     result = problem.solve(start[1:].T)
-    goals = integer_goals(result.goals.T, state, limits)
+    real = result.goals.T
+    if end_at_rest and real.shape[0] >= 3:
+        # The penalty leaves the last steps a fraction of a tick: make them exactly none
+        # (the step before is within the step-change bound of ~0, so this stays feasible).
+        real = real.copy()
+        real[-2:] = real[-3]
+    goals = integer_goals(real, state, limits)
     return Plan(
         goals,
         predict(goals, state, limits),

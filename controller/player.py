@@ -151,12 +151,18 @@ class Player:
         t0: float,
         stop: threading.Event | None = None,
         hold_after: float = 0.0,
+        at_zero: Callable[[], None] | None = None,
     ) -> Recording:
-        """Play frames from ``t0`` until the closed timeline's end plus ``hold_after`` s."""
+        """Play frames from ``t0`` until the closed timeline's end plus ``hold_after`` s.
+
+        With a plan that has a lead-in, frames start that long before ``t0`` (negative
+        timeline times); ``at_zero`` is called once, just before the frame at t = 0 (e.g.
+        to start the audio).
+        """
         rec = self.recording
         if self.plan is not None and not self.plan.started:
             self.plan.start(timeline, self.limiter.last, self.limiter.velocity * self.period)
-        k = 0
+        k = 0 if self.plan is None else self.plan.first_frame
         while stop is None or not stop.is_set():
             deadline = t0 + k * self.period
             self._wait_until(deadline)
@@ -169,6 +175,9 @@ class Player:
             t = k * self.period
             if timeline.closed and t > timeline.end + hold_after + 1e-9:
                 break
+            if at_zero is not None and k >= 0:
+                at_zero()
+                at_zero = None
             if self.plan is not None:
                 targets = self.plan.targets(k, timeline)
             else:

@@ -328,20 +328,22 @@ def play_utterance(
 ) -> float:
     """Play one utterance from its first synthesized sentence to the end of its timeline.
 
-    The audio starts with the first servo frame (t0 on ``clock``, returned). Raises what the
-    producer failed with, after the played part.
+    The audio starts with the servo frame at t = 0 (t0 on ``clock``, returned); with a plan
+    the servos may start its lead-in earlier. Raises what the producer failed with, after
+    the played part.
     """
     if not timeline.wait_first(timeout=FIRST_SENTENCE_TIMEOUT_S):
         raise timeline.error or RuntimeError("synthesis produced nothing")
+    lead = 0.0
     if player.plan is not None:  # plan what is there before the clock starts
         lim = player.limiter
         player.plan.start(timeline, lim.last, lim.velocity * player.period)
-    t0 = clock()
+        lead = player.plan.lead_in  # the servos start this much before the audio
+    t0 = clock() + lead
     producer.playing(t0)
-    sink.start(timeline)
     try:
         log.info("playback started on %s (audio: %s)", player.head.bus.port, sink.choice.kind)
-        player.play(timeline, t0)
+        player.play(timeline, t0, at_zero=lambda: sink.start(timeline))
     finally:
         sink.stop()
     if timeline.error is not None:

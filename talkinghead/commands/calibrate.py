@@ -7,8 +7,9 @@ import sys
 from pathlib import Path
 
 from controller.bus import BusError
-from controller.calibration import CalibrationAborted, calibrate
+from controller.calibration import Calibration, CalibrationAborted, calibrate
 from controller.config import load_head
+from controller.lag import calibrate_lag, with_lag
 from talkinghead.session import connected
 
 
@@ -21,7 +22,9 @@ def register(sub: argparse._SubParsersAction) -> None:
             "Moves one servo at a time in small steps toward its minimum, then its maximum, "
             "asking at each step (Enter = step, m = mark here, b = back one and mark, "
             "q = quit); a stall ends a side by itself. Answers may come from a script on "
-            'stdin. Use the file with [head] calibration = "FILE" in the head file.'
+            'stdin. Use the file with [head] calibration = "FILE" in the head file. With '
+            "--lag it measures each servo's lag instead (small steps, within its limits) and "
+            "adds delay, time constant and lead time to the file."
         ),
     )
     p.add_argument("--out", type=Path, required=True, help="calibration file to write (TOML)")
@@ -31,6 +34,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--step", type=int, default=16, help="step size in ticks (default 16)")
     p.add_argument("--span", type=int, default=600, help="search at most this far from neutral")
     p.add_argument("--auto", action="store_true", help="ask nothing: stop each side at a stall")
+    p.add_argument(
+        "--lag",
+        action="store_true",
+        help="measure each servo's delay and time constant with small steps inside its "
+        "limits instead, and write them (with the lead times) into --out, keeping what the "
+        "file already holds",
+    )
     p.set_defaults(func=run)
 
 
@@ -42,8 +52,35 @@ def _ask(prompt: str) -> str:
     return line
 
 
+def run_lag(args: argparse.Namespace) -> int:
+    """Measure the servos' lag and write it into ``--out``."""
+    head = load_head(args.head)  # the calibrated ranges: the steps stay inside them
+    for name in args.servo or []:
+        head.servo(name)
+    if not args.out.parent.exists():
+        raise ValueError(f"directory of {args.out} does not exist")
+    existing = Calibration.load(args.out) if args.out.exists() else None
+    try:
+        with connected(head, args.port) as bus:
+            fits = calibrate_lag(bus, head, print, args.servo)
+    except BusError as exc:
+        print(f"talkinghead calibrate: error: {exc}; nothing written", file=sys.stderr)
+        return 1
+    if not fits:
+        print(
+            "talkinghead calibrate: error: no servo's lag measured; nothing written",
+            file=sys.stderr,
+        )
+        return 1
+    with_lag(head, fits, existing).save(args.out)
+    print(f'wrote {args.out}; add  calibration = "{args.out}"  to the [head] table to use it')
+    return 0
+
+
 def run(args: argparse.Namespace) -> int:
     """Calibrate and write ``--out``."""
+    if args.lag:
+        return run_lag(args)
     head = load_head(args.head, apply_calibration=False)
     for name in args.servo or []:
         head.servo(name)  # a bad name fails before anything moves

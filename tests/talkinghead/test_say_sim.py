@@ -155,8 +155,11 @@ def test_lead_time_cancels_the_servo_lag(head_file: Callable[..., Path]) -> None
         replace={m: "lead_time = 0.0" for m in re.findall(r"lead_time = [\d.]+", text)},
         name="no-lead",
     )
-    with_lead = say(SayOptions(text=SENTENCE)).report["tracking"]["servos"]["jaw"]
-    without = say(SayOptions(text=SENTENCE, head=no_lead)).report["tracking"]["servos"]["jaw"]
+    # The lead time is how the unplanned player (--plan off) cancels the lag.
+    with_lead = say(SayOptions(text=SENTENCE, plan=False)).report["tracking"]["servos"]["jaw"]
+    without = say(SayOptions(text=SENTENCE, head=no_lead, plan=False)).report["tracking"]["servos"][
+        "jaw"
+    ]
     frame = load_head().bus.period
     assert without["lag_s"] >= frame  # the servo lags its goals by a frame or more
     assert abs(with_lead["lag_s"]) <= frame / 2  # the default head's lead time cancels it
