@@ -86,6 +86,7 @@ class GoalPlan:
         self._played: int | None = None  # highest frame the player took
         self._plan_lock = threading.Lock()
         self._lock = threading.Lock()
+        self._first_taken = threading.Event()
         self.windows: list[dict[str, Any]] = []
         self.late_splices = 0
 
@@ -116,12 +117,24 @@ class GoalPlan:
             self._start = state
             self.first_frame = -lead
             self._positions = state.position[None, :].copy()
+        # Only the first sentence before the first frame; any others already there right
+        # after, beside the player (so first motion does not wait for all of them).
+        self.extend(timeline, upto=1)
+        if len(timeline.segments) > 1:
+            threading.Thread(target=self._extend_later, args=(timeline,), daemon=True).start()
+
+    def _extend_later(self, timeline: Timeline) -> None:
+        # Once the first frame is out: planning beside it would hold the GIL it needs.
+        self._first_taken.wait(timeout=1.0)
         self.extend(timeline)
 
-    def extend(self, timeline: Timeline) -> None:
-        """Plan the sentences appended since the last call (nothing before :meth:`start`)."""
+    def extend(self, timeline: Timeline, upto: int | None = None) -> None:
+        """Plan the sentences appended since the last call (nothing before :meth:`start`),
+        or only as far as sentence ``upto`` (a count)."""
         with self._plan_lock:
             segments = timeline.segments
+            if upto is not None:
+                segments = segments[:upto]
             if self._start is None or len(segments) <= self._planned:
                 return
             t_begin = time.perf_counter()
@@ -132,7 +145,7 @@ class GoalPlan:
             if self._planned:
                 first = math.floor(segments[self._planned].start / self.period + 1e-9)
                 soonest = max(soonest, first - self.lookback_frames)
-            last = math.floor(timeline.end / self.period + 1e-9)  # last frame the player plays
+            last = math.floor(segments[-1].end / self.period + 1e-9)  # the last frame played
             n = last - soonest + 1
             self._planned = len(segments)
             if n <= 0:
@@ -228,6 +241,7 @@ class GoalPlan:
             raise RuntimeError("GoalPlan.targets before start()")
         if len(timeline.segments) > self._planned:
             self.extend(timeline)
+        self._first_taken.set()
         with self._lock:
             self._played = k if self._played is None else max(self._played, k)
             row = k - self.first_frame
@@ -250,6 +264,7 @@ class GoalPlan:
             "mode": "on",
             "windows": len(self.windows),
             "planned_s": planned_s,
+            "first_window_ms": solve_ms[0] if solve_ms else None,  # before the first frame
             "solve_ms_total": float(sum(solve_ms)),
             "solve_ms_max": max(solve_ms, default=None),
             "iterations_max": max((w["iterations"] for w in self.windows), default=None),

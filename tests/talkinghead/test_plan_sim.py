@@ -42,6 +42,10 @@ def wire_sim() -> Iterator[str]:
         proc.communicate(timeout=30)
 
 
+def cli(*args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([*CLI, *args], capture_output=True, text=True, timeout=180)
+
+
 def run(port: str, plan: bool, **options: object) -> dict:
     result = say(SayOptions(text=TEXT, plan=plan, bus=port, **options))  # type: ignore[arg-type]
     assert result.error is None, result.error
@@ -93,22 +97,7 @@ def test_the_plan_cancels_the_lag_without_lead_times(
 
 def test_plan_off_on_the_command_line_and_a_bad_value(tmp_path: Path) -> None:
     out = tmp_path / "r.json"
-    proc = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "talkinghead",
-            "say",
-            "Ahoj.",
-            "--plan",
-            "off",
-            "--report",
-            str(out),
-        ],
-        capture_output=True,
-        text=True,
-        timeout=180,
-    )
+    proc = cli("say", "Ahoj.", "--plan", "off", "--report", str(out))
     assert proc.returncode == 0, proc.stderr
     report = json.loads(out.read_text(encoding="utf-8"))
     assert report["plan"] == {"mode": "off"}
@@ -120,36 +109,17 @@ def test_plan_off_on_the_command_line_and_a_bad_value(tmp_path: Path) -> None:
         "open_vowel",
         "rounding",
     }
-    bad = subprocess.run(
-        [*CLI, "say", "Ahoj.", "--plan", "maybe"],
-        capture_output=True,
-        text=True,
-        timeout=60,
-    )
+    bad = cli("say", "Ahoj.", "--plan", "maybe")
     assert bad.returncode == 2 and "--plan" in bad.stderr and "Traceback" not in bad.stderr
 
 
 def test_calibrate_lag_writes_and_keeps_the_file(tmp_path: Path) -> None:
     out = tmp_path / "cal.toml"
     Calibration("default-mouth", {"jaw": ServoCalibration(2048, 2500, 2060)}).save(out)
-    proc = subprocess.run(
-        [
-            *CLI,
-            "calibrate",
-            "--lag",
-            "--port",
-            "sim",
-            "--servo",
-            "jaw",
-            "--servo",
-            "lip_pucker",
-            "--out",
-            str(out),
-        ],
-        capture_output=True,
-        text=True,
-        timeout=180,
-    )
+    proc = cli(
+        "calibrate", "--lag", "--port", "sim", "--servo", "jaw", "--servo", "lip_pucker",
+        "--out", str(out),
+    )  # fmt: skip
     assert proc.returncode == 0, proc.stderr
     assert "jaw: delay" in proc.stdout and "lip_pucker: delay" in proc.stdout
     cal = Calibration.load(out)
