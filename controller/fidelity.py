@@ -84,7 +84,7 @@ def fidelity_report(
     if rec.frames_sent < 2 or not timeline.segments:
         return out
     measured = rec.array("measured")
-    valid = np.isfinite(measured).any(axis=0)
+    valid: NDArray[np.bool_] = np.asarray(np.isfinite(measured).any(axis=0), dtype=bool)
     observable = identifiable(servo_map, valid)
     speech = np.asarray(rec.times) >= 0  # not the lead-in before the audio
     when = np.asarray(rec.sent_at, dtype=np.float64)[speech]
