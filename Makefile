@@ -15,7 +15,7 @@ $(STAMP): pyproject.toml tools/system_deps.sh tools/npm_deps.sh
 	@PYTHON=$(PYTHON) sh tools/system_deps.sh
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet -e '.[hardware,render,dev]'
+	$(BIN)/pip install --quiet -e '.[hardware,render,capture,dev]'
 	@sh tools/npm_deps.sh
 	@touch $(STAMP)
 
@@ -28,7 +28,7 @@ demo: install
 
 lint: install
 	$(BIN)/ruff check .
-	$(BIN)/ruff format --check synthesis face controller sim talkinghead tests benchmarks
+	$(BIN)/ruff format --check synthesis face controller sim talkinghead capture tests benchmarks
 	$(BIN)/mypy
 
 test: lint
@@ -37,8 +37,10 @@ test: lint
 bench: install
 	@for b in benchmarks/bench_*.py; do echo "== $$b"; $(BIN)/python $$b || exit 1; done
 
+# The contact sheet shows u, o and š beside e and i; the views sheet the whole head at rest and on u.
 contact-sheet: install
-	$(BIN)/talkinghead render "Dobrý den, jak se máte?" --contact-sheet docs/contact-sheet.png
+	$(BIN)/talkinghead render "Dobrý den, ušij mi modrou košili a kabát." --contact-sheet docs/contact-sheet.png
+	$(BIN)/python -c "from face.contact_sheet import views_sheet; print(views_sheet('docs/views.png'))"
 
 clean:
 	rm -rf $(VENV) .mypy_cache .ruff_cache .pytest_cache node_modules
