@@ -264,6 +264,7 @@ class GoalPlan:
             "mode": "on",
             "windows": len(self.windows),
             "planned_s": planned_s,
+            "lead_in_s": self.lead_in,  # the servos started this much before the audio
             "first_window_ms": solve_ms[0] if solve_ms else None,  # before the first frame
             "solve_ms_total": float(sum(solve_ms)),
             "solve_ms_max": max(solve_ms, default=None),

@@ -188,3 +188,4 @@ def test_the_summary_says_what_was_solved() -> None:
         or abs(summary["time_constant_s"]["jaw"] - 0.02) < 1e-12
     )
     assert summary["violation_max"] < 1e-3
+    assert summary["lead_in_s"] == -plan.first_frame * T
