@@ -15,7 +15,7 @@ $(STAMP): pyproject.toml tools/system_deps.sh tools/npm_deps.sh
 	@PYTHON=$(PYTHON) sh tools/system_deps.sh
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet -e '.[hardware,render,dev]'
+	$(BIN)/pip install --quiet -e '.[hardware,render,serve,dev]'
 	@sh tools/npm_deps.sh
 	@touch $(STAMP)
 

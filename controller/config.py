@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Any, Literal, cast
 
 from controller.control_table import MODELS, POSITION_RANGE
-from synthesis.types import PARAMETERS
+from synthesis.types import EXPRESSIONS, PARAMETERS
 
 ExitAction = Literal["hold", "neutral", "torque_off"]
 EXIT_ACTIONS: tuple[str, ...] = ("hold", "neutral", "torque_off")
@@ -214,11 +214,11 @@ class ServoConfig:
                 "e.g. map = { jaw_rotation = 1.0 }",
             )
         for param, weight in self.map.items():
-            if param not in PARAMETERS:
+            if param not in PARAMETERS and param not in EXPRESSIONS:
                 raise ConfigError(
                     f"map.{param}",
-                    "not an articulatory parameter",
-                    f"use one of {', '.join(PARAMETERS)}",
+                    "not an articulatory or expression parameter",
+                    f"use one of {', '.join(PARAMETERS + EXPRESSIONS)}",
                 )
             _number(f"map.{param}", weight)
         object.__setattr__(self, "map", {p: float(w) for p, w in self.map.items()})
@@ -251,6 +251,60 @@ def _check_curve(curve: object) -> tuple[tuple[float, float], ...]:
 
 
 @dataclass(frozen=True)
+class IdleConfig:
+    """Life between sentences (the head file's optional ``[idle]`` table).
+
+    Amplitudes are in the normalized parameter units of :mod:`synthesis.types`: breathing
+    moves ``jaw_rotation`` between 0 and ``jaw`` and ``lip_protrusion`` by ``+-lips`` with
+    the lips closed (``lip_opening`` stays 0); ``blink_rate_hz`` blinks a second, each
+    ``blink_s`` long; the gaze jumps to a new point within ``+-gaze`` every
+    ``gaze_interval_s`` on average. ``fade_s`` fades the breathing in after speech. ``seed``
+    makes the motion repeat exactly. ``enabled = false`` (or ``serve --idle off``) holds rest.
+    """
+
+    enabled: bool = True
+    breathing_hz: float = 0.25
+    jaw: float = 0.04
+    lips: float = 0.05
+    blink_rate_hz: float = 0.25
+    blink_s: float = 0.2
+    gaze: float = 0.4
+    gaze_interval_s: float = 2.5
+    fade_s: float = 1.0
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.enabled, bool):
+            raise ConfigError(
+                "enabled", f"must be true or false, got {self.enabled!r}", "enabled = true"
+            )
+        _integer("seed", self.seed)
+        rate = _number("breathing_hz", self.breathing_hz, positive=True)
+        if rate > 2.0:
+            raise ConfigError(
+                "breathing_hz", f"{rate} Hz is no breathing", "use 0.1 .. 0.5 (0.25 default)"
+            )
+        for key in ("jaw", "lips", "gaze"):
+            value = _number(key, getattr(self, key), low=0.0)
+            if value > 1.0:
+                raise ConfigError(key, f"{value} is over the full range 1", f"set {key} <= 1")
+        _number("blink_rate_hz", self.blink_rate_hz, low=0.0)
+        blink = _number("blink_s", self.blink_s, positive=True)
+        gaze_every = _number("gaze_interval_s", self.gaze_interval_s, positive=True)
+        if self.blink_rate_hz * blink >= 0.5 or blink > 1.0:
+            raise ConfigError(
+                "blink_s",
+                f"blinks of {blink} s at {self.blink_rate_hz} a second leave the eyes shut",
+                "use blink_s about 0.2 and blink_rate_hz under 1",
+            )
+        if gaze_every < 0.2:
+            raise ConfigError(
+                "gaze_interval_s", f"{gaze_every} s is too restless", "use 1 .. 5 s"
+            )
+        _number("fade_s", self.fade_s, low=0.0)
+
+
+@dataclass(frozen=True)
 class HeadConfig:
     """A whole head: its name, its bus and its servos (names and IDs unique)."""
 
@@ -260,6 +314,7 @@ class HeadConfig:
     source: str = "<memory>"
     calibration: str | None = None
     sim: Mapping[str, Any] = field(default_factory=dict)
+    idle: IdleConfig = field(default_factory=lambda: IdleConfig())
 
     def __post_init__(self) -> None:
         if not self.servos:
@@ -302,6 +357,7 @@ class HeadConfig:
 
 _SERVO_KEYS = {f for f in ServoConfig.__dataclass_fields__}
 _BUS_KEYS = {f for f in BusConfig.__dataclass_fields__}
+_IDLE_KEYS = {f for f in IdleConfig.__dataclass_fields__}
 
 
 def _table(data: Mapping[str, Any], key: str) -> dict[str, Any]:
@@ -372,7 +428,13 @@ def head_from_dict(data: Mapping[str, Any], source: str = "<memory>") -> HeadCon
         )
     sim = data.get("sim", {})
     try:
-        return HeadConfig(name, bus, tuple(servos), source, calibration, cast(dict, sim))
+        idle_table = _table(data, "idle")
+        _unknown(idle_table, _IDLE_KEYS, "idle")
+        idle = IdleConfig(**idle_table)
+    except ConfigError as exc:
+        raise exc.at(source, "" if exc.key.startswith("idle") else "idle") from None
+    try:
+        return HeadConfig(name, bus, tuple(servos), source, calibration, cast(dict, sim), idle)
     except ConfigError as exc:
         raise exc.at(source) from None
 

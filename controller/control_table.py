@@ -27,6 +27,7 @@ GOAL_POSITION = (116, 4)
 PRESENT_LOAD = (126, 2)  # "Present Current" on current-sensing models; same address
 PRESENT_VELOCITY = (128, 4)
 PRESENT_POSITION = (132, 4)
+PRESENT_TEMPERATURE = (146, 1)  # degrees Celsius
 
 # One sync read covers load, velocity and position: addresses 126 .. 135.
 STATE_BLOCK = (126, 10)

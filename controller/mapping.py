@@ -15,7 +15,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from controller.config import ServoConfig
-from synthesis.types import PARAMETERS
+from synthesis.types import EXPRESSIONS, PARAMETERS
 
 Array = NDArray[np.float64]
 
@@ -26,7 +26,8 @@ class ServoMap:
     def __init__(self, servos: Sequence[ServoConfig], names: Sequence[str] = PARAMETERS) -> None:
         self.servos = tuple(servos)
         self.names = tuple(names)
-        missing = {p for s in self.servos for p in s.map} - set(self.names)
+        # An expression (blink, gaze) the columns lack is held at 0: its servos stay neutral.
+        missing = {p for s in self.servos for p in s.map if p not in EXPRESSIONS} - set(self.names)
         if missing:
             raise ValueError(
                 f"the servo map uses parameters {sorted(missing)} that the trajectory lacks "

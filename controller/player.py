@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from controller.bus import Bus
+from controller.bus import Bus, ServoState
 from controller.config import HeadConfig
 from controller.mapping import ServoMap
 from controller.safety import SafetyLimiter
@@ -104,6 +104,8 @@ class Player:
         self.period = head.bus.period
         self.leads = np.array([s.lead_time for s in head.servos], dtype=np.float64)
         self.recording = Recording(head.names, self.period)
+        # The servos' full answers to the last frame's read-back (position, velocity, effort).
+        self.last_states: dict[str, ServoState] = {}
         self._last_k: int | None = None
 
     def _wait_until(self, deadline: float) -> None:
@@ -129,6 +131,7 @@ class Player:
         if rec.first_frame_clock is None:
             rec.first_frame_clock = start
         states = self.bus.read_states()
+        self.last_states = states
         measured = np.array([states[n].position if n in states else np.nan for n in rec.names])
         done = self.clock()
         rec.times.append(t)

@@ -13,6 +13,23 @@ Units of the four standard articulatory parameters (the one place they are defin
 
 Tongue or other parameters may be added under their own names; their units are theirs.
 Times are seconds, audio start is t = 0.
+
+Optional expression parameters (:data:`EXPRESSIONS`), which the face adds on top of the
+articulation (and an idle-motion source may drive):
+
+``blink``
+    0 = eyes open ... 1 = lids closed.
+``gaze_x``
+    -1 ... 0 = straight ahead ... 1: the eyes turn toward the head's left (+x; the viewer's
+    right when facing it); ±1 is about ±15 degrees.
+``gaze_y``
+    -1 = down ... 0 = straight ahead ... 1 = up; ±1 is about ±10 degrees.
+``brow_raise``
+    0 = neutral ... 1 = brows fully raised.
+``smile``
+    0 = neutral ... 1 = full smile (mouth corners out and up).
+``frown``
+    0 = neutral ... 1 = full frown (corners down, brows lowered).
 """
 
 from __future__ import annotations
@@ -29,6 +46,9 @@ from numpy.typing import ArrayLike, NDArray
 
 PARAMETERS: tuple[str, ...] = ("lip_opening", "lip_protrusion", "upper_lip_raise", "jaw_rotation")
 """The four standard articulatory parameters, in their canonical order."""
+
+EXPRESSIONS: tuple[str, ...] = ("blink", "gaze_x", "gaze_y", "brow_raise", "smile", "frown")
+"""Optional expression parameters, in this order; units in the module docstring."""
 
 PARAMETER_RANGES: dict[str, tuple[float, float]] = {
     "lip_opening": (0.0, 1.0),

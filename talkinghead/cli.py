@@ -22,6 +22,10 @@ OPTIONAL_MODULES: dict[str, str] = {
     "imageio_ffmpeg": "render",
     "PIL": "render",
     "networkx": "render",
+    "pygltflib": "render",
+    "starlette": "serve",
+    "uvicorn": "serve",
+    "websockets": "serve",
 }
 """Top-level modules of the optional extras, so a missing one names the extra to install."""
 

@@ -13,9 +13,13 @@ import re
 import threading
 import time
 from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 from controller.timeline import Timeline
 from synthesis.types import Trajectory
+
+if TYPE_CHECKING:  # importing the models pulls in scikit-learn: only when synthesizing
+    from synthesis.models.base import ArticulatoryModel
 
 log = logging.getLogger(__name__)
 
@@ -32,6 +36,7 @@ def split_sentences(text: str) -> list[str]:
 class SynthesisProducer:
     """Fills ``timeline`` from ``text`` (with ``language`` and ``model``) or a ``trajectory``.
 
+    ``model`` is a name or path for :func:`synthesis.models.load_model`, or a loaded model.
     ``period`` is the servo frame period: a late sentence starts at least one frame after
     the moment it is ready. ``clock`` is the playback clock.
     """
@@ -43,7 +48,7 @@ class SynthesisProducer:
         text: str | None = None,
         trajectory: Trajectory | None = None,
         language: str = "cs",
-        model: str | None = None,
+        model: str | ArticulatoryModel | None = None,
         period: float = 0.02,
         clock: Callable[[], float] = time.monotonic,
         fps: float = SYNTH_FPS,
@@ -92,7 +97,10 @@ class SynthesisProducer:
         from synthesis.models import load_model
         from synthesis.pipeline import text_to_utterance
 
-        model = load_model(self.model)
+        # A loaded model (a service keeps them warm) is used as it is.
+        model = (
+            load_model(self.model) if self.model is None or isinstance(self.model, str) else self.model
+        )
         for sentence in split_sentences(text):
             utterance = text_to_utterance(sentence, self.language)
             trajectory = model.trajectory(utterance, fps=self.fps)

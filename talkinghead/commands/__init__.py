@@ -15,4 +15,6 @@ COMMAND_MODULES: tuple[str, ...] = (
     "train",
     "evaluate",
     "render",
+    "serve",
+    "export",
 )

@@ -1,0 +1,169 @@
+"""What the service plays, and how its frames reach ``WS /live``.
+
+:class:`LiveTimeline` is a :class:`~controller.timeline.Timeline` on the service's columns
+(the four articulatory parameters, then blink and gaze). Speech segments carry the
+articulation; the expression columns a segment lacks come from the idle motion at the
+service's own clock, so blinks and gaze run on through speech without a seam. An idle
+episode is the same class over one rest segment with breathing laid on top.
+
+:class:`LiveHub` hands frames from the motion thread to any number of WebSocket clients:
+each has a bounded queue on the event loop, and a slow client loses its oldest frames
+instead of growing the service's memory.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import json
+import threading
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from controller.idle import IdleMotion
+from controller.timeline import Segment, Timeline
+from synthesis.types import Trajectory, Utterance
+
+FRAME_QUEUE = 100
+"""Frames a WebSocket client may fall behind by (2 s at 50 Hz) before old ones are dropped."""
+
+
+def widen(trajectory: Trajectory, names: tuple[str, ...]) -> tuple[Trajectory, set[str]]:
+    """``trajectory`` on the columns ``names`` (missing ones 0), and the names it lacked."""
+    missing = {n for n in names if n not in trajectory.names}
+    if not missing:
+        return trajectory.select(names), set()
+    cols = [
+        trajectory.column(n) if n in trajectory.names else np.zeros(len(trajectory.times))
+        for n in names
+    ]
+    return Trajectory(trajectory.times, np.stack(cols, axis=1), names), missing
+
+
+class LiveTimeline(Timeline):
+    """One episode's timeline; the idle motion fills the expression columns it lacks.
+
+    ``origin`` is the service-clock time of this timeline's t = 0, set when playback is
+    scheduled. With ``breathing`` the idle breathing is laid over the articulation too,
+    faded in from ``since`` (service clock; default ``origin``): an idle episode.
+    ``notify`` is called when a segment arrives or the timeline closes (it wakes the
+    motion thread).
+    """
+
+    def __init__(
+        self,
+        idle: IdleMotion,
+        *,
+        notify: Callable[[], None] | None = None,
+        breathing: bool = False,
+        expressions: bool = True,
+    ) -> None:
+        super().__init__(names=idle.names)
+        self.idle = idle
+        self.origin = 0.0
+        self.since: float | None = None
+        self.breathing = breathing
+        self.expressions = expressions
+        self._notify = notify
+        self._overlay: set[str] = set()
+        self._overlay_idx: NDArray[np.int64] = np.zeros(0, dtype=np.int64)
+        self.on_close: Callable[[], None] | None = None
+
+    def append(
+        self,
+        trajectory: Trajectory,
+        utterance: Utterance | None = None,
+        not_before: float = 0.0,
+        ready: float | None = None,
+    ) -> Segment:
+        """Append a segment; columns it lacks are filled by the idle motion."""
+        wide, missing = widen(trajectory, self.names)
+        self._overlay |= missing
+        self._overlay_idx = np.array(
+            [i for i, n in enumerate(self.names) if n in self._overlay], dtype=np.int64
+        )
+        seg = super().append(wide, utterance, not_before, ready)
+        if self._notify is not None:
+            self._notify()
+        return seg
+
+    def close(self, error: BaseException | None = None) -> None:
+        """No more segments; wakes the motion thread and calls ``on_close``."""
+        super().close(error)
+        if self._notify is not None:
+            self._notify()
+        if self.on_close is not None:
+            self.on_close()
+
+    def at(self, t: float | ArrayLike) -> NDArray[np.float64]:
+        """The timeline's values at ``t`` (k,) or (m, k), the idle motion laid over."""
+        out = super().at(t)
+        ts = self.origin + np.atleast_1d(np.asarray(t, dtype=np.float64))
+        rows = np.atleast_2d(out)
+        if self.expressions and self._overlay_idx.size:
+            extra = self.idle.expressions(ts)
+            rows[:, self._overlay_idx] = extra[:, self._overlay_idx]
+        if self.breathing:
+            since = self.origin if self.since is None else self.since
+            rows += self.idle.breathing(ts, since=since)
+        return rows[0] if np.ndim(t) == 0 else rows
+
+
+def rest_timeline(
+    idle: IdleMotion, duration: float, *, breathing: bool, expressions: bool = True
+) -> LiveTimeline:
+    """A closed timeline at the rest pose for ``duration`` s (with idle motion if asked)."""
+    timeline = LiveTimeline(idle, breathing=breathing, expressions=expressions)
+    rest = Trajectory(np.array([0.0, duration]), np.zeros((2, 4)))
+    timeline.append(rest)
+    timeline.close()
+    return timeline
+
+
+class LiveHub:
+    """Fan-out of JSON frames from any thread to the WebSocket clients on one event loop."""
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self._clients: dict[int, tuple[asyncio.AbstractEventLoop, asyncio.Queue[str]]] = {}
+        self._next = 0
+
+    @property
+    def clients(self) -> int:
+        """How many clients are connected."""
+        with self._lock:
+            return len(self._clients)
+
+    def subscribe(self) -> tuple[int, asyncio.Queue[str]]:
+        """A new client's id and queue (call from the event loop)."""
+        queue: asyncio.Queue[str] = asyncio.Queue(maxsize=FRAME_QUEUE)
+        with self._lock:
+            self._next += 1
+            self._clients[self._next] = (asyncio.get_running_loop(), queue)
+            return self._next, queue
+
+    def unsubscribe(self, client: int) -> None:
+        """Forget a client."""
+        with self._lock:
+            self._clients.pop(client, None)
+
+    def publish(self, message: dict[str, Any]) -> None:
+        """Send ``message`` to every client (thread safe; encoded once; never blocks)."""
+        with self._lock:
+            targets = list(self._clients.values())
+        if not targets:
+            return
+        text = json.dumps(message, separators=(",", ":"), allow_nan=False)
+        for loop, queue in targets:
+            with contextlib.suppress(RuntimeError):  # the loop is closing
+                loop.call_soon_threadsafe(_put_newest, queue, text)
+
+
+def _put_newest(queue: asyncio.Queue[str], text: str) -> None:
+    if queue.full():
+        with contextlib.suppress(asyncio.QueueEmpty):
+            queue.get_nowait()
+    queue.put_nowait(text)

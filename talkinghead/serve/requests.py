@@ -1,0 +1,144 @@
+"""The body of ``POST /say``, validated before anything is queued.
+
+A request is ``{"text": "...", "lang": "cs", "model": "..."}`` or ``{"trajectory": "<CSV>"}``.
+Every problem is a :class:`RequestError` with the HTTP status and one line naming the field
+and the fix; nothing reaches the head until the request is whole.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable, Collection, Mapping
+from dataclasses import dataclass
+from typing import Any
+
+from synthesis.types import PARAMETERS, Trajectory
+from talkinghead.producer import split_sentences
+
+MAX_TEXT_CHARS = 1000
+"""Longest text one request may carry (about a minute of speech)."""
+
+MAX_TRAJECTORY_S = 120.0
+"""Longest trajectory one request may carry, in seconds."""
+
+MAX_BODY_BYTES = 1 << 20
+"""Largest request body the service reads."""
+
+FIELDS: tuple[str, ...] = ("text", "lang", "model", "trajectory")
+
+
+class RequestError(ValueError):
+    """A refused request: ``status`` (4xx) and a message naming the input and the fix."""
+
+    def __init__(self, status: int, message: str, field: str | None = None) -> None:
+        super().__init__(message)
+        self.status = status
+        self.field = field
+
+    def as_json(self) -> dict[str, Any]:
+        """The error body: ``{"error": message, "field": name or null}``."""
+        return {"error": str(self), "field": self.field}
+
+
+@dataclass(frozen=True)
+class SayRequest:
+    """One validated utterance request (``text`` xor ``trajectory``)."""
+
+    text: str | None = None
+    language: str = "cs"
+    model: str | None = None
+    trajectory: Trajectory | None = None
+
+
+def parse_json_body(body: bytes) -> dict[str, Any]:
+    """The body as a JSON object, or a :class:`RequestError` (400/413)."""
+    if len(body) > MAX_BODY_BYTES:
+        raise RequestError(413, f"body is {len(body)} bytes; the limit is {MAX_BODY_BYTES}")
+    if not body.strip():
+        return {}
+    try:
+        data = json.loads(body)
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise RequestError(400, f"body is not valid JSON ({exc}); send a JSON object") from None
+    if not isinstance(data, dict):
+        raise RequestError(400, f"body must be a JSON object, got {type(data).__name__}")
+    return data
+
+
+def _string(data: Mapping[str, Any], key: str) -> str | None:
+    value = data.get(key)
+    if value is not None and not isinstance(value, str):
+        raise RequestError(
+            400, f"field '{key}' must be a string, got {type(value).__name__}", key
+        )
+    return value
+
+
+def say_request(
+    data: Mapping[str, Any],
+    *,
+    languages: Callable[[], Collection[str]],
+    models: Collection[str],
+) -> SayRequest:
+    """Validate a ``/say`` body against the known ``languages`` and ``models``."""
+    unknown = sorted(set(data) - set(FIELDS))
+    if unknown:
+        raise RequestError(
+            400, f"unknown field '{unknown[0]}'; use {', '.join(FIELDS)}", unknown[0]
+        )
+    text = _string(data, "text")
+    csv_text = _string(data, "trajectory")
+    if (text is None) == (csv_text is None):
+        raise RequestError(400, "give either 'text' or 'trajectory', not both or neither", "text")
+    if csv_text is not None:
+        extra = [k for k in ("lang", "model") if k in data]
+        if extra:
+            raise RequestError(400, f"'{extra[0]}' goes with 'text', not 'trajectory'", extra[0])
+        return SayRequest(trajectory=_trajectory(csv_text))
+    assert text is not None
+    if len(text) > MAX_TEXT_CHARS:
+        raise RequestError(
+            413,
+            f"field 'text' has {len(text)} characters; the limit is {MAX_TEXT_CHARS}: "
+            "split it into several requests",
+            "text",
+        )
+    if not split_sentences(text):
+        raise RequestError(400, "field 'text' is empty; give something to say", "text")
+    lang = _string(data, "lang") or "cs"
+    known = languages()
+    if lang not in known:
+        raise RequestError(
+            400, f"unknown lang {lang!r}; espeak-ng has e.g. cs, en, de, sk ({len(known)})", "lang"
+        )
+    model = _string(data, "model")
+    if model is not None and model not in models:
+        raise RequestError(
+            400, f"unknown model {model!r}; this service has {', '.join(sorted(models))}", "model"
+        )
+    return SayRequest(text=text, language=lang, model=model)
+
+
+def _trajectory(csv_text: str) -> Trajectory:
+    if len(csv_text.encode("utf-8")) > MAX_BODY_BYTES:
+        raise RequestError(413, f"field 'trajectory' is over {MAX_BODY_BYTES} bytes", "trajectory")
+    try:
+        trajectory = Trajectory.from_csv(csv_text if "\n" in csv_text else csv_text + "\n")
+    except ValueError as exc:
+        raise RequestError(400, f"field 'trajectory': {exc}", "trajectory") from None
+    missing = [n for n in PARAMETERS if n not in trajectory.names]
+    if missing:
+        raise RequestError(
+            400,
+            f"field 'trajectory' lacks the column {missing[0]!r}; the header must be "
+            f"t,{','.join(PARAMETERS)}[,blink,...]",
+            "trajectory",
+        )
+    if trajectory.duration > MAX_TRAJECTORY_S:
+        raise RequestError(
+            413,
+            f"field 'trajectory' lasts {trajectory.duration:.1f} s; the limit is "
+            f"{MAX_TRAJECTORY_S:.0f} s",
+            "trajectory",
+        )
+    return trajectory

@@ -1,0 +1,668 @@
+"""The live head service's engine: one motion thread that owns the bus, a queue of utterances.
+
+Nothing here speaks HTTP (:mod:`talkinghead.serve.app` does). :class:`HeadService` holds
+the head warm: one :class:`~talkinghead.session.HeadSession` (bus bring-up and exit
+policy), the models loaded, espeak-ng initialized. Its motion thread plays *episodes*, each
+one :class:`~controller.player.Player` run through the same map and safety limiter:
+
+- an utterance, as soon as its first sentence is synthesized (synthesis runs one utterance
+  at a time, in order, ahead of playback);
+- idle (breathing, blinks, gaze; :mod:`controller.idle`) while nothing is ready, in chunks
+  of :data:`IDLE_CHUNK_S`, ended at the next frame when an utterance becomes ready;
+- with idle off, a ramp to rest after each utterance, then a hold that only polls the
+  servos.
+
+Frames of consecutive episodes keep at least one servo period apart, so the limiter's rate
+limit holds across hand-overs. ``stop()`` ends the current utterance at its next frame and
+clears the queue; the rest ramp (or idle, which starts from rest) follows through the
+limiter. A bus fault ends the session with ``on_fault`` applied, marks the service
+``fault`` (HTTP keeps answering) and brings the head up again when the port answers.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import copy
+import logging
+import threading
+import time
+import uuid
+from collections import OrderedDict, deque
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from controller.bus import BusError, FaultLog
+from controller.config import HeadConfig, load_head
+from controller.idle import IDLE_EXPRESSIONS, IdleMotion
+from controller.mapping import ServoMap
+from controller.mirror import tracking_report
+from controller.player import Player
+from controller.safety import SafetyLimiter
+from synthesis.types import PARAMETERS
+from talkinghead.audio import AudioSink, choose_sink
+from talkinghead.producer import SynthesisProducer
+from talkinghead.report import build_report
+from talkinghead.serve.live import LiveHub, LiveTimeline, rest_timeline
+from talkinghead.serve.requests import RequestError, SayRequest
+from talkinghead.serve.telemetry import Telemetry
+from talkinghead.session import HeadSession
+
+log = logging.getLogger(__name__)
+
+NAMES: tuple[str, ...] = PARAMETERS + IDLE_EXPRESSIONS
+"""The service's parameter columns: articulation, then the expressions idle motion drives."""
+
+IDLE_CHUNK_S = 10.0
+"""Length of one idle episode (a fresh recording each, so memory stays bounded)."""
+
+REST_MAX_S = 3.0
+"""Longest ramp to rest after an utterance or a stop (idle off)."""
+
+REST_TOLERANCE = 3.0
+"""Ticks within which a servo counts as at rest."""
+
+HOLD_POLL_S = 0.2
+"""How often the servos are read while the head holds still (idle off, nothing queued)."""
+
+MAX_QUEUE = 32
+"""Utterances waiting at most; more get 429."""
+
+KEEP_REPORTS = 200
+"""Finished utterances whose reports are kept."""
+
+SERVICE_FIELDS = ("id", "state", "received_s", "stop")
+
+
+@dataclass
+class ServiceOptions:
+    """How to run the service (the ``serve`` command's options)."""
+
+    head: Path | None = None
+    bus: str | None = None  # "sim", a port, or None for the head file's
+    idle: bool | None = None  # None: the head file's [idle] enabled
+    sink: str = "auto"
+    models: dict[str, str] = field(default_factory=dict)  # extra name -> model file
+    sim_options: dict[str, Any] = field(default_factory=dict)
+    reconnect_s: float = 0.5
+
+
+@dataclass
+class Job:
+    """One utterance through the service: request, synthesis, playback, report."""
+
+    id: str
+    request: SayRequest
+    received: float
+    timeline: LiveTimeline | None
+    producer: SynthesisProducer | None
+    state: str = "queued"  # queued, speaking, done, stopped, failed, cancelled
+    stop: threading.Event = field(default_factory=threading.Event)
+    stop_requested: float | None = None
+    last_frame: float | None = None
+    report: dict[str, Any] | None = None
+    started_synthesis: bool = False
+
+
+def _rounded(values: np.ndarray) -> dict[str, float | None]:
+    """Parameter values by name for JSON (4 decimals; NaN as null)."""
+    return {n: round(float(v), 4) if np.isfinite(v) else None for n, v in zip(NAMES, values, strict=True)}
+
+
+def _diff_limiter(limiter: SafetyLimiter, before: np.ndarray) -> SafetyLimiter:
+    """The limiter with only the clamps counted since ``before`` (for one report)."""
+    view = copy.copy(limiter)
+    view.counts = limiter.counts - before
+    return view
+
+
+def _diff_faults(faults: FaultLog, counts: dict[str, int], n_events: int) -> FaultLog:
+    out = FaultLog()
+    out.counts = {k: v - counts.get(k, 0) for k, v in faults.counts.items() if v > counts.get(k, 0)}
+    out.events = list(faults.events[n_events:])
+    return out
+
+
+class HeadService:
+    """The warm head: ``start()``, then ``say``/``stop``/``status``/``report`` from any thread."""
+
+    def __init__(
+        self, options: ServiceOptions, clock: Callable[[], float] = time.monotonic
+    ) -> None:
+        self.options = options
+        self.clock = clock
+        self.head: HeadConfig = load_head(options.head)
+        self.port = options.bus or self.head.bus.port
+        self.idle_on = self.head.idle.enabled if options.idle is None else options.idle
+        self.idle = IdleMotion(self.head.idle, NAMES)
+        self.servo_map = ServoMap(self.head.servos, names=NAMES)
+        self.period = self.head.bus.period
+        self.hub = LiveHub()
+        self.telemetry = Telemetry(self.head.names)
+        self.epoch = clock()
+        self.state = "starting"
+        self.bus_error: str | None = None
+        self.reconnects = 0
+        self.model_names: tuple[str, ...] = ()
+        self._models: dict[str | None, Any] = {}
+        self._languages: frozenset[str] = frozenset()
+        self._lock = threading.RLock()
+        self._queue: deque[Job] = deque()
+        self._jobs: OrderedDict[str, Job] = OrderedDict()
+        self._current: Job | None = None
+        self._synthesizing: Job | None = None
+        self._episode_stop = threading.Event()
+        self._work = threading.Event()
+        self._shutdown = threading.Event()
+        self._started = threading.Event()
+        self._startup_error: BaseException | None = None
+        self._last_frame = -np.inf
+        self._needs_rest = False
+        self._idle_since: float | None = None
+        self.history: deque[dict[str, Any]] = deque(maxlen=50)
+        self._session: HeadSession | None = None
+        self._thread = threading.Thread(target=self._main, name="head-motion", daemon=True)
+        self.done = 0
+
+    # --- life cycle -------------------------------------------------------------------------
+
+    def warm_up(self) -> None:
+        """Load the models and initialize espeak-ng (one throwaway synthesis)."""
+        from synthesis.frontend.espeak import EspeakBackend
+        from synthesis.models import MODEL_NAMES, load_model
+        from synthesis.pipeline import text_to_utterance
+
+        for name in MODEL_NAMES:
+            self._models[name] = load_model(name)
+        for name, path in self.options.models.items():
+            self._models[name] = load_model(path)
+        self._models[None] = self._models["cohen-massaro"]
+        self.model_names = tuple(n for n in self._models if n is not None)
+        backend = EspeakBackend()
+        self._languages = frozenset(backend.supported_languages())
+        self._models[None].trajectory(text_to_utterance("Ahoj.", "cs"), fps=100.0)
+
+    def languages(self) -> frozenset[str]:
+        """The espeak-ng voices a request may ask for."""
+        return self._languages
+
+    def start(self, timeout: float = 60.0) -> None:
+        """Warm up, bring the head up (raises what the first bring-up failed with)."""
+        self.warm_up()
+        self._thread.start()
+        if not self._started.wait(timeout):
+            raise TimeoutError(f"the head on {self.port} did not come up in {timeout:.0f} s")
+        if self._startup_error is not None:
+            raise self._startup_error
+
+    def close(self, timeout: float = 10.0) -> None:
+        """Stop speaking, leave the head as ``on_exit`` says, close the bus."""
+        self._shutdown.set()
+        with self._lock:
+            for job in self._queue:
+                job.stop.set()
+        self._wake()
+        if self._thread.is_alive():
+            self._thread.join(timeout)
+
+    def _wake(self) -> None:
+        self._episode_stop.set()
+        self._work.set()
+
+    # --- requests (any thread) --------------------------------------------------------------
+
+    def say(self, request: SayRequest, received: float | None = None) -> Job:
+        """Queue one utterance; its synthesis starts as soon as the one before it is done."""
+        received = self.clock() if received is None else received
+        with self._lock:
+            if self.state == "fault":
+                raise RequestError(
+                    503,
+                    f"the head is not connected ({self.bus_error}); the service reconnects "
+                    "when the port comes back",
+                )
+            if self._shutdown.is_set():
+                raise RequestError(503, "the service is shutting down")
+            if len(self._queue) >= MAX_QUEUE:
+                raise RequestError(429, f"{MAX_QUEUE} utterances are queued; wait or POST /stop")
+            job_id = uuid.uuid4().hex[:12]
+            timeline = LiveTimeline(self.idle, notify=self._wake, expressions=self.idle_on)
+            producer = SynthesisProducer(
+                timeline,
+                text=request.text,
+                trajectory=request.trajectory,
+                language=request.language,
+                model=self._models.get(request.model, request.model),
+                period=self.period,
+                clock=self.clock,
+            )
+            job = Job(job_id, request, received, timeline, producer)
+            timeline.on_close = lambda: self._synthesis_done(job)
+            self._jobs[job_id] = job
+            self._queue.append(job)
+            self._start_synthesis()
+        return job
+
+    def _start_synthesis(self) -> None:
+        with self._lock:
+            if self._synthesizing is not None:
+                return
+            for job in self._queue:
+                if not job.started_synthesis and job.state == "queued" and job.producer:
+                    job.started_synthesis = True
+                    self._synthesizing = job
+                    job.producer.start()
+                    return
+
+    def _synthesis_done(self, job: Job) -> None:
+        with self._lock:
+            if self._synthesizing is job:
+                self._synthesizing = None
+            self._start_synthesis()
+        self._wake()
+
+    def stop(self, received: float | None = None) -> dict[str, Any]:
+        """Barge-in: the current utterance ends at its next frame, the queue is cleared."""
+        received = self.clock() if received is None else received
+        with self._lock:
+            current = self._current
+            cleared = []
+            for job in list(self._queue):
+                if job is current:
+                    continue
+                job.state = "cancelled"
+                job.stop.set()
+                job.report = self._report(job, None, None)
+                self._drop_heavy(job)
+                cleared.append(job.id)
+                self._queue.remove(job)
+            if current is not None:
+                current.stop_requested = received
+                current.stop.set()
+        self._wake()
+        return {"stopped": current.id if current else None, "cleared": cleared}
+
+    def job(self, job_id: str) -> Job | None:
+        """The utterance ``job_id``, if the service still knows it."""
+        with self._lock:
+            return self._jobs.get(job_id)
+
+    def report(self, job_id: str) -> dict[str, Any] | None:
+        """The utterance's report (``say --report`` schema plus the service fields)."""
+        with self._lock:
+            job = self._jobs.get(job_id)
+            if job is None:
+                return None
+            if job.report is not None:
+                return job.report
+            return self._report(job, None, None)
+
+    def status(self) -> dict[str, Any]:
+        """``GET /status``: state, queue, per-servo telemetry, faults, lost servos, clamps."""
+        session = self._session
+        bus = session.bus if session is not None else None
+        limiter = session.limiter if session is not None else None
+        with self._lock:
+            current = self._current
+            queue = [j.id for j in self._queue if j is not current]
+            state = self.state
+            if state in ("idle", "speaking"):
+                state = "speaking" if current is not None else "idle"
+        faults = bus.faults if bus is not None else FaultLog()
+        lost = list(bus.lost) if bus is not None else []
+        return {
+            "state": state,
+            "current": current.id if current else None,
+            "queue": queue,
+            "idle": {"enabled": self.idle_on},
+            "servos": self.telemetry.snapshot(),
+            "faults": {
+                "counts": dict(faults.counts),
+                "total": sum(faults.counts.values()),
+                "events": list(faults.events[-20:]),
+                "lost_servos": lost,
+            },
+            "lost_servos": lost,
+            "clamps": {
+                **(limiter.counts_by_kind() if limiter is not None else {}),
+                "by_servo": limiter.counts_by_servo() if limiter is not None else {},
+            },
+            "bus": {
+                "port": self.port,
+                "connected": state not in ("fault", "starting"),
+                "error": self.bus_error,
+                "reconnects": self.reconnects,
+                "exit_action": session.exit_action if session is not None else None,
+                "history": list(self.history),
+            },
+            "rate_hz": 1.0 / self.period,
+            "names": list(NAMES),
+            "utterances_done": self.done,
+            "uptime_s": self.clock() - self.epoch,
+            "live_clients": self.hub.clients,
+        }
+
+    # --- the motion thread ------------------------------------------------------------------
+
+    def _set_state(self, state: str, error: str | None = None) -> None:
+        with self._lock:
+            if state != self.state:
+                self.history.append(
+                    {"state": state, "error": error, "t": self.clock() - self.epoch}
+                )
+            self.state = state
+            self.bus_error = error
+        self.hub.publish({"type": "state", "state": state, "error": error})
+
+    def _main(self) -> None:
+        first = True
+        while not self._shutdown.is_set():
+            session = HeadSession(
+                self.head, self.port, sim_options=self.options.sim_options, clock=self.clock
+            )
+            try:
+                session.__enter__()
+            except BaseException as exc:
+                if first:
+                    self._startup_error = exc
+                    self._started.set()
+                    return
+                self._set_state("fault", f"{type(exc).__name__}: {exc}")
+                self._shutdown.wait(self.options.reconnect_s)
+                continue
+            if not first:
+                self.reconnects += 1
+            first = False
+            self._session = session
+            self.telemetry.reset()
+            self._last_frame = -np.inf
+            self._set_state("idle")
+            self._started.set()
+            try:
+                self._serve(session)
+            except BusError as exc:
+                log.warning("bus fault: %s", exc)
+                self._fault(exc)
+                session.__exit__(type(exc), exc, exc.__traceback__)
+                self._set_state("fault", f"{type(exc).__name__}: {exc}")
+                self.hub.publish({"type": "fault", "error": str(exc), "action": session.exit_action})
+                continue
+            except BaseException as exc:  # a bug must not leave the head without its policy
+                log.exception("motion thread failed")
+                session.__exit__(type(exc), exc, exc.__traceback__)
+                self._set_state("fault", f"{type(exc).__name__}: {exc}")
+                self._shutdown.wait(self.options.reconnect_s)
+                continue
+            session.__exit__(None, None, None)
+            self._set_state("stopped")
+            return
+
+    def _fault(self, exc: BaseException) -> None:
+        """The current utterance failed with the bus; queued ones wait for the reconnect."""
+        with self._lock:
+            job = self._current
+            self._current = None
+        if job is not None:
+            self._finish(job, "failed", error=exc)
+
+    def _serve(self, session: HeadSession) -> None:
+        while not self._shutdown.is_set():
+            self._episode_stop.clear()
+            self._work.clear()
+            job = self._next_ready()
+            if job is not None:
+                self._idle_since = None
+                self._speak(session, job)
+            elif self._needs_rest:
+                self._needs_rest = False
+                self._episode(session, rest_timeline(self.idle, REST_MAX_S, breathing=False,
+                                                     expressions=self.idle_on), until_rest=True)
+            elif self.idle_on:
+                chunk = rest_timeline(self.idle, IDLE_CHUNK_S, breathing=True)
+                if self._idle_since is None:  # idle begins: breathing fades in from here
+                    self._idle_since = self._frame_start() - self.epoch
+                chunk.since = self._idle_since
+                self._episode(session, chunk)
+                continue
+            else:
+                self._hold(session)
+            self._idle_since = None
+
+    def _next_ready(self) -> Job | None:
+        """The first queued utterance if its first sentence is ready (failed ones reported)."""
+        while True:
+            with self._lock:
+                if not self._queue:
+                    return None
+                job = self._queue[0]
+                timeline = job.timeline
+                if timeline is None or job.state != "queued":
+                    self._queue.popleft()
+                    continue
+                if timeline.segments:
+                    self._current = job
+                    job.state = "speaking"
+                    return job
+                if not timeline.closed:
+                    return None
+                self._queue.popleft()
+            self._finish(job, "failed", error=timeline.error or RuntimeError("nothing to say"))
+
+    def _frame_start(self) -> float:
+        # Never two frames closer than one period, across episodes: the rate limit holds.
+        return max(self.clock(), self._last_frame + self.period)
+
+    def _player(
+        self, session: HeadSession, timeline: LiveTimeline, job: Job | None, until_rest: bool
+    ) -> tuple[Player, threading.Event]:
+        stop = job.stop if job is not None else self._episode_stop
+        bus = session.bus
+        assert bus is not None
+        rest = self.servo_map.ticks(np.zeros(len(NAMES)))
+        holder: list[Player] = []
+
+        def on_frame(commanded: np.ndarray, measured: np.ndarray) -> None:
+            player = holder[0]
+            rec = player.recording
+            goals = rec.goals[-1]
+            self.telemetry.frame(goals, player.last_states, bus.lost)
+            self.telemetry.poll(bus)
+            self._publish(job, timeline, rec.times[-1], commanded, measured)
+            if until_rest and np.all(np.abs(goals - rest) <= 1.0):
+                ok = np.isfinite(measured)
+                if np.all(np.abs(measured[ok] - rest[ok]) <= REST_TOLERANCE):
+                    stop.set()
+
+        player = Player(
+            session.head, bus, self.servo_map, session.limiter, clock=self.clock, on_frame=on_frame
+        )
+        holder.append(player)
+        return player, stop
+
+    def _run(self, player: Player, timeline: LiveTimeline, t0: float, stop: threading.Event) -> None:
+        timeline.origin = t0 - self.epoch
+        try:
+            player.play(timeline, t0, stop=stop)
+        finally:
+            rec = player.recording
+            if rec.sent_at:
+                self._last_frame = t0 + rec.sent_at[-1]
+
+    def _episode(self, session: HeadSession, timeline: LiveTimeline, until_rest: bool = False) -> None:
+        player, stop = self._player(session, timeline, None, until_rest)
+        self._run(player, timeline, self._frame_start(), stop)
+
+    def _hold(self, session: HeadSession) -> None:
+        """Idle off and nothing to say: read the servos now and then, send nothing."""
+        if self._work.wait(HOLD_POLL_S):
+            return
+        bus = session.bus
+        assert bus is not None
+        states = bus.read_states()
+        self.telemetry.frame(None, states, bus.lost)
+        self.telemetry.poll(bus)
+        self.hub.publish({"type": "status", "state": "idle", "servos": self.telemetry.bars()})
+
+    def _speak(self, session: HeadSession, job: Job) -> None:
+        assert job.timeline is not None and job.producer is not None
+        limiter_before = session.limiter.counts.copy()
+        faults = session.bus.faults if session.bus else FaultLog()
+        fault_counts, fault_events = dict(faults.counts), len(faults.events)
+        player, stop = self._player(session, job.timeline, job, until_rest=False)
+        sink = choose_sink(None, self.options.sink)
+        t0 = self._frame_start()
+        job.producer.playing(t0)
+        self._sleep_until(t0)
+        sink.start(job.timeline)
+        error: BaseException | None = None
+        try:
+            self._run(player, job.timeline, t0, stop)
+        except BusError as exc:
+            error = exc
+            raise
+        finally:
+            sink.stop()
+            rec = player.recording
+            job.last_frame = t0 + rec.sent_at[-1] if rec.sent_at else None
+            state = "stopped" if job.stop_requested is not None else "done"
+            if error is not None:
+                state = "failed"
+            elif job.timeline.error is not None:
+                error, state = job.timeline.error, "failed"
+            with self._lock:
+                if self._current is job:
+                    self._current = None
+                with contextlib.suppress(ValueError):
+                    self._queue.remove(job)
+            self._needs_rest = not self.idle_on
+            self._finish(
+                job,
+                state,
+                error=error,
+                player=player,
+                sink=sink,
+                session=session,
+                extra=(_diff_limiter(session.limiter, limiter_before),
+                       _diff_faults(faults, fault_counts, fault_events)),
+            )
+
+    def _sleep_until(self, t: float) -> None:
+        while (left := t - self.clock()) > 0:
+            time.sleep(left)
+
+    # --- reports and /live ------------------------------------------------------------------
+
+    def _finish(
+        self,
+        job: Job,
+        state: str,
+        *,
+        error: BaseException | None = None,
+        player: Player | None = None,
+        sink: AudioSink | None = None,
+        session: HeadSession | None = None,
+        extra: tuple[SafetyLimiter, FaultLog] | None = None,
+    ) -> None:
+        report = self._report(job, player, session, sink=sink, error=error, extra=extra, state=state)
+        with self._lock:
+            job.state = state
+            job.report = report
+            self._drop_heavy(job)
+            self.done += 1
+            finished = [k for k, j in self._jobs.items() if j.report is not None]
+            for key in finished[: max(0, len(finished) - KEEP_REPORTS)]:
+                del self._jobs[key]
+        self.hub.publish({"type": "utterance", "id": job.id, "state": state})
+
+    @staticmethod
+    def _drop_heavy(job: Job) -> None:
+        # The report has what matters; audio and recordings would grow the service.
+        job.timeline = None
+        job.producer = None
+
+    def _report(
+        self,
+        job: Job,
+        player: Player | None,
+        session: HeadSession | None,
+        *,
+        sink: AudioSink | None = None,
+        error: BaseException | None = None,
+        extra: tuple[SafetyLimiter, FaultLog] | None = None,
+        state: str | None = None,
+    ) -> dict[str, Any]:
+        rec = player.recording if player is not None else None
+        limiter, faults = extra if extra is not None else (None, None)
+        bus = session.bus if session is not None else None
+        first = rec.first_frame_clock if rec is not None else None
+        report = build_report(
+            timeline=job.timeline,
+            language=job.request.language,
+            recording=rec,
+            limiter=limiter,
+            faults=faults,
+            lost=bus.lost if bus is not None else (),
+            tracking=tracking_report(self.servo_map, rec) if rec is not None else None,
+            audio_sink=(
+                {"kind": sink.choice.kind, "reason": sink.choice.reason,
+                 "device": sink.choice.device}
+                if sink is not None
+                else None
+            ),
+            time_to_first_motion=None if first is None else first - job.received,
+            video=None,
+            bus=dict(session.bus_info) if session is not None else {"port": self.port},
+            exit_info={"ended": state or job.state, "action": "none (the service holds the head)"},
+            error=None if error is None else f"{type(error).__name__}: {error}",
+            t_start=job.received,
+        )
+        report["id"] = job.id
+        report["state"] = state or job.state
+        report["received_s"] = job.received - self.epoch
+        report["stop"] = (
+            None
+            if job.stop_requested is None
+            else {
+                "requested_s": job.stop_requested - job.received,
+                "last_frame_s": None if job.last_frame is None else job.last_frame - job.received,
+                "period_s": self.period,
+            }
+        )
+        return report
+
+    def _publish(
+        self,
+        job: Job | None,
+        timeline: LiveTimeline,
+        t: float,
+        commanded: np.ndarray,
+        measured: np.ndarray,
+    ) -> None:
+        if not self.hub.clients:
+            return
+        valid = np.isfinite(measured)
+        ticks = np.where(valid, measured, self.servo_map.neutral)
+        params = self.servo_map.inverse(ticks[None, :], commanded[None, :], valid)[0]
+        phone = None
+        if job is not None:
+            for p in timeline.phones():
+                if p.start <= t < p.end:
+                    phone = p.symbol
+                    break
+        self.hub.publish(
+            {
+                "type": "frame",
+                "t": round(float(t), 4),
+                "clock": round(self.clock() - self.epoch, 4),
+                "state": "speaking" if job is not None else "idle",
+                "id": job.id if job is not None else None,
+                "phone": phone,
+                "commanded": _rounded(commanded),
+                "measured": _rounded(params),
+                "servos": self.telemetry.bars(),
+                "lost": list(self._session.bus.lost) if self._session and self._session.bus else [],
+            }
+        )
