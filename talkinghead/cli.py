@@ -22,7 +22,6 @@ OPTIONAL_MODULES: dict[str, str] = {
     "imageio_ffmpeg": "render",
     "PIL": "render",
     "networkx": "render",
-    "pygltflib": "render",
     "starlette": "serve",
     "uvicorn": "serve",
     "websockets": "serve",

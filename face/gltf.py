@@ -1,0 +1,298 @@
+"""The head as glTF 2.0 (binary ``.glb``): meshes, one named morph target per parameter.
+
+The animator's precomputed linear map is ``V + A @ params`` per mesh (then the jaw's rigid
+rotation of the meshes it carries). Here each column of ``A`` becomes a morph target named
+after its parameter (``mesh.extras.targetNames``, which three.js reads into
+``morphTargetDictionary``), so a viewer deforms the head exactly as
+:meth:`face.animator.Animator.deform` does by setting the morph weights to the parameter
+values. The jaw is not linearized: its meshes hang under a hinge node whose rotation is the
+jaw's (``jaw_rotation`` = 1 turns it by ``max_angle`` about ``axis`` through ``pivot``); the
+node's ``extras`` give axis, angle and parameter, and an animation named after the parameter
+holds the rotation at weights 0 and 1 (LINEAR rotation is a slerp, exact for one axis).
+
+The columns of ``A`` are read through the animator's public ``deform`` (each parameter at 1
+against all at 0; for the jaw's own meshes the rotation is undone), so any head whose deform
+is linear apart from the jaw exports exactly. :func:`head_gltf` measures what the morph
+targets miss at random parameter vectors and states it in the scene's
+``extras.linearization_error_m`` (0 up to float32 rounding for a linear head).
+
+Coordinates stay the head's: metres, y up, the face looking along +z, as glTF expects.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from face.animator import Animator
+from face.model import Head
+
+FloatArray = NDArray[np.float64]
+
+ERROR_SAMPLES = 8
+"""Random parameter vectors at which the export checks itself against ``deform``."""
+
+_FLOAT, _UINT, _UBYTE = 5126, 5125, 5121
+_ARRAY_BUFFER, _ELEMENT_ARRAY_BUFFER = 34962, 34963
+
+
+def linear_map(animator: Animator) -> dict[str, FloatArray]:
+    """Per mesh the offsets (k, n, 3) that each parameter at 1 adds (before the jaw rotation)."""
+    head = animator.head
+    k = len(animator.parameters)
+    rest = animator.deform(np.zeros(k))
+    out = {name: np.zeros((k, len(v), 3)) for name, v in rest.items()}
+    jaw = head.jaw
+    for q in range(k):
+        unit = np.zeros(k)
+        unit[q] = 1.0
+        moved = animator.deform(unit)
+        for name, verts in moved.items():
+            if jaw is not None and animator.parameters[q] == jaw.parameter and name in jaw.meshes:
+                # Undo the hinge: p = p0 + R^T (p' - p0).
+                p0 = np.asarray(jaw.pivot)
+                verts = p0 + (verts - p0) @ jaw.matrix(1.0)
+            out[name][q] = verts - rest[name]
+    return out
+
+
+def vertex_normals(vertices: FloatArray, faces: NDArray[np.int64]) -> NDArray[np.float32]:
+    """Area-weighted unit vertex normals (n, 3) (faces counter-clockwise from outside)."""
+    tri = vertices[faces]
+    face_n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    normals = np.zeros_like(vertices)
+    for corner in range(3):
+        np.add.at(normals, faces[:, corner], face_n)
+    length = np.linalg.norm(normals, axis=1, keepdims=True)
+    normals = np.divide(normals, length, out=np.zeros_like(normals), where=length > 0)
+    return normals.astype(np.float32)
+
+
+def _quaternion(axis: tuple[float, float, float], angle: float) -> list[float]:
+    s = math.sin(angle / 2.0)
+    return [axis[0] * s, axis[1] * s, axis[2] * s, math.cos(angle / 2.0)]
+
+
+class _Writer:
+    """Accumulates binary chunks, buffer views and accessors of one glTF buffer."""
+
+    def __init__(self) -> None:
+        self.blob = bytearray()
+        self.views: list[dict[str, Any]] = []
+        self.accessors: list[dict[str, Any]] = []
+
+    def add(
+        self,
+        data: np.ndarray,
+        kind: str,
+        component: int,
+        target: int | None = None,
+        normalized: bool = False,
+        bounds: bool = False,
+    ) -> int:
+        raw = np.ascontiguousarray(data).tobytes()
+        while len(self.blob) % 4:
+            self.blob.append(0)
+        view: dict[str, Any] = {"buffer": 0, "byteOffset": len(self.blob), "byteLength": len(raw)}
+        if target is not None:
+            view["target"] = target
+        self.blob.extend(raw)
+        self.views.append(view)
+        count = data.shape[0] if kind != "SCALAR" or data.ndim == 1 else data.size
+        accessor: dict[str, Any] = {
+            "bufferView": len(self.views) - 1,
+            "componentType": component,
+            "count": int(count if kind != "SCALAR" else data.size),
+            "type": kind,
+        }
+        if normalized:
+            accessor["normalized"] = True
+        if bounds:
+            flat = data.reshape(data.shape[0], -1) if kind != "SCALAR" else data.reshape(-1, 1)
+            accessor["min"] = [float(x) for x in flat.min(axis=0)]
+            accessor["max"] = [float(x) for x in flat.max(axis=0)]
+        self.accessors.append(accessor)
+        return len(self.accessors) - 1
+
+
+def head_gltf(head: Head, animator: Animator | None = None, seed: int = 0) -> dict[str, Any]:
+    """The glTF JSON (dict) and, under ``"_blob"``, its binary buffer, for ``head``."""
+    anim = animator or Animator(head)
+    deltas = linear_map(anim)
+    names = anim.parameters
+    w = _Writer()
+    materials: list[dict[str, Any]] = []
+    meshes: list[dict[str, Any]] = []
+    nodes: list[dict[str, Any]] = []
+    carried = set(head.jaw.meshes) if head.jaw is not None else set()
+    top: list[int] = []
+    jaw_children: list[int] = []
+    for name, part in head.meshes.items():
+        verts = part.vertices
+        used = [q for q in range(len(names)) if np.any(deltas[name][q] != 0.0)]
+        attributes = {
+            "POSITION": w.add(verts.astype(np.float32), "VEC3", _FLOAT, _ARRAY_BUFFER, bounds=True),
+            "NORMAL": w.add(vertex_normals(verts, part.faces), "VEC3", _FLOAT, _ARRAY_BUFFER),
+        }
+        if part.colors is not None:
+            rgba = np.clip(np.rint(np.asarray(part.colors) * 255.0), 0, 255).astype(np.uint8)
+            attributes["COLOR_0"] = w.add(rgba, "VEC4", _UBYTE, _ARRAY_BUFFER, normalized=True)
+        indices = w.add(
+            part.faces.astype(np.uint32).ravel(), "SCALAR", _UINT, _ELEMENT_ARRAY_BUFFER, bounds=True
+        )
+        targets = [
+            {"POSITION": w.add(deltas[name][q].astype(np.float32), "VEC3", _FLOAT, bounds=True)}
+            for q in used
+        ]
+        m = part.material
+        materials.append(
+            {
+                "name": name,
+                "pbrMetallicRoughness": {
+                    "baseColorFactor": list(m.base_color),
+                    "metallicFactor": m.metallic,
+                    "roughnessFactor": m.roughness,
+                },
+                "doubleSided": m.double_sided,
+            }
+        )
+        primitive: dict[str, Any] = {
+            "attributes": attributes,
+            "indices": indices,
+            "material": len(materials) - 1,
+            "mode": 4,
+        }
+        mesh: dict[str, Any] = {"name": name, "primitives": [primitive]}
+        if targets:
+            primitive["targets"] = targets
+            mesh["weights"] = [0.0] * len(targets)
+            mesh["extras"] = {"targetNames": [names[q] for q in used]}
+        meshes.append(mesh)
+        nodes.append({"name": name, "mesh": len(meshes) - 1})
+        (jaw_children if name in carried else top).append(len(nodes) - 1)
+    animations: list[dict[str, Any]] = []
+    if head.jaw is not None:
+        jaw = head.jaw
+        pivot = [float(c) for c in jaw.pivot]
+        nodes.append({"name": "jaw_offset", "translation": [-c for c in pivot],
+                      "children": jaw_children})
+        nodes.append(
+            {
+                "name": "jaw_hinge",
+                "translation": pivot,
+                "children": [len(nodes) - 1],
+                "extras": {"parameter": jaw.parameter, "axis": list(jaw.axis),
+                           "max_angle": jaw.max_angle, "pivot": pivot},
+            }
+        )
+        hinge = len(nodes) - 1
+        top.append(hinge)
+        times = w.add(np.array([0.0, 1.0], dtype=np.float32), "SCALAR", _FLOAT, bounds=True)
+        quats = np.array([[0.0, 0.0, 0.0, 1.0], _quaternion(jaw.axis, jaw.max_angle)])
+        values = w.add(quats.astype(np.float32), "VEC4", _FLOAT)
+        animations.append(
+            {
+                "name": jaw.parameter,
+                "samplers": [{"input": times, "output": values, "interpolation": "LINEAR"}],
+                "channels": [{"sampler": 0, "target": {"node": hinge, "path": "rotation"}}],
+            }
+        )
+    nodes.append({"name": head.name, "children": top})
+    extras: dict[str, Any] = {
+        "parameters": list(names),
+        "head": head.name,
+        "linearization_error_m": morph_error(head, anim, deltas, seed),
+        "size_m": head_size(head),
+    }
+    if head.framing is not None:
+        extras["framing"] = {"target": list(head.framing.target), "height": head.framing.height}
+    gltf: dict[str, Any] = {
+        "asset": {"version": "2.0", "generator": "talkinghead face.gltf"},
+        "scene": 0,
+        "scenes": [{"name": head.name, "nodes": [len(nodes) - 1], "extras": extras}],
+        "nodes": nodes,
+        "meshes": meshes,
+        "materials": materials,
+        "accessors": w.accessors,
+        "bufferViews": w.views,
+        "buffers": [{"byteLength": len(w.blob)}],
+        "_blob": bytes(w.blob),
+    }
+    if animations:
+        gltf["animations"] = animations
+    return gltf
+
+
+def head_size(head: Head) -> float:
+    """The diagonal of the head's bounding box, metres (the scale errors are stated against)."""
+    allv = np.concatenate([m.vertices for m in head.meshes.values()])
+    return float(np.linalg.norm(allv.max(axis=0) - allv.min(axis=0)))
+
+
+def morph_deform(
+    head: Head, deltas: dict[str, FloatArray], params: FloatArray
+) -> dict[str, FloatArray]:
+    """What a glTF viewer shows for ``params``: morph targets, then the jaw hinge."""
+    out = {}
+    for name, part in head.meshes.items():
+        verts = part.vertices + np.tensordot(params, deltas[name], axes=1)
+        jaw = head.jaw
+        if jaw is not None and name in jaw.meshes:
+            value = float(params[head.parameters.index(jaw.parameter)])
+            verts = jaw.rotate(verts, value)
+        out[name] = verts
+    return out
+
+
+def morph_error(
+    head: Head, anim: Animator, deltas: dict[str, FloatArray], seed: int = 0
+) -> float:
+    """Largest vertex distance (m) between morph targets and ``deform`` at random vectors."""
+    rng = np.random.default_rng(seed)
+    worst = 0.0
+    for _ in range(ERROR_SAMPLES):
+        p = rng.uniform(-0.2, 1.0, len(anim.parameters))
+        ref = anim.deform(p)
+        mine = morph_deform(head, deltas, p)
+        for name in ref:
+            worst = max(worst, float(np.max(np.linalg.norm(ref[name] - mine[name], axis=1))))
+    return worst
+
+
+def encode_glb(doc: dict[str, Any]) -> bytes:
+    """A :func:`head_gltf` document (JSON plus ``"_blob"``) as .glb bytes."""
+    import json
+    import struct
+
+    doc = dict(doc)
+    blob = doc.pop("_blob")
+    text = json.dumps(doc, separators=(",", ":")).encode("utf-8")
+    text += b" " * (-len(text) % 4)
+    blob += b"\0" * (-len(blob) % 4)
+    total = 12 + 8 + len(text) + 8 + len(blob)
+    return b"".join(
+        [
+            struct.pack("<4sII", b"glTF", 2, total),
+            struct.pack("<I4s", len(text), b"JSON"),
+            text,
+            struct.pack("<I4s", len(blob), b"BIN\0"),
+            blob,
+        ]
+    )
+
+
+def gltf_bytes(head: Head, animator: Animator | None = None) -> bytes:
+    """``head`` as a binary glTF (.glb)."""
+    return encode_glb(head_gltf(head, animator))
+
+
+def write_gltf(path: str | Path, head: Head, animator: Animator | None = None) -> dict[str, Any]:
+    """Write ``head`` to ``path`` (.glb); returns the path, size and the scene's extras."""
+    doc = head_gltf(head, animator)
+    data = encode_glb(doc)
+    Path(path).write_bytes(data)
+    return {"path": str(path), "bytes": len(data), **doc["scenes"][0]["extras"]}
