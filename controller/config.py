@@ -298,9 +298,7 @@ class IdleConfig:
                 "use blink_s about 0.2 and blink_rate_hz under 1",
             )
         if gaze_every < 0.2:
-            raise ConfigError(
-                "gaze_interval_s", f"{gaze_every} s is too restless", "use 1 .. 5 s"
-            )
+            raise ConfigError("gaze_interval_s", f"{gaze_every} s is too restless", "use 1 .. 5 s")
         _number("fade_s", self.fade_s, low=0.0)
 
 

@@ -93,10 +93,11 @@ class IdleMotion:
         c = self.config
         out = np.zeros((ts.size, len(self.names)))
         phase = 2.0 * np.pi * c.breathing_hz * ts
-        envelope = np.ones_like(ts)
+        envelope: Array = np.ones_like(ts)
         if since is not None:
+            late = ts - since
             envelope = (
-                _smoothstep((ts - since) / c.fade_s) if c.fade_s > 0 else (ts >= since) * 1.0
+                _smoothstep(late / c.fade_s) if c.fade_s > 0 else np.asarray(late >= 0, float)
             )
         if "jaw_rotation" in self._col:
             out[:, self._col["jaw_rotation"]] = envelope * c.jaw * 0.5 * (1.0 - np.cos(phase))

@@ -142,7 +142,11 @@ def head_gltf(head: Head, animator: Animator | None = None, seed: int = 0) -> di
             rgba = np.clip(np.rint(np.asarray(part.colors) * 255.0), 0, 255).astype(np.uint8)
             attributes["COLOR_0"] = w.add(rgba, "VEC4", _UBYTE, _ARRAY_BUFFER, normalized=True)
         indices = w.add(
-            part.faces.astype(np.uint32).ravel(), "SCALAR", _UINT, _ELEMENT_ARRAY_BUFFER, bounds=True
+            part.faces.astype(np.uint32).ravel(),
+            "SCALAR",
+            _UINT,
+            _ELEMENT_ARRAY_BUFFER,
+            bounds=True,
         )
         targets = [
             {"POSITION": w.add(deltas[name][q].astype(np.float32), "VEC3", _FLOAT, bounds=True)}
@@ -178,15 +182,20 @@ def head_gltf(head: Head, animator: Animator | None = None, seed: int = 0) -> di
     if head.jaw is not None:
         jaw = head.jaw
         pivot = [float(c) for c in jaw.pivot]
-        nodes.append({"name": "jaw_offset", "translation": [-c for c in pivot],
-                      "children": jaw_children})
+        nodes.append(
+            {"name": "jaw_offset", "translation": [-c for c in pivot], "children": jaw_children}
+        )
         nodes.append(
             {
                 "name": "jaw_hinge",
                 "translation": pivot,
                 "children": [len(nodes) - 1],
-                "extras": {"parameter": jaw.parameter, "axis": list(jaw.axis),
-                           "max_angle": jaw.max_angle, "pivot": pivot},
+                "extras": {
+                    "parameter": jaw.parameter,
+                    "axis": list(jaw.axis),
+                    "max_angle": jaw.max_angle,
+                    "pivot": pivot,
+                },
             }
         )
         hinge = len(nodes) - 1
@@ -248,9 +257,7 @@ def morph_deform(
     return out
 
 
-def morph_error(
-    head: Head, anim: Animator, deltas: dict[str, FloatArray], seed: int = 0
-) -> float:
+def morph_error(head: Head, anim: Animator, deltas: dict[str, FloatArray], seed: int = 0) -> float:
     """Largest vertex distance (m) between morph targets and ``deform`` at random vectors."""
     rng = np.random.default_rng(seed)
     worst = 0.0

@@ -99,7 +99,9 @@ class SynthesisProducer:
 
         # A loaded model (a service keeps them warm) is used as it is.
         model = (
-            load_model(self.model) if self.model is None or isinstance(self.model, str) else self.model
+            load_model(self.model)
+            if self.model is None or isinstance(self.model, str)
+            else self.model
         )
         for sentence in split_sentences(text):
             utterance = text_to_utterance(sentence, self.language)

@@ -50,11 +50,73 @@ def register(sub: argparse._SubParsersAction) -> None:
         default="both",
         help="video shows the commanded face, the servos' measured twin, or both side by side",
     )
+    p.add_argument(
+        "--server",
+        metavar="URL",
+        help="speak through a running 'talkinghead serve' at URL instead of opening the bus "
+        "(token from $TALKINGHEAD_TOKEN)",
+    )
     p.set_defaults(func=run)
+
+
+def _summary(rep: dict) -> dict:
+    return {
+        "frames_sent": rep["frames"]["sent"],
+        "audio_s": rep["audio_duration_s"],
+        "sink": (rep["audio_sink"] or {}).get("kind"),
+        "faults": rep["faults"]["counts"],
+        "ended": rep["exit"]["ended"],
+    }
+
+
+def _through_server(args: argparse.Namespace) -> int:
+    """``say --server URL``: the service speaks; its report is printed / written."""
+    from talkinghead import client
+
+    local_only = {
+        "--head": args.head,
+        "--bus": args.bus,
+        "--video": args.video,
+        "--audio": args.audio,
+        "--window": args.window,
+    }
+    given = [flag for flag, value in local_only.items() if value is not None]
+    if given:
+        raise ValueError(f"{given[0]} does not go with --server (the service holds the head)")
+    if (args.text is None) == (args.trajectory is None):
+        raise ValueError("give either TEXT or --trajectory IN.csv, not both or neither")
+    if args.report is not None and not args.report.parent.exists():
+        raise ValueError(f"directory of {args.report} does not exist; create it or pick another")
+    csv_text = None
+    if args.trajectory is not None:
+        try:
+            csv_text = args.trajectory.read_text(encoding="utf-8")
+        except OSError as exc:
+            raise ValueError(
+                f"cannot read --trajectory {args.trajectory}: {exc.strerror}"
+            ) from None
+    try:
+        rep = client.say(
+            args.server, args.text, lang=args.lang, model=args.model, trajectory=csv_text
+        )
+    except client.ServiceError as exc:
+        if 400 <= exc.status < 500:
+            raise ValueError(f"the service refused it: {exc.body.get('error', exc)}") from None
+        print(f"talkinghead say: error: the service failed: {exc}", file=sys.stderr)
+        return 1
+    except client.ServiceUnreachable as exc:
+        print(f"talkinghead say: error: {exc}", file=sys.stderr)
+        return 1
+    if args.report is not None:
+        args.report.write_text(json.dumps(rep, indent=2, ensure_ascii=False) + "\n", "utf-8")
+    print(json.dumps({**_summary(rep), "id": rep["id"]}, ensure_ascii=False))
+    return 0 if rep["state"] in ("done", "stopped") else 1
 
 
 def run(args: argparse.Namespace) -> int:
     """Run ``say``; exit 1 (with the report written) when the bus failed."""
+    if args.server is not None:
+        return _through_server(args)
     opts = SayOptions(
         text=args.text,
         trajectory=args.trajectory,
@@ -73,15 +135,7 @@ def run(args: argparse.Namespace) -> int:
         if path is not None and not path.parent.exists():
             raise ValueError(f"directory of {path} does not exist; create it or pick another path")
     result = say(opts)
-    rep = result.report
-    summary = {
-        "frames_sent": rep["frames"]["sent"],
-        "audio_s": rep["audio_duration_s"],
-        "sink": (rep["audio_sink"] or {}).get("kind"),
-        "faults": rep["faults"]["counts"],
-        "ended": rep["exit"]["ended"],
-    }
-    print(json.dumps(summary, ensure_ascii=False))
+    print(json.dumps(_summary(result.report), ensure_ascii=False))
     if isinstance(result.error, KeyboardInterrupt):
         raise KeyboardInterrupt
     if result.error is not None:

@@ -128,7 +128,9 @@ class Guard:
         await self.app(scope, receive, with_cookie)
 
     @staticmethod
-    async def _refuse(scope: Scope, receive: Receive, send: Send, status: int, message: str) -> None:
+    async def _refuse(
+        scope: Scope, receive: Receive, send: Send, status: int, message: str
+    ) -> None:
         response = _error(status, message)
         if status == 401:
             response.headers["WWW-Authenticate"] = "Bearer"
@@ -244,6 +246,7 @@ def build_app(
                     "type": "hello",
                     "names": list(NAMES),
                     "servos": list(service.head.names),
+                    "ranges": {s.name: [s.min, s.max] for s in service.head.servos},
                     "rate_hz": status["rate_hz"],
                     "state": status["state"],
                     "idle": status["idle"],

@@ -68,9 +68,7 @@ def parse_json_body(body: bytes) -> dict[str, Any]:
 def _string(data: Mapping[str, Any], key: str) -> str | None:
     value = data.get(key)
     if value is not None and not isinstance(value, str):
-        raise RequestError(
-            400, f"field '{key}' must be a string, got {type(value).__name__}", key
-        )
+        raise RequestError(400, f"field '{key}' must be a string, got {type(value).__name__}", key)
     return value
 
 

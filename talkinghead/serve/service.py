@@ -109,7 +109,10 @@ class Job:
 
 def _rounded(values: np.ndarray) -> dict[str, float | None]:
     """Parameter values by name for JSON (4 decimals; NaN as null)."""
-    return {n: round(float(v), 4) if np.isfinite(v) else None for n, v in zip(NAMES, values, strict=True)}
+    return {
+        n: round(float(v), 4) if np.isfinite(v) else None
+        for n, v in zip(NAMES, values, strict=True)
+    }
 
 
 def _diff_limiter(limiter: SafetyLimiter, before: np.ndarray) -> SafetyLimiter:
@@ -388,7 +391,9 @@ class HeadService:
                 self._fault(exc)
                 session.__exit__(type(exc), exc, exc.__traceback__)
                 self._set_state("fault", f"{type(exc).__name__}: {exc}")
-                self.hub.publish({"type": "fault", "error": str(exc), "action": session.exit_action})
+                self.hub.publish(
+                    {"type": "fault", "error": str(exc), "action": session.exit_action}
+                )
                 continue
             except BaseException as exc:  # a bug must not leave the head without its policy
                 log.exception("motion thread failed")
@@ -418,8 +423,11 @@ class HeadService:
                 self._speak(session, job)
             elif self._needs_rest:
                 self._needs_rest = False
-                self._episode(session, rest_timeline(self.idle, REST_MAX_S, breathing=False,
-                                                     expressions=self.idle_on), until_rest=True)
+                self._episode(
+                    session,
+                    rest_timeline(self.idle, REST_MAX_S, breathing=False, expressions=self.idle_on),
+                    until_rest=True,
+                )
             elif self.idle_on:
                 chunk = rest_timeline(self.idle, IDLE_CHUNK_S, breathing=True)
                 if self._idle_since is None:  # idle begins: breathing fades in from here
@@ -482,7 +490,9 @@ class HeadService:
         holder.append(player)
         return player, stop
 
-    def _run(self, player: Player, timeline: LiveTimeline, t0: float, stop: threading.Event) -> None:
+    def _run(
+        self, player: Player, timeline: LiveTimeline, t0: float, stop: threading.Event
+    ) -> None:
         timeline.origin = t0 - self.epoch
         try:
             player.play(timeline, t0, stop=stop)
@@ -491,7 +501,9 @@ class HeadService:
             if rec.sent_at:
                 self._last_frame = t0 + rec.sent_at[-1]
 
-    def _episode(self, session: HeadSession, timeline: LiveTimeline, until_rest: bool = False) -> None:
+    def _episode(
+        self, session: HeadSession, timeline: LiveTimeline, until_rest: bool = False
+    ) -> None:
         player, stop = self._player(session, timeline, None, until_rest)
         self._run(player, timeline, self._frame_start(), stop)
 
@@ -545,8 +557,10 @@ class HeadService:
                 player=player,
                 sink=sink,
                 session=session,
-                extra=(_diff_limiter(session.limiter, limiter_before),
-                       _diff_faults(faults, fault_counts, fault_events)),
+                extra=(
+                    _diff_limiter(session.limiter, limiter_before),
+                    _diff_faults(faults, fault_counts, fault_events),
+                ),
             )
 
     def _sleep_until(self, t: float) -> None:
@@ -566,7 +580,9 @@ class HeadService:
         session: HeadSession | None = None,
         extra: tuple[SafetyLimiter, FaultLog] | None = None,
     ) -> None:
-        report = self._report(job, player, session, sink=sink, error=error, extra=extra, state=state)
+        report = self._report(
+            job, player, session, sink=sink, error=error, extra=extra, state=state
+        )
         with self._lock:
             job.state = state
             job.report = report
@@ -607,8 +623,11 @@ class HeadService:
             lost=bus.lost if bus is not None else (),
             tracking=tracking_report(self.servo_map, rec) if rec is not None else None,
             audio_sink=(
-                {"kind": sink.choice.kind, "reason": sink.choice.reason,
-                 "device": sink.choice.device}
+                {
+                    "kind": sink.choice.kind,
+                    "reason": sink.choice.reason,
+                    "device": sink.choice.device,
+                }
                 if sink is not None
                 else None
             ),

@@ -14,6 +14,9 @@ import threading
 from collections.abc import Mapping, Sequence
 from typing import Any
 
+import numpy as np
+from numpy.typing import ArrayLike
+
 from controller import control_table as ct
 from controller.bus import BusDisconnected, ServoError, ServoState
 from controller.dynamixel import DynamixelBus
@@ -51,14 +54,15 @@ class Telemetry:
             self._servos = {n: self._blank() for n in self.names}
 
     def frame(
-        self, goals: Sequence[float] | None, states: Mapping[str, ServoState], lost: Sequence[str]
+        self, goals: ArrayLike | None, states: Mapping[str, ServoState], lost: Sequence[str]
     ) -> None:
         """Record one frame: the goals sent (head order, or None) and the servos' answers."""
+        row = None if goals is None else np.asarray(goals, dtype=np.float64)
         with self._lock:
             for i, name in enumerate(self.names):
                 entry = self._servos[name]
-                if goals is not None:
-                    entry["goal"] = _num(float(goals[i]))
+                if row is not None:
+                    entry["goal"] = _num(float(row[i]))
                 state = states.get(name)
                 entry["answering"] = state is not None
                 entry["lost"] = name in lost
@@ -96,8 +100,10 @@ class Telemetry:
         """A copy: ``{servo: {position, goal, velocity, load, temperature, hardware_error,
         answering, lost}}`` (ticks, ticks/s, load in [-1, 1], degrees C, error bit names)."""
         with self._lock:
-            return {n: {**e, "hardware_error": list(e["hardware_error"])} for n, e in
-                    self._servos.items()}
+            return {
+                n: {**e, "hardware_error": list(e["hardware_error"])}
+                for n, e in self._servos.items()
+            }
 
     def bars(self) -> dict[str, list[Any]]:
         """Compact form for ``/live``: ``{servo: [position, goal, load, temperature, ok]}``."""

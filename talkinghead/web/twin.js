@@ -1,0 +1,202 @@
+// The browser twin: the head (GET /head.glb) drawn live from WS /live with three.js.
+// Two copies share the geometry: the commanded articulation and the servos' measured twin
+// (present positions through the inverse map). Morph weights are the parameter values, by
+// name; the jaw hinge node turns by its max_angle times jaw_rotation (see face/gltf.py).
+import * as THREE from 'three';
+import { GLTFLoader } from 'three/addons/loaders/GLTFLoader.js';
+
+const $ = (id) => document.getElementById(id);
+const canvas = $('canvas');
+const renderer = new THREE.WebGLRenderer({ canvas, antialias: true, preserveDrawingBuffer: true });
+renderer.setPixelRatio(window.devicePixelRatio || 1);
+const scene = new THREE.Scene();
+scene.background = new THREE.Color(0x30343a);
+scene.add(new THREE.HemisphereLight(0xffffff, 0x404048, 1.6));
+const key = new THREE.DirectionalLight(0xffffff, 1.8);
+key.position.set(0.4, 0.6, 1.0);
+scene.add(key);
+const camera = new THREE.PerspectiveCamera(28, 1, 0.01, 10);
+
+// Exposed for tests and curious users: the latest frame, counts, the mouth on screen.
+const twin = { ready: false, frames: 0, last: null, state: 'connecting', stop: null, error: null };
+window.twin = twin;
+
+const heads = {};      // mode name -> { root, meshes, hinge }
+let framing = { target: [0, 0, 0], height: 0.25 };
+let spacing = 0.2;
+let headWidth = 0.2;
+let ranges = {};
+let latest = null;
+
+function prepare(root) {
+  const meshes = [];
+  let hinge = null;
+  root.traverse((node) => {
+    if (node.isMesh && node.morphTargetDictionary) meshes.push(node);
+    if (node.userData && node.userData.parameter && node.userData.axis) hinge = node;
+  });
+  return { root, meshes, hinge };
+}
+
+function apply(head, values) {
+  if (!head || !values) return;
+  for (const mesh of head.meshes) {
+    for (const [name, index] of Object.entries(mesh.morphTargetDictionary)) {
+      const v = values[name];
+      mesh.morphTargetInfluences[index] = typeof v === 'number' ? v : 0;
+    }
+  }
+  if (head.hinge) {
+    const h = head.hinge.userData;
+    const v = values[h.parameter];
+    const axis = new THREE.Vector3(...h.axis);
+    head.hinge.quaternion.setFromAxisAngle(axis, h.max_angle * (typeof v === 'number' ? v : 0));
+  }
+}
+
+function mode() { return $('mode').value; }
+
+function layout() {
+  const w = canvas.clientWidth, h = canvas.clientHeight;
+  renderer.setSize(w, h, false);
+  camera.aspect = w / Math.max(h, 1);
+  const both = mode() === 'both';
+  if (heads.commanded) heads.commanded.root.visible = mode() !== 'measured';
+  if (heads.measured) heads.measured.root.visible = mode() !== 'commanded';
+  if (heads.commanded) heads.commanded.root.position.x = both ? -spacing : 0;
+  if (heads.measured) heads.measured.root.position.x = both ? spacing : 0;
+  $('label-commanded').style.display = mode() === 'measured' ? 'none' : '';
+  $('label-measured').style.display = mode() === 'commanded' ? 'none' : '';
+  const [tx, ty, tz] = framing.target;
+  const wide = (both ? 2 * spacing + headWidth : headWidth) * 1.1;
+  const needH = Math.max(framing.height * 1.25, wide / camera.aspect);
+  const dist = needH / 2 / Math.tan((camera.fov * Math.PI) / 360);
+  camera.position.set(tx, ty, tz + dist);
+  camera.lookAt(tx, ty, tz);
+  camera.updateProjectionMatrix();
+}
+
+// Screen rectangle (CSS pixels) of the vertices that lip_opening moves: the mouth.
+twin.mouthRect = (which) => {
+  const head = heads[which];
+  const skin = head && head.meshes.find((m) => 'lip_opening' in m.morphTargetDictionary);
+  if (!skin) return null;
+  const geo = skin.geometry;
+  const delta = geo.morphAttributes.position[skin.morphTargetDictionary.lip_opening];
+  const pos = geo.attributes.position;
+  let big = 0;
+  for (let i = 0; i < delta.count; i++) big = Math.max(big, Math.hypot(delta.getX(i), delta.getY(i), delta.getZ(i)));
+  const box = { x0: Infinity, y0: Infinity, x1: -Infinity, y1: -Infinity };
+  const v = new THREE.Vector3();
+  skin.updateMatrixWorld(true);
+  for (let i = 0; i < delta.count; i++) {
+    if (Math.hypot(delta.getX(i), delta.getY(i), delta.getZ(i)) < 0.3 * big) continue;
+    v.fromBufferAttribute(pos, i).applyMatrix4(skin.matrixWorld).project(camera);
+    const x = ((v.x + 1) / 2) * canvas.clientWidth, y = ((1 - v.y) / 2) * canvas.clientHeight;
+    box.x0 = Math.min(box.x0, x); box.x1 = Math.max(box.x1, x);
+    box.y0 = Math.min(box.y0, y); box.y1 = Math.max(box.y1, y);
+  }
+  const r = canvas.getBoundingClientRect();
+  return { x: r.left + box.x0, y: r.top + box.y0, width: box.x1 - box.x0, height: box.y1 - box.y0 };
+};
+
+function servoBars(servos) {
+  const box = $('servos');
+  for (const [name, [pos, goal, load, temp, ok]] of Object.entries(servos)) {
+    let el = document.getElementById('servo-' + name);
+    if (!el) {
+      el = document.createElement('div');
+      el.className = 'servo';
+      el.id = 'servo-' + name;
+      el.innerHTML = `<div class="name"><span>${name}</span><span class="temp"></span></div>` +
+        '<div class="bar"><div class="pos"></div><div class="goal"></div></div>' +
+        '<div class="bar load"><div class="pos"></div></div>';
+      box.appendChild(el);
+    }
+    const [lo, hi] = ranges[name] || [0, 4095];
+    const frac = (x) => (x === null ? 0 : Math.min(1, Math.max(0, (x - lo) / (hi - lo))));
+    el.querySelector('.bar .pos').style.width = `${100 * frac(pos)}%`;
+    el.querySelector('.bar .goal').style.left = `${100 * frac(goal)}%`;
+    el.querySelector('.bar.load .pos').style.width = `${100 * Math.min(1, Math.abs(load || 0))}%`;
+    el.querySelector('.temp').textContent = temp === null ? '' : `${temp} °C`;
+    el.classList.toggle('bad', !ok);
+  }
+}
+
+function showState(state) {
+  twin.state = state;
+  $('state').textContent = state;
+  $('state').className = state;
+}
+
+function connect() {
+  const ws = new WebSocket(`${location.protocol === 'https:' ? 'wss' : 'ws'}://${location.host}/live`);
+  ws.onmessage = (event) => {
+    const msg = JSON.parse(event.data);
+    if (msg.type === 'hello') {
+      ranges = msg.ranges || {};
+      showState(msg.state);
+    } else if (msg.type === 'frame') {
+      latest = msg;
+      twin.frames += 1;
+      twin.last = msg;
+      showState(msg.state);
+      $('phone').textContent = msg.phone || '–';
+      $('utterance').textContent = msg.id || '–';
+      servoBars(msg.servos);
+    } else if (msg.type === 'status') {
+      showState(msg.state);
+      servoBars(msg.servos);
+    } else if (msg.type === 'state' || msg.type === 'fault') {
+      showState(msg.state || 'fault');
+      $('message').textContent = msg.error || '';
+    }
+  };
+  ws.onclose = () => { showState('disconnected'); setTimeout(connect, 1000); };
+}
+
+async function post(path, body) {
+  const response = await fetch(path, {
+    method: 'POST', headers: { 'Content-Type': 'application/json' }, body: JSON.stringify(body),
+  });
+  return { status: response.status, body: await response.json() };
+}
+
+$('stop').addEventListener('click', async () => {
+  twin.stop = await post('/stop', {});
+  $('message').textContent = twin.stop.body.stopped ? `stopped ${twin.stop.body.stopped}` : 'nothing to stop';
+});
+$('say-form').addEventListener('submit', async (event) => {
+  event.preventDefault();
+  const text = $('say-text').value || $('say-text').placeholder;
+  const r = await post('/say', { text });
+  $('message').textContent = r.status === 202 ? `queued ${r.body.id}` : r.body.error;
+});
+$('mode').value = new URLSearchParams(location.search).get('view') || 'both';
+$('mode').addEventListener('change', layout);
+window.addEventListener('resize', layout);
+
+new GLTFLoader().load('/head.glb', (gltf) => {
+  const root = gltf.scene;
+  framing = (root.userData && root.userData.framing) || framing;
+  const box = new THREE.Box3().setFromObject(root);
+  headWidth = box.max.x - box.min.x;
+  spacing = 0.55 * headWidth;
+  const measured = root.clone(true);
+  heads.commanded = prepare(root);
+  heads.measured = prepare(measured);
+  scene.add(root, measured);
+  layout();
+  twin.ready = true;
+}, undefined, (err) => { twin.error = String(err); $('message').textContent = `head: ${err}`; });
+
+function draw() {
+  if (latest) {
+    apply(heads.commanded, latest.commanded);
+    apply(heads.measured, latest.measured);
+  }
+  renderer.render(scene, camera);
+  requestAnimationFrame(draw);
+}
+connect();
+draw();
