@@ -169,7 +169,9 @@ class GoalRecorder:
 
 
 @contextlib.contextmanager
-def recording_sim(head: Path | None = None, **faults: Any) -> Iterator[tuple[PtyServer, GoalRecorder]]:
+def recording_sim(
+    head: Path | None = None, **faults: Any
+) -> Iterator[tuple[PtyServer, GoalRecorder]]:
     """The head's servos on a pty in this process, recording the goals they receive."""
     kwargs: dict[str, Any] = {"client_in_process": False}
     if faults:

@@ -50,7 +50,7 @@ def test_say_queues_and_reports_in_the_say_schema(service: Served) -> None:
     status, answer = post(f"{service.url}/say", {"text": "Dobrý den.", "lang": "cs"})
     assert status == 202 and set(answer) >= {"id"}
     report = wait_report(service.url, answer["id"])
-    assert REPORT_KEYS <= set(report)
+    assert set(report) >= REPORT_KEYS
     assert report["state"] == "done" and report["error"] is None
     assert report["text"] == "Dobrý den."
     assert report["frames"]["sent"] > 10
@@ -74,13 +74,28 @@ def test_utterances_play_in_order(service: Served) -> None:
         (b"{not json", "application/json", 400, "not valid JSON"),
         (b"[1, 2]", "application/json", 400, "JSON object"),
         (json.dumps({"text": "x", "speed": 2}).encode(), "application/json", 400, "'speed'"),
-        (json.dumps({"text": "a" * (MAX_TEXT_CHARS + 1)}).encode(), "application/json", 413, "limit"),
+        (
+            json.dumps({"text": "a" * (MAX_TEXT_CHARS + 1)}).encode(),
+            "application/json",
+            413,
+            "limit",
+        ),
         (json.dumps({"text": "Ahoj.", "model": "nope"}).encode(), "application/json", 400, "nope"),
-        (json.dumps({"text": "Ahoj.", "lang": "xx-none"}).encode(), "application/json", 400, "lang"),
+        (
+            json.dumps({"text": "Ahoj.", "lang": "xx-none"}).encode(),
+            "application/json",
+            400,
+            "lang",
+        ),
         (json.dumps({"text": 5}).encode(), "application/json", 400, "'text' must be a string"),
         (json.dumps({"text": "   "}).encode(), "application/json", 400, "empty"),
         (json.dumps({}).encode(), "application/json", 400, "either 'text' or 'trajectory'"),
-        (json.dumps({"text": "a", "trajectory": "t\n"}).encode(), "application/json", 400, "not both"),
+        (
+            json.dumps({"text": "a", "trajectory": "t\n"}).encode(),
+            "application/json",
+            400,
+            "not both",
+        ),
         (json.dumps({"trajectory": "t,x\n0,1\n"}).encode(), "application/json", 400, "lacks"),
         (json.dumps({"trajectory": "garbage"}).encode(), "application/json", 400, "trajectory"),
         (b'{"text": "Ahoj."}', "text/plain", 415, "application/json"),
@@ -174,9 +189,20 @@ def test_python_client_and_say_server(service: Served, tmp_path: Path) -> None:
     assert err.value.status == 400
     out = tmp_path / "report.json"
     proc = subprocess.run(
-        [sys.executable, "-m", "talkinghead", "say", "Nazdar.", "--server", service.url,
-         "--report", str(out)],
-        capture_output=True, text=True, timeout=120,
+        [
+            sys.executable,
+            "-m",
+            "talkinghead",
+            "say",
+            "Nazdar.",
+            "--server",
+            service.url,
+            "--report",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
     )
     assert proc.returncode == 0, proc.stderr
     summary = json.loads(proc.stdout.strip().splitlines()[-1])
@@ -184,7 +210,9 @@ def test_python_client_and_say_server(service: Served, tmp_path: Path) -> None:
     assert json.loads(out.read_text())["text"] == "Nazdar."
     bad = subprocess.run(
         [sys.executable, "-m", "talkinghead", "say", "x", "--server", service.url, "--lang", "zz"],
-        capture_output=True, text=True, timeout=60,
+        capture_output=True,
+        text=True,
+        timeout=60,
     )
     assert bad.returncode == 2 and "lang" in bad.stderr and "Traceback" not in bad.stderr
 
@@ -192,7 +220,9 @@ def test_python_client_and_say_server(service: Served, tmp_path: Path) -> None:
 def test_say_server_that_is_not_there() -> None:
     proc = subprocess.run(
         [sys.executable, "-m", "talkinghead", "say", "x", "--server", "http://127.0.0.1:9"],
-        capture_output=True, text=True, timeout=60,
+        capture_output=True,
+        text=True,
+        timeout=60,
     )
     assert proc.returncode == 1 and "cannot reach" in proc.stderr
     assert "Traceback" not in proc.stderr
@@ -210,7 +240,9 @@ def guarded() -> Iterator[Served]:
 def test_non_local_bind_needs_a_token() -> None:
     proc = subprocess.run(
         [sys.executable, "-m", "talkinghead", "serve", "--host", "0.0.0.0", "--port", "0"],
-        capture_output=True, text=True, timeout=60,
+        capture_output=True,
+        text=True,
+        timeout=60,
         env={k: v for k, v in __import__("os").environ.items() if k != "TALKINGHEAD_TOKEN"},
     )
     assert proc.returncode == 2 and "token" in proc.stderr and "Traceback" not in proc.stderr
