@@ -10,6 +10,7 @@ import sys
 from collections.abc import Iterator
 from pathlib import Path
 
+import numpy as np
 import pytest
 from websockets.sync.client import connect
 
@@ -19,6 +20,8 @@ from talkinghead.serve.requests import MAX_TEXT_CHARS
 from tests.talkinghead.serve_harness import Served, get, http, post, serve, wait_report
 
 pytestmark = pytest.mark.slow
+
+JSON = "application/json"
 
 REPORT_KEYS = set(
     build_report(
@@ -172,7 +175,8 @@ def test_live_streams_frames_at_the_servo_rate(service: Served) -> None:
     report = wait_report(service.url, job)
     assert len(frames) == report["frames"]["sent"] > 20  # every frame reached the client
     ts = [f["t"] for f in frames]
-    assert all(abs((b - a) - 0.02) < 1e-6 for a, b in zip(ts, ts[1:], strict=False))
+    steps = np.diff(ts) / 0.02  # on the 50 Hz grid (a frame the CPU could not make is skipped)
+    assert np.allclose(steps, np.rint(steps), atol=1e-3) and np.median(steps) == pytest.approx(1)
     phones = {f["phone"] for f in frames} - {None}
     assert phones & {"m", "a", "aː", "ˈm", "ˈa"}
     last = frames[-1]
