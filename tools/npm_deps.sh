@@ -1,13 +1,18 @@
 #!/bin/sh
-# The firmware tests run the firmware under MicroPython's WebAssembly build from npm.
-# Without Node.js those tests skip with a reason, so a missing npm is not an error here.
+# npm packages, installed together (npm prunes what a later --no-save install leaves out):
+# - MicroPython's WebAssembly build runs the firmware tests (they skip without it);
+# - three.js draws the browser twin of `talkinghead serve` (GET / says how to install it
+#   when it is missing).
+# Without Node.js both are skipped with a note, so a missing npm is not an error here.
 set -u
-PKG="@micropython/micropython-webassembly-pyscript@1.27.0"
+MICROPYTHON="@micropython/micropython-webassembly-pyscript@1.27.0"
+THREE="three@0.187.0"
 if ! command -v npm >/dev/null 2>&1 || ! command -v node >/dev/null 2>&1; then
-    echo "note: Node.js/npm not found; MicroPython firmware tests will be skipped"
+    echo "note: Node.js/npm not found; MicroPython firmware tests and the serve page's three.js are skipped"
     exit 0
 fi
-[ -f node_modules/@micropython/micropython-webassembly-pyscript/micropython.mjs ] && exit 0
-npm install --silent --no-audit --no-fund --no-save "$PKG" >/dev/null 2>&1 || \
-    echo "note: could not install $PKG from npm; MicroPython firmware tests will be skipped"
+[ -f node_modules/@micropython/micropython-webassembly-pyscript/micropython.mjs ] &&
+    [ -f node_modules/three/build/three.module.js ] && exit 0
+npm install --silent --no-audit --no-fund --no-save "$MICROPYTHON" "$THREE" >/dev/null 2>&1 || \
+    echo "note: could not install $MICROPYTHON and $THREE from npm; the firmware tests and the serve page will say so"
 exit 0

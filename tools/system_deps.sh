@@ -1,7 +1,7 @@
 #!/bin/sh
 # Checks what wheels cannot ship: Python >= 3.11 with venv, and EGL plus Mesa's software GL
-# driver for offscreen rendering (required); a DejaVu font for IPA labels and Xvfb for the
-# live-window tests (optional). Installs missing pieces with apt-get when run as root on
+# driver for offscreen rendering (required); a DejaVu font for IPA labels, Xvfb for the
+# live-window tests and Chromium for the browser-twin test (optional). Installs missing pieces with apt-get when run as root on
 # Debian/Ubuntu; otherwise prints the one command that fixes it.
 set -u
 PYTHON=${PYTHON:-python3}
@@ -38,6 +38,13 @@ fi
 if ! command -v Xvfb >/dev/null 2>&1; then
     as_root_apt xvfb ||
         echo "note: no Xvfb; the live-window tests will be skipped. Fix with: sudo apt-get install -y xvfb"
+fi
+
+# The browser twin of `talkinghead serve` is tested in headless Chromium; without it that
+# test skips.
+if ! command -v chromium >/dev/null 2>&1; then
+    as_root_apt chromium ||
+        echo "note: no Chromium; the browser-twin test will be skipped. Fix with: sudo apt-get install -y chromium"
 fi
 
 GL_PKGS="libegl1 libgl1 libegl-mesa0 libgl1-mesa-dri libgbm1"
