@@ -1,8 +1,9 @@
 #!/bin/sh
 # Checks what wheels cannot ship: Python >= 3.11 with venv, and EGL plus Mesa's software GL
 # driver for offscreen rendering (required); a DejaVu font for IPA labels, Xvfb for the
-# live-window tests and Chromium for the browser-twin test (optional). Installs missing pieces with apt-get when run as root on
-# Debian/Ubuntu; otherwise prints the one command that fixes it.
+# live-window tests and Chromium for the browser-twin test (optional). Installs missing
+# pieces with apt-get when run as root on Debian/Ubuntu; otherwise prints the one command
+# that fixes it.
 set -u
 PYTHON=${PYTHON:-python3}
 APT_UPDATED=""

@@ -1,0 +1,212 @@
+"""Live service benchmark: first motion after ``POST /say``, and endurance over 100 utterances.
+
+The simulator runs in this process on a pty and timestamps every Goal Position its servos
+receive (the wire, as a servo sees it); the real ``talkinghead serve --bus PTY --idle off``
+runs in a subprocess and is driven over HTTP.
+
+1. *Baseline, same run*: a fresh ``talkinghead say SENTENCE --bus PTY`` process per
+   sentence, from its start to its first goal on the wire (what each demo paid before the
+   service).
+2. *First motion*: 20 short sentences, one at a time, head at rest before each: from the
+   POST leaving this process to the first goal on the wire (p50, p95), and the service's
+   own ``time_to_first_motion_s`` from the request's arrival (p50, p95).
+3. *Endurance*: 100 utterances through the one service, queued ten at a time: the service's
+   RSS and open file descriptors after the first 10 and after all 100, and whether every
+   report is complete (all ``say --report`` keys, finished, frames sent, time to first motion).
+
+Run: ``.venv/bin/python benchmarks/bench_serve.py``; the last line is JSON.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from talkinghead.report import build_report  # noqa: E402
+from tests.talkinghead.serve_harness import (  # noqa: E402
+    get,
+    post,
+    recording_sim,
+    serve,
+    wait_report,
+)
+
+SENTENCES = (
+    "Dobrý den.",
+    "Jak se máte?",
+    "Ahoj.",
+    "Máma mele maso.",
+    "Kolik je hodin?",
+    "Dnes prší.",
+    "To je pravda.",
+    "Děkuji.",
+    "Pojďme ven.",
+    "Vidím tě.",
+)
+REPORT_KEYS = set(
+    build_report(
+        timeline=None,
+        language="cs",
+        recording=None,
+        limiter=None,
+        faults=None,
+        lost=(),
+        tracking=None,
+        audio_sink=None,
+        time_to_first_motion=None,
+        video=None,
+        bus={},
+        exit_info={},
+        error=None,
+    )
+)
+
+
+def first_write_after(rec: object, t: float, timeout: float = 30.0) -> float | None:
+    """Time of the first goal written after ``t`` (any servo), waiting up to ``timeout``."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        times = [row[0] for row in rec.rows if row[0] > t]  # type: ignore[attr-defined]
+        if times:
+            return min(times)
+        time.sleep(0.002)
+    return None
+
+
+def quiet(rec: object, seconds: float = 0.3, timeout: float = 10.0) -> None:
+    """Wait until no goal has been written for ``seconds`` (the head rests)."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        rows = rec.rows  # type: ignore[attr-defined]
+        if not rows or time.monotonic() - rows[-1][0] > seconds:
+            return
+        time.sleep(0.05)
+
+
+def process_stats(pid: int) -> tuple[float, int]:
+    """RSS (MB) and open file descriptors of a process."""
+    with open(f"/proc/{pid}/status", encoding="ascii") as f:
+        rss = next(int(line.split()[1]) for line in f if line.startswith("VmRSS:"))
+    return rss / 1024.0, len(os.listdir(f"/proc/{pid}/fd"))
+
+
+def pct(values: list[float], q: float) -> float:
+    return float(np.percentile(np.asarray(values), q))
+
+
+def bench_baseline(path: str, rec: object) -> dict[str, float]:
+    waits = []
+    for sentence in SENTENCES[:3]:
+        quiet(rec)
+        t = time.monotonic()
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "talkinghead", "say", sentence, "--bus", path],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+            cwd=ROOT,
+        )
+        first = first_write_after(rec, t, 60.0)
+        proc.wait(120)
+        if first is not None:
+            waits.append(first - t)
+    return {"say_process_first_goal_p50_s": pct(waits, 50), "say_process_runs": len(waits)}
+
+
+def bench_first_motion(url: str, rec: object) -> dict[str, float]:
+    wire, service = [], []
+    for i in range(20):
+        quiet(rec)
+        t = time.monotonic()
+        job = post(f"{url}/say", {"text": SENTENCES[i % len(SENTENCES)]})[1]["id"]
+        first = first_write_after(rec, t)
+        report = wait_report(url, job)
+        if first is not None:
+            wire.append(first - t)
+        service.append(report["time_to_first_motion_s"])
+    return {
+        "first_goal_wire_p50_s": pct(wire, 50),
+        "first_goal_wire_p95_s": pct(wire, 95),
+        "time_to_first_motion_p50_s": pct(service, 50),
+        "time_to_first_motion_p95_s": pct(service, 95),
+        "sentences": len(service),
+    }
+
+
+def bench_endurance(url: str, pid: int, total: int = 100, batch: int = 10) -> dict[str, object]:
+    complete = 0
+    rss_10 = fds_10 = None
+    for start in range(0, total, batch):
+        ids = [
+            post(f"{url}/say", {"text": SENTENCES[(start + i) % len(SENTENCES)]})[1]["id"]
+            for i in range(batch)
+        ]
+        for job in ids:
+            report = wait_report(url, job, timeout=120)
+            if (
+                REPORT_KEYS <= set(report)
+                and report["state"] == "done"
+                and report["frames"]["sent"] > 0
+                and report["time_to_first_motion_s"] is not None
+                and report["error"] is None
+            ):
+                complete += 1
+        if start == 0:
+            rss_10, fds_10 = process_stats(pid)
+    rss_100, fds_100 = process_stats(pid)
+    assert rss_10 is not None and fds_10 is not None
+    return {
+        "utterances": total,
+        "reports_complete": complete,
+        "rss_after_10_mb": rss_10,
+        "rss_after_100_mb": rss_100,
+        "rss_growth_mb": rss_100 - rss_10,
+        "fds_after_10": fds_10,
+        "fds_after_100": fds_100,
+        "fd_growth": fds_100 - fds_10,
+        "state_after": get(f"{url}/status")["state"],
+    }
+
+
+def main() -> None:
+    figures: dict[str, object] = {}
+    with recording_sim() as (server, rec):
+        base = bench_baseline(str(server.path), rec)
+        print(f"baseline: a fresh say process to its first goal on the wire: "
+              f"p50 {base['say_process_first_goal_p50_s']:.2f} s")
+        figures["baseline"] = base
+        with serve("--bus", str(server.path), "--idle", "off") as svc:
+            first = bench_first_motion(svc.url, rec)
+            print(
+                f"first goal on the wire after POST /say: p50 "
+                f"{first['first_goal_wire_p50_s'] * 1e3:.0f} ms, p95 "
+                f"{first['first_goal_wire_p95_s'] * 1e3:.0f} ms (service's own time to first "
+                f"motion p50 {first['time_to_first_motion_p50_s'] * 1e3:.0f} ms, p95 "
+                f"{first['time_to_first_motion_p95_s'] * 1e3:.0f} ms) over "
+                f"{first['sentences']} sentences"
+            )
+            figures["first_motion"] = first
+            figures["first_goal_ratio_to_say_process"] = (
+                first["first_goal_wire_p50_s"] / base["say_process_first_goal_p50_s"]
+            )
+            endurance = bench_endurance(svc.url, svc.proc.pid)
+            print(
+                f"endurance: {endurance['reports_complete']}/{endurance['utterances']} reports "
+                f"complete; RSS {endurance['rss_after_10_mb']:.1f} -> "
+                f"{endurance['rss_after_100_mb']:.1f} MB, open fds {endurance['fds_after_10']}"
+                f" -> {endurance['fds_after_100']}"
+            )
+            figures["endurance"] = endurance
+    print(json.dumps(figures))
+
+
+if __name__ == "__main__":
+    main()
