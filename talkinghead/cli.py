@@ -22,6 +22,7 @@ OPTIONAL_MODULES: dict[str, str] = {
     "imageio_ffmpeg": "render",
     "PIL": "render",
     "networkx": "render",
+    "cv2": "capture",
     "starlette": "serve",
     "uvicorn": "serve",
     "websockets": "serve",

@@ -15,6 +15,10 @@ COMMAND_MODULES: tuple[str, ...] = (
     "train",
     "evaluate",
     "render",
+    "align",
+    "capture",
+    "templates",
+    "corpus",
     "serve",
     "export",
 )

@@ -12,13 +12,14 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
-PROJECT = ("synthesis", "face", "controller", "sim", "firmware_proto", "talkinghead")
+PROJECT = ("synthesis", "face", "controller", "sim", "firmware_proto", "talkinghead", "capture")
 FORBIDDEN: dict[str, set[str]] = {
-    "synthesis": {"face", "controller", "sim", "firmware_proto", "talkinghead"},
-    "face": {"controller", "sim", "firmware_proto", "talkinghead"},
-    "controller": {"face", "sim", "firmware_proto", "talkinghead"},
-    "sim": {"synthesis", "face", "controller", "talkinghead"},
-    "firmware_proto": {"synthesis", "face", "controller", "sim", "talkinghead"},
+    "synthesis": {"face", "controller", "sim", "firmware_proto", "talkinghead", "capture"},
+    "face": {"controller", "sim", "firmware_proto", "talkinghead", "capture"},
+    "controller": {"face", "sim", "firmware_proto", "talkinghead", "capture"},
+    "sim": {"synthesis", "face", "controller", "talkinghead", "capture"},
+    "firmware_proto": {"synthesis", "face", "controller", "sim", "talkinghead", "capture"},
+    "capture": {"face", "controller", "sim", "firmware_proto", "talkinghead"},
 }
 """Packages each package must not import; the app layer (talkinghead) may import them all."""
 
