@@ -31,8 +31,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from talkinghead.report import build_report  # noqa: E402
 from tests.talkinghead.serve_harness import (  # noqa: E402
+    REPORT_KEYS,
     get,
     post,
     recording_sim,
@@ -51,23 +51,6 @@ SENTENCES = (
     "Děkuji.",
     "Pojďme ven.",
     "Vidím tě.",
-)
-REPORT_KEYS = set(
-    build_report(
-        timeline=None,
-        language="cs",
-        recording=None,
-        limiter=None,
-        faults=None,
-        lost=(),
-        tracking=None,
-        audio_sink=None,
-        time_to_first_motion=None,
-        video=None,
-        bus={},
-        exit_info={},
-        error=None,
-    )
 )
 
 
@@ -152,7 +135,7 @@ def bench_endurance(url: str, pid: int, total: int = 100, batch: int = 10) -> di
         for job in ids:
             report = wait_report(url, job, timeout=120)
             if (
-                REPORT_KEYS <= set(report)
+                set(report) >= REPORT_KEYS
                 and report["state"] == "done"
                 and report["frames"]["sent"] > 0
                 and report["time_to_first_motion_s"] is not None
@@ -180,8 +163,10 @@ def main() -> None:
     figures: dict[str, object] = {}
     with recording_sim() as (server, rec):
         base = bench_baseline(str(server.path), rec)
-        print(f"baseline: a fresh say process to its first goal on the wire: "
-              f"p50 {base['say_process_first_goal_p50_s']:.2f} s")
+        print(
+            f"baseline: a fresh say process to its first goal on the wire: "
+            f"p50 {base['say_process_first_goal_p50_s']:.2f} s"
+        )
         figures["baseline"] = base
         with serve("--bus", str(server.path), "--idle", "off") as svc:
             first = bench_first_motion(svc.url, rec)

@@ -40,7 +40,7 @@ def test_lips_stay_closed_and_breathing_stays_in_its_bounds(values: np.ndarray) 
     assert jaw.min() >= 0.0 and jaw.max() == pytest.approx(c.jaw, abs=1e-6)
     assert np.abs(values[:, col("lip_protrusion")]).max() == pytest.approx(c.lips, abs=1e-6)
     # one breath: the jaw tops at t = 1 / (2 f)
-    assert jaw[int(round(0.5 / c.breathing_hz / 0.001))] == pytest.approx(c.jaw)
+    assert jaw[round(0.5 / c.breathing_hz / 0.001)] == pytest.approx(c.jaw)
 
 
 def test_blinks_have_the_configured_rate_and_shape(values: np.ndarray) -> None:
@@ -97,8 +97,12 @@ def test_idle_table_is_read_and_checked(tmp_path: Path) -> None:
     data["idle"] = {"jaw": 0.1, "enabled": False}
     parsed = head_from_dict(data, "x.toml")
     assert parsed.idle.jaw == 0.1 and parsed.idle.enabled is False
-    for bad, key in (({"jaw": 2.0}, "idle.jaw"), ({"wobble": 1}, "idle.wobble"),
-                     ({"blink_s": 3.0}, "idle.blink_s"), ({"enabled": "yes"}, "idle.enabled")):
+    for bad, key in (
+        ({"jaw": 2.0}, "idle.jaw"),
+        ({"wobble": 1}, "idle.wobble"),
+        ({"blink_s": 3.0}, "idle.blink_s"),
+        ({"enabled": "yes"}, "idle.enabled"),
+    ):
         data["idle"] = bad
         with pytest.raises(ConfigError) as err:
             head_from_dict(data, "x.toml")
@@ -108,8 +112,15 @@ def test_idle_table_is_read_and_checked(tmp_path: Path) -> None:
 def test_servos_may_map_expressions(tmp_path: Path) -> None:
     data = tomllib.loads(Path(load_head().source).read_text())
     data["servos"].append(
-        {"name": "lids", "id": 7, "model": "XL330-M288-T", "neutral": 2048, "min": 1900,
-         "max": 2400, "map": {"blink": 1.0}}
+        {
+            "name": "lids",
+            "id": 7,
+            "model": "XL330-M288-T",
+            "neutral": 2048,
+            "min": 1900,
+            "max": 2400,
+            "map": {"blink": 1.0},
+        }
     )
     head = head_from_dict(data, "x.toml")
     # a map without the blink column holds the lids at neutral; with it, they close

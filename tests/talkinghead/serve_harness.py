@@ -24,8 +24,28 @@ from typing import Any
 import numpy as np
 
 from sim import PtyServer, SimServo
+from talkinghead.report import build_report
 
 ROOT = Path(__file__).resolve().parents[2]
+
+REPORT_KEYS = set(
+    build_report(
+        timeline=None,
+        language="cs",
+        recording=None,
+        limiter=None,
+        faults=None,
+        lost=(),
+        tracking=None,
+        audio_sink=None,
+        time_to_first_motion=None,
+        video=None,
+        bus={},
+        exit_info={},
+        error=None,
+    )
+)
+"""The keys of a ``say --report`` (its schema), from the report builder itself."""
 
 
 @dataclass

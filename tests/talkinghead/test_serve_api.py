@@ -14,33 +14,22 @@ import numpy as np
 import pytest
 from websockets.sync.client import connect
 
+from controller.config import load_head
 from talkinghead import client
-from talkinghead.report import build_report
 from talkinghead.serve.requests import MAX_TEXT_CHARS
-from tests.talkinghead.serve_harness import Served, get, http, post, serve, wait_report
+from tests.talkinghead.serve_harness import (
+    REPORT_KEYS,
+    Served,
+    get,
+    http,
+    post,
+    serve,
+    wait_report,
+)
 
 pytestmark = pytest.mark.slow
 
 JSON = "application/json"
-
-REPORT_KEYS = set(
-    build_report(
-        timeline=None,
-        language="cs",
-        recording=None,
-        limiter=None,
-        faults=None,
-        lost=(),
-        tracking=None,
-        audio_sink=None,
-        time_to_first_motion=None,
-        video=None,
-        bus={},
-        exit_info={},
-        error=None,
-    )
-)
-"""The keys of a ``say --report`` (its schema), from the report builder itself."""
 
 
 @pytest.fixture(scope="module")
@@ -142,14 +131,7 @@ def test_local_bind_refuses_foreign_host_and_origin(service: Served) -> None:
 def test_status_shows_telemetry_of_every_servo(service: Served) -> None:
     status = get(f"{service.url}/status")
     assert status["state"] in ("idle", "speaking")
-    assert set(status["servos"]) == {
-        "jaw",
-        "lower_lip",
-        "upper_lip",
-        "corner_left",
-        "corner_right",
-        "lip_pucker",
-    }
+    assert set(status["servos"]) == set(load_head().names)
     jaw = status["servos"]["jaw"]
     assert {"position", "goal", "load", "temperature", "hardware_error"} <= set(jaw)
     assert jaw["position"] is not None and jaw["hardware_error"] == []

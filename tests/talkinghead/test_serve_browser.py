@@ -30,7 +30,9 @@ pytestmark = pytest.mark.slow
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 if CHROMIUM is None:
-    pytest.skip("Debian's chromium is not installed (tools/system_deps.sh)", allow_module_level=True)
+    pytest.skip(
+        "Debian's chromium is not installed (tools/system_deps.sh)", allow_module_level=True
+    )
 
 W, H = 1000, 600
 
@@ -64,9 +66,7 @@ class Page:
 
     def click(self, x: float, y: float) -> None:
         for kind in ("mousePressed", "mouseReleased"):
-            self.call(
-                "Input.dispatchMouseEvent", type=kind, x=x, y=y, button="left", clickCount=1
-            )
+            self.call("Input.dispatchMouseEvent", type=kind, x=x, y=y, button="left", clickCount=1)
 
 
 @pytest.fixture
@@ -155,8 +155,9 @@ def test_page_draws_the_twins_and_its_stop_button_stops(browser: Any, tmp_path: 
         mouths = {m: page.js(f"window.twin.mouthRect('{m}')") for m in ("commanded", "measured")}
         job = post(f"{svc.url}/say", {"trajectory": sustained_a()})[1]["id"]
         wait_until(
-            lambda: (page.js("window.twin.last && window.twin.last.measured.jaw_rotation") or 0)
-            > 0.3,
+            lambda: (
+                (page.js("window.twin.last && window.twin.last.measured.jaw_rotation") or 0) > 0.3
+            ),
             30,
             "the measured jaw to open",
         )
