@@ -277,3 +277,26 @@ def test_live_without_the_token_is_refused(guarded: Served) -> None:
     assert err.value.response.status_code == 401
     with connect(f"{ws_url}?token={TOKEN}", open_timeout=10) as ws:
         assert json.loads(ws.recv(timeout=10))["type"] == "hello"
+
+
+@pytest.mark.parametrize(
+    ("args", "code", "named"),
+    [
+        (["--bus", "/dev/no-such-adapter"], 1, "did not come up"),
+        (["--head", "/no/such/head.toml"], 2, "head.toml"),
+        (["--port", "70000"], 2, "--port"),
+        (["--model", "cart"], 2, "NAME=PATH"),
+    ],
+)
+def test_serve_that_cannot_start_says_why_in_one_line(
+    args: list[str], code: int, named: str
+) -> None:
+    proc = subprocess.run(
+        [sys.executable, "-m", "talkinghead", "serve", "--port", "0", *args],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert proc.returncode == code, proc.stderr
+    assert named in proc.stderr and "Traceback" not in proc.stderr
+    assert proc.stdout == ""  # no URL: it never listened
