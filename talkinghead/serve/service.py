@@ -204,8 +204,11 @@ class HeadService:
     def close(self, timeout: float = 10.0) -> None:
         """Stop speaking, leave the head as ``on_exit`` says, close the bus."""
         self._shutdown.set()
+        now = self.clock()
         with self._lock:
             for job in self._queue:
+                if job.stop_requested is None:
+                    job.stop_requested = now
                 job.stop.set()
         self._wake()
         if self._thread.is_alive():
