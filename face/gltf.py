@@ -5,14 +5,15 @@ rotation of the meshes it carries). Here each column of ``A`` becomes a morph ta
 after its parameter (``mesh.extras.targetNames``, which three.js reads into
 ``morphTargetDictionary``), so a viewer deforms the head exactly as
 :meth:`face.animator.Animator.deform` does by setting the morph weights to the parameter
-values. The jaw is not linearized: its meshes hang under a hinge node whose rotation is the
-jaw's (``jaw_rotation`` = 1 turns it by ``max_angle`` about ``axis`` through ``pivot``); the
-node's ``extras`` give axis, angle and parameter, and an animation named after the parameter
-holds the rotation at weights 0 and 1 (LINEAR rotation is a slerp, exact for one axis).
+values. Rigid rotations (the jaw, each eye's gaze) are not linearized: the meshes they turn hang
+under one hinge node per rotation, nested in the order ``deform`` applies them (jaw first);
+parameter value 1 turns a hinge by ``max_angle`` about ``axis`` through ``pivot``, which its
+``extras`` give with the parameter, and an animation named after the parameter keys the
+rotation at values 0 and 1 (LINEAR rotation is a slerp, exact about one axis).
 
 The columns of ``A`` are read through the animator's public ``deform`` (each parameter at 1
-against all at 0; for the jaw's own meshes the rotation is undone), so any head whose deform
-is linear apart from the jaw exports exactly. :func:`head_gltf` measures what the morph
+against all at 0, the rotations it drives undone), so any head whose deform is linear apart
+from its rotations exports exactly. :func:`head_gltf` measures what the morph
 targets miss at random parameter vectors and states it in the scene's
 ``extras.linearization_error_m`` (0 up to float32 rounding for a linear head).
 
@@ -29,7 +30,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from face.animator import Animator
-from face.model import Head
+from face.model import Head, Rotation
 
 FloatArray = NDArray[np.float64]
 
@@ -40,24 +41,28 @@ _FLOAT, _UINT, _UBYTE = 5126, 5125, 5121
 _ARRAY_BUFFER, _ELEMENT_ARRAY_BUFFER = 34962, 34963
 
 
-def linear_map(animator: Animator) -> dict[str, FloatArray]:
-    """Per mesh the offsets (k, n, 3) that each parameter at 1 adds (before the jaw rotation)."""
-    head = animator.head
-    k = len(animator.parameters)
+def rotations(head: Head) -> list[Rotation]:
+    """The head's rigid rotations in the order ``deform`` applies them (jaw first)."""
+    return ([head.jaw] if head.jaw is not None else []) + list(head.rotations)
+
+
+def linear_map(animator: Animator) -> tuple[dict[str, FloatArray], dict[str, FloatArray]]:
+    """Per mesh the rest vertices (n, 3) and the offsets (k, n, 3) each parameter at 1 adds
+    before the rigid rotations (whose effect on that parameter's own meshes is undone)."""
+    names = animator.parameters
+    k = len(names)
     rest = animator.deform(np.zeros(k))
     out = {name: np.zeros((k, len(v), 3)) for name, v in rest.items()}
-    jaw = head.jaw
+    rots = rotations(animator.head)
     for q in range(k):
         unit = np.zeros(k)
         unit[q] = 1.0
-        moved = animator.deform(unit)
-        for name, verts in moved.items():
-            if jaw is not None and animator.parameters[q] == jaw.parameter and name in jaw.meshes:
-                # Undo the hinge: p = p0 + R^T (p' - p0).
-                p0 = np.asarray(jaw.pivot)
-                verts = p0 + (verts - p0) @ jaw.matrix(1.0)
+        for name, verts in animator.deform(unit).items():
+            for rot in reversed([r for r in rots if r.parameter == names[q] and name in r.meshes]):
+                p0 = np.asarray(rot.pivot)
+                verts = p0 + (verts - p0) @ rot.matrix(1.0)  # p = p0 + R^T (p' - p0)
             out[name][q] = verts - rest[name]
-    return out
+    return {n: np.asarray(v, dtype=np.float64) for n, v in rest.items()}, out
 
 
 def vertex_normals(vertices: FloatArray, faces: NDArray[np.int64]) -> NDArray[np.float32]:
@@ -122,18 +127,18 @@ class _Writer:
 def head_gltf(head: Head, animator: Animator | None = None, seed: int = 0) -> dict[str, Any]:
     """The glTF JSON (dict) and, under ``"_blob"``, its binary buffer, for ``head``."""
     anim = animator or Animator(head)
-    deltas = linear_map(anim)
+    rest, deltas = linear_map(anim)
     names = anim.parameters
     w = _Writer()
     materials: list[dict[str, Any]] = []
     meshes: list[dict[str, Any]] = []
     nodes: list[dict[str, Any]] = []
-    carried = set(head.jaw.meshes) if head.jaw is not None else set()
-    top: list[int] = []
-    jaw_children: list[int] = []
+    rots = rotations(head)
+    chains: dict[tuple[int, ...], list[int]] = {}  # rotations a mesh goes through -> nodes
     for name, part in head.meshes.items():
-        verts = part.vertices
-        used = [q for q in range(len(names)) if np.any(deltas[name][q] != 0.0)]
+        verts = rest[name]
+        # A parameter moves a mesh if it shifts some vertex by more than float rounding.
+        used = [q for q in range(len(names)) if np.abs(deltas[name][q]).max() > 1e-12]
         attributes = {
             "POSITION": w.add(verts.astype(np.float32), "VEC3", _FLOAT, _ARRAY_BUFFER, bounds=True),
             "NORMAL": w.add(vertex_normals(verts, part.faces), "VEC3", _FLOAT, _ARRAY_BUFFER),
@@ -177,44 +182,59 @@ def head_gltf(head: Head, animator: Animator | None = None, seed: int = 0) -> di
             mesh["extras"] = {"targetNames": [names[q] for q in used]}
         meshes.append(mesh)
         nodes.append({"name": name, "mesh": len(meshes) - 1})
-        (jaw_children if name in carried else top).append(len(nodes) - 1)
+        chain = tuple(i for i, r in enumerate(rots) if name in r.meshes)
+        chains.setdefault(chain, []).append(len(nodes) - 1)
+    top = list(chains.pop((), []))
+    hinges: dict[str, list[tuple[int, Rotation]]] = {}  # parameter -> its hinge nodes
+    for chain, children in chains.items():
+        inner = children
+        for i in chain:  # innermost (applied first) to outermost
+            rot = rots[i]
+            pivot = [float(c) for c in rot.pivot]
+            nodes.append(
+                {
+                    "name": f"{rot.parameter}_pivot",
+                    "translation": [-c for c in pivot],
+                    "children": inner,
+                }
+            )
+            label = (
+                "jaw_hinge" if rot is head.jaw else f"{rot.parameter}_hinge_{'_'.join(rot.meshes)}"
+            )
+            nodes.append(
+                {
+                    "name": label,
+                    "translation": pivot,
+                    "children": [len(nodes) - 1],
+                    "extras": {
+                        "parameter": rot.parameter,
+                        "axis": list(rot.axis),
+                        "max_angle": rot.max_angle,
+                        "pivot": pivot,
+                    },
+                }
+            )
+            hinges.setdefault(rot.parameter, []).append((len(nodes) - 1, rot))
+            inner = [len(nodes) - 1]
+        top.extend(inner)
     animations: list[dict[str, Any]] = []
-    if head.jaw is not None:
-        jaw = head.jaw
-        pivot = [float(c) for c in jaw.pivot]
-        nodes.append(
-            {"name": "jaw_offset", "translation": [-c for c in pivot], "children": jaw_children}
-        )
-        nodes.append(
-            {
-                "name": "jaw_hinge",
-                "translation": pivot,
-                "children": [len(nodes) - 1],
-                "extras": {
-                    "parameter": jaw.parameter,
-                    "axis": list(jaw.axis),
-                    "max_angle": jaw.max_angle,
-                    "pivot": pivot,
-                },
-            }
-        )
-        hinge = len(nodes) - 1
-        top.append(hinge)
+    if hinges:
         times = w.add(np.array([0.0, 1.0], dtype=np.float32), "SCALAR", _FLOAT, bounds=True)
-        quats = np.array([[0.0, 0.0, 0.0, 1.0], _quaternion(jaw.axis, jaw.max_angle)])
-        values = w.add(quats.astype(np.float32), "VEC4", _FLOAT)
-        animations.append(
-            {
-                "name": jaw.parameter,
-                "samplers": [{"input": times, "output": values, "interpolation": "LINEAR"}],
-                "channels": [{"sampler": 0, "target": {"node": hinge, "path": "rotation"}}],
-            }
-        )
+    for parameter, items in hinges.items():
+        samplers, channels = [], []
+        for node, rot in items:
+            quats = np.array([[0.0, 0.0, 0.0, 1.0], _quaternion(rot.axis, rot.max_angle)])
+            values = w.add(quats.astype(np.float32), "VEC4", _FLOAT)
+            samplers.append({"input": times, "output": values, "interpolation": "LINEAR"})
+            channels.append(
+                {"sampler": len(samplers) - 1, "target": {"node": node, "path": "rotation"}}
+            )
+        animations.append({"name": parameter, "samplers": samplers, "channels": channels})
     nodes.append({"name": head.name, "children": top})
     extras: dict[str, Any] = {
         "parameters": list(names),
         "head": head.name,
-        "linearization_error_m": morph_error(head, anim, deltas, seed),
+        "linearization_error_m": morph_error(head, anim, rest, deltas, seed),
         "size_m": head_size(head),
     }
     if head.framing is not None:
@@ -243,28 +263,34 @@ def head_size(head: Head) -> float:
 
 
 def morph_deform(
-    head: Head, deltas: dict[str, FloatArray], params: FloatArray
+    head: Head, rest: dict[str, FloatArray], deltas: dict[str, FloatArray], params: FloatArray
 ) -> dict[str, FloatArray]:
-    """What a glTF viewer shows for ``params``: morph targets, then the jaw hinge."""
+    """What a glTF viewer shows for ``params``: morph targets, then the hinges in order."""
     out = {}
-    for name, part in head.meshes.items():
-        verts = part.vertices + np.tensordot(params, deltas[name], axes=1)
-        jaw = head.jaw
-        if jaw is not None and name in jaw.meshes:
-            value = float(params[head.parameters.index(jaw.parameter)])
-            verts = jaw.rotate(verts, value)
+    rots = rotations(head)
+    for name in head.meshes:
+        verts = rest[name] + np.tensordot(params, deltas[name], axes=1)
+        for rot in rots:
+            if name in rot.meshes:
+                verts = rot.rotate(verts, float(params[head.parameters.index(rot.parameter)]))
         out[name] = verts
     return out
 
 
-def morph_error(head: Head, anim: Animator, deltas: dict[str, FloatArray], seed: int = 0) -> float:
+def morph_error(
+    head: Head,
+    anim: Animator,
+    rest: dict[str, FloatArray],
+    deltas: dict[str, FloatArray],
+    seed: int = 0,
+) -> float:
     """Largest vertex distance (m) between morph targets and ``deform`` at random vectors."""
     rng = np.random.default_rng(seed)
     worst = 0.0
     for _ in range(ERROR_SAMPLES):
         p = rng.uniform(-0.2, 1.0, len(anim.parameters))
         ref = anim.deform(p)
-        mine = morph_deform(head, deltas, p)
+        mine = morph_deform(head, rest, deltas, p)
         for name in ref:
             worst = max(worst, float(np.max(np.linalg.norm(ref[name] - mine[name], axis=1))))
     return worst

@@ -1,7 +1,7 @@
 // The browser twin: the head (GET /head.glb) drawn live from WS /live with three.js.
 // Two copies share the geometry: the commanded articulation and the servos' measured twin
 // (present positions through the inverse map). Morph weights are the parameter values, by
-// name; the jaw hinge node turns by its max_angle times jaw_rotation (see face/gltf.py).
+// name; each hinge node (jaw, gaze) turns by its max_angle times its parameter (face/gltf.py).
 import * as THREE from 'three';
 import { GLTFLoader } from 'three/addons/loaders/GLTFLoader.js';
 
@@ -30,12 +30,12 @@ let latest = null;
 
 function prepare(root) {
   const meshes = [];
-  let hinge = null;
+  const hinges = [];  // the jaw, each eye's gaze: rigid rotations by parameter
   root.traverse((node) => {
     if (node.isMesh && node.morphTargetDictionary) meshes.push(node);
-    if (node.userData && node.userData.parameter && node.userData.axis) hinge = node;
+    if (node.userData && node.userData.parameter && node.userData.axis) hinges.push(node);
   });
-  return { root, meshes, hinge };
+  return { root, meshes, hinges };
 }
 
 function apply(head, values) {
@@ -46,11 +46,11 @@ function apply(head, values) {
       mesh.morphTargetInfluences[index] = typeof v === 'number' ? v : 0;
     }
   }
-  if (head.hinge) {
-    const h = head.hinge.userData;
+  for (const hinge of head.hinges) {
+    const h = hinge.userData;
     const v = values[h.parameter];
     const axis = new THREE.Vector3(...h.axis);
-    head.hinge.quaternion.setFromAxisAngle(axis, h.max_angle * (typeof v === 'number' ? v : 0));
+    hinge.quaternion.setFromAxisAngle(axis, h.max_angle * (typeof v === 'number' ? v : 0));
   }
 }
 

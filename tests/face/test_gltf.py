@@ -66,12 +66,14 @@ def viewer_vertices(g: pygltflib.GLTF2, params: dict[str, float]) -> dict[str, n
     """What a glTF viewer shows: morph weights = parameter values, the jaw animation at t."""
     rotations: dict[int, np.ndarray] = {}
     for anim in g.animations:
-        sampler = anim.samplers[0]
-        times = accessor(g, sampler.input)
-        quats = accessor(g, sampler.output).astype(np.float64)
-        assert sampler.interpolation == "LINEAR" and list(times) == [0.0, 1.0]
-        t = params[anim.name]
-        rotations[anim.channels[0].target.node] = slerp(quats[0], quats[1], t)
+        for channel in anim.channels:
+            sampler = anim.samplers[channel.sampler]
+            times = accessor(g, sampler.input)
+            quats = accessor(g, sampler.output).astype(np.float64)
+            assert sampler.interpolation == "LINEAR" and list(times) == [0.0, 1.0]
+            assert channel.target.path == "rotation"
+            t = params[anim.name]
+            rotations[channel.target.node] = slerp(quats[0], quats[1], t)
 
     out: dict[str, np.ndarray] = {}
 
@@ -107,6 +109,11 @@ def test_morph_targets_are_named_by_parameter(exported: tuple[pygltflib.GLTF2, A
     assert len(skin.primitives[0].targets) == len(skin.extras["targetNames"])
     hinge = next(n for n in g.nodes if n.name == "jaw_hinge")
     assert hinge.extras["parameter"] == "jaw_rotation"
+    # one keyed hinge per rigid rotation of the head (the jaw, each eye's gaze)
+    head = anim.head
+    rigid = ([head.jaw] if head.jaw else []) + list(head.rotations)
+    assert {a.name for a in g.animations} == {r.parameter for r in rigid}
+    assert sum(len(a.channels) for a in g.animations) == len(rigid)
 
 
 def test_morphs_match_deform_at_random_vectors(exported: tuple[pygltflib.GLTF2, Animator]) -> None:
