@@ -43,7 +43,7 @@ from controller.mirror import tracking_report
 from controller.player import Player
 from controller.safety import SafetyLimiter
 from synthesis.types import PARAMETERS
-from talkinghead.audio import AudioSink, choose_sink
+from talkinghead.audio import AudioSink, WavSink, choose_sink
 from talkinghead.producer import SynthesisProducer
 from talkinghead.report import build_report
 from talkinghead.serve.live import LiveHub, LiveTimeline, rest_timeline
@@ -164,6 +164,7 @@ class HeadService:
         self._startup_error: BaseException | None = None
         self._last_frame = -np.inf
         self._needs_rest = False
+        self._no_sound: str | None = None
         self._idle_since: float | None = None
         self.history: deque[dict[str, Any]] = deque(maxlen=50)
         self._session: HeadSession | None = None
@@ -187,6 +188,7 @@ class HeadService:
         backend = EspeakBackend()
         self._languages = frozenset(backend.supported_languages())
         self._models[None].trajectory(text_to_utterance("Ahoj.", "cs"), fps=100.0)
+        self._sink().stop()  # find the sound card (or that there is none) now
 
     def languages(self) -> frozenset[str]:
         """The espeak-ng voices a request may ask for."""
@@ -527,7 +529,7 @@ class HeadService:
         faults = session.bus.faults if session.bus else FaultLog()
         fault_counts, fault_events = dict(faults.counts), len(faults.events)
         player, stop = self._player(session, job.timeline, job, until_rest=False)
-        sink = choose_sink(None, self.options.sink)
+        sink = self._sink()
         t0 = self._frame_start()
         job.producer.playing(t0)
         self._sleep_until(t0)
@@ -565,6 +567,16 @@ class HeadService:
                     _diff_faults(faults, fault_counts, fault_events),
                 ),
             )
+
+    def _sink(self) -> AudioSink:
+        # Looking for PortAudio costs ~30 ms a time where there is none: ask once, and reuse
+        # the answer when it was "no sound card".
+        if self._no_sound is not None:
+            return WavSink(None, self._no_sound)
+        sink = choose_sink(None, self.options.sink)
+        if isinstance(sink, WavSink):
+            self._no_sound = sink.choice.reason
+        return sink
 
     def _sleep_until(self, t: float) -> None:
         while (left := t - self.clock()) > 0:

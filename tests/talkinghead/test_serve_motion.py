@@ -133,7 +133,7 @@ def test_idle_breathes_with_lips_closed_and_hands_over_to_speech() -> None:
     handover = np.abs(all_g[k] - all_g[k - 1])
     amp = HEAD.idle.jaw * (JAW.max - JAW.neutral) + 2
     assert np.all(handover <= speech_steps + amp), (handover, speech_steps)
-    assert np.all(np.diff(all_t[k - 5 : k + 5]) >= 0.8 * PERIOD)
+    assert all_t[k] - all_t[k - 1] >= PERIOD - 0.001  # a period after the last idle frame
     assert report["state"] == "done"
 
 
