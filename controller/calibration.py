@@ -19,10 +19,10 @@ from dataclasses import dataclass
 
 from controller import control_table as ct
 from controller.bus import Bus, BusError
-from controller.calibration_data import Calibration, ServoCalibration
+from controller.calibration_data import LAG_KEYS, Calibration, ServoCalibration
 from controller.config import HeadConfig
 
-__all__ = ["Calibration", "CalibrationAborted", "ServoCalibration", "calibrate"]
+__all__ = ["LAG_KEYS", "Calibration", "CalibrationAborted", "ServoCalibration", "calibrate"]
 
 
 class CalibrationAborted(RuntimeError):

@@ -12,6 +12,9 @@ File format::
     min = 2048
     max = 2560
     neutral = 2048
+    lead_time = 0.0318       # optional, from 'calibrate --lag' (seconds)
+    time_constant = 0.0199
+    delay = 0.0002
 """
 
 from __future__ import annotations
@@ -23,7 +26,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from controller.config_base import ConfigError, check_known, read_toml
+from controller.config_base import ConfigError, check_known, number, read_toml
 from controller.control_table import POSITION_RANGE
 
 if TYPE_CHECKING:
@@ -31,14 +34,20 @@ if TYPE_CHECKING:
 
 _FIX = "re-run 'talkinghead calibrate'"
 
+LAG_KEYS: tuple[str, ...] = ("lead_time", "time_constant", "delay")
+"""Optional keys of a servo's calibration, written by ``calibrate --lag`` (seconds)."""
+
 
 @dataclass(frozen=True)
 class ServoCalibration:
-    """Limits and neutral of one servo, in ticks."""
+    """Limits and neutral of one servo, in ticks; its measured lag (s) if calibrated."""
 
     min: int
     max: int
     neutral: int
+    lead_time: float | None = None
+    time_constant: float | None = None
+    delay: float | None = None
 
     def __post_init__(self) -> None:
         lo, hi = POSITION_RANGE
@@ -73,7 +82,13 @@ class Calibration:
                 "calibrate this head, or remove the servo from the file",
             )
         servos = tuple(
-            replace(s, min=c.min, max=c.max, neutral=c.neutral)
+            replace(
+                s,
+                min=c.min,
+                max=c.max,
+                neutral=c.neutral,
+                **{k: getattr(c, k) for k in LAG_KEYS if getattr(c, k) is not None},
+            )
             if (c := self.servos.get(s.name))
             else s
             for s in head.servos
@@ -86,6 +101,7 @@ class Calibration:
         for name, c in self.servos.items():
             lines += ["", f"[servos.{name}]", f"min = {c.min}", f"max = {c.max}"]
             lines.append(f"neutral = {c.neutral}")
+            lines += [f"{k} = {getattr(c, k):.6g}" for k in LAG_KEYS if getattr(c, k) is not None]
         return "\n".join(lines) + "\n"
 
     def save(self, path: str | Path) -> None:
@@ -118,13 +134,20 @@ class Calibration:
         out = {}
         for name, table in servos.items():
             try:
-                if not isinstance(table, dict) or set(table) != {"min", "max", "neutral"}:
+                keys = set(table) if isinstance(table, dict) else set()
+                if not {"min", "max", "neutral"} <= keys <= {"min", "max", "neutral", *LAG_KEYS}:
                     raise ConfigError(
                         "",
-                        f"must have exactly min, max and neutral, got {table!r}",
+                        f"must have min, max and neutral (and optionally "
+                        f"{', '.join(LAG_KEYS)}), got {table!r}",
                         "write min = .., max = .., neutral = ..",
                     )
-                out[name] = ServoCalibration(table["min"], table["max"], table["neutral"])
+                lag = {k: _seconds(k, table[k]) for k in LAG_KEYS if k in table}
+                out[name] = ServoCalibration(table["min"], table["max"], table["neutral"], **lag)
             except ConfigError as exc:
                 raise exc.at(source, f"servos.{name}") from None
         return cls(str(head), out)
+
+
+def _seconds(key: str, value: object) -> float:
+    return number(key, value, low=0.0, high=0.5, fix="re-run 'talkinghead calibrate --lag'")

@@ -66,6 +66,7 @@ REGISTERS: dict[str, tuple[int, int]] = {
     "present_load": ct.PRESENT_LOAD,
     "present_velocity": ct.PRESENT_VELOCITY,
     "present_position": ct.PRESENT_POSITION,
+    "present_temperature": ct.PRESENT_TEMPERATURE,
 }
 """Register name (the control table's) → (address, size) in Protocol 2.0 X-series servos."""
 

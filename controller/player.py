@@ -19,9 +19,11 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from controller.bus import Bus
+from controller.bus import Bus, ServoState
 from controller.config import HeadConfig
+from controller.goalplan import GoalPlan
 from controller.mapping import ServoMap
+from controller.planner import ramp
 from controller.safety import SafetyLimiter
 from controller.timeline import Timeline
 
@@ -102,6 +104,7 @@ class Player:
         sleep: Callable[[float], None] = time.sleep,
         late_tolerance: float = 0.25,
         on_frame: Callable[[NDArray[np.float64], NDArray[np.float64]], None] | None = None,
+        plan: GoalPlan | None = None,
     ) -> None:
         self.head = head
         self.bus = bus
@@ -113,9 +116,12 @@ class Player:
         # Called after each frame with the commanded parameters (k,) and the present
         # positions read back (m,), e.g. to mirror the head in a window. It must be quick.
         self.on_frame = on_frame
+        self.plan = plan
         self.period = head.bus.period
         self.leads = np.array([s.lead_time for s in head.servos], dtype=np.float64)
         self.recording = Recording(head.names, self.period)
+        # The servos' full answers to the last frame's read-back (position, velocity, effort).
+        self.last_states: dict[str, ServoState] = {}
         self._last_k: int | None = None
 
     def _wait_until(self, deadline: float) -> None:
@@ -141,6 +147,7 @@ class Player:
         if rec.first_frame_clock is None:
             rec.first_frame_clock = start
         states = self.bus.read_states()
+        self.last_states = states
         measured = np.array([states[n].position if n in states else np.nan for n in rec.names])
         done = self.clock()
         rec.times.append(t)
@@ -159,21 +166,32 @@ class Player:
         t0: float,
         stop: threading.Event | None = None,
         hold_after: float = 0.0,
+        at_zero: Callable[[], None] | None = None,
     ) -> Recording:
         """Play frames from ``t0`` until the closed timeline's end plus ``hold_after`` s.
 
-        However it ends (an interrupt included), the recording holds whole frames only.
+        With a plan that has a lead-in, frames start that long before ``t0`` (negative
+        timeline times); ``at_zero`` is called once, just before the frame at t = 0 (e.g.
+        to start the audio). However it ends (an interrupt included), the recording holds
+        whole frames only.
         """
         try:
-            return self._play(timeline, t0, stop, hold_after)
+            return self._play(timeline, t0, stop, hold_after, at_zero)
         finally:
             self.recording.trim()
 
     def _play(
-        self, timeline: Timeline, t0: float, stop: threading.Event | None, hold_after: float
+        self,
+        timeline: Timeline,
+        t0: float,
+        stop: threading.Event | None,
+        hold_after: float,
+        at_zero: Callable[[], None] | None,
     ) -> Recording:
         rec = self.recording
-        k = 0
+        if self.plan is not None and not self.plan.started:
+            self.plan.start(timeline, self.limiter.last, self.limiter.velocity * self.period)
+        k = 0 if self.plan is None else self.plan.first_frame
         while stop is None or not stop.is_set():
             deadline = t0 + k * self.period
             self._wait_until(deadline)
@@ -186,9 +204,16 @@ class Player:
             t = k * self.period
             if timeline.closed and t > timeline.end + hold_after + 1e-9:
                 break
-            rows = timeline.at(t + self.leads)  # (m, k): each servo at its own lead
+            if at_zero is not None and k >= 0:
+                at_zero()
+                at_zero = None
+            if self.plan is not None:
+                targets = self.plan.targets(k, timeline)
+            else:
+                rows = timeline.at(t + self.leads)  # (m, k): each servo at its own lead
+                targets = self.map.ticks_per_servo(rows)
             now_params = timeline.at(t)
-            self.send_frame(k, t, self.map.ticks_per_servo(rows), t0)
+            self.send_frame(k, t, targets, t0)
             rec.commanded.append(now_params)
             rec.intended.append(self.map.ticks(now_params))
             if self.on_frame is not None:
@@ -205,10 +230,16 @@ class Player:
         arrived within ``tolerance`` ticks, False if that takes over ``max_time`` seconds.
         """
         clamped = np.clip(targets, self.limiter.low, self.limiter.high)
+        # With a plan, the way there is planned too: a time-optimal ramp the limiter passes.
+        path = None
+        if self.plan is not None:
+            lim = self.limiter
+            path = ramp(self.plan.limits, lim.last, lim.velocity * self.period, clamped)
         t0 = self.clock()
         k = 0
         while True:
-            goals = self.limiter.step(clamped, self.period)
+            aim = clamped if path is None or k >= len(path) else path[k].astype(np.float64)
+            goals = self.limiter.step(aim, self.period)
             active = set(self.bus.active)
             self.bus.write_goals(
                 {n: int(g) for n, g in zip(self.head.names, goals, strict=True) if n in active}
