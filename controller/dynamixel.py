@@ -54,13 +54,14 @@ T = TypeVar("T")
 REGISTERS: dict[str, tuple[int, int]] = {
     "model_number": ct.MODEL_NUMBER,
     "firmware_version": ct.FIRMWARE_VERSION,
-    "return_delay_time": (9, 1),
+    "return_delay_time": (9, 1),  # e-Manual; not (yet) in control_table.py
     "operating_mode": ct.OPERATING_MODE,
     "velocity_limit": ct.VELOCITY_LIMIT,
     "max_position_limit": ct.MAX_POSITION_LIMIT,
     "min_position_limit": ct.MIN_POSITION_LIMIT,
     "torque_enable": ct.TORQUE_ENABLE,
     "hardware_error_status": ct.HARDWARE_ERROR_STATUS,
+    "position_p_gain": (84, 2),  # e-Manual; not (yet) in control_table.py
     "profile_velocity": ct.PROFILE_VELOCITY,
     "goal_position": ct.GOAL_POSITION,
     "present_load": ct.PRESENT_LOAD,

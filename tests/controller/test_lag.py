@@ -19,7 +19,7 @@ from sim.models import get_model
 from talkinghead.session import SIM_LATENCY_MS
 
 HEAD = load_head()
-POSITION_P_GAIN = (84, 2)  # X-series control table, e-Manual: Position P Gain(84), 2 bytes
+POSITION_P_GAIN = "position_p_gain"  # X-series control table, e-Manual: address 84, 2 bytes
 
 
 @pytest.mark.parametrize(("delay", "tau"), [(0.0, 0.02), (0.004, 0.035), (0.012, 0.008)])

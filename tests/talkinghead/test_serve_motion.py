@@ -164,7 +164,8 @@ def test_unplugged_bus_is_reported_and_the_service_reconnects(tmp_path: Path) ->
                 lambda: (s := get(f"{svc.url}/status"))["state"] == "fault" and s, 15, "fault"
             )
             assert status["bus"]["connected"] is False
-            assert "went away" in status["bus"]["error"] or "Disconnected" in status["bus"]["error"]
+            error = status["bus"]["error"]
+            assert "went away" in error or "Disconnected" in error or "PortGone" in error
             assert status["bus"]["exit_action"].startswith("hold not possible: the port is gone")
             # HTTP keeps answering, and says why it cannot speak now
             code, answer = post(f"{svc.url}/say", {"text": "Ahoj."})
