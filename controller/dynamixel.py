@@ -74,7 +74,13 @@ REGISTERS: dict[str, tuple[int, int]] = {
 _PKT_ID, _PKT_ERROR, _PKT_DATA = p2.PKT_ID, p2.PKT_ERROR, p2.PKT_PARAMETER0 + 1
 _STATUS_OVERHEAD = 11  # header 4, ID, length 2, instruction, error, CRC 2
 
+MISMATCHED_REPLY = -9001
+"""Our result code for a reply that parsed but does not fit the request (a read answered
+without its data): a late reply to an earlier packet of the same servo. Protocol 2.0 has no
+sequence numbers, so this is the one check there is; the SDK would index past its end."""
+
 _RESULT_KINDS: dict[int, str] = {
+    MISMATCHED_REPLY: "mismatched_reply",
     sdk.COMM_PORT_BUSY: "port_busy",
     sdk.COMM_TX_FAIL: "tx_fail",
     sdk.COMM_RX_FAIL: "rx_fail",
@@ -96,7 +102,7 @@ _STATUS_ERRORS: dict[int, str] = {
 # What a vanished port raises inside pyserial and the SDK: termios.error comes from flushing
 # a closed pty, TypeError from the SDK reading a port pyserial has already closed.
 _PORT_ERRORS = (serial.SerialException, OSError, termios.error, TypeError)
-_RETRYABLE = {"timeout", "corrupt", "rx_fail", "port_busy"}
+_RETRYABLE = {"timeout", "corrupt", "rx_fail", "port_busy", "mismatched_reply"}
 _NOT_SENT = {sdk.COMM_PORT_BUSY, sdk.COMM_TX_FAIL, sdk.COMM_TX_ERROR, sdk.COMM_NOT_AVAILABLE}
 
 DEFAULT_SCAN_BAUDRATES: tuple[int, ...] = (1_000_000, 57_600, 115_200, 2_000_000, 3_000_000)
@@ -205,11 +211,11 @@ def _open_port(port: str, baudrate: int, latency_ms: float) -> tuple[_Port, Any]
     return handler, sdk.PacketHandler(2.0)
 
 
-def _decode(data: Sequence[int], offset: int, size: int) -> int:
+def _decode(data: Sequence[int], offset: int, size: int, signed: bool = True) -> int:
     value = 0
     for i in range(size):
         value |= int(data[offset + i]) << (8 * i)
-    return ct.to_signed(value, size)
+    return ct.to_signed(value, size) if signed else value
 
 
 class DynamixelBus(ServoBus):
@@ -258,6 +264,10 @@ class DynamixelBus(ServoBus):
         if result == sdk.COMM_SUCCESS:
             ledger.outcome(name, "answered")
             return
+        if result == MISMATCHED_REPLY:
+            ledger.late_replies += 1  # someone else's reply; this one's did not come in time
+            ledger.outcome(name, "no_reply")
+            return
         self._port.drain()
         ledger.stray_bytes = self._port.stray_bytes
         ledger.outcome(name, "corrupt" if self._port.rx_bytes else "no_reply")
@@ -278,14 +288,18 @@ class DynamixelBus(ServoBus):
         last: ServoError | None = None
         for _ in range(1 + (self.head.bus.retries if retries is None else retries)):
             self._port.is_using = False  # an earlier exception inside the SDK leaves it set
+            value: T | None = None
             try:
-                value, result, error = call()
+                try:
+                    value, result, error = call()
+                except IndexError:  # the SDK indexed a reply too short for the request
+                    result, error = MISMATCHED_REPLY, 0
                 self._account(name, result)
             except _PORT_ERRORS as exc:
                 raise self._vanished(op, exc) from None
             try:
                 _check(result, error, name, op, alert_ok)
-                return value
+                return value  # type: ignore[return-value]  # a success always carries one
             except ServoError as exc:
                 last = exc
                 if exc.kind not in _RETRYABLE:
@@ -309,12 +323,32 @@ class DynamixelBus(ServoBus):
         self, name: str, register: str, *, retries: int | None = None, alert_ok: bool = False
     ) -> int:
         address, size = self.register(register)
-        sid = self._id(name)
-        fn = {1: self._ph.read1ByteTxRx, 2: self._ph.read2ByteTxRx, 4: self._ph.read4ByteTxRx}
-        call = partial(fn[size], self._port, sid, address)
-        return int(
-            self._transact(name, f"read {register}", call, retries=retries, alert_ok=alert_ok)
+        data = self._transact(
+            name, f"read {register}", self._reader(name, address, size), retries, alert_ok
         )
+        return _decode(data, 0, size, signed=False)
+
+    def _reader(self, name: str, address: int, size: int) -> Callable[[], tuple[Any, int, int]]:
+        """One read of ``size`` bytes at ``address`` (the SDK's readTx and rxPacket, as its
+        readRx does), refusing a reply whose parameters are not ``size`` bytes long."""
+        sid = self._id(name)
+
+        def call() -> tuple[Any, int, int]:
+            result = self._ph.readTx(self._port, sid, address, size)
+            if result != sdk.COMM_SUCCESS:
+                return [], result, 0
+            while True:
+                packet, result = self._ph.rxPacket(self._port, False)
+                if result != sdk.COMM_SUCCESS or packet[_PKT_ID] == sid:
+                    break
+            if result != sdk.COMM_SUCCESS:
+                return [], result, 0
+            data = packet[_PKT_DATA:-2]  # between the error byte and the CRC
+            if len(data) != size:
+                return [], MISMATCHED_REPLY, 0
+            return data, result, int(packet[_PKT_ERROR])
+
+        return call
 
     def write_register(
         self,
@@ -396,11 +430,7 @@ class DynamixelBus(ServoBus):
             try:
                 # Its sync-read reply did not come (or came damaged): ask it directly, with
                 # the configured retries.
-                data = self._transact(
-                    name,
-                    "read state",
-                    partial(self._ph.readTxRx, self._port, self._id(name), address, length),
-                )
+                data = self._transact(name, "read state", self._reader(name, address, length))
             except ServoError as exc:
                 self._failed(exc)
                 continue
@@ -426,11 +456,12 @@ class DynamixelBus(ServoBus):
             packet, result = self._ph.rxPacket(port, False)
             if result == sdk.COMM_SUCCESS:
                 name = wanted.get(int(packet[_PKT_ID]))
-                if name is None or name in got:  # a late reply to an earlier packet
+                data = packet[_PKT_DATA:-2]
+                if name is None or name in got or len(data) != length:  # a late reply
                     late += 1
                     port.rx_bytes -= len(packet)  # not one of this read's replies
                     continue
-                got[name] = (int(packet[_PKT_ERROR]), packet[_PKT_DATA : _PKT_DATA + length])
+                got[name] = (int(packet[_PKT_ERROR]), data)
                 ends.append((port.position, name))
                 continue
             if result != sdk.COMM_RX_CORRUPT:

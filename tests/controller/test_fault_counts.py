@@ -10,6 +10,7 @@ from this process; the ledger's arithmetic is checked by hand on a made-up sync 
 
 from __future__ import annotations
 
+import contextlib
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -111,3 +112,37 @@ def test_silenced_packets_reconcile(
     assert silent["packets_min"] <= silenced <= silent["packets_max"], (silent, silenced)
     assert replies["by_servo"]["upper_lip"]["no_reply"] == silent["expected_replies"]
     assert set(replies["silent"]) == {"upper_lip"}
+
+
+@pytest.mark.slow
+def test_late_replies_are_never_taken_for_another_read() -> None:
+    # Replies jittered by up to 6 ms against a 2 ms receive window: many come late and
+    # land in the window of a later request to the same servo. Protocol 2.0 has no
+    # sequence numbers; a reply whose data length does not fit the request is refused
+    # (the SDK alone would hand back the wrong bytes, or index past a short reply).
+    from controller.bus import ServoError
+    from controller.config import load_head
+    from controller.dynamixel import DynamixelBus
+
+    server = PtyServer.from_head(None, faults=parse_fault_specs(["jitter=6ms"]), seed=3)
+    path = server.start()
+    try:
+        head = load_head().with_bus(port=path, latency_timer_ms=0.0, retries=0)
+        bus = DynamixelBus(head, torque_off_on_close=False)
+        wrong = answered = 0
+        for _ in range(150):
+            for register, expected in (("model_number", 1020), ("torque_enable", 0)):
+                try:
+                    value = bus.read_register("jaw", register)
+                except ServoError:
+                    continue
+                answered += 1
+                wrong += value != expected
+            with contextlib.suppress(ServoError):
+                bus.ping("jaw")  # three bytes of data: a short reply here must not crash
+        ledger = bus.faults.replies
+        bus.close()
+    finally:
+        server.stop()
+    assert wrong == 0 and answered > 0
+    assert ledger.late_replies > 0  # the case did arise, and was counted
