@@ -23,6 +23,7 @@ import time
 import numpy as np
 
 from controller import control_table as ct
+from controller.commands.sim_setup import server_for_head
 from controller.config import load_head
 from controller.dynamixel import DynamixelBus
 from controller.mapping import ServoMap
@@ -30,7 +31,6 @@ from controller.player import Player
 from controller.safety import SafetyLimiter
 from controller.session import SIM_LATENCY_MS, SayOptions, say, split_sentences
 from controller.timeline import Timeline
-from sim import PtyServer
 from synthesis.types import Trajectory
 
 TEXTS = (
@@ -55,7 +55,7 @@ def wire_limit_hz(n_servos: int, return_delay_s: float) -> tuple[float, float]:
 
 def bench_bus(seconds: float = 3.0) -> dict[str, float]:
     head = load_head()
-    server = PtyServer.from_head(None, wire_timing=True)
+    server = server_for_head(None, wire_timing=True)
     port = server.start()
     try:
         bus = DynamixelBus(head.with_bus(port=port, latency_timer_ms=SIM_LATENCY_MS))
@@ -91,7 +91,7 @@ def bench_bus(seconds: float = 3.0) -> dict[str, float]:
 def bench_loop(rate_hz: float, seconds: float = 3.0) -> dict[str, float]:
     head = load_head()
     head = head.with_bus(update_rate_hz=rate_hz)
-    server = PtyServer.from_head(None, wire_timing=True)
+    server = server_for_head(None, wire_timing=True)
     port = server.start()
     try:
         head = head.with_bus(port=port, latency_timer_ms=SIM_LATENCY_MS)

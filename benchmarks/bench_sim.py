@@ -29,7 +29,7 @@ import dynamixel_sdk as sdk
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from firmware_proto import protocol as proto  # noqa: E402
+from dynamixel import protocol2 as proto  # noqa: E402
 from sim import PtyServer, SimServo  # noqa: E402
 
 IDS = (1, 2, 3, 4, 5, 6)

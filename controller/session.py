@@ -155,9 +155,9 @@ def _start_sim(head: HeadConfig, options: dict[str, Any]) -> tuple[Any, HeadConf
     Returns the running server and the head re-pointed at its pty, with the receive
     allowance of a pty (no USB latency timer).
     """
-    from sim import PtyServer
+    from controller.commands.sim_setup import server_for_head
 
-    server = PtyServer.from_head(head.source, **options)
+    server = server_for_head(head, **options)
     path = server.start()
     latency = min(head.bus.latency_timer_ms, SIM_LATENCY_MS)
     return server, head.with_bus(port=path, latency_timer_ms=latency)

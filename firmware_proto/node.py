@@ -1,8 +1,8 @@
 """The servo node: PWM channels that answer on the Dynamixel bus as Protocol 2.0 devices.
 
-One :class:`NodeChannel` per hobby servo is a :class:`firmware_proto.dispatch.Device` with
+One :class:`NodeChannel` per hobby servo is a :class:`dynamixel.dispatch.Device` with
 the channel's control table (node_table.py) and hooks that drive its PWM output. A
-:class:`ServoNode` holds the channels, the shared :class:`~firmware_proto.dispatch.Dispatcher`,
+:class:`ServoNode` holds the channels, the shared :class:`~dynamixel.dispatch.Dispatcher`,
 the packet parser and the watchdog, and serves a UART::
 
     node = ServoNode(config, clock, pwm_factory)
@@ -21,12 +21,12 @@ never breaks the rate limit.
 MicroPython-compatible.
 """
 
+from dynamixel import protocol2 as _p
+from dynamixel.control_table import ControlTable
+from dynamixel.dispatch import Device, Dispatcher
 from firmware_proto import node_table
-from firmware_proto import protocol as _p
 from firmware_proto.calibration import SAFE_HOLD, SAFE_NEUTRAL, SAFE_RELEASE
 from firmware_proto.channel import Channel
-from firmware_proto.control_table import ControlTable
-from firmware_proto.dispatch import Device, Dispatcher
 from firmware_proto.watchdog import Watchdog
 
 FRAME_MS = 20
@@ -71,28 +71,23 @@ class NodeChannel(Device):
         table.set("realtime_tick", self.node.now_ms() % 32768)
         table.set("watchdog_status", self.node.watchdog.status())
 
-    def validate_write(self, address, data, fields):
-        error = Device.validate_write(self, address, data, fields)
+    def validate_write(self, writes):
+        error = Device.validate_write(self, writes)
         if error:
             return error
-        names = [f.name for f in fields]
-        if "id" in names:
-            new_id = data[self.table.field("id").address - address]
+        values = {}
+        for f, value in writes:
+            values[f.name] = value
+        if "id" in values:
             for other in self.node.channels:
-                if other is not self and other.id == new_id:
+                if other is not self and other.id == values["id"]:
                     return _p.ERR_DATA_RANGE  # two channels of one node cannot share an ID
-        if "min_position_limit" in names or "max_position_limit" in names:
-            low = self._value_after(address, data, "min_position_limit")
-            high = self._value_after(address, data, "max_position_limit")
+        if "min_position_limit" in values or "max_position_limit" in values:
+            low = values.get("min_position_limit", self.table.get("min_position_limit"))
+            high = values.get("max_position_limit", self.table.get("max_position_limit"))
             if low > high:
                 return _p.ERR_DATA_RANGE
         return _p.ERR_NONE
-
-    def _value_after(self, address, data, name):
-        f = self.table.field(name)
-        if address <= f.address and f.end <= address + len(data):
-            return _p.le_value(data, f.address - address, f.size, f.signed)
-        return self.table.get(name)
 
     def on_write(self, fields):
         self.node.advance()
@@ -208,6 +203,7 @@ class ServoNode:
         self._baud_pending = None
         self.baudrate = node_table.BAUD_RATES[config.baud_index]
         self.replies_sent = 0
+        self.fast_reads_refused = 0
         for index, spec in enumerate(config.channels):
             self.channels.append(NodeChannel(self, index, spec, pwm_factory(spec)))
         if store is not None:
@@ -292,10 +288,18 @@ class ServoNode:
         if not replies:
             return
         order = None
-        if packet.instruction == _p.INST_SYNC_READ:
+        instruction = packet.instruction
+        if instruction in (_p.INST_SYNC_READ, _p.INST_FAST_SYNC_READ):
             order = list(packet.params[4:])
-        elif packet.instruction == _p.INST_BULK_READ:
+        elif instruction in (_p.INST_BULK_READ, _p.INST_FAST_BULK_READ):
             order = [packet.params[i] for i in range(0, len(packet.params), 5)]
+        if instruction in (_p.INST_FAST_SYNC_READ, _p.INST_FAST_BULK_READ):
+            for dxl_id in order:
+                if self.dispatcher.find(dxl_id) is None:
+                    # Our parts would have to follow a foreign device's inside one packet,
+                    # with its bytes in our CRC: not done; the node stays silent instead.
+                    self.fast_reads_refused += 1
+                    return
         for reply in replies:
             wait_for = None
             if order is not None and reply.id in order:
@@ -372,6 +376,7 @@ class ServoNode:
             "malformed": parser.malformed,
             "discarded_bytes": parser.discarded_bytes,
             "replies": self.replies_sent,
+            "fast_reads_refused": self.fast_reads_refused,
             "watchdog_trips": self.watchdog.trips,
             "instructions": dict(self.dispatcher.counts),
             "errors": dict(self.dispatcher.errors),

@@ -42,10 +42,12 @@ EEPROM fields (address < 64) are written only with Torque Enable = 0, as on the 
 MicroPython-compatible.
 """
 
-MODEL_NUMBER = 30001
-"""Model Number(0) of a node channel; ROBOTIS numbers are far below it."""
+from dynamixel import models, x_series
 
-MODEL_NAME = "TH-PWM-NODE"
+MODEL_NUMBER = models.NODE_MODEL_NUMBER
+"""Model Number(0) of a node channel (30001); ROBOTIS numbers are far below it."""
+
+MODEL_NAME = models.NODE_MODEL_NAME
 """The name a head file gives a node channel (``model = "TH-PWM-NODE"``)."""
 
 FIRMWARE_VERSION = 1
@@ -53,17 +55,17 @@ FIRMWARE_VERSION = 1
 TABLE_SIZE = 147
 """Bytes of the table (through address 146, where the X-series RAM ends its basic block)."""
 
-BAUD_RATES = (9600, 57600, 115200, 1000000, 2000000, 3000000, 4000000)
+BAUD_RATES = tuple(x_series.BAUD_RATES[v] for v in range(7))
 """Baud Rate(8) value -> bits per second, as on the X-series (values 0..6)."""
 
 DEFAULT_BAUD_INDEX = 3  # 1 Mbps
 DEFAULT_RETURN_DELAY = 250  # 500 us, the X-series factory value
 POSITION_CONTROL_MODE = 3
 
-VELOCITY_UNIT_TICKS_PER_S = 0.229 * 4096 / 60.0
+VELOCITY_UNIT_TICKS_PER_S = x_series.VELOCITY_UNIT_RPM * x_series.TICKS_PER_TURN / 60.0
 """One unit of Present/Profile Velocity and Velocity Limit (0.229 rev/min) in ticks/s."""
 
-ACCELERATION_UNIT_TICKS_PER_S2 = 214.577 * 4096 / 3600.0
+ACCELERATION_UNIT_TICKS_PER_S2 = x_series.ACCELERATION_UNIT_RPM2 * x_series.TICKS_PER_TURN / 3600.0
 """One unit of Profile Acceleration (214.577 rev/min^2) in ticks/s^2."""
 
 WATCHDOG_UNIT_MS = 20
@@ -91,77 +93,46 @@ def baud_index(bps):
     )
 
 
+def _x(name, initial, low, high):
+    """The X-series field ``name`` (address, size, access, area, signedness) with the
+    channel's own initial value and range."""
+    spec = x_series.spec(name)
+    return spec[:5] + (initial, low, high) + spec[8:]
+
+
 def channel_fields(calibration, dxl_id, baud=DEFAULT_BAUD_INDEX, return_delay=250, watchdog=0):
     """The field specs (control_table.py's tuple form) of one channel.
 
     ``calibration`` fixes the position and velocity ranges; ``dxl_id``, ``baud`` (a Baud
     Rate(8) value), ``return_delay`` (2 us units) and ``watchdog`` (20 ms units) are the
-    configured initial values, which FACTORY_RESET also returns to.
+    configured initial values, which FACTORY_RESET also returns to. Every field but
+    Watchdog Status is the X-series field of that name (dynamixel/x_series.py).
     """
     cal = calibration
     rate_units = max(1, velocity_units(cal.rate_us_per_s / cal.us_per_tick))
-    # (name, address, size, access, area, initial, low, high, signed)
+    mode = POSITION_CONTROL_MODE
     return (
-        ("model_number", 0, 2, "R", "EEPROM", MODEL_NUMBER, None, None, False),
-        ("firmware_version", 6, 1, "R", "EEPROM", FIRMWARE_VERSION, None, None, False),
-        ("id", 7, 1, "RW", "EEPROM", dxl_id, 0, 252, False),
-        ("baud_rate", 8, 1, "RW", "EEPROM", baud, 0, len(BAUD_RATES) - 1, False),
-        ("return_delay_time", 9, 1, "RW", "EEPROM", return_delay, 0, 254, False),
-        (
-            "operating_mode",
-            11,
-            1,
-            "RW",
-            "EEPROM",
-            POSITION_CONTROL_MODE,
-            POSITION_CONTROL_MODE,
-            POSITION_CONTROL_MODE,
-            False,
-        ),
-        ("velocity_limit", 44, 4, "RW", "EEPROM", rate_units, 1, rate_units, False),
-        (
-            "max_position_limit",
-            48,
-            4,
-            "RW",
-            "EEPROM",
-            cal.max_ticks,
-            cal.min_ticks,
-            cal.max_ticks,
-            False,
-        ),
-        (
-            "min_position_limit",
-            52,
-            4,
-            "RW",
-            "EEPROM",
-            cal.min_ticks,
-            cal.min_ticks,
-            cal.max_ticks,
-            False,
-        ),
-        ("torque_enable", 64, 1, "RW", "RAM", 0, 0, 1, False),
-        ("status_return_level", 68, 1, "RW", "RAM", 2, 0, 2, False),
-        ("hardware_error_status", 70, 1, "R", "RAM", 0, None, None, False),
-        ("bus_watchdog", 98, 1, "RW", "RAM", watchdog, 0, 127, False),
+        _x("model_number", MODEL_NUMBER, None, None),
+        _x("firmware_version", FIRMWARE_VERSION, None, None),
+        _x("id", dxl_id, 0, 252),
+        _x("baud_rate", baud, 0, len(BAUD_RATES) - 1),
+        _x("return_delay_time", return_delay, 0, 254),
+        _x("operating_mode", mode, mode, mode),
+        _x("velocity_limit", rate_units, 1, rate_units),
+        _x("max_position_limit", cal.max_ticks, cal.min_ticks, cal.max_ticks),
+        _x("min_position_limit", cal.min_ticks, cal.min_ticks, cal.max_ticks),
+        _x("torque_enable", 0, 0, 1),
+        _x("status_return_level", 2, 0, 2),
+        _x("hardware_error_status", 0, None, None),
+        _x("bus_watchdog", watchdog, 0, 127),
+        # ours, in a byte the X series leaves unused
         ("watchdog_status", 99, 1, "RW", "RAM", 0, 0, 0, False),
-        ("profile_acceleration", 108, 4, "RW", "RAM", 0, 0, 32767, False),
-        ("profile_velocity", 112, 4, "RW", "RAM", 0, 0, "velocity_limit", False),
-        (
-            "goal_position",
-            116,
-            4,
-            "RW",
-            "RAM",
-            cal.neutral,
-            "min_position_limit",
-            "max_position_limit",
-            True,
-        ),
-        ("realtime_tick", 120, 2, "R", "RAM", 0, None, None, False),
-        ("moving", 122, 1, "R", "RAM", 0, None, None, False),
-        ("present_load", 126, 2, "R", "RAM", 0, None, None, True),
-        ("present_velocity", 128, 4, "R", "RAM", 0, None, None, True),
-        ("present_position", 132, 4, "R", "RAM", cal.neutral, None, None, True),
+        _x("profile_acceleration", 0, 0, 32767),
+        _x("profile_velocity", 0, 0, "velocity_limit"),
+        _x("goal_position", cal.neutral, "min_position_limit", "max_position_limit"),
+        _x("realtime_tick", 0, None, None),
+        _x("moving", 0, None, None),
+        x_series.PRESENT_LOAD,
+        _x("present_velocity", 0, None, None),
+        _x("present_position", cal.neutral, None, None),
     )

@@ -25,21 +25,16 @@ In-process (tests)::
 from __future__ import annotations
 
 import argparse
-import contextlib
 import json
-import os
-import select
 import signal
 import sys
-import threading
 import time
-import tty
 from collections.abc import Sequence
-from types import TracebackType
 from typing import Any, Protocol
 
+from dynamixel.pty import PtyHost
 from firmware_proto.config import ChannelSpec, ConfigError, NodeConfig, load_config
-from firmware_proto.hal import Clock, Uart
+from firmware_proto.hal import Clock
 from firmware_proto.hal_sim import BufferUart, PulseLog
 from firmware_proto.node import ServoNode
 
@@ -58,51 +53,6 @@ class MonotonicClock(Clock):
 
     def sleep_us(self, us: int) -> None:
         time.sleep(us / 1e6)
-
-
-class PtyUart(Uart):
-    """The master side of a pty; clients open :attr:`path` (the slave) as a serial port.
-
-    The slave stays open here too, so the master never reads EOF between client opens.
-    """
-
-    def __init__(self) -> None:
-        self.master, self._slave = os.openpty()
-        tty.setraw(self._slave)
-        tty.setraw(self.master)
-        os.set_blocking(self.master, False)
-        self.path = os.ttyname(self._slave)
-        self.baudrate = 1_000_000
-
-    def read(self) -> bytes | None:
-        try:
-            data = os.read(self.master, 4096)
-        except (BlockingIOError, InterruptedError):
-            return None
-        return data or None
-
-    def write(self, data: bytes) -> None:
-        view = memoryview(bytes(data))
-        while view:
-            try:
-                sent = os.write(self.master, view)
-            except BlockingIOError:
-                select.select([], [self.master], [], 0.01)
-                continue
-            view = view[sent:]
-
-    def set_baudrate(self, bps: int) -> None:
-        self.baudrate = bps  # a pty has no line rate; kept for the report
-
-    def wait_readable(self, timeout_s: float) -> None:
-        """Block until bytes arrive or ``timeout_s`` passes."""
-        select.select([self.master], [], [], timeout_s)
-
-    def close(self) -> None:
-        """Close both ends (clients then see the port vanish)."""
-        for fd in (self.master, self._slave):
-            with contextlib.suppress(OSError):
-                os.close(fd)
 
 
 class WireTap(Protocol):
@@ -132,22 +82,19 @@ class NodeTap:
         return [data] if data else []
 
 
-class SharedWire:
+class SharedWire(PtyHost):
     """One pty standing for a half-duplex bus with several devices on it.
 
     Every byte the client writes reaches every tap, and every byte a tap sends reaches the
     client and every other tap, as on the one data wire of a real bus. So a firmware node
     (:class:`NodeTap`) hears the other servos' replies and orders its own after them, exactly
-    as on hardware. Served from a background thread: ``start() -> path``, ``stop()``.
+    as on hardware. Served from a background thread (:class:`dynamixel.pty.PtyHost`):
+    ``start() -> path``, ``stop()``, or ``serve_forever()`` in the caller's thread.
     """
 
     def __init__(self, taps: Sequence[WireTap]) -> None:
+        super().__init__()
         self.taps = list(taps)
-        self.uart = PtyUart()
-        self.path = self.uart.path
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
-        self.error: BaseException | None = None
         self.bytes_from_client = 0
         self.bytes_from_taps = 0
 
@@ -156,57 +103,28 @@ class SharedWire:
             if tap is not source:
                 tap.hear(data)
 
-    def serve_forever(self) -> None:
-        """Carry bytes until :meth:`stop`."""
-        try:
-            while not self._stop.is_set():
-                data = self.uart.read()
-                if data:
-                    self.bytes_from_client += len(data)
-                    self._spread(data, None)
-                busy = True
-                while busy:  # replies may release further replies (a sync read's order)
-                    busy = False
-                    for tap in self.taps:
-                        for chunk in tap.speak():
-                            busy = True
-                            self.bytes_from_taps += len(chunk)
-                            self.uart.write(chunk)
-                            self._spread(chunk, tap)
-                # Sleep until bytes come, or 1 ms so frames and watchdogs keep running.
-                self.uart.wait_readable(0.001)
-        except BaseException as exc:  # reported by stop()
-            self.error = exc
-            raise
-
-    def request_stop(self) -> None:
-        """Ask the serve loop to end (safe from a signal handler)."""
-        self._stop.set()
-
-    def start(self) -> str:
-        """Serve in a background thread; returns the pty path."""
-        self._thread = threading.Thread(target=self.serve_forever, name="shared-wire", daemon=True)
-        self._thread.start()
-        return self.path
-
-    def __enter__(self) -> SharedWire:
-        self.start()
-        return self
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
-        self.stop()
+    def _serve(self) -> None:
+        port = self.port
+        while not self.stopping.is_set() and not port.closed:
+            data = port.read()
+            if data:
+                self.bytes_from_client += len(data)
+                self._spread(data, None)
+            busy = True
+            while busy:  # replies may release further replies (a sync read's order)
+                busy = False
+                for tap in self.taps:
+                    for chunk in tap.speak():
+                        busy = True
+                        self.bytes_from_taps += len(chunk)
+                        port.write(chunk)
+                        self._spread(chunk, tap)
+            # Sleep until bytes come, or 1 ms so frames and watchdogs keep running.
+            self.wait(0.001)
 
     def stop(self) -> None:
-        """Stop serving and close the pty."""
-        self.request_stop()
-        if self._thread is not None:
-            self._thread.join(timeout=5)
-        self.uart.close()
+        """Stop serving and close the pty; a failure of the serve loop is raised here."""
+        super().stop()
         if self.error is not None:
             raise RuntimeError(f"the serve loop failed: {self.error!r}") from self.error
 
@@ -233,7 +151,9 @@ class PtyNode(SharedWire):
     def stop(self) -> dict[str, Any]:  # type: ignore[override]
         """Stop serving, close the pty, return the node's counters."""
         super().stop()
-        return self.node.stats()
+        stats = self.node.stats()
+        stats["overflow_bytes"] = self.port.overflow_bytes
+        return stats
 
     def __enter__(self) -> PtyNode:
         self.start()

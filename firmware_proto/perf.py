@@ -13,7 +13,7 @@ import perf; perf.main()"`` gives the board's own figures.
 MicroPython-compatible.
 """
 
-from firmware_proto import protocol as _p
+from dynamixel import protocol2 as _p
 from firmware_proto.config import ChannelSpec, NodeConfig
 from firmware_proto.hal_sim import PulseLog, SimClock
 from firmware_proto.node import ServoNode

@@ -13,7 +13,7 @@ bus client would, with time under control::
 MicroPython-compatible.
 """
 
-from firmware_proto import protocol as _p
+from dynamixel import protocol2 as _p
 from firmware_proto.hal_sim import BufferUart, PulseLog, SimClock
 from firmware_proto.node import ServoNode
 

@@ -1,7 +1,7 @@
 """The simulated bus, independent of any transport: bytes in, timed status packets out.
 
-:class:`SimBus` owns the servos, the shared Protocol 2.0 parser and dispatcher, the fault
-injector and the wire-timing model. A transport (the pty server, the in-process pyserial
+:class:`SimBus` owns the servos, the shared parser and dispatcher of their protocol (2.0,
+or 1.0 for AX/MX servos; one bus runs one), the fault injector and the wire-timing model. A transport (the pty server, the in-process pyserial
 port) hands it received bytes with :meth:`SimBus.receive` and writes each returned
 :class:`Outgoing` chunk when its time comes.
 
@@ -10,8 +10,13 @@ Wire timing (optional): a real half-duplex bus at ``baudrate`` moves 10 bits per
 ``t + 10 * len / baudrate``; each servo then waits its Return Delay Time and sends its
 status packet, which has fully arrived at the client ``10 * len / baudrate`` later.
 Replies to one instruction (broadcast ping, sync and bulk read) follow each other on the
-line in order. Without wire timing, replies are available at once. Latency jitter is added
-on top and never reorders replies.
+line in order; the parts of a fast sync/bulk read follow the first with no return delay.
+Without wire timing, replies are available at once. Latency jitter is added on top and
+never reorders replies.
+
+Faults are drawn per expected status packet (a fast read's part counts as one), so the
+counts reconcile with what a client sees: for every servo, ``replies_expected`` =
+``replies`` + ``drop`` + ``silenced`` (a corrupted reply is sent, damaged).
 """
 
 from __future__ import annotations
@@ -21,11 +26,12 @@ from collections import Counter
 from collections.abc import Iterable
 from dataclasses import dataclass
 
-from firmware_proto import protocol as proto
-from firmware_proto.dispatch import Dispatcher
+from dynamixel import protocol1, protocol2
+from dynamixel.dispatch import Dispatcher
+from dynamixel.packet import Packet
 from sim.clock import Clock, RealClock
-from sim.faults import FaultConfig, FaultCounter, ReplyInjector
-from sim.servo import SimServo
+from sim.faults import REPLY_FAULT_KINDS, FaultConfig, FaultCounter, ReplyInjector
+from sim.servo_base import SimServoBase
 
 BITS_PER_BYTE = 10
 DEFAULT_PACKET_TIMEOUT_S = 0.005
@@ -46,12 +52,13 @@ def wire_seconds(n_bytes: int, baudrate: int) -> float:
 
 
 class SimBus:
-    """Servos on one simulated Protocol 2.0 bus."""
+    """Servos on one simulated bus (``protocol`` None: the servos' own; mixed is refused)."""
 
     def __init__(
         self,
-        servos: Iterable[SimServo],
+        servos: Iterable[SimServoBase],
         *,
+        protocol: int | None = None,
         baudrate: int = 1_000_000,
         wire_timing: bool = False,
         faults: FaultConfig | None = None,
@@ -69,9 +76,19 @@ class SimBus:
         self.seed = seed
         self.packet_timeout_s = packet_timeout_s
         self.lock = threading.RLock()
-        self.parser = proto.Parser()
-        self.dispatcher = Dispatcher()
-        self.servos: dict[int, SimServo] = {}
+        servos = list(servos)
+        protocols = sorted({servo.protocol for servo in servos})
+        if len(protocols) > 1:
+            raise ValueError(
+                "servos speaking Protocol 1.0 and 2.0 cannot share one bus: one wire runs "
+                "one protocol"
+            )
+        self.protocol = protocol or (protocols[0] if protocols else 2)
+        self.parser: protocol2.Parser | protocol1.Parser = (
+            protocol2.Parser() if self.protocol == 2 else protocol1.Parser()
+        )
+        self.dispatcher = Dispatcher(protocol=self.protocol)
+        self.servos: dict[int, SimServoBase] = {}
         for servo in servos:
             self.add(servo)
         self.fault_counter = FaultCounter()
@@ -81,12 +98,13 @@ class SimBus:
         self.packets_received = 0
         self.replies = 0
         self.replies_per_servo: Counter[int] = Counter()
+        self.expected_per_servo: Counter[int] = Counter()
         self.unplugged = False
         self.started_at = self.clock.now()
         self._last_rx = self.started_at
         self._line_free = self.started_at
 
-    def add(self, servo: SimServo) -> None:
+    def add(self, servo: SimServoBase) -> None:
         """Put a servo on the bus (its clock becomes the bus clock)."""
         servo.clock = self.clock
         servo.lock = self.lock
@@ -152,7 +170,7 @@ class SimBus:
                 return self._handle(self.parser.expire(), now)
             return []
 
-    def _handle(self, packets: list[proto.Packet], now: float) -> list[Outgoing]:
+    def _handle(self, packets: list[Packet], now: float) -> list[Outgoing]:
         out: list[Outgoing] = []
         arrival = max(now, self._line_free)
         for packet in packets:
@@ -164,6 +182,7 @@ class SimBus:
             cursor = arrival
             delivered = arrival
             for reply in self.dispatcher.handle(packet):
+                self.expected_per_servo[reply.id] += 1
                 servo_faults = reply.device.faults  # type: ignore[attr-defined]
                 data, extra = self._injector.apply(reply.id, servo_faults, reply.packet)
                 if self.wire_timing:
@@ -187,29 +206,37 @@ class SimBus:
             faults = Counter(self.fault_counter.total)
             hardware: Counter[str] = Counter()
             servos: dict[str, object] = {}
+            expected_total = 0
             for dxl_id, servo in sorted(self.servos.items()):
                 servo.refresh()
                 faults.update(servo.fault_counts)
                 hardware.update(servo.hardware_error_counts)
                 own = Counter(self.fault_counter.per_servo.get(dxl_id, Counter()))
                 own.update(servo.fault_counts)
+                kinds = {kind: int(own.get(kind, 0)) for kind in REPLY_FAULT_KINDS}
+                kinds.update({k: int(v) for k, v in own.items() if k not in kinds})
+                expected = self.expected_per_servo.get(dxl_id, 0) + kinds["silenced"]
+                expected_total += expected
                 servos[str(dxl_id)] = {
                     "name": servo.name,
                     "model": servo.model.name,
+                    "protocol": servo.protocol,
                     "id": servo.id,
                     "packets": servo.packets,
                     "ignored": servo.ignored,
+                    "replies_expected": expected,
                     "replies": self.replies_per_servo.get(dxl_id, 0),
-                    "faults": dict(own),
+                    "faults": kinds,
                     "hardware_errors": dict(servo.hardware_error_counts),
-                    "hardware_error_status": servo.table.get("hardware_error_status"),
-                    "torque_enable": servo.table.get("torque_enable"),
+                    "hardware_error_status": servo.hardware_error,
+                    "torque_enable": int(servo.torque_on()),
                     "present_position": servo.table.get("present_position"),
                     "present_temperature": servo.table.get("present_temperature"),
                 }
             counter = FaultCounter()
             counter.total = faults
             return {
+                "protocol": self.protocol,
                 "uptime_s": round(self.clock.now() - self.started_at, 6),
                 "baudrate": self.baudrate,
                 "line_baudrate": self.line_baudrate,
@@ -218,6 +245,7 @@ class SimBus:
                 "bytes_received": self.bytes_received,
                 "bytes_sent": self.bytes_sent,
                 "packets_received": self.packets_received,
+                "replies_expected": expected_total,
                 "replies_sent": self.replies,
                 "instructions": dict(self.dispatcher.counts),
                 "status_errors": dict(self.dispatcher.errors),

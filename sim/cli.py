@@ -1,9 +1,12 @@
 """The simulator's command line: ``python -m sim`` and ``talkinghead sim`` share it.
 
-``add_arguments(parser)`` declares the options, ``run(args)`` serves until SIGINT or
-SIGTERM (or ``--duration``, or an unplug fault): it prints the pty device path as its first
-stdout line (flushed) and the statistics as one JSON line at the end. Bad input raises
-``ValueError`` with a message naming the input and the fix.
+``add_arguments(parser)`` declares the options (and returns the group ``--servos`` is in,
+where ``talkinghead sim`` adds ``--head``), ``serve(setup, args)`` serves a
+:class:`sim.SimSetup` until SIGINT or SIGTERM (or ``--duration``, or an unplug fault): it
+prints the pty device path as its first stdout line (flushed) and the statistics as one
+JSON line at the end. ``run(args)`` is ``python -m sim``, which needs ``--servos``: the
+simulator reads no head files (``talkinghead sim --head FILE`` turns one into a setup).
+Bad input raises ``ValueError`` with a message naming the input and the fix.
 """
 
 from __future__ import annotations
@@ -18,24 +21,27 @@ from collections.abc import Sequence
 from types import FrameType
 
 from sim.faults import parse_fault_specs
-from sim.head import setup_from_servo_list
 from sim.pty_server import PtyServer
+from sim.setup import SimSetup, setup_from_servo_list
 
 DESCRIPTION = (
-    "Serve simulated Dynamixel servos (real Protocol 2.0, real control tables, motor "
-    "dynamics) on a pty. Prints the device path first, then serves until SIGINT/SIGTERM and "
-    "prints statistics as JSON. With no --head and no --servos it serves the default head."
+    "Serve simulated Dynamixel servos (real Protocol 2.0 or 1.0 bytes, real control tables, "
+    "motor dynamics) on a pty. Prints the device path first, then serves until "
+    "SIGINT/SIGTERM and prints statistics as JSON."
 )
 
 
-def add_arguments(p: argparse.ArgumentParser) -> None:
-    """Declare the simulator's options on ``p``."""
+def add_arguments(p: argparse.ArgumentParser) -> argparse._MutuallyExclusiveGroup:
+    """Declare the simulator's options on ``p``; returns the group ``--servos`` is in."""
     p.add_argument(
         "--pty", action="store_true", help="serve on a pty (the only transport; the default)"
     )
     source = p.add_mutually_exclusive_group()
-    source.add_argument("--head", help="head file (TOML) whose servos to serve")
-    source.add_argument("--servos", help="servos without a head file, e.g. 1:XL430,2:XM430,3:XL330")
+    source.add_argument(
+        "--servos",
+        help="servos to serve, e.g. 1:XL430,2:XM430,3:XL330 or 1:AX-12A,2:AX-18A,3:MX-28 "
+        "(one protocol a bus)",
+    )
     p.add_argument(
         "--wire-timing",
         action="store_true",
@@ -57,29 +63,23 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--seed", type=int, help="random seed for the faults (default 0)")
     p.add_argument("--duration", type=float, help="stop after this many seconds instead of waiting")
+    return source
 
 
-def build_server(args: argparse.Namespace) -> PtyServer:
-    """The server the parsed options describe (ValueError for bad input)."""
+def setup_from_args(args: argparse.Namespace) -> SimSetup | None:
+    """The setup ``--servos`` describes (with ``--baudrate``), or None without it."""
+    if args.servos is None:
+        return None
+    return setup_from_servo_list(args.servos, baudrate=args.baudrate or 1_000_000)
+
+
+def build_server(setup: SimSetup, args: argparse.Namespace) -> PtyServer:
+    """The server for ``setup`` with the options' overrides (ValueError for bad input)."""
     faults = parse_fault_specs(args.fault)
-    if args.duration is not None and not args.duration > 0:
+    if args.duration is not None and not 0 < args.duration < float("inf"):
         raise ValueError(f"--duration {args.duration}: give a positive number of seconds")
-    if args.servos is not None:
-        setup = setup_from_servo_list(
-            args.servos, baudrate=args.baudrate or 1_000_000, faults=faults
-        )
-        return PtyServer(
-            setup.build_servos(),
-            wire_timing=bool(args.wire_timing),
-            baudrate=setup.baudrate,
-            faults=setup.faults,
-            seed=args.seed or 0,
-            client_in_process=False,
-        )
-    if args.baudrate is not None:
-        raise ValueError("--baudrate goes with --servos; a head file sets [bus] baudrate")
-    return PtyServer.from_head(
-        args.head,
+    return PtyServer.from_setup(
+        setup,
         wire_timing=args.wire_timing,
         faults=faults,
         seed=args.seed,
@@ -87,9 +87,9 @@ def build_server(args: argparse.Namespace) -> PtyServer:
     )
 
 
-def run(args: argparse.Namespace) -> int:
+def serve(setup: SimSetup, args: argparse.Namespace) -> int:
     """Serve until a signal, the duration, or an unplug fault; print the stats."""
-    server = build_server(args)
+    server = build_server(setup, args)
     done = threading.Event()
 
     def _stop(signum: int, frame: FrameType | None) -> None:
@@ -113,6 +113,17 @@ def run(args: argparse.Namespace) -> int:
         print(f"sim: error: {stats['server_error']}", file=sys.stderr)
         return 1
     return 0
+
+
+def run(args: argparse.Namespace) -> int:
+    """``python -m sim``: serve the ``--servos`` list."""
+    setup = setup_from_args(args)
+    if setup is None:
+        raise ValueError(
+            "give the servos to serve, e.g. --servos 1:XL430,2:XL330 (python -m sim reads no "
+            "head files; talkinghead sim --head FILE serves a head's servos)"
+        )
+    return serve(setup, args)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

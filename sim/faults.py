@@ -31,11 +31,14 @@ for one servo, e.g. ``drop=0.1``, ``3:stop-after=200``, ``2:stall=1.5``, ``jitte
 
 from __future__ import annotations
 
+import math
 import random
 from collections import Counter
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, fields, replace
 from typing import TypeVar
+
+from sim.errors import SetupError
 
 _F = TypeVar("_F", bound="ReplyFaults")
 
@@ -71,15 +74,22 @@ _ALIASES = {
 }
 
 
+def _finite(key: str, value: float | None) -> None:
+    if value is not None and not math.isfinite(value):
+        raise SetupError(key, f"{value!r} is not a finite number", f"give {key} a number")
+
+
 def _fraction(key: str, value: float) -> float:
+    _finite(key, value)
     if not 0.0 <= value <= 1.0:
-        raise ValueError(f"fault {key}={value!r}: a fraction must be between 0 and 1")
+        raise SetupError(key, f"{value!r} is not a fraction", f"set {key} between 0 and 1")
     return value
 
 
 def _non_negative(key: str, value: float | None) -> None:
+    _finite(key, value)
     if value is not None and not value >= 0.0:
-        raise ValueError(f"fault {key}={value!r}: must be >= 0")
+        raise SetupError(key, f"{value!r} is negative", f"set {key} >= 0")
 
 
 @dataclass(frozen=True)
@@ -110,10 +120,12 @@ class ServoFaults(ReplyFaults):
     def __post_init__(self) -> None:
         super().__post_init__()
         if self.stop_after is not None and self.stop_after < 0:
-            raise ValueError(f"fault stop_after={self.stop_after!r}: must be >= 0")
+            raise SetupError("stop_after", f"{self.stop_after!r} is negative", "set it >= 0")
         _non_negative("stall_at", self.stall_at)
         _non_negative("overheat_at", self.overheat_at)
         _non_negative("overheat_rate", self.overheat_rate)
+        _finite("obstacle", self.obstacle)
+        _finite("rest_position", self.rest_position)
 
 
 @dataclass(frozen=True)
@@ -190,9 +202,12 @@ def _number(key: str, text: str) -> float:
     elif key.endswith("_at") and raw.endswith("s"):
         raw = raw[:-1]
     try:
-        return float(raw) * scale
+        value = float(raw) * scale
     except ValueError:
-        raise ValueError(f"fault {key}={text!r}: not a number") from None
+        raise ValueError(f"{text!r} is not a number") from None
+    if not math.isfinite(value):
+        raise ValueError(f"{text!r} is not a finite number; give a real value")
+    return value
 
 
 def parse_fault_specs(specs: Sequence[str]) -> FaultConfig:
@@ -206,7 +221,14 @@ def parse_fault_specs(specs: Sequence[str]) -> FaultConfig:
         if not eq or key is None:
             kinds = ", ".join(sorted({k.replace("_", "-") for k in _ALIASES}))
             raise ValueError(f"bad fault {spec!r}: write [ID:]KIND=VALUE with KIND one of {kinds}")
-        number = _number(key, value)
+        try:
+            number: float | int = _number(key, value)
+        except ValueError as exc:
+            raise ValueError(f"bad fault {spec!r}: {exc}") from None
+        if key == "stop_after":
+            if number != int(number):
+                raise ValueError(f"bad fault {spec!r}: stop-after counts packets; give a whole number")
+            number = int(number)
         if target:
             try:
                 dxl_id = int(target)
@@ -214,11 +236,17 @@ def parse_fault_specs(specs: Sequence[str]) -> FaultConfig:
                 raise ValueError(f"bad fault {spec!r}: {target!r} is not a servo ID") from None
             if key not in SERVO_KEYS:
                 raise ValueError(f"bad fault {spec!r}: {kind} applies to the whole bus only")
-            servos.setdefault(dxl_id, {})[key] = int(number) if key == "stop_after" else number
+            kind_class: type[ReplyFaults] = ServoFaults
+            servos.setdefault(dxl_id, {})[key] = number
         else:
             if key not in BUS_KEYS:
                 raise ValueError(f"bad fault {spec!r}: {kind} needs a servo, as ID:{assignment}")
+            kind_class = BusFaults
             bus[key] = number
+        try:
+            kind_class(**{key: number})  # checks this one value, so the error names the spec
+        except SetupError as exc:
+            raise ValueError(f"bad fault {spec!r}: {exc.problem}; {exc.fix}") from None
     given: set[tuple[int | None, str]] = {(None, key) for key in bus}
     given.update((dxl_id, key) for dxl_id, kw in servos.items() for key in kw)
     return FaultConfig(
@@ -228,18 +256,9 @@ def parse_fault_specs(specs: Sequence[str]) -> FaultConfig:
     )
 
 
-def faults_from_table(
-    table: Mapping[str, object], key: str, allowed: Sequence[str]
-) -> dict[str, float | int]:
-    """Check one TOML table of fault settings: known keys, numbers; ValueError otherwise."""
-    out: dict[str, float | int] = {}
-    for name, value in table.items():
-        if name not in allowed:
-            raise ValueError(f"[{key}] has unknown key {name!r}; known keys: {', '.join(allowed)}")
-        if isinstance(value, bool) or not isinstance(value, int | float):
-            raise ValueError(f"[{key}] {name} = {value!r}: must be a number")
-        out[name] = int(value) if name == "stop_after" else float(value)
-    return out
+REPLY_FAULT_KINDS = ("drop", "corrupt", "jitter", "silenced")
+"""Faults counted per expected status packet (one each), per servo."""
+FAULT_KINDS = (*REPLY_FAULT_KINDS, "stall", "overheat", "unplug")
 
 
 class FaultCounter:
@@ -257,8 +276,7 @@ class FaultCounter:
 
     def as_dict(self) -> dict[str, int]:
         """The bus-wide counts, every kind present (0 when none)."""
-        kinds = ("drop", "corrupt", "jitter", "silenced", "stall", "overheat", "unplug")
-        out = {kind: int(self.total.get(kind, 0)) for kind in kinds}
+        out = {kind: int(self.total.get(kind, 0)) for kind in FAULT_KINDS}
         out.update({k: int(v) for k, v in self.total.items() if k not in out})
         return out
 

@@ -1,35 +1,34 @@
-"""What the simulator knows about one servo model: its control table and its physics."""
+"""What the simulator knows about one servo model: its control table and its physics.
+
+The control table is the device-side package's (``dynamixel.models``): one table per
+model family, as data citing the e-manual. This module adds what only a simulation needs:
+the physical figures and how the registers' units map to ticks and seconds.
+"""
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from dataclasses import dataclass, field
 
-from sim.models.x_series import FieldSpec
-
-# Unit conversions of the X-series registers (e-manual, Profile Velocity(112) and
-# Profile Acceleration(108)): 4096 ticks a revolution.
-TICKS_PER_REV = 4096
-VELOCITY_UNIT_RPM = 0.229
-ACCELERATION_UNIT_RPM2 = 214.577
-TICKS_PER_S_PER_VELOCITY_UNIT = VELOCITY_UNIT_RPM * TICKS_PER_REV / 60.0
-TICKS_PER_S2_PER_ACCELERATION_UNIT = ACCELERATION_UNIT_RPM2 * TICKS_PER_REV / 3600.0
+from dynamixel import ax_mx, models, x_series
+from dynamixel.control_table import ControlTable
 
 
 @dataclass(frozen=True)
 class ServoModel:
-    """One Dynamixel model: control table (data from the e-manual) plus physical figures.
+    """One Dynamixel model: its control table (``dynamixel``) plus physical figures.
 
     The electrical and speed figures are the e-manual's specification table at the
     recommended voltage. The figures marked *assumption* are not published by ROBOTIS;
     they are chosen so the simulated servo behaves plausibly and are documented in
     ``sim/README.md``.
+
+    ``ticks_per_rev`` is the encoder resolution over a full turn (an AX covers 1024 ticks
+    over 300 degrees: 1228.8 a turn); ``velocity_unit_rpm`` the unit of its speed
+    registers (Profile Velocity on the X series, Moving Speed on AX/MX).
     """
 
     name: str
     model_number: int
-    fields: tuple[FieldSpec, ...]
-    baud_rates: Mapping[int, int]  # Baud Rate(8) register value -> bits per second
     source: str
     nominal_voltage_v: float
     no_load_speed_rpm: float
@@ -39,10 +38,10 @@ class ServoModel:
     load_register: str
     current_unit_ma: float | None
     aliases: tuple[str, ...] = ()
-    # assumption: time constant of the position loop at the default Position P Gain.
+    ticks_per_rev: float = float(x_series.TICKS_PER_TURN)
+    velocity_unit_rpm: float = x_series.VELOCITY_UNIT_RPM
+    # assumption: time constant of the position loop at the default P gain.
     position_time_constant_s: float = 0.02
-    # assumption: position error (ticks) at which the position loop saturates (100 % load).
-    saturation_error_ticks: float = 60.0
     # assumption: seconds of saturated output before the overload error trips.
     overload_time_s: float = 1.0
     # assumption: first-order thermal model, steady rise at 100 % load and time constant.
@@ -50,17 +49,66 @@ class ServoModel:
     thermal_time_constant_s: float = 240.0
     # assumption: with torque off the horn settles to its rest position this fast.
     limp_time_constant_s: float = 0.25
-    extra: Mapping[str, float] = field(default_factory=dict)
+    fields: tuple[tuple[object, ...], ...] = field(init=False, repr=False, compare=False)
+    protocol: int = field(init=False)
+
+    def __post_init__(self) -> None:
+        row = models.find(self.name)
+        if row is None or row[1] != self.model_number:
+            raise ValueError(f"{self.name} ({self.model_number}) is not in dynamixel.models")
+        object.__setattr__(self, "fields", models.fields(self.name))
+        object.__setattr__(self, "protocol", row[2])
 
     @property
     def max_speed_ticks(self) -> float:
         """No-load speed in ticks per second: the fastest the horn can move."""
-        return self.no_load_speed_rpm * TICKS_PER_REV / 60.0
+        return self.no_load_speed_rpm * self.ticks_per_rev / 60.0
+
+    @property
+    def velocity_unit_ticks(self) -> float:
+        """One count of the speed registers in ticks per second."""
+        return self.velocity_unit_rpm * self.ticks_per_rev / 60.0
+
+    @property
+    def centre(self) -> float:
+        """The middle of the position range, where a fresh servo's horn is assumed."""
+        return 2048.0 if self.protocol == 2 else (512.0 if self.ticks_per_rev < 4096 else 2048.0)
+
+    def new_table(self) -> ControlTable:
+        """A fresh control table at factory values."""
+        return ControlTable(self.fields, **models.table_options(self.name))
+
+    def line_rate(self, register: int) -> int:
+        """Bits per second of a Baud Rate register value (0 if the model has none)."""
+        if self.protocol == 1:
+            return int(ax_mx.baud_rate(register, self.model_number))
+        return int(x_series.baud_rates(self.model_number).get(register, 0))
+
+    def hears(self, register: int, line_bps: int) -> bool:
+        """Whether a servo at Baud Rate ``register`` hears a line at ``line_bps``.
+
+        Protocol 1.0 rates are 2 Mbps / (value + 1): a UART hears a line within 3 % of it
+        (57600 bps reaches an MX at 57142). The X series' rates are exact.
+        """
+        rate = self.line_rate(register)
+        if not rate:
+            return False
+        if self.protocol == 1:
+            return abs(rate - line_bps) <= ax_mx.BAUD_TOLERANCE * rate
+        return rate == line_bps
 
     def baud_register(self, baudrate: int) -> int:
-        """The Baud Rate(8) value for ``baudrate``; ValueError naming the supported rates."""
-        for value, rate in self.baud_rates.items():
+        """The Baud Rate value for ``baudrate``; ValueError naming the supported rates."""
+        if self.protocol == 1:
+            try:
+                return int(ax_mx.baud_value(baudrate, self.model_number))
+            except ValueError:
+                raise ValueError(
+                    f"{self.name} does not run at {baudrate} bps; it runs at 2000000/(n+1) "
+                    "bps, e.g. 1000000, 500000, 115200, 57600"
+                ) from None
+        for value, rate in x_series.baud_rates(self.model_number).items():
             if rate == baudrate:
-                return value
-        rates = ", ".join(str(r) for r in sorted(self.baud_rates.values()))
+                return int(value)
+        rates = ", ".join(str(r) for r in sorted(x_series.baud_rates(self.model_number).values()))
         raise ValueError(f"{self.name} does not support {baudrate} bps; it supports {rates}")

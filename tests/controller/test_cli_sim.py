@@ -15,6 +15,7 @@ from pathlib import Path
 
 import pytest
 
+from controller.commands.sim_setup import server_for_head
 from controller.config import load_head
 from controller.dynamixel import DynamixelBus
 from sim import PtyServer
@@ -29,7 +30,7 @@ def served() -> Iterator[Callable[[Path | None], str]]:
     servers: list[PtyServer] = []
 
     def start(head: Path | None) -> str:
-        server = PtyServer.from_head(head)
+        server = server_for_head(head)
         servers.append(server)
         return server.start()
 

@@ -2,11 +2,13 @@
 
 The WebAssembly build (npm ``@micropython/micropython-webassembly-pyscript``, run with Node.js)
 has no host filesystem, so one generated script carries everything: it writes the firmware
-package (every ``firmware_proto/*.py`` except the CPython-only ones), a small pytest and
-hypothesis stand-in, the runner and the test module into MicroPython's virtual filesystem,
-then imports and runs the tests there. Results come back as ``@@RESULT`` JSON lines.
+packages (every ``firmware_proto/*.py`` and ``dynamixel/*.py`` except the CPython-only ones),
+a small pytest and hypothesis stand-in, the runner and the test module into MicroPython's
+virtual filesystem, then imports and runs the tests there. Results come back as ``@@RESULT``
+JSON lines.
 
-A test module is *portable* when it imports only ``firmware_proto``, ``pytest`` (``raises``,
+A test module is *portable* when it imports only ``firmware_proto``, ``dynamixel``,
+``pytest`` (``raises``,
 ``approx``, ``skip``, ``mark.parametrize``, fixtures defined in the module) and optionally
 hypothesis or ``dynamixel_sdk``. Under MicroPython its hypothesis tests, tests that use the
 SDK, and tests that need fixtures from elsewhere (``tmp_path``, conftest) are reported as
@@ -26,14 +28,15 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[2]
-FIRMWARE_DIR = REPO / "firmware_proto"
+FIRMWARE_PACKAGES = ("dynamixel", "firmware_proto")
+"""The packages a board carries: the device-side Dynamixel package and the node."""
 HERE = Path(__file__).resolve().parent
 SHIMS = HERE / "mp_shims"
 MICROPYTHON_MJS = (
     REPO / "node_modules" / "@micropython" / "micropython-webassembly-pyscript" / "micropython.mjs"
 )
-CPYTHON_ONLY = frozenset({"pc.py"})
-"""Firmware files that need CPython (the pty runner); everything else must run on a board."""
+CPYTHON_ONLY = frozenset({"firmware_proto/pc.py", "dynamixel/pty.py"})
+"""Files that need CPython (the pty runner, the pty transport); the rest must run on a board."""
 
 VFS_ROOT = "/fwtest"
 HEAP = "16M"
@@ -54,9 +57,11 @@ def unavailable_reason() -> str | None:
 def firmware_files() -> dict[str, str]:
     """VFS path -> source of every firmware module that must run under MicroPython."""
     files = {}
-    for path in sorted(FIRMWARE_DIR.glob("*.py")):
-        if path.name not in CPYTHON_ONLY:
-            files[f"firmware_proto/{path.name}"] = path.read_text(encoding="utf-8")
+    for package in FIRMWARE_PACKAGES:
+        for path in sorted((REPO / package).glob("*.py")):
+            name = f"{package}/{path.name}"
+            if name not in CPYTHON_ONLY:
+                files[name] = path.read_text(encoding="utf-8")
     return files
 
 
@@ -94,7 +99,7 @@ def build_script(files: dict[str, str], main: str) -> str:
         "    _makedirs(_dir)",
         "    with open(_ROOT + '/' + _name, 'w') as _fh:",
         "        _fh.write(_source)",
-        "for _pkg in ('firmware_proto',):",
+        f"for _pkg in {FIRMWARE_PACKAGES!r}:",
         "    try:",
         "        os.stat(_ROOT + '/' + _pkg + '/__init__.py')",
         "    except OSError:",
@@ -183,7 +188,9 @@ def _fixture_order(
     return None
 
 
-def cpython_plan(module_name: str) -> tuple[set[str], dict[str, dict[str, object]]]:
+def cpython_plan(
+    module_name: str, package: str = "firmware_proto"
+) -> tuple[set[str], dict[str, dict[str, object]]]:
     """Import the test module under CPython: its test names, and how MicroPython runs each.
 
     The plan maps a test name to ``{"fixtures": [(name, args), ...], "args": [...]}`` (the
@@ -191,7 +198,7 @@ def cpython_plan(module_name: str) -> tuple[set[str], dict[str, dict[str, object
     ``{"skip": reason}``: hypothesis tests are skipped by the shim's ``@given``;
     a test needing a fixture the module does not define (``tmp_path``, conftest) is skipped.
     """
-    module = importlib.import_module(f"tests.firmware_proto.{module_name}")
+    module = importlib.import_module(f"tests.{package}.{module_name}")
     names: set[str] = set()
     plan: dict[str, dict[str, object]] = {}
     for name, fn in vars(module).items():
@@ -214,10 +221,12 @@ def cpython_plan(module_name: str) -> tuple[set[str], dict[str, dict[str, object
     return names, plan
 
 
-def run_test_module(module_name: str, timeout: float = 120.0) -> ModuleRun:
-    """Run ``tests/firmware_proto/<module_name>.py`` inside MicroPython and parse its results."""
-    _, plan = cpython_plan(module_name)
-    source = (HERE / f"{module_name}.py").read_text(encoding="utf-8")
+def run_test_module(
+    module_name: str, package: str = "firmware_proto", timeout: float = 120.0
+) -> ModuleRun:
+    """Run ``tests/<package>/<module_name>.py`` inside MicroPython and parse its results."""
+    _, plan = cpython_plan(module_name, package)
+    source = (REPO / "tests" / package / f"{module_name}.py").read_text(encoding="utf-8")
     files = {**firmware_files(), **shim_files(), f"{module_name}.py": source}
     main = f"import mp_runner\nmp_runner.run_module({module_name!r}, {plan!r})"
     proc = run_script(build_script(files, main), timeout=timeout)

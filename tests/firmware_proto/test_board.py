@@ -13,7 +13,7 @@ import sys
 
 import pytest
 
-from firmware_proto import protocol as p
+from dynamixel import protocol2 as p
 from firmware_proto.config import ConfigError
 from firmware_proto.hal_sim import SimClock
 

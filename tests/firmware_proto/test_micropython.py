@@ -1,5 +1,6 @@
-"""The firmware really runs under MicroPython: the codec, control-table, dispatcher and node
-tests are run a second time inside MicroPython's WebAssembly build (micropython_harness.py).
+"""The firmware really runs under MicroPython: the device-side Dynamixel package's tests
+(codecs, control table, dispatcher, tables) and the node's are run a second time inside
+MicroPython's WebAssembly build (micropython_harness.py).
 
 Each portable test module runs in one MicroPython process; every test function the module
 has under CPython must report there, and none may fail. Hypothesis tests, tests that use the
@@ -15,28 +16,30 @@ import pytest
 from tests.firmware_proto import micropython_harness as harness
 
 PORTABLE_MODULES = (
-    "test_protocol",  # codec (sim-engineer)
-    "test_control_table",  # register file (sim-engineer)
-    "test_dispatch",  # instruction dispatcher (sim-engineer)
-    "test_calibration",  # ticks -> pulse map, rate limit, slew model
-    "test_node",  # the node on a byte-buffer UART
-    "test_watchdog",  # the watchdog on a simulated clock
-    "test_board",  # board start-up and hal_board, on a fake `machine`
-    "test_perf",  # the benchmark workload
+    ("dynamixel", "test_protocol2"),  # Protocol 2.0 codec, fast status
+    ("dynamixel", "test_protocol1"),  # Protocol 1.0 codec
+    ("dynamixel", "test_control_table"),  # register file, indirect addresses
+    ("dynamixel", "test_dispatch"),  # instruction dispatcher, both protocols
+    ("dynamixel", "test_tables"),  # the control tables as data
+    ("firmware_proto", "test_calibration"),  # ticks -> pulse map, rate limit, slew model
+    ("firmware_proto", "test_node"),  # the node on a byte-buffer UART
+    ("firmware_proto", "test_watchdog"),  # the watchdog on a simulated clock
+    ("firmware_proto", "test_board"),  # board start-up and hal_board, on a fake `machine`
+    ("firmware_proto", "test_perf"),  # the benchmark workload
 )
 
 UNAVAILABLE = harness.unavailable_reason()
 pytestmark = pytest.mark.skipif(UNAVAILABLE is not None, reason=UNAVAILABLE or "")
 
 
-@pytest.mark.parametrize("module_name", PORTABLE_MODULES)
-def test_module_passes_under_micropython(module_name: str) -> None:
-    run = harness.run_test_module(module_name)
+@pytest.mark.parametrize(("package", "module_name"), PORTABLE_MODULES)
+def test_module_passes_under_micropython(package: str, module_name: str) -> None:
+    run = harness.run_test_module(module_name, package)
     output = run.stdout[-3000:] + "\n" + run.stderr[-3000:]
     assert run.finished, f"{module_name} did not finish under MicroPython:\n{output}"
     failures = run.outcomes("failed")
     assert not failures, "\n\n".join(f"{f.test}[{f.case}]:\n{f.detail}" for f in failures)
-    expected, _ = harness.cpython_plan(module_name)
+    expected, _ = harness.cpython_plan(module_name, package)
     missing = expected - run.tests_reported()
     assert not missing, f"tests that never reported under MicroPython: {sorted(missing)}"
     passed = {r.test for r in run.outcomes("passed")}
@@ -49,16 +52,17 @@ def test_module_passes_under_micropython(module_name: str) -> None:
 
 def test_every_firmware_module_imports_under_micropython() -> None:
     modules = sorted(
-        name.removeprefix("firmware_proto/").removesuffix(".py")
+        name.removesuffix(".py").replace("/", ".")
         for name in harness.firmware_files()
         if name.endswith(".py") and not name.endswith("__init__.py")
     )
-    assert "node" in modules and "hal_board" in modules
+    assert "firmware_proto.node" in modules and "firmware_proto.hal_board" in modules
+    assert "dynamixel.dispatch" in modules and "dynamixel.pty" not in modules
     main = "\n".join(
         [
             "import sys",
             f"for name in {modules!r}:",
-            "    __import__('firmware_proto.' + name)",
+            "    __import__(name)",
             "print('IMPORTED', len(sys.modules))",
             "try:",
             "    import machine",

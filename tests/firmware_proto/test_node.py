@@ -9,7 +9,7 @@ built and decoded with the shared codec, whose own tests check it against the e-
 import pytest
 
 from firmware_proto import node_table
-from firmware_proto import protocol as p
+from dynamixel import protocol2 as p
 from firmware_proto.calibration import Calibration
 from firmware_proto.config import ChannelSpec, ConfigError, NodeConfig, config_from_dict
 from firmware_proto.node import FRAME_MS, PREDECESSOR_TIMEOUT_MS

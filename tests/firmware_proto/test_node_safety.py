@@ -14,7 +14,7 @@ import itertools
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
-from firmware_proto import protocol as p
+from dynamixel import protocol2 as p
 from firmware_proto.calibration import Calibration
 from firmware_proto.config import ChannelSpec, NodeConfig
 from firmware_proto.simnode import SimNode

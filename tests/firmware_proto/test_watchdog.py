@@ -6,7 +6,7 @@ Portable: runs under CPython and, through test_micropython.py, under MicroPython
 
 import pytest
 
-from firmware_proto import protocol as p
+from dynamixel import protocol2 as p
 from firmware_proto.calibration import Calibration
 from firmware_proto.config import ChannelSpec, NodeConfig
 from firmware_proto.simnode import SimNode

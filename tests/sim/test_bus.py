@@ -6,7 +6,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from firmware_proto import protocol as p
+from dynamixel import protocol2 as p
 from sim.bus import SimBus, wire_seconds
 from sim.clock import SimClock
 from sim.faults import BusFaults, FaultConfig, ServoFaults
@@ -93,7 +93,7 @@ def test_per_servo_faults_only_hit_that_servo() -> None:
     out = bus.receive(sync_read([1, 2, 3]))
     assert [o.servo_id for o in out] == [1, 3]
     stats = bus.stats()
-    assert stats["servos"]["2"]["faults"] == {"drop": 1}
+    assert stats["servos"]["2"]["faults"] == {"drop": 1, "corrupt": 0, "jitter": 0, "silenced": 0}
     assert stats["faults"]["drop"] == 1
 
 

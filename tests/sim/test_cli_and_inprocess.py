@@ -58,7 +58,7 @@ def test_cli_serves_a_servo_list_until_sigint() -> None:
         stats = stop_cli(proc)
     assert stats["instructions"] == {"ping": 2}
     assert stats["faults"]["drop"] == 1
-    assert stats["servos"]["2"]["faults"] == {"drop": 1}
+    assert stats["servos"]["2"]["faults"] == {"drop": 1, "corrupt": 0, "jitter": 0, "silenced": 0}
 
 
 @cli
@@ -89,7 +89,11 @@ def test_cli_unplug_ends_the_server() -> None:
     [
         (["--servos", "1:XL999"], "unknown servo model 'XL999'"),
         (["--fault", "boom=1"], "bad fault 'boom=1'"),
-        (["--head", "/no/such/head.toml"], "not found"),
+        (["--head", "/no/such/head.toml"], "cannot read the head file"),
+        (["--servos", "1:XL430,2:AX-12A"], "one wire runs one protocol"),
+        (["--fault", "99:stall=1"], "a fault names servo ID 99, which is not on the bus"),
+        (["--fault", "jitter=inf"], "not a finite number"),
+        (["--servos", "1:XL430", "--fault", "3:drop=0.5"], "servo ID 3"),
         (["--head", "x.toml", "--servos", "1:XL430"], "not allowed with"),
     ],
 )

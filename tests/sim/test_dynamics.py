@@ -11,7 +11,7 @@ import math
 
 import pytest
 
-from firmware_proto import protocol as p
+from dynamixel import protocol2 as p
 from sim.clock import SimClock
 from sim.faults import ServoFaults
 from sim.models import get_model

@@ -16,8 +16,18 @@ import dynamixel_sdk as sdk
 import pytest
 import serial
 
-from firmware_proto import protocol as p
-from sim import BusFaults, FaultConfig, PtyServer, ServoFaults, SimServo, parse_fault_specs
+from controller.commands.sim_setup import server_for_head
+from dynamixel import protocol2 as p
+from sim import (
+    BusFaults,
+    FaultConfig,
+    PtyServer,
+    ServoFaults,
+    ServoSpec,
+    SimServo,
+    SimSetup,
+    parse_fault_specs,
+)
 from sim.servo import OVERLOAD_BIT
 
 VELOCITY_UNIT = 0.229 * 4096 / 60
@@ -144,7 +154,7 @@ def test_every_error_case_returns_its_error_bit(open_bus) -> None:
     assert ph.write4ByteTxRx(port, 1, ADDR_POSITION, 5)[1] == p.ERR_ACCESS
     assert ph.write1ByteTxRx(port, 1, ADDR_MOVING, 1)[1] == p.ERR_ACCESS
     # past the end of the table -> access error
-    assert ph.read4ByteTxRx(port, 1, 600) == (0, sdk.COMM_SUCCESS, p.ERR_ACCESS)
+    assert ph.read4ByteTxRx(port, 1, 660) == (0, sdk.COMM_SUCCESS, p.ERR_ACCESS)
     # part of a 4-byte register -> data length error
     assert ph.write2ByteTxRx(port, 1, ADDR_GOAL, 100)[1] == p.ERR_DATA_LENGTH
     # EEPROM while torque is on -> access error; fine once torque is off
@@ -243,7 +253,7 @@ def test_servos_answer_only_at_their_baud_rate(open_bus) -> None:
 
 
 def test_default_head_served_from_its_file() -> None:
-    server = PtyServer.from_head(None)
+    server = server_for_head(None)
     path = server.start()
     try:
         port = sdk.PortHandler(path)
@@ -264,13 +274,12 @@ def test_default_head_served_from_its_file() -> None:
         server.stop()
 
 
-def test_from_head_takes_parsed_toml_and_overrides() -> None:
-    head = {
-        "bus": {"baudrate": 1_000_000},
-        "servos": [{"name": "jaw", "id": 7, "model": "XL330-M288-T", "neutral": 1900}],
-        "sim": {"faults": {"drop": 0.5}},
-    }
-    server = PtyServer.from_head(head, faults=parse_fault_specs(["drop=0"]), seed=1)
+def test_a_setup_with_overrides() -> None:
+    setup = SimSetup(
+        (ServoSpec(7, "XL330-M288-T", "jaw", 1900.0),),
+        faults=FaultConfig(BusFaults(drop=0.5)),
+    )
+    server = PtyServer.from_setup(setup, faults=parse_fault_specs(["drop=0"]), seed=1)
     path = server.start()
     try:
         port = sdk.PortHandler(path)

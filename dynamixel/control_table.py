@@ -1,6 +1,7 @@
-"""A table-driven Dynamixel control table (register file) with Protocol 2.0 error codes.
+"""A table-driven Dynamixel control table (register file), for either protocol.
 
-MicroPython-compatible. A model is described as data: a tuple of field specs, each a plain
+MicroPython-compatible. Errors are Protocol 2.0's codes (``ERR_ACCESS`` ...), which the
+dispatcher turns into Protocol 1.0's error bits where a device speaks 1.0. A model is described as data: a tuple of field specs, each a plain
 tuple ::
 
     (name, address, size, access, area, initial, low, high, signed)
@@ -17,12 +18,24 @@ Public API (stable; the firmware node and the simulator use it):
 
 ``Field``          one field: ``name address size access eeprom initial low high signed``,
                    ``writable``, ``end`` (address + size).
-``ControlTable(fields, size=None)``
+``ControlTable(fields, size=None, lock="torque_enable", indirect=())``
+    ``lock``       the field whose non-zero value locks the EEPROM area: Torque Enable on
+                   the X series, Lock(47) on AX/MX in Protocol 1.0 (None: never locked).
+    ``indirect``   Indirect Address/Data blocks, ``(first_address, first_data, count)``
+                   each: Indirect Address ``n`` (2 bytes, a field of the table) holds the
+                   address whose byte Indirect Data ``n`` (1 byte, a field too) stands
+                   for. Reads and writes of an Indirect Data byte go to that address and
+                   inherit its field's size, range and access (a multi-byte field must be
+                   mapped whole, in one write); one that points at an Indirect Data byte
+                   (the factory setting points each at its own) is plain storage.
     ``read(address, length) -> (error, data)``    Protocol 2.0 READ semantics: bytes of
                    undefined (reserved) addresses read as 0; past the end -> ``ERR_ACCESS``.
-    ``check(address, data) -> error``             validate a WRITE without changing anything.
-    ``commit(address, data) -> list[Field]``      store a checked write, return the fields.
-    ``write(address, data) -> error``             ``check`` then ``commit``.
+    ``plan(address, data) -> (error, writes)``    check a WRITE without changing anything;
+                   ``writes`` is ``[(Field, value), ...]``, every field the bytes reach
+                   (through Indirect Data too), the value decoded with its signedness.
+    ``apply(writes) -> list[Field]``              store a planned write, return the fields.
+    ``check(address, data) -> error``             ``plan``'s error alone.
+    ``write(address, data) -> error``             ``plan`` then ``apply``.
     ``fields_in(address, length) -> list[Field]`` fields whose bytes lie in the span.
     ``get(name) -> int`` / ``set(name, value)``   device-side access (no access checks),
                    the value decoded with the field's signedness; ``value(field)`` and
@@ -30,7 +43,7 @@ Public API (stable; the firmware node and the simulator use it):
     ``version``    a counter bumped by every change except ``put`` (so a device can cache
                    what it derives from its configuration registers).
     ``has(name)``, ``field(name)``, ``fields`` (in address order), ``size``,
-    ``torque_locked()`` (Torque Enable != 0 locks the EEPROM area),
+    ``torque_locked()`` (the lock field != 0 locks the EEPROM area),
     ``reset(keep_id=False, keep_baud=False)``  factory values (FACTORY_RESET options),
     ``reset_ram()``  RAM area to its initial values (REBOOT).
 
@@ -39,17 +52,15 @@ Write checks, in this order (the e-manual's status errors):
     past the end of the table, or no field in the span -> ERR_ACCESS
     a field only partly covered                        -> ERR_DATA_LENGTH
     a read-only field                                  -> ERR_ACCESS
-    an EEPROM field while Torque Enable is on          -> ERR_ACCESS
+    an EEPROM field while the lock field is on         -> ERR_ACCESS
     a value outside [low, high]                        -> ERR_DATA_RANGE
-Reserved bytes inside a write span are ignored. A failed write changes nothing.
+Reserved bytes inside a write span are ignored (through Indirect Data they are the access
+error). A failed write changes nothing.
 """
 
 import struct
 
-try:
-    from firmware_proto import protocol as _p
-except ImportError:  # flat layout on a MicroPython board
-    import protocol as _p  # type: ignore[no-redef]
+from dynamixel import protocol2 as _p
 
 ERR_NONE = _p.ERR_NONE
 ERR_DATA_RANGE = _p.ERR_DATA_RANGE
@@ -114,7 +125,13 @@ class Field:
 class ControlTable:
     """The register file of one device, built from a model's field specs."""
 
-    def __init__(self, fields: "list | tuple", size: "int | None" = None) -> None:
+    def __init__(
+        self,
+        fields: "list | tuple",
+        size: "int | None" = None,
+        lock: "str | None" = TORQUE_ENABLE,
+        indirect: "list | tuple" = (),
+    ) -> None:
         built: list[Field] = []
         for spec in fields:
             built.append(spec if isinstance(spec, Field) else Field(*spec))
@@ -137,6 +154,19 @@ class ControlTable:
             self._by_name[f.name] = f
             for a in range(f.address, f.end):
                 self._owner[a] = index
+        # _pointer[a] is the address of the Indirect Address register for Indirect Data byte
+        # a, or -1; _indirect_spans the (start, end) of each data block, for a quick test.
+        self._pointer = [-1] * self.size
+        self._indirect_spans: list[tuple[int, int]] = []
+        for first_address, first_data, count in indirect:
+            for n in range(count):
+                for a, size_ in ((first_address + 2 * n, 2), (first_data + n, 1)):
+                    owner = self._owner[a] if a < self.size else -1
+                    if owner < 0 or built[owner].address != a or built[owner].size != size_:
+                        raise ValueError("indirect block needs a %d-byte field at %d" % (size_, a))
+                self._pointer[first_data + n] = first_address + 2 * n
+            self._indirect_spans.append((first_data, first_data + count))
+        self._lock = self._by_name.get(lock) if lock else None
         self._mem = bytearray(self.size)
         # Bumped by every change except put(): a device may cache what it derives from the
         # table and rebuild it when the version moves (put is for present values).
@@ -176,8 +206,8 @@ class ControlTable:
         struct.pack_into(f.ufmt, self._mem, f.address, int(value) & f.mask)
 
     def torque_locked(self) -> bool:
-        """True while Torque Enable is on, which locks the EEPROM area."""
-        f = self._by_name.get(TORQUE_ENABLE)
+        """True while the lock field (Torque Enable, or Lock) is on: EEPROM is read-only."""
+        f = self._lock
         return f is not None and self._mem[f.address] != 0
 
     def _initial(self, f: Field) -> int:
@@ -206,13 +236,32 @@ class ControlTable:
 
     # -- bus-side access ----------------------------------------------------------------
 
+    def _through_indirect(self, address: int, length: int) -> bool:
+        for start, end in self._indirect_spans:
+            if address < end and start < address + length:
+                return True
+        return False
+
+    def _target(self, address: int) -> int:
+        """Where the byte at ``address`` really lives (itself unless Indirect Data)."""
+        pointer = self._pointer[address]
+        if pointer < 0:
+            return address
+        target = self._mem[pointer] | (self._mem[pointer + 1] << 8)
+        if target >= self.size or self._pointer[target] >= 0:
+            return address  # points at Indirect Data (the factory setting): plain storage
+        return target
+
     def read(self, address: int, length: int) -> "tuple[int, bytes]":
         """``(error, data)`` for a READ of ``length`` bytes at ``address``."""
         if length <= 0:
             return ERR_DATA_LENGTH, b""
         if address < 0 or address + length > self.size:
             return ERR_ACCESS, b""
-        return ERR_NONE, bytes(self._mem[address : address + length])
+        if not self._through_indirect(address, length):
+            return ERR_NONE, bytes(self._mem[address : address + length])
+        mem = self._mem
+        return ERR_NONE, bytes([mem[self._target(a)] for a in range(address, address + length)])
 
     def fields_in(self, address: int, length: int) -> "list[Field]":
         """The fields with at least one byte in ``[address, address + length)``."""
@@ -233,46 +282,95 @@ class ControlTable:
             return -self.get(bound[1:])
         return self.get(bound)
 
-    def check(self, address: int, data: "bytes | bytearray") -> int:
-        """The status error a WRITE of ``data`` at ``address`` would get (0 if allowed)."""
+    def _gather(self, address: int, data: "bytes | bytearray") -> "tuple":
+        """``(error, [(Field, bytes)])``: the bytes of ``data`` by the field they reach."""
+        owner = self._owner
+        fields = self.fields
+        found: dict[int, bytearray] = {}
+        covered: dict[int, int] = {}
+        order: list[int] = []
+        for offset in range(len(data)):
+            a = address + offset
+            target = self._target(a)
+            index = owner[target]
+            if index < 0:
+                if target != a:
+                    return ERR_ACCESS, []  # Indirect Data pointing at a reserved byte
+                continue
+            f = fields[index]
+            if index not in found:
+                found[index] = bytearray(f.size)
+                covered[index] = 0
+                order.append(index)
+            found[index][target - f.address] = data[offset]
+            covered[index] |= 1 << (target - f.address)
+        if not order:
+            return ERR_ACCESS, []
+        out = []
+        for index in order:
+            f = fields[index]
+            if covered[index] != (1 << f.size) - 1:
+                return ERR_DATA_LENGTH, []
+            out.append((f, bytes(found[index])))
+        return ERR_NONE, out
+
+    def plan(self, address: int, data: "bytes | bytearray") -> "tuple":
+        """``(error, [(Field, value), ...])`` for a WRITE of ``data`` at ``address``.
+
+        Nothing changes; ``error`` is 0 if the write is allowed, and then ``writes`` holds
+        every field it reaches with the value it would get.
+        """
         length = len(data)
         if length == 0:
-            return ERR_DATA_LENGTH
+            return ERR_DATA_LENGTH, []
         if address < 0 or address + length > self.size:
-            return ERR_ACCESS
-        fields = self.fields_in(address, length)
-        if not fields:
-            return ERR_ACCESS
-        end = address + length
-        for f in fields:
-            if f.address < address or f.end > end:
-                return ERR_DATA_LENGTH
+            return ERR_ACCESS, []
+        if self._through_indirect(address, length):
+            error, parts = self._gather(address, data)
+            if error:
+                return error, []
+        else:
+            fields = self.fields_in(address, length)
+            if not fields:
+                return ERR_ACCESS, []
+            end = address + length
+            parts = []
+            for f in fields:
+                if f.address < address or f.end > end:
+                    return ERR_DATA_LENGTH, []
+                parts.append((f, data[f.address - address : f.end - address]))
         locked = self.torque_locked()
-        for f in fields:
+        for f, _raw in parts:
             if not f.writable:
-                return ERR_ACCESS
+                return ERR_ACCESS, []
             if f.eeprom and locked:
-                return ERR_ACCESS
-        for f in fields:
-            value = _p.le_value(data, f.address - address, f.size, f.signed)
+                return ERR_ACCESS, []
+        writes = []
+        for f, raw in parts:
+            value = _p.le_value(raw, 0, f.size, f.signed)
             low = self._limit(f.low)
             high = self._limit(f.high)
             if (low is not None and value < low) or (high is not None and value > high):
-                return ERR_DATA_RANGE
-        return ERR_NONE
+                return ERR_DATA_RANGE, []
+            writes.append((f, value))
+        return ERR_NONE, writes
 
-    def commit(self, address: int, data: bytes) -> "list[Field]":
-        """Store a write already accepted by :meth:`check`; returns the fields written."""
-        fields = self.fields_in(address, len(data))
-        for f in fields:
-            offset = f.address - address
-            self._mem[f.address : f.end] = data[offset : offset + f.size]
+    def apply(self, writes: "list") -> "list[Field]":
+        """Store a write :meth:`plan` accepted; returns the fields written."""
+        out = []
+        for f, value in writes:
+            struct.pack_into(f.ufmt, self._mem, f.address, int(value) & f.mask)
+            out.append(f)
         self.version += 1
-        return fields
+        return out
+
+    def check(self, address: int, data: "bytes | bytearray") -> int:
+        """The status error a WRITE of ``data`` at ``address`` would get (0 if allowed)."""
+        return self.plan(address, data)[0]
 
     def write(self, address: int, data: bytes) -> int:
         """Check and, if allowed, store a WRITE; returns the status error (0 on success)."""
-        error = self.check(address, data)
+        error, writes = self.plan(address, data)
         if error == ERR_NONE:
-            self.commit(address, data)
+            self.apply(writes)
         return error

@@ -13,6 +13,12 @@ Wire format (both directions)::
 INST = 0x55 and its first parameter is the error byte. Byte stuffing: wherever FF FF FD
 appears in INST..PARAM, a 0xFD is inserted after it; LEN and CRC cover the stuffed bytes.
 
+Fast Sync Read / Fast Bulk Read (e-manual "Fast Sync Read (0x8A)"): every addressed device
+answers with its part of ONE status packet, ID 0xFE: the first part carries the header and
+the length of the whole packet; each part is ``ERR ID DATA CRC_L CRC_H``, its CRC taken over
+every byte of the packet before it; the last part's CRC is the packet's CRC. These parts are
+not byte-stuffed.
+
 Public API (stable; the firmware node and the simulator import it):
 
 Constants
@@ -31,23 +37,35 @@ Functions
     ``unstuff(body) -> bytes``                  the inverse
     ``build_packet(dxl_id, instruction, params=b"") -> bytes``   a complete wire packet
     ``build_status(dxl_id, error, data=b"") -> bytes``           a status (0x55) packet
-    ``le_bytes(value, size) -> bytes``          little-endian, two's complement for < 0
-    ``le_value(data, offset, size, signed=False) -> int``
+    ``build_fast_status(parts) -> list[bytes]`` the parts of one fast-read status packet,
+                                                ``parts`` = ``[(dxl_id, error, data), ...]``
+                                                (error None: a device that stays silent)
+    ``split_fast_status(params, lengths) -> list[(error, dxl_id, data)]``  the inverse
+    ``le_bytes(value, size)``, ``le_value(data, offset, size, signed=False)`` (from
+    :mod:`dynamixel.packet`)
     ``error_text(error) -> str``                e.g. "alert|data_range"
 
 Classes
-    ``Packet``  one decoded packet: ``id``, ``instruction``, ``params`` (unstuffed bytes),
-                ``wire_length`` (bytes on the wire); for status packets ``error`` and
-                ``data`` (params after the error byte); ``is_status``.
-    ``Parser``  streaming decoder. ``feed(data) -> list[Packet]`` returns every complete
-                packet; it resynchronizes on the header, discards packets with a bad CRC,
-                bad reserved byte, invalid ID or implausible length, and never holds more
-                than one partial packet. ``expire() -> list[Packet]`` is called by the
-                transport when the line has been idle: it drops the stale partial packet
-                (a truncated one) and rescans what followed it. Counters: ``packets``,
+    ``Packet``  one decoded packet (:class:`dynamixel.packet.Packet`).
+    ``Parser``  streaming decoder (:class:`dynamixel.packet.StreamParser`): it
+                resynchronizes on the header, discards packets with a bad CRC, bad
+                reserved byte, invalid ID or implausible length, and never holds more
+                than one partial packet; ``feed``, ``expire``, the counters ``packets``,
                 ``crc_errors``, ``malformed``, ``discarded_bytes``, ``expired``.
 """
 
+from dynamixel.packet import (  # noqa: F401 (le_bytes, le_value re-exported)
+    BAD_CHECK,
+    INST_STATUS,
+    MALFORMED,
+    NEED_MORE,
+    Packet,
+    StreamParser,
+    le_bytes,
+    le_value,
+)
+
+PROTOCOL = 2
 HEADER = b"\xff\xff\xfd\x00"
 BROADCAST_ID = 0xFE
 MAX_ID = 0xFC
@@ -62,7 +80,6 @@ INST_ACTION = 0x05
 INST_FACTORY_RESET = 0x06
 INST_REBOOT = 0x08
 INST_CLEAR = 0x10
-INST_STATUS = 0x55
 INST_SYNC_READ = 0x82
 INST_SYNC_WRITE = 0x83
 INST_FAST_SYNC_READ = 0x8A
@@ -148,23 +165,6 @@ def unstuff(body: "bytes | bytearray") -> bytes:
     return bytes(body).replace(_STUFFED, _PATTERN)
 
 
-def le_bytes(value: int, size: int) -> bytes:
-    """``value`` as ``size`` little-endian bytes; negative values in two's complement."""
-    value = value & ((1 << (8 * size)) - 1)
-    out = bytearray(size)
-    for i in range(size):
-        out[i] = (value >> (8 * i)) & 0xFF
-    return bytes(out)
-
-
-def le_value(data: "bytes | bytearray", offset: int, size: int, signed: bool = False) -> int:
-    """The little-endian integer of ``size`` bytes at ``offset``; sign handled by hand."""
-    value = 0
-    for i in range(size - 1, -1, -1):
-        value = (value << 8) | data[offset + i]
-    if signed and value & (1 << (8 * size - 1)):
-        value -= 1 << (8 * size)
-    return value
 
 
 def build_packet(dxl_id: int, instruction: int, params: bytes = b"") -> bytes:
@@ -185,6 +185,64 @@ def build_status(dxl_id: int, error: int, data: bytes = b"") -> bytes:
     return build_packet(dxl_id, INST_STATUS, bytes([error & 0xFF]) + bytes(data))
 
 
+def build_fast_status(parts: "list | tuple") -> "list":
+    """The parts of one Fast Sync/Bulk Read status packet, one a device, in bus order.
+
+    ``parts`` is ``[(dxl_id, error, data), ...]`` for every device the instruction lists;
+    the packet's length counts all of them. Concatenated, the returned parts are one valid
+    status packet with ID 0xFE (e-manual "Fast Sync Read (0x8A)"); the first holds the
+    header. A part whose ``error`` is None stands for a device that does not answer: it
+    still counts in the length (the first device announces every listed part), and its
+    place in the result is None, so the packet the client gets falls short.
+    """
+    length = 1
+    for _dxl_id, _error, data in parts:
+        length += 4 + len(data)
+    # LEN counts INST, every part and the final CRC: 1 + sum(ERR ID DATA CRC).
+    if length > 0xFFFF:
+        raise ValueError("fast status packet too long: %d bytes" % length)
+    out: list = []
+    head = HEADER + bytes([BROADCAST_ID, length & 0xFF, length >> 8, INST_STATUS])
+    crc = crc16(head)
+    header_sent = False
+    for dxl_id, error, data in parts:
+        body = bytes([(error or 0) & 0xFF, dxl_id]) + bytes(data)
+        crc = crc16(body, crc)
+        part = body + bytes([crc & 0xFF, crc >> 8])
+        # The running CRC goes on over this part's own CRC bytes, as the next device hears it.
+        crc = crc16(part[-2:], crc)
+        if error is None:
+            out.append(None)
+        elif header_sent:
+            out.append(part)
+        else:
+            out.append(head + part)
+            header_sent = True
+    return out
+
+
+def split_fast_status(params: "bytes | bytearray", lengths: "list | tuple") -> "list[tuple]":
+    """``[(error, dxl_id, data), ...]`` from a fast status packet's parameters.
+
+    ``params`` are the bytes after INST up to (not including) the packet CRC, as
+    :class:`Parser` gives them; ``lengths`` the data length of each part, in order.
+    ValueError if the parameters do not hold exactly those parts.
+    """
+    out: list[tuple] = []
+    offset = 0
+    for index, size in enumerate(lengths):
+        last = index == len(lengths) - 1
+        need = 2 + size + (0 if last else 2)
+        if offset + need > len(params):
+            raise ValueError("fast status ends inside part %d" % (index + 1))
+        data = bytes(params[offset + 2 : offset + 2 + size])
+        out.append((params[offset], params[offset + 1], data))
+        offset += need
+    if offset != len(params):
+        raise ValueError("fast status has %d bytes after its last part" % (len(params) - offset))
+    return out
+
+
 def error_text(error: int) -> str:
     """A readable form of a status error byte: ``"none"``, ``"alert|access"``..."""
     parts: list[str] = []
@@ -196,131 +254,34 @@ def error_text(error: int) -> str:
     return "|".join(parts)
 
 
-class Packet:
-    """One decoded Protocol 2.0 packet (instruction or status)."""
+class Parser(StreamParser):
+    """Streaming Protocol 2.0 decoder (:class:`dynamixel.packet.StreamParser`)."""
 
-    def __init__(self, dxl_id: int, instruction: int, params: bytes, wire_length: int = 0) -> None:
-        self.id = dxl_id
-        self.instruction = instruction
-        self.params = params
-        self.wire_length = wire_length
-
-    @property
-    def is_status(self) -> bool:
-        """True for a status (reply) packet."""
-        return self.instruction == INST_STATUS
-
-    @property
-    def error(self) -> int:
-        """The error byte of a status packet (0 for an instruction packet)."""
-        if self.instruction == INST_STATUS and self.params:
-            return self.params[0]
-        return 0
-
-    @property
-    def data(self) -> bytes:
-        """Status data after the error byte; the parameters for an instruction packet."""
-        if self.instruction == INST_STATUS:
-            return self.params[1:]
-        return self.params
-
-    def __repr__(self) -> str:
-        return "Packet(id=%d, instruction=0x%02X, params=%r)" % (
-            self.id,
-            self.instruction,
-            self.params,
-        )
-
-
-class Parser:
-    """Streaming Protocol 2.0 decoder that never wedges on garbage or truncated packets."""
+    pattern = _PATTERN
 
     def __init__(self, max_length: int = MAX_PACKET_LENGTH) -> None:
+        StreamParser.__init__(self)
         self.max_length = max_length
-        self._buf = bytearray()
-        self.packets = 0
-        self.crc_errors = 0
-        self.malformed = 0
-        self.discarded_bytes = 0
-        self.expired = 0
 
-    @property
-    def pending(self) -> int:
-        """Bytes buffered towards a packet not yet complete."""
-        return len(self._buf)
-
-    def reset(self) -> None:
-        """Forget any buffered bytes (counted as discarded)."""
-        self.discarded_bytes += len(self._buf)
-        self._buf = bytearray()
-
-    def feed(self, data: bytes) -> "list[Packet]":
-        """Add received bytes; return the list of packets they completed, in order."""
-        if data:
-            self._buf.extend(data)
-        return self._scan()
-
-    def expire(self) -> "list[Packet]":
-        """The line went idle with a partial packet buffered: drop it and rescan the rest."""
-        out: list[Packet] = []
-        while self._buf:
-            self.expired += 1
-            self._drop(1)
-            out.extend(self._scan())
-        return out
-
-    def _drop(self, count: int) -> None:
-        self.discarded_bytes += count
-        self._buf = self._buf[count:]
-
-    def _scan(self) -> "list[Packet]":
-        out: list[Packet] = []
-        while True:
-            buf = self._buf
-            start = buf.find(_PATTERN)
-            if start < 0:
-                # Keep a trailing FF or FF FF: it may be the start of the next header.
-                keep = 0
-                if buf[-2:] == b"\xff\xff":
-                    keep = 2
-                elif buf[-1:] == b"\xff":
-                    keep = 1
-                if len(buf) > keep:
-                    self._drop(len(buf) - keep)
-                return out
-            if start:
-                self._drop(start)
-                buf = self._buf
-            size = len(buf)
-            # Reject as early as each byte allows: reserved must be 0 (FF FF FD FD is
-            # stuffing inside a body), the ID must not be 0xFD or 0xFF.
-            if (size > 3 and buf[3] != 0) or (size > 4 and (buf[4] == 0xFD or buf[4] == 0xFF)):
-                self.malformed += 1
-                self._drop(1)
-                continue
-            if size < 7:
-                return out
-            dxl_id = buf[4]
-            length = buf[5] | (buf[6] << 8)
-            if length < 3 or length > self.max_length:
-                self.malformed += 1
-                self._drop(1)
-                continue
-            total = 7 + length
-            if len(buf) < total:
-                return out
-            crc = buf[total - 2] | (buf[total - 1] << 8)
-            if crc16(buf[: total - 2]) != crc:
-                # Rescan from the next byte so a good packet inside the bad span is found.
-                self.crc_errors += 1
-                self._drop(1)
-                continue
-            body = unstuff(buf[7 : total - 2])
-            instruction = body[0]
-            if instruction == INST_STATUS and len(body) < 2:
-                self.malformed += 1
-                self._drop(1)
-                continue
-            out.append(Packet(dxl_id, instruction, bytes(body[1:]), total))
-            self.packets += 1
-            self._buf = buf[total:]
+    def _frame(self, buf: bytearray) -> "tuple":
+        size = len(buf)
+        # Reject as early as each byte allows: reserved must be 0 (FF FF FD FD is
+        # stuffing inside a body), the ID must not be 0xFD or 0xFF.
+        if (size > 3 and buf[3] != 0) or (size > 4 and (buf[4] == 0xFD or buf[4] == 0xFF)):
+            return MALFORMED, 0
+        if size < 7:
+            return NEED_MORE, 0
+        length = buf[5] | (buf[6] << 8)
+        if length < 3 or length > self.max_length:
+            return MALFORMED, 0
+        total = 7 + length
+        if size < total:
+            return NEED_MORE, 0
+        crc = buf[total - 2] | (buf[total - 1] << 8)
+        if crc16(buf[: total - 2]) != crc:
+            return BAD_CHECK, 0
+        body = unstuff(buf[7 : total - 2])
+        instruction = body[0]
+        if instruction == INST_STATUS and len(body) < 2:
+            return MALFORMED, 0
+        return Packet(buf[4], instruction, bytes(body[1:]), total), total

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import pytest
 
-from firmware_proto import protocol as p
-from firmware_proto.control_table import ControlTable
-from firmware_proto.dispatch import Device, Dispatcher
+from dynamixel import protocol2 as p
+from dynamixel.control_table import ControlTable
+from dynamixel.dispatch import Device, Dispatcher
 
 FIELDS = (
     ("model_number", 0, 2, "R", "EEPROM", 1020, None, None, False),

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from firmware_proto import protocol as p
-from firmware_proto.control_table import ControlTable
+from dynamixel import protocol2 as p
+from dynamixel.control_table import ControlTable
 
 # A small table in the X-series layout (addresses from the XL430-W250-T e-manual page).
 FIELDS = (

@@ -12,7 +12,7 @@ from dynamixel_sdk import Protocol2PacketHandler
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from firmware_proto import protocol as p
+from dynamixel import protocol2 as p
 
 # (id, instruction, params, the complete packet the e-manual prints)
 EMANUAL_PACKETS = [

@@ -1,0 +1,615 @@
+"""Instruction dispatcher for the devices on one bus, in Protocol 2.0 or Protocol 1.0.
+
+MicroPython-compatible. The dispatcher turns one decoded instruction :class:`Packet` into
+the status replies the devices on the bus would send, in bus order, following the ROBOTIS
+e-manual ("DYNAMIXEL Protocol 2.0", "Protocol 1.0", "Status Return Level", "Return Delay
+Time", "Shutdown"). One wire runs one protocol: every device on a dispatcher speaks its
+``protocol``.
+
+Protocol 2.0 (``Dispatcher(devices)``):
+
+- PING (always answered, whatever the Status Return Level; broadcast: every device, in
+  ascending ID order), READ, WRITE, REG_WRITE + ACTION, FACTORY_RESET (options 0xFF,
+  0x01, 0x02; a broadcast with 0xFF is ignored), REBOOT, CLEAR (multi-turn), SYNC_READ,
+  SYNC_WRITE, BULK_READ, BULK_WRITE (replies in the order the IDs are listed), and
+  FAST_SYNC_READ / FAST_BULK_READ: one status packet (ID 0xFE) built of each listed
+  device's part, in list order (:func:`dynamixel.protocol2.build_fast_status`). The first
+  part announces the length of all of them, so a listed device that does not answer
+  leaves the client a packet shorter than its length (the whole read fails, as on a real
+  bus); the parts after the first have no return delay;
+- the alert bit (0x80) is set in the error byte while Hardware Error Status is non-zero;
+  Torque Enable cannot be set again after a shutdown until REBOOT (``ERR_RESULT_FAIL``).
+
+Protocol 1.0 (``Dispatcher(devices, protocol=1)``): PING (no data), READ, WRITE,
+REG_WRITE + ACTION, FACTORY_RESET (everything), SYNC_WRITE and, on devices that support
+it (the MX series), BULK_READ; one-byte addresses and lengths. The error byte carries the
+device's alarm bits (overload, overheating, input voltage: Hardware Error Status's bit
+layout) and the instruction's error as 1.0 bits: a data range, length or access error is
+the Range Error (0x08), a data limit error the Angle Limit Error (0x02).
+
+Both: an unknown instruction, or one the device does not support, addressed to one device
+gets the instruction error; ACTION with nothing registered too; a broadcast READ/WRITE
+never gets a reply; Status Return Level 0: only PING is answered; 1: PING and reads;
+2: everything.
+
+Hooks: subclass :class:`Device` to attach behaviour. The simulator attaches motor
+dynamics, the firmware attaches PWM output:
+
+``protocol``                        class attribute, 2 or 1
+``supports(instruction) -> bool``   False: a broadcast leaves the device silent, a unicast
+                                    gets the instruction error (default: everything)
+``refresh()``                       before a read or ping: bring present values up to date
+``receive(packet) -> bool``         called for every packet addressed to the device
+                                    (broadcast included); False = the device ignores it
+``validate_write(writes) -> error`` extra checks before a write commits; ``writes`` is
+                                    ``[(Field, value), ...]`` (:meth:`ControlTable.plan`)
+``on_write(fields)``                after a write committed (fields = the Field objects)
+``on_reboot()`` / ``on_factory_reset()``   after the table was reset
+``clear_multi_turn() -> error``     the CLEAR instruction (default: ``ERR_INSTRUCTION``)
+
+Public API (stable):
+
+``Device(table)``   ``table`` is a :class:`ControlTable` with at least ``model_number`` and
+                    ``id``; properties ``id``, ``model_number``, ``firmware_version``,
+                    ``status_return_level``, ``return_delay_us``, ``hardware_error``;
+                    ``registered`` holds a pending REG_WRITE ``(address, data)`` or None.
+``Reply``           ``device``, ``id``, ``error``, ``data``, ``packet`` (the bytes it puts on
+                    the wire: a status packet, or its part of a fast-read packet),
+                    ``delay_us`` (the wait before them).
+``Dispatcher(devices=(), protocol=2)``
+    ``add(device)``, ``remove(device)``, ``find(dxl_id)``, ``devices`` (list),
+    ``handle(packet) -> list[Reply]``  replies in the order they go on the bus,
+    ``write(device, address, data) -> error``  the checked write every write path uses,
+    ``counts`` (instruction name -> packets handled), ``errors`` (error kind -> errors
+    produced, answered or not; the kinds are Protocol 2.0's error names).
+``reply_expected(packet, status_return_level) -> bool``  whether a device that heard
+                    ``packet`` (addressed to it or listed in it) owes a status packet.
+"""
+
+from dynamixel import protocol1 as _p1
+from dynamixel import protocol2 as _p
+from dynamixel.control_table import ControlTable, Field
+
+# Status Return Level values (e-manual, Status Return Level(68) / (16)).
+SRL_PING_ONLY = 0
+SRL_READ = 1
+SRL_ALL = 2
+
+# Hardware Error Status bits that Protocol 1.0 reports in every status packet (the same
+# bit positions as 1.0's Input Voltage, Overheating and Overload error bits).
+ALARM_BITS = _p1.ERR_INPUT_VOLTAGE | _p1.ERR_OVERHEATING | _p1.ERR_OVERLOAD
+
+_CLEAR_MULTI_TURN = b"\x01\x44\x58\x4c\x22"
+
+_READS = (
+    _p.INST_READ,
+    _p.INST_SYNC_READ,
+    _p.INST_BULK_READ,
+    _p.INST_FAST_SYNC_READ,
+    _p.INST_FAST_BULK_READ,
+)
+
+
+def reply_expected(packet: _p.Packet, status_return_level: int) -> bool:
+    """Whether a device that heard ``packet`` owes a reply (it is addressed or listed)."""
+    instruction = packet.instruction
+    if instruction == _p.INST_PING:
+        return True
+    if instruction in _READS:
+        return status_return_level >= SRL_READ and (
+            packet.id != _p.BROADCAST_ID or instruction != _p.INST_READ
+        )
+    if packet.id == _p.BROADCAST_ID:
+        return False
+    return status_return_level >= SRL_ALL
+
+
+class Device:
+    """One addressable device: a control table plus the hooks a subclass overrides."""
+
+    protocol = 2
+
+    def __init__(self, table: ControlTable) -> None:
+        self.table = table
+        self.registered: "tuple[int, bytes] | None" = None
+
+    @property
+    def id(self) -> int:
+        """The device's current ID (Control Table ID)."""
+        return self.table.get("id")
+
+    @property
+    def model_number(self) -> int:
+        """Model Number(0)."""
+        return self.table.get("model_number")
+
+    @property
+    def firmware_version(self) -> int:
+        """Firmware Version, or 0 for a table without it."""
+        if self.table.has("firmware_version"):
+            return self.table.get("firmware_version")
+        return 0
+
+    @property
+    def status_return_level(self) -> int:
+        """Status Return Level; 2 (reply to everything) if the table lacks it."""
+        if self.table.has("status_return_level"):
+            return self.table.get("status_return_level")
+        return SRL_ALL
+
+    @property
+    def return_delay_us(self) -> int:
+        """Return Delay Time in microseconds (the register counts 2 us units)."""
+        if self.table.has("return_delay_time"):
+            return 2 * self.table.get("return_delay_time")
+        return 0
+
+    @property
+    def hardware_error(self) -> int:
+        """Hardware Error Status(70) bits, 0 if none or absent."""
+        if self.table.has("hardware_error_status"):
+            return self.table.get("hardware_error_status")
+        return 0
+
+    # -- hooks --------------------------------------------------------------------------
+
+    def supports(self, instruction: int) -> bool:
+        """Whether the device implements ``instruction`` (default: all of its protocol)."""
+        return True
+
+    def refresh(self) -> None:
+        """Update present values before they are read (dynamics, sensors)."""
+
+    def receive(self, packet: _p.Packet) -> bool:
+        """Whether the device processes ``packet`` (it is addressed to it)."""
+        return True
+
+    def validate_write(self, writes: "list") -> int:
+        """Device rules beyond the table's; default: no torque after a shutdown."""
+        if self.hardware_error:
+            for f, value in writes:
+                if f.name == "torque_enable" and value:
+                    return _p.ERR_RESULT_FAIL
+        return _p.ERR_NONE
+
+    def on_write(self, fields: "list[Field]") -> None:
+        """Called after a write committed."""
+
+    def on_reboot(self) -> None:
+        """Called after REBOOT reset the RAM area."""
+
+    def on_factory_reset(self) -> None:
+        """Called after FACTORY_RESET reset the table."""
+
+    def clear_multi_turn(self) -> int:
+        """The CLEAR instruction; the default device does not support it."""
+        return _p.ERR_INSTRUCTION
+
+
+class Reply:
+    """What one device puts on the bus in answer to one instruction."""
+
+    def __init__(
+        self,
+        device: Device,
+        dxl_id: int,
+        error: int,
+        data: bytes,
+        packet: bytes,
+        delay_us: "int | None" = None,
+    ) -> None:
+        self.device = device
+        self.id = dxl_id
+        self.error = error
+        self.data = data
+        self.packet = packet
+        self.delay_us = device.return_delay_us if delay_us is None else delay_us
+
+    def __repr__(self) -> str:
+        return "Reply(id=%d, error=0x%02X, data=%r)" % (self.id, self.error, self.data)
+
+
+# Protocol 2.0 error -> Protocol 1.0 error bit.
+_ERRORS_1 = {
+    _p.ERR_NONE: _p1.ERR_NONE,
+    _p.ERR_RESULT_FAIL: _p1.ERR_RANGE,
+    _p.ERR_INSTRUCTION: _p1.ERR_INSTRUCTION,
+    _p.ERR_CRC: _p1.ERR_CHECKSUM,
+    _p.ERR_DATA_RANGE: _p1.ERR_RANGE,
+    _p.ERR_DATA_LENGTH: _p1.ERR_RANGE,
+    _p.ERR_DATA_LIMIT: _p1.ERR_ANGLE_LIMIT,
+    _p.ERR_ACCESS: _p1.ERR_RANGE,
+}
+
+_SINGLE_2 = (
+    _p.INST_PING,
+    _p.INST_READ,
+    _p.INST_WRITE,
+    _p.INST_REG_WRITE,
+    _p.INST_ACTION,
+    _p.INST_FACTORY_RESET,
+    _p.INST_REBOOT,
+    _p.INST_CLEAR,
+)
+_SINGLE_1 = (
+    _p1.INST_PING,
+    _p1.INST_READ,
+    _p1.INST_WRITE,
+    _p1.INST_REG_WRITE,
+    _p1.INST_ACTION,
+    _p1.INST_FACTORY_RESET,
+)
+
+
+class Dispatcher:
+    """Executes instruction packets against the devices of one bus."""
+
+    def __init__(self, devices: "list | tuple" = (), protocol: int = 2) -> None:
+        if protocol not in (1, 2):
+            raise ValueError("protocol must be 1 or 2, got %r" % (protocol,))
+        self.protocol = protocol
+        self.devices: list[Device] = []
+        self.counts: dict[str, int] = {}
+        self.errors: dict[str, int] = {}
+        self._by_id: dict[int, Device] = {}
+        if protocol == 2:
+            self._names = _p.INSTRUCTION_NAMES
+            self._single = _SINGLE_2
+            self._multi = _MULTI_2
+            self._addr = 2
+        else:
+            self._names = _p1.INSTRUCTION_NAMES
+            self._single = _SINGLE_1
+            self._multi = _MULTI_1
+            self._addr = 1
+        for device in devices:
+            self.add(device)
+
+    def add(self, device: Device) -> None:
+        """Put a device on the bus; its ID must be free and it must speak the protocol."""
+        if device.protocol != self.protocol:
+            raise ValueError(
+                "device %d speaks Protocol %d.0, this bus runs %d.0: one wire runs one protocol"
+                % (device.id, device.protocol, self.protocol)
+            )
+        if self.find(device.id) is not None:
+            raise ValueError("ID %d is already on the bus" % device.id)
+        self.devices.append(device)
+        self._by_id = {}
+
+    def remove(self, device: Device) -> None:
+        """Take a device off the bus."""
+        self.devices.remove(device)
+        self._by_id = {}
+
+    def find(self, dxl_id: int) -> "Device | None":
+        """The device answering to ``dxl_id``, or None."""
+        # A cached map, checked against the device's current ID (IDs change by writes and
+        # factory resets); any miss rebuilds it, so it is never wrong, only sometimes slow.
+        device = self._by_id.get(dxl_id)
+        if device is not None and device.id == dxl_id:
+            return device
+        found = None
+        by_id = {}
+        for candidate in self.devices:
+            current = candidate.id
+            if current not in by_id:
+                by_id[current] = candidate
+            if current == dxl_id and found is None:
+                found = candidate
+        self._by_id = by_id
+        return found
+
+    def _sorted(self) -> "list[Device]":
+        return sorted(self.devices, key=lambda d: d.id)
+
+    def _count_error(self, error: int) -> None:
+        if error:
+            name = _p.ERROR_NAMES.get(error & 0x7F, "unknown")
+            self.errors[name] = self.errors.get(name, 0) + 1
+
+    def _wire_error(self, device: Device, error: int) -> int:
+        """The error byte as the device's protocol writes it, alarm bits included."""
+        if self.protocol == 2:
+            return error | _p.ERR_ALERT if device.hardware_error else error
+        return _ERRORS_1.get(error, _p1.ERR_RANGE) | (device.hardware_error & ALARM_BITS)
+
+    def _reply(
+        self, out: "list[Reply]", device: Device, dxl_id: int, error: int, data: bytes
+    ) -> None:
+        self._count_error(error)
+        error = self._wire_error(device, error)
+        if self.protocol == 2:
+            packet = _p.build_status(dxl_id, error, data)
+        else:
+            packet = _p1.build_status(dxl_id, error, data)
+        out.append(Reply(device, dxl_id, error, data, packet))
+
+    def write(self, device: Device, address: int, data: bytes) -> int:
+        """The checked write shared by WRITE, ACTION, SYNC_WRITE and BULK_WRITE."""
+        table = device.table
+        error, writes = table.plan(address, data)
+        if error:
+            return error
+        error = device.validate_write(writes)
+        if error:
+            return error
+        device.on_write(table.apply(writes))
+        return _p.ERR_NONE
+
+    def _read(self, device: Device, address: int, length: int) -> "tuple[int, bytes]":
+        device.refresh()
+        error, data = device.table.read(address, length)
+        if error and 0 < length <= _p.MAX_PACKET_LENGTH:
+            # A failed read still carries the requested number of bytes (zeros): the SDK's
+            # readNByteTxRx index the data whatever the error byte says.
+            data = bytes(length)
+        return error, data
+
+    def handle(self, packet: _p.Packet) -> "list[Reply]":
+        """Execute one instruction packet; the status replies in bus order."""
+        instruction = packet.instruction
+        if self.protocol == 2 and instruction == _p.INST_STATUS:
+            return []  # another device's reply seen on the half-duplex line
+        name = self._names.get(instruction, "unknown")
+        self.counts[name] = self.counts.get(name, 0) + 1
+        out: list[Reply] = []
+        if instruction in self._multi:
+            if packet.id == _p.BROADCAST_ID:
+                self._multi[instruction](self, packet, out)
+            else:
+                device = self._target(packet)
+                if device is not None:
+                    self._reply_if(out, device, packet.id, _p.ERR_INSTRUCTION, b"", SRL_ALL)
+            return out
+        if packet.id == _p.BROADCAST_ID:
+            for device in self._sorted():
+                if device.receive(packet):
+                    self._execute(device, packet, out, True)
+        else:
+            device = self._target(packet)
+            if device is not None:
+                self._execute(device, packet, out, False)
+        return out
+
+    def _target(self, packet: _p.Packet) -> "Device | None":
+        return self._target_id(packet, packet.id)
+
+    def _reply_if(
+        self, out: "list[Reply]", device: Device, dxl_id: int, error: int, data: bytes, level: int
+    ) -> None:
+        if device.status_return_level >= level:
+            self._reply(out, device, dxl_id, error, data)
+        else:
+            self._count_error(error)
+
+    def _address(self, params: bytes, offset: int) -> int:
+        return _p.le_value(params, offset, self._addr)
+
+    def _execute(
+        self, device: Device, packet: _p.Packet, out: "list[Reply]", broadcast: bool
+    ) -> None:
+        instruction = packet.instruction
+        params = packet.params
+        dxl_id = device.id
+        step = self._addr
+        option = 0xFF
+        if instruction not in self._single or not device.supports(instruction):
+            error = _p.ERR_INSTRUCTION
+        elif instruction == _p.INST_PING:
+            device.refresh()
+            data = b""
+            if self.protocol == 2:
+                data = _p.le_bytes(device.model_number, 2) + bytes([device.firmware_version])
+            self._reply(out, device, dxl_id, _p.ERR_NONE, data)
+            return
+        elif instruction == _p.INST_READ:
+            if broadcast:
+                return
+            if len(params) != 2 * step:
+                self._reply_if(out, device, dxl_id, _p.ERR_DATA_LENGTH, b"", SRL_READ)
+                return
+            address, length = self._address(params, 0), self._address(params, step)
+            error, data = self._read(device, address, length)
+            self._reply_if(out, device, dxl_id, error, data, SRL_READ)
+            return
+        elif instruction in (_p.INST_WRITE, _p.INST_REG_WRITE):
+            if len(params) < step + 1:
+                error = _p.ERR_DATA_LENGTH
+            else:
+                address = self._address(params, 0)
+                data = params[step:]
+                if instruction == _p.INST_WRITE:
+                    error = self.write(device, address, data)
+                else:
+                    error = self._register(device, address, data)
+        elif instruction == _p.INST_ACTION:
+            error = self._action(device, broadcast)
+        elif instruction == _p.INST_FACTORY_RESET:
+            option = params[0] if params and self.protocol == 2 else 0xFF
+            if broadcast and option == 0xFF and self.protocol == 2:
+                return  # the e-manual (2.0): a broadcast "reset all" is not carried out
+            error = self._factory_reset(device, option)
+        elif instruction == _p.INST_REBOOT:
+            error = _p.ERR_NONE
+        elif bytes(params) == _CLEAR_MULTI_TURN:  # CLEAR
+            error = device.clear_multi_turn()
+        else:
+            error = _p.ERR_DATA_RANGE
+        if broadcast:
+            self._count_error(error)
+        else:
+            self._reply_if(out, device, dxl_id, error, b"", SRL_ALL)
+        if instruction == _p.INST_REBOOT and error == _p.ERR_NONE:
+            # Reply first, then restart: RAM back to initial values, errors cleared.
+            device.registered = None
+            device.table.reset_ram()
+            device.on_reboot()
+        elif instruction == _p.INST_FACTORY_RESET and error == _p.ERR_NONE:
+            device.registered = None
+            device.table.reset(keep_id=option in (0x01, 0x02), keep_baud=option == 0x02)
+            device.on_factory_reset()
+
+    def _register(self, device: Device, address: int, data: bytes) -> int:
+        table = device.table
+        error, writes = table.plan(address, data)
+        if error == _p.ERR_NONE:
+            error = device.validate_write(writes)
+        if error == _p.ERR_NONE:
+            device.registered = (address, bytes(data))
+            if table.has("registered_instruction"):
+                table.set("registered_instruction", 1)
+        return error
+
+    def _action(self, device: Device, broadcast: bool) -> int:
+        if device.registered is None:
+            return _p.ERR_NONE if broadcast else _p.ERR_INSTRUCTION
+        address, data = device.registered
+        device.registered = None
+        if device.table.has("registered_instruction"):
+            device.table.set("registered_instruction", 0)
+        return self.write(device, address, data)
+
+    def _factory_reset(self, device: Device, option: int) -> int:
+        if option not in (0xFF, 0x01, 0x02):
+            return _p.ERR_DATA_RANGE
+        if device.table.torque_locked():
+            return _p.ERR_ACCESS
+        return _p.ERR_NONE
+
+    # -- broadcast-only multi-device instructions ---------------------------------------
+
+    def _listed(self, packet: _p.Packet, dxl_id: int) -> "Device | None":
+        """A listed device that hears the packet and implements its instruction."""
+        device = self._target_id(packet, dxl_id)
+        if device is None or not device.supports(packet.instruction):
+            return None
+        return device
+
+    def _sync_entries(self, packet: _p.Packet) -> "list":
+        params = packet.params
+        if len(params) < 5:
+            return []
+        address = _p.le_value(params, 0, 2)
+        length = _p.le_value(params, 2, 2)
+        return [(dxl_id, address, length) for dxl_id in params[4:]]
+
+    def _bulk_entries(self, packet: _p.Packet) -> "list":
+        params = packet.params
+        if self.protocol == 1:
+            if not params or params[0] != 0 or (len(params) - 1) % 3:
+                return []
+            # Protocol 1.0: 0x00, then (length, ID, address) per device.
+            return [
+                (params[i + 1], params[i + 2], params[i])
+                for i in range(1, len(params), 3)
+            ]
+        if len(params) % 5:
+            return []
+        return [
+            (params[i], _p.le_value(params, i + 1, 2), _p.le_value(params, i + 3, 2))
+            for i in range(0, len(params), 5)
+        ]
+
+    def _read_each(self, packet: _p.Packet, entries: "list", out: "list[Reply]") -> None:
+        for dxl_id, address, length in entries:
+            device = self._listed(packet, dxl_id)
+            if device is not None:
+                error, data = self._read(device, address, length)
+                self._reply_if(out, device, dxl_id, error, data, SRL_READ)
+
+    def _sync_read(self, packet: _p.Packet, out: "list[Reply]") -> None:
+        self._read_each(packet, self._sync_entries(packet), out)
+
+    def _bulk_read(self, packet: _p.Packet, out: "list[Reply]") -> None:
+        self._read_each(packet, self._bulk_entries(packet), out)
+
+    def _fast_read(self, packet: _p.Packet, entries: "list", out: "list[Reply]") -> None:
+        total = 0
+        for _dxl_id, _address, length in entries:
+            if length <= 0:
+                return  # no part can be built: nobody answers
+            total += 4 + length
+        if total > _p.MAX_PACKET_LENGTH:
+            return  # longer than any client's receive buffer: refused, unanswered
+        parts = []
+        answering = []
+        for dxl_id, address, length in entries:
+            device = self._listed(packet, dxl_id)
+            if device is None or device.status_return_level < SRL_READ:
+                parts.append((dxl_id, None, bytes(length)))  # its part never comes
+                answering.append(None)
+                continue
+            error, data = self._read(device, address, length)
+            self._count_error(error)
+            error = self._wire_error(device, error)
+            parts.append((dxl_id, error, data))
+            answering.append(device)
+        pieces = _p.build_fast_status(parts)
+        first = True
+        for (dxl_id, error, data), device, piece in zip(parts, answering, pieces):
+            if device is None:
+                continue
+            # Only the first part waits the return delay; the rest follow on the line.
+            out.append(Reply(device, dxl_id, error, data, piece, None if first else 0))
+            first = False
+
+    def _fast_sync_read(self, packet: _p.Packet, out: "list[Reply]") -> None:
+        entries = self._sync_entries(packet)
+        if entries:
+            self._fast_read(packet, entries, out)
+
+    def _fast_bulk_read(self, packet: _p.Packet, out: "list[Reply]") -> None:
+        entries = self._bulk_entries(packet)
+        if entries:
+            self._fast_read(packet, entries, out)
+
+    def _sync_write(self, packet: _p.Packet, out: "list[Reply]") -> None:
+        params = packet.params
+        step = self._addr
+        if len(params) < 2 * step:
+            return
+        address = self._address(params, 0)
+        length = self._address(params, step)
+        stride = length + 1
+        if length == 0 or (len(params) - 2 * step) % stride:
+            return  # malformed: a real device cannot tell where its data is
+        for offset in range(2 * step, len(params), stride):
+            device = self._listed(packet, params[offset])
+            if device is not None:
+                self._count_error(self.write(device, address, params[offset + 1 : offset + stride]))
+
+    def _bulk_write(self, packet: _p.Packet, out: "list[Reply]") -> None:
+        params = packet.params
+        offset = 0
+        while offset + 5 <= len(params):
+            dxl_id = params[offset]
+            address = _p.le_value(params, offset + 1, 2)
+            length = _p.le_value(params, offset + 3, 2)
+            data = params[offset + 5 : offset + 5 + length]
+            offset += 5 + length
+            if len(data) != length:
+                return  # truncated entry: nothing more can be trusted
+            device = self._listed(packet, dxl_id)
+            if device is not None:
+                self._count_error(self.write(device, address, data))
+
+    def _target_id(self, packet: _p.Packet, dxl_id: int) -> "Device | None":
+        device = self.find(dxl_id)
+        if device is None or not device.receive(packet):
+            return None
+        return device
+
+
+_MULTI_2 = {
+    _p.INST_SYNC_READ: Dispatcher._sync_read,
+    _p.INST_SYNC_WRITE: Dispatcher._sync_write,
+    _p.INST_BULK_READ: Dispatcher._bulk_read,
+    _p.INST_BULK_WRITE: Dispatcher._bulk_write,
+    _p.INST_FAST_SYNC_READ: Dispatcher._fast_sync_read,
+    _p.INST_FAST_BULK_READ: Dispatcher._fast_bulk_read,
+}
+_MULTI_1 = {
+    _p1.INST_SYNC_WRITE: Dispatcher._sync_write,
+    _p1.INST_BULK_READ: Dispatcher._bulk_read,
+}
