@@ -10,7 +10,12 @@ a real pty. Measured:
   thread of the client's process, what ``talkinghead say`` with no hardware uses);
 - the same with wire timing on at 1 Mbps (Return Delay Time 0, as a tuned bus);
 - the theoretical wire-limit rate of the same loop, computed from the packet sizes:
-  10 bits a byte at the baud rate plus each servo's return delay.
+  10 bits a byte at the baud rate plus each servo's return delay;
+- the same loop reading with FAST_SYNC_READ (``GroupSyncRead.fastSyncRead()``: one status
+  packet for all six, one return delay), in the same run, against plain sync read: the
+  ``fast_vs_sync_*`` ratios, and its own wire limit;
+- Protocol 1.0: six AX-12A, a sync write of Goal Position(30) and six READs of Present
+  Position(36) (1.0 has no sync read on AX), with wire timing at 1 Mbps, beside its limit.
 
 Final line: one JSON object. Run: ``.venv/bin/python benchmarks/bench_sim.py``.
 """
@@ -30,7 +35,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from dynamixel import protocol2 as proto  # noqa: E402
-from sim import PtyServer, SimServo  # noqa: E402
+from sim import PtyServer, SimServo, SimServo1  # noqa: E402
 
 IDS = (1, 2, 3, 4, 5, 6)
 MODELS = ("XM430", "XL430", "XL330", "XL330", "XL330", "XL330")
@@ -53,7 +58,46 @@ def theoretical_rate(baud: int, return_delay_us: float, n: int = len(IDS)) -> fl
     return 1.0 / (total * 10 / baud + n * return_delay_us * 1e-6)
 
 
+def fast_loop_bytes(n: int, data: int = 4) -> dict[str, int]:
+    """Bytes of the loop with FAST_SYNC_READ: one status packet of n parts."""
+    sizes = loop_bytes(n, data)
+    # header..LEN(7) + INST(1) + n x (ERR ID DATA CRC): the last CRC is the packet's
+    sizes["replies"] = 8 + n * (4 + data)
+    return sizes
+
+
+def fast_theoretical_rate(baud: int, return_delay_us: float, n: int = len(IDS)) -> float:
+    """Loops per second with FAST_SYNC_READ: one return delay, the parts back to back."""
+    total = sum(fast_loop_bytes(n).values())
+    return 1.0 / (total * 10 / baud + return_delay_us * 1e-6)
+
+
+def p1_loop_bytes(n: int, data: int = 2) -> dict[str, int]:
+    """Protocol 1.0: a sync write of 2-byte goals, then one READ and its status per servo."""
+    return {
+        "sync_write": 8 + n * (1 + data),  # FF FF ID LEN INST ADDR L ... CHK
+        "reads": n * 8,  # FF FF ID 04 02 ADDR LEN CHK
+        "replies": n * (6 + data),  # FF FF ID LEN ERR DATA CHK
+    }
+
+
+def p1_theoretical_rate(baud: int, return_delay_us: float, n: int = len(IDS)) -> float:
+    """Loops per second the 1.0 wire allows (n round trips, n return delays)."""
+    total = sum(p1_loop_bytes(n).values())
+    return 1.0 / (total * 10 / baud + n * return_delay_us * 1e-6)
+
+
 def measure(path: str, return_delay: int | None) -> dict[str, float]:
+    """The plain loop (sync write + sync read) back to back for ``SECONDS``."""
+    return measure_modes(path, return_delay, ("sync",))["sync"]
+
+
+def measure_modes(
+    path: str, return_delay: int | None, modes: tuple[str, ...]
+) -> dict[str, dict[str, float]]:
+    """The loop with each read mode ("sync": GroupSyncRead.txRxPacket, "fast": its
+    fastSyncRead), interleaved loop by loop on one port, so every mode sees the same
+    machine load; each mode's rate is its loops over the time spent in them."""
     port = sdk.PortHandler(path)
     assert port.openPort() and port.setBaudRate(BAUD)
     ph = sdk.PacketHandler(2.0)
@@ -65,23 +109,31 @@ def measure(path: str, return_delay: int | None) -> dict[str, float]:
     read = sdk.GroupSyncRead(port, ph, ADDR_POSITION, 4)
     for i in IDS:
         read.addParam(i)
-    durations: list[float] = []
-    failures = 0
+    durations: dict[str, list[float]] = {mode: [] for mode in modes}
+    failures = dict.fromkeys(modes, 0)
     k = 0
     start = time.perf_counter()
-    while time.perf_counter() - start < SECONDS:
+    while time.perf_counter() - start < SECONDS * len(modes):
+        mode = modes[k % len(modes)]
         write.clearParam()
         goal = 2048 + (k % 200)
         for i in IDS:
             write.addParam(i, list(proto.le_bytes(goal, 4)))
         t0 = time.perf_counter()
         write.txPacket()
-        if read.txRxPacket() != sdk.COMM_SUCCESS:
-            failures += 1
-        durations.append(time.perf_counter() - t0)
+        result = read.fastSyncRead() if mode == "fast" else read.txRxPacket()
+        if result != sdk.COMM_SUCCESS:
+            failures[mode] += 1
+        durations[mode].append(time.perf_counter() - t0)
         k += 1
-    elapsed = time.perf_counter() - start
     port.closePort()
+    return {
+        mode: _summary(times, len(times), failures[mode], sum(times))
+        for mode, times in durations.items()
+    }
+
+
+def _summary(durations: list[float], k: int, failures: int, elapsed: float) -> dict[str, float]:
     durations.sort()
     return {
         "loops": k,
@@ -94,16 +146,70 @@ def measure(path: str, return_delay: int | None) -> dict[str, float]:
     }
 
 
-def run_subprocess(wire_timing: bool, return_delay: int | None) -> dict[str, float]:
+def measure_p1(path: str) -> dict[str, float]:
+    """The Protocol 1.0 loop: sync write of Goal Position(30), a READ of 36 per servo."""
+    port = sdk.PortHandler(path)
+    assert port.openPort() and port.setBaudRate(BAUD)
+    ph = sdk.PacketHandler(1.0)
+    for i in IDS:
+        assert ph.write1ByteTxRx(port, i, 5, 0) == (sdk.COMM_SUCCESS, 0)  # Return Delay 0
+    write = sdk.GroupSyncWrite(port, ph, 30, 2)
+    durations: list[float] = []
+    failures = 0
+    k = 0
+    start = time.perf_counter()
+    while time.perf_counter() - start < SECONDS:
+        write.clearParam()
+        goal = 512 + (k % 200)
+        for i in IDS:
+            write.addParam(i, list(proto.le_bytes(goal, 2)))
+        t0 = time.perf_counter()
+        write.txPacket()
+        for i in IDS:
+            if ph.read2ByteTxRx(port, i, 36)[1] != sdk.COMM_SUCCESS:
+                failures += 1
+        durations.append(time.perf_counter() - t0)
+        k += 1
+    elapsed = time.perf_counter() - start
+    port.closePort()
+    return _summary(durations, k, failures, elapsed)
+
+
+def run_p1_inprocess() -> dict[str, float]:
+    servos = [SimServo1(i, "AX-12A", baudrate=BAUD) for i in IDS]
+    server = PtyServer(servos, wire_timing=True, baudrate=BAUD)
+    path = server.start()
+    try:
+        return measure_p1(path)
+    finally:
+        server.stop()
+
+
+def serve_subprocess(wire_timing: bool) -> tuple[subprocess.Popen[str], str]:
+    """``python -m sim`` with the six servos; returns the process and its pty path."""
     servos = ",".join(f"{i}:{m}" for i, m in zip(IDS, MODELS, strict=True))
     cmd = [sys.executable, "-m", "sim", "--servos", servos, "--baudrate", str(BAUD)]
     if wire_timing:
         cmd.append("--wire-timing")
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True, cwd=ROOT)
+    assert proc.stdout is not None
+    return proc, proc.stdout.readline().strip()
+
+
+def run_subprocess(wire_timing: bool, return_delay: int | None) -> dict[str, float]:
+    proc, path = serve_subprocess(wire_timing)
     try:
-        assert proc.stdout is not None
-        path = proc.stdout.readline().strip()
         return measure(path, return_delay)
+    finally:
+        proc.terminate()
+        proc.communicate(timeout=10)
+
+
+def run_fast_vs_sync(wire_timing: bool, return_delay: int | None) -> dict[str, dict[str, float]]:
+    """Plain and fast sync read interleaved against one ``python -m sim`` process."""
+    proc, path = serve_subprocess(wire_timing)
+    try:
+        return measure_modes(path, return_delay, ("sync", "fast"))
     finally:
         proc.terminate()
         proc.communicate(timeout=10)
@@ -126,17 +232,35 @@ def main() -> None:
         "inprocess_wire_off": run_inprocess(False, None),
         "process_wire_1mbps_rdt0": run_subprocess(True, 0),
         "inprocess_wire_1mbps_rdt0": run_inprocess(True, 0),
+        "p1_ax12_inprocess_wire_1mbps_rdt0": run_p1_inprocess(),
+    }
+    # FAST_SYNC_READ against plain sync read: interleaved in one run each, same load.
+    compare = {
+        "wire_off": run_fast_vs_sync(False, None),
+        "wire_1mbps_rdt0": run_fast_vs_sync(True, 0),
+        "wire_1mbps_rdt_default": run_fast_vs_sync(True, None),  # factory 500 us
     }
     limit_rdt0 = theoretical_rate(BAUD, 0.0)
     limit_default = theoretical_rate(BAUD, 500.0)  # factory Return Delay Time 250 = 500 us
+    for name, pair in compare.items():
+        for mode, r in pair.items():
+            results[f"{mode}_interleaved_{name}"] = r
     for name, r in results.items():
         print(
             f"{name:28s} {r['rate_hz']:8.1f} loops/s  rtt median {r['rtt_median_ms']:.3f} ms"
             f"  p99 {r['rtt_p99_ms']:.3f} ms  failures {r['failures']}/{r['loops']}"
         )
+    fast_rdt0 = fast_theoretical_rate(BAUD, 0.0)
+    fast_default = fast_theoretical_rate(BAUD, 500.0)
+    p1_rdt0 = p1_theoretical_rate(BAUD, 0.0)
     print(
         f"wire limit at 1 Mbps: {limit_rdt0:.1f} loops/s (Return Delay 0), "
         f"{limit_default:.1f} loops/s (factory 500 us); {sum(sizes.values())} bytes a loop"
+    )
+    print(
+        f"fast sync read wire limit: {fast_rdt0:.1f} loops/s (Return Delay 0), "
+        f"{fast_default:.1f} loops/s (500 us); Protocol 1.0 (6 AX, a READ each): "
+        f"{p1_rdt0:.1f} loops/s"
     )
     wire = results["process_wire_1mbps_rdt0"]
     summary = {
@@ -152,8 +276,28 @@ def main() -> None:
         "inprocess_vs_process_rate_wire_off": round(
             results["inprocess_wire_off"]["rate_hz"] / results["process_wire_off"]["rate_hz"], 3
         ),
+        "fast_bytes_per_loop": fast_loop_bytes(len(IDS)),
+        "fast_theoretical_rate_hz_1mbps_rdt0": round(fast_rdt0, 1),
+        "fast_theoretical_rate_hz_1mbps_rdt_default": round(fast_default, 1),
+        **{f"fast_vs_sync_rate_{name}": _ratio(pair, "rate_hz") for name, pair in compare.items()},
+        **{
+            f"fast_vs_sync_median_rtt_{name}": _ratio(pair, "rate_at_median_rtt_hz")
+            for name, pair in compare.items()
+        },
+        "fast_vs_sync_theoretical_1mbps_rdt0": round(fast_rdt0 / limit_rdt0, 3),
+        "fast_vs_sync_theoretical_1mbps_rdt_default": round(fast_default / limit_default, 3),
+        "p1_bytes_per_loop": p1_loop_bytes(len(IDS)),
+        "p1_theoretical_rate_hz_1mbps_rdt0": round(p1_rdt0, 1),
+        "p1_wire_timing_rate_vs_theoretical": round(
+            results["p1_ax12_inprocess_wire_1mbps_rdt0"]["rate_hz"] / p1_rdt0, 3
+        ),
     }
     print(json.dumps(summary))
+
+
+def _ratio(pair: dict[str, dict[str, float]], key: str) -> float:
+    """Fast over plain sync read for ``key``, from one interleaved run."""
+    return round(pair["fast"][key] / pair["sync"][key], 3)
 
 
 if __name__ == "__main__":

@@ -17,7 +17,7 @@ from dynamixel import x_series as _x
 
 def _span(name: str) -> tuple[int, int]:
     spec = _x.spec(name)
-    return int(spec[1]), int(spec[2])  # type: ignore[call-overload]
+    return int(spec[1]), int(spec[2])
 
 
 # --- EEPROM area (write only with Torque Enable = 0) ---------------------------------------
@@ -78,7 +78,7 @@ def _info(name: str, number: int, family: str) -> ModelInfo:
         return ModelInfo(name, number, "load", 1000.0)
     fields = {spec[0]: spec for spec in _x.fields(number)}
     if "present_current" in fields:
-        return ModelInfo(name, number, "current", float(fields["current_limit"][5]))  # type: ignore[arg-type]
+        return ModelInfo(name, number, "current", float(fields["current_limit"][5]))
     return ModelInfo(name, number, "load", 1000.0)
 
 

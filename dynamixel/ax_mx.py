@@ -42,7 +42,9 @@ AX_18A = 18
 MX_28 = 29
 
 
-def _common(model_number, top, baud, temperature, max_voltage, punch):
+def _common(
+    model_number: int, top: int, baud: int, temperature: int, max_voltage: int, punch: int
+) -> tuple:
     """The fields AX and MX share; ``top`` is the highest position tick."""
     return (
         # EEPROM area
@@ -96,7 +98,7 @@ _MX_ONLY = (
 )
 
 
-def fields(model_number):
+def fields(model_number: int) -> tuple:
     """The Protocol 1.0 control table of an AX-12A (12), AX-18A (18) or MX-28 (29)."""
     if model_number in (AX_12A, AX_18A):
         return _common(model_number, TICKS_AX - 1, 1, 70, 140, 32) + _AX_ONLY
@@ -105,7 +107,7 @@ def fields(model_number):
     raise KeyError("no Protocol 1.0 table for model number %r" % (model_number,))
 
 
-def baud_rate(value, model_number):
+def baud_rate(value: int, model_number: int) -> int:
     """Bits per second of Baud Rate(4) value ``value`` (0 if the model has no such rate)."""
     if model_number == MX_28 and value in (250, 251, 252):
         return (2250000, 2500000, 3000000)[value - 250]
@@ -114,7 +116,7 @@ def baud_rate(value, model_number):
     return 0
 
 
-def baud_value(bps, model_number):
+def baud_value(bps: int, model_number: int) -> int:
     """The Baud Rate(4) value whose rate is nearest ``bps``; ValueError if none within 3 %."""
     best = None
     best_error = 1.0

@@ -1,8 +1,8 @@
 """A table-driven Dynamixel control table (register file), for either protocol.
 
 MicroPython-compatible. Errors are Protocol 2.0's codes (``ERR_ACCESS`` ...), which the
-dispatcher turns into Protocol 1.0's error bits where a device speaks 1.0. A model is described as data: a tuple of field specs, each a plain
-tuple ::
+dispatcher turns into Protocol 1.0's error bits where a device speaks 1.0. A model is
+described as data: a tuple of field specs, each a plain tuple ::
 
     (name, address, size, access, area, initial, low, high, signed)
 

@@ -252,6 +252,7 @@ class Dispatcher:
         self.counts: dict[str, int] = {}
         self.errors: dict[str, int] = {}
         self._by_id: dict[int, Device] = {}
+        self._single: "tuple[int, ...]"
         if protocol == 2:
             self._names = _p.INSTRUCTION_NAMES
             self._single = _SINGLE_2
@@ -500,10 +501,7 @@ class Dispatcher:
             if not params or params[0] != 0 or (len(params) - 1) % 3:
                 return []
             # Protocol 1.0: 0x00, then (length, ID, address) per device.
-            return [
-                (params[i + 1], params[i + 2], params[i])
-                for i in range(1, len(params), 3)
-            ]
+            return [(params[i + 1], params[i + 2], params[i]) for i in range(1, len(params), 3)]
         if len(params) % 5:
             return []
         return [
@@ -532,8 +530,8 @@ class Dispatcher:
             total += 4 + length
         if total > _p.MAX_PACKET_LENGTH:
             return  # longer than any client's receive buffer: refused, unanswered
-        parts = []
-        answering = []
+        parts: list = []
+        answering: "list[Device | None]" = []
         for dxl_id, address, length in entries:
             device = self._listed(packet, dxl_id)
             if device is None or device.status_return_level < SRL_READ:
@@ -548,7 +546,7 @@ class Dispatcher:
         pieces = _p.build_fast_status(parts)
         first = True
         for (dxl_id, error, data), device, piece in zip(parts, answering, pieces):
-            if device is None:
+            if device is None or error is None:
                 continue
             # Only the first part waits the return delay; the rest follow on the line.
             out.append(Reply(device, dxl_id, error, data, piece, None if first else 0))

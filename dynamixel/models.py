@@ -33,7 +33,7 @@ MODELS = (
 )
 
 
-def find(key, protocol=None):
+def find(key: "str | int", protocol: "int | None" = None) -> "tuple | None":
     """The ``MODELS`` row for a name ("ax-12a") or a Model Number (12), or None."""
     if isinstance(key, int):
         for row in MODELS:
@@ -47,14 +47,14 @@ def find(key, protocol=None):
     return None
 
 
-def _row(name):
+def _row(name: str) -> tuple:
     row = find(name)
     if row is None:
         raise KeyError("unknown Dynamixel model %r" % (name,))
     return row
 
 
-def fields(name):
+def fields(name: str) -> tuple:
     """The control table of model ``name`` as field tuples (KeyError if it has none here)."""
     _name, number, _protocol, family = _row(name)
     if family == "x":
@@ -64,7 +64,7 @@ def fields(name):
     raise KeyError("model %s builds its table per device (firmware_proto/node_table.py)" % name)
 
 
-def table_options(name):
+def table_options(name: str) -> dict:
     """``{"lock": ..., "indirect": ...}`` for :class:`dynamixel.control_table.ControlTable`."""
     _name, number, _protocol, family = _row(name)
     if family == "x":
@@ -74,7 +74,7 @@ def table_options(name):
     return {"lock": "torque_enable", "indirect": ()}
 
 
-def name_of(model_number, protocol=None):
+def name_of(model_number: int, protocol: "int | None" = None) -> str:
     """The model's name for a Model Number register value, or ``"unknown (N)"``."""
     row = find(int(model_number), protocol)
     return row[0] if row else "unknown (%d)" % model_number

@@ -165,8 +165,6 @@ def unstuff(body: "bytes | bytearray") -> bytes:
     return bytes(body).replace(_STUFFED, _PATTERN)
 
 
-
-
 def build_packet(dxl_id: int, instruction: int, params: bytes = b"") -> bytes:
     """A complete wire packet: header, ID, stuffed length, INST + params, CRC."""
     if dxl_id < 0 or dxl_id > 0xFF or dxl_id == 0xFD or dxl_id == 0xFF:

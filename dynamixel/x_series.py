@@ -139,7 +139,7 @@ _STARTUP = ("startup_configuration", 60, 1, "RW", "EEPROM", 0, 0, 3, False)
 _BACKUP_READY = ("backup_ready", 147, 1, "R", "RAM", 0, None, None, False)
 
 
-def _current_limit(limit):
+def _current_limit(limit: int) -> tuple:
     return ("current_limit", 38, 2, "RW", "EEPROM", limit, 0, limit, False)
 
 
@@ -181,7 +181,13 @@ _W210["velocity_limit"] = (330, 0, 1023)
 
 MODELS = {
     1060: ("XL430-W250-T", _XL430, (_STARTUP, PRESENT_LOAD, _BACKUP_READY), X430_INDIRECT, 7),
-    1020: ("XM430-W350-T", _XM430, (_current_limit(1193), _GOAL_CURRENT, _CURRENT), X430_INDIRECT, 7),
+    1020: (
+        "XM430-W350-T",
+        _XM430,
+        (_current_limit(1193), _GOAL_CURRENT, _CURRENT),
+        X430_INDIRECT,
+        7,
+    ),
     1030: (
         "XM430-W210-T",
         _W210,
@@ -207,60 +213,62 @@ MODELS = {
 MODELS[1190] = ("XL330-M077-T",) + MODELS[1200][1:]
 
 
-def _model(model_number):
+def _model(model_number: int) -> tuple:
     entry = MODELS.get(model_number)
     if entry is None:
         raise KeyError("no X-series table for model number %r" % (model_number,))
     return entry
 
 
-def _indirect_fields(blocks):
+def _indirect_fields(blocks: tuple) -> list:
     out = []
     number = 1
     top = blocks[-1][1] + blocks[-1][2] - 1  # the last Indirect Data address
     for first_address, first_data, count in blocks:
         for n in range(count):
             name = "indirect_address_%d" % (number + n)
-            out.append((name, first_address + 2 * n, 2, "RW", "RAM", first_data + n, 64, top, False))
+            out.append(
+                (name, first_address + 2 * n, 2, "RW", "RAM", first_data + n, 64, top, False)
+            )
             name = "indirect_data_%d" % (number + n)
             out.append((name, first_data + n, 1, "RW", "RAM", 0, 0, 255, False))
         number += count
     return out
 
 
-def fields(model_number):
+def fields(model_number: int) -> tuple:
     """The whole control table of X-series model ``model_number`` (KeyError if unknown)."""
     _name, overrides, extra, blocks, _top_baud = _model(model_number)
-    out = []
-    for spec in COMMON:
-        name = spec[0]
-        if name == "model_number":
+    out: list = []
+    for common in COMMON:
+        spec: tuple = common
+        if spec[0] == "model_number":
             spec = spec[:5] + (model_number,) + spec[6:]
-        elif name in overrides:
-            spec = spec[:5] + overrides[name] + spec[8:]
+        elif spec[0] in overrides:
+            spec = spec[:5] + overrides[spec[0]] + spec[8:]
         out.append(spec)
     out.extend(extra)
     out.extend(_indirect_fields(blocks))
     return tuple(sorted(out, key=lambda spec: spec[1]))
 
 
-def indirect(model_number):
+def indirect(model_number: int) -> tuple:
     """The model's Indirect Address/Data blocks, ``((first_address, first_data, n), ...)``."""
     return _model(model_number)[3]
 
 
-def baud_rates(model_number):
+def baud_rates(model_number: int) -> dict:
     """Baud Rate(8) value -> bits per second for the model."""
     top = _model(model_number)[4]
     return {value: bps for value, bps in BAUD_RATES.items() if value <= top}
 
 
-def name(model_number):
+def name(model_number: int) -> str:
     """The model's full name ("XL430-W250-T")."""
     return _model(model_number)[0]
 
 
-def spec(field_name):
+def spec(field_name: str) -> tuple:
     """The :data:`COMMON` field tuple called ``field_name`` (KeyError if none)."""
     for entry in COMMON:
         if entry[0] == field_name:

@@ -1,9 +1,10 @@
 """The simulated bus, independent of any transport: bytes in, timed status packets out.
 
 :class:`SimBus` owns the servos, the shared parser and dispatcher of their protocol (2.0,
-or 1.0 for AX/MX servos; one bus runs one), the fault injector and the wire-timing model. A transport (the pty server, the in-process pyserial
-port) hands it received bytes with :meth:`SimBus.receive` and writes each returned
-:class:`Outgoing` chunk when its time comes.
+or 1.0 for AX/MX servos; one bus runs one), the fault injector and the wire-timing model.
+A transport (the pty server, the in-process pyserial port) hands it received bytes with
+:meth:`SimBus.receive` and writes each returned :class:`Outgoing` chunk when its time
+comes.
 
 Wire timing (optional): a real half-duplex bus at ``baudrate`` moves 10 bits per byte
 (start, 8 data, stop). An instruction the client wrote at ``t`` has fully arrived at

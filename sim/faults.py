@@ -227,7 +227,9 @@ def parse_fault_specs(specs: Sequence[str]) -> FaultConfig:
             raise ValueError(f"bad fault {spec!r}: {exc}") from None
         if key == "stop_after":
             if number != int(number):
-                raise ValueError(f"bad fault {spec!r}: stop-after counts packets; give a whole number")
+                raise ValueError(
+                    f"bad fault {spec!r}: stop-after counts packets; give a whole number"
+                )
             number = int(number)
         if target:
             try:

@@ -170,10 +170,7 @@ class PtyServer(PtyHost):
                         if yield_gil:
                             time.sleep(0)  # let the client's thread have the GIL
             now = time.monotonic()
-            if readable:
-                out = bus.receive(port.read(), now, port.line_baudrate())
-            else:
-                out = bus.poll(now)
+            out = bus.receive(port.read(), now, port.line_baudrate()) if readable else bus.poll(now)
             for item in out:
                 heapq.heappush(queue, (item.at, sequence, item.data))
                 sequence += 1

@@ -160,7 +160,7 @@ class SimServo(SimServoBase):
 
     # -- table <-> physics --------------------------------------------------------------
 
-    def _read_settings(self) -> _Settings:  # type: ignore[override]
+    def _read_settings(self) -> _Settings:
         table = self.table
         get = table.get
         velocity_unit = self.model.velocity_unit_ticks
@@ -218,7 +218,7 @@ class SimServo(SimServoBase):
         """A new Goal Position alone (the every-frame write): patch the snapshot in place."""
         cached = self._cache
         if (
-            cached is None
+            not isinstance(cached, _Settings)
             or self._cache_version != self.table.version - 1  # only this write since
             or self._profile_override is not None
             or self.table.get("drive_mode") & DRIVE_MODE_TIME_BASED
@@ -268,12 +268,17 @@ class SimServo(SimServoBase):
         self.table.set("goal_position", round(self._to_register(self.motor.position)))
         self._invalidate()
 
+    def _x_settings(self) -> _Settings:
+        settings = self._settings()
+        assert isinstance(settings, _Settings)  # what _read_settings builds
+        return settings
+
     def _publish(self) -> None:
         table = self.table
         put = table.put
         f = self._fields
         motor = self.motor
-        settings = self._settings()
+        settings = self._x_settings()
         direction = settings.direction
         offset = settings.offset
         torque = settings.command.torque

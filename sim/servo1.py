@@ -82,9 +82,7 @@ class SimServo1(SimServoBase):
             faults=faults,
         )
         self._is_mx = self.table.has("goal_acceleration")
-        self._default_gain = (
-            float(self.table.field("p_gain").initial) if self._is_mx else 0.0
-        )
+        self._default_gain = float(self.table.field("p_gain").initial) if self._is_mx else 0.0
         self.table.set("goal_position", round(self._clamped(self.motor.position)))
         self._publish()
 
@@ -143,7 +141,7 @@ class SimServo1(SimServoBase):
 
     # -- table <-> physics --------------------------------------------------------------
 
-    def _read_settings(self) -> _Settings1:  # type: ignore[override]
+    def _read_settings(self) -> _Settings1:
         get = self.table.get
         model = self.model
         top = self.table.field("goal_position").high
@@ -226,4 +224,3 @@ class SimServo1(SimServoBase):
 
     def _to_register(self, raw: float) -> float:
         return raw
-

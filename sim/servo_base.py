@@ -82,7 +82,9 @@ class SimServoBase(Device):
             if not 0 <= return_delay_time <= 254:
                 raise ValueError(f"return_delay_time must be 0..254, got {return_delay_time}")
             self.table.set("return_delay_time", return_delay_time)
-        self.motor = Motor(self.model, self.model.centre if position is None else position, ambient_c)
+        self.motor = Motor(
+            self.model, self.model.centre if position is None else position, ambient_c
+        )
         self.set_faults(faults or ServoFaults())
         self.fault_counts: Counter[str] = Counter()
         self.hardware_error_counts: Counter[str] = Counter()

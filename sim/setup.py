@@ -103,7 +103,9 @@ class SimSetup:
             try:
                 get_model(spec.model).baud_register(self.baudrate)
             except ValueError as exc:
-                raise SetupError("baudrate", str(exc), "choose a rate every servo runs at") from None
+                raise SetupError(
+                    "baudrate", str(exc), "choose a rate every servo runs at"
+                ) from None
 
     @property
     def protocol(self) -> int:
@@ -179,9 +181,7 @@ def setup_from_servo_list(
 ) -> SimSetup:
     """A setup for ``--servos ID:MODEL,...`` (no head file); errors name ``--servos``."""
     try:
-        return SimSetup(
-            parse_servo_list(text), baudrate=baudrate, faults=faults or FaultConfig()
-        )
+        return SimSetup(parse_servo_list(text), baudrate=baudrate, faults=faults or FaultConfig())
     except SetupError as exc:
         option = {"baudrate": "--baudrate", "faults": "--fault"}.get(exc.key, "--servos")
         raise ValueError(f"{option}: {exc.problem}; {exc.fix}") from None

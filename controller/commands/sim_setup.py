@@ -39,7 +39,9 @@ _INTEGER_KEYS = ("stop_after", "return_delay_time", "seed")
 def _table(data: Mapping[str, Any], key: str, where: str, source: str) -> Mapping[str, Any]:
     value = data.get(key, {})
     if not isinstance(value, Mapping):
-        raise ConfigError(f"{where}.{key}", f"must be a table, got {value!r}", f"write [{where}.{key}]", source)
+        raise ConfigError(
+            f"{where}.{key}", f"must be a table, got {value!r}", f"write [{where}.{key}]", source
+        )
     return value
 
 
@@ -51,19 +53,37 @@ def _numbers(
     for name, value in table.items():
         key = f"{where}.{name}"
         if name not in allowed:
-            raise ConfigError(key, "unknown key", f"remove it or use one of {', '.join(allowed)}", source)
-        if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-            raise ConfigError(key, f"must be a finite number, got {value!r}", f"set {name} to a number", source)
+            raise ConfigError(
+                key, "unknown key", f"remove it or use one of {', '.join(allowed)}", source
+            )
+        if (
+            isinstance(value, bool)
+            or not isinstance(value, int | float)
+            or not math.isfinite(value)
+        ):
+            raise ConfigError(
+                key, f"must be a finite number, got {value!r}", f"set {name} to a number", source
+            )
         if name in _INTEGER_KEYS:
             if value != int(value):
-                raise ConfigError(key, f"must be a whole number, got {value!r}", f"set {name} = {int(value)}", source)
+                raise ConfigError(
+                    key,
+                    f"must be a whole number, got {value!r}",
+                    f"set {name} = {int(value)}",
+                    source,
+                )
             out[name] = int(value)
         else:
             out[name] = float(value)
     return out
 
 
-def _faults(cls: type[BusFaults] | type[ServoFaults], values: dict[str, float | int], where: str, source: str) -> Any:
+def _faults(
+    cls: type[BusFaults] | type[ServoFaults],
+    values: dict[str, float | int],
+    where: str,
+    source: str,
+) -> Any:
     try:
         return cls(**values)  # type: ignore[arg-type]
     except SetupError as exc:
@@ -76,12 +96,22 @@ def sim_setup(head: HeadConfig) -> SimSetup:
     sim = head.sim if isinstance(head.sim, Mapping) else {}
     for name in sim:
         if name not in SIM_KEYS:
-            raise ConfigError(f"sim.{name}", "unknown key", f"remove it or use one of {', '.join(SIM_KEYS)}", source)
+            raise ConfigError(
+                f"sim.{name}",
+                "unknown key",
+                f"remove it or use one of {', '.join(SIM_KEYS)}",
+                source,
+            )
     top = {k: v for k, v in sim.items() if k not in ("faults", "servos", "wire_timing")}
     general = _numbers(top, ("seed", "return_delay_time", "ambient_c"), "sim", source)
     wire_timing = sim.get("wire_timing", False)
     if not isinstance(wire_timing, bool):
-        raise ConfigError("sim.wire_timing", f"must be true or false, got {wire_timing!r}", "set wire_timing = true", source)
+        raise ConfigError(
+            "sim.wire_timing",
+            f"must be true or false, got {wire_timing!r}",
+            "set wire_timing = true",
+            source,
+        )
     names = {servo.name: servo.id for servo in head.servos}
     per_servo: dict[int, Mapping[str, Any]] = {}
     for key, table in _table(sim, "servos", "sim", source).items():
@@ -92,13 +122,17 @@ def sim_setup(head: HeadConfig) -> SimSetup:
         if dxl_id is None and key.isdigit() and int(key) in names.values():
             dxl_id = int(key)
         if dxl_id is None:
-            raise ConfigError(where, "names no servo", f"use a servo name ({', '.join(names)}) or an ID", source)
+            raise ConfigError(
+                where, "names no servo", f"use a servo name ({', '.join(names)}) or an ID", source
+            )
         per_servo[dxl_id] = table
     specs: list[ServoSpec] = []
     faults: dict[int, ServoFaults] = {}
     for index, servo in enumerate(head.servos):
         where = f"sim.servos.{servo.name}"
-        settings = _numbers(per_servo.get(servo.id, {}), (*SERVO_KEYS, *SERVO_EXTRA_KEYS), where, source)
+        settings = _numbers(
+            per_servo.get(servo.id, {}), (*SERVO_KEYS, *SERVO_EXTRA_KEYS), where, source
+        )
         extra = {k: settings.pop(k) for k in SERVO_EXTRA_KEYS if k in settings}
         if settings:
             faults[servo.id] = _faults(ServoFaults, settings, where, source)
@@ -117,7 +151,12 @@ def sim_setup(head: HeadConfig) -> SimSetup:
         except SetupError as exc:
             prefix = where if exc.key == "return_delay_time" else f"servos[{index}]({servo.name})"
             raise ConfigError(f"{prefix}.{exc.key}", exc.problem, exc.fix, source) from None
-    bus = _faults(BusFaults, _numbers(_table(sim, "faults", "sim", source), BUS_KEYS, "sim.faults", source), "sim.faults", source)
+    bus = _faults(
+        BusFaults,
+        _numbers(_table(sim, "faults", "sim", source), BUS_KEYS, "sim.faults", source),
+        "sim.faults",
+        source,
+    )
     try:
         return SimSetup(
             tuple(specs),

@@ -142,3 +142,100 @@ def test_bad_specs_are_refused() -> None:
         ControlTable([("a", 0, 1, "W", "RAM", 0, None, None, False)])
     with pytest.raises(KeyError, match="nope"):
         ControlTable(FIELDS).get("nope")
+
+
+def test_plan_lists_every_field_reached_with_its_value(table: ControlTable) -> None:
+    data = p.le_bytes(300, 4) + p.le_bytes(-2100, 4)
+    error, writes = table.plan(112, data)
+    assert error == p.ERR_NONE
+    assert [(f.name, value) for f, value in writes] == [
+        ("profile_velocity", 300),
+        ("goal_position", -2100),
+    ]
+    assert table.get("goal_position") == 0  # planned, not stored
+    assert [f.name for f in table.apply(writes)] == ["profile_velocity", "goal_position"]
+    assert table.get("goal_position") == -2100
+
+
+def test_a_lock_field_other_than_torque() -> None:
+    # Protocol 1.0's AX/MX: Lock(47) locks the EEPROM area, Torque Enable does not.
+    fields = (
+        ("id", 3, 1, "RW", "EEPROM", 1, 0, 253, False),
+        ("torque_enable", 24, 1, "RW", "RAM", 0, 0, 1, False),
+        ("lock", 47, 1, "RW", "RAM", 0, 0, 1, False),
+    )
+    ax = ControlTable(fields, lock="lock")
+    assert ax.write(24, b"\x01") == p.ERR_NONE
+    assert ax.write(3, b"\x05") == p.ERR_NONE  # torque on, EEPROM still writable
+    assert ax.write(47, b"\x01") == p.ERR_NONE
+    assert ax.write(3, b"\x06") == p.ERR_ACCESS
+    assert ControlTable(fields, lock=None).torque_locked() is False
+
+
+# Indirect Address n at 168 + 2(n-1), Indirect Data n at 224 + n - 1, as on the X430.
+# (Concatenated, not star-unpacked: MicroPython runs this module too.)
+INDIRECT = (
+    FIELDS
+    + tuple(
+        (f"indirect_address_{n + 1}", 168 + 2 * n, 2, "RW", "RAM", 224 + n, 64, 229, False)
+        for n in range(6)
+    )
+    + tuple((f"indirect_data_{n + 1}", 224 + n, 1, "RW", "RAM", 0, 0, 255, False) for n in range(6))
+)
+
+
+@pytest.fixture
+def indirect() -> ControlTable:
+    return ControlTable(INDIRECT, indirect=((168, 224, 6),))
+
+
+def _point(table: ControlTable, first: int, addresses: list[int]) -> None:
+    for n, address in enumerate(addresses):
+        assert table.write(168 + 2 * (first + n - 1), p.le_bytes(address, 2)) == p.ERR_NONE
+
+
+def test_indirect_data_reads_the_addresses_it_points_at(indirect: ControlTable) -> None:
+    # e-manual: Indirect Address 1..4 = 132..135 (Present Position), 5 = 64 (Torque Enable)
+    _point(indirect, 1, [132, 133, 134, 135, 64])
+    indirect.set("present_position", -5000)
+    indirect.set("torque_enable", 1)
+    assert indirect.read(224, 5) == (p.ERR_NONE, p.le_bytes(-5000, 4) + b"\x01")
+    # a read spanning a plain byte and Indirect Data: each byte from where it lives
+    assert indirect.read(223, 3)[1] == b"\x00" + p.le_bytes(-5000, 4)[:2]
+
+
+def test_indirect_writes_inherit_the_target_fields_rules(indirect: ControlTable) -> None:
+    _point(indirect, 1, [116, 117, 118, 119, 65, 132])  # goal position, LED, present pos.
+    error, writes = indirect.plan(224, p.le_bytes(1024, 4))
+    assert error == p.ERR_NONE and [(f.name, v) for f, v in writes] == [("goal_position", 1024)]
+    assert indirect.write(224, p.le_bytes(1024, 4) + b"\x01") == p.ERR_NONE
+    assert (indirect.get("goal_position"), indirect.get("led")) == (1024, 1)
+    assert indirect.get("indirect_data_1") == 0  # the data bytes stay untouched
+    assert indirect.write(224, p.le_bytes(7, 2)) == p.ERR_DATA_LENGTH  # half a goal position
+    assert indirect.write(228, b"\x02") == p.ERR_DATA_RANGE  # LED is 0..1
+    assert indirect.write(229, b"\x01") == p.ERR_DATA_LENGTH  # 1 of present position's 4
+    _point(indirect, 1, [132, 133, 134, 135])
+    assert indirect.write(224, p.le_bytes(9, 4)) == p.ERR_ACCESS  # present position: read-only
+
+
+def test_indirect_data_of_a_reserved_byte_is_an_access_error(indirect: ControlTable) -> None:
+    _point(indirect, 1, [66])  # nothing lives at 66
+    assert indirect.write(224, b"\x01") == p.ERR_ACCESS
+    assert indirect.read(224, 1) == (p.ERR_NONE, b"\x00")
+
+
+def test_factory_pointers_make_indirect_data_plain_storage(indirect: ControlTable) -> None:
+    assert indirect.get("indirect_address_1") == 224  # points at itself
+    assert indirect.write(224, b"\x2a\x2b") == p.ERR_NONE
+    assert indirect.read(224, 2) == (p.ERR_NONE, b"\x2a\x2b")
+    assert indirect.get("indirect_data_2") == 0x2B
+
+
+def test_indirect_address_range_keeps_out_the_eeprom(indirect: ControlTable) -> None:
+    assert indirect.write(168, p.le_bytes(7, 2)) == p.ERR_DATA_RANGE  # ID(7): EEPROM
+    assert indirect.write(168, p.le_bytes(64, 2)) == p.ERR_NONE
+
+
+def test_an_indirect_block_needs_its_fields() -> None:
+    with pytest.raises(ValueError, match="indirect block"):
+        ControlTable(FIELDS, indirect=((168, 224, 2),))

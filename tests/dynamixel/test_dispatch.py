@@ -1,12 +1,14 @@
-"""The instruction dispatcher: every Protocol 2.0 instruction, broadcast and error rules."""
+"""The instruction dispatcher: every Protocol 2.0 and 1.0 instruction, broadcast and error
+rules, the fast reads. Portable: runs under MicroPython too."""
 
 from __future__ import annotations
 
 import pytest
 
+from dynamixel import protocol1 as p1
 from dynamixel import protocol2 as p
 from dynamixel.control_table import ControlTable
-from dynamixel.dispatch import Device, Dispatcher
+from dynamixel.dispatch import Device, Dispatcher, reply_expected
 
 FIELDS = (
     ("model_number", 0, 2, "R", "EEPROM", 1020, None, None, False),
@@ -260,3 +262,215 @@ def test_instruction_counts(bus: tuple) -> None:
     run(dispatcher, p.BROADCAST_ID, p.INST_PING)
     run(dispatcher, 1, p.INST_READ, b"\x84\x00\x04\x00")
     assert dispatcher.counts == {"ping": 2, "read": 1}
+
+
+# -- fast reads -------------------------------------------------------------------------
+
+
+def _wire(replies: list) -> bytes:
+    return b"".join(r.packet for r in replies)
+
+
+def test_fast_sync_read_builds_the_emanuals_packet(bus: tuple) -> None:
+    # e-manual "Fast Sync Read (0x8A)": IDs 3, 7, 4 with Present Position 166, 2079, 1023
+    devices = {i: Recorder(i) for i in (3, 7, 4)}
+    for i, position in ((3, 166), (7, 2079), (4, 1023)):
+        devices[i].table.set("present_position", position)
+    dispatcher = Dispatcher(devices.values())
+    (packet,) = p.Parser().feed(bytes.fromhex("FFFFFD00FE0A008A8400040003070420F2"))
+    replies = dispatcher.handle(packet)
+    assert [r.id for r in replies] == [3, 7, 4]
+    assert _wire(replies) == bytes.fromhex(
+        "FFFFFD00FE1900550003A6000000840800071F08000016CA0004FF030000D19E"
+    )
+    # only the first part waits the return delay; the others follow it on the line
+    assert [r.delay_us for r in replies] == [500, 0, 0]
+    assert all(d.refreshed == 1 for d in devices.values())
+    assert dispatcher.counts == {"fast_sync_read": 1}
+
+
+def test_fast_bulk_read_reads_each_devices_own_span(bus: tuple) -> None:
+    dispatcher, devices = bus
+    devices[2].table.set("led", 1)
+    params = b"\x03\x84\x00\x04\x00" + b"\x02\x41\x00\x01\x00"  # ID3 position, ID2 LED
+    (packet,) = p.Parser().feed(p.build_packet(p.BROADCAST_ID, p.INST_FAST_BULK_READ, params))
+    (status,) = p.Parser().feed(_wire(dispatcher.handle(packet)))
+    assert status.id == p.BROADCAST_ID
+    assert p.split_fast_status(status.params, [4, 1]) == [
+        (0, 3, p.le_bytes(1003, 4)),
+        (0, 2, b"\x01"),
+    ]
+
+
+def test_a_missing_device_leaves_the_fast_read_unfinished(bus: tuple) -> None:
+    dispatcher, _ = bus
+    params = b"\x84\x00\x04\x00\x01\x09\x02"  # ID 9 is not on the bus
+    (packet,) = p.Parser().feed(p.build_packet(p.BROADCAST_ID, p.INST_FAST_SYNC_READ, params))
+    replies = dispatcher.handle(packet)
+    assert [r.id for r in replies] == [1, 2]
+    assert p.Parser().feed(_wire(replies)) == []  # shorter than its length: no packet
+
+
+def test_fast_reads_carry_errors_and_refuse_impossible_lengths(bus: tuple) -> None:
+    dispatcher, devices = bus
+    devices[1].table.set("hardware_error_status", 0x20)
+    (status,) = run(dispatcher, p.BROADCAST_ID, p.INST_FAST_SYNC_READ, b"\x84\x00\x04\x00\x01")
+    assert p.split_fast_status(status.params, [4])[0][0] == p.ERR_ALERT
+    # a read past the table: the access error, with zeros
+    (past,) = run(dispatcher, p.BROADCAST_ID, p.INST_FAST_SYNC_READ, b"\x86\x00\x04\x00\x02")
+    assert p.split_fast_status(past.params, [4]) == [(p.ERR_ACCESS, 2, bytes(4))]
+    assert run(dispatcher, p.BROADCAST_ID, p.INST_FAST_SYNC_READ, b"\x84\x00\x00\x00\x01") == []
+    huge = b"\x84\x00\x00\x04\x01\x02"  # 2 x 1024 bytes: more than any receive buffer
+    assert run(dispatcher, p.BROADCAST_ID, p.INST_FAST_SYNC_READ, huge) == []
+    # addressed to one device: the instruction error, as for every multi-device instruction
+    assert run(dispatcher, 1, p.INST_FAST_SYNC_READ, b"\x84\x00\x04\x00\x01")[0].error & 0x7F == (
+        p.ERR_INSTRUCTION
+    )
+
+
+class NoFastReads(Recorder):
+    """A device without the fast reads (as the PWM node on a mixed bus)."""
+
+    def supports(self, instruction: int) -> bool:
+        return instruction not in (p.INST_FAST_SYNC_READ, p.INST_FAST_BULK_READ)
+
+
+def test_a_device_without_an_instruction_stays_silent_or_says_so() -> None:
+    dispatcher = Dispatcher([NoFastReads(1), Recorder(2)])
+    replies = dispatcher.handle(
+        p.Parser().feed(
+            p.build_packet(p.BROADCAST_ID, p.INST_FAST_SYNC_READ, b"\x84\x00\x04\x00\x01\x02")
+        )[0]
+    )
+    assert [r.id for r in replies] == [2]
+    assert run(dispatcher, 1, p.INST_FAST_SYNC_READ, b"\x84\x00\x04\x00\x01")[0].error == (
+        p.ERR_INSTRUCTION
+    )
+
+
+def test_reply_expected_is_per_status_packet_owed() -> None:
+    def packet(dxl_id: int, inst: int, params: bytes = b"") -> p.Packet:
+        return p.Parser().feed(p.build_packet(dxl_id, inst, params))[0]
+
+    assert reply_expected(packet(p.BROADCAST_ID, p.INST_PING), 0)
+    assert reply_expected(packet(1, p.INST_READ, b"\x84\x00\x04\x00"), 1)
+    assert not reply_expected(packet(1, p.INST_READ, b"\x84\x00\x04\x00"), 0)
+    assert reply_expected(packet(p.BROADCAST_ID, p.INST_SYNC_READ, b"\x84\x00\x04\x00\x01"), 1)
+    assert not reply_expected(packet(p.BROADCAST_ID, p.INST_READ, b"\x84\x00\x04\x00"), 2)
+    assert reply_expected(packet(1, p.INST_WRITE, b"\x41\x00\x01"), 2)
+    assert not reply_expected(packet(1, p.INST_WRITE, b"\x41\x00\x01"), 1)
+    assert not reply_expected(
+        packet(p.BROADCAST_ID, p.INST_SYNC_WRITE, b"\x41\x00\x01\x00\x01\x01"), 2
+    )
+
+
+# -- Protocol 1.0 ------------------------------------------------------------------------
+
+AX_FIELDS = (
+    ("model_number", 0, 2, "R", "EEPROM", 12, None, None, False),
+    ("id", 3, 1, "RW", "EEPROM", 1, 0, 253, False),
+    ("return_delay_time", 5, 1, "RW", "EEPROM", 250, 0, 254, False),
+    ("cw_angle_limit", 6, 2, "RW", "EEPROM", 0, 0, 1023, False),
+    ("status_return_level", 16, 1, "RW", "EEPROM", 2, 0, 2, False),
+    ("torque_enable", 24, 1, "RW", "RAM", 0, 0, 1, False),
+    ("goal_position", 30, 2, "RW", "RAM", 0, 0, 1023, False),
+    ("present_position", 36, 2, "R", "RAM", 0, None, None, False),
+    ("registered_instruction", 44, 1, "R", "RAM", 0, None, None, False),
+    ("lock", 47, 1, "RW", "RAM", 0, 0, 1, False),
+)
+
+
+class Ax(Device):
+    """A Protocol 1.0 device with a small AX-like table and settable alarm bits."""
+
+    protocol = 1
+
+    def __init__(self, dxl_id: int, bulk: bool = False) -> None:
+        super().__init__(ControlTable(AX_FIELDS, lock="lock"))
+        self.table.set("id", dxl_id)
+        self.table.set("present_position", 500 + dxl_id)
+        self.alarm = 0
+        self.bulk = bulk
+
+    @property
+    def hardware_error(self) -> int:
+        return self.alarm
+
+    def supports(self, instruction: int) -> bool:
+        return instruction != p1.INST_BULK_READ or self.bulk
+
+
+def run1(dispatcher: Dispatcher, dxl_id: int, inst: int, params: bytes = b"") -> list:
+    (packet,) = p1.Parser().feed(p1.build_packet(dxl_id, inst, params))
+    replies = dispatcher.handle(packet)
+    decoded = p1.Parser(status=True).feed(b"".join(r.packet for r in replies))
+    assert len(decoded) == len(replies)
+    return decoded
+
+
+@pytest.fixture
+def bus1() -> tuple[Dispatcher, dict[int, Ax]]:
+    devices = {1: Ax(1), 2: Ax(2, bulk=True), 3: Ax(3, bulk=True)}
+    return Dispatcher(devices.values(), protocol=1), devices
+
+
+def test_protocol_one_ping_read_write(bus1: tuple) -> None:
+    dispatcher, devices = bus1
+    (pong,) = run1(dispatcher, 2, p1.INST_PING)
+    assert (pong.id, pong.error, pong.data) == (2, 0, b"")  # a 1.0 ping carries no data
+    (read,) = run1(dispatcher, 3, p1.INST_READ, b"\x24\x02")
+    assert p.le_value(read.data, 0, 2) == 503
+    assert run1(dispatcher, 1, p1.INST_WRITE, b"\x1e\x00\x02")[0].error == 0
+    assert devices[1].table.get("goal_position") == 512
+    # the 2.0 error kinds become 1.0's bits
+    assert run1(dispatcher, 1, p1.INST_WRITE, b"\x1e\x00\x04")[0].error == p1.ERR_RANGE  # 1024
+    assert run1(dispatcher, 1, p1.INST_WRITE, b"\x24\x00\x00")[0].error == p1.ERR_RANGE  # R/O
+    assert run1(dispatcher, 1, 0x77)[0].error == p1.ERR_INSTRUCTION
+    assert run1(dispatcher, 1, p.INST_REBOOT)[0].error == p1.ERR_INSTRUCTION  # no REBOOT
+    assert run1(dispatcher, 1, p1.INST_ACTION)[0].error == p1.ERR_INSTRUCTION  # nothing held
+
+
+def test_protocol_one_alarm_bits_ride_on_every_status(bus1: tuple) -> None:
+    dispatcher, devices = bus1
+    devices[2].alarm = p1.ERR_OVERLOAD | p1.ERR_OVERHEATING
+    assert run1(dispatcher, 2, p1.INST_PING)[0].error == 0x24  # the e-manual's example byte
+    assert run1(dispatcher, 2, p1.INST_WRITE, b"\x1e\x00\x04")[0].error == 0x24 | p1.ERR_RANGE
+
+
+def test_protocol_one_sync_write_and_bulk_read(bus1: tuple) -> None:
+    dispatcher, devices = bus1
+    params = b"\x1e\x02" + b"\x01\x10\x00" + b"\x03\x20\x02"
+    assert run1(dispatcher, p1.BROADCAST_ID, p1.INST_SYNC_WRITE, params) == []
+    assert [devices[i].table.get("goal_position") for i in (1, 2, 3)] == [0x10, 0, 0x220]
+    # BULK_READ: 0x00, then (length, ID, address); only devices that support it answer
+    bulk = b"\x00" + b"\x02\x03\x24" + b"\x02\x01\x24" + b"\x01\x02\x03"
+    replies = run1(dispatcher, p1.BROADCAST_ID, p1.INST_BULK_READ, bulk)
+    assert [(r.id, r.data) for r in replies] == [(3, p.le_bytes(503, 2)), (2, b"\x02")]
+    assert run1(dispatcher, p1.BROADCAST_ID, p1.INST_BULK_READ, b"\x01\x02\x03\x24") == []
+
+
+def test_protocol_one_reg_write_action_and_lock(bus1: tuple) -> None:
+    dispatcher, devices = bus1
+    assert run1(dispatcher, 1, p1.INST_REG_WRITE, b"\x1e\xf4\x01")[0].error == 0
+    assert devices[1].table.get("registered_instruction") == 1
+    run1(dispatcher, p1.BROADCAST_ID, p1.INST_ACTION)
+    assert devices[1].table.get("goal_position") == 500
+    assert run1(dispatcher, 1, p1.INST_WRITE, b"\x18\x01")[0].error == 0  # torque on
+    assert run1(dispatcher, 1, p1.INST_WRITE, b"\x05\x00")[0].error == 0  # EEPROM still open
+    run1(dispatcher, 1, p1.INST_WRITE, b"\x2f\x01")  # Lock
+    assert run1(dispatcher, 1, p1.INST_WRITE, b"\x05\x10")[0].error == p1.ERR_RANGE
+
+
+def test_protocol_one_factory_reset_resets_everything(bus1: tuple) -> None:
+    dispatcher, devices = bus1
+    run1(dispatcher, 3, p1.INST_WRITE, b"\x05\x00")
+    (reply,) = run1(dispatcher, 3, p1.INST_FACTORY_RESET)
+    assert reply.id == 3 and devices[3].id == 1  # ID back to 1 (1.0 has no keep-ID option)
+    assert devices[3].table.get("return_delay_time") == 250
+
+
+def test_one_wire_runs_one_protocol() -> None:
+    with pytest.raises(ValueError, match="one wire runs one protocol"):
+        Dispatcher([Recorder(1), Ax(2)])
+    with pytest.raises(ValueError, match="protocol must be 1 or 2"):
+        Dispatcher(protocol=3)

@@ -303,3 +303,62 @@ def test_every_packet_survives_interleaved_garbage(
     got = iter([q.params for q in found])
     # every sent packet is recovered, in order (garbage may add packets, never eat one)
     assert all(any(g == w for g in got) for w in wanted)
+
+
+# Fast Sync Read / Fast Bulk Read (e-manual "Fast Sync Read (0x8A)" / "Fast Bulk Read
+# (0x9A)"): ID3, ID7, ID4 (XC330-T288).
+FAST_SYNC_READ = "FF FF FD 00 FE 0A 00 8A 84 00 04 00 03 07 04 20 F2"
+FAST_SYNC_STATUS = (
+    "FF FF FD 00 FE 19 00 55 00 03 A6 00 00 00 84 08",  # ID 3's part carries the header
+    "00 07 1F 08 00 00 16 CA",  # ID 7
+    "00 04 FF 03 00 00 D1 9E",  # ID 4: its CRC is the packet's
+)
+FAST_BULK_STATUS = (
+    "FF FF FD 00 FE 14 00 55 00 03 A6 00 00 00 67 A4",  # present position of ID 3
+    "00 07 A5 01 24 74",  # present PWM of ID 7
+    "00 04 1F D9 C1",  # present temperature of ID 4
+)
+
+
+def test_fast_sync_read_matches_the_emanual_byte_for_byte() -> None:
+    params = _hex("84 00 04 00 03 07 04")
+    assert p.build_packet(p.BROADCAST_ID, p.INST_FAST_SYNC_READ, params) == _hex(FAST_SYNC_READ)
+    parts = [(3, 0, _hex("A6 00 00 00")), (7, 0, _hex("1F 08 00 00")), (4, 0, _hex("FF 03 00 00"))]
+    assert p.build_fast_status(parts) == [_hex(text) for text in FAST_SYNC_STATUS]
+    # the parts together are one valid status packet, and split back into the three
+    (status,) = p.Parser().feed(b"".join(_hex(text) for text in FAST_SYNC_STATUS))
+    assert status.id == p.BROADCAST_ID and status.is_status
+    assert p.split_fast_status(status.params, [4, 4, 4]) == [(e, i, d) for i, e, d in parts]
+
+
+def test_fast_bulk_read_status_matches_the_emanual() -> None:
+    parts = [(3, 0, _hex("A6 00 00 00")), (7, 0, _hex("A5 01")), (4, 0, _hex("1F"))]
+    assert p.build_fast_status(parts) == [_hex(text) for text in FAST_BULK_STATUS]
+
+
+def test_fast_bulk_read_instruction_crc_agrees_with_the_sdk() -> None:
+    # The e-manual prints this packet's CRC as 20 F2, the fast sync read example's (a copy
+    # slip: its own bytes do not give it); the SDK's CRC is the independent check.
+    params = _hex("03 84 00 04 00 07 7C 00 02 00 04 92 00 01 00")
+    packet = p.build_packet(p.BROADCAST_ID, p.INST_FAST_BULK_READ, params)
+    assert packet[:-2] == _hex("FF FF FD 00 FE 12 00 9A") + params
+    crc = Protocol2PacketHandler().updateCRC(0, list(packet[:-2]), len(packet) - 2)
+    assert packet[-2:] == bytes([crc & 0xFF, crc >> 8])
+
+
+def test_a_silent_device_leaves_the_fast_packet_short() -> None:
+    parts = [(3, 0, _hex("A6 00 00 00")), (7, None, bytes(4)), (4, 0, _hex("FF 03 00 00"))]
+    pieces = p.build_fast_status(parts)
+    assert pieces[1] is None
+    assert pieces[0][5] == 0x19  # the length still counts all three parts
+    assert p.Parser().feed(pieces[0] + pieces[2]) == []  # incomplete: no packet
+    silent_first = p.build_fast_status([(3, None, bytes(4)), (7, 0, _hex("1F 08 00 00"))])
+    assert silent_first[0] is None and silent_first[1][:4] == p.HEADER  # the next has it
+
+
+def test_split_fast_status_refuses_a_wrong_layout() -> None:
+    (status,) = p.Parser().feed(b"".join(_hex(text) for text in FAST_SYNC_STATUS))
+    with pytest.raises(ValueError, match="ends inside part 3"):
+        p.split_fast_status(status.params, [4, 4, 8])
+    with pytest.raises(ValueError, match="after its last part"):
+        p.split_fast_status(status.params, [4, 4])

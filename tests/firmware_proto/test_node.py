@@ -8,8 +8,8 @@ built and decoded with the shared codec, whose own tests check it against the e-
 
 import pytest
 
-from firmware_proto import node_table
 from dynamixel import protocol2 as p
+from firmware_proto import node_table
 from firmware_proto.calibration import Calibration
 from firmware_proto.config import ChannelSpec, ConfigError, NodeConfig, config_from_dict
 from firmware_proto.node import FRAME_MS, PREDECESSOR_TIMEOUT_MS
@@ -298,3 +298,34 @@ def test_config_errors_name_the_key():
         {"channels": [{"id": 7, "pin": 15}], "watchdog_ms": 200, "baud_rate": 57600}
     )
     assert config.ids == [7] and config.watchdog_units == 10 and config.baud_index == 1
+
+
+def fast_sync_read(ids, address=126, size=10):
+    params = p.le_bytes(address, 2) + p.le_bytes(size, 2) + bytes(ids)
+    return p.build_packet(p.BROADCAST_ID, p.INST_FAST_SYNC_READ, params)
+
+
+def test_fast_sync_read_of_the_nodes_own_channels():
+    bench = make_bench()
+    bench.write(4, TORQUE, 1, 1)
+    bench.write(4, GOAL, 2100, 4)
+    bench.clock.advance_ms(2000)
+    bench.uart.inject(fast_sync_read([5, 4], address=PRESENT, size=4))
+    bench.node.poll(bench.uart)
+    (status,) = p.Parser().feed(bench.uart.take())  # one packet for both channels
+    assert status.id == p.BROADCAST_ID
+    parts = p.split_fast_status(status.params, [4, 4])
+    assert [(error, dxl_id) for error, dxl_id, _ in parts] == [(0, 5), (0, 4)]
+    assert p.le_value(parts[1][2], 0, 4, True) == bench.read(4, PRESENT, 4) == 2100
+
+
+def test_fast_read_with_a_foreign_servo_is_left_unanswered():
+    # The node's parts would have to follow a foreign servo's inside one packet, its bytes
+    # in the node's CRC: it stays silent and counts it, so the client sees a failed read.
+    bench = make_bench()
+    bench.uart.inject(fast_sync_read([1, 4]))  # ID 1: an X-series servo on the same bus
+    bench.node.poll(bench.uart)
+    bench.clock.advance_ms(PREDECESSOR_TIMEOUT_MS + 1)
+    bench.node.poll(bench.uart)
+    assert bench.uart.take() == b""
+    assert bench.node.stats()["fast_reads_refused"] == 1

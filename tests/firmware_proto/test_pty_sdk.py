@@ -24,7 +24,7 @@ import pytest
 from firmware_proto import node_table
 from firmware_proto.calibration import Calibration
 from firmware_proto.config import ChannelSpec, NodeConfig, load_config
-from firmware_proto.pc import PtyNode
+from firmware_proto.pc import MonotonicClock, PtyNode
 
 REPO = Path(__file__).resolve().parents[2]
 CALIBRATIONS = {
@@ -197,3 +197,29 @@ def test_the_shipped_example_config_loads_and_serves(tmp_path: Path) -> None:
         handler = sdk.PacketHandler(2.0)
         assert handler.read1ByteTxRx(port, 5, 98) == (25, sdk.COMM_SUCCESS, 0)
         port.closePort()
+
+
+class _FrozenClock(MonotonicClock):
+    """Every pulse in the same millisecond, so the log's sort must break ties on ID alone."""
+
+    def ticks_ms(self) -> int:
+        return 7
+
+
+def test_pulse_log_with_released_and_set_pulses_in_one_millisecond(tmp_path: Path) -> None:
+    # A None pulse (output released) beside a float one for the same servo in the same
+    # millisecond: sorting whole rows compared None with a float and raised TypeError.
+    node = PtyNode(NodeConfig([ChannelSpec(4), ChannelSpec(5)]), clock=_FrozenClock())
+    try:
+        node.pulse_logs[5].set_pulse_us(1500.0)
+        node.pulse_logs[5].release()
+        node.pulse_logs[4].release()
+        node.pulse_logs[4].set_pulse_us(1200.0)
+        rows = node.write_pulse_log(str(tmp_path / "pulses.csv"))
+    finally:
+        node.stop()
+    lines = (tmp_path / "pulses.csv").read_text().splitlines()
+    assert rows == len(lines) - 1
+    # by time, then ID; within one servo the order the pulses were set in (a stable sort),
+    # after the release each channel logs when the node starts (torque off)
+    assert lines[1:] == ["7,4,", "7,4,", "7,4,1200.000", "7,5,", "7,5,1500.000", "7,5,"]

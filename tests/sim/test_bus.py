@@ -192,3 +192,49 @@ def test_random_bytes_never_crash_the_bus(chunks: list[bytes]) -> None:
         clock.advance(0.01)
         bus.poll()
     assert bus.parser.pending <= 7 + p.MAX_PACKET_LENGTH
+
+
+def sync_write(ids: list[int], goal: int) -> bytes:
+    params = b"\x74\x00\x04\x00" + b"".join(bytes([i]) + p.le_bytes(goal, 4) for i in ids)
+    return p.build_packet(p.BROADCAST_ID, p.INST_SYNC_WRITE, params)
+
+
+def test_silence_counts_only_replies_that_were_owed() -> None:
+    # Servo 2 dies after 1 packet. A controller's frame is a sync write (no reply owed) and
+    # a sync read (one owed): only the read's missing reply is a fault the client sees.
+    # Counting every swallowed packet made the sim report twice the client's timeouts.
+    bus, _ = make_bus(3, faults=FaultConfig(servos={2: ServoFaults(stop_after=1)}))
+    bus.receive(p.build_packet(2, p.INST_PING))
+    frames = 10
+    client_timeouts = 0
+    for k in range(frames):
+        assert bus.receive(sync_write([1, 2, 3], 2000 + k)) == []
+        answered = {o.servo_id for o in bus.receive(sync_read([1, 2, 3]))}
+        client_timeouts += 2 not in answered
+    servo = bus.stats()["servos"]["2"]
+    assert servo["faults"]["silenced"] == client_timeouts == frames
+    assert servo["packets"] == 1 + 2 * frames  # every packet it heard, owed a reply or not
+    assert servo["replies_expected"] == frames + 1 == servo["replies"] + frames
+
+
+@pytest.mark.parametrize("kind", ["drop", "corrupt"])
+def test_per_servo_counts_reconcile_with_what_the_client_decodes(kind: str) -> None:
+    faults = FaultConfig(BusFaults(**{kind: 0.3}), {3: ServoFaults(stop_after=40)})
+    bus, _ = make_bus(3, faults=faults, seed=11)
+    decoded = {1: 0, 2: 0, 3: 0}
+    for _ in range(100):
+        # each reply decoded on its own: a corrupted length may also swallow the next
+        # reply in a shared stream (one fault, two failures: the client's to tell apart)
+        for out in bus.receive(sync_read([1, 2, 3])):
+            for packet in p.Parser().feed(out.data):
+                decoded[packet.id] += 1
+    stats = bus.stats()
+    for dxl_id, servo in stats["servos"].items():
+        f = servo["faults"]
+        assert set(f) >= {"drop", "corrupt", "jitter", "silenced"}  # every kind, 0 or not
+        assert servo["replies_expected"] == 100
+        assert servo["replies_expected"] == servo["replies"] + f["drop"] + f["silenced"]
+        # what the client could decode = what was owed minus every reply fault
+        assert decoded[int(dxl_id)] == 100 - f["drop"] - f["corrupt"] - f["silenced"]
+    assert stats["servos"]["3"]["faults"]["silenced"] == 100 - 40
+    assert stats["replies_expected"] == 300
