@@ -26,7 +26,6 @@ from dataclasses import dataclass, replace
 
 from dynamixel import protocol2 as proto
 from dynamixel.control_table import Field
-from sim.clock import Clock
 from sim.dynamics import (
     MODE_CURRENT,
     MODE_POSITION,
@@ -35,8 +34,6 @@ from sim.dynamics import (
     Command,
     Limits,
 )
-from sim.faults import ServoFaults
-from sim.models import ServoModel
 from sim.servo_base import Settings, SimServoBase
 
 OVERLOAD_BIT = 0x20  # Hardware Error Status(70) / Shutdown(63) bits (e-manual, Shutdown)
@@ -54,32 +51,10 @@ class SimServo(SimServoBase):
     """A simulated X-series servo, on a simulated or real clock."""
 
     protocol = 2
+    default_model = "XL430-W250-T"
 
-    def __init__(
-        self,
-        dxl_id: int,
-        model: str | int | ServoModel = "XL430-W250-T",
-        *,
-        name: str | None = None,
-        position: float | None = None,
-        clock: Clock | None = None,
-        baudrate: int = 1_000_000,
-        return_delay_time: int | None = None,
-        ambient_c: float = 25.0,
-        faults: ServoFaults | None = None,
-    ) -> None:
+    def _setup(self) -> None:
         self._profile_override: tuple[float, float] | None = None
-        super().__init__(
-            dxl_id,
-            model,
-            name=name,
-            position=position,
-            clock=clock,
-            baudrate=baudrate,
-            return_delay_time=return_delay_time,
-            ambient_c=ambient_c,
-            faults=faults,
-        )
         if self.model.load_register == "present_load":
             self._load_scale = 1000.0  # 0.1 % units
         else:

@@ -32,10 +32,7 @@ from dynamixel import ax_mx
 from dynamixel import protocol1 as p1
 from dynamixel import protocol2 as proto
 from dynamixel.control_table import Field
-from sim.clock import Clock
 from sim.dynamics import MODE_POSITION, MODE_PWM, Command, Limits
-from sim.faults import ServoFaults
-from sim.models import ServoModel
 from sim.servo_base import Settings, SimServoBase
 
 DIRECTION_BIT = 0x400  # bit 10 of Moving Speed (wheel), Present Speed and Present Load
@@ -55,32 +52,10 @@ class SimServo1(SimServoBase):
 
     protocol = 1
     max_id = p1.MAX_ID
+    default_model = "AX-12A"
 
-    def __init__(
-        self,
-        dxl_id: int,
-        model: str | int | ServoModel = "AX-12A",
-        *,
-        name: str | None = None,
-        position: float | None = None,
-        clock: Clock | None = None,
-        baudrate: int = 1_000_000,
-        return_delay_time: int | None = None,
-        ambient_c: float = 25.0,
-        faults: ServoFaults | None = None,
-    ) -> None:
+    def _setup(self) -> None:
         self.alarm = 0  # the error bits every status packet carries (overload, overheating)
-        super().__init__(
-            dxl_id,
-            model,
-            name=name,
-            position=position,
-            clock=clock,
-            baudrate=baudrate,
-            return_delay_time=return_delay_time,
-            ambient_c=ambient_c,
-            faults=faults,
-        )
         self._is_mx = self.table.has("goal_acceleration")
         self._default_gain = float(self.table.field("p_gain").initial) if self._is_mx else 0.0
         self.table.set("goal_position", round(self._clamped(self.motor.position)))

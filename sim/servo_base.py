@@ -4,10 +4,10 @@ A simulated servo is a :class:`dynamixel.dispatch.Device` whose control table dr
 :class:`sim.dynamics.Motor`. This base holds what does not depend on the control table:
 the model and its physics, the clock and the lock, the fault schedule (stall, overheat,
 ``stop_after``), the hearing rule (Baud Rate, protocol), time integration and the
-thread-safe inspection tests use. A subclass maps its table to the motor:
-``_read_settings()`` (registers -> :class:`Settings`), ``_publish()`` (motor -> present
-registers), ``_trip(event)`` (an overload or overheating shutdown), ``_to_register(raw)``
-and ``torque_on()``.
+thread-safe inspection tests use. A subclass maps its table to the motor: ``_setup()``
+(its own state, at the end of ``__init__``), ``_read_settings()`` (registers ->
+:class:`Settings`), ``_publish()`` (motor -> present registers), ``_trip(event)`` (an
+overload or overheating shutdown), ``_to_register(raw)`` and ``torque_on()``.
 
 Packets a dead (``stop_after``) servo swallows are counted as ``silenced`` only where a
 reply was owed (``dynamixel.dispatch.reply_expected``), the same unit as dropped and
@@ -46,11 +46,12 @@ class SimServoBase(Device):
 
     protocol = 2
     max_id = proto.MAX_ID
+    default_model = "XL430-W250-T"
 
     def __init__(
         self,
         dxl_id: int,
-        model: str | int | ServoModel,
+        model: str | int | ServoModel | None = None,
         *,
         name: str | None = None,
         position: float | None = None,
@@ -60,7 +61,7 @@ class SimServoBase(Device):
         ambient_c: float = 25.0,
         faults: ServoFaults | None = None,
     ) -> None:
-        self.model = get_model(model)
+        self.model = get_model(self.default_model if model is None else model)
         if self.model.protocol != self.protocol:
             raise ValueError(
                 f"{self.model.name} speaks Protocol {self.model.protocol}.0; "
@@ -99,8 +100,12 @@ class SimServoBase(Device):
         self._cache: Settings | None = None
         self._cache_version = -1
         self._fields = {f.name: f for f in self.table.fields}
+        self._setup()
 
     # -- what a subclass provides -------------------------------------------------------
+
+    def _setup(self) -> None:
+        """The subclass's own state, once the table and the motor exist."""
 
     def _read_settings(self) -> Settings:
         raise NotImplementedError

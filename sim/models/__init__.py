@@ -10,100 +10,93 @@ short alias ("XM430"), or a model number ("1020"); case does not matter.
 
 from __future__ import annotations
 
-from dynamixel import ax_mx
+from dynamixel import ax_mx, models
 from sim.models.spec import ServoModel
 
-MODELS: tuple[ServoModel, ...] = (
-    # https://emanual.robotis.com/docs/en/dxl/x/xl430-w250/: 1.4 N.m stall at 11.1 V and
-    # 1.3 A, 57 rev/min no load; Present Load(126) in 0.1 % of the maximum output.
-    ServoModel(
-        "XL430-W250-T",
-        1060,
-        "https://emanual.robotis.com/docs/en/dxl/x/xl430-w250/",
-        nominal_voltage_v=11.1,
-        no_load_speed_rpm=57.0,
-        stall_torque_nm=1.4,
-        stall_current_a=1.3,
-        load_register="present_load",
-        current_unit_ma=None,
-        aliases=("XL430", "XL430-W250"),
-    ),
-    # https://emanual.robotis.com/docs/en/dxl/x/xm430-w350/: 4.1 N.m stall at 12.0 V and
-    # 2.3 A, 46 rev/min no load; Present Current(126) in 2.69 mA units.
-    ServoModel(
+_AX_TICKS_PER_REV = ax_mx.TICKS_AX * 360.0 / ax_mx.RANGE_DEG_AX  # 1024 ticks over 300 deg
+_X_UNIT = 0.229  # rev/min a count of the X series' speed registers
+
+# The e-manual's specification table of each model (https://emanual.robotis.com/docs/en/
+# dxl/<family>/<model>/, "Specifications"), at the voltage given there:
+# name, V, no-load rev/min, stall N.m, stall A, register 126 (0.1 % load or current
+# in mA units), ticks a turn, speed unit (rev/min a count), aliases
+_SPECIFICATIONS = (
+    # XL430-W250-T: 1.4 N.m at 11.1 V, 1.3 A, 57 rev/min; Present Load(126)
+    ("XL430-W250-T", 11.1, 57.0, 1.4, 1.3, None, 4096.0, _X_UNIT, ("XL430", "XL430-W250")),
+    # XM430-W350-T: 4.1 N.m at 12.0 V, 2.3 A, 46 rev/min; Present Current(126), 2.69 mA
+    (
         "XM430-W350-T",
-        1020,
-        "https://emanual.robotis.com/docs/en/dxl/x/xm430-w350/",
-        nominal_voltage_v=12.0,
-        no_load_speed_rpm=46.0,
-        stall_torque_nm=4.1,
-        stall_current_a=2.3,
-        load_register="present_current",
-        current_unit_ma=2.69,
-        aliases=("XM430", "XM430-W350", "XM430-W350-R"),
+        12.0,
+        46.0,
+        4.1,
+        2.3,
+        2.69,
+        4096.0,
+        _X_UNIT,
+        ("XM430", "XM430-W350", "XM430-W350-R"),
     ),
-    # https://emanual.robotis.com/docs/en/dxl/x/xl330-m288/: 0.52 N.m stall at 5.0 V and
-    # 1.47 A, 103 rev/min no load; Present Current(126) in 1 mA units.
-    ServoModel(
-        "XL330-M288-T",
-        1200,
-        "https://emanual.robotis.com/docs/en/dxl/x/xl330-m288/",
-        nominal_voltage_v=5.0,
-        no_load_speed_rpm=103.0,
-        stall_torque_nm=0.52,
-        stall_current_a=1.47,
-        load_register="present_current",
-        current_unit_ma=1.0,
-        aliases=("XL330", "XL330-M288"),
-    ),
-    # https://emanual.robotis.com/docs/en/dxl/ax/ax-12a/: 0.29 deg a tick, 0..300 deg,
-    # 1.5 N.m stall at 12 V and 1.5 A, 59 rev/min no load at 12 V (recommended 11.1 V).
-    ServoModel(
+    # XL330-M288-T: 0.52 N.m at 5.0 V, 1.47 A, 103 rev/min; Present Current(126), 1 mA
+    ("XL330-M288-T", 5.0, 103.0, 0.52, 1.47, 1.0, 4096.0, _X_UNIT, ("XL330", "XL330-M288")),
+    # AX-12A: 1.5 N.m at 12 V, 1.5 A, 59 rev/min (recommended supply 11.1 V); 0.29 deg a tick
+    (
         "AX-12A",
-        ax_mx.AX_12A,
-        "https://emanual.robotis.com/docs/en/dxl/ax/ax-12a/",
-        nominal_voltage_v=11.1,
-        no_load_speed_rpm=59.0,
-        stall_torque_nm=1.5,
-        stall_current_a=1.5,
-        load_register="present_load",
-        current_unit_ma=None,
-        aliases=("AX12", "AX-12", "AX12A", "AX-12+"),
-        ticks_per_rev=ax_mx.TICKS_AX * 360.0 / ax_mx.RANGE_DEG_AX,
-        velocity_unit_rpm=ax_mx.SPEED_UNIT_RPM_AX,
+        11.1,
+        59.0,
+        1.5,
+        1.5,
+        None,
+        _AX_TICKS_PER_REV,
+        ax_mx.SPEED_UNIT_RPM_AX,
+        ("AX12", "AX-12", "AX12A", "AX-12+"),
     ),
-    # https://emanual.robotis.com/docs/en/dxl/ax/ax-18a/: the AX-12A's table and range,
-    # 1.8 N.m stall at 12 V and 2.2 A, 97 rev/min no load at 12 V.
-    ServoModel(
+    # AX-18A: 1.8 N.m at 12 V, 2.2 A, 97 rev/min; the AX-12A's table and range
+    (
         "AX-18A",
-        ax_mx.AX_18A,
-        "https://emanual.robotis.com/docs/en/dxl/ax/ax-18a/",
-        nominal_voltage_v=11.1,
-        no_load_speed_rpm=97.0,
-        stall_torque_nm=1.8,
-        stall_current_a=2.2,
-        load_register="present_load",
-        current_unit_ma=None,
-        aliases=("AX18", "AX-18", "AX18A", "AX-18F"),
-        ticks_per_rev=ax_mx.TICKS_AX * 360.0 / ax_mx.RANGE_DEG_AX,
-        velocity_unit_rpm=ax_mx.SPEED_UNIT_RPM_AX,
+        11.1,
+        97.0,
+        1.8,
+        2.2,
+        None,
+        _AX_TICKS_PER_REV,
+        ax_mx.SPEED_UNIT_RPM_AX,
+        ("AX18", "AX-18", "AX18A", "AX-18F"),
     ),
-    # https://emanual.robotis.com/docs/en/dxl/mx/mx-28/ (Protocol 1.0, model 29): 4096
-    # ticks a turn, 2.5 N.m stall at 12 V and 1.4 A, 55 rev/min no load at 12 V.
-    ServoModel(
+    # MX-28 (Protocol 1.0, model 29): 2.5 N.m at 12 V, 1.4 A, 55 rev/min; 4096 ticks a turn
+    (
         "MX-28",
-        ax_mx.MX_28,
-        "https://emanual.robotis.com/docs/en/dxl/mx/mx-28/",
-        nominal_voltage_v=12.0,
-        no_load_speed_rpm=55.0,
-        stall_torque_nm=2.5,
-        stall_current_a=1.4,
-        load_register="present_load",
-        current_unit_ma=None,
-        aliases=("MX28", "MX-28T", "MX-28AT", "MX-28R", "MX-28AR"),
-        velocity_unit_rpm=ax_mx.SPEED_UNIT_RPM_MX,
+        12.0,
+        55.0,
+        2.5,
+        1.4,
+        None,
+        4096.0,
+        ax_mx.SPEED_UNIT_RPM_MX,
+        ("MX28", "MX-28T", "MX-28AT", "MX-28R", "MX-28AR"),
     ),
 )
+
+
+def _from_spec(row: tuple) -> ServoModel:
+    name, volts, rpm, torque, amps, current_unit, ticks, unit, aliases = row
+    family = {"X": "x", "A": "ax", "M": "mx"}[name[0]]
+    page = name.lower().rsplit("-", 1)[0] if family == "x" else name.lower()
+    return ServoModel(
+        name,
+        models.find(name)[1],  # type: ignore[index]
+        f"https://emanual.robotis.com/docs/en/dxl/{family}/{page}/",
+        nominal_voltage_v=volts,
+        no_load_speed_rpm=rpm,
+        stall_torque_nm=torque,
+        stall_current_a=amps,
+        load_register="present_load" if current_unit is None else "present_current",
+        current_unit_ma=current_unit,
+        aliases=aliases,
+        ticks_per_rev=ticks,
+        velocity_unit_rpm=unit,
+    )
+
+
+MODELS: tuple[ServoModel, ...] = tuple(_from_spec(row) for row in _SPECIFICATIONS)
 
 _BY_KEY: dict[str, ServoModel] = {}
 for _model in MODELS:

@@ -1,26 +1,34 @@
 """The table-driven register file: reads, checked writes, Protocol 2.0 error codes."""
+# ruff: noqa: RUF005 - MicroPython runs this module too: no star-unpacking in displays
 
 from __future__ import annotations
 
 import pytest
 
 from dynamixel import protocol2 as p
+from dynamixel import x_series
 from dynamixel.control_table import ControlTable
 
-# A small table in the X-series layout (addresses from the XL430-W250-T e-manual page).
-FIELDS = (
-    ("model_number", 0, 2, "R", "EEPROM", 1060, None, None, False),
-    ("id", 7, 1, "RW", "EEPROM", 1, 0, 252, False),
-    ("baud_rate", 8, 1, "RW", "EEPROM", 1, 0, 7, False),
-    ("homing_offset", 20, 4, "RW", "EEPROM", 0, -1_044_479, 1_044_479, True),
-    ("velocity_limit", 44, 4, "RW", "EEPROM", 265, 0, 1023, False),
-    ("torque_enable", 64, 1, "RW", "RAM", 0, 0, 1, False),
-    ("led", 65, 1, "RW", "RAM", 0, 0, 1, False),
-    ("status_return_level", 68, 1, "RW", "RAM", 2, 0, 2, False),
-    ("goal_velocity", 104, 4, "RW", "RAM", 0, "-velocity_limit", "velocity_limit", True),
-    ("profile_velocity", 112, 4, "RW", "RAM", 0, 0, 32767, False),
-    ("goal_position", 116, 4, "RW", "RAM", 0, None, None, True),
-    ("present_position", 132, 4, "R", "RAM", 0, None, None, True),
+# A small table: twelve fields of the X-series table (dynamixel/x_series.py), Model 1060.
+NAMES = (
+    "model_number",
+    "id",
+    "baud_rate",
+    "homing_offset",
+    "velocity_limit",
+    "torque_enable",
+    "led",
+    "status_return_level",
+    "goal_velocity",
+    "profile_velocity",
+    "goal_position",
+    "present_position",
+)
+FIELDS = tuple(
+    x_series.spec(name)[:5] + (1060,) + x_series.spec(name)[6:]
+    if name == "model_number"
+    else x_series.spec(name)
+    for name in NAMES
 )
 
 

@@ -1,28 +1,43 @@
 """The instruction dispatcher: every Protocol 2.0 and 1.0 instruction, broadcast and error
 rules, the fast reads. Portable: runs under MicroPython too."""
+# ruff: noqa: RUF005 - MicroPython runs this module too: no star-unpacking in displays
 
 from __future__ import annotations
 
 import pytest
 
+from dynamixel import ax_mx, x_series
 from dynamixel import protocol1 as p1
 from dynamixel import protocol2 as p
 from dynamixel.control_table import ControlTable
 from dynamixel.dispatch import Device, Dispatcher, reply_expected
 
+
+def _x(name: str, initial: object = None, low: object = "same", high: object = "same") -> tuple:
+    """An X-series field (dynamixel/x_series.py), with another initial value or range."""
+    spec = x_series.spec(name)
+    return (
+        spec[:5]
+        + (spec[5] if initial is None else initial,)
+        + (spec[6] if low == "same" else low, spec[7] if high == "same" else high)
+        + spec[8:]
+    )
+
+
+# A small table in the X-series layout: Model Number 1020, Goal Position 0..4095.
 FIELDS = (
-    ("model_number", 0, 2, "R", "EEPROM", 1020, None, None, False),
-    ("firmware_version", 6, 1, "R", "EEPROM", 46, None, None, False),
-    ("id", 7, 1, "RW", "EEPROM", 1, 0, 252, False),
-    ("baud_rate", 8, 1, "RW", "EEPROM", 1, 0, 7, False),
-    ("return_delay_time", 9, 1, "RW", "EEPROM", 250, 0, 254, False),
-    ("torque_enable", 64, 1, "RW", "RAM", 0, 0, 1, False),
-    ("led", 65, 1, "RW", "RAM", 0, 0, 1, False),
-    ("status_return_level", 68, 1, "RW", "RAM", 2, 0, 2, False),
-    ("registered_instruction", 69, 1, "R", "RAM", 0, None, None, False),
-    ("hardware_error_status", 70, 1, "R", "RAM", 0, None, None, False),
-    ("goal_position", 116, 4, "RW", "RAM", 0, 0, 4095, True),
-    ("present_position", 132, 4, "R", "RAM", 0, None, None, True),
+    _x("model_number", 1020),
+    _x("firmware_version"),
+    _x("id"),
+    _x("baud_rate"),
+    _x("return_delay_time"),
+    _x("torque_enable"),
+    _x("led"),
+    _x("status_return_level"),
+    _x("registered_instruction"),
+    _x("hardware_error_status"),
+    _x("goal_position", 0, 0, 4095),
+    _x("present_position"),
 )
 
 
@@ -366,18 +381,20 @@ def test_reply_expected_is_per_status_packet_owed() -> None:
 
 # -- Protocol 1.0 ------------------------------------------------------------------------
 
-AX_FIELDS = (
-    ("model_number", 0, 2, "R", "EEPROM", 12, None, None, False),
-    ("id", 3, 1, "RW", "EEPROM", 1, 0, 253, False),
-    ("return_delay_time", 5, 1, "RW", "EEPROM", 250, 0, 254, False),
-    ("cw_angle_limit", 6, 2, "RW", "EEPROM", 0, 0, 1023, False),
-    ("status_return_level", 16, 1, "RW", "EEPROM", 2, 0, 2, False),
-    ("torque_enable", 24, 1, "RW", "RAM", 0, 0, 1, False),
-    ("goal_position", 30, 2, "RW", "RAM", 0, 0, 1023, False),
-    ("present_position", 36, 2, "R", "RAM", 0, None, None, False),
-    ("registered_instruction", 44, 1, "R", "RAM", 0, None, None, False),
-    ("lock", 47, 1, "RW", "RAM", 0, 0, 1, False),
+# A small Protocol 1.0 table: ten fields of the AX-12A's (dynamixel/ax_mx.py).
+AX_NAMES = (
+    "model_number",
+    "id",
+    "return_delay_time",
+    "cw_angle_limit",
+    "status_return_level",
+    "torque_enable",
+    "goal_position",
+    "present_position",
+    "registered_instruction",
+    "lock",
 )
+AX_FIELDS = tuple(spec for spec in ax_mx.fields(ax_mx.AX_12A) if spec[0] in AX_NAMES)
 
 
 class Ax(Device):

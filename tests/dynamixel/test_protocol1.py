@@ -4,6 +4,7 @@ The examples are whole packets from emanual.robotis.com/docs/en/dxl/protocol1/; 
 dynamixel_sdk's Protocol1PacketHandler serves as an independent oracle for the checksum.
 Portable: runs under MicroPython too (tests/firmware_proto/test_micropython.py).
 """
+# ruff: noqa: RUF005 - MicroPython runs this module too: no star-unpacking in displays
 
 from __future__ import annotations
 
@@ -93,7 +94,7 @@ class _CapturePort:
 @given(st.integers(0, 0xFE), st.integers(0, 0xFF), st.binary(max_size=40))
 def test_packets_match_what_the_sdk_sends(dxl_id: int, inst: int, params: bytes) -> None:
     port = _CapturePort()
-    packet = [0, 0, dxl_id, len(params) + 2, inst] + list(params) + [0]  # noqa: RUF005 (MicroPython)
+    packet = [0, 0, dxl_id, len(params) + 2, inst] + list(params) + [0]
     Protocol1PacketHandler().txPacket(port, packet)
     assert port.sent == p1.build_packet(dxl_id, inst, params)
 
