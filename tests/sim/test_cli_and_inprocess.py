@@ -62,6 +62,24 @@ def test_cli_serves_a_servo_list_until_sigint() -> None:
 
 
 @cli
+def test_cli_serves_protocol_one_servos() -> None:
+    proc, path = start_cli("--servos", "1:AX-12A,2:AX-18A,3:MX-28")
+    try:
+        port = sdk.PortHandler(path)
+        assert port.openPort()
+        ph = sdk.PacketHandler(1.0)
+        assert [ph.ping(port, i)[:2] for i in (1, 2, 3)] == [
+            (m, sdk.COMM_SUCCESS) for m in (12, 18, 29)
+        ]
+        assert sdk.PacketHandler(2.0).ping(port, 1)[1] == sdk.COMM_RX_TIMEOUT  # 1.0 only
+        port.closePort()
+    finally:
+        stats = stop_cli(proc)
+    assert stats["protocol"] == 1 and stats["parser"]["crc_errors"] == 0
+    assert [s["model"] for s in stats["servos"].values()] == ["AX-12A", "AX-18A", "MX-28"]
+
+
+@cli
 def test_cli_default_head_and_sigterm() -> None:
     proc, path = start_cli()
     try:
@@ -126,6 +144,20 @@ def test_python_m_sim_serves_without_the_controller() -> None:
     port.closePort()
     stats = stop_cli(proc)
     assert stats["wire_timing"] is True and stats["instructions"] == {"ping": 1}
+
+
+def test_python_m_sim_reads_no_head_files() -> None:
+    result = subprocess.run(
+        [sys.executable, "-m", "sim"],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        timeout=30,
+        check=False,
+    )
+    assert result.returncode == 2
+    assert "give the servos to serve, e.g. --servos" in result.stderr
+    assert "Traceback" not in result.stderr
 
 
 def test_in_process_server_restores_the_switch_interval() -> None:
