@@ -23,15 +23,15 @@ import time
 import numpy as np
 
 from controller import control_table as ct
-from controller.commands.sim_setup import server_for_head
 from controller.config import load_head
 from controller.dynamixel import DynamixelBus
 from controller.mapping import ServoMap
 from controller.player import Player
 from controller.safety import SafetyLimiter
-from controller.session import SIM_LATENCY_MS, SayOptions, say, split_sentences
 from controller.timeline import Timeline
 from synthesis.types import Trajectory
+from talkinghead.commands.sim_setup import server_for_head
+from talkinghead.session import SIM_LATENCY_MS, SayOptions, say, split_sentences
 
 TEXTS = (
     "Dobrý den, jak se máte? Dnes je krásný den. Pojďme se projít do parku.",

@@ -15,14 +15,14 @@ from pathlib import Path
 
 import pytest
 
-from controller.commands.sim_setup import server_for_head
 from controller.config import load_head
 from controller.dynamixel import DynamixelBus
 from sim import PtyServer
+from talkinghead.commands.sim_setup import server_for_head
 
 pytestmark = pytest.mark.slow
 
-CLI = [sys.executable, "-m", "controller"]
+CLI = [sys.executable, "-m", "talkinghead"]
 
 
 @pytest.fixture
