@@ -113,11 +113,15 @@ def test_cli_unplug_ends_the_server() -> None:
         (["--fault", "jitter=inf"], "not a finite number"),
         (["--servos", "1:XL430", "--fault", "3:drop=0.5"], "servo ID 3"),
         (["--head", "x.toml", "--servos", "1:XL430"], "not allowed with"),
+        # python -m sim reads no head files: it needs --servos
+        (["-m", "sim"], "give the servos to serve, e.g. --servos"),
+        (["-m", "sim", "--servos", "1:AX-12A", "--fault", "jitter=nan"], "not a finite"),
     ],
 )
 def test_cli_bad_input_is_one_line_and_exit_2(args: list[str], message: str) -> None:
+    command = args if args[:1] == ["-m"] else ["-m", "talkinghead", "sim", *args]
     result = subprocess.run(
-        [sys.executable, "-m", "talkinghead", "sim", *args],
+        [sys.executable, *command],
         capture_output=True,
         text=True,
         cwd=ROOT,
@@ -144,20 +148,6 @@ def test_python_m_sim_serves_without_the_controller() -> None:
     port.closePort()
     stats = stop_cli(proc)
     assert stats["wire_timing"] is True and stats["instructions"] == {"ping": 1}
-
-
-def test_python_m_sim_reads_no_head_files() -> None:
-    result = subprocess.run(
-        [sys.executable, "-m", "sim"],
-        capture_output=True,
-        text=True,
-        cwd=ROOT,
-        timeout=30,
-        check=False,
-    )
-    assert result.returncode == 2
-    assert "give the servos to serve, e.g. --servos" in result.stderr
-    assert "Traceback" not in result.stderr
 
 
 def test_in_process_server_restores_the_switch_interval() -> None:

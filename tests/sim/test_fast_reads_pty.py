@@ -55,13 +55,18 @@ def test_fast_bulk_read_different_addresses(open_bus) -> None:
 
 
 def test_a_missing_servo_fails_the_whole_fast_read(open_bus) -> None:
-    _, port, ph = open_bus()
+    server, port, ph = open_bus()
     read = sdk.GroupSyncRead(port, ph, ADDR_POSITION, 4)
     for i in (1, 9, 2):
         read.addParam(i)
-    # the first servo announces three parts; the packet never completes
-    assert read.fastSyncRead() == sdk.COMM_RX_CORRUPT
+    # Servo 1 announces three parts and servo 2 sends its own, but the packet never
+    # completes: the SDK reports it corrupt (or, if the machine is slow enough that even
+    # the first part comes late, a timeout). Either way no data is taken.
+    assert read.fastSyncRead() in (sdk.COMM_RX_CORRUPT, sdk.COMM_RX_TIMEOUT)
+    assert not read.isAvailable(1, ADDR_POSITION, 4)
     assert ph.ping(port, 1)[1] == sdk.COMM_SUCCESS  # and the bus is fine afterwards
+    stats = server.stop()
+    assert [stats["servos"][str(i)]["replies"] for i in (1, 2)] == [2, 1]  # part + ping, part
 
 
 def test_indirect_addresses_gather_telemetry_for_one_fast_read(open_bus) -> None:
