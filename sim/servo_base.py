@@ -21,7 +21,7 @@ from collections import Counter
 from dataclasses import dataclass
 
 from dynamixel import protocol2 as proto
-from dynamixel.dispatch import Device, reply_expected
+from dynamixel.device import Device, reply_expected
 from sim.clock import Clock, RealClock
 from sim.dynamics import Command, Limits, Motor
 from sim.faults import ServoFaults
