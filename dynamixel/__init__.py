@@ -7,6 +7,6 @@ project and on nothing outside the standard library. See ``dynamixel/README.md``
 
 Modules: ``packet`` (shared packet type, integers, streaming parser), ``protocol2``,
 ``protocol1`` (codecs), ``control_table`` (register file), ``device`` (the hooks),
-``dispatch`` (instructions),
-``x_series``, ``ax_mx`` (tables), ``models`` (names, numbers, protocols), ``pty``.
+``dispatch`` (instructions), ``x_series``, ``ax_mx`` (tables), ``models`` (names,
+numbers, protocols), ``pty``.
 """
