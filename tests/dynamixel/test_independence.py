@@ -10,7 +10,7 @@ from pathlib import Path
 from tests.talkinghead.test_layers import imported_packages
 
 ROOT = Path(__file__).resolve().parents[2]
-PROJECT = {"synthesis", "face", "controller", "sim", "firmware_proto", "talkinghead"}
+PROJECT = {"synthesis", "face", "controller", "sim", "firmware_proto", "talkinghead", "capture"}
 
 
 def _imports(package: str) -> dict[str, set[str]]:
