@@ -51,6 +51,8 @@ class ServoModel:
     limp_time_constant_s: float = 0.25
     fields: tuple[tuple[object, ...], ...] = field(init=False, repr=False, compare=False)
     protocol: int = field(init=False)
+    # Baud Rate register value -> bits per second; computed once (hears() runs per packet).
+    baud_rates: dict[int, int] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         row = models.find(self.name)
@@ -58,6 +60,11 @@ class ServoModel:
             raise ValueError(f"{self.name} ({self.model_number}) is not in dynamixel.models")
         object.__setattr__(self, "fields", models.fields(self.name))
         object.__setattr__(self, "protocol", row[2])
+        if row[2] == 1:
+            rates = {v: ax_mx.baud_rate(v, self.model_number) for v in range(255)}
+        else:
+            rates = dict(x_series.baud_rates(self.model_number))
+        object.__setattr__(self, "baud_rates", {v: r for v, r in rates.items() if r})
 
     @property
     def max_speed_ticks(self) -> float:
@@ -80,9 +87,7 @@ class ServoModel:
 
     def line_rate(self, register: int) -> int:
         """Bits per second of a Baud Rate register value (0 if the model has none)."""
-        if self.protocol == 1:
-            return int(ax_mx.baud_rate(register, self.model_number))
-        return int(x_series.baud_rates(self.model_number).get(register, 0))
+        return self.baud_rates.get(register, 0)
 
     def hears(self, register: int, line_bps: int) -> bool:
         """Whether a servo at Baud Rate ``register`` hears a line at ``line_bps``.
@@ -107,8 +112,8 @@ class ServoModel:
                     f"{self.name} does not run at {baudrate} bps; it runs at 2000000/(n+1) "
                     "bps, e.g. 1000000, 500000, 115200, 57600"
                 ) from None
-        for value, rate in x_series.baud_rates(self.model_number).items():
+        for value, rate in self.baud_rates.items():
             if rate == baudrate:
                 return int(value)
-        rates = ", ".join(str(r) for r in sorted(x_series.baud_rates(self.model_number).values()))
+        rates = ", ".join(str(r) for r in sorted(self.baud_rates.values()))
         raise ValueError(f"{self.name} does not support {baudrate} bps; it supports {rates}")
