@@ -22,6 +22,12 @@ watchdog and its ``stop()``.
 thread), a context manager; a subclass implements ``_serve()``, which loops until
 ``stopping`` is set and may block in :meth:`PtyHost.wait`. A failure in the loop is kept
 in ``error`` (never lost with the thread) and closes the port.
+
+``client_in_process=True``: the client runs in this process. dynamixel_sdk busy-waits for
+replies, holding the GIL between syscalls; at CPython's default 5 ms switch interval the
+serving thread can wait that long for the GIL at each step, close to the SDK's receive
+timeout (a few ms with a low latency timer). While such a host serves from its thread,
+the interval is lowered to 0.5 ms; ``stop()`` restores it.
 """
 
 from __future__ import annotations
@@ -31,6 +37,7 @@ import errno
 import fcntl
 import os
 import select
+import sys
 import termios
 import threading
 import tty
@@ -43,6 +50,8 @@ _SPEEDS = {
     for name in dir(termios)
     if name.startswith("B") and name[1:].isdigit()
 }
+SWITCH_INTERVAL_S = 0.0005
+"""The GIL switch interval while an in-process client is served (see the module)."""
 
 
 class PtyPort:
@@ -112,7 +121,9 @@ class PtyPort:
 class PtyHost:
     """A :class:`PtyPort` served by a loop (``_serve``), in a thread or the caller's."""
 
-    def __init__(self) -> None:
+    def __init__(self, client_in_process: bool = False) -> None:
+        self.client_in_process = client_in_process
+        self._old_switch_interval: float | None = None
         self._port: PtyPort | None = None
         self.stopping = threading.Event()
         self.error: BaseException | None = None
@@ -171,6 +182,9 @@ class PtyHost:
         if self._thread is not None:
             raise RuntimeError(f"{type(self).__name__}.start() called twice")
         path = self.path
+        if self.client_in_process:
+            self._old_switch_interval = sys.getswitchinterval()
+            sys.setswitchinterval(min(self._old_switch_interval, SWITCH_INTERVAL_S))
         self._thread = threading.Thread(target=self._run, name=type(self).__name__, daemon=True)
         self._thread.start()
         return path
@@ -203,6 +217,9 @@ class PtyHost:
                 with contextlib.suppress(OSError):
                     os.close(fd)
         self._wake_r = self._wake_w = -1
+        if self._old_switch_interval is not None:
+            sys.setswitchinterval(self._old_switch_interval)
+            self._old_switch_interval = None
 
     def __enter__(self) -> PtyHost:
         self.start()

@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import heapq
 import logging
-import sys
 import time
 from collections.abc import Iterable
 
@@ -39,10 +38,6 @@ from sim.setup import SimSetup
 log = logging.getLogger(__name__)
 
 _SPIN_S = 0.0003  # the last fraction of a reply's delay: select alone is late
-# The SDK busy-waits for replies in the client's thread while holding the GIL between
-# syscalls; with CPython's default 5 ms switch interval the serving thread can wait that
-# long for the GIL at each step. While a server runs in-process the interval is lowered.
-_SWITCH_INTERVAL_S = 0.0005
 _IDLE_S = 0.05
 
 
@@ -60,10 +55,10 @@ class PtyServer(PtyHost):
         client_in_process: bool = True,
     ) -> None:
         """``client_in_process``: the client runs in this process (it then shares the GIL
-        with the serving thread, which lowers the switch interval while it serves and
-        yields while it waits out wire-timing delays). ``python -m sim`` passes False."""
-        super().__init__()
-        self.client_in_process = client_in_process
+        with the serving thread, which lowers the switch interval while it serves, see
+        :mod:`dynamixel.pty`, and yields while it waits out wire-timing delays).
+        ``python -m sim`` passes False."""
+        super().__init__(client_in_process)
         self.bus = SimBus(
             servos,
             baudrate=baudrate,
@@ -73,7 +68,6 @@ class PtyServer(PtyHost):
             clock=RealClock(),
         )
         self._final_stats: dict[str, object] | None = None
-        self._old_switch_interval: float | None = None
 
     @classmethod
     def from_setup(
@@ -110,9 +104,6 @@ class PtyServer(PtyHost):
     def start(self) -> str:
         """Open the pty, start serving; returns the device path for clients."""
         self.bus.start()
-        if self.client_in_process:
-            self._old_switch_interval = sys.getswitchinterval()
-            sys.setswitchinterval(min(self._old_switch_interval, _SWITCH_INTERVAL_S))
         return super().start()
 
     def stop(self) -> dict[str, object]:  # type: ignore[override]
@@ -120,9 +111,6 @@ class PtyServer(PtyHost):
         if self._final_stats is not None:
             return self._final_stats
         super().stop()
-        if self._old_switch_interval is not None:
-            sys.setswitchinterval(self._old_switch_interval)
-            self._old_switch_interval = None
         stats = self.bus.stats()
         stats["transport"] = "pty"
         stats["path"] = self._port.path if self._port is not None else None
