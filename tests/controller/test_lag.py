@@ -14,8 +14,8 @@ from controller.calibration import Calibration, ServoCalibration
 from controller.config import ConfigError, load_head
 from controller.dynamixel import DynamixelBus
 from controller.lag import LagFit, calibrate_lag, fit_lag, step_response, with_lag
-from sim import PtyServer
 from sim.models import get_model
+from talkinghead.commands.sim_setup import server_for_head
 from talkinghead.session import SIM_LATENCY_MS
 
 HEAD = load_head()
@@ -60,7 +60,7 @@ def test_the_lead_time_is_the_ramp_lag_of_the_model() -> None:
 
 @pytest.fixture
 def sim_bus() -> Iterator[DynamixelBus]:
-    server = PtyServer.from_head(None, wire_timing=True)
+    server = server_for_head(None, wire_timing=True)
     port = server.start()
     try:
         bus = DynamixelBus(HEAD.with_bus(port=port, latency_timer_ms=SIM_LATENCY_MS))
