@@ -62,7 +62,7 @@ baudrate = 1000000
 update_rate_hz = 50
 on_exit = "neutral"
 on_fault = "hold"
-latency_timer_ms = 2.0
+latency_timer_ms = 8.0
 
 [[servos]]
 name = "jaw"
@@ -161,6 +161,10 @@ def _best_correlation(times_s: np.ndarray, values: np.ndarray, sign: float) -> f
     return best
 
 
+# The head's receive allowance is the in-process simulator's (8 ms, an 18 ms timeout): the
+# wire, the node, the simulated XL430 and the controller share one interpreter, and on a
+# loaded machine a 2 ms allowance (6 ms) turned scheduling stalls into reply timeouts that
+# nothing on the bus caused. The test checks the bus's behaviour, not its speed.
 def test_controller_drives_a_jaw_servo_and_firmware_lip_corners_on_one_bus(
     tmp_path: Path,
     mixed_bus: tuple[str, SimBus, ServoNode, dict[int, PulseLog]],

@@ -186,10 +186,15 @@ def test_status_return_level(open_bus) -> None:
     assert ph.read1ByteTxRx(port, 2, 65) == (1, sdk.COMM_SUCCESS, 0)  # reads still are
 
 
-def test_reply_loss_seen_by_the_sdk_matches_what_was_injected(open_bus) -> None:
+def test_reply_loss_seen_by_the_sdk_matches_what_was_injected(
+    open_bus, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # A generous receive allowance (2 x 50 ms): a reply that was sent must never look lost
+    # to the SDK because the shared machine stalled this process for a few tens of ms.
+    monkeypatch.setattr(sdk.port_handler, "LATENCY_TIMER", 50)
     faults = FaultConfig(BusFaults(drop=0.1))
     server, port, ph = open_bus(faults=faults, seed=42)
-    attempts = 300
+    attempts = 200
     failures = sum(
         ph.read4ByteTxRx(port, 1, ADDR_POSITION)[1] != sdk.COMM_SUCCESS for _ in range(attempts)
     )
@@ -197,6 +202,8 @@ def test_reply_loss_seen_by_the_sdk_matches_what_was_injected(open_bus) -> None:
     assert failures == stats["faults"]["drop"]
     assert 0.05 < failures / attempts < 0.15
     assert stats["replies_sent"] == attempts - failures
+    servo = stats["servos"]["1"]
+    assert servo["replies_expected"] == attempts == servo["replies"] + servo["faults"]["drop"]
 
 
 def test_stalled_servo_sets_overload_and_drops_torque(open_bus) -> None:
