@@ -37,6 +37,7 @@ PRESENT_LOAD = (int(_x.PRESENT_LOAD[1]), int(_x.PRESENT_LOAD[2]))  # "Present Cu
 # current-sensing models; same address
 PRESENT_VELOCITY = _span("present_velocity")
 PRESENT_POSITION = _span("present_position")
+PRESENT_TEMPERATURE = _span("present_temperature")  # degrees Celsius
 
 # One sync read covers load, velocity and position: addresses 126 .. 135.
 STATE_BLOCK = (PRESENT_LOAD[0], PRESENT_POSITION[0] + PRESENT_POSITION[1] - PRESENT_LOAD[0])

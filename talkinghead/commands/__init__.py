@@ -19,4 +19,6 @@ COMMAND_MODULES: tuple[str, ...] = (
     "capture",
     "templates",
     "corpus",
+    "serve",
+    "export",
 )
