@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 
 from sim import PtyServer, SimServo
+from talkinghead.commands.sim_setup import server_for_head
 from talkinghead.report import build_report
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -198,7 +199,7 @@ def recording_sim(
         from sim import BusFaults, FaultConfig
 
         kwargs["faults"] = FaultConfig(bus=BusFaults(**faults))
-    server = PtyServer.from_head(head, **kwargs)
+    server = server_for_head(head, **kwargs)
     recorder = GoalRecorder(server)
     server.start()
     try:

@@ -21,7 +21,8 @@ from websockets.sync.client import connect
 
 from controller.config import load_head
 from controller.mapping import ServoMap
-from sim import BusFaults, PtyServer
+from sim import BusFaults
+from talkinghead.commands.sim_setup import server_for_head
 from tests.talkinghead.serve_harness import (
     GoalRecorder,
     get,
@@ -172,7 +173,7 @@ def test_unplugged_bus_is_reported_and_the_service_reconnects(tmp_path: Path) ->
             assert code == 503 and "reconnects" in answer["error"]
             assert get(f"{svc.url}/status")["state"] == "fault"
             # the port comes back: a new pty under the same name
-            second = PtyServer.from_head(None, client_in_process=False)
+            second = server_for_head(None, client_in_process=False)
             replug = GoalRecorder(second)
             second.start()
             try:
