@@ -158,7 +158,7 @@ def bench_exit_policy(repeats: int = 20) -> dict[str, float]:
     head = load_head()
     out: dict[str, float] = {}
     for label, faults in (("clean", []), ("drop50", ["drop=0.5"])):
-        server = PtyServer.from_head(None, faults=parse_fault_specs(faults), seed=1)
+        server = server_for_head(None, faults=parse_fault_specs(faults), seed=1)
         port = server.start()
         times, attempts, unconfirmed = [], 0, 0
         try:

@@ -198,19 +198,17 @@ class ReplyLedger:
     def as_dict(self) -> dict[str, Any]:
         """The report's ``faults.replies``: totals, per servo, and silence since last answer.
 
-        ``silent`` lists, per servo that has not answered since some point, the packets sent
-        to it since then: ``packets_min`` counts from its first unanswered expected reply,
-        ``packets_max`` from just after its last answer (sync writes between the two may
-        or may not have reached it alive), ``expected_replies`` the replies it owed.
+        ``silent`` lists, per servo that has not answered since some point, the replies it
+        owed since (``expected_replies``) and all packets sent to it since (``packets``,
+        sync writes included).
         """
-        silent = {}
-        for servo, first in self.first_unanswered_packets.items():
-            n = self.since_reply.get(servo, 0)
-            silent[servo] = {
+        silent = {
+            servo: {
                 "expected_replies": self.expected_since_reply.get(servo, 0),
-                "packets_min": n - first + 1,
-                "packets_max": n,
+                "packets": self.since_reply.get(servo, 0),
             }
+            for servo in self.first_unanswered_packets
+        }
         return {
             "totals": self.totals(),
             "by_servo": {s: dict(v) for s, v in self.outcomes.items()},
@@ -224,15 +222,14 @@ class ReplyLedger:
 
 
 RECONCILE: dict[str, str] = {
-    "no_reply": "sim drop + sim silenced (expected replies only); a servo silent since its "
-    "last answer owes 'silent.expected_replies' of them",
+    "answered + no_reply + corrupt": "sim replies_expected, per servo and in total",
+    "no_reply": "sim drop + sim silenced; for a servo silent since its last answer, "
+    "silent.expected_replies of them are silenced",
     "corrupt": "sim corrupt (a damaged length field that made the parser read into the "
     "next replies is undone: those bytes are parsed again, so one fault is one failure)",
     "late_max": "replies that came after their window closed (a loaded machine): each was "
     "counted no_reply although the sim sent it, so sim drop + silenced is within "
     "no_reply - late_max .. no_reply",
-    "silent.packets_min..packets_max": "sim silenced as counted today (every packet a dead "
-    "servo receives, sync writes included)",
 }
 """How the ledger's counts map onto the simulator's injected faults (``sim/faults.py``)."""
 

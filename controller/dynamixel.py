@@ -46,30 +46,19 @@ from controller.bus import (
 from controller.config import HeadConfig
 from controller.serial_port import WRITE_TIMEOUT_S, gone_reason, io_error_reason, open_exclusive
 from controller.servo_bus import ServoBus
+from dynamixel import x_series
 
 log = logging.getLogger(__name__)
 
 T = TypeVar("T")
 
 REGISTERS: dict[str, tuple[int, int]] = {
-    "model_number": ct.MODEL_NUMBER,
-    "firmware_version": ct.FIRMWARE_VERSION,
-    "return_delay_time": (9, 1),  # e-Manual; not (yet) in control_table.py
-    "operating_mode": ct.OPERATING_MODE,
-    "velocity_limit": ct.VELOCITY_LIMIT,
-    "max_position_limit": ct.MAX_POSITION_LIMIT,
-    "min_position_limit": ct.MIN_POSITION_LIMIT,
-    "torque_enable": ct.TORQUE_ENABLE,
-    "hardware_error_status": ct.HARDWARE_ERROR_STATUS,
-    "position_p_gain": (84, 2),  # e-Manual; not (yet) in control_table.py
-    "profile_velocity": ct.PROFILE_VELOCITY,
-    "goal_position": ct.GOAL_POSITION,
-    "present_load": ct.PRESENT_LOAD,
-    "present_velocity": ct.PRESENT_VELOCITY,
-    "present_position": ct.PRESENT_POSITION,
-    "present_temperature": ct.PRESENT_TEMPERATURE,
+    str(spec[0]): (int(spec[1]), int(spec[2])) for spec in x_series.COMMON
 }
-"""Register name (the control table's) → (address, size) in Protocol 2.0 X-series servos."""
+"""Register name → (address, size) in Protocol 2.0 X-series servos: every field of the one
+X-series table (``dynamixel/x_series.py``, the e-Manual's names), plus ``present_load``
+(address 126 is Present Current on current-sensing models, same place)."""
+REGISTERS["present_load"] = ct.PRESENT_LOAD
 
 _PKT_ID, _PKT_ERROR, _PKT_DATA = p2.PKT_ID, p2.PKT_ERROR, p2.PKT_PARAMETER0 + 1
 _STATUS_OVERHEAD = 11  # header 4, ID, length 2, instruction, error, CRC 2

@@ -19,6 +19,7 @@ from controller.config import load_head
 from controller.exit_policy import TorqueUnconfirmed, apply_exit_policy, settle
 from sim import PtyServer
 from sim.faults import parse_fault_specs
+from talkinghead.commands.sim_setup import server_for_head
 from talkinghead.session import SayOptions, say
 from tests.controller.fakes import FakeClock, RecordingBus
 
@@ -142,7 +143,7 @@ def served() -> Iterator[Callable[..., PtyServer]]:
     servers: list[PtyServer] = []
 
     def start(head: Path, faults: list[str], seed: int) -> PtyServer:
-        server = PtyServer.from_head(head, faults=parse_fault_specs(faults), seed=seed)
+        server = server_for_head(head, faults=parse_fault_specs(faults), seed=seed)
         servers.append(server)
         server.start()
         return server

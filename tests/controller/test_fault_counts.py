@@ -18,8 +18,8 @@ from typing import Any
 import pytest
 
 from controller.bus import ReplyLedger
-from sim import PtyServer
 from sim.faults import parse_fault_specs
+from talkinghead.commands.sim_setup import server_for_head
 from talkinghead.session import SayOptions, say
 
 
@@ -46,8 +46,8 @@ def test_trailing_gap_and_silence_bounds_by_hand() -> None:
         ledger.sent("c", expects_reply=True)
         ledger.outcome("c", "no_reply")
     silent = ledger.as_dict()["silent"]["c"]
-    # Dead from the first unanswered read (2 packets) or already before the sync write (3).
-    assert silent == {"expected_replies": 2, "packets_min": 2, "packets_max": 3}
+    # It owed two replies since its last answer, and was sent three packets.
+    assert silent == {"expected_replies": 2, "packets": 3}
     ledger.stray_bytes, ledger.late_replies = 23, 1
     assert ledger.late_max == 1 + 3  # 23 stray bytes are at most 3 replies of >= 11 bytes
 
@@ -59,7 +59,7 @@ def _run(
     extra: str = "",
 ) -> tuple[dict[str, Any], dict[str, Any]]:
     head = head_file(extra)
-    server = PtyServer.from_head(head, faults=parse_fault_specs(faults), seed=7)
+    server = server_for_head(head, faults=parse_fault_specs(faults), seed=7)
     path = server.start()
     try:
         result = say(SayOptions(trajectory=jaw_csv(2.0), head=head, bus=path))
@@ -80,6 +80,8 @@ def test_dropped_replies_reconcile(
     assert injected > 20
     assert totals["no_reply"] - late <= injected <= totals["no_reply"], (totals, late, injected)
     assert totals["corrupt"] == 0
+    ours, sims = _expected(replies, stats)
+    assert ours == sims, (ours, sims)  # the same unit: one per reply the servo owed
     for sid, servo in stats["servos"].items():
         own = servo["faults"].get("drop", 0)
         counted = replies["by_servo"].get(servo["name"], {}).get("no_reply", 0)
@@ -98,6 +100,8 @@ def test_corrupt_replies_reconcile(
     # SDK read into the next replies (those bytes are parsed again).
     assert totals["corrupt"] <= injected <= totals["corrupt"] + late, (totals, late, injected)
     assert totals["no_reply"] <= late
+    ours, sims = _expected(replies, stats)
+    assert ours == sims, (ours, sims)
 
 
 @pytest.mark.slow
@@ -107,11 +111,16 @@ def test_silenced_packets_reconcile(
     replies, stats = _run(head_file, jaw_csv, [], "[sim.servos.upper_lip]\nstop_after = 60\n")
     silenced = stats["servos"]["3"]["faults"]["silenced"]
     silent = replies["silent"]["upper_lip"]
-    # The sim counts every packet the dead servo received, sync writes included; the
-    # report bounds it by when, between its last answer and its first silence, it died.
-    assert silent["packets_min"] <= silenced <= silent["packets_max"], (silent, silenced)
+    late = replies["late_max"]
+    # The sim counts the replies a dead servo owed; so does the report, from its last answer.
+    assert silent["expected_replies"] - late <= silenced <= silent["expected_replies"]
     assert replies["by_servo"]["upper_lip"]["no_reply"] == silent["expected_replies"]
     assert set(replies["silent"]) == {"upper_lip"}
+
+
+def _expected(replies: dict[str, Any], stats: dict[str, Any]) -> tuple[int, int]:
+    ours = sum(sum(v.values()) for v in replies["by_servo"].values())
+    return ours, sum(int(s["replies_expected"]) for s in stats["servos"].values())
 
 
 @pytest.mark.slow
@@ -124,7 +133,7 @@ def test_late_replies_are_never_taken_for_another_read() -> None:
     from controller.config import load_head
     from controller.dynamixel import DynamixelBus
 
-    server = PtyServer.from_head(None, faults=parse_fault_specs(["jitter=6ms"]), seed=3)
+    server = server_for_head(None, faults=parse_fault_specs(["jitter=6ms"]), seed=3)
     path = server.start()
     try:
         head = load_head().with_bus(port=path, latency_timer_ms=0.0, retries=0)

@@ -20,6 +20,7 @@ from controller.config import load_head
 from controller.dynamixel import DynamixelBus
 from controller.serial_port import lock_holder
 from sim import PtyServer
+from talkinghead.commands.sim_setup import server_for_head
 
 CLI = [sys.executable, "-m", "talkinghead"]
 HEADER = "t,lip_opening,lip_protrusion,upper_lip_raise,jaw_rotation"
@@ -27,7 +28,7 @@ HEADER = "t,lip_opening,lip_protrusion,upper_lip_raise,jaw_rotation"
 
 @pytest.fixture
 def pty() -> Iterator[tuple[PtyServer, str]]:
-    server = PtyServer.from_head(None)
+    server = server_for_head(None)
     path = server.start()
     yield server, path
     server.stop()
