@@ -164,6 +164,12 @@ class Utterance:
         return tuple(p.symbol for p in self.phones)
 
 
+MAX_ABS_VALUE = 1e6
+"""Largest magnitude a trajectory value may have. The standard parameters live in [-1, 1];
+raw corpus channels (millimetres, degrees) stay far below this. Larger values are input
+errors, and near 1e308 interpolation and deformation overflow to inf and NaN."""
+
+
 def _as_times(times: ArrayLike) -> NDArray[np.float64]:
     arr = np.asarray(times, dtype=np.float64)
     if arr.ndim != 1 or arr.size == 0:
@@ -212,6 +218,12 @@ class Trajectory:
             row, col = np.argwhere(~np.isfinite(values))[0]
             raise ValueError(
                 f"values must be finite; {names[col]} at t={times[row]} is {values[row, col]}"
+            )
+        if values.size and np.max(np.abs(values)) > MAX_ABS_VALUE:
+            row, col = np.argwhere(np.abs(values) > MAX_ABS_VALUE)[0]
+            raise ValueError(
+                f"values must be within ±{MAX_ABS_VALUE:g}; {names[col]} at t={times[row]} is "
+                f"{values[row, col]:g}"
             )
         times.setflags(write=False)
         values = values.copy() if values is self.values else values
@@ -302,6 +314,11 @@ class Trajectory:
                 text = Path(source).read_text(encoding="utf-8")
             except OSError as exc:
                 raise ValueError(f"cannot read trajectory CSV {name}: {exc.strerror}") from exc
+            except UnicodeDecodeError as exc:
+                raise ValueError(
+                    f"trajectory CSV {name} is not UTF-8 text (byte {exc.object[exc.start]:#04x} "
+                    f"at offset {exc.start}); save it as UTF-8 CSV"
+                ) from None
         else:
             name, text = "<csv text>", str(source)
         rows = [r for r in csv.reader(io.StringIO(text)) if r and any(c.strip() for c in r)]
@@ -326,6 +343,12 @@ class Trajectory:
         if not data:
             raise ValueError(f"{name}: no frames after the header")
         arr = np.asarray(data, dtype=np.float64)
+        if np.any(arr[:, 0] < 0):
+            bad = int(np.argmax(arr[:, 0] < 0))
+            raise ValueError(
+                f"{name}: line {bad + 2} has t={arr[bad, 0]:g}; times start at 0 or later "
+                "(t = 0 is the start of the audio)"
+            )
         try:
             return cls(arr[:, 0], arr[:, 1:], tuple(header[1:]))
         except ValueError as exc:

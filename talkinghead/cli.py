@@ -9,6 +9,7 @@ import os
 import sys
 from collections.abc import Sequence
 
+from talkinghead.atomic import OutputError, describe
 from talkinghead.commands import COMMAND_MODULES
 
 OPTIONAL_MODULES: dict[str, str] = {
@@ -90,4 +91,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
         return 0
+    except OutputError as exc:  # an output could not be written; nothing half-written
+        print(f"talkinghead {args.command}: error: {exc}", file=sys.stderr)
+        return 1
+    except OSError as exc:  # e.g. a full disk while writing a file: one line, no traceback
+        where = f" {exc.filename}" if exc.filename else ""
+        print(f"talkinghead {args.command}: error:{where} {describe(exc)}", file=sys.stderr)
+        return 1
     return int(status or 0)

@@ -1,8 +1,8 @@
-"""The output stage of one utterance: the live window, the audio file, the video.
+"""The output stage of one utterance: the live window and the video.
 
-The audio sinks themselves are in :mod:`talkinghead.audio`, the report in
-:mod:`talkinghead.report`. Video frame k is at k / VIDEO_FPS on the same timeline as the
-audio and the servo frames.
+The audio sinks and the streaming WAV writer are in :mod:`talkinghead.audio`, the report in
+:mod:`talkinghead.report`, atomic file writing in :mod:`talkinghead.atomic`. Video frame k
+is at k / VIDEO_FPS on the same timeline as the audio and the servo frames.
 """
 
 from __future__ import annotations
@@ -16,7 +16,6 @@ import numpy as np
 from controller.mapping import ServoMap
 from controller.timeline import Timeline
 from synthesis.types import Trajectory
-from talkinghead.audio import AudioSink, WavSink, write_wav
 
 VIDEO_FPS = 25.0
 MIRRORS = ("both", "commanded", "measured")
@@ -51,12 +50,6 @@ def open_window(
         window.show(servo_map.inverse(ticks, commanded[None], valid)[0])
 
     return window, on_frame
-
-
-def record_audio(path: Path | None, timeline: Timeline, sink: AudioSink | None) -> None:
-    """Write the timeline's audio to ``path`` unless the WAV sink has written it already."""
-    if path is not None and timeline.segments and not isinstance(sink, WavSink):
-        write_wav(path, timeline.audio(), timeline.sample_rate)
 
 
 def write_video(

@@ -1,9 +1,13 @@
 """The synthesis stage: text (or a ready trajectory) → one :class:`Timeline`, in a thread.
 
 One producer feeds one utterance's timeline. It synthesizes sentence by sentence, so playback
-of sentence n overlaps synthesis of sentence n+1; once playback has begun (:meth:`playing`),
-a sentence that is ready late is placed no earlier than the next servo frame, never in the
-past. Any error closes the timeline with it, for the consumer to raise.
+of sentence n overlaps synthesis of sentence n+1, and stays at most ``lookahead`` sentences
+ahead of playback: memory is flat in the length of the text. Once playback has begun
+(:meth:`playing`), a sentence that is ready late is placed no earlier than the next servo
+frame, never in the past. A sentence longer than ``MAX_CHUNK_CHARS`` is cut at clause
+punctuation, then at spaces; a piece with no letter or digit (``...``, an emoji) is skipped
+and counted. Any error closes the timeline with it, for the consumer to raise;
+:meth:`stop` ends the producer early (barge-in, or playback failed).
 """
 
 from __future__ import annotations
@@ -12,28 +16,82 @@ import logging
 import re
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from typing import Any
 
 from controller.timeline import Timeline
 from synthesis.types import Trajectory
+from talkinghead.limits import LOOKAHEAD_SENTENCES, MAX_CHUNK_CHARS
 
 log = logging.getLogger(__name__)
 
 SYNTH_FPS = 100.0
 """Trajectory frame rate asked of the model; the player interpolates between frames."""
 
+_SENTENCE_END = re.compile(r"(?<=[.!?…])\s+|\n+")
+_CLAUSE_END = re.compile(r"(?<=[,;:–—])\s+")
+
+
+def iter_sentences(text: str) -> Iterator[str]:
+    """Sentences of ``text``, lazily: split after . ! ? (and …) and at newlines; empty
+    ones dropped."""
+    pos = 0
+    for match in _SENTENCE_END.finditer(text):
+        piece = text[pos : match.start()].strip()
+        pos = match.end()
+        if piece:
+            yield piece
+    tail = text[pos:].strip()
+    if tail:
+        yield tail
+
 
 def split_sentences(text: str) -> list[str]:
     """Sentences of ``text``: split after . ! ? (and …) and at newlines; empty ones dropped."""
-    parts = re.split(r"(?<=[.!?…])\s+|\n+", text.strip())
-    return [p.strip() for p in parts if p and p.strip()]
+    return list(iter_sentences(text))
+
+
+def _pack(pieces: list[str], limit: int) -> Iterator[str]:
+    """Join consecutive ``pieces`` with spaces into runs of at most ``limit`` characters."""
+    run = ""
+    for piece in pieces:
+        if run and len(run) + 1 + len(piece) > limit:
+            yield run
+            run = ""
+        run = f"{run} {piece}" if run else piece
+    if run:
+        yield run
+
+
+def chunks(sentence: str, limit: int = MAX_CHUNK_CHARS) -> Iterator[str]:
+    """``sentence`` in pieces of at most ``limit`` characters, cut at clause punctuation
+    (, ; : dashes) where it can, else at spaces, else (one long word) every ``limit``."""
+    if len(sentence) <= limit:
+        yield sentence
+        return
+    for clause in _pack(_CLAUSE_END.split(sentence), limit):
+        if len(clause) <= limit:
+            yield clause
+            continue
+        words: list[str] = []
+        for word in clause.split():
+            words.extend(word[i : i + limit] for i in range(0, len(word), limit))
+        yield from _pack(words, limit)
+
+
+def speakable(text: str) -> bool:
+    """True if ``text`` has a letter or a digit (what any voice reads aloud)."""
+    return any(ch.isalnum() for ch in text)
 
 
 class SynthesisProducer:
     """Fills ``timeline`` from ``text`` (with ``language`` and ``model``) or a ``trajectory``.
 
+    ``model`` is a loaded articulatory model, or a name or path to load in the thread.
     ``period`` is the servo frame period: a late sentence starts at least one frame after
-    the moment it is ready. ``clock`` is the playback clock.
+    the moment it is ready. ``clock`` is the playback clock. At most ``lookahead``
+    synthesized sentences wait ahead of the playhead. ``skipped`` counts pieces with
+    nothing to say.
     """
 
     def __init__(
@@ -43,13 +101,16 @@ class SynthesisProducer:
         text: str | None = None,
         trajectory: Trajectory | None = None,
         language: str = "cs",
-        model: str | None = None,
+        model: Any = None,
         period: float = 0.02,
         clock: Callable[[], float] = time.monotonic,
         fps: float = SYNTH_FPS,
+        lookahead: int = LOOKAHEAD_SENTENCES,
     ) -> None:
         if (text is None) == (trajectory is None):
             raise ValueError("a producer takes either text or a trajectory, not both or neither")
+        if lookahead < 1:
+            raise ValueError(f"lookahead must be at least 1 sentence, got {lookahead}")
         self.timeline = timeline
         self.text = text
         self.trajectory = trajectory
@@ -58,7 +119,11 @@ class SynthesisProducer:
         self.period = period
         self.clock = clock
         self.fps = fps
+        self.lookahead = lookahead
+        self.skipped = 0
+        self.most_ahead = 0  # most sentences seen waiting ahead of the playhead
         self._t0: float | None = None
+        self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="synthesis", daemon=True)
 
     def start(self) -> None:
@@ -69,13 +134,35 @@ class SynthesisProducer:
         """Playback of the timeline began at ``t0`` on the clock."""
         self._t0 = t0
 
+    def stop(self) -> None:
+        """Synthesize no further sentence; the timeline closes with what it has."""
+        self._stop.set()
+
     def join(self, timeout: float | None = None) -> None:
         """Wait for the thread to end."""
-        self._thread.join(timeout)
+        if self._thread.is_alive() or self._thread.ident is not None:
+            self._thread.join(timeout)
 
     def _not_before(self, now: float) -> float:
         # Playing already? Then this sentence cannot start in the past.
         return 0.0 if self._t0 is None else now - self._t0 + self.period
+
+    def _wait_for_room(self) -> None:
+        """Block while ``lookahead`` sentences are waiting ahead of the playhead."""
+        while not self._stop.is_set():
+            tail = self.timeline.tail(self.lookahead)
+            if len(tail) < self.lookahead:
+                return
+            if self._t0 is None:  # not playing yet: the queue is full
+                self._stop.wait(0.02)
+                continue
+            playhead = self.clock() - self._t0
+            ahead = sum(seg.end > playhead for seg in tail)
+            self.most_ahead = max(self.most_ahead, ahead)
+            if ahead < self.lookahead:
+                return
+            # The oldest waiting sentence ends first; look again then (or sooner).
+            self._stop.wait(min(max(tail[0].end - playhead, 0.005), 0.5))
 
     def _run(self) -> None:
         try:
@@ -92,9 +179,21 @@ class SynthesisProducer:
         from synthesis.models import load_model
         from synthesis.pipeline import text_to_utterance
 
-        model = load_model(self.model)
-        for sentence in split_sentences(text):
-            utterance = text_to_utterance(sentence, self.language)
-            trajectory = model.trajectory(utterance, fps=self.fps)
-            now = self.clock()
-            self.timeline.append(trajectory, utterance, self._not_before(now), ready=now)
+        model = (
+            load_model(self.model)
+            if self.model is None or isinstance(self.model, str)
+            else self.model
+        )
+        for sentence in iter_sentences(text):
+            for piece in chunks(sentence):
+                if not speakable(piece):
+                    self.skipped += 1
+                    log.info("nothing to say in %r; skipped", piece[:40])
+                    continue
+                self._wait_for_room()
+                if self._stop.is_set():
+                    return
+                utterance = text_to_utterance(piece, self.language)
+                trajectory = model.trajectory(utterance, fps=self.fps)
+                now = self.clock()
+                self.timeline.append(trajectory, utterance, self._not_before(now), ready=now)

@@ -17,8 +17,17 @@ Fields (all always present; ``null`` where not known):
 - ``timelines``: ``audio_s``, ``servo_s`` (last frame time), ``video_s``,
   ``video_frames``, ``frame_s`` (one video frame);
 - ``bus`` (port, kind, baud rate, limits written), ``exit`` (action applied, how the run
-  ended), ``error`` (a message, or ``null``), ``sim`` (the simulator's stats, if it ran),
-  ``window`` (the live window's mode and draw count, if one was open).
+  ended: ``finished``, ``interrupted``, ``bus_fault``, ``error``, ``video_failed``,
+  ``output_failed``), ``error`` (a message, or ``null``), ``sim`` (the simulator's stats, if
+  it ran), ``window`` (the live window's mode and draw count, if one was open);
+- ``synthesis``: ``skipped`` (pieces with nothing to say), ``lookahead`` (sentences allowed
+  ahead of playback), ``most_ahead`` (the most seen waiting);
+- ``outputs``: ``audio`` and ``video`` (the files written, or ``null``), ``errors`` (each
+  output that could not be written, and why);
+- ``signals_deferred``: SIGINT/SIGTERM that arrived while the exit policy ran and were held
+  back until it had finished (the run then exits as interrupted).
+
+The file is written atomically (:mod:`talkinghead.atomic`): complete, or not at all.
 """
 
 from __future__ import annotations
@@ -35,6 +44,7 @@ from controller.mirror import Tracking
 from controller.player import Recording
 from controller.safety import SafetyLimiter
 from controller.timeline import Timeline
+from talkinghead.atomic import write_bytes
 
 
 def _clean(value: Any) -> Any:
@@ -72,6 +82,9 @@ def build_report(
     sim_stats: Any = None,
     t_start: float | None = None,
     window: dict[str, Any] | None = None,
+    synthesis: dict[str, Any] | None = None,
+    outputs: dict[str, Any] | None = None,
+    signals_deferred: list[str] | None = None,
 ) -> dict[str, Any]:
     """Assemble the report from the parts of a run (any of which may be missing)."""
     segs = timeline.segments if timeline is not None else ()
@@ -128,13 +141,17 @@ def build_report(
         "error": error,
         "sim": sim_stats,
         "window": window,
+        "synthesis": synthesis or {"skipped": 0, "lookahead": None, "most_ahead": None},
+        "outputs": outputs or {"audio": None, "video": None, "errors": []},
+        "signals_deferred": list(signals_deferred or []),
     }
     return dict(_clean(report))
 
 
 def write_report(path: str | Path, report: dict[str, Any]) -> None:
-    """Write the report as indented JSON."""
-    Path(path).write_text(json.dumps(report, indent=2, ensure_ascii=False) + "\n", "utf-8")
+    """Write the report as indented JSON, atomically; raises ``OutputError`` if it cannot."""
+    text = json.dumps(report, indent=2, ensure_ascii=False) + "\n"
+    write_bytes(Path(path), text.encode("utf-8"), "report")
 
 
 def jsonable(stats: Any) -> Any:

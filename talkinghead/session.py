@@ -17,14 +17,12 @@ from __future__ import annotations
 
 import contextlib
 import logging
-import signal
 import sys
-import tempfile
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from types import FrameType, TracebackType
+from types import TracebackType
 from typing import Any
 
 import numpy as np
@@ -38,10 +36,18 @@ from controller.player import Player, Recording
 from controller.safety import SafetyLimiter
 from controller.timeline import Timeline
 from synthesis.types import Trajectory
-from talkinghead.audio import AudioSink, choose_sink
-from talkinghead.outputs import MIRRORS, WINDOWS, open_window, record_audio, write_video
+from talkinghead.atomic import OutputError, replacing, temp_beside
+from talkinghead.audio import AudioSink, WavWriter, choose_sink
+from talkinghead.outputs import MIRRORS, WINDOWS, open_window, write_video
 from talkinghead.producer import SynthesisProducer, split_sentences
 from talkinghead.report import build_report, jsonable, write_report
+from talkinghead.signals import SHUTDOWN_DEADLINE_S, signals_deferred, sigterm_as_interrupt
+from talkinghead.validate import (
+    check_language,
+    check_output,
+    check_text,
+    read_trajectory,
+)
 
 log = logging.getLogger(__name__)
 
@@ -90,24 +96,8 @@ class SayResult:
     error: BaseException | None = None
     recording: Recording | None = None
     timeline: Timeline | None = None
-
-
-@contextlib.contextmanager
-def _sigterm_as_interrupt() -> Iterator[None]:
-    """Treat SIGTERM like Ctrl-C inside ``say`` so the exit action still runs."""
-
-    def handler(_sig: int, _frame: FrameType | None) -> None:
-        raise KeyboardInterrupt
-
-    try:
-        old = signal.signal(signal.SIGTERM, handler)
-    except ValueError:  # not the main thread
-        yield
-        return
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, old)
+    output_errors: list[str] = field(default_factory=list)  # outputs not written, and why
+    report_written: bool = False
 
 
 @contextlib.contextmanager
@@ -210,8 +200,9 @@ class HeadSession:
     after a normal end or Ctrl-C (``KeyboardInterrupt``), ``on_fault`` after any other
     exception (``the bus is gone`` when the port went away); then the port is closed and the
     simulator stopped. A bring-up that fails part-way applies ``on_fault`` the same way.
-    The exception is never swallowed; :attr:`ended`, :attr:`exit_action` and
-    :attr:`sim_stats` tell what happened.
+    While the policy runs, SIGINT and SIGTERM are deferred (up to ``exit_deadline_s``) and
+    listed in :attr:`signals_deferred`. The exception is never swallowed; :attr:`ended`,
+    :attr:`exit_action` and :attr:`sim_stats` tell what happened.
     """
 
     def __init__(
@@ -221,8 +212,11 @@ class HeadSession:
         *,
         sim_options: dict[str, Any] | None = None,
         clock: Callable[[], float] = time.monotonic,
+        exit_deadline_s: float = SHUTDOWN_DEADLINE_S,
     ) -> None:
         self.port = port or head.bus.port
+        self.exit_deadline_s = exit_deadline_s
+        self.signals_deferred: list[str] = []  # SIGINT/SIGTERM that came during the exit
         self.head = head if self.port == "sim" else head.with_port(self.port)
         self.sim_options = dict(sim_options or {})
         self.clock = clock
@@ -288,20 +282,24 @@ class HeadSession:
     def _leave(self, exc: BaseException | None) -> None:
         self.ended = ended_by(exc)
         policy = self.head.bus.on_exit if exc is None or self.ended == "interrupted" else None
-        try:
-            self.exit_action = _apply_exit(
-                policy or self.head.bus.on_fault,
-                self._exit_player,
-                self.bus,
-                gone=isinstance(exc, BusDisconnected),
-            )
-        finally:
+        # A second Ctrl-C or SIGTERM must not cut the exit policy short: deferred, noted.
+        with signals_deferred(self.exit_deadline_s) as deferred:
             try:
-                if self.server is not None:
-                    self.sim_stats = self.server.stop()
-                    self.server = None
+                log.info("exit policy: %s", policy or f"{self.head.bus.on_fault} (on_fault)")
+                self.exit_action = _apply_exit(
+                    policy or self.head.bus.on_fault,
+                    self._exit_player,
+                    self.bus,
+                    gone=isinstance(exc, BusDisconnected),
+                )
             finally:
-                self._switches.__exit__(None, None, None)
+                try:
+                    if self.server is not None:
+                        self.sim_stats = self.server.stop()
+                        self.server = None
+                finally:
+                    self._switches.__exit__(None, None, None)
+        self.signals_deferred.extend(deferred.received)
 
 
 def play_utterance(
@@ -331,94 +329,191 @@ def play_utterance(
     return t0
 
 
-def _check(opts: SayOptions) -> tuple[HeadConfig, Trajectory | None]:
-    """Refuse bad options before anything starts; the head, and the trajectory if given."""
+@dataclass
+class _Plan:
+    """What ``say`` checked before touching anything: the head, the input, the outputs."""
+
+    head: HeadConfig
+    trajectory: Trajectory | None
+    model: Any
+
+
+def _check(opts: SayOptions) -> _Plan:
+    """Refuse bad input before the bus is touched: every check of ``say`` is here."""
     if (opts.text is None) == (opts.trajectory is None):
         raise ValueError("give either TEXT or --trajectory IN.csv, not both or neither")
     if opts.mirror not in MIRRORS:
         raise ValueError(f"--mirror {opts.mirror!r}: use one of {', '.join(MIRRORS)}")
     if opts.window is not None and opts.window not in WINDOWS:
         raise ValueError(f"--window {opts.window!r}: use one of {', '.join(WINDOWS)}")
-    if opts.text is not None and not split_sentences(opts.text):
-        raise ValueError("TEXT is empty; give something to say")
+    check_output(opts.video, "--video", (".mp4",))
+    check_output(opts.audio, "--audio", (".wav",))
+    check_output(opts.report, "--report", (".json",))
     head = load_head(opts.head)
-    # A bad file fails here, before anything moves.
-    trajectory = Trajectory.from_csv(opts.trajectory) if opts.trajectory is not None else None
-    return head, trajectory
+    trajectory, model = None, None
+    if opts.trajectory is not None:
+        trajectory = read_trajectory(opts.trajectory)
+    else:
+        check_text(opts.text or "")
+        check_language(opts.language)
+        from synthesis.models import load_model
+
+        model = load_model(opts.model)
+    return _Plan(head, trajectory, model)
+
+
+def _finish_audio(writer: WavWriter | None, errors: list[str]) -> bool:
+    """Close the audio file; False (and the reason in ``errors``) if it could not be written."""
+    if writer is None:
+        return False
+    try:
+        writer.finish()
+    except OutputError as exc:
+        errors.append(str(exc))
+        return False
+    return True
+
+
+def _video(
+    opts: SayOptions, timeline: Timeline, measured: Trajectory | None, audio: Path | None
+) -> dict[str, Any]:
+    """Render the video into a file beside ``--video`` and rename it into place."""
+    assert opts.video is not None
+    log.info("rendering video %s", opts.video)
+    with replacing(opts.video, "video") as tmp:
+        return write_video(tmp, timeline, measured, audio, opts.mirror)
 
 
 def say(opts: SayOptions, clock: Callable[[], float] = time.monotonic) -> SayResult:
-    """Run one ``say``; never raises for a bus fault (the result carries it)."""
+    """Run one ``say``; never raises for a bus fault or an output that failed (the result
+    carries it). Bad input raises ``ValueError`` before anything is touched."""
     t_start = clock()
-    head, trajectory = _check(opts)
-    timeline = Timeline()
+    plan = _check(opts)
+    head = plan.head
+    # Sentences whose audio every reader (WAV file, sound card) has passed are dropped.
+    timeline = Timeline(keep_audio=False)
+    sink = choose_sink(opts.audio, opts.sink)
+    sink.bind(timeline)
     producer = SynthesisProducer(
         timeline,
         text=opts.text,
-        trajectory=trajectory,
+        trajectory=plan.trajectory,
         language=opts.language,
-        model=opts.model,
+        model=plan.model,
         period=head.bus.period,
         clock=clock,
     )
-    producer.start()
-    # While the first sentence is synthesized, and before anything moves: a window that
-    # cannot open is bad input, not a bus fault.
     session = HeadSession(head, opts.bus, sim_options=opts.sim_options, clock=clock)
-    window, on_frame = open_window(opts.window, session.servo_map) if opts.window else (None, None)
     recording: Recording | None = None
-    sink: AudioSink | None = None
+    window: Any = None
     error: BaseException | None = None
+    errors: list[str] = []
     video_info: dict[str, Any] | None = None
-    tmpdir = tempfile.TemporaryDirectory(prefix="talkinghead-")
-    audio_path = opts.audio or (Path(tmpdir.name) / "audio.wav" if opts.video else None)
+    audio_path, audio_tmp, writer = opts.audio, None, None
     try:
-        with _sigterm_as_interrupt():
+        with sigterm_as_interrupt():
+            if opts.video is not None and audio_path is None:  # the video's sound track
+                audio_path = audio_tmp = temp_beside(opts.video.with_suffix(".wav"))
+            writer = WavWriter(audio_path, timeline).start() if audio_path else None
+            producer.start()
+            # Before anything moves: a window that cannot open, or a first sentence that
+            # cannot be synthesized, is bad input, not a bus fault.
+            window, on_frame = (
+                open_window(opts.window, session.servo_map) if opts.window else (None, None)
+            )
             try:
-                with session:
-                    player = session.player(on_frame)
-                    recording = player.recording
-                    sink = choose_sink(audio_path, opts.sink)
-                    play_utterance(player, timeline, producer, sink, clock)
+                ready = timeline.wait_first(timeout=FIRST_SENTENCE_TIMEOUT_S)
+            except KeyboardInterrupt as exc:  # before the bus: nothing to undo
+                ready, error = True, exc
+            if not ready:
+                raise timeline.error or RuntimeError("synthesis produced nothing")
+            try:
+                if error is None:
+                    with session:
+                        player = session.player(on_frame)
+                        recording = player.recording
+                        play_utterance(player, timeline, producer, sink, clock)
             except BaseException as exc:
                 error = exc
+            finally:
+                producer.stop()
         ended = session.ended or ended_by(error)
-        record_audio(audio_path, timeline, sink)
+        interrupted = ended == "interrupted" or bool(session.signals_deferred)
+        with signals_deferred() as deferred:
+            audio_ok = _finish_audio(writer, errors)
         measured = measured_trajectory(session.servo_map, recording) if recording else None
-        if opts.video is not None and ended != "interrupted" and timeline.segments:
+        if opts.video is not None and not (interrupted or deferred.interrupted):
             try:
-                video_info = write_video(opts.video, timeline, measured, audio_path, opts.mirror)
+                with sigterm_as_interrupt():
+                    video_info = _video(opts, timeline, measured, audio_path if audio_ok else None)
+            except KeyboardInterrupt as exc:  # stops the video, not the report
+                error, ended = error or exc, "interrupted"
+                errors.append(f"video {opts.video} not written: interrupted")
             except Exception as exc:  # the report must still be written
                 error = error or exc
+                errors.append(f"video {opts.video} not written: {exc}")
                 ended = ended if ended != "finished" else "video_failed"
+        if errors and ended == "finished":
+            ended = "output_failed"
     finally:
-        tmpdir.cleanup()
+        producer.stop()
+        if writer is not None:
+            writer.abort()  # no-op after finish: removes only a temporary file
+        if audio_tmp is not None:
+            audio_tmp.unlink(missing_ok=True)
         if window is not None:
             window.close()
+    signals = [*session.signals_deferred, *deferred.received]
+    if errors and error is None:
+        error = OutputError("; ".join(errors))
     bus = session.bus
     first = recording.first_frame_clock if recording else None
-    report = build_report(
-        timeline=timeline,
-        language=opts.language,
-        recording=recording,
-        limiter=session.limiter,
-        faults=bus.faults if bus else None,
-        lost=bus.lost if bus else (),
-        tracking=tracking_report(session.servo_map, recording) if recording else None,
-        audio_sink=(
-            {"kind": sink.choice.kind, "reason": sink.choice.reason, "device": sink.choice.device}
-            if sink
-            else None
-        ),
-        time_to_first_motion=None if first is None else first - t_start,
-        video=video_info,
-        bus=session.bus_info,
-        exit_info={"ended": ended, "action": session.exit_action},
-        error=None if error is None else f"{type(error).__name__}: {error}",
-        sim_stats=jsonable(session.sim_stats),
-        t_start=t_start,
-        window=None if window is None else {"mode": opts.window, "draws": window.draws},
+    # Building and writing the report are not to be interrupted either.
+    with signals_deferred() as deferred_report:
+        report = build_report(
+            timeline=timeline,
+            language=opts.language,
+            recording=recording,
+            limiter=session.limiter,
+            faults=bus.faults if bus else None,
+            lost=bus.lost if bus else (),
+            tracking=tracking_report(session.servo_map, recording) if recording else None,
+            audio_sink={
+                "kind": sink.choice.kind,
+                "reason": sink.choice.reason,
+                "device": sink.choice.device,
+            },
+            time_to_first_motion=None if first is None else first - t_start,
+            video=video_info,
+            bus=session.bus_info,
+            exit_info={"ended": ended, "action": session.exit_action},
+            error=None if error is None else f"{type(error).__name__}: {error}",
+            sim_stats=jsonable(session.sim_stats),
+            t_start=t_start,
+            window=None if window is None else {"mode": opts.window, "draws": window.draws},
+            synthesis={
+                "skipped": producer.skipped,
+                "lookahead": producer.lookahead,
+                "most_ahead": producer.most_ahead,
+            },
+            outputs={
+                "audio": str(opts.audio) if opts.audio is not None and audio_ok else None,
+                "video": str(opts.video) if video_info is not None else None,
+                "errors": list(errors),
+            },
+            signals_deferred=signals,
+        )
+        written = False
+        if opts.report is not None:
+            try:
+                write_report(opts.report, report)
+                written = True
+            except OutputError as exc:
+                errors.append(str(exc))
+    if errors and (error is None or isinstance(error, OutputError)):
+        error = OutputError("; ".join(errors))  # every output that failed, in one line
+    if (signals or deferred_report.received) and not isinstance(error, KeyboardInterrupt):
+        error = KeyboardInterrupt()  # asked to stop during the shutdown: exit as interrupted
+    return SayResult(
+        report, error, recording, timeline, output_errors=errors, report_written=written
     )
-    if opts.report is not None:
-        write_report(opts.report, report)
-    return SayResult(report, error, recording, timeline)

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import logging
-import tempfile
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -12,8 +11,10 @@ from typing import Any
 import numpy as np
 
 from face.model import Head
-from synthesis.types import PARAMETERS, Trajectory, Utterance
+from synthesis.types import Trajectory, Utterance
+from talkinghead.atomic import replacing, temp_beside
 from talkinghead.cli import CliError
+from talkinghead.validate import check_frames, check_output, read_trajectory
 
 log = logging.getLogger(__name__)
 
@@ -27,12 +28,8 @@ def _inputs(args: argparse.Namespace) -> tuple[Utterance | None, Trajectory]:
     if sum(given) != 1:
         raise CliError("give exactly one of TEXT, --trajectory IN.csv or --labels FILE")
     if args.trajectory is not None:
-        traj = Trajectory.from_csv(Path(args.trajectory))
-        missing = [n for n in PARAMETERS if n not in traj.names]
-        if len(missing) == len(PARAMETERS):
-            raise CliError(
-                f"--trajectory {args.trajectory}: no columns named {', '.join(PARAMETERS)}"
-            )
+        # At least one standard column (the face holds the others neutral), bounded length.
+        traj = read_trajectory(Path(args.trajectory), complete=False)
         return None, traj
     try:
         from synthesis.models import load_model
@@ -47,6 +44,7 @@ def _inputs(args: argparse.Namespace) -> tuple[Utterance | None, Trajectory]:
         if not args.text.strip():
             raise CliError("TEXT is empty; give something to say")
         utterance = text_to_utterance(args.text, language=args.lang, backend=args.backend)
+    check_frames(utterance.duration, args.fps, f"--labels {args.labels}" if args.labels else "TEXT")
     return utterance, load_model(args.model).trajectory(utterance, fps=args.fps)
 
 
@@ -63,9 +61,18 @@ def _head(args: argparse.Namespace) -> Head:
     return head
 
 
-def _check_out(path: Path | None, suffixes: tuple[str, ...], flag: str) -> None:
-    if path is not None and path.suffix.lower() not in suffixes:
-        raise CliError(f"{flag} {path}: use a file name ending in {' or '.join(suffixes)}")
+def _check_audio(path: Path) -> None:
+    """Refuse an ``--audio`` file ffmpeg cannot read as audio, before anything renders."""
+    from face.video import audio_duration
+
+    if not path.is_file():
+        raise CliError(f"--audio {path}: no such file")
+    try:
+        audio_duration(path)
+    except (ValueError, RuntimeError):  # wave.Error became ValueError; ffmpeg's RuntimeError
+        raise CliError(
+            f"--audio {path}: not an audio file ffmpeg can read; give a WAV (or MP3, FLAC, ...)"
+        ) from None
 
 
 def run(args: argparse.Namespace) -> int:
@@ -76,15 +83,19 @@ def run(args: argparse.Namespace) -> int:
         raise CliError(
             "nothing to do: give --out OUT.png|OUT.mp4, --contact-sheet OUT.png or --window"
         )
-    _check_out(out, (".png", ".mp4"), "--out")
-    _check_out(sheet, (".png",), "--contact-sheet")
+    check_output(out, "--out", (".png", ".mp4"))
+    check_output(sheet, "--contact-sheet", (".png",))
     if args.audio is not None and args.trajectory is None:
         raise CliError("--audio goes with --trajectory (TEXT and --labels bring their own audio)")
+    if args.audio is not None:
+        _check_audio(Path(args.audio))
     if args.at is not None and (out is None or out.suffix.lower() != ".png"):
         raise CliError("--at SECONDS picks the frame of a PNG --out")
     if args.width % 2 or args.height % 2:
         raise CliError(f"--width/--height must be even (H.264), got {args.width}x{args.height}")
     utterance, traj = _inputs(args)
+    if (out is not None and out.suffix.lower() == ".mp4") or args.window:
+        check_frames(traj.duration, args.fps, f"--trajectory {args.trajectory}")
     head = _head(args)
     if out is not None and out.suffix.lower() == ".png":
         _png(out, head, traj, args)
@@ -95,20 +106,21 @@ def run(args: argparse.Namespace) -> int:
     if sheet is not None:
         from face.contact_sheet import contact_sheet
 
-        if utterance is not None:
-            contact_sheet(
-                sheet, traj, utterance.phones, head=head, title=utterance.text, view=args.view
-            )
-        else:
-            times = np.linspace(traj.times[0], traj.times[-1], SHEET_FRAMES)
-            contact_sheet(
-                sheet,
-                traj,
-                times=list(times),
-                head=head,
-                title=str(args.trajectory),
-                view=args.view,
-            )
+        with replacing(sheet, "contact sheet") as tmp:
+            if utterance is not None:
+                contact_sheet(
+                    tmp, traj, utterance.phones, head=head, title=utterance.text, view=args.view
+                )
+            else:
+                times = np.linspace(traj.times[0], traj.times[-1], SHEET_FRAMES)
+                contact_sheet(
+                    tmp,
+                    traj,
+                    times=list(times),
+                    head=head,
+                    title=str(args.trajectory),
+                    view=args.view,
+                )
         print(sheet)
     return 0
 
@@ -135,8 +147,8 @@ def _png(out: Path, head: Head, traj: Trajectory, args: argparse.Namespace) -> N
     anim = Animator(head)
     with Renderer(head, args.width, args.height, view=args.view, animator=anim) as renderer:
         image = renderer.render(anim.params_from_trajectory(traj, [at])[0])
-    out.parent.mkdir(parents=True, exist_ok=True)
-    Image.fromarray(image).save(out)
+    with replacing(out, "image") as tmp:
+        Image.fromarray(image).save(tmp)
     print(out)
 
 
@@ -158,24 +170,28 @@ def _mp4(
 ) -> None:
     from face.video import write_video, write_wav
 
-    with tempfile.TemporaryDirectory(prefix="talkinghead-render-") as tmp:
-        audio: Path | None = Path(args.audio) if args.audio is not None else None
-        if audio is not None and not audio.is_file():
-            raise CliError(f"--audio {audio}: no such file")
+    audio: Path | None = Path(args.audio) if args.audio is not None else None
+    speech: Path | None = None  # the front end's audio, in a hidden file beside the video
+    try:
         if utterance is not None and utterance.audio is not None:
-            audio = write_wav(Path(tmp) / "speech.wav", utterance.audio, utterance.sample_rate)
+            speech = temp_beside(out.with_suffix(".wav"))
+            audio = write_wav(speech, utterance.audio, utterance.sample_rate)
         elif utterance is not None:
             log.warning("the front end gave no audio; the video is silent")
-        info = write_video(
-            out,
-            [traj],
-            audio,
-            fps=args.fps,
-            width=args.width,
-            height=args.height,
-            head=head,
-            view=args.view,
-        )
+        with replacing(out, "video") as tmp:
+            info = write_video(
+                tmp,
+                [traj],
+                audio,
+                fps=args.fps,
+                width=args.width,
+                height=args.height,
+                head=head,
+                view=args.view,
+            )
+    finally:
+        if speech is not None:
+            speech.unlink(missing_ok=True)
     print(f"{out} ({info.frames} frames, {info.video_s:.2f} s)")
 
 

@@ -7,6 +7,7 @@ import json
 import sys
 from pathlib import Path
 
+from talkinghead.limits import MAX_SAY_CHARS
 from talkinghead.session import SayOptions, say
 
 
@@ -22,6 +23,11 @@ def register(sub: argparse._SubParsersAction) -> None:
         ),
     )
     p.add_argument("text", nargs="?", help="what to say (sentences are streamed one by one)")
+    p.add_argument(
+        "--text-file",
+        type=Path,
+        help=f"read TEXT from this UTF-8 file ('-': stdin); up to {MAX_SAY_CHARS} characters",
+    )
     p.add_argument("--trajectory", type=Path, help="play this trajectory CSV instead of TEXT")
     p.add_argument("--lang", default="cs", help="language of TEXT (default cs)")
     p.add_argument("--model", help="articulatory model name or path (default cohen-massaro)")
@@ -53,8 +59,34 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
+def read_text_file(path: Path) -> str:
+    """The text of ``path`` (``-``: stdin), refused past ``MAX_SAY_CHARS`` without reading on."""
+    try:
+        if str(path) == "-":
+            text = sys.stdin.read(MAX_SAY_CHARS + 1)
+        else:
+            with path.open(encoding="utf-8") as f:
+                text = f.read(MAX_SAY_CHARS + 1)
+    except UnicodeDecodeError as exc:
+        raise ValueError(
+            f"--text-file {path} is not UTF-8 text (offset {exc.start}); save it as UTF-8"
+        ) from None
+    except OSError as exc:
+        raise ValueError(f"--text-file {path}: {exc.strerror}") from None
+    if len(text) > MAX_SAY_CHARS:
+        raise ValueError(
+            f"--text-file {path} has more than {MAX_SAY_CHARS} characters, the limit; "
+            "split it into several runs"
+        )
+    return text
+
+
 def run(args: argparse.Namespace) -> int:
-    """Run ``say``; exit 1 (with the report written) when the bus failed."""
+    """Run ``say``; exit 1 (with the report written) when the bus or an output failed."""
+    if args.text_file is not None:
+        if args.text is not None:
+            raise ValueError("give TEXT or --text-file FILE, not both")
+        args.text = read_text_file(args.text_file)
     opts = SayOptions(
         text=args.text,
         trajectory=args.trajectory,
@@ -69,9 +101,6 @@ def run(args: argparse.Namespace) -> int:
         mirror=args.mirror,
         window=args.window,
     )
-    for path in (args.video, args.audio, args.report):
-        if path is not None and not path.parent.exists():
-            raise ValueError(f"directory of {path} does not exist; create it or pick another path")
     result = say(opts)
     rep = result.report
     summary = {
@@ -85,7 +114,7 @@ def run(args: argparse.Namespace) -> int:
     if isinstance(result.error, KeyboardInterrupt):
         raise KeyboardInterrupt
     if result.error is not None:
-        where = f"; report written to {args.report}" if args.report else ""
+        where = f"; report written to {args.report}" if result.report_written else ""
         if isinstance(result.error, ValueError):  # bad input found mid-way (e.g. --lang)
             raise ValueError(f"{result.error}{where}")
         print(f"talkinghead say: error: {result.error}{where}", file=sys.stderr)

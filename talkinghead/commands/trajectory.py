@@ -9,38 +9,43 @@ from pathlib import Path
 from synthesis.frontend import BACKENDS, get_backend
 from synthesis.models import MODEL_NAMES, load_model
 from synthesis.pipeline import text_to_utterance
+from talkinghead.atomic import replacing
+from talkinghead.limits import FPS_RANGE
+from talkinghead.validate import check_fps, check_frames, check_output
 
 
 def run(args: argparse.Namespace) -> int:
     """Build the utterance, run the model, write or print the trajectory."""
     if (args.text is None) == (args.labels is None):
         raise ValueError("give either TEXT or --labels FILE (exactly one)")
+    out = Path(args.out) if args.out is not None else None
+    check_output(out, "--out", (".csv", ".textgrid"))
     if args.labels is not None:
         utterance = get_backend("labels").utterance(str(args.labels), language=args.lang)
     else:
         utterance = text_to_utterance(args.text, language=args.lang, backend=args.backend)
+    # The frame count is bounded before the model allocates it (--fps 1e9, 1e12 s labels).
+    check_frames(utterance.duration, args.fps, f"--labels {args.labels}" if args.labels else "TEXT")
     trajectory = load_model(args.model).trajectory(utterance, fps=args.fps)
-    if args.out is None:
+    if out is None:
         sys.stdout.write(trajectory.to_csv())
-        return 0
-    out = Path(args.out)
-    if out.suffix.lower() == ".csv":
-        trajectory.to_csv(out)
-    elif out.suffix.lower() == ".textgrid":
-        trajectory.to_textgrid(out, utterance.phones)
+    elif out.suffix.lower() == ".csv":
+        with replacing(out, "trajectory") as tmp:
+            trajectory.to_csv(tmp)
     else:
-        raise ValueError(f"--out {out}: use a .csv or .TextGrid file name")
+        with replacing(out, "TextGrid") as tmp:
+            trajectory.to_textgrid(tmp, utterance.phones)
     return 0
 
 
 def _fps(text: str) -> float:
+    low, high = FPS_RANGE
     try:
-        value = float(text)
+        return check_fps(float(text))
     except ValueError:
-        raise argparse.ArgumentTypeError(f"--fps must be a number, got {text!r}") from None
-    if not value > 0 or value == float("inf"):
-        raise argparse.ArgumentTypeError(f"--fps must be a positive number, got {text!r}")
-    return value
+        raise argparse.ArgumentTypeError(
+            f"expected frames per second in [{low:g}, {high:g}], got {text!r}"
+        ) from None
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -60,7 +65,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         help=f"model name ({', '.join(MODEL_NAMES)}; default cohen-massaro) or a file from "
         f"'talkinghead train'",
     )
-    p.add_argument("--fps", type=_fps, default=25.0, help="frames per second (default 25)")
+    p.add_argument(
+        "--fps",
+        type=_fps,
+        default=25.0,
+        help=f"frames per second, {FPS_RANGE[0]:g} to {FPS_RANGE[1]:g} (default 25)",
+    )
     p.add_argument("--out", help="write FILE.csv or FILE.TextGrid (default: CSV to stdout)")
     p.add_argument("--lang", default="cs", help="language (default cs)")
     p.add_argument("--backend", default="espeak", choices=sorted(BACKENDS), help="front end")

@@ -140,3 +140,19 @@ def test_textgrid_round_trip(tmp_path: Path) -> None:
     np.testing.assert_allclose(only.values[:, 0], tr.column("jaw_rotation"))
     with pytest.raises(ValueError, match="no point tier 'tongue'"):
         Trajectory.from_textgrid(path, ["tongue"])
+
+
+def test_from_csv_refuses_huge_values_negative_times_and_names_a_non_utf8_file(
+    tmp_path: Path,
+) -> None:
+    header = "t,lip_opening,lip_protrusion,upper_lip_raise,jaw_rotation\n"
+    with pytest.raises(ValueError, match=r"within ±1e\+06; jaw_rotation at t=1.0 is 1e\+308"):
+        Trajectory.from_csv(header + "0,0,0,0,0\n1,0,0,0,1e308\n")
+    with pytest.raises(ValueError, match="line 2 has t=-1; times start at 0"):
+        Trajectory.from_csv(header + "-1,0,0,0,0\n1,0,0,0,1\n")
+    latin = tmp_path / "latin.csv"
+    latin.write_bytes(header.encode() + "0,0,0,0,0\n# é\n".encode("latin-1"))
+    with pytest.raises(ValueError, match=r"latin\.csv is not UTF-8 text \(byte 0xe9"):
+        Trajectory.from_csv(latin)
+    edge = Trajectory(np.array([0.0]), np.array([[1e6, -1e6, 0.0, 0.0]]))
+    assert edge.values.max() == 1e6  # the bound itself is allowed

@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import select
@@ -15,7 +16,7 @@ from pathlib import Path
 
 import pytest
 
-from controller.config import load_head
+from controller.config import HeadConfig, load_head
 from controller.dynamixel import DynamixelBus
 from sim import PtyServer
 
@@ -39,19 +40,88 @@ def served() -> Iterator[Callable[[Path | None], str]]:
 
 
 def _wait_for(proc: subprocess.Popen[str], needle: str, timeout: float = 90.0) -> list[str]:
+    """Read the child's stderr until a line holds ``needle``; the lines read so far.
+
+    Reads the raw file descriptor: a buffered ``readline`` can hold a line that ``select``
+    no longer sees, and the signal meant for that moment would come too late.
+    """
     assert proc.stderr is not None
-    lines: list[str] = []
+    fd = proc.stderr.fileno()
+    text = ""
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
-        ready, _, _ = select.select([proc.stderr], [], [], 0.5)
+        ready, _, _ = select.select([fd], [], [], 0.5)
         if ready:
-            line = proc.stderr.readline()
-            if not line:
+            chunk = os.read(fd, 65536)
+            if not chunk:
                 break
-            lines.append(line)
-            if needle in line:
-                return lines
-    raise AssertionError(f"never saw {needle!r}; stderr so far: {''.join(lines)}")
+            text += chunk.decode("utf-8", "replace")
+            if needle in text:
+                return text.splitlines()
+    raise AssertionError(f"never saw {needle!r}; stderr so far: {text}")
+
+
+def _open_jaw_csv(folder: Path) -> Path:
+    """A trajectory CSV: the jaw opens to 0.8 within 0.2 s and stays open for 8 s."""
+    csv = folder / "open.csv"
+    csv.write_text(
+        "t,lip_opening,lip_protrusion,upper_lip_raise,jaw_rotation\n"
+        "0,0,0,0,0\n0.2,0.5,0,0,0.8\n8,0.5,0,0,0.8\n",
+        encoding="utf-8",
+    )
+    return csv
+
+
+def _say_with_the_jaw_open(
+    head_path: Path, port: str, folder: Path
+) -> tuple[subprocess.Popen[str], Path]:
+    """``say`` of the open-jaw trajectory on ``port`` in a subprocess; it and its report."""
+    report = folder / "r.json"
+    csv = _open_jaw_csv(folder)
+    args = ("--trajectory", str(csv), "--head", str(head_path), "--bus", port)
+    return _start_say(*args, "--report", str(report)), report
+
+
+def _read_back(head_path: Path, port: str) -> tuple[HeadConfig, dict[str, bool], float]:
+    """The head, every servo's torque and the jaw's position, read from the sim afterwards."""
+    head = load_head(head_path).with_bus(port=port, latency_timer_ms=8.0)
+    bus = DynamixelBus(head, torque_off_on_close=False)
+    try:
+        return head, bus.read_torque(), bus.read_states()["jaw"].position
+    finally:
+        bus.close()
+
+
+@contextlib.contextmanager
+def _killed_on_exit(proc: subprocess.Popen[str]) -> Iterator[subprocess.Popen[str]]:
+    """Kill ``proc`` if the block fails (a wait that timed out) while it still runs."""
+    try:
+        yield proc
+    except BaseException:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+        raise
+
+
+def _interrupted(proc: subprocess.Popen[str], timeout: float) -> str:
+    """Wait for a signalled ``say`` to end as interrupted (130, no traceback); its stderr."""
+    with _killed_on_exit(proc):
+        _out, err = proc.communicate(timeout=timeout)
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err
+    return err
+
+
+def _start_say(*args: str, env: dict[str, str] | None = None) -> subprocess.Popen[str]:
+    """``talkinghead -v say ARGS`` in a subprocess, its stderr (the log) piped."""
+    return subprocess.Popen(
+        [*CLI, "-v", "say", *args],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+    )
 
 
 @pytest.mark.parametrize(
@@ -66,52 +136,18 @@ def test_ctrl_c_leaves_torque_as_configured(
 ) -> None:
     head_path = head_file(replace={'on_exit = "neutral"': f'on_exit = "{on_exit}"'})
     port = served(head_path)
-    report = tmp_path / "r.json"
-    # The jaw opens to 0.8 within 0.2 s and stays open for 8 s.
-    csv = tmp_path / "open.csv"
-    csv.write_text(
-        "t,lip_opening,lip_protrusion,upper_lip_raise,jaw_rotation\n"
-        "0,0,0,0,0\n0.2,0.5,0,0,0.8\n8,0.5,0,0,0.8\n",
-        encoding="utf-8",
-    )
-    proc = subprocess.Popen(
-        [
-            *CLI,
-            "-v",
-            "say",
-            "--trajectory",
-            str(csv),
-            "--head",
-            str(head_path),
-            "--bus",
-            port,
-            "--report",
-            str(report),
-        ],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
-    try:
+    proc, report = _say_with_the_jaw_open(head_path, port, tmp_path)
+    with _killed_on_exit(proc):
         _wait_for(proc, "playback started")
         time.sleep(1.0)  # the jaw is open by now
         proc.send_signal(signal.SIGINT)
-        _out, err = proc.communicate(timeout=60)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-    assert proc.returncode == 130, err
-    assert "interrupted" in err and "Traceback" not in err
+    err = _interrupted(proc, timeout=60)
+    assert "interrupted" in err
     data = json.loads(report.read_text(encoding="utf-8"))
     assert data["exit"]["ended"] == "interrupted"
     assert data["exit"]["action"] == on_exit
-    head = load_head(head_path).with_bus(port=port, latency_timer_ms=8.0)
-    bus = DynamixelBus(head, torque_off_on_close=False)
-    try:
-        assert bus.read_torque() == {n: torque for n in head.names}
-        jaw = bus.read_states()["jaw"].position
-    finally:
-        bus.close()
+    head, torques, jaw = _read_back(head_path, port)
+    assert torques == {n: torque for n in head.names}
     if on_exit == "neutral":
         assert abs(jaw - head.servo("jaw").neutral) <= 3
     if on_exit == "hold":
@@ -274,48 +310,6 @@ def test_say_drives_the_firmware_pwm_node(head_file: Callable[..., Path], tmp_pa
     assert data["tracking"]["parameters"]["lip_protrusion"]["max"] < 0.2
 
 
-@pytest.mark.parametrize(("on_fault", "torque"), [("torque_off", False), ("hold", True)])
-def test_exception_leaves_torque_as_on_fault_says(
-    on_fault: str,
-    torque: bool,
-    served: Callable[[Path | None], str],
-    head_file: Callable[..., Path],
-    tmp_path: Path,
-) -> None:
-    # Synthesis fails (an unknown language) after the servos were connected and torqued.
-    head_path = head_file(replace={'on_fault = "hold"': f'on_fault = "{on_fault}"'})
-    port = served(head_path)
-    report = tmp_path / "r.json"
-    proc = subprocess.run(
-        [
-            *CLI,
-            "say",
-            "Ahoj.",
-            "--lang",
-            "xx-nope",
-            "--head",
-            str(head_path),
-            "--bus",
-            port,
-            "--report",
-            str(report),
-        ],
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
-    assert proc.returncode == 2, proc.stderr
-    assert "xx-nope" in proc.stderr and "Traceback" not in proc.stderr
-    data = json.loads(report.read_text(encoding="utf-8"))
-    assert data["exit"] == {"ended": "error", "action": on_fault}
-    head = load_head(head_path).with_bus(port=port, latency_timer_ms=8.0)
-    bus = DynamixelBus(head, torque_off_on_close=False)
-    try:
-        assert bus.read_torque() == {n: torque for n in head.names}
-    finally:
-        bus.close()
-
-
 def test_calibrate_quit_restores_the_servo(
     served: Callable[[Path | None], str], tmp_path: Path
 ) -> None:
@@ -341,3 +335,57 @@ def test_calibrate_quit_restores_the_servo(
         assert bus.read_torque(["jaw"]) == {"jaw": False}
     finally:
         bus.close()
+
+
+@pytest.mark.parametrize("second", [signal.SIGINT, signal.SIGTERM])
+def test_second_signal_during_the_exit_policy_cannot_lose_the_report(
+    second: signal.Signals,
+    served: Callable[[Path | None], str],
+    head_file: Callable[..., Path],
+    tmp_path: Path,
+) -> None:
+    # A slow jaw (200 ticks/s) takes about 2 s back to neutral: the second signal lands
+    # while the exit policy is still moving it.
+    head_path = head_file(replace={"velocity_limit = 3000.0": "velocity_limit = 200.0"})
+    port = served(head_path)
+    proc, report = _say_with_the_jaw_open(head_path, port, tmp_path)
+    with _killed_on_exit(proc):
+        _wait_for(proc, "playback started")
+        time.sleep(2.0)  # the jaw has opened, slowly
+        proc.send_signal(signal.SIGINT)
+        _wait_for(proc, "exit policy: neutral")
+        proc.send_signal(second)
+    _interrupted(proc, timeout=60)
+    data = json.loads(report.read_text(encoding="utf-8"))
+    assert data["exit"] == {"ended": "interrupted", "action": "neutral"}  # reached, not cut
+    assert data["signals_deferred"] == [second.name]
+    head, _torques, jaw = _read_back(head_path, port)
+    assert abs(jaw - head.servo("jaw").neutral) <= 3  # the move to neutral was completed
+
+
+def test_sigterm_during_the_video_keeps_the_report_and_leaves_no_file(
+    jaw_csv: Callable[[float], Path], tmp_path: Path
+) -> None:
+    scratch, out = tmp_path / "tmp", tmp_path / "out"
+    scratch.mkdir()
+    out.mkdir()
+    video, report = out / "v.mp4", out / "r.json"
+    proc = _start_say(
+        "--trajectory",
+        str(jaw_csv(6.0)),
+        "--video",
+        str(video),
+        "--report",
+        str(report),
+        env={**os.environ, "TMPDIR": str(scratch), "PYOPENGL_PLATFORM": "egl"},
+    )
+    with _killed_on_exit(proc):
+        _wait_for(proc, "rendering video", timeout=120.0)
+        time.sleep(0.5)
+        proc.send_signal(signal.SIGTERM)
+    _interrupted(proc, timeout=120)
+    data = json.loads(report.read_text(encoding="utf-8"))
+    assert data["exit"]["ended"] == "interrupted"
+    assert data["outputs"]["errors"] == [f"video {video} not written: interrupted"]
+    assert sorted(p.name for p in out.iterdir()) == ["r.json"]  # no MP4, no temporary file
+    assert list(scratch.iterdir()) == []  # nothing left in the temp folder either

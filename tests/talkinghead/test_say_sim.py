@@ -1,6 +1,7 @@
 """``say`` end to end on the simulated bus: the sim serves a real pty, the real dynamixel-sdk
-drives it. Faked here: only the audio device (there is none on this machine; the WAV sink
-stands in for it, and the test checks the choice is reported)."""
+drives it. Faked here: the audio device (there is none on this machine; the WAV sink stands
+in for it, and the test checks the choice is reported), and in one test the front end,
+which fails on the second sentence to raise an error after the servos are torqued."""
 
 from __future__ import annotations
 
@@ -9,6 +10,7 @@ import re
 import wave
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -161,3 +163,35 @@ def test_lead_time_cancels_the_servo_lag(head_file: Callable[..., Path]) -> None
     assert without["lag_s"] >= frame  # the servo lags its goals by a frame or more
     assert abs(with_lead["lag_s"]) <= frame / 2  # the default head's lead time cancels it
     assert with_lead["rms"] < without["rms"]
+
+
+@pytest.mark.parametrize(("on_fault", "torque"), [("torque_off", 0), ("hold", 1)])
+def test_error_after_torque_on_leaves_torque_as_on_fault_says(
+    on_fault: str,
+    torque: int,
+    head_file: Callable[..., Path],
+    tmp_path: Path,
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    import synthesis.pipeline
+
+    real = synthesis.pipeline.text_to_utterance
+    calls: list[str] = []
+
+    def failing_second(text: str, language: str = "cs", backend: str = "espeak") -> Any:
+        calls.append(text)
+        if len(calls) == 2:
+            raise RuntimeError("the front end crashed")
+        return real(text, language, backend)
+
+    monkeypatch.setattr(synthesis.pipeline, "text_to_utterance", failing_second)
+    head = head_file(replace={'on_fault = "hold"': f'on_fault = "{on_fault}"'})
+    report_path = tmp_path / "r.json"
+    result = say(SayOptions(text="Dobrý den. Jak se máte? Dobře.", head=head, report=report_path))
+    assert isinstance(result.error, RuntimeError)
+    report = json.loads(report_path.read_text(encoding="utf-8"))
+    assert report["exit"] == {"ended": "error", "action": on_fault}
+    assert report["frames"]["sent"] > 10  # the first sentence played, torque was on
+    assert [s["text"] for s in report["sentences"]] == ["Dobrý den."]
+    servos = report["sim"]["servos"]
+    assert {servos[str(s.id)]["torque_enable"] for s in load_head(head).servos} == {torque}

@@ -1,0 +1,21 @@
+"""The stated limits of the command line (data). Each refusal names its limit.
+
+- ``MAX_SAY_CHARS``: text given to ``say``. It streams sentence by sentence, so the limit is
+  about the text itself (1 M characters is some 18 hours of speech), not about memory.
+- ``MAX_CHUNK_CHARS``: longest piece handed to the front end at once; longer sentences are
+  cut at clause punctuation, then at spaces, so one synthesis stays short.
+- ``LOOKAHEAD_SENTENCES``: how many synthesized sentences may wait ahead of playback.
+- ``FPS_RANGE``: frames per second of ``trajectory --fps`` (inclusive).
+- ``MAX_FRAMES``: frames one trajectory may have (duration x fps): 2 M frames is 5.5 hours
+  at 100 fps, 80 MB of values.
+- ``MAX_DURATION_S``: longest trajectory file ``say`` or ``render`` plays (24 hours).
+"""
+
+from __future__ import annotations
+
+MAX_SAY_CHARS = 1_000_000
+MAX_CHUNK_CHARS = 400
+LOOKAHEAD_SENTENCES = 3
+FPS_RANGE = (1.0, 1000.0)
+MAX_FRAMES = 2_000_000
+MAX_DURATION_S = 24 * 3600.0
