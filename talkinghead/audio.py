@@ -110,6 +110,8 @@ class WavWriter:
     def _run(self) -> None:
         while not self._stop.is_set() and self.error is None:
             self._write_available()
+            if self.timeline.closed and self._reader.position >= self.timeline.n_samples:
+                return  # all written; finish() closes the file (no spinning on a closed line)
             self.timeline.wait_change(0.25)
 
     def finish(self) -> None:

@@ -206,3 +206,23 @@ def test_writer_into_a_missing_directory_says_so() -> None:
     writer = WavWriter(Path("/nonexistent-dir/a.wav"), tl).start()
     with pytest.raises(OutputError, match="cannot write audio /nonexistent-dir/a.wav"):
         writer.finish()
+
+
+@pytest.mark.parametrize("closed", [True, False])
+def test_an_idle_writer_uses_no_cpu(tmp_path: Path, closed: bool) -> None:
+    # A writer with nothing left to write must wait, not spin: a spinning thread starves the
+    # in-process simulator of the GIL and servo replies time out.
+    tl = Timeline(sample_rate=1000)
+    tl.append(*sentence(500, 1000))
+    if closed:
+        tl.close()
+    writer = WavWriter(tmp_path / "a.wav", tl).start()
+    time.sleep(0.2)  # everything there is gets written
+    cpu = time.process_time()
+    time.sleep(1.0)
+    used = time.process_time() - cpu
+    tl.close()
+    writer.finish()
+    assert used < 0.1, used
+    samples, _ = read_wav(tmp_path / "a.wav")
+    assert samples.size == 500

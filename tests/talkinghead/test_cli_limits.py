@@ -54,13 +54,22 @@ def test_trajectory_at_the_top_of_the_range_works(tmp_path: Path) -> None:
     assert np.allclose(np.diff(times), 1e-3, atol=1e-6)  # really 1000 frames a second
 
 
-def test_a_label_file_ending_at_1e12_s_is_refused_by_its_frame_count(tmp_path: Path) -> None:
+def test_a_label_file_ending_at_1e12_s_is_one_line(tmp_path: Path) -> None:
     labels = tmp_path / "long.lab"
     labels.write_text("0 0.5 sil\n0.5 1e12 a\n", encoding="utf-8")
     proc = run(["trajectory", "--labels", str(labels)], tmp_path)
     assert proc.returncode == 2
+    assert str(labels) in error_line(proc)  # refused by the label reader's or our limit
+
+
+def test_frames_over_the_limit_are_refused_before_the_model_runs(tmp_path: Path) -> None:
+    # 50 minutes of labels at 1000 fps: 3 M frames, over MAX_FRAMES (within every other limit)
+    labels = tmp_path / "long.lab"
+    labels.write_text("0 0.5 sil\n0.5 3000 a\n", encoding="utf-8")
+    proc = run(["trajectory", "--labels", str(labels), "--fps", "1000"], tmp_path)
+    assert proc.returncode == 2
     line = error_line(proc)
-    assert str(labels) in line and f"limit of {MAX_FRAMES}" in line
+    assert str(labels) in line and "3000001 frames" in line and f"limit of {MAX_FRAMES}" in line
 
 
 def test_render_audio_that_is_not_audio_is_one_line(tmp_path: Path) -> None:
