@@ -131,6 +131,8 @@ def soak(chars: int, seconds: float, folder: Path) -> dict[str, Any]:
         "gaps": len(data["gaps"]),
         "most_ahead": data["synthesis"]["most_ahead"],
         "ended": data["exit"]["ended"],
+        "error": data["error"],
+        "faults": data["faults"]["counts"],
     }
 
 
