@@ -91,7 +91,8 @@ class SynthesisProducer:
     ``period`` is the servo frame period: a late sentence starts at least one frame after
     the moment it is ready. ``clock`` is the playback clock. At most ``lookahead``
     synthesized sentences wait ahead of the playhead. ``skipped`` counts pieces with
-    nothing to say.
+    nothing to say. ``on_append`` is called with the timeline in this thread after each
+    sentence is appended (e.g. to plan its goals).
     """
 
     def __init__(
@@ -106,6 +107,7 @@ class SynthesisProducer:
         clock: Callable[[], float] = time.monotonic,
         fps: float = SYNTH_FPS,
         lookahead: int = LOOKAHEAD_SENTENCES,
+        on_append: Callable[[Timeline], None] | None = None,
     ) -> None:
         if (text is None) == (trajectory is None):
             raise ValueError("a producer takes either text or a trajectory, not both or neither")
@@ -122,6 +124,7 @@ class SynthesisProducer:
         self.lookahead = lookahead
         self.skipped = 0
         self.most_ahead = 0  # most sentences seen waiting ahead of the playhead
+        self.on_append = on_append
         self._t0: float | None = None
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="synthesis", daemon=True)
@@ -168,6 +171,7 @@ class SynthesisProducer:
         try:
             if self.trajectory is not None:
                 self.timeline.append(self.trajectory)
+                self._appended()
             else:
                 self._synthesize(self.text or "")
         except BaseException as exc:
@@ -197,3 +201,8 @@ class SynthesisProducer:
                 trajectory = model.trajectory(utterance, fps=self.fps)
                 now = self.clock()
                 self.timeline.append(trajectory, utterance, self._not_before(now), ready=now)
+                self._appended()
+
+    def _appended(self) -> None:
+        if self.on_append is not None:
+            self.on_append(self.timeline)

@@ -20,6 +20,11 @@ Fields (all always present; ``null`` where not known):
   ended: ``finished``, ``interrupted``, ``bus_fault``, ``error``, ``video_failed``,
   ``output_failed``), ``error`` (a message, or ``null``), ``sim`` (the simulator's stats, if
   it ran), ``window`` (the live window's mode and draw count, if one was open);
+- ``plan``: ``mode`` (``on``: goals planned within the servos' limits, or ``off``) and, when
+  on, the windows solved and their cost (:meth:`controller.goalplan.GoalPlan.summary`);
+- ``fidelity``: the measured twin against the ideal trajectory, per parameter ``r``,
+  ``rmse``, ``lag_s``, and ``targets_reached`` per key target
+  (:mod:`controller.fidelity`);
 - ``synthesis``: ``skipped`` (pieces with nothing to say), ``lookahead`` (sentences allowed
   ahead of playback), ``most_ahead`` (the most seen waiting);
 - ``outputs``: ``audio`` and ``video`` (the files written, or ``null``), ``errors`` (each
@@ -85,6 +90,8 @@ def build_report(
     synthesis: dict[str, Any] | None = None,
     outputs: dict[str, Any] | None = None,
     signals_deferred: list[str] | None = None,
+    plan: dict[str, Any] | None = None,
+    fidelity: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     """Assemble the report from the parts of a run (any of which may be missing)."""
     segs = timeline.segments if timeline is not None else ()
@@ -144,6 +151,8 @@ def build_report(
         "synthesis": synthesis or {"skipped": 0, "lookahead": None, "most_ahead": None},
         "outputs": outputs or {"audio": None, "video": None, "errors": []},
         "signals_deferred": list(signals_deferred or []),
+        "plan": plan,
+        "fidelity": fidelity,
     }
     return dict(_clean(report))
 

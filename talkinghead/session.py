@@ -30,6 +30,8 @@ import numpy as np
 from controller.bus import BusDisconnected, BusError
 from controller.config import HeadConfig, load_head
 from controller.dynamixel import DynamixelBus
+from controller.fidelity import fidelity_report
+from controller.goalplan import GoalPlan
 from controller.mapping import ServoMap
 from controller.mirror import measured_trajectory, tracking_report
 from controller.player import Player, Recording
@@ -41,7 +43,7 @@ from talkinghead.audio import AudioSink, WavWriter, choose_sink
 from talkinghead.outputs import MIRRORS, WINDOWS, open_window, write_video
 from talkinghead.producer import SynthesisProducer, split_sentences
 from talkinghead.report import build_report, jsonable, write_report
-from talkinghead.signals import SHUTDOWN_DEADLINE_S, signals_deferred, sigterm_as_interrupt
+from talkinghead.signals import SHUTDOWN_DEADLINE_S, interrupts_noted, signals_deferred
 from talkinghead.validate import (
     check_language,
     check_output,
@@ -85,6 +87,7 @@ class SayOptions:
     sink: str = "auto"
     mirror: str = "both"  # video: "commanded", "measured" (the digital twin) or "both"
     window: str | None = None  # live window: "measured", "commanded", or None for none
+    plan: bool = True  # plan goals within the servos' limits (False: lead times, limiter)
     sim_options: dict[str, Any] = field(default_factory=dict)
 
 
@@ -267,17 +270,29 @@ class HeadSession:
         self.bus.set_torque(True)
         self._exit_player = self.player()
 
-    def player(self, on_frame: Callable[[np.ndarray, np.ndarray], None] | None = None) -> Player:
+    def player(
+        self,
+        on_frame: Callable[[np.ndarray, np.ndarray], None] | None = None,
+        plan: GoalPlan | None = None,
+    ) -> Player:
         """A player for one utterance (its own recording), sharing the bus and the limiter.
 
         The limiter carries over between utterances, so the first goal of the next one is
-        rate limited from the last goal of this one.
+        rate limited from the last goal of this one. With ``plan`` the goals come from it.
+        The exit policy's move to neutral is made by the latest player (planned, if it is).
         """
         if self.bus is None:
             raise RuntimeError("the head session is not brought up")
-        return Player(
-            self.head, self.bus, self.servo_map, self.limiter, clock=self.clock, on_frame=on_frame
+        self._exit_player = Player(
+            self.head,
+            self.bus,
+            self.servo_map,
+            self.limiter,
+            clock=self.clock,
+            on_frame=on_frame,
+            plan=plan,
         )
+        return self._exit_player
 
     def _leave(self, exc: BaseException | None) -> None:
         self.ended = ended_by(exc)
@@ -311,17 +326,22 @@ def play_utterance(
 ) -> float:
     """Play one utterance from its first synthesized sentence to the end of its timeline.
 
-    The audio starts with the first servo frame (t0 on ``clock``, returned). Raises what the
-    producer failed with, after the played part.
+    The audio starts with the servo frame at t = 0 (t0 on ``clock``, returned); with a plan
+    the servos may start its lead-in earlier. Raises what the producer failed with, after
+    the played part.
     """
     if not timeline.wait_first(timeout=FIRST_SENTENCE_TIMEOUT_S):
         raise timeline.error or RuntimeError("synthesis produced nothing")
-    t0 = clock()
+    lead = 0.0
+    if player.plan is not None:  # plan what is there before the clock starts
+        lim = player.limiter
+        player.plan.start(timeline, lim.last, lim.velocity * player.period)
+        lead = player.plan.lead_in  # the servos start this much before the audio
+    t0 = clock() + lead
     producer.playing(t0)
-    sink.start(timeline)
     try:
         log.info("playback started on %s (audio: %s)", player.head.bus.port, sink.choice.kind)
-        player.play(timeline, t0)
+        player.play(timeline, t0, at_zero=lambda: sink.start(timeline))
     finally:
         sink.stop()
     if timeline.error is not None:
@@ -377,31 +397,45 @@ def _finish_audio(writer: WavWriter | None, errors: list[str]) -> bool:
 def _video(
     opts: SayOptions, timeline: Timeline, measured: Trajectory | None, audio: Path | None
 ) -> dict[str, Any]:
-    """Render the video into a file beside ``--video`` and rename it into place."""
+    """Render the video into a file beside ``--video`` and rename it into place; a SIGINT
+    or SIGTERM meanwhile raises ``KeyboardInterrupt`` and leaves no file."""
     assert opts.video is not None
-    log.info("rendering video %s", opts.video)
-    with replacing(opts.video, "video") as tmp:
-        return write_video(tmp, timeline, measured, audio, opts.mirror)
+    with interrupts_noted() as noted:
+        log.info("rendering video %s", opts.video)
+        try:
+            with replacing(opts.video, "video") as tmp:
+                info = write_video(tmp, timeline, measured, audio, opts.mirror)
+                if noted.interrupted:  # the renderer swallowed it: stop all the same
+                    raise KeyboardInterrupt
+        except Exception:
+            # An interrupt that lands in a library (a lazy import cut short, say) can
+            # surface as another error: it is still the interrupt.
+            if noted.interrupted:
+                raise KeyboardInterrupt from None
+            raise
+    return info
 
 
 def say(opts: SayOptions, clock: Callable[[], float] = time.monotonic) -> SayResult:
     """Run one ``say``; never raises for a bus fault or an output that failed (the result
     carries it). Bad input raises ``ValueError`` before anything is touched."""
     t_start = clock()
-    plan = _check(opts)
-    head = plan.head
+    checked = _check(opts)
+    head = checked.head
     # Sentences whose audio every reader (WAV file, sound card) has passed are dropped.
     timeline = Timeline(keep_audio=False)
     sink = choose_sink(opts.audio, opts.sink)
     sink.bind(timeline)
+    plan = GoalPlan(head, ServoMap(head.servos)) if opts.plan else None
     producer = SynthesisProducer(
         timeline,
         text=opts.text,
-        trajectory=plan.trajectory,
+        trajectory=checked.trajectory,
         language=opts.language,
-        model=plan.model,
+        model=checked.model,
         period=head.bus.period,
         clock=clock,
+        on_append=None if plan is None else plan.extend,
     )
     session = HeadSession(head, opts.bus, sim_options=opts.sim_options, clock=clock)
     recording: Recording | None = None
@@ -411,7 +445,7 @@ def say(opts: SayOptions, clock: Callable[[], float] = time.monotonic) -> SayRes
     video_info: dict[str, Any] | None = None
     audio_path, audio_tmp, writer = opts.audio, None, None
     try:
-        with sigterm_as_interrupt():
+        with interrupts_noted() as noted:
             if opts.video is not None and audio_path is None:  # the video's sound track
                 audio_path = audio_tmp = temp_beside(opts.video.with_suffix(".wav"))
             writer = WavWriter(audio_path, timeline).start() if audio_path else None
@@ -430,22 +464,24 @@ def say(opts: SayOptions, clock: Callable[[], float] = time.monotonic) -> SayRes
             try:
                 if error is None:
                     with session:
-                        player = session.player(on_frame)
+                        player = session.player(on_frame, plan)
                         recording = player.recording
                         play_utterance(player, timeline, producer, sink, clock)
             except BaseException as exc:
                 error = exc
             finally:
                 producer.stop()
-        ended = session.ended or ended_by(error)
+        if noted.interrupted and error is None:  # a library swallowed it: stop all the same
+            error = KeyboardInterrupt()
+        swallowed = isinstance(error, KeyboardInterrupt) and session.ended == "finished"
+        ended = "interrupted" if swallowed else session.ended or ended_by(error)
         interrupted = ended == "interrupted" or bool(session.signals_deferred)
         with signals_deferred() as deferred:
             audio_ok = _finish_audio(writer, errors)
         measured = measured_trajectory(session.servo_map, recording) if recording else None
         if opts.video is not None and not (interrupted or deferred.interrupted):
             try:
-                with sigterm_as_interrupt():
-                    video_info = _video(opts, timeline, measured, audio_path if audio_ok else None)
+                video_info = _video(opts, timeline, measured, audio_path if audio_ok else None)
             except KeyboardInterrupt as exc:  # stops the video, not the report
                 error, ended = error or exc, "interrupted"
                 errors.append(f"video {opts.video} not written: interrupted")
@@ -502,6 +538,10 @@ def say(opts: SayOptions, clock: Callable[[], float] = time.monotonic) -> SayRes
                 "errors": list(errors),
             },
             signals_deferred=signals,
+            plan={"mode": "off"} if plan is None else plan.summary(),
+            fidelity=(
+                fidelity_report(session.servo_map, recording, timeline) if recording else None
+            ),
         )
         written = False
         if opts.report is not None:

@@ -1,11 +1,12 @@
 """SIGINT and SIGTERM around a ``say``: interrupt playback, never the shutdown.
 
-While the head plays, SIGTERM acts like Ctrl-C (``KeyboardInterrupt``), so the exit policy
-still runs. While the exit policy and the report run, both signals are deferred: noted, not
-raised, so a second Ctrl-C cannot lose the report or leave a servo half-way. The deferral
-lasts at most a stated deadline; a signal after it interrupts as usual, so a hung shutdown
-can still be stopped. Signal handlers exist only in the main thread; elsewhere (a service's
-worker thread) these are no-ops.
+While the head plays (and while the video renders), SIGTERM acts like Ctrl-C
+(``KeyboardInterrupt``), so the exit policy still runs, and each signal is noted as well,
+so one that a library swallows still stops the run. While the exit policy and the report
+run, both signals are deferred: noted, not raised, so a second Ctrl-C cannot lose the
+report or leave a servo half-way. The deferral lasts at most a stated deadline; a signal
+after it interrupts as usual, so a hung shutdown can still be stopped. Signal handlers exist
+only in the main thread; elsewhere (a service's worker thread) these are no-ops.
 """
 
 from __future__ import annotations
@@ -30,20 +31,25 @@ def _main_thread() -> bool:
 
 
 @contextlib.contextmanager
-def sigterm_as_interrupt() -> Iterator[None]:
-    """Treat SIGTERM like Ctrl-C inside the block, so the exit action still runs."""
+def interrupts_noted() -> Iterator[Deferred]:
+    """Inside the block SIGINT and SIGTERM raise ``KeyboardInterrupt`` (SIGTERM like Ctrl-C,
+    so the exit action still runs) and are noted in the yielded :class:`Deferred`: a library
+    that swallows the exception (a bare ``except``) cannot lose the request to stop."""
+    state = Deferred(0.0)
+    if not _main_thread():
+        yield state
+        return
 
-    def handler(_sig: int, _frame: FrameType | None) -> None:
+    def handler(sig: int, _frame: FrameType | None) -> None:
+        state.received.append(signal.Signals(sig).name)
         raise KeyboardInterrupt
 
-    if not _main_thread():
-        yield
-        return
-    old = signal.signal(signal.SIGTERM, handler)
+    old: dict[int, Any] = {s: signal.signal(s, handler) for s in _SIGNALS}
     try:
-        yield
+        yield state
     finally:
-        signal.signal(signal.SIGTERM, old)
+        for s, h in old.items():
+            signal.signal(s, h)
 
 
 @dataclass

@@ -18,6 +18,7 @@ from typing import Any
 import pytest
 
 from talkinghead.cli import main
+from talkinghead.session import SayOptions, say
 from talkinghead.signals import signals_deferred
 from tests.talkinghead.test_audio import FullDisk
 
@@ -95,3 +96,29 @@ def test_a_signal_after_the_deadline_interrupts() -> None:
         os.kill(os.getpid(), signal.SIGINT)
         _wait_signal_handled(lambda: False)
     assert deferred.received == []
+
+
+@pytest.mark.slow
+def test_an_interrupt_a_library_swallows_still_stops_the_video(
+    jaw_csv: Callable[[float], Path], tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Faked: the video renderer, as one that catches the KeyboardInterrupt of a SIGTERM
+    (a bare ``except``, as some libraries have) and goes on to write the whole file."""
+
+    def swallowing_renderer(path: Path, *_args: Any) -> dict[str, Any]:
+        try:
+            os.kill(os.getpid(), signal.SIGTERM)
+            _wait_signal_handled(lambda: False)
+        except BaseException:
+            pass
+        path.write_bytes(b"a whole video")
+        return {"video_s": 0.5, "video_frames": 12, "frame_s": 0.04}
+
+    monkeypatch.setattr("talkinghead.session.write_video", swallowing_renderer)
+    video, report = tmp_path / "v.mp4", tmp_path / "r.json"
+    result = say(SayOptions(trajectory=jaw_csv(0.5), video=video, report=report))
+    assert isinstance(result.error, KeyboardInterrupt)
+    data = json.loads(report.read_text(encoding="utf-8"))
+    assert data["exit"]["ended"] == "interrupted"
+    assert data["outputs"]["errors"] == [f"video {video} not written: interrupted"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["jaw_0.5.csv", "r.json"]
