@@ -222,7 +222,8 @@ class GoalPlan:
         lo, hi = times[0] - 1.0, times[-1] + 1.0
         centres = [
             ((p.start + p.end) / 2, self._servos_of[target.parameter])
-            for target, p in key_phones(timeline.phones())
+            # Only the sentences near the window: all phones would cost O(text) a sentence.
+            for target, p in key_phones(timeline.phones_between(lo, hi))
             if lo <= (p.start + p.end) / 2 <= hi and target.parameter in self._servos_of
         ]
         width = KEY_WIDTH_FRAMES * self.period
@@ -239,7 +240,7 @@ class GoalPlan:
         plan's end the last goal holds (the plan ends at rest)."""
         if self._start is None:
             raise RuntimeError("GoalPlan.targets before start()")
-        if len(timeline.segments) > self._planned:
+        if len(timeline) > self._planned:  # O(1): this runs every frame
             self.extend(timeline)
         self._first_taken.set()
         with self._lock:

@@ -16,6 +16,7 @@ from __future__ import annotations
 import bisect
 import dataclasses
 import threading
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -251,9 +252,22 @@ class Timeline:
 
     def phones(self) -> list[Phone]:
         """Every sentence's phones, shifted onto the timeline."""
+        return self._phones_of(self.segments)
+
+    def phones_between(self, start: float, end: float) -> list[Phone]:
+        """The phones of the sentences that overlap ``[start, end]`` seconds, shifted onto
+        the timeline: O(log n + k), for per-sentence work late in a long text."""
+        with self._lock:
+            lo = max(bisect.bisect_right(self._starts, start) - 1, 0)
+            hi = bisect.bisect_right(self._starts, end)
+            segs = self._segments[lo:hi]
+        return self._phones_of(segs)
+
+    @staticmethod
+    def _phones_of(segments: Sequence[Segment]) -> list[Phone]:
         return [
             Phone(p.symbol, p.start + s.start, p.end + s.start)
-            for s in self.segments
+            for s in segments
             if s.utterance is not None
             for p in s.utterance.phones
         ]

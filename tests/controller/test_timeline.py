@@ -131,3 +131,17 @@ def test_audio_nobody_reads_is_not_kept() -> None:
     tl.append(*seg(0.5, 0.1))
     assert tl.segments[0].utterance.audio is None  # type: ignore[union-attr]
     assert tl.end == 0.5 and len(tl.phones()) == 1
+
+
+def test_phones_between_are_those_of_the_overlapping_sentences() -> None:
+    tl = Timeline(sample_rate=1000)
+    for i in range(50):
+        tl.append(*seg(0.5, 0.1), not_before=tl.end + (0.1 if i % 7 == 0 else 0.0))
+    every = tl.phones()
+    for lo, hi in ((0.0, 0.2), (3.3, 4.9), (10.0, 30.0), (-5.0, 0.0), (100.0, 200.0)):
+        got = tl.phones_between(lo, hi)
+        expected = [p for p in every if p.end >= lo and p.start <= hi]
+        assert [(p.start, p.end) for p in got if p.end >= lo and p.start <= hi] == [
+            (p.start, p.end) for p in expected
+        ]
+        assert len(got) <= len(expected) + 2  # no more than the sentences at the two ends
