@@ -24,6 +24,9 @@ OPTIONAL_MODULES: dict[str, str] = {
     "PIL": "render",
     "networkx": "render",
     "cv2": "capture",
+    "starlette": "serve",
+    "uvicorn": "serve",
+    "websockets": "serve",
 }
 """Top-level modules of the optional extras, so a missing one names the extra to install."""
 

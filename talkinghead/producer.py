@@ -17,11 +17,14 @@ import re
 import threading
 import time
 from collections.abc import Callable, Iterator
-from typing import Any
+from typing import TYPE_CHECKING
 
 from controller.timeline import Timeline
 from synthesis.types import Trajectory
 from talkinghead.limits import LOOKAHEAD_SENTENCES, MAX_CHUNK_CHARS
+
+if TYPE_CHECKING:  # importing the models pulls in scikit-learn: only when synthesizing
+    from synthesis.models.base import ArticulatoryModel
 
 log = logging.getLogger(__name__)
 
@@ -87,7 +90,7 @@ def speakable(text: str) -> bool:
 class SynthesisProducer:
     """Fills ``timeline`` from ``text`` (with ``language`` and ``model``) or a ``trajectory``.
 
-    ``model`` is a loaded articulatory model, or a name or path to load in the thread.
+    ``model`` is a name or path for :func:`synthesis.models.load_model`, or a loaded model.
     ``period`` is the servo frame period: a late sentence starts at least one frame after
     the moment it is ready. ``clock`` is the playback clock. At most ``lookahead``
     synthesized sentences wait ahead of the playhead. ``skipped`` counts pieces with
@@ -102,7 +105,7 @@ class SynthesisProducer:
         text: str | None = None,
         trajectory: Trajectory | None = None,
         language: str = "cs",
-        model: Any = None,
+        model: str | ArticulatoryModel | None = None,
         period: float = 0.02,
         clock: Callable[[], float] = time.monotonic,
         fps: float = SYNTH_FPS,
@@ -183,6 +186,7 @@ class SynthesisProducer:
         from synthesis.models import load_model
         from synthesis.pipeline import text_to_utterance
 
+        # A loaded model (a service keeps them warm) is used as it is.
         model = (
             load_model(self.model)
             if self.model is None or isinstance(self.model, str)
