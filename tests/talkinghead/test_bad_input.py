@@ -13,6 +13,7 @@ import pytest
 
 from sim import PtyServer
 from talkinghead.cli import main
+from talkinghead.commands.sim_setup import server_for_head
 from talkinghead.limits import MAX_SAY_CHARS
 
 HEADER = "t,lip_opening,lip_protrusion,upper_lip_raise,jaw_rotation\n"
@@ -20,7 +21,7 @@ HEADER = "t,lip_opening,lip_protrusion,upper_lip_raise,jaw_rotation\n"
 
 @pytest.fixture
 def sim() -> Iterator[PtyServer]:
-    server = PtyServer.from_head(None)
+    server = server_for_head(None)
     server.start()
     yield server
     server.stop()
