@@ -7,7 +7,10 @@ import json
 import sys
 from pathlib import Path
 
+from talkinghead.limits import MAX_SAY_CHARS
+from talkinghead.report import write_report
 from talkinghead.session import SayOptions, say
+from talkinghead.validate import check_output
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -22,6 +25,11 @@ def register(sub: argparse._SubParsersAction) -> None:
         ),
     )
     p.add_argument("text", nargs="?", help="what to say (sentences are streamed one by one)")
+    p.add_argument(
+        "--text-file",
+        type=Path,
+        help=f"read TEXT from this UTF-8 file ('-': stdin); up to {MAX_SAY_CHARS} characters",
+    )
     p.add_argument("--trajectory", type=Path, help="play this trajectory CSV instead of TEXT")
     p.add_argument("--lang", default="cs", help="language of TEXT (default cs)")
     p.add_argument("--model", help="articulatory model name or path (default cohen-massaro)")
@@ -67,6 +75,28 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
+def read_text_file(path: Path) -> str:
+    """The text of ``path`` (``-``: stdin), refused past ``MAX_SAY_CHARS`` without reading on."""
+    try:
+        if str(path) == "-":
+            text = sys.stdin.read(MAX_SAY_CHARS + 1)
+        else:
+            with path.open(encoding="utf-8") as f:
+                text = f.read(MAX_SAY_CHARS + 1)
+    except UnicodeDecodeError as exc:
+        raise ValueError(
+            f"--text-file {path} is not UTF-8 text (offset {exc.start}); save it as UTF-8"
+        ) from None
+    except OSError as exc:
+        raise ValueError(f"--text-file {path}: {exc.strerror}") from None
+    if len(text) > MAX_SAY_CHARS:
+        raise ValueError(
+            f"--text-file {path} has more than {MAX_SAY_CHARS} characters, the limit; "
+            "split it into several runs"
+        )
+    return text
+
+
 def _summary(rep: dict) -> dict:
     return {
         "frames_sent": rep["frames"]["sent"],
@@ -93,8 +123,7 @@ def _through_server(args: argparse.Namespace) -> int:
         raise ValueError(f"{given[0]} does not go with --server (the service holds the head)")
     if (args.text is None) == (args.trajectory is None):
         raise ValueError("give either TEXT or --trajectory IN.csv, not both or neither")
-    if args.report is not None and not args.report.parent.exists():
-        raise ValueError(f"directory of {args.report} does not exist; create it or pick another")
+    check_output(args.report, "--report", (".json",))
     csv_text = None
     if args.trajectory is not None:
         try:
@@ -116,13 +145,17 @@ def _through_server(args: argparse.Namespace) -> int:
         print(f"talkinghead say: error: {exc}", file=sys.stderr)
         return 1
     if args.report is not None:
-        args.report.write_text(json.dumps(rep, indent=2, ensure_ascii=False) + "\n", "utf-8")
+        write_report(args.report, rep)  # atomic: complete or absent
     print(json.dumps({**_summary(rep), "id": rep["id"]}, ensure_ascii=False))
     return 0 if rep["state"] in ("done", "stopped") else 1
 
 
 def run(args: argparse.Namespace) -> int:
-    """Run ``say``; exit 1 (with the report written) when the bus failed."""
+    """Run ``say``; exit 1 (with the report written) when the bus or an output failed."""
+    if args.text_file is not None:
+        if args.text is not None:
+            raise ValueError("give TEXT or --text-file FILE, not both")
+        args.text = read_text_file(args.text_file)
     if args.server is not None:
         return _through_server(args)
     opts = SayOptions(
@@ -140,15 +173,12 @@ def run(args: argparse.Namespace) -> int:
         window=args.window,
         plan=args.plan == "on",
     )
-    for path in (args.video, args.audio, args.report):
-        if path is not None and not path.parent.exists():
-            raise ValueError(f"directory of {path} does not exist; create it or pick another path")
     result = say(opts)
     print(json.dumps(_summary(result.report), ensure_ascii=False))
     if isinstance(result.error, KeyboardInterrupt):
         raise KeyboardInterrupt
     if result.error is not None:
-        where = f"; report written to {args.report}" if args.report else ""
+        where = f"; report written to {args.report}" if result.report_written else ""
         if isinstance(result.error, ValueError):  # bad input found mid-way (e.g. --lang)
             raise ValueError(f"{result.error}{where}")
         print(f"talkinghead say: error: {result.error}{where}", file=sys.stderr)

@@ -283,6 +283,8 @@ class HeadService:
                     continue
                 job.state = "cancelled"
                 job.stop.set()
+                if job.producer is not None:  # one waiting to play holds up the next ones
+                    job.producer.stop()
                 job.report = self._report(job, None, None)
                 self._drop_heavy(job)
                 cleared.append(job.id)
@@ -290,6 +292,8 @@ class HeadService:
             if current is not None:
                 current.stop_requested = received
                 current.stop.set()
+                if current.producer is not None:  # no more sentences: free the synthesis
+                    current.producer.stop()
         self._wake()
         return {"stopped": current.id if current else None, "cleared": cleared}
 
