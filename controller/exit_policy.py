@@ -7,8 +7,8 @@ tried. Otherwise:
 - ``torque_off``: every servo the run touched, lost ones included (a servo lost to failing
   replies may still be powered), is told Torque Enable = 0 and read back;
 - ``hold``: torque stays as it is; every servo's Torque Enable is read back;
-- ``neutral``: the active servos ramp to neutral through the safety limiter (at most half the
-  deadline), then as ``hold``.
+- ``neutral``: the active servos ramp to neutral through the safety limiter (at most
+  :data:`NEUTRAL_MOVE_S`), then as ``hold``.
 
 Each servo is retried explicitly, one attempt per servo per round (so one dead servo cannot
 starve the others), until it confirms by a read-back of Torque Enable or ``deadline_s``
@@ -32,6 +32,9 @@ if TYPE_CHECKING:
     from controller.player import Player
 
 ACTIONS: tuple[str, ...] = ("hold", "neutral", "torque_off")
+
+NEUTRAL_MOVE_S = 3.0
+"""Longest the ``neutral`` ramp may take (the limiter sets its pace), before the read-back."""
 
 
 @dataclass(frozen=True)
@@ -205,11 +208,10 @@ def apply_exit_policy(
         )
     moved = ""
     if action == "neutral":
-        moved = _to_neutral(player, bus, deadline_s / 2)
+        moved = _to_neutral(player, bus, NEUTRAL_MOVE_S)
     touched = [n for n in bus.names if n not in untouched]
     want = False if action == "torque_off" else None
-    remaining = max(deadline_s - (clock() - start), deadline_s / 2)
-    settled = settle(bus, dict.fromkeys(touched, want), deadline_s=remaining, clock=clock)
+    settled = settle(bus, dict.fromkeys(touched, want), deadline_s=deadline_s, clock=clock)
     servos: dict[str, ServoExit] = {}
     for name in bus.names:
         if name in untouched:
@@ -224,7 +226,7 @@ def apply_exit_policy(
     unconfirmed = [n for n in touched if not servos[n].confirmed]
     summary = action if not moved else f"{action} ({moved})"
     if unconfirmed:
-        summary += f": torque of {', '.join(unconfirmed)} not confirmed within {remaining:.1f} s"
+        summary += f": torque of {', '.join(unconfirmed)} not confirmed within {deadline_s:g} s"
     return ExitOutcome(action, summary, servos, outcome_gone, deadline_s, clock() - start)
 
 
