@@ -62,6 +62,7 @@ class SayOptions:
     trajectory: Path | None = None
     language: str = "cs"
     model: str | None = None
+    trust_model: bool = False  # let a pickle/joblib model file load (it can run code)
     head: Path | None = None
     bus: str | None = None
     video: Path | None = None
@@ -99,7 +100,7 @@ def _produce(
         from synthesis.models import load_model
         from synthesis.pipeline import text_to_utterance
 
-        model = load_model(opts.model)
+        model = load_model(opts.model, trust=opts.trust_model)
         for sentence in split_sentences(opts.text or ""):
             utterance = text_to_utterance(sentence, opts.language)
             trajectory = model.trajectory(utterance, fps=SYNTH_FPS)

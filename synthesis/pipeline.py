@@ -21,13 +21,16 @@ def text_to_trajectory(
     model: str | None = None,
     fps: float = 25.0,
     backend: str = "espeak",
+    trust_model: bool = False,
 ) -> tuple[Utterance, Trajectory]:
     """The utterance for ``text`` and the articulatory trajectory that ``model`` gives it.
 
     ``model`` is a model name or path for :func:`synthesis.models.load_model`; ``None`` is the
-    default Cohen–Massaro model.
+    default Cohen–Massaro model (fitted to measured articulation). ``trust_model`` lets a
+    pickle/joblib model file load, which can run code (model files are JSON otherwise).
     """
     from synthesis.models import load_model
 
+    articulator = load_model(model, trust=trust_model)
     utterance = text_to_utterance(text, language, backend)
-    return utterance, load_model(model).trajectory(utterance, fps=fps)
+    return utterance, articulator.trajectory(utterance, fps=fps)

@@ -47,7 +47,8 @@ def _inputs(args: argparse.Namespace) -> tuple[Utterance | None, Trajectory]:
         if not args.text.strip():
             raise CliError("TEXT is empty; give something to say")
         utterance = text_to_utterance(args.text, language=args.lang, backend=args.backend)
-    return utterance, load_model(args.model).trajectory(utterance, fps=args.fps)
+    model = load_model(args.model, trust=args.trust_model)
+    return utterance, model.trajectory(utterance, fps=args.fps)
 
 
 def _head(args: argparse.Namespace) -> Head:
@@ -236,6 +237,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--lang", default="cs", help="language of TEXT (default cs)")
     p.add_argument(
         "--model", default=None, help="articulatory model name or file (default cohen-massaro)"
+    )
+    p.add_argument(
+        "--trust-model",
+        action="store_true",
+        help="also load a pickle/joblib --model file, which can run code; only for files you "
+        "trust (model files are JSON data otherwise)",
     )
     p.add_argument("--backend", default="espeak", help="TTS front end for TEXT (default espeak)")
     p.set_defaults(func=run)

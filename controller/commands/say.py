@@ -25,6 +25,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--trajectory", type=Path, help="play this trajectory CSV instead of TEXT")
     p.add_argument("--lang", default="cs", help="language of TEXT (default cs)")
     p.add_argument("--model", help="articulatory model name or path (default cohen-massaro)")
+    p.add_argument(
+        "--trust-model",
+        action="store_true",
+        help="also load a pickle/joblib --model file, which can run code; only for files you "
+        "trust (model files are JSON data otherwise)",
+    )
     p.add_argument("--head", type=Path, help="head file (default: the shipped six-servo mouth)")
     p.add_argument("--bus", help="'sim' or a serial port such as /dev/ttyUSB0 (default: head's)")
     p.add_argument("--video", type=Path, help="write commanded | measured side by side, MP4")
@@ -60,6 +66,7 @@ def run(args: argparse.Namespace) -> int:
         trajectory=args.trajectory,
         language=args.lang,
         model=args.model,
+        trust_model=args.trust_model,
         head=args.head,
         bus=args.bus,
         video=args.video,

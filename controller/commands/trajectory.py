@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 
 from synthesis.frontend import BACKENDS, get_backend
-from synthesis.models import MODEL_NAMES, load_model
+from synthesis.models import MODEL_NAMES, TRUST_HELP, load_model
 from synthesis.pipeline import text_to_utterance
 
 
@@ -15,11 +15,12 @@ def run(args: argparse.Namespace) -> int:
     """Build the utterance, run the model, write or print the trajectory."""
     if (args.text is None) == (args.labels is None):
         raise ValueError("give either TEXT or --labels FILE (exactly one)")
+    model = load_model(args.model, trust=args.trust_model)  # before any synthesis work
     if args.labels is not None:
         utterance = get_backend("labels").utterance(str(args.labels), language=args.lang)
     else:
         utterance = text_to_utterance(args.text, language=args.lang, backend=args.backend)
-    trajectory = load_model(args.model).trajectory(utterance, fps=args.fps)
+    trajectory = model.trajectory(utterance, fps=args.fps)
     if args.out is None:
         sys.stdout.write(trajectory.to_csv())
         return 0
@@ -57,9 +58,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--model",
         default=None,
-        help=f"model name ({', '.join(MODEL_NAMES)}; default cohen-massaro) or a file from "
-        f"'talkinghead train'",
+        help=f"model name ({', '.join(MODEL_NAMES)}; default cohen-massaro, fitted to measured "
+        f"articulation) or a JSON model file from 'talkinghead train'",
     )
+    p.add_argument("--trust-model", action="store_true", help=TRUST_HELP)
     p.add_argument("--fps", type=_fps, default=25.0, help="frames per second (default 25)")
     p.add_argument("--out", help="write FILE.csv or FILE.TextGrid (default: CSV to stdout)")
     p.add_argument("--lang", default="cs", help="language (default cs)")

@@ -5,11 +5,15 @@ from __future__ import annotations
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
 
 from synthesis.types import PARAMETERS, PAUSE, Phone, Trajectory, Utterance
+
+if TYPE_CHECKING:
+    from synthesis.corpora.midpoints import TokenSet
 
 
 @dataclass(frozen=True, eq=False)
@@ -17,7 +21,10 @@ class Recording:
     """One utterance of a corpus: phones (canonical IPA) and the measured ``PARAMETERS``.
 
     ``measured`` is in normalized units once the corpus is normalized, in the loader's
-    physical units (``raw_units``) before.
+    physical units (``raw_units``) before. ``unanchored`` names the parameters whose
+    normalized scale has no physical anchor for this speaker (lip opening without a bilabial
+    closure in the speaker's data): their values are right up to an affine map, and a fit
+    uses them as such.
     """
 
     name: str
@@ -26,20 +33,30 @@ class Recording:
     measured: Trajectory
     source: Path | None = None
     raw_units: str = "normalized"
+    unanchored: frozenset[str] = frozenset()
 
     def __post_init__(self) -> None:
         missing = [p for p in PARAMETERS if p not in self.measured.names]
         if missing:
             raise ValueError(f"recording {self.name}: measured trajectory lacks {missing}")
+        unknown = set(self.unanchored) - set(PARAMETERS)
+        if unknown:
+            raise ValueError(f"recording {self.name}: unanchored names unknown {sorted(unknown)}")
 
 
 @dataclass(frozen=True, eq=False)
 class Corpus:
-    """Recordings in normalized units, with each speaker's normalization and load notes."""
+    """Recordings in normalized units, with each speaker's normalization and load notes.
+
+    ``token_sets`` holds vowel-midpoint tokens (targets in context, raw units, one set per
+    speaker; :mod:`synthesis.corpora.midpoints`); ``len``, iteration and indexing are over the
+    recordings only.
+    """
 
     recordings: tuple[Recording, ...]
     normalization: dict[str, object] = field(default_factory=dict)
     notes: tuple[str, ...] = ()
+    token_sets: tuple[TokenSet, ...] = ()
 
     def __len__(self) -> int:
         return len(self.recordings)
@@ -52,8 +69,14 @@ class Corpus:
 
     @property
     def speakers(self) -> tuple[str, ...]:
-        """Speaker ids, in first-seen order."""
-        return tuple(dict.fromkeys(r.speaker for r in self.recordings))
+        """Speaker ids of the recordings, then of the token sets, in first-seen order."""
+        ids = [r.speaker for r in self.recordings] + [t.speaker for t in self.token_sets]
+        return tuple(dict.fromkeys(ids))
+
+    @property
+    def training_items(self) -> tuple[object, ...]:
+        """What ``fit`` takes: the recordings, then the token sets."""
+        return (*self.recordings, *self.token_sets)
 
 
 def speaker_of(path: Path) -> str:

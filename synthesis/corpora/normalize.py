@@ -7,7 +7,8 @@ one speaker:
 
 - ``lip_opening``: 0 at the speaker's bilabial closures (the median aperture at the centres
   of p b m), 1 at the 99th percentile of the aperture. Without bilabials in the speaker's
-  data, the 1st percentile stands in for closure, and a note says so.
+  data, the 1st percentile stands in for closure, a note says so, and the recordings mark
+  lip opening ``unanchored`` (right up to an affine map; fits treat it so).
 - ``lip_protrusion``: 0 at the median (the speaker's neutral), +1 at the 99th percentile
   (most protruded), -1 at the 1st (most spread), piecewise linear.
 - ``upper_lip_raise`` and ``jaw_rotation``: 0 at the 1st percentile, 1 at the 99th.
@@ -121,6 +122,7 @@ def normalize_speakers(
                 Trajectory(raw.times, values, PARAMETERS),
                 r.source,
                 "normalized",
+                frozenset() if norms[r.speaker].closure_from_bilabials else {"lip_opening"},
             )
         )
     return out, norms, notes

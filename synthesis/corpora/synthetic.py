@@ -116,3 +116,47 @@ def synthetic_corpus(
         traj = Trajectory(times, values, PARAMETERS)
         recordings.append(Recording(f"synthetic_{k:04d}", "synthetic", utt, traj))
     return Corpus(tuple(recordings), {}, (f"synthetic corpus (seed {seed}): {RULE}",))
+
+
+CM_PHONES: tuple[str, ...] = ("p", "m", "b", "f", "v", "t", "n", "s", "ʃ", "k", "l", "j")
+CM_VOWELS: tuple[str, ...] = ("a", "e", "i", "o", "u", "aː", "iː", "uː")
+
+
+def cohen_massaro_corpus(
+    params: object,
+    n_utterances: int = 40,
+    seed: int = 0,
+    fps: float = 100.0,
+    frame_noise: float = 0.0,
+) -> Corpus:
+    """Recordings whose trajectories a Cohen–Massaro model with the known ``params``
+    (:class:`synthesis.models.cm_params.CMParameters`) generated, plus Gaussian frame noise:
+    the test bed for :meth:`CohenMassaro.fit` recovering its parameters.
+
+    Utterances are random CV(C) strings over :data:`CM_PHONES` and :data:`CM_VOWELS` between
+    pauses, with durations as :func:`synthetic_corpus` draws them.
+    """
+    from synthesis.models.cohen_massaro import CohenMassaro
+
+    if n_utterances < 1:
+        raise ValueError(f"a synthetic corpus needs at least 1 utterance, got {n_utterances}")
+    model = CohenMassaro.from_parameters(params)  # type: ignore[arg-type]
+    rng = np.random.default_rng(seed)
+    recordings = []
+    for k in range(n_utterances):
+        spec: list[tuple[str, float]] = [(PAUSE, float(rng.uniform(150, 300)))]
+        for _ in range(int(rng.integers(4, 9))):
+            spec.append((str(rng.choice(CM_PHONES)), float(rng.uniform(50, 100))))
+            vowel = str(rng.choice(CM_VOWELS))
+            spec.append((vowel, float(rng.uniform(70, 150)) * (1.6 if "ː" in vowel else 1.0)))
+            if rng.random() < 0.15:
+                spec.append((PAUSE, float(rng.uniform(100, 400))))
+        spec.append((PAUSE, float(rng.uniform(150, 300))))
+        utt = timed_utterance(spec)
+        times = frame_times(utt.duration, fps)
+        values = model.values_at(utt, times)
+        if frame_noise > 0:
+            values = values + rng.normal(0.0, frame_noise, size=values.shape)
+        traj = Trajectory(times, values, PARAMETERS)
+        recordings.append(Recording(f"cm_{k:04d}", "cm", utt, traj))
+    return Corpus(tuple(recordings), {}, (f"Cohen–Massaro corpus (seed {seed})",))

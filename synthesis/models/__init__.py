@@ -1,26 +1,38 @@
 """Articulatory models: an :class:`~synthesis.types.Utterance` in, a
 :class:`~synthesis.types.Trajectory` of the four parameters out.
 
-- :class:`CohenMassaro` — dominance-weighted coarticulation; the default, with the documented
-  table of :mod:`synthesis.models.cm_table`; trainable (least-squares targets).
-- :class:`CartArticulator` — CART target selection (paper §5.1), trained on a corpus.
+- :class:`CohenMassaro` — dominance-weighted coarticulation. ``cohen-massaro`` (the default)
+  has parameters fitted to measured articulation, shipped as data with a model card
+  (``synthesis/data/``); ``cohen-massaro-table`` is the hand table of
+  :mod:`synthesis.models.cm_table`; ``fit`` fits one to any corpus.
+- :class:`CartArticulator` — CART target selection (paper §5.1), trained on a corpus, backing
+  off to a fitted Cohen–Massaro model where its data run out.
 - :class:`MeanTargets` — the context-free baseline: mean target per phone, linear.
 
-:func:`load_model` takes a name or the path of a model saved with :func:`save_model`
-(joblib; load only files you trust, joblib files are pickles).
+:func:`load_model` takes a name or the path of a model file written by :func:`save_model`.
+Model files are JSON data (:mod:`synthesis.models.files`); pickle/joblib files are refused
+unless ``trust=True``, because loading them can run code.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 
 from synthesis.models.base import ArticulatoryModel
 from synthesis.models.cart import CartArticulator
 from synthesis.models.cohen_massaro import CohenMassaro
+from synthesis.models.files import UntrustedModelError, read_model_file, save_model
 from synthesis.models.mean_targets import MeanTargets
 
-MODEL_NAMES: tuple[str, ...] = ("cohen-massaro", "mean-targets")
-"""Names :func:`load_model` accepts for ready-to-use (untrained) models."""
+NAMED: dict[str, Callable[[], ArticulatoryModel]] = {
+    "cohen-massaro": CohenMassaro.default,
+    "cohen-massaro-table": CohenMassaro.table,
+    "mean-targets": MeanTargets.default,
+}
+"""Names :func:`load_model` accepts for ready-to-use models."""
+
+MODEL_NAMES: tuple[str, ...] = tuple(NAMED)
 
 TRAINABLE: dict[str, type] = {
     "cart": CartArticulator,
@@ -29,59 +41,46 @@ TRAINABLE: dict[str, type] = {
 }
 """Model kinds ``talkinghead train`` / ``evaluate`` can fit to a corpus."""
 
-_MODEL_TYPES = (CartArticulator, CohenMassaro, MeanTargets)
+TRUST_HELP = (
+    "also load pickle/joblib model files (older talkinghead versions wrote them). Loading a "
+    "pickle can run any code its author put in it, so only use this for files you made or "
+    "trust; model files are JSON data otherwise"
+)
+"""The ``--trust-model`` help text every command that loads a model file shows."""
 
 
-def load_model(spec: str | Path | None = None) -> ArticulatoryModel:
-    """A model by name (``None`` or ``"cohen-massaro"``: the default; ``"mean-targets"``) or
-    from a joblib file saved by :func:`save_model`. Raises ``ValueError`` naming the spec."""
-    if spec is None or str(spec) == "cohen-massaro":
-        return CohenMassaro.default()
-    if str(spec) == "mean-targets":
-        return MeanTargets.default()
-    path = Path(spec)
+def load_model(spec: str | Path | None = None, trust: bool = False) -> ArticulatoryModel:
+    """A model by name (``None``: ``cohen-massaro``, the default; see :data:`NAMED`) or from a
+    model file. Raises ``ValueError`` naming the spec; a pickle/joblib file raises
+    :class:`UntrustedModelError` unless ``trust`` (nothing in it runs)."""
+    name = "cohen-massaro" if spec is None else str(spec)
+    if name in NAMED:
+        return NAMED[name]()
+    path = Path(name)
     if not path.is_file():
         hint = (
-            "; train one first: talkinghead train CORPUS --out MODEL.joblib"
-            if str(spec) in TRAINABLE
+            "; train one first: talkinghead train CORPUS --out MODEL.json"
+            if name in TRAINABLE
             else ""
         )
         raise ValueError(
-            f"model {str(spec)!r} is neither a model name ({', '.join(MODEL_NAMES)}) nor an "
+            f"model {name!r} is neither a model name ({', '.join(MODEL_NAMES)}) nor an "
             f"existing model file{hint}"
         )
-    import joblib
-
-    try:
-        model = joblib.load(path)
-    except Exception as exc:  # joblib/pickle raise many types for a foreign file
-        raise ValueError(
-            f"model file {path} cannot be loaded ({type(exc).__name__}: {exc}); it must be "
-            f"written by talkinghead train"
-        ) from None
-    if not isinstance(model, _MODEL_TYPES):
-        raise ValueError(
-            f"model file {path} holds a {type(model).__name__}, not an articulatory model"
-        )
+    model: ArticulatoryModel = read_model_file(path, trust=trust)
     return model
-
-
-def save_model(model: ArticulatoryModel, path: str | Path) -> None:
-    """Persist a fitted model with joblib."""
-    import joblib
-
-    if not isinstance(model, _MODEL_TYPES):
-        raise ValueError(f"cannot save a {type(model).__name__}; not an articulatory model")
-    joblib.dump(model, Path(path))
 
 
 __all__ = [
     "MODEL_NAMES",
+    "NAMED",
     "TRAINABLE",
+    "TRUST_HELP",
     "ArticulatoryModel",
     "CartArticulator",
     "CohenMassaro",
     "MeanTargets",
+    "UntrustedModelError",
     "load_model",
     "save_model",
 ]

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Protocol, runtime_checkable
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import NDArray
@@ -119,6 +119,41 @@ def training_pairs(
     if not utts:
         raise ValueError("fit needs at least one recording; the corpus is empty")
     return list(zip(utts, trajs, strict=True))
+
+
+@dataclass(frozen=True, eq=False)
+class Series:
+    """One measured utterance for fitting: ``unanchored`` parameters are right only up to an
+    affine map per ``speaker`` (see :class:`synthesis.corpora.Recording`)."""
+
+    utterance: Utterance
+    measured: Trajectory
+    speaker: str = ""
+    unanchored: frozenset[str] = frozenset()
+
+
+def split_training(
+    X: Sequence[object], y: Sequence[Trajectory] | None = None
+) -> tuple[list[Series], list[Any]]:
+    """``fit(X, y)`` arguments as measured series and vowel-midpoint token sets.
+
+    Token sets (:class:`synthesis.corpora.midpoints.TokenSet`) may be mixed into ``X``; the
+    rest is what :func:`training_pairs` takes. Raises if there is neither.
+    """
+    from synthesis.corpora.midpoints import TokenSet
+
+    tokens = [item for item in X if isinstance(item, TokenSet)]
+    rest = [item for item in X if not isinstance(item, TokenSet)]
+    if not rest and tokens:
+        if y is not None:
+            raise ValueError("fit got trajectories in y but only token sets in X")
+        return [], tokens
+    series = [
+        Series(u, m, str(getattr(item, "speaker", "")),
+               frozenset(getattr(item, "unanchored", frozenset())))
+        for item, (u, m) in zip(rest, training_pairs(rest, y), strict=True)
+    ]  # fmt: skip
+    return series, tokens
 
 
 BACKOFF_GROUPS: tuple[tuple[str, str], ...] = (

@@ -4,12 +4,26 @@ Training: every occurrence of a phone in the corpus gives one pair (x_n, y_n): x
 question set of :mod:`synthesis.models.features`, y_n the measured parameters at the segment
 centre. A phone with at least ``min_occurrences`` occurrences gets its own tree per parameter
 (:func:`synthesis.models.pruning.fit_pruned_tree`); rarer phones back off to a tree for their
-phone-class group (:func:`synthesis.models.base.backoff_group`), and a group that is itself
-too rare to the global tree. Phones never seen in training use their group's tree or the global
-one, so any inventory phone can be synthesized.
+phone-class group (:func:`synthesis.models.base.backoff_group`). What a group too rare for a
+tree of its own backs off to is ``prior``:
 
-Synthesis: the predicted targets are placed at the segment centres (long pauses held) and
-interpolated with the shape-preserving PCHIP spline at any frame rate
+- ``"cohen-massaro"`` (the default): a Cohen–Massaro model fitted on the same training data
+  (:meth:`CohenMassaro.fit`, its default settings). The trees then learn the **residual**
+  y_n - F(c_n) of the measured value against that model at the segment centre, and the last
+  back-off is the residual 0: the fitted Cohen–Massaro value itself. A tree refines the prior
+  where it has data; where it has none the model is the prior, so a small corpus degrades to
+  the fitted Cohen–Massaro model instead of to a constant. Synthesis adds the residuals
+  (placed at the centres, interpolated as below) to the prior's trajectory.
+- ``"none"``: paper §5.1 as it stands: the trees learn y_n itself and the last back-off is one
+  global tree over every occurrence. Phones never seen use their group's tree or the global
+  one; synthesis interpolates the selected targets.
+
+Phone trees are keyed by the phone's target key (:func:`synthesis.inventory.czech_map.
+target_key`, with the Cohen–Massaro prior), so English ``ɑː`` and ``ʌ`` occurrences train the
+tree Czech ``a`` and ``aː`` use.
+
+Interpolation: the targets (or residuals) are placed at the segment centres (long pauses held)
+and interpolated with the shape-preserving PCHIP spline at any frame rate
 (:mod:`synthesis.models.knots`).
 """
 
@@ -25,6 +39,7 @@ from sklearn.base import BaseEstimator
 from sklearn.utils.validation import check_is_fitted
 
 from synthesis import inventory
+from synthesis.inventory.czech_map import target_key
 from synthesis.models.base import (
     PAUSE_HOLD,
     PhoneTimes,
@@ -33,14 +48,20 @@ from synthesis.models.base import (
     centre_values,
     frame_times,
     phone_times,
-    training_pairs,
+    split_training,
 )
+from synthesis.models.cohen_massaro import CohenMassaro
 from synthesis.models.features import FeatureSpace, centre_energy
 from synthesis.models.knots import centre_knots, interpolate
 from synthesis.models.pruning import PrunedTree, fit_pruned_tree
-from synthesis.types import PARAMETERS, Trajectory, Utterance
+from synthesis.types import PARAMETER_RANGES, PARAMETERS, Trajectory, Utterance
 
 GLOBAL = "global"
+PRIORS: tuple[str, ...] = ("cohen-massaro", "none")
+"""What the last back-off is (see the module docstring)."""
+
+_LOW = np.array([PARAMETER_RANGES[p][0] for p in PARAMETERS])
+_HIGH = np.array([PARAMETER_RANGES[p][1] for p in PARAMETERS])
 
 
 def _phone_key(symbol: str) -> str:
@@ -57,12 +78,14 @@ class CartArticulator(BaseEstimator):
     Parameters: ``min_samples_leaf`` N_min; ``min_occurrences`` below which a phone backs off
     to its class tree; ``cv_folds`` (10 in the paper); ``max_alphas`` pruning-path points
     cross-validated at most; ``fps`` of :meth:`predict`; ``interpolation`` ("pchip");
-    ``hold`` for long pauses; ``random_state`` for the CV folds.
+    ``hold`` for long pauses; ``random_state`` for the CV folds; ``prior`` the last back-off
+    (:data:`PRIORS`).
 
-    Learned: ``feature_space_``, ``trees_`` ({(tree key, parameter): PrunedTree}),
-    ``phone_trees_`` (symbol -> tree key), ``fell_back_`` (symbol -> class or global key, for
-    the phones that backed off), ``counts_`` (occurrences per phone), ``skipped_`` (phones
-    whose centre lay outside the measured frames).
+    Learned: ``prior_`` (the fitted :class:`CohenMassaro`, or ``None``), ``feature_space_``,
+    ``trees_`` ({(tree key, parameter): PrunedTree}), ``phone_trees_`` (symbol -> tree key),
+    ``fell_back_`` (symbol -> class key, global key or ``"prior"``, for the phones that backed
+    off), ``counts_`` (occurrences per phone), ``skipped_`` (phones whose centre lay outside
+    the measured frames).
     """
 
     def __init__(
@@ -75,6 +98,7 @@ class CartArticulator(BaseEstimator):
         interpolation: str = "pchip",
         hold: float = PAUSE_HOLD,
         random_state: int = 0,
+        prior: str = "cohen-massaro",
     ) -> None:
         self.min_samples_leaf = min_samples_leaf
         self.min_occurrences = min_occurrences
@@ -84,27 +108,41 @@ class CartArticulator(BaseEstimator):
         self.interpolation = interpolation
         self.hold = hold
         self.random_state = random_state
+        self.prior = prior
 
     # --- training ---------------------------------------------------------------------------
 
     def fit(self, X: Sequence[Any], y: Sequence[Trajectory] | None = None) -> CartArticulator:
-        """Grow and prune the trees on recordings ``X`` (or utterances ``X`` with ``y``)."""
+        """Grow and prune the trees on recordings ``X`` (or utterances ``X`` with ``y``);
+        vowel-midpoint token sets in ``X`` train the Cohen–Massaro prior only."""
         if self.min_samples_leaf < 1 or self.min_occurrences < 1 or self.cv_folds < 2:
             raise ValueError(
                 "min_samples_leaf and min_occurrences must be >= 1 and cv_folds >= 2, got "
                 f"{self.min_samples_leaf}, {self.min_occurrences}, {self.cv_folds}"
             )
+        if self.prior not in PRIORS:
+            raise ValueError(f"unknown CART prior {self.prior!r}; use one of {PRIORS}")
+        series, token_sets = split_training(X, y)
+        if not series:
+            raise ValueError("CART needs recordings with measured trajectories, not only tokens")
+        prior = None
+        if self.prior == "cohen-massaro":
+            prior = CohenMassaro().fit([*series, *token_sets])
         data: list[tuple[PhoneTimes, NDArray[np.float64], NDArray[np.bool_], NDArray[Any]]] = []
         counts: Counter[str] = Counter()
         skipped = 0
-        for utt, measured in training_pairs(X, y):
+        for item in series:
+            utt, measured = item.utterance, item.measured
             phones = phone_times(utt)
             inside, values = centre_values(phones, measured)
+            if prior is not None:
+                values = values - prior.values_at(utt, phones.centres)
             data.append((phones, centre_energy(utt, phones), inside, values))
             counts.update(s for s, ok in zip(phones.symbols, inside, strict=True) if ok)
             skipped += int((~inside).sum())
         if not counts:
             raise ValueError("fit: no phone centre lies inside the measured frames")
+        self.prior_ = prior
         space = FeatureSpace.from_symbols(list(counts))
         keys, fell_back = self._assign_trees(counts)
         self.feature_space_ = space
@@ -113,20 +151,23 @@ class CartArticulator(BaseEstimator):
         self.counts_ = dict(counts)
         self.skipped_ = skipped
         self.trees_: dict[tuple[str, str], PrunedTree] = {}
+        own_width = {p: len(space.columns(p, with_self=False)) for p in PARAMETERS}
         for p, parameter in enumerate(PARAMETERS):
             rows: dict[str, list[NDArray[np.float64]]] = defaultdict(list)
             targets: dict[str, list[NDArray[np.float64]]] = defaultdict(list)
             for phones, energy, inside, values in data:
                 shared = space.matrix(phones, energy, parameter, with_self=True)
-                own_width = len(space.columns(parameter, with_self=False))
                 for i, info in enumerate(phones.infos):
                     if not inside[i]:
                         continue
                     key = keys[info.symbol]
-                    row = shared[i, :own_width] if key.startswith("phone:") else shared[i]
-                    rows[key].append(row)
-                    targets[key].append(values[i, p])
-                    if key != GLOBAL:  # the global tree learns from every occurrence
+                    if key.startswith("phone:"):
+                        rows[key].append(shared[i, : own_width[parameter]])
+                    elif key != "prior":
+                        rows[key].append(shared[i])
+                    if key != "prior":
+                        targets[key].append(values[i, p])
+                    if prior is None and key != GLOBAL:  # the global tree sees everything
                         rows[GLOBAL].append(shared[i])
                         targets[GLOBAL].append(values[i, p])
             for key in rows:
@@ -140,53 +181,84 @@ class CartArticulator(BaseEstimator):
                 )
         return self
 
+    def _tree_symbol(self, symbol: str) -> str:
+        """The symbol a phone's own tree is named by: its target key with the C–M prior."""
+        return target_key(symbol) if self.prior == "cohen-massaro" else symbol
+
     def _assign_trees(self, counts: Counter[str]) -> tuple[dict[str, str], dict[str, str]]:
         """Tree key of each seen phone, and the phones that backed off (with their key)."""
+        by_key: Counter[str] = Counter()
+        for s, c in counts.items():
+            by_key[self._tree_symbol(s)] += c
         group_counts: Counter[str] = Counter()
         for s, c in counts.items():
-            if c < self.min_occurrences:
+            if by_key[self._tree_symbol(s)] < self.min_occurrences:
                 group_counts[backoff_group(inventory.get(s))] += c
+        last = GLOBAL if self.prior == "none" else "prior"
         keys: dict[str, str] = {}
         fell_back: dict[str, str] = {}
-        for s, c in counts.items():
-            if c >= self.min_occurrences:
-                keys[s] = _phone_key(s)
+        for s in counts:
+            if by_key[self._tree_symbol(s)] >= self.min_occurrences:
+                keys[s] = _phone_key(self._tree_symbol(s))
                 continue
             group = backoff_group(inventory.get(s))
-            keys[s] = _group_key(group) if group_counts[group] >= self.min_occurrences else GLOBAL
+            keys[s] = _group_key(group) if group_counts[group] >= self.min_occurrences else last
             fell_back[s] = keys[s]
         return keys, fell_back
 
     # --- synthesis --------------------------------------------------------------------------
 
-    def _key_for(self, symbol: str, parameter: str) -> str:
+    def _key_for(self, symbol: str, parameter: str) -> str | None:
+        """The tree a phone uses for ``parameter``; ``None`` is the prior (residual 0)."""
         key = self.phone_trees_.get(symbol)
-        if key is None:  # unseen in training: its class tree if there is one
+        if key is None:  # unseen in training: a tree of its target key, else its class's
+            own = _phone_key(self._tree_symbol(symbol))
+            key = own if (own, parameter) in self.trees_ else None
+        if key is None or (key, parameter) not in self.trees_:
             key = _group_key(backoff_group(inventory.get(symbol)))
-        return key if (key, parameter) in self.trees_ else GLOBAL
+        if (key, parameter) in self.trees_:
+            return key
+        return GLOBAL if self.prior_ is None else None
 
     def predict_targets(self, utterance: Utterance) -> NDArray[np.float64]:
-        """The selected target of every phone, shape (n_phones, 4)."""
+        """The selected target of every phone (its value at the segment centre), (n, 4)."""
+        selected = self.predict_selected(utterance)
+        if self.prior_ is None:
+            return selected
+        centres = phone_times(utterance).centres
+        return np.clip(self.prior_.values_at(utterance, centres) + selected, _LOW, _HIGH)
+
+    def predict_selected(self, utterance: Utterance) -> NDArray[np.float64]:
+        """What the trees select for every phone, shape (n_phones, 4): the target itself
+        without a prior, the residual on top of the prior's centre value with one (0 where
+        a phone backs off to the prior)."""
         check_is_fitted(self, "trees_")
         phones = phone_times(utterance)
         energy = centre_energy(utterance, phones)
         space: FeatureSpace = self.feature_space_
-        out = np.empty((len(phones), len(PARAMETERS)))
+        out = np.zeros((len(phones), len(PARAMETERS)))
         for p, parameter in enumerate(PARAMETERS):
             shared = space.matrix(phones, energy, parameter, with_self=True)
             own_width = len(space.columns(parameter, with_self=False))
             keys = [self._key_for(s, parameter) for s in phones.symbols]
             for key in set(keys):
+                if key is None:
+                    continue
                 idx = np.flatnonzero([k == key for k in keys])
                 x = shared[idx, :own_width] if key.startswith("phone:") else shared[idx]
                 out[idx, p] = self.trees_[(key, parameter)].predict(x)
         return out
 
     def values_at(self, utterance: Utterance, times: NDArray[np.float64]) -> NDArray[np.float64]:
-        """Parameter values (m, 4) at ``times`` (m,): targets at centres, interpolated."""
-        targets = self.predict_targets(utterance)
-        kt, kv = centre_knots(phone_times(utterance), targets, self.hold)
-        return interpolate(kt, kv, np.asarray(times, dtype=float), self.interpolation)
+        """Parameter values (m, 4) at ``times`` (m,): targets (or the prior plus residuals)
+        at the centres, interpolated."""
+        selected = self.predict_selected(utterance)
+        times = np.asarray(times, dtype=float)
+        kt, kv = centre_knots(phone_times(utterance), selected, self.hold)
+        curve = interpolate(kt, kv, times, self.interpolation)
+        if self.prior_ is None:
+            return curve
+        return np.clip(self.prior_.values_at(utterance, times) + curve, _LOW, _HIGH)
 
     def trajectory(self, utterance: Utterance, fps: float | None = None) -> Trajectory:
         """The trajectory at ``fps`` (default the model's ``fps``) covering the utterance."""
@@ -222,6 +294,7 @@ class CartArticulator(BaseEstimator):
                 "total_leaves": int(sum(t.n_leaves for t in trees.values())),
             }
         return {
+            "prior": self.prior if self.prior_ is not None else "none",
             "phones": len(self.counts_),
             "own_trees": sorted(s for s, k in self.phone_trees_.items() if k.startswith("phone:")),
             "fell_back": dict(sorted(self.fell_back_.items())),

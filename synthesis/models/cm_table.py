@@ -251,3 +251,21 @@ def resistant_phones(parameter: str) -> frozenset[str]:
     """The articulatory-resistant phones of ``parameter``: α >= :data:`RESISTANT_ALPHA`."""
     k = PARAMETERS.index(parameter)
     return frozenset(s for s in inventory.symbols() if table_entry(s).alpha[k] >= RESISTANT_ALPHA)
+
+
+@cache
+def phone_class(symbol: str) -> str:
+    """The table class of ``symbol``: the consonant category name of :data:`CATEGORIES`
+    (``"bilabial stop (p b m)"``, ``"pause"``), or for a vowel its height, backness and
+    rounding (``"vowel high front"``, ``"vowel mid back rounded"``; a diphthong takes its first
+    part's). Phones of one class share their fitted class-level adjustments."""
+    info = inventory.get(symbol)
+    if info.has("vowel"):
+        nucleus = inventory.get(info.components[0]) if info.components else info
+        height = "high" if nucleus.has("high") else "low" if nucleus.has("low") else "mid"
+        side = "front" if nucleus.has("front") else "back"
+        return f"vowel {height} {side}" + (" rounded" if nucleus.has("rounded") else "")
+    for name, test, _value in CATEGORIES:
+        if test(info):
+            return name
+    raise LookupError(f"no Cohen–Massaro category for {info.symbol!r}")  # pragma: no cover

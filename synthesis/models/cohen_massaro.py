@@ -6,22 +6,29 @@ For phone s and parameter p, the dominance at time t is
 
 with c_s the segment centre, and the trajectory is the dominance-weighted mean of targets
 
-    F_p(t) = Σ_s D_sp(t) T_sp / Σ_s D_sp(t).
+    F_p(t) = Σ_s D_sp(t) T_sp / Σ_s D_sp(t),
 
-θ comes from the table's spreads as θ = spread^-c. Two refinements, both documented in
-:mod:`synthesis.models.base`: a long pause is held (its distance |t - c_s| is measured from the
-edge of its held interior, so its dominance is α throughout that interior), and the sums are
-computed in log space over the phones near each frame (phones more than eight segments and
-beyond the reach of exp(-30) away are dropped; their weight is below 1e-13).
+clipped to the parameter's nominal range (a target may lie beyond it: lips aim past contact in
+a closure, Löfqvist & Gracco 1997; the lips themselves stop at contact). Targets, α and θ
+come from :class:`synthesis.models.cm_params.CMParameters`: the hand table of
+:mod:`synthesis.models.cm_table` plus fitted adjustments. Two refinements: a long pause is held
+(its distance |t - c_s| is measured from the edge of its held interior, so its dominance is α
+throughout that interior), and the sums run in log space over the phones near each frame
+(phones more than :data:`cm_params.MAX_REACH` beyond their held interior count for nothing).
 
-``CohenMassaro.default()`` is the model with the literature table of
-:mod:`synthesis.models.cm_table`; :meth:`CohenMassaro.fit` learns the targets from a corpus by
-least squares (ridge-regularized towards the table) and searches a per-parameter scale of θ.
+Three ready models:
+
+- :meth:`CohenMassaro.table` (``cohen-massaro-table``): the hand table, no fitted adjustment;
+- :meth:`CohenMassaro.default` (``cohen-massaro``, the product's default): the parameters
+  fitted to the shared measured articulation, shipped as
+  ``synthesis/data/cohen_massaro_default.json`` (its model card beside it);
+- :meth:`CohenMassaro.fit`: fit them to any corpus (:mod:`synthesis.models.cm_fit`).
 """
 
 from __future__ import annotations
 
 from collections.abc import Iterator, Sequence
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -29,40 +36,18 @@ from numpy.typing import NDArray
 from sklearn.base import BaseEstimator
 from sklearn.utils.validation import check_is_fitted
 
-from synthesis.models.base import (
-    PAUSE_HOLD,
-    PhoneTimes,
-    frame_times,
-    phone_times,
-    training_pairs,
-)
-from synthesis.models.cm_table import EXPONENT_C, table_entry
-from synthesis.types import PARAMETERS, Trajectory, Utterance
+from synthesis.models.base import PhoneTimes, frame_times, phone_times, split_training
+from synthesis.models.cm_fit import FitSettings, fit_parameters, held_halfwidths
+from synthesis.models.cm_params import MAX_REACH, CMParameters
+from synthesis.models.cm_table import EXPONENT_C
+from synthesis.types import PARAMETER_RANGES, PARAMETERS, Trajectory, Utterance
 
 _NEIGHBOURS = 8  # phones either side of a chunk always included
 _LOG_CUTOFF = 30.0  # dominance below exp(-30)·α is dropped
 _CHUNK = 256  # frames per block
 
-
-def dominance_arrays(
-    phones: PhoneTimes,
-    exponent: float = EXPONENT_C,
-    theta_scale: NDArray[np.float64] | None = None,
-) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
-    """log α, θ_before, θ_after of each phone from the table, each of shape (n, 4)."""
-    entries = [table_entry(s) for s in phones.symbols]
-    log_alpha = np.log(np.array([e.alpha for e in entries]))
-    theta_b = np.array([e.spread_before for e in entries]) ** (-exponent)
-    theta_a = np.array([e.spread_after for e in entries]) ** (-exponent)
-    if theta_scale is not None:
-        theta_b, theta_a = theta_b * theta_scale, theta_a * theta_scale
-    return log_alpha, theta_b, theta_a
-
-
-def _held_halfwidth(phones: PhoneTimes) -> NDArray[np.float64]:
-    """Half-width (n,) of each phone's held interior: nonzero only for long pauses."""
-    pause = np.array([i.is_pause for i in phones.infos])
-    return np.where(pause, np.maximum(0.5 * phones.durations - PAUSE_HOLD, 0.0), 0.0)
+_LOW = np.array([PARAMETER_RANGES[p][0] for p in PARAMETERS])
+_HIGH = np.array([PARAMETER_RANGES[p][1] for p in PARAMETERS])
 
 
 def dominance_weights(
@@ -74,10 +59,11 @@ def dominance_weights(
     exponent: float = EXPONENT_C,
 ) -> Iterator[tuple[slice, slice, NDArray[np.float64]]]:
     """Normalized dominances D/ΣD in blocks: yields (frame slice, phone slice, W (m, n, 4))."""
-    centres, held = phones.centres, _held_halfwidth(phones)
+    centres, held = phones.centres, held_halfwidths(phones)
     n = len(phones)
     theta_min = float(np.min(np.minimum(theta_before, theta_after)))
-    reach = float((_LOG_CUTOFF / theta_min) ** (1.0 / exponent)) + float(held.max(initial=0.0))
+    reach = min(float((_LOG_CUTOFF / theta_min) ** (1.0 / exponent)), MAX_REACH)
+    reach += float(held.max(initial=0.0))
     for f0 in range(0, times.shape[0], _CHUNK):
         block = times[f0 : f0 + _CHUNK]
         lo_t, hi_t = float(block[0]), float(block[-1])
@@ -87,9 +73,14 @@ def dominance_weights(
         p1 = max(min(last + _NEIGHBOURS, n), int(np.searchsorted(centres, hi_t + reach)))
         p0, p1 = max(p0, 0), min(max(p1, p0 + 1), n)
         tau = block[:, None] - centres[None, p0:p1]  # (m, k)
-        dist = np.maximum(np.abs(tau) - held[None, p0:p1], 0.0) ** exponent
+        gap = np.maximum(np.abs(tau) - held[None, p0:p1], 0.0)
+        dist = gap**exponent
         theta = np.where(tau[:, :, None] < 0, theta_before[None, p0:p1], theta_after[None, p0:p1])
         log_d = log_alpha[None, p0:p1] - theta * dist[:, :, None]  # (m, k, 4)
+        # Out of reach counts for nothing, as in the fit; the nearest phone always counts.
+        far = gap > MAX_REACH
+        far[np.arange(far.shape[0]), np.argmin(gap, axis=1)] = False
+        log_d[far] = -np.inf
         log_d -= log_d.max(axis=1, keepdims=True)
         w = np.exp(log_d)
         w /= w.sum(axis=1, keepdims=True)
@@ -105,7 +96,7 @@ def blend(
     theta_after: NDArray[np.float64],
     exponent: float = EXPONENT_C,
 ) -> NDArray[np.float64]:
-    """F_p(t) at ``times`` (m,) for per-phone ``targets`` (n, 4); returns (m, 4)."""
+    """F_p(t) at ``times`` (m,) for per-phone ``targets`` (n, 4); returns (m, 4), unclipped."""
     out = np.empty((times.shape[0], targets.shape[1]))
     for fs, ps, w in dominance_weights(
         times, phones, log_alpha, theta_before, theta_after, exponent
@@ -117,48 +108,96 @@ def blend(
 class CohenMassaro(BaseEstimator):
     """Cohen–Massaro coarticulation (sklearn-style estimator).
 
-    Parameters: ``exponent`` c; ``ridge`` λ pulling fitted targets towards the table (in units
-    of frames); ``theta_scales`` the θ multipliers searched per parameter in :meth:`fit`;
-    ``fit_fps`` the rate at which measured frames are used for fitting.
+    Parameters: ``exponent`` c; the objective's weights and prior widths of
+    :class:`synthesis.models.cm_fit.FitSettings` (``fit_fps``, ``effective_rate``,
+    ``frame_sigma``, ``token_weight``, ``target_prior``, ``key_prior``, ``alpha_prior``,
+    ``theta_prior``).
 
-    Learned: ``targets_`` (symbol -> (4,) targets; phones not in it use the table),
-    ``theta_scale_`` (4,), ``train_rmse_`` (4,), ``n_frames_``.
+    Learned: ``params_`` (:class:`CMParameters`), ``train_rmse_`` (4,), ``token_r_`` (4,),
+    ``n_frames_``, ``n_tokens_``, ``classes_`` and ``keys_`` (what the data reached).
     """
 
     def __init__(
         self,
         exponent: float = EXPONENT_C,
-        ridge: float = 1.0,
-        theta_scales: Sequence[float] = (0.5, 0.7, 1.0, 1.4, 2.0),
         fit_fps: float = 50.0,
+        effective_rate: float = 10.0,
+        frame_sigma: float = 0.1,
+        token_weight: float = 1.0,
+        target_prior: float = 0.2,
+        key_prior: float = 0.1,
+        alpha_prior: float = 1.0,
+        theta_prior: float = 0.5,
     ) -> None:
         self.exponent = exponent
-        self.ridge = ridge
-        self.theta_scales = theta_scales
         self.fit_fps = fit_fps
+        self.effective_rate = effective_rate
+        self.frame_sigma = frame_sigma
+        self.token_weight = token_weight
+        self.target_prior = target_prior
+        self.key_prior = key_prior
+        self.alpha_prior = alpha_prior
+        self.theta_prior = theta_prior
+
+    @classmethod
+    def from_parameters(cls, params: CMParameters, **info: Any) -> CohenMassaro:
+        """A ready model with the given parameters (``info`` sets learned attributes)."""
+        model = cls(exponent=params.exponent)
+        model.params_ = params
+        model.train_rmse_ = np.asarray(info.get("train_rmse", [np.nan] * 4), dtype=float)
+        model.token_r_ = np.asarray(info.get("token_r", [np.nan] * 4), dtype=float)
+        model.n_frames_ = int(info.get("n_frames", 0))
+        model.n_tokens_ = int(info.get("n_tokens", 0))
+        model.classes_ = tuple(info.get("classes", ()))
+        model.keys_ = tuple(info.get("keys", ()))
+        return model
+
+    @classmethod
+    def table(cls) -> CohenMassaro:
+        """The hand table (``cohen-massaro-table``): targets and dominances as reasoned."""
+        return cls.from_parameters(CMParameters.table())
 
     @classmethod
     def default(cls) -> CohenMassaro:
-        """The untrained model: targets and dominances of the literature table."""
-        model = cls()
-        model.targets_ = {}
-        model.theta_scale_ = np.ones(len(PARAMETERS))
-        model.train_rmse_ = np.full(len(PARAMETERS), np.nan)
-        model.n_frames_ = 0
-        return model
+        """The shipped default (``cohen-massaro``): fitted to the shared measured data."""
+        from synthesis.models.files import default_model
 
-    def _targets(self, phones: PhoneTimes) -> NDArray[np.float64]:
-        return np.array(
-            [self.targets_.get(s, table_entry(s).target) for s in phones.symbols], dtype=float
+        return default_model()
+
+    def settings(self) -> FitSettings:
+        """The fit settings these hyperparameters give."""
+        return FitSettings(
+            fit_fps=self.fit_fps,
+            effective_rate=self.effective_rate,
+            frame_sigma=self.frame_sigma,
+            token_weight=self.token_weight,
+            target_prior=self.target_prior,
+            key_prior=self.key_prior,
+            alpha_prior=self.alpha_prior,
+            theta_prior=self.theta_prior,
         )
 
     def values_at(self, utterance: Utterance, times: NDArray[np.float64]) -> NDArray[np.float64]:
         """Parameter values (m, 4) at arbitrary ``times`` (m,) seconds."""
-        check_is_fitted(self, "targets_")
+        check_is_fitted(self, "params_")
         phones = phone_times(utterance)
-        la, tb, ta = dominance_arrays(phones, self.exponent, self.theta_scale_)
-        return blend(np.asarray(times, dtype=float), phones, self._targets(phones), la, tb, ta,
-                     self.exponent)  # fmt: skip
+        params = self._params()
+        targets, la, tb, ta = params.arrays(phones.symbols)
+        raw = blend(np.asarray(times, dtype=float), phones, targets, la, tb, ta, params.exponent)
+        return np.clip(raw, _LOW, _HIGH)
+
+    def _params(self) -> CMParameters:
+        """The learned parameters, with the exponent c this model has now."""
+        params: CMParameters = self.params_
+        if float(self.exponent) != params.exponent:
+            params = replace(params, exponent=float(self.exponent))
+            self.params_ = params
+        return params
+
+    def targets(self, utterance: Utterance) -> NDArray[np.float64]:
+        """The target of every phone of ``utterance``, (n, 4) (before coarticulation)."""
+        check_is_fitted(self, "params_")
+        return self._params().arrays(phone_times(utterance).symbols)[0]
 
     def trajectory(self, utterance: Utterance, fps: float = 25.0) -> Trajectory:
         """The trajectory at ``fps`` covering the utterance (see :class:`ArticulatoryModel`)."""
@@ -172,72 +211,18 @@ class CohenMassaro(BaseEstimator):
         return [self.trajectory(u, fps) for u in as_utterances(X)]
 
     def fit(self, X: Sequence[Any], y: Sequence[Trajectory] | None = None) -> CohenMassaro:
-        """Least-squares targets for the phones of ``X`` (recordings, or utterances with ``y``).
+        """Fit targets, dominance and rates (:mod:`synthesis.models.cm_fit`) to ``X``.
 
-        For each parameter and each θ scale, the weights W = D/ΣD are fixed, so F = W·T is
-        linear in the targets: T = argmin |W T - y|² + λ|T - T_table|². The scale with the
-        lowest training error is kept.
+        ``X`` holds corpus recordings and vowel-midpoint token sets (or utterances, with the
+        measured trajectories in ``y``).
         """
-        pairs = training_pairs(X, y)
-        prepared = []
-        symbols: dict[str, int] = {}
-        for utt, measured in pairs:
-            phones = phone_times(utt)
-            t0 = max(float(measured.times[0]), 0.0)
-            t1 = min(float(measured.times[-1]), utt.duration)
-            if t1 <= t0:
-                continue
-            times = np.arange(t0, t1, 1.0 / self.fit_fps)
-            values = measured.select(PARAMETERS).at(times)
-            for s in phones.symbols:
-                symbols.setdefault(s, len(symbols))
-            prepared.append((phones, times, values))
-        if not prepared:
-            raise ValueError("fit: no recording has measured frames inside its phones")
-        order = list(symbols)
-        prior = np.array([table_entry(s).target for s in order])  # (K, 4)
-        n_frames = sum(t.shape[0] for _, t, _ in prepared)
-        lam = float(self.ridge)
-        best_err = np.full(len(PARAMETERS), np.inf)
-        best_t = prior.copy()
-        best_scale = np.ones(len(PARAMETERS))
-        for scale in self.theta_scales:
-            gram, rhs, sq = self._normal_equations(prepared, symbols, float(scale))
-            for p in range(len(PARAMETERS)):
-                lhs = gram[p] + lam * np.eye(len(order))
-                sol = np.linalg.solve(lhs, rhs[p] + lam * prior[:, p])
-                sse = sol @ gram[p] @ sol - 2.0 * sol @ rhs[p] + sq[p]
-                err = float(np.sqrt(max(sse, 0.0) / n_frames))
-                if err < best_err[p]:
-                    best_err[p], best_t[:, p], best_scale[p] = err, sol, scale
-        self.targets_ = {s: best_t[k].copy() for s, k in symbols.items()}
-        self.theta_scale_ = best_scale
-        self.train_rmse_ = best_err
-        self.n_frames_ = int(n_frames)
+        series, token_sets = split_training(X, y)
+        result = fit_parameters(series, token_sets, self.settings(), float(self.exponent))
+        self.params_ = result.params
+        self.train_rmse_ = result.train_rmse
+        self.token_r_ = result.token_r
+        self.n_frames_ = result.n_frames
+        self.n_tokens_ = result.n_tokens
+        self.classes_ = result.classes
+        self.keys_ = result.keys
         return self
-
-    def _normal_equations(
-        self,
-        prepared: list[tuple[PhoneTimes, NDArray[np.float64], NDArray[np.float64]]],
-        symbols: dict[str, int],
-        scale: float,
-    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
-        """AᵀA (4, K, K), Aᵀy (4, K) and yᵀy (4,), A the summed normalized dominance of each
-        phone type at each frame, accumulated recording by recording (A is never stored)."""
-        k = len(symbols)
-        gram = np.zeros((len(PARAMETERS), k, k))
-        rhs = np.zeros((len(PARAMETERS), k))
-        sq = np.zeros(len(PARAMETERS))
-        scales = np.full(len(PARAMETERS), scale)
-        for phones, times, values in prepared:
-            la, tb, ta = dominance_arrays(phones, self.exponent, scales)
-            cols = np.array([symbols[s] for s in phones.symbols])
-            for fs, ps, w in dominance_weights(times, phones, la, tb, ta, self.exponent):
-                onehot = np.zeros((ps.stop - ps.start, k))
-                onehot[np.arange(ps.stop - ps.start), cols[ps]] = 1.0
-                a = np.einsum("mnp,nk->pmk", w, onehot)  # (4, m, K)
-                y = values[fs]
-                gram += np.einsum("pmk,pml->pkl", a, a)
-                rhs += np.einsum("pmk,mp->pk", a, y)
-                sq += np.sum(y * y, axis=0)
-        return gram, rhs, sq

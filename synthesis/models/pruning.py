@@ -19,6 +19,7 @@ subtrees are nested, so the predictions are those of ``DecisionTreeRegressor(ccp
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -28,11 +29,115 @@ from sklearn.tree import DecisionTreeRegressor
 _TIE = 1e-12
 
 
+@dataclass(frozen=True, eq=False)
+class TreeArrays:
+    """A fitted regression tree as plain arrays, each of shape (n_nodes,), and its predictor.
+
+    ``left``/``right`` are child ids (-1 at a leaf), ``feature`` and ``threshold`` the split
+    (a sample goes left when its value <= threshold), ``missing_left`` where a NaN value goes
+    (scikit-learn's ``missing_go_to_left``), ``value`` the node's mean target. This is
+    everything :meth:`DecisionTreeRegressor.predict` uses, so a model file can hold a tree as
+    numbers instead of a pickle.
+    """
+
+    left: NDArray[np.int64]
+    right: NDArray[np.int64]
+    feature: NDArray[np.int64]
+    threshold: NDArray[np.float64]
+    missing_left: NDArray[np.bool_]
+    value: NDArray[np.float64]
+    n_features: int
+
+    def __post_init__(self) -> None:
+        n = self.value.shape[0]
+        arrays = (self.left, self.right, self.feature, self.threshold, self.missing_left)
+        if n < 1 or any(np.asarray(a).shape != (n,) for a in arrays):
+            raise ValueError(f"tree arrays must all have shape (n_nodes,), n_nodes >= 1; got {n}")
+        inner = self.left >= 0
+        if np.any((self.right >= 0) != inner) or np.any(self.left[inner] >= n) or np.any(
+            self.right[inner] >= n
+        ):
+            raise ValueError("tree arrays: a child id is out of range or a node has one child")
+        if np.any(self.left[inner] <= np.flatnonzero(inner)) or np.any(
+            self.right[inner] <= np.flatnonzero(inner)
+        ):
+            raise ValueError("tree arrays: every child must come after its parent")
+        if np.any(self.feature[inner] < 0) or np.any(self.feature[inner] >= self.n_features):
+            raise ValueError(f"tree arrays: a split feature is outside 0..{self.n_features - 1}")
+        if not np.all(np.isfinite(self.value)):
+            raise ValueError("tree arrays: node values must be finite")
+
+    @classmethod
+    def from_sklearn(cls, tree: DecisionTreeRegressor) -> TreeArrays:
+        """The arrays of a fitted single-output :class:`DecisionTreeRegressor`."""
+        t = tree.tree_
+        n = t.node_count
+        missing = getattr(t, "missing_go_to_left", np.zeros(n, dtype=np.uint8))
+        return cls(
+            np.asarray(t.children_left, dtype=np.int64),
+            np.asarray(t.children_right, dtype=np.int64),
+            np.asarray(t.feature, dtype=np.int64),
+            np.asarray(t.threshold, dtype=np.float64),
+            np.asarray(missing, dtype=bool),
+            np.asarray(t.value[:, 0, 0], dtype=np.float64),
+            int(tree.n_features_in_),
+        )
+
+    @property
+    def n_leaves(self) -> int:
+        """Number of leaves."""
+        return int(np.sum(self.left < 0))
+
+    def predict(self, X: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Predictions (n,) for samples ``X`` (n, n_features), as scikit-learn routes them."""
+        X = np.asarray(X, dtype=np.float64)
+        if X.ndim != 2 or X.shape[1] != self.n_features:
+            raise ValueError(f"X must have shape (n, {self.n_features}), got {X.shape}")
+        node = np.zeros(X.shape[0], dtype=np.int64)
+        active = self.left[node] >= 0
+        while active.any():
+            idx = np.flatnonzero(active)
+            cur = node[idx]
+            x = X[idx, self.feature[cur]]
+            go_left = np.where(np.isnan(x), self.missing_left[cur], x <= self.threshold[cur])
+            node[idx] = np.where(go_left, self.left[cur], self.right[cur])
+            active[idx] = self.left[node[idx]] >= 0
+        return self.value[node]
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready lists."""
+        return {
+            "left": self.left.tolist(),
+            "right": self.right.tolist(),
+            "feature": self.feature.tolist(),
+            "threshold": self.threshold.tolist(),
+            "missing_left": self.missing_left.astype(int).tolist(),
+            "value": self.value.tolist(),
+            "n_features": self.n_features,
+        }
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> TreeArrays:
+        """The inverse of :meth:`to_dict`; raises ``ValueError`` on a malformed tree."""
+        try:
+            return cls(
+                np.asarray(data["left"], dtype=np.int64),
+                np.asarray(data["right"], dtype=np.int64),
+                np.asarray(data["feature"], dtype=np.int64),
+                np.asarray(data["threshold"], dtype=np.float64),
+                np.asarray(data["missing_left"], dtype=bool),
+                np.asarray(data["value"], dtype=np.float64),
+                int(data["n_features"]),
+            )
+        except (KeyError, TypeError) as exc:
+            raise ValueError(f"malformed tree: {exc!r}") from None
+
+
 @dataclass(frozen=True)
 class PrunedTree:
-    """A fitted, pruned tree and what choosing it found."""
+    """A fitted, pruned tree (as :class:`TreeArrays`) and what choosing it found."""
 
-    tree: DecisionTreeRegressor
+    tree: TreeArrays
     alpha: float
     cv_mse: float  # R_CV of the chosen tree (NaN where too few samples to cross-validate)
     n_samples: int
@@ -40,11 +145,11 @@ class PrunedTree:
     @property
     def n_leaves(self) -> int:
         """Leaves of the pruned tree."""
-        return int(self.tree.get_n_leaves())
+        return self.tree.n_leaves
 
     def predict(self, X: NDArray[np.float64]) -> NDArray[np.float64]:
         """Predicted targets, shape (n,)."""
-        return np.asarray(self.tree.predict(X), dtype=np.float64)
+        return self.tree.predict(X)
 
 
 def collapse_alphas(tree: DecisionTreeRegressor) -> NDArray[np.float64]:
@@ -139,7 +244,7 @@ def fit_pruned_tree(
     if n < max(4, 2 * min_samples_leaf) or folds < 2:
         # Too few occurrences to split or cross-validate: one leaf, the mean.
         tree = DecisionTreeRegressor(min_samples_split=max(2, n + 1)).fit(X, y)
-        return PrunedTree(tree, float("inf"), float("nan"), n)
+        return PrunedTree(TreeArrays.from_sklearn(tree), float("inf"), float("nan"), n)
     alphas = np.unique(base.cost_complexity_pruning_path(X, y).ccp_alphas)
     if alphas.shape[0] > max_alphas:
         idx = np.unique(np.round(np.linspace(0, alphas.shape[0] - 1, max_alphas)).astype(int))
@@ -157,4 +262,4 @@ def fit_pruned_tree(
     tree = DecisionTreeRegressor(
         min_samples_leaf=min_samples_leaf, ccp_alpha=alpha, random_state=random_state
     ).fit(X, y)
-    return PrunedTree(tree, alpha, float(r_cv[best]), n)
+    return PrunedTree(TreeArrays.from_sklearn(tree), alpha, float(r_cv[best]), n)

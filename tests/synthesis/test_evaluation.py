@@ -80,12 +80,13 @@ def test_a_single_recording_scores_only_untrained_models() -> None:
     result = evaluate(corpus, "cart")
     assert result.scores[MODEL] is None and result.scores["mean-targets"] is None
     assert "at least 2 recordings" in result.reasons[MODEL]
-    assert result.scores["cohen-massaro-default"] is not None
+    assert result.scores["cohen-massaro"] is None  # fitted per fold: no fold to fit
+    assert result.scores["cohen-massaro-table"] is not None
 
 
 def test_model_files_are_retrained_per_fold_or_scored_as_saved(tmp_path: Path) -> None:
     corpus = synthetic_corpus(12, seed=10)
-    path = tmp_path / "mean.joblib"
+    path = tmp_path / "mean.json"
     save_model(MeanTargets(min_count=1).fit(corpus.recordings), path)
     refit = evaluate(corpus, str(path), folds=3)
     as_saved = evaluate(corpus, str(path), folds=3, refit=False)

@@ -34,6 +34,12 @@ def cart(train: Corpus) -> CartArticulator:
     return CartArticulator().fit(train.recordings)
 
 
+@pytest.fixture(scope="module")
+def cart_none(train: Corpus) -> CartArticulator:
+    """Paper §5.1 as it stands: targets interpolated, a global tree as the last back-off."""
+    return CartArticulator(prior="none").fit(train.recordings)
+
+
 def _rule_errors(model: object, corpus: Corpus) -> tuple[float, float]:
     """Protrusion RMSE at centres of consonants before u (the rule), and over all frames."""
     rule, frames = [], []
@@ -54,11 +60,13 @@ def _rule_errors(model: object, corpus: Corpus) -> tuple[float, float]:
     return float(np.sqrt(np.mean(np.square(rule)))), float(np.sqrt(np.mean(all_frames**2)))
 
 
+@pytest.mark.parametrize("prior", ["cohen-massaro", "none"])
 def test_cart_recovers_the_context_rule_that_mean_targets_miss(
-    cart: CartArticulator, train: Corpus, held_out: Corpus
+    cart: CartArticulator, cart_none: CartArticulator, train: Corpus, held_out: Corpus, prior: str
 ) -> None:
+    model = cart if prior == "cohen-massaro" else cart_none
     mean = MeanTargets().fit(train.recordings)
-    cart_rule, cart_all = _rule_errors(cart, held_out)
+    cart_rule, cart_all = _rule_errors(model, held_out)
     mean_rule, mean_all = _rule_errors(mean, held_out)
     # The rule puts protrusion at 0.8 where the consonant's own target is near 0: a
     # context-free target is off by ~0.6 there; CART, asking about the right phone, is not.
@@ -67,7 +75,7 @@ def test_cart_recovers_the_context_rule_that_mean_targets_miss(
     assert cart_all < 0.5 * mean_all
     # and the targets it selects before u are the rule's value
     utt = timed_utterance("sil 200 t 70 u 120 t 70 a 120 sil 200")
-    targets = cart.predict_targets(utt)
+    targets = model.predict_targets(utt)
     assert targets[1, PROT] == pytest.approx(RULE_PROTRUSION, abs=0.1)
     assert targets[3, PROT] < 0.3
 
@@ -95,15 +103,27 @@ def test_rare_phones_back_off_to_their_class_and_are_counted() -> None:
     recs = [*corpus.recordings, Recording("rare", "synthetic", rare, traj)]
     model = CartArticulator(min_occurrences=20).fit(recs)
     report = model.report()
-    assert model.fell_back_["ʒ"] in ("class:post_alveolar", "global")
+    assert model.fell_back_["ʒ"] in ("class:post_alveolar", "prior")
     assert report["n_fell_back"] >= 1
     assert report["n_fell_back"] == len(report["fell_back"])
-    # a phone never seen in training still gets a target (its class or the global tree)
-    unseen = model.predict_targets(timed_utterance("sil 100 ɲ 80 a 100 sil 100"))
+    # a phone never seen in training still gets a target (its class tree or the prior)
+    unseen_utt = timed_utterance("sil 100 ɲ 80 a 100 sil 100")
+    unseen = model.predict_targets(unseen_utt)
     assert np.all(np.isfinite(unseen))
+    # x: unseen, and its group (velars) has no class tree, since k has its own: the prior
+    x_utt = timed_utterance("sil 100 x 80 a 100 sil 100")
+    assert ("class:velar_glottal", "lip_opening") not in model.trees_
+    assert model.predict_selected(x_utt)[1].tolist() == [0.0] * 4
+    # paper-style: the global tree is the last back-off
+    paper = CartArticulator(min_occurrences=20, prior="none").fit(recs)
+    assert paper.fell_back_["ʒ"] in ("class:post_alveolar", "global")
+    assert np.all(np.isfinite(paper.predict_targets(unseen_utt)))
 
 
-def test_targets_sit_at_centres_ends_hold_and_long_pauses_are_held(cart: CartArticulator) -> None:
+def test_targets_sit_at_centres_ends_hold_and_long_pauses_are_held(
+    cart_none: CartArticulator,
+) -> None:
+    cart = cart_none
     utt = timed_utterance("m 80 a 120 sil 60 p 70 u 120 sil 1500 t 80 a 120")
     targets = cart.predict_targets(utt)
     centres = np.array([p.centre for p in utt.phones])
@@ -122,8 +142,9 @@ def test_targets_sit_at_centres_ends_hold_and_long_pauses_are_held(cart: CartArt
 
 
 def test_pchip_never_overshoots_and_any_frame_rate_samples_one_curve(
-    cart: CartArticulator,
+    cart_none: CartArticulator,
 ) -> None:
+    cart = cart_none
     utt = timed_utterance("sil 150 b 60 a 90 m 70 u 110 ʃ 80 i 100 sil 150")
     targets = cart.predict_targets(utt)
     fine = cart.trajectory(utt, fps=1000)
@@ -136,7 +157,7 @@ def test_pchip_never_overshoots_and_any_frame_rate_samples_one_curve(
 
 
 def test_persistence_round_trip(cart: CartArticulator, tmp_path: Path) -> None:
-    path = tmp_path / "cart.joblib"
+    path = tmp_path / "cart.json"
     save_model(cart, path)
     loaded = load_model(str(path))
     utt = timed_utterance("sil 100 s 70 t 30 u 100 sil 100")

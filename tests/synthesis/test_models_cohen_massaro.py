@@ -1,4 +1,7 @@
-"""Cohen–Massaro: the formula on a hand-computed case, the table's phonetics, pauses, fitting."""
+"""Cohen–Massaro: the formula on a hand-computed case, the hand table's phonetics, pauses.
+
+The fit and the shipped default are tested in ``test_cm_fit.py`` and ``test_cm_default.py``.
+"""
 
 from __future__ import annotations
 
@@ -27,7 +30,7 @@ WORDS = {
 
 
 def at_centres(utt: Utterance, model: CohenMassaro | None = None) -> dict[int, np.ndarray]:
-    model = model or CohenMassaro.default()
+    model = model or CohenMassaro.table()
     centres = np.array([p.centre for p in utt.phones])
     values = model.values_at(utt, centres)
     return {i: values[i] for i in range(len(utt.phones))}
@@ -41,7 +44,7 @@ def test_two_phone_case_matches_the_formula_by_hand() -> None:
         d_a = a.alpha[k] * math.exp(-abs(t - 0.10) / a.spread_after[k])
         d_m = m.alpha[k] * math.exp(-abs(t - 0.25) / m.spread_before[k])
         expected = (d_a * a.target[k] + d_m * m.target[k]) / (d_a + d_m)
-        assert CohenMassaro.default().values_at(utt, np.array([t]))[0, k] == pytest.approx(
+        assert CohenMassaro.table().values_at(utt, np.array([t]))[0, k] == pytest.approx(
             expected, rel=1e-12
         )
 
@@ -50,7 +53,7 @@ def test_exponent_c_enters_as_a_power_of_the_distance() -> None:
     utt = timed_utterance("a 200 m 100")
     a, m = table_entry("a"), table_entry("m")
     t, c = 0.05, 2.0  # before a's centre: a uses its spread_before
-    model = CohenMassaro.default()
+    model = CohenMassaro.table()
     model.exponent = c
     got = model.values_at(utt, np.array([t]))[0, OPEN]
     d_a = a.alpha[0] * math.exp(-((0.05 / a.spread_before[0]) ** c))
@@ -139,7 +142,7 @@ def test_resistant_phones_resist_their_neighbours() -> None:
 
 def test_long_pause_is_held_at_rest_and_the_trajectory_stays_smooth() -> None:
     utt = timed_utterance("a 100 sil 2000 u 100")
-    model = CohenMassaro.default()
+    model = CohenMassaro.table()
     pause = table_entry("sil").target
     middle = model.values_at(utt, np.array([1.1]))
     np.testing.assert_allclose(middle[0], pause, atol=1e-3)
@@ -153,80 +156,67 @@ def test_long_pause_is_held_at_rest_and_the_trajectory_stays_smooth() -> None:
 def test_trajectory_frames_cover_the_utterance() -> None:
     utt = timed_utterance(WORDS["mama"])  # 0.277 s
     for fps in (25.0, 100.0, 7.5):
-        traj = CohenMassaro.default().trajectory(utt, fps=fps)
+        traj = CohenMassaro.table().trajectory(utt, fps=fps)
         n = math.ceil(utt.duration * fps) + 1
         assert isinstance(traj, Trajectory) and traj.names == PARAMETERS
         np.testing.assert_allclose(traj.times, np.arange(n) / fps)
         assert traj.times[-1] >= utt.duration
     with pytest.raises(ValueError, match="fps"):
-        CohenMassaro.default().trajectory(utt, fps=0)
+        CohenMassaro.table().trajectory(utt, fps=0)
 
 
 def test_unknown_phone_is_named() -> None:
     utt = timed_utterance("a 100 m 50")
     bad = Utterance(utt.text, "cs", (*utt.phones[:1], type(utt.phones[1])("ʘ", 0.1, 0.15)))
     with pytest.raises(UnknownPhoneError, match="ʘ"):
-        CohenMassaro.default().trajectory(bad)
+        CohenMassaro.table().trajectory(bad)
 
 
-def test_unfitted_model_refuses_and_default_is_what_load_model_gives() -> None:
+def test_unfitted_model_refuses_and_names_give_the_table_and_the_default() -> None:
     from sklearn.exceptions import NotFittedError
 
     with pytest.raises(NotFittedError):
         CohenMassaro().trajectory(timed_utterance("a 100"))
     assert isinstance(load_model(None), CohenMassaro)
-    assert isinstance(load_model("cohen-massaro"), CohenMassaro)
+    table = load_model("cohen-massaro-table")
+    assert isinstance(table, CohenMassaro) and not table.params_.mapped
+    utt = timed_utterance(WORDS["pupa"])
+    np.testing.assert_array_equal(
+        table.trajectory(utt).values, CohenMassaro.table().trajectory(utt).values
+    )
+    # the default is not the table: it is the fitted model shipped as data
+    assert not np.allclose(
+        load_model("cohen-massaro").trajectory(utt).values, table.trajectory(utt).values
+    )
 
 
-def test_fit_recovers_targets_that_generated_the_data() -> None:
-    # Data made by the model itself with known, shifted targets: least squares must find them.
-    truth = CohenMassaro.default()
-    shifted = {"a": np.array([0.6, 0.3, 0.5, 0.5]), "m": np.array([0.05, 0.2, 0.1, 0.3])}
-    truth.targets_ = dict(shifted)
-    rng = np.random.default_rng(1)
-    utts, trajs = [], []
-    for _ in range(12):
-        spec = []
-        for _ in range(6):
-            spec += [("m", rng.uniform(50, 100)), ("a", rng.uniform(60, 140))]
-        utt = timed_utterance([("sil", 100.0), *spec, ("sil", 100.0)])
-        utts.append(utt)
-        trajs.append(truth.trajectory(utt, fps=100))
-    fitted = CohenMassaro(ridge=1e-6, theta_scales=(1.0,)).fit(utts, trajs)
-    for s, target in shifted.items():
-        np.testing.assert_allclose(fitted.targets_[s], target, atol=1e-3)
-    assert np.all(fitted.train_rmse_ < 1e-3)
-    # the θ search picks the generating scale when offered others
-    searched = CohenMassaro(ridge=1e-6, theta_scales=(0.5, 1.0, 2.0)).fit(utts, trajs)
-    np.testing.assert_array_equal(searched.theta_scale_, np.ones(4))
-
-
+@pytest.mark.parametrize("name", ["cohen-massaro-table", "cohen-massaro"])
 @pytest.mark.parametrize("word", ["mama", "pupa", "bobr"])
-def test_bilabials_close_with_real_espeak_timing(word: str) -> None:
+def test_bilabials_close_with_real_espeak_timing(word: str, name: str) -> None:
     from synthesis.frontend import available_backends
     from synthesis.pipeline import text_to_utterance
 
     if "espeak" not in available_backends():
         pytest.skip("espeak-ng front end not available")
     utt = text_to_utterance(word)  # the real espeak-ng synthesis and its phone events
-    values = at_centres(utt)
+    model = load_model(name)
+    assert isinstance(model, CohenMassaro)
+    values = at_centres(utt, model)
     bilabial = [i for i, p in enumerate(utt.phones) if p.symbol in ("p", "b", "m")]
     assert len(bilabial) == 2, utt.symbols
     assert all(values[i][OPEN] <= 0.1 for i in bilabial)
 
 
 def test_load_model_errors_name_the_spec(tmp_path) -> None:  # type: ignore[no-untyped-def]
-    import joblib
-
-    with pytest.raises(ValueError, match="'nonsense'.*cohen-massaro, mean-targets"):
+    with pytest.raises(ValueError, match="'nonsense'.*cohen-massaro, cohen-massaro-table"):
         load_model("nonsense")
     with pytest.raises(ValueError, match="talkinghead train"):
         load_model("cart")  # a kind that needs training first
-    foreign = tmp_path / "dict.joblib"
-    joblib.dump({"not": "a model"}, foreign)
-    with pytest.raises(ValueError, match="dict.joblib holds a dict"):
-        load_model(str(foreign))
-    garbage = tmp_path / "garbage.joblib"
-    garbage.write_bytes(b"\x00\x01 not a pickle")
-    with pytest.raises(ValueError, match="garbage.joblib cannot be loaded"):
+    garbage = tmp_path / "garbage.json"
+    garbage.write_bytes(b"\x00\x01 not a model")
+    with pytest.raises(ValueError, match="garbage.json is neither a talkinghead JSON model"):
         load_model(str(garbage))
+    foreign = tmp_path / "foreign.json"
+    foreign.write_text('{"not": "a model"}')
+    with pytest.raises(ValueError, match="foreign.json is not a talkinghead model file"):
+        load_model(str(foreign))

@@ -69,7 +69,7 @@ def test_trajectory_from_text_uses_the_front_end(capsys: pytest.CaptureFixture[s
 def test_train_then_synthesize_and_evaluate(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    model = tmp_path / "cart.joblib"
+    model = tmp_path / "cart.json"
     assert main(["train", "synthetic:40", "--out", str(model), "--json"]) == 0
     info = json.loads(capsys.readouterr().out)
     assert info["model"] == "cart" and model.is_file()
@@ -84,21 +84,23 @@ def test_train_then_synthesize_and_evaluate(
     assert main(["evaluate", "synthetic:12", "--model", str(model), "--folds", "3", "--json"]) == 0
     result = json.loads(capsys.readouterr().out)
     assert result["folds"] == 3 and set(result["scores"]) == {
-        "model", "mean-targets", "cohen-massaro-default"
+        "model", "cohen-massaro", "cohen-massaro-table", "mean-targets"
     }  # fmt: skip
-    assert main(["train", "synthetic:5", "--out", str(tmp_path / "cm.joblib"), "--model",
+    assert main(["train", "synthetic:5", "--out", str(tmp_path / "cm.json"), "--model",
                  "cohen-massaro"]) == 0  # fmt: skip
     assert "theta" in capsys.readouterr().out
 
 
 def test_train_rejects_a_missing_corpus(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["train", str(tmp_path / "nope"), "--out", str(tmp_path / "m.joblib")]) == 2
+    assert main(["train", str(tmp_path / "nope"), "--out", str(tmp_path / "m.json")]) == 2
     assert "does not exist" in capsys.readouterr().err
+    assert main(["train", "synthetic:3", "--out", str(tmp_path / "m.joblib")]) == 2
+    assert "m.json" in capsys.readouterr().err  # models are written as JSON data only
 
 
 @needs_samples
 def test_evaluate_on_the_shared_samples(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["evaluate", str(SAMPLES), "--model", "cohen-massaro"]) == 0
     table = capsys.readouterr().out
-    assert "cohen-massaro-default" in table and "mean-targets" in table
-    assert "2 recordings, 2-fold" in table
+    assert "cohen-massaro-table" in table and "mean-targets" in table
+    assert "2 recordings, 2-fold by utterance" in table
