@@ -239,8 +239,9 @@ def evaluate(
     refit: bool = True,
     by: str | None = None,
     trust: bool = False,
+    baselines: tuple[str, ...] = BASELINES,
 ) -> Evaluation:
-    """Score ``model`` and the baselines on ``corpus``, holding out as ``by`` says.
+    """Score ``model`` and the ``baselines`` on ``corpus``, holding out as ``by`` says.
 
     ``model`` is a trainable name (``cart``, ``cohen-massaro``, ``mean-targets``), a model
     file (its hyperparameters are retrained per fold; with ``refit=False`` it is scored as
@@ -257,12 +258,17 @@ def evaluate(
     is_cm = isinstance(estimator, CohenMassaro)
     n = len(corpus)
     frames = [_frames(r) for r in corpus]
-    names = [MODEL, *(b for b in BASELINES if not (is_cm and trainable and b == "cohen-massaro"))]
+    unknown = sorted(set(baselines) - set(BASELINES))
+    if unknown:
+        raise ValueError(f"unknown baselines {unknown}; choose from {BASELINES}")
+    names = [MODEL, *(b for b in BASELINES if b in baselines
+                      and not (is_cm and trainable and b == "cohen-massaro"))]  # fmt: skip
     preds: dict[str, list[NDArray[np.float64] | None]] = {m: [None] * n for m in names}
     reasons: dict[str, str] = {}
     table = CohenMassaro.table()
     for i, rec in enumerate(corpus):
-        preds["cohen-massaro-table"][i] = table.values_at(rec.utterance, frames[i][0])
+        if "cohen-massaro-table" in preds:
+            preds["cohen-massaro-table"][i] = table.values_at(rec.utterance, frames[i][0])
         if not trainable:
             preds[MODEL][i] = estimator.values_at(rec.utterance, frames[i][0])
     trained = [m for m in names if m != "cohen-massaro-table" and (m != MODEL or trainable)]

@@ -43,7 +43,7 @@ ENGLISH_TO_CZECH: dict[str, tuple[str | None, str]] = {
     "ɔ": (None, "the corpora's American English ɔ (ARPAbet AO) is low and weakly rounded "
           "(near the cot-caught merger), while Czech o is mid and rounded: mapping it would "
           "open Czech o's jaw and unround its lips"),
-    "ɔː": (None, "as ɔ"),
+    "ɔː": (None, "as ɔ (ARPAbet AO); length is not a lip or jaw gesture"),
     "ʊ": ("u", "near-close back rounded; Czech short u is [ʊ]-like"),
     "ə͡ʊ": ("o͡ʊ", "the British GOAT diphthong is Czech ou in lip terms: rounding that grows"),
     "æ": (None, "near-open front: between Czech e and a; mapping it onto either would move "
@@ -52,7 +52,7 @@ ENGLISH_TO_CZECH: dict[str, tuple[str | None, str]] = {
     "ɚ": (None, "r-coloured schwa: the lip rounding of English r, which Czech lacks"),
     "ɝ": (None, "r-coloured vowel: the lip rounding of English r, which Czech lacks"),
     "ɜ": (None, "open-mid central: Czech has no central vowel"),
-    "ɜː": (None, "as ɜ"),
+    "ɜː": (None, "as ɜ: open-mid central, which Czech lacks"),
     "a͡ɪ": (None, "Czech aj is two phones (a + j), not a diphthong"),
     "ɔ͡ɪ": (None, "Czech oj is two phones (o + j)"),
     "a͡ɪ͡ə": (None, "English triphthong, no Czech counterpart"),
@@ -75,10 +75,10 @@ ENGLISH_TO_CZECH: dict[str, tuple[str | None, str]] = {
           "r is not, so mapping it would round Czech r"),
     "w": (None, "labial-velar approximant: its lips are u's, but Czech has no such consonant, "
           "and as a consonant it has its own timing"),
-    "ʍ": (None, "voiceless w, as w"),
+    "ʍ": (None, "voiceless w: no Czech counterpart, as w"),
     "θ": (None, "interdental: the tongue between the teeth holds the jaw open; Czech has no "
           "dental fricative"),
-    "ð": (None, "interdental, as θ"),
+    "ð": (None, "voiced interdental: as θ, no Czech counterpart"),
 }  # fmt: skip
 """English-only phone -> (Czech phone, reason) or (None, reason) for no lip/jaw counterpart.
 

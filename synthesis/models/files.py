@@ -288,6 +288,10 @@ def model_from_dict(data: Any, what: str = "model") -> Any:
         return readers[kind](data.get("learned"), data.get("hyperparameters", {}), what)
     except (TypeError, KeyError, AttributeError) as exc:
         raise ValueError(f"{what}: malformed {kind} model ({type(exc).__name__}: {exc})") from None
+    except ValueError as exc:
+        if str(exc).startswith(what):
+            raise
+        raise ValueError(f"{what}: {exc}") from None
 
 
 def looks_like_pickle(path: Path, head: bytes) -> bool:

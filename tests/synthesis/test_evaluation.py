@@ -106,3 +106,80 @@ def test_evaluation_runs_on_the_shared_real_samples() -> None:
         score = result.scores[key]
         assert score is not None and score.n_frames > 900
         assert np.all(np.isfinite(score.rmse)) and np.all(score.rmse < 1.5)
+
+
+class TokenSpy(SpyModel):
+    """A SpyModel that also records the token sets it was trained on."""
+
+    def fit(self, X: Sequence[Any], y: Any = None) -> TokenSpy:
+        from synthesis.corpora.midpoints import TokenSet
+
+        self.trained_on_ = {r.utterance.text for r in X if not isinstance(r, TokenSet)}
+        self.speakers_ = {r.speaker for r in X}
+        SpyModel.log.append((set(self.speakers_), "fit"))
+        return self
+
+
+def _speaker_corpus() -> Corpus:
+    """Six recordings of three speakers, and a vowel-token set of a fourth."""
+    from synthesis.corpora import Recording
+    from synthesis.corpora.midpoints import TokenSet, VowelToken
+
+    base = synthetic_corpus(6, seed=11)
+    recs = tuple(
+        Recording(r.name, f"S{k % 3}", r.utterance, r.measured) for k, r in enumerate(base)
+    )
+    tokens = TokenSet("T9", tuple(
+        VowelToken("T9", f"t{k}", "p", "aiu"[k % 3], "t", 0.1, (1.0 + k, 2.0, 3.0 * k, 4.0 - k))
+        for k in range(5)
+    ))  # fmt: skip
+    return Corpus(recs, {}, (), (tokens,))
+
+
+def test_leave_one_recording_out_holds_out_each_recording_once() -> None:
+    corpus = _speaker_corpus()
+    SpyModel.log = []
+    result = evaluate(corpus, TokenSpy(), by="recording", baselines=())
+    fits = [s for s, t in SpyModel.log if t == "fit"]
+    tested = [(trained, t) for trained, t in SpyModel.log if t != "fit"]
+    assert len(fits) == 6 and all("T9" in s for s in fits)  # tokens train every fold
+    assert sorted(t for _, t in tested) == sorted(r.utterance.text for r in corpus)
+    for trained, t in tested:
+        assert t not in trained and len(trained) == 5
+    assert result.folds == 6 and result.by == "recording"
+    assert "leave one recording out" in result.table()
+    assert set(result.scores) == {MODEL}
+
+
+def test_leave_one_speaker_out_hides_the_speakers_recordings_and_tokens() -> None:
+    corpus = _speaker_corpus()
+    SpyModel.log = []
+    result = evaluate(corpus, TokenSpy(), by="speaker", baselines=("cohen-massaro-table",))
+    fits = [s for s, t in SpyModel.log if t == "fit"]
+    # four folds: S0, S1, S2 (their recordings scored) and T9 (its tokens scored)
+    assert sorted(map(sorted, fits)) == sorted(
+        [["S1", "S2", "T9"], ["S0", "S2", "T9"], ["S0", "S1", "T9"], ["S0", "S1", "S2"]]
+    )
+    by_text = {r.utterance.text: r.speaker for r in corpus}
+    scored = [(trained, t) for trained, t in SpyModel.log if t in by_text]
+    assert sorted(t for _, t in scored) == sorted(by_text)
+    for trained, t in scored:
+        assert all(by_text[u] != by_text[t] for u in trained)
+    # the token fold predicted the tokens (three-phone utterances), trained on no T9 tokens
+    assert {t for _, t in SpyModel.log if t not in by_text and t != "fit"} == {
+        "p a t", "p i t", "p u t"
+    }  # fmt: skip
+    assert result.folds == 4 and result.n_tokens == 5
+    # tokens are scored by r alone: the spy predicts zeros (undefined r), the table does not
+    assert np.isnan(result.token_r[MODEL]).all()
+    assert np.isfinite(result.token_r["cohen-massaro-table"][0])
+    assert "vowel midpoints r" in result.table()
+    assert result.to_dict()["vowel_midpoints"]["tokens"] == 5
+
+
+def test_evaluate_refuses_unknown_holdouts_and_baselines() -> None:
+    corpus = synthetic_corpus(3, seed=1)
+    with pytest.raises(ValueError, match="by must be one of"):
+        evaluate(corpus, "mean-targets", by="phone")
+    with pytest.raises(ValueError, match="unknown baselines"):
+        evaluate(corpus, "mean-targets", baselines=("oracle",))

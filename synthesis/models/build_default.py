@@ -1,0 +1,273 @@
+"""Rebuild the shipped default model and its model card from the shared measured articulation.
+
+Run from the repository root (about a minute)::
+
+    .venv/bin/python -m synthesis.models.build_default ../shared/corpus-samples ../shared/corpus-extra
+
+It fits :class:`CohenMassaro` (default settings) on every recording and token set given,
+scores the same settings held out (leave one recording out, leave one speaker out) beside the
+hand table and the mean targets, scores CART backing off to it, and writes
+``synthesis/data/cohen_massaro_default.json`` (the model, with the scores in its ``info``) and
+``synthesis/data/cohen_massaro_default.md`` (the model card, its tables filled from the same
+run). A test refits the shipped file from the shared data and compares.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from synthesis.corpora import load_corpus
+from synthesis.corpora.synthetic import timed_utterance
+from synthesis.evaluation import Evaluation, evaluate
+from synthesis.models.cart import CartArticulator
+from synthesis.models.cohen_massaro import CohenMassaro
+from synthesis.models.files import DEFAULT_FILE, save_model
+from synthesis.types import PARAMETERS
+
+DATA_DIR = Path(__file__).resolve().parents[1] / "data"
+CARD_FILE = "cohen_massaro_default.md"
+CART_TREES = {"min_occurrences": 3, "min_samples_leaf": 3}
+"""CART settings under which the shared data grow trees (the defaults grow none there)."""
+
+# Czech-like words with espeak-ng's durations (ms), to state what the model does.
+PROBES = {
+    "mama": "m 87 a 38 m 87 a 58 sil 7",
+    "lupy lípy": "l 81 u 71 p 30 i 64 l 64 iː 161 p 30 i 76 sil 7",
+    "tut": "t 80 u 100 t 80",
+    "tit": "t 80 i 100 t 80",
+    "tat": "t 80 a 100 t 80",
+    "afa": "a 100 f 80 a 100",
+    "short pause": "a 120 sil 60 a 120",
+    "long pause": "a 120 sil 1000 a 120",
+}
+
+
+def _scores(ev: Evaluation) -> dict[str, Any]:
+    data: dict[str, Any] = ev.to_dict()
+    return {k: data[k] for k in ("by", "held_out", "folds", "recordings", "scores",
+                                 "vowel_midpoints")}  # fmt: skip
+
+
+def _centre_values(model: CohenMassaro, spec: str) -> tuple[tuple[str, ...], np.ndarray]:
+    utt = timed_utterance(spec)
+    return utt.symbols, model.values_at(utt, np.array([p.centre for p in utt.phones]))
+
+
+def probes(model: CohenMassaro) -> dict[str, float]:
+    """The phonetic figures the card quotes, for ``model``."""
+    out: dict[str, float] = {}
+    sym, v = _centre_values(model, PROBES["mama"])
+    out["closure_mama"] = float(max(v[i, 0] for i, s in enumerate(sym) if s == "m"))
+    sym, v = _centre_values(model, PROBES["lupy lípy"])
+    out["u_minus_i_protrusion_lupy"] = float(v[1, 1] - max(v[i, 1] for i, s in enumerate(sym)
+                                                           if s in ("i", "iː")))  # fmt: skip
+    out["u_protrusion_tut"] = float(_centre_values(model, PROBES["tut"])[1][1, 1])
+    out["i_protrusion_tit"] = float(_centre_values(model, PROBES["tit"])[1][1, 1])
+    tat = _centre_values(model, PROBES["tat"])[1][1]
+    out["a_opening_tat"], out["a_jaw_tat"] = float(tat[0]), float(tat[3])
+    out["f_opening_afa"] = float(_centre_values(model, PROBES["afa"])[1][1, 0])
+    out["short_pause_opening"] = float(_centre_values(model, PROBES["short pause"])[1][1, 0])
+    out["long_pause_opening"] = float(_centre_values(model, PROBES["long pause"])[1][1, 0])
+    out["a_opening_before_pause"] = float(_centre_values(model, PROBES["long pause"])[1][0, 0])
+    return out
+
+
+def build(corpora: Sequence[str | Path], data_dir: Path = DATA_DIR) -> dict[str, Any]:
+    """Fit, score, write the model and the card; returns the ``info`` block."""
+    corpus = load_corpus(list(corpora))
+    model = CohenMassaro().fit(corpus.training_items)
+    runs = {
+        "by_recording": evaluate(corpus, "cohen-massaro", by="recording"),
+        "by_speaker": evaluate(corpus, "cohen-massaro", by="speaker"),
+        "cart_by_recording": evaluate(corpus, "cart", by="recording"),
+        "cart_trees_by_recording": evaluate(corpus, CartArticulator(**CART_TREES),
+                                            by="recording"),  # fmt: skip
+    }
+    table = CohenMassaro.table()
+    info: dict[str, Any] = {
+        "trained_on": {
+            "recordings": [r.name for r in corpus],
+            "token_sets": {t.speaker: len(t) for t in corpus.token_sets},
+            "speakers": list(corpus.speakers),
+            "frames_fitted": model.n_frames_,
+            "notes": list(corpus.notes),
+        },
+        "held_out": {k: _scores(v) for k, v in runs.items()},
+        "probes": {"default": probes(model), "table": probes(table)},
+        "model_card": CARD_FILE,
+        "rebuild": "python -m synthesis.models.build_default ../shared/corpus-samples "
+        "../shared/corpus-extra",
+    }
+    data_dir.mkdir(parents=True, exist_ok=True)
+    save_model(model, data_dir / DEFAULT_FILE, info)
+    (data_dir / CARD_FILE).write_text(card(model, runs, info), encoding="utf-8")
+    return info
+
+
+def _fmt(x: float | None, digits: int = 3) -> str:
+    return "n/a" if x is None or not math.isfinite(float(x)) else f"{float(x):.{digits}f}"
+
+
+def score_table(ev: Evaluation, rows: Sequence[tuple[str, str]]) -> str:
+    """A markdown table: one row per (score key, label), r and RMSE per parameter."""
+    head = "| model | " + " | ".join(f"{p} r | RMSE" for p in PARAMETERS) + " |"
+    rule = "|---|" + "---:|---:|" * len(PARAMETERS)
+    lines = [head, rule]
+    for key, label in rows:
+        s = ev.scores.get(key)
+        if s is None:
+            continue
+        cells = " | ".join(f"{_fmt(s.r[k])} | {_fmt(s.rmse[k])}" for k in range(len(PARAMETERS)))
+        lines.append(f"| {label} | {cells} |")
+    return "\n".join(lines)
+
+
+def _token_table(ev: Evaluation, rows: Sequence[tuple[str, str]]) -> str:
+    lines = ["| model | " + " | ".join(PARAMETERS) + " |", "|---|" + "---:|" * len(PARAMETERS)]
+    for key, label in rows:
+        if key in ev.token_r:
+            lines.append(f"| {label} | " + " | ".join(_fmt(v) for v in ev.token_r[key]) + " |")
+    return "\n".join(lines)
+
+
+CM_ROWS = (("model", "fitted (this model's settings)"), ("cohen-massaro-table", "hand table"),
+           ("mean-targets", "mean targets"))  # fmt: skip
+CART_ROWS = (("model", "CART"), ("cohen-massaro", "fitted Cohen–Massaro"))
+
+
+def card(model: CohenMassaro, runs: dict[str, Evaluation], info: dict[str, Any]) -> str:
+    """The model card's text (markdown)."""
+    d, t = info["probes"]["default"], info["probes"]["table"]
+    trained = info["trained_on"]
+    rec, spk = runs["by_recording"], runs["by_speaker"]
+    pause = model.params_.entry("sil")
+    pause_alpha = np.exp(pause[1])
+    return f"""# Model card: `cohen-massaro` (the default articulatory model)
+
+The file `{DEFAULT_FILE}` beside this card holds it as JSON numbers (no pickle, nothing that
+can run). `talkinghead trajectory`, `say` and `render` use it unless `--model` names another;
+`--model cohen-massaro-table` is the hand table it started from. Every figure below comes
+from one run of `{info["rebuild"]}`, which also rewrote the model file; a test refits the
+model from the same data and compares.
+
+## Data
+
+Measured articulation that no one in this project recorded, all American English:
+
+- Haskins HPRC speaker F01, "The birch canoe slid on the smooth planks.", normal and fast rate
+  (EMA, 100 Hz): `F01_B01_S01_R01_N.mat`, `F01_B01_S01_R01_F.mat`;
+- Wisconsin XRMB speaker JW11, "sasasa" (pellets, 145.6 Hz): `jw11_tp005.txy`;
+- Wisconsin XRMB speaker JW12: 945 stressed-vowel tokens from 51 recordings, measured at the
+  vowel's midpoint with the phones on either side (`jw12_vowel_midpoints.csv`).
+
+Recordings: {", ".join(trained["recordings"])}; vowel tokens: {trained["token_sets"]};
+{trained["frames_fitted"]} trajectory frames (sampled at 50 Hz) entered the fit. Each speaker's
+lips and jaw are normalized on their own (`synthesis/corpora/normalize.py`). JW11 says no
+bilabial, so its lip opening has no closure to anchor 0: the fit uses it up to an affine map.
+JW12's tokens have no normalized units at all and enter the same way (per-speaker a + b·F).
+
+## Method
+
+Cohen–Massaro coarticulation (`synthesis/models/cohen_massaro.py`) with its parameters as
+adjustments of the hand table (`synthesis/models/cm_params.py`), fitted by penalized nonlinear
+least squares (`synthesis/models/cm_fit.py`), separately per parameter:
+
+- targets: a shift per phone class and per phone (its Czech equivalent);
+- dominance: a shift of log α per class;
+- rates: shifts of log θ before and after the centre, per class and overall;
+- a ridge towards the table on every shift (prior widths: targets 0.2 per class, 0.1 per
+  phone; log α 1.0; log θ 0.5), one second of speech weighed as 10 observations, frame error
+  scale 0.1, each vowel token weighed as one observation. These widths were set before any
+  held-out score was seen and not tuned on them.
+
+English phones reach Czech phones through the explicit map
+`synthesis/inventory/czech_map.py` (e.g. ɑː and ʌ are Czech a; ɪ is Czech i); an English phone
+with no Czech counterpart (æ, ə, ɹ, w, θ, ð, American ɔ) is fitted as itself, in a class apart
+from every Czech phone's, so it never moves a Czech target. Long and short vowels share one
+target.
+
+**Pauses** are fitted like any phone, and the fit chose this: the pause's lip-opening
+dominance is low (α = {_fmt(pause_alpha[0])}, target {_fmt(pause[0][0])}), so a short pause
+takes its neighbours' shape: lip opening {_fmt(d["short_pause_opening"], 2)} in the middle of
+60 ms of silence between two a's (hand table {_fmt(t["short_pause_opening"], 2)}); a long pause
+is held at the pause target over its interior, so the lips come to rest nearly closed: lip
+opening {_fmt(d["long_pause_opening"], 2)} in the middle of 1 s of silence (table
+{_fmt(t["long_pause_opening"], 2)}).
+
+## Held-out scores
+
+Pearson r and RMSE (normalized units) per parameter over every measured frame inside the
+utterances, each recording predicted by a model fitted without it.
+
+Leave one recording out (`talkinghead evaluate ../shared/corpus-samples
+../shared/corpus-extra --model cohen-massaro --by recording`; {rec.folds} folds, the 945 vowel
+tokens train every fold):
+
+{score_table(rec, CM_ROWS)}
+
+Leave one speaker out (`... --by speaker`; {spk.folds} folds; F01 is predicted from JW11 and
+JW12 alone, JW11 from F01 and JW12):
+
+{score_table(spk, CM_ROWS)}
+
+JW12's vowel midpoints, predicted from F01 and JW11 only (r; their units are raw mm, so no
+RMSE):
+
+{_token_table(spk, CM_ROWS)}
+
+CART backing off to the fitted model (`--model cart --by recording`). With its default
+settings no phone of these three recordings reaches 20 occurrences, so every phone falls back
+to the fitted Cohen–Massaro model and CART equals it; with trees grown
+({", ".join(f"{k}={v}" for k, v in CART_TREES.items())}):
+
+{score_table(runs["cart_by_recording"], CART_ROWS)}
+
+{score_table(runs["cart_trees_by_recording"], (("model", "CART, trees grown"),
+                                               ("cohen-massaro", "fitted Cohen–Massaro")))}
+
+## What it is not
+
+- **Not Czech.** No Czech articulation was measured; the Czech phones get English speakers'
+  gestures through the map. American English rounds and spreads the lips less than Czech:
+  the u–i protrusion contrast at the vowels of "lupy lípy" is
+  {_fmt(d["u_minus_i_protrusion_lupy"], 2)} (hand table {_fmt(t["u_minus_i_protrusion_lupy"], 2)});
+  u in "tut" reaches protrusion {_fmt(d["u_protrusion_tut"], 2)} (table
+  {_fmt(t["u_protrusion_tut"], 2)}), i in "tit" {_fmt(d["i_protrusion_tit"], 2)} (table
+  {_fmt(t["i_protrusion_tit"], 2)}). Where textbook Czech lip shapes matter more than fit to
+  measured speakers, use `--model cohen-massaro-table`.
+- **Not much data.** Three short recordings of two speakers and the vowel table of a third:
+  with leave one speaker out the fitted model loses to the table on lip opening and jaw (table
+  above). The upper lip raise is the weakest parameter.
+- What it keeps: bilabial closure (lip opening {_fmt(d["closure_mama"], 2)} at the m of
+  "mama"; table {_fmt(t["closure_mama"], 2)}), labiodental contact (f in "afa":
+  {_fmt(d["f_opening_afa"], 2)}; table {_fmt(t["f_opening_afa"], 2)}), the open a (lip opening
+  {_fmt(d["a_opening_tat"], 2)}, jaw {_fmt(d["a_jaw_tat"], 2)} in "tat"; table
+  {_fmt(t["a_opening_tat"], 2)}, {_fmt(t["a_jaw_tat"], 2)}).
+- Not a model of the tongue, of emotion or of speaking style; timing is the front end's.
+"""
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Command line: the corpora to fit on (default: the shared samples and extras)."""
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("corpus", nargs="+", help="corpus files or directories")
+    parser.add_argument("--data-dir", type=Path, default=DATA_DIR, help="where to write")
+    args = parser.parse_args(argv)
+    info = build(args.corpus, args.data_dir)
+    rec = info["held_out"]["by_recording"]["scores"]
+    for key in ("model", "cohen-massaro-table"):
+        shown = ", ".join(f"{p} r {_fmt(v['r'])}" for p, v in rec[key].items())
+        print(f"{key}: {shown}")
+    print(f"wrote {args.data_dir / DEFAULT_FILE} and {args.data_dir / CARD_FILE}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
