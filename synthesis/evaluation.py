@@ -149,10 +149,12 @@ class Evaluation:
             for k, p in enumerate(PARAMETERS):
                 r = "n/a" if not math.isfinite(score.r[k]) else f"{score.r[k]:.3f}"
                 lines.append(f"{name:<26} {p:<16} {score.rmse[k]:>8.4f} {r:>7}")
-        for key, r in self.token_r.items():
+        for key, token_r in self.token_r.items():
             name = f"{self.model} (model)" if key == MODEL else key
-            shown = "  ".join(f"{p} {'n/a' if not math.isfinite(v) else f'{v:.3f}'}"
-                              for p, v in zip(PARAMETERS, r, strict=True))  # fmt: skip
+            shown = "  ".join(
+                f"{p} {'n/a' if not math.isfinite(v) else f'{v:.3f}'}"
+                for p, v in zip(PARAMETERS, token_r, strict=True)
+            )
             lines.append(f"{name:<26} vowel midpoints r: {shown}")
         frames = ", ".join(f"{k} {s.n_frames}" for k, s in self.scores.items() if s)
         tokens = f", {self.n_tokens} held-out vowel tokens" if self.token_r else ""
@@ -193,7 +195,7 @@ def _splits(
         if n < 2:
             return []
         k = min(folds, n)
-        out = []
+        out: list[tuple[list[int], list[int], list[int], list[int]]] = []
         for tr, te in KFold(k, shuffle=True, random_state=seed).split(np.arange(n)):
             out.append(([int(i) for i in tr], [int(i) for i in te], every_set, []))
         return out
@@ -261,8 +263,14 @@ def evaluate(
     unknown = sorted(set(baselines) - set(BASELINES))
     if unknown:
         raise ValueError(f"unknown baselines {unknown}; choose from {BASELINES}")
-    names = [MODEL, *(b for b in BASELINES if b in baselines
-                      and not (is_cm and trainable and b == "cohen-massaro"))]  # fmt: skip
+    names = [
+        MODEL,
+        *(
+            b
+            for b in BASELINES
+            if b in baselines and not (is_cm and trainable and b == "cohen-massaro")
+        ),
+    ]
     preds: dict[str, list[NDArray[np.float64] | None]] = {m: [None] * n for m in names}
     reasons: dict[str, str] = {}
     table = CohenMassaro.table()
@@ -272,8 +280,11 @@ def evaluate(
         if not trainable:
             preds[MODEL][i] = estimator.values_at(rec.utterance, frames[i][0])
     trained = [m for m in names if m != "cohen-massaro-table" and (m != MODEL or trainable)]
-    makers = {MODEL: lambda: clone(estimator), "cohen-massaro": CohenMassaro,
-              "mean-targets": MeanTargets}  # fmt: skip
+    makers = {
+        MODEL: lambda: clone(estimator),
+        "cohen-massaro": CohenMassaro,
+        "mean-targets": MeanTargets,
+    }
     splits = _splits(corpus, by, folds, seed)
     if not splits:
         for m in trained:
@@ -317,14 +328,23 @@ def evaluate(
             token_r[m] = np.array([_pearson(pred[:, k], meas[:, k]) for k in range(4)])
     notes = list(corpus.notes)
     if not trainable:
-        notes.append(f"{name} was scored as saved, without retraining; fair only if no "
-                     f"recording here was in its training data")  # fmt: skip
+        notes.append(
+            f"{name} was scored as saved, without retraining; fair only if no "
+            f"recording here was in its training data"
+        )
     if sets and by != "speaker":
         notes.append(
             f"{sum(len(t) for t in sets)} vowel-midpoint tokens trained every fold; "
             f"--by speaker scores them held out"
         )
     return Evaluation(
-        name, len(splits) if splits else 1, n, scores, reasons, tuple(notes), by, token_r,
+        name,
+        len(splits) if splits else 1,
+        n,
+        scores,
+        reasons,
+        tuple(notes),
+        by,
+        token_r,
         len(token_meas and np.concatenate(token_meas)),
-    )  # fmt: skip
+    )

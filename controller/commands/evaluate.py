@@ -24,13 +24,19 @@ def run(args: argparse.Namespace) -> int:
     if not isinstance(model, str):
         from synthesis.evaluation import score_as_saved
 
-        result = score_as_saved(corpus, model, args.model, by=args.by, folds=args.folds,
-                                seed=args.seed)  # fmt: skip
+        result = score_as_saved(
+            corpus, model, args.model, by=args.by, folds=args.folds, seed=args.seed
+        )
     else:
         result = evaluate(
-            corpus, model, folds=args.folds, seed=args.seed, refit=not as_saved, by=args.by,
+            corpus,
+            model,
+            folds=args.folds,
+            seed=args.seed,
+            refit=not as_saved,
+            by=args.by,
             trust=args.trust_model,
-        )  # fmt: skip
+        )
     if args.json:
         print(json.dumps(result.to_dict(), ensure_ascii=False))
     else:

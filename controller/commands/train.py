@@ -63,8 +63,9 @@ def summary(model: Any) -> dict[str, Any]:
 
 
 def _per_parameter(values: Any) -> dict[str, float | None]:
-    return {p: (float(v) if np.isfinite(v) else None) for p, v in zip(PARAMETERS, values,
-                                                                        strict=True)}  # fmt: skip
+    return {
+        p: (float(v) if np.isfinite(v) else None) for p, v in zip(PARAMETERS, values, strict=True)
+    }
 
 
 def _text(info: dict[str, Any]) -> str:
@@ -102,12 +103,16 @@ def run(args: argparse.Namespace) -> int:
     """Load the corpus, fit, save, report (or, with ``--convert``, rewrite a model file)."""
     out = Path(args.out)
     if out.suffix.lower() != ".json":
-        raise ValueError(f"--out {out}: model files are JSON data; name it {out.with_suffix('.json')}")
+        raise ValueError(
+            f"--out {out}: model files are JSON data; name it {out.with_suffix('.json')}"
+        )
     if not out.parent.is_dir():
         raise ValueError(f"--out {out}: directory {out.parent} does not exist")
     if args.convert is not None:
         if args.corpus:
-            raise ValueError("give either CORPUS (to train) or --convert OLD (to convert), not both")
+            raise ValueError(
+                "give either CORPUS (to train) or --convert OLD (to convert), not both"
+            )
         model = load_model(args.convert, trust=args.trust_model)
         if not isinstance(model, CartArticulator | CohenMassaro | MeanTargets):
             raise ValueError(f"--convert {args.convert}: not a trained model file")

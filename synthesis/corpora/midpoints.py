@@ -144,10 +144,19 @@ def load_midpoints(path: str | Path, alphabet: str = "auto") -> tuple[list[Token
         v = np.array(pellets[speaker])  # (n, 8): UL, LL, MNI, T4 x y
         raw = lip_parameters(v[:, 0:2], v[:, 2:4], v[:, 4:6], v[:, 6:8], 0, 1)
         filled = tuple(
-            VowelToken(t.speaker, t.recording, t.previous, t.vowel, t.following, t.duration,
-                       tuple(float(x) for x in r))  # type: ignore[arg-type]
+            VowelToken(
+                t.speaker,
+                t.recording,
+                t.previous,
+                t.vowel,
+                t.following,
+                t.duration,
+                (float(r[0]), float(r[1]), float(r[2]), float(r[3])),
+            )
             for t, r in zip(tokens, raw, strict=True)
-        )  # fmt: skip
+        )
         sets.append(TokenSet(speaker, filled, p))
-    notes = [f"vowel-midpoint table {p}: {skipped} rows with missing values skipped"] if skipped else []
+    notes = (
+        [f"vowel-midpoint table {p}: {skipped} rows with missing values skipped"] if skipped else []
+    )
     return sets, notes

@@ -122,7 +122,9 @@ def normalize_speakers(
                 Trajectory(raw.times, values, PARAMETERS),
                 r.source,
                 "normalized",
-                frozenset() if norms[r.speaker].closure_from_bilabials else {"lip_opening"},
+                frozenset()
+                if norms[r.speaker].closure_from_bilabials
+                else frozenset({"lip_opening"}),
             )
         )
     return out, norms, notes

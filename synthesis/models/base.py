@@ -149,10 +149,14 @@ def split_training(
             raise ValueError("fit got trajectories in y but only token sets in X")
         return [], tokens
     series = [
-        Series(u, m, str(getattr(item, "speaker", "")),
-               frozenset(getattr(item, "unanchored", frozenset())))
+        Series(
+            u,
+            m,
+            str(getattr(item, "speaker", "")),
+            frozenset(getattr(item, "unanchored", frozenset())),
+        )
         for item, (u, m) in zip(rest, training_pairs(rest, y), strict=True)
-    ]  # fmt: skip
+    ]
     return series, tokens
 
 

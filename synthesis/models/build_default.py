@@ -2,7 +2,8 @@
 
 Run from the repository root (about a minute)::
 
-    .venv/bin/python -m synthesis.models.build_default ../shared/corpus-samples ../shared/corpus-extra
+    .venv/bin/python -m synthesis.models.build_default \
+        ../shared/corpus-samples ../shared/corpus-extra
 
 It fits :class:`CohenMassaro` (default settings) on every recording and token set given,
 scores the same settings held out (leave one recording out, leave one speaker out) beside the
@@ -33,7 +34,7 @@ from synthesis.types import PARAMETERS
 
 DATA_DIR = Path(__file__).resolve().parents[1] / "data"
 CARD_FILE = "cohen_massaro_default.md"
-CART_TREES = {"min_occurrences": 3, "min_samples_leaf": 3}
+CART_TREES: dict[str, Any] = {"min_occurrences": 3, "min_samples_leaf": 3}
 """CART settings under which the shared data grow trees (the defaults grow none there)."""
 
 # Czech-like words with espeak-ng's durations (ms), to state what the model does.
@@ -51,8 +52,9 @@ PROBES = {
 
 def _scores(ev: Evaluation) -> dict[str, Any]:
     data: dict[str, Any] = ev.to_dict()
-    return {k: data[k] for k in ("by", "held_out", "folds", "recordings", "scores",
-                                 "vowel_midpoints")}  # fmt: skip
+    return {
+        k: data[k] for k in ("by", "held_out", "folds", "recordings", "scores", "vowel_midpoints")
+    }
 
 
 def _centre_values(model: CohenMassaro, spec: str) -> tuple[tuple[str, ...], np.ndarray]:
@@ -66,8 +68,9 @@ def probes(model: CohenMassaro) -> dict[str, float]:
     sym, v = _centre_values(model, PROBES["mama"])
     out["closure_mama"] = float(max(v[i, 0] for i, s in enumerate(sym) if s == "m"))
     sym, v = _centre_values(model, PROBES["lupy lípy"])
-    out["u_minus_i_protrusion_lupy"] = float(v[1, 1] - max(v[i, 1] for i, s in enumerate(sym)
-                                                           if s in ("i", "iː")))  # fmt: skip
+    out["u_minus_i_protrusion_lupy"] = float(
+        v[1, 1] - max(v[i, 1] for i, s in enumerate(sym) if s in ("i", "iː"))
+    )
     out["u_protrusion_tut"] = float(_centre_values(model, PROBES["tut"])[1][1, 1])
     out["i_protrusion_tit"] = float(_centre_values(model, PROBES["tit"])[1][1, 1])
     tat = _centre_values(model, PROBES["tat"])[1][1]
@@ -87,8 +90,7 @@ def build(corpora: Sequence[str | Path], data_dir: Path = DATA_DIR) -> dict[str,
         "by_recording": evaluate(corpus, "cohen-massaro", by="recording"),
         "by_speaker": evaluate(corpus, "cohen-massaro", by="speaker"),
         "cart_by_recording": evaluate(corpus, "cart", by="recording"),
-        "cart_trees_by_recording": evaluate(corpus, CartArticulator(**CART_TREES),
-                                            by="recording"),  # fmt: skip
+        "cart_trees_by_recording": evaluate(corpus, CartArticulator(**CART_TREES), by="recording"),
     }
     table = CohenMassaro.table()
     info: dict[str, Any] = {
@@ -137,8 +139,11 @@ def _token_table(ev: Evaluation, rows: Sequence[tuple[str, str]]) -> str:
     return "\n".join(lines)
 
 
-CM_ROWS = (("model", "fitted (this model's settings)"), ("cohen-massaro-table", "hand table"),
-           ("mean-targets", "mean targets"))  # fmt: skip
+CM_ROWS = (
+    ("model", "fitted (this model's settings)"),
+    ("cohen-massaro-table", "hand table"),
+    ("mean-targets", "mean targets"),
+)
 CART_ROWS = (("model", "CART"), ("cohen-massaro", "fitted Cohen–Massaro"))
 
 
@@ -229,8 +234,12 @@ to the fitted Cohen–Massaro model and CART equals it; with trees grown
 
 {score_table(runs["cart_by_recording"], CART_ROWS)}
 
-{score_table(runs["cart_trees_by_recording"], (("model", "CART, trees grown"),
-                                               ("cohen-massaro", "fitted Cohen–Massaro")))}
+{
+        score_table(
+            runs["cart_trees_by_recording"],
+            (("model", "CART, trees grown"), ("cohen-massaro", "fitted Cohen–Massaro")),
+        )
+    }
 
 ## What it is not
 

@@ -42,7 +42,7 @@ power c): ∂F_i/∂T_j = w_ij, ∂F_i/∂L_ij = w_ij (T_j - F_i), ∂L_ij/∂ε
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -85,17 +85,19 @@ class FitSettings:
 
 @dataclass
 class _Pairs:
-    """Every (row, phone occurrence) pair within reach, sorted by row."""
+    """Every (row, phone occurrence) pair within reach, sorted by row (P pairs, R rows, O
+    occurrences); the table's values are stored per occurrence, (O, 4) each."""
 
-    row: NDArray[np.int64]
-    cls: NDArray[np.int64]
-    key: NDArray[np.int64]
+    row: NDArray[np.int32]
+    occ: NDArray[np.int32]
+    cls: NDArray[np.int32]
+    key: NDArray[np.int32]
     dist: NDArray[np.float64]
     before: NDArray[np.bool_]
-    base_target: NDArray[np.float64]  # (P, 4)
-    base_log_alpha: NDArray[np.float64]
-    base_theta_b: NDArray[np.float64]
-    base_theta_a: NDArray[np.float64]
+    occ_target: NDArray[np.float64]
+    occ_log_alpha: NDArray[np.float64]
+    occ_theta_b: NDArray[np.float64]
+    occ_theta_a: NDArray[np.float64]
     starts: NDArray[np.int64]  # (R,) first pair of each row
     n_rows: int
 
@@ -106,8 +108,9 @@ def held_halfwidths(phones: PhoneTimes) -> NDArray[np.float64]:
     return np.where(pause, np.maximum(0.5 * phones.durations - PAUSE_HOLD, 0.0), 0.0)
 
 
-def token_utterance(previous: str, vowel: str, following: str, duration: float,
-                    settings: FitSettings) -> Utterance:  # fmt: skip
+def token_utterance(
+    previous: str, vowel: str, following: str, duration: float, settings: FitSettings
+) -> Utterance:
     """The three-phone utterance a vowel token stands for (its centre is the vowel's)."""
 
     def length(symbol: str) -> float:
@@ -136,6 +139,7 @@ class _Design:
         self.settings = settings
         self.classes: dict[str, int] = {}
         self.keys: dict[str, int] = {}
+        self._n_occ = 0
         chunks: list[dict[str, NDArray]] = []
         rows = 0
         frames_y = []
@@ -163,8 +167,9 @@ class _Design:
         for ts in token_sets:
             first = rows
             for tok in ts.tokens:
-                utt = token_utterance(tok.previous, tok.vowel, tok.following, tok.duration,
-                                      settings)  # fmt: skip
+                utt = token_utterance(
+                    tok.previous, tok.vowel, tok.following, tok.duration, settings
+                )
                 pt = phone_times(utt)
                 chunks.append(self._pairs(pt, pt.centres[1:2], rows, params))
                 rows += 1
@@ -172,14 +177,30 @@ class _Design:
             self.token_y.append(ts.raw)
         if not chunks:
             raise ValueError("fit: no recording has measured frames inside its phones")
-        cat = {k: np.concatenate([c[k] for c in chunks]) for k in chunks[0]}
-        order = np.argsort(cat["row"], kind="stable")
-        cat = {k: v[order] for k, v in cat.items()}
+        pair_keys = ("row", "occ", "cls", "key", "dist", "before")
+        cat = {k: np.concatenate([c[k] for c in chunks]) for k in pair_keys}
+        occ = {
+            k: np.concatenate([c[k] for c in chunks])
+            for k in ("target", "log_alpha", "theta_b", "theta_a")
+        }
+        chunks.clear()
+        # Rows grow chunk by chunk and np.nonzero lists each chunk's pairs row by row.
+        assert np.all(np.diff(cat["row"]) >= 0)
         starts = np.searchsorted(cat["row"], np.arange(rows))
         self.pairs = _Pairs(
-            cat["row"], cat["cls"], cat["key"], cat["dist"], cat["before"].astype(bool),
-            cat["target"], cat["log_alpha"], cat["theta_b"], cat["theta_a"], starts, rows,
-        )  # fmt: skip
+            cat["row"],
+            cat["occ"],
+            cat["cls"],
+            cat["key"],
+            cat["dist"],
+            cat["before"].astype(bool),
+            occ["target"],
+            occ["log_alpha"],
+            occ["theta_b"],
+            occ["theta_a"],
+            starts,
+            rows,
+        )
         self.n_rows = rows
 
     def _pairs(
@@ -194,18 +215,20 @@ class _Design:
         keys = [params.key(s) for s in phones.symbols]
         cls = np.array([self.classes.setdefault(fit_class(k), len(self.classes)) for k in keys])
         key = np.array([self.keys.setdefault(k, len(self.keys)) for k in keys])
-        table = CMParameters.table()
-        target, log_alpha, theta_b, theta_a = table.arrays(keys)
+        target, log_alpha, theta_b, theta_a = CMParameters.table().arrays(keys)
+        occ0 = self._n_occ
+        self._n_occ += len(keys)
         return {
-            "row": (row0 + i).astype(np.int64),
-            "cls": cls[j],
-            "key": key[j],
+            "row": (row0 + i).astype(np.int32),
+            "occ": (occ0 + j).astype(np.int32),
+            "cls": cls[j].astype(np.int32),
+            "key": key[j].astype(np.int32),
             "dist": gap[i, j] ** params.exponent,
-            "before": (tau[i, j] < 0).astype(np.int8),
-            "target": target[j],
-            "log_alpha": log_alpha[j],
-            "theta_b": theta_b[j],
-            "theta_a": theta_a[j],
+            "before": tau[i, j] < 0,
+            "target": target,
+            "log_alpha": log_alpha,
+            "theta_b": theta_b,
+            "theta_a": theta_a,
         }
 
 
@@ -258,9 +281,9 @@ class _Problem:
         self.frame_scale = float(frame_scale)
         self.layout = _Layout(len(design.classes), len(design.keys), len(self.groups))
         self.lo, self.hi = PARAMETER_RANGES[PARAMETERS[p]]
-        self.base_t = pr.base_target[:, p]
-        self.base_la = pr.base_log_alpha[:, p]
-        self.base_th = np.where(pr.before, pr.base_theta_b[:, p], pr.base_theta_a[:, p])
+        self.base_t = pr.occ_target[pr.occ, p]
+        self.base_la = pr.occ_log_alpha[pr.occ, p]
+        self.base_th = np.where(pr.before, pr.occ_theta_b[pr.occ, p], pr.occ_theta_a[pr.occ, p])
         lay = self.layout
         self.widths = np.empty(lay.n_priors)
         self.widths[lay.class_target] = settings.target_prior
@@ -301,65 +324,78 @@ class _Problem:
         h = -g * self._theta_d * free
         n = lay.n_priors
         if self._index is None:
-            base = pr.row * n
+            base = pr.row.astype(np.int64) * n
             b, a = pr.before, ~pr.before
-            self._index = np.concatenate([
-                base + lay.class_target.start + pr.cls,
-                base + lay.key_target.start + pr.key,
-                base + lay.log_alpha.start + pr.cls,
-                base[b] + lay.theta_b.start + pr.cls[b],
-                base[b] + lay.global_b,
-                base[a] + lay.theta_a.start + pr.cls[a],
-                base[a] + lay.global_a,
-            ])  # fmt: skip
+            self._index = np.concatenate(
+                [
+                    base + lay.class_target.start + pr.cls,
+                    base + lay.key_target.start + pr.key,
+                    base + lay.log_alpha.start + pr.cls,
+                    base[b] + lay.theta_b.start + pr.cls[b],
+                    base[b] + lay.global_b,
+                    base[a] + lay.theta_a.start + pr.cls[a],
+                    base[a] + lay.global_a,
+                ]
+            )
         hb, ha = h[pr.before], h[~pr.before]
         index = self._index
         values = np.concatenate([w, w, g, hb, hb, ha, ha])
         flat = np.bincount(index, weights=values, minlength=self.d.n_rows * n)
-        return f, flat.reshape(self.d.n_rows, n)
+        return f, np.asarray(flat, dtype=np.float64).reshape(self.d.n_rows, n)
 
     def residuals(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
         """Frames, tokens, priors (see the module docstring)."""
-        return self._evaluate(x, jacobian=False)[0]
+        return np.concatenate([r for r, _ in self._blocks(x, jacobian=False)])
 
     def jacobian(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
-        """∂residuals/∂x, dense."""
-        jac = self._evaluate(x, jacobian=True)[1]
-        assert jac is not None
-        return jac
+        """∂residuals/∂x, dense (rows in the order of :meth:`residuals`)."""
+        return np.vstack([j for _, j in self._blocks(x, jacobian=True) if j is not None])
 
-    def _evaluate(
+    def normal_equations(
+        self, x: NDArray[np.float64]
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """JᵀJ and Jᵀr, summed block by block (the full J is never stacked)."""
+        n = self.layout.size
+        jtj, grad = np.zeros((n, n)), np.zeros(n)
+        for r, j in self._blocks(x, jacobian=True):
+            assert j is not None
+            jtj += j.T @ j
+            grad += j.T @ r
+        return jtj, grad
+
+    def _blocks(
         self, x: NDArray[np.float64], jacobian: bool
-    ) -> tuple[NDArray[np.float64], NDArray[np.float64] | None]:
+    ) -> Iterator[tuple[NDArray[np.float64], NDArray[np.float64] | None]]:
+        """(residuals, their Jacobian or None) for the anchored frames, each affine group and
+        the priors, in that order."""
         lay, d = self.layout, self.d
         if jacobian:
             f, df = self.dF(x)
         else:
             f, df = self.forward(x)[0], None
         rows, scale = self.absolute, self.frame_scale
-        clipped = np.clip(f[rows], self.lo, self.hi)
-        parts = [scale * (clipped - d.y[rows, self.p])]
-        jac_parts = []
+        residual = scale * (np.clip(f[rows], self.lo, self.hi) - d.y[rows, self.p])
+        block = None
         if df is not None:
-            inside = ((f[rows] > self.lo) & (f[rows] < self.hi))[:, None]
+            inside = (f[rows] > self.lo) & (f[rows] < self.hi)
             block = np.zeros((rows.shape[0], lay.size))
-            block[:, : lay.n_priors] = scale * df[rows] * inside
-            jac_parts.append(block)
+            block[:, : lay.n_priors] = df[rows]
+            block *= (scale * inside)[:, None]
+        yield residual, block
         for g, (rows, y, k) in enumerate(self.groups):
             a, b = x[lay.affine][2 * g], x[lay.affine][2 * g + 1]
-            parts.append(k * (y - a - b * f[rows]))
+            block = None
             if df is not None:
                 block = np.zeros((rows.shape[0], lay.size))
                 block[:, : lay.n_priors] = -k * b * df[rows]
                 block[:, lay.affine.start + 2 * g] = -k
                 block[:, lay.affine.start + 2 * g + 1] = -k * f[rows]
-                jac_parts.append(block)
-        parts.append(x[: lay.n_priors] / self.widths)
+            yield k * (y - a - b * f[rows]), block
+        block = None
         if df is not None:
             block = np.zeros((lay.n_priors, lay.size))
             block[:, : lay.n_priors] = np.diag(1.0 / self.widths)
-            jac_parts.append(block)
-        return np.concatenate(parts), (np.vstack(jac_parts) if df is not None else None)
+        yield x[: lay.n_priors] / self.widths, block
 
     def start(self) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
         """x0 (the table, with each speaker's affine map fitted to it) and the bounds."""
@@ -384,7 +420,9 @@ class _Problem:
 
 def levenberg_marquardt(
     residuals: Callable[[NDArray[np.float64]], NDArray[np.float64]],
-    jacobian: Callable[[NDArray[np.float64]], NDArray[np.float64]],
+    normal_equations: Callable[
+        [NDArray[np.float64]], tuple[NDArray[np.float64], NDArray[np.float64]]
+    ],
     x0: NDArray[np.float64],
     lo: NDArray[np.float64],
     hi: NDArray[np.float64],
@@ -392,17 +430,16 @@ def levenberg_marquardt(
     tolerance: float = 1e-10,
 ) -> NDArray[np.float64]:
     """Minimize |residuals(x)|² for lo <= x <= hi: damped Gauss–Newton steps
-    (JᵀJ + μ·diag(JᵀJ)) δ = -Jᵀr, projected onto the bounds; a variable at a bound whose
-    gradient points outwards is held there for the step. Stops when a step lowers the cost by
-    less than ``tolerance`` (relative) or after ``max_iterations`` Jacobians."""
+    (JᵀJ + μ·diag(JᵀJ)) δ = -Jᵀr, with ``normal_equations(x)`` giving (JᵀJ, Jᵀr), projected
+    onto the bounds; a variable at a bound whose gradient points outwards is held there for
+    the step. Stops when a step lowers the cost by less than ``tolerance`` (relative) or after
+    ``max_iterations`` Jacobians."""
     x = np.clip(np.asarray(x0, dtype=np.float64), lo, hi)
     r = residuals(x)
     cost = float(r @ r)
     mu = 1e-3
     for _ in range(max_iterations):
-        jac = jacobian(x)
-        jtj = jac.T @ jac
-        grad = jac.T @ r
+        jtj, grad = normal_equations(x)
         held = ((x <= lo) & (grad > 0)) | ((x >= hi) & (grad < 0))
         free = np.flatnonzero(~held)
         if free.size == 0:
@@ -459,9 +496,15 @@ def fit_parameters(
     design = _Design(series, token_sets, start, settings)
     classes, keys = list(design.classes), list(design.keys)
     fitted: dict[str, dict[str, list[float]]] = {
-        name: {} for name in ("class_target", "key_target", "class_log_alpha",
-                              "class_log_theta_before", "class_log_theta_after")
-    }  # fmt: skip
+        name: {}
+        for name in (
+            "class_target",
+            "key_target",
+            "class_log_alpha",
+            "class_log_theta_before",
+            "class_log_theta_after",
+        )
+    }
     glob_b, glob_a = np.zeros(len(PARAMETERS)), np.zeros(len(PARAMETERS))
     rmse = np.full(len(PARAMETERS), np.nan)
     token_r = np.full(len(PARAMETERS), np.nan)
@@ -470,7 +513,9 @@ def fit_parameters(
         x0, lo, hi = prob.start()
         # The systems are small: one BLAS thread is faster (no contention) and reproducible.
         with threadpool_limits(limits=1):
-            x = levenberg_marquardt(prob.residuals, prob.jacobian, x0, lo, hi, settings.max_nfev)
+            x = levenberg_marquardt(
+                prob.residuals, prob.normal_equations, x0, lo, hi, settings.max_nfev
+            )
         f = prob.forward(x)[0]
         if prob.absolute.size:
             rows = prob.absolute

@@ -8,9 +8,10 @@ A phone s gets, per parameter p (order :data:`synthesis.types.PARAMETERS`):
   the centre, floored at :data:`THETA_FLOOR`,
 
 where k is the phone's target key (:func:`synthesis.inventory.czech_map.target_key`: its Czech
-equivalent, length removed) and c its class (:func:`fit_class`) when ``mapped``; with ``mapped`` false (the hand table itself) k is the phone's own symbol. A class
-or key without a fitted value has adjustment 0, so an unseen phone keeps the table's values
-plus its class's shift. Everything here is plain numbers: :meth:`CMParameters.to_dict` and
+equivalent, length removed) and c its class (:func:`fit_class`) when ``mapped``; with
+``mapped`` false (the hand table itself) k is the phone's own symbol. A class or key without a
+fitted value has adjustment 0, so an unseen phone keeps the table's values plus its class's
+shift. Everything here is plain numbers: :meth:`CMParameters.to_dict` and
 :meth:`CMParameters.from_dict` are the JSON form of model files.
 """
 
@@ -50,8 +51,15 @@ def fit_class(key: str) -> str:
     and weakly rounded) never moves the class of a Czech phone (o)."""
     klass = phone_class(key)
     return klass if "cs" in inventory.get(key).languages else f"{klass} [en]"
-_FIELDS = ("class_target", "key_target", "class_log_alpha", "class_log_theta_before",
-           "class_log_theta_after")  # fmt: skip
+
+
+_FIELDS = (
+    "class_target",
+    "key_target",
+    "class_log_alpha",
+    "class_log_theta_before",
+    "class_log_theta_after",
+)
 
 
 def _quad(value: Any, what: str) -> Quad:

@@ -117,6 +117,8 @@ class CohenMassaro(BaseEstimator):
     ``n_frames_``, ``n_tokens_``, ``classes_`` and ``keys_`` (what the data reached).
     """
 
+    params_: CMParameters  # learned (annotated only: an unfitted model has none)
+
     def __init__(
         self,
         exponent: float = EXPONENT_C,
@@ -188,7 +190,7 @@ class CohenMassaro(BaseEstimator):
 
     def _params(self) -> CMParameters:
         """The learned parameters, with the exponent c this model has now."""
-        params: CMParameters = self.params_
+        params = self.params_
         if float(self.exponent) != params.exponent:
             params = replace(params, exponent=float(self.exponent))
             self.params_ = params

@@ -47,11 +47,22 @@ DEFAULT_FILE = "cohen_massaro_default.json"
 
 PICKLE_SUFFIXES = frozenset({".joblib", ".pkl", ".pickle", ".sav", ".gz", ".z", ".bz2", ".xz"})
 # First bytes of a pickle (protocol 2+) and of the compressed containers joblib writes.
-_PICKLE_MAGIC = (b"\x80", b"\x1f\x8b", b"BZh", b"\xfd7zXZ", b"ZF", b"\x78\x01", b"\x78\x9c",
-                 b"\x78\xda", b"\x04\x22\x4d\x18")  # fmt: skip
+_PICKLE_MAGIC = (
+    b"\x80",
+    b"\x1f\x8b",
+    b"BZh",
+    b"\xfd7zXZ",
+    b"ZF",
+    b"\x78\x01",
+    b"\x78\x9c",
+    b"\x78\xda",
+    b"\x04\x22\x4d\x18",
+)
 
 
-_NUMBER_LIST = re.compile(r"\[\s*((?:-?[0-9][0-9.eE+-]*|null)(?:,\s*(?:-?[0-9][0-9.eE+-]*|null))*)\s*\]")
+_NUMBER_LIST = re.compile(
+    r"\[\s*((?:-?[0-9][0-9.eE+-]*|null)(?:,\s*(?:-?[0-9][0-9.eE+-]*|null))*)\s*\]"
+)
 
 
 class UntrustedModelError(ValueError):
@@ -180,8 +191,10 @@ def _estimator(cls: type, hyper: Any, what: str) -> Any:
     if unknown:
         raise ValueError(f"{what}: unknown hyperparameters {unknown}")
     for k, v in hyper.items():
-        if not isinstance(v, int | float | str | bool) and v is not None and not (
-            isinstance(v, list) and all(isinstance(x, int | float) for x in v)
+        if (
+            not isinstance(v, int | float | str | bool)
+            and v is not None
+            and not (isinstance(v, list) and all(isinstance(x, int | float) for x in v))
         ):
             raise ValueError(f"{what}: hyperparameter {k} must be a number or a string")
     return cls(**hyper)
@@ -274,7 +287,7 @@ def model_from_dict(data: Any, what: str = "model") -> Any:
     """A ready model from the JSON object of :func:`model_to_dict`; ``ValueError`` names the
     bad field (``what`` names the file in the message)."""
     if not isinstance(data, dict) or data.get("format") != FORMAT:
-        raise ValueError(f"{what} is not a talkinghead model file (no \"format\": \"{FORMAT}\")")
+        raise ValueError(f'{what} is not a talkinghead model file (no "format": "{FORMAT}")')
     if data.get("version") != VERSION:
         raise ValueError(
             f"{what} has model file version {data.get('version')!r}; this talkinghead reads "

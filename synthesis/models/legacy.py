@@ -33,10 +33,11 @@ def _upgrade_cm(model: CohenMassaro) -> CohenMassaro:
     params = CMParameters(
         mapped=False,
         exponent=float(getattr(model, "exponent", 1.0)),
-        key_target={s: tuple(np.asarray(t) - np.asarray(table_entry(s).target))
-                    for s, t in targets.items()},  # fmt: skip
-        log_theta_before=tuple(scale),  # type: ignore[arg-type]
-        log_theta_after=tuple(scale),  # type: ignore[arg-type]
+        key_target={
+            s: tuple(np.asarray(t) - np.asarray(table_entry(s).target)) for s, t in targets.items()
+        },
+        log_theta_before=tuple(scale),
+        log_theta_after=tuple(scale),
     )
     return CohenMassaro.from_parameters(
         params,

@@ -54,8 +54,10 @@ class TreeArrays:
         if n < 1 or any(np.asarray(a).shape != (n,) for a in arrays):
             raise ValueError(f"tree arrays must all have shape (n_nodes,), n_nodes >= 1; got {n}")
         inner = self.left >= 0
-        if np.any((self.right >= 0) != inner) or np.any(self.left[inner] >= n) or np.any(
-            self.right[inner] >= n
+        if (
+            np.any((self.right >= 0) != inner)
+            or np.any(self.left[inner] >= n)
+            or np.any(self.right[inner] >= n)
         ):
             raise ValueError("tree arrays: a child id is out of range or a node has one child")
         if np.any(self.left[inner] <= np.flatnonzero(inner)) or np.any(

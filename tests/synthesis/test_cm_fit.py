@@ -139,8 +139,11 @@ def test_levenberg_marquardt_holds_bounds_and_finds_the_minimum() -> None:
     def jac(x: np.ndarray) -> np.ndarray:
         return np.array([[1.0, 0.0], [0.0, 1.0], [x[1], x[0]] / np.sqrt(10.0)])
 
-    x = levenberg_marquardt(res, jac, np.array([0.5, 0.0]), np.array([0.0, -np.inf]),
-                            np.array([2.0, np.inf]))  # fmt: skip
+    def normal(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return jac(x).T @ jac(x), jac(x).T @ res(x)
+
+    lo, hi = np.array([0.0, -np.inf]), np.array([2.0, np.inf])
+    x = levenberg_marquardt(res, normal, np.array([0.5, 0.0]), lo, hi)
     assert x[0] == pytest.approx(2.0)
     # at x0 = 2: d/dx1 [(x1 + 1)² + 0.4 x1²] = 0 -> x1 = -1 / 1.4
     assert x[1] == pytest.approx(-1.0 / 1.4, abs=1e-6)

@@ -66,7 +66,9 @@ def test_a_small_table_by_hand(tmp_path: Path) -> None:
 
 def test_bad_labels_name_the_line(tmp_path: Path) -> None:
     table = tmp_path / "bad.csv"
-    table.write_text(HEADER + "\n" + _row("P", "XX1", "T", (1, 2), (1, -2), (0, -1), (-5, 0)) + "\n")
+    table.write_text(
+        HEADER + "\n" + _row("P", "XX1", "T", (1, 2), (1, -2), (0, -1), (-5, 0)) + "\n"
+    )
     with pytest.raises(ValueError, match="bad.csv line 2.*XX1"):
         load_midpoints(table)
     table.write_text(HEADER + "\n" + _row("P", "T", "T", (1, 2), (1, -2), (0, -1), (-5, 0)) + "\n")
@@ -96,6 +98,8 @@ def test_two_folders_load_as_one_corpus_with_one_normalization_per_speaker() -> 
     assert both.speakers == ("F01", "jw11", "JW12") and len(both.token_sets) == 1
     alone = load_corpus(SAMPLES)
     # F01's scale now comes from both of its recordings, not from the normal rate alone
-    assert both.normalization["F01"].n_frames == sum(len(r.measured) for r in both if r.speaker == "F01")
+    assert both.normalization["F01"].n_frames == sum(
+        len(r.measured) for r in both if r.speaker == "F01"
+    )
     assert both.normalization["F01"].n_frames > alone.normalization["F01"].n_frames
     assert [r.unanchored for r in both] == [frozenset(), frozenset(), frozenset({"lip_opening"})]

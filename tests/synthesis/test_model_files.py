@@ -29,7 +29,9 @@ from synthesis.models import (
 from synthesis.models.pruning import TreeArrays
 
 UTT = timed_utterance("sil 100 s 70 t 30 u 100 m 60 a 120 sil 100")
-MAMA = "0.000 0.100 sil\n0.100 0.187 m\n0.187 0.290 a\n0.290 0.377 m\n0.377 0.480 a\n0.480 0.600 sil\n"
+MAMA = (
+    "0.000 0.100 sil\n0.100 0.187 m\n0.187 0.290 a\n0.290 0.377 m\n0.377 0.480 a\n0.480 0.600 sil\n"
+)
 
 
 class _Touch:
@@ -69,7 +71,9 @@ def test_json_round_trip_gives_the_same_predictions(kind: str, corpus, tmp_path:
     assert data["format"] == "talkinghead-model" and data["info"] == {"note": "test"}
     loaded = load_model(str(path))
     assert type(loaded) is type(model)
-    np.testing.assert_array_equal(loaded.trajectory(UTT, 50).values, model.trajectory(UTT, 50).values)
+    np.testing.assert_array_equal(
+        loaded.trajectory(UTT, 50).values, model.trajectory(UTT, 50).values
+    )
     assert loaded.get_params() == model.get_params()
 
 
@@ -150,7 +154,9 @@ def test_trust_model_is_explained_in_help(capsys: pytest.CaptureFixture[str]) ->
 
 
 def test_an_old_joblib_file_says_how_to_trust_or_convert_it(
-    corpus, tmp_path: Path, capsys: pytest.CaptureFixture[str]  # type: ignore[no-untyped-def]
+    corpus,
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],  # type: ignore[no-untyped-def]
 ) -> None:
     old = tmp_path / "old.joblib"
     model = MeanTargets().fit(corpus.recordings)

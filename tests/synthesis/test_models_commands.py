@@ -104,3 +104,41 @@ def test_evaluate_on_the_shared_samples(capsys: pytest.CaptureFixture[str]) -> N
     table = capsys.readouterr().out
     assert "cohen-massaro-table" in table and "mean-targets" in table
     assert "2 recordings, 2-fold by utterance" in table
+
+
+def test_evaluate_by_recording_and_ready_models(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["evaluate", "synthetic:4", "--model", "mean-targets", "--by", "recording",
+                 "--json"]) == 0  # fmt: skip
+    result = json.loads(capsys.readouterr().out)
+    assert result["by"] == "recording" and result["folds"] == 4
+    assert result["held_out"] == "leave one recording out"
+    assert set(result["scores"]) == {"model", "cohen-massaro", "cohen-massaro-table",
+                                     "mean-targets"}  # fmt: skip
+    # a ready model by name is scored as it is, not retrained: the table scores as the table
+    assert main(["evaluate", "synthetic:3", "--model", "cohen-massaro-table", "--json"]) == 0
+    table = json.loads(capsys.readouterr().out)
+    assert table["scores"]["model"] == table["scores"]["cohen-massaro-table"]
+    assert any("as saved" in n for n in table["notes"])
+    assert main(["evaluate", "synthetic:3", "--model", "cohen-massaro", "--as-saved"]) == 0
+    assert "cohen-massaro (model)" in capsys.readouterr().out
+    with pytest.raises(SystemExit) as exited:  # argparse's choices
+        main(["evaluate", "synthetic:3", "--by", "phone"])
+    assert exited.value.code == 2 and "invalid choice" in capsys.readouterr().err
+
+
+@needs_samples
+def test_train_on_two_folders_with_vowel_tokens(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from tests.synthesis.test_corpora_midpoints import EXTRA
+
+    if not EXTRA.is_dir():
+        pytest.skip(f"shared corpus extras not in {EXTRA}")
+    out = tmp_path / "cm.json"
+    argv = ["train", str(SAMPLES), str(EXTRA), "--model", "cohen-massaro", "--out", str(out)]
+    assert main([*argv, "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert info["recordings"] == 3 and info["vowel_tokens"] == 945 and info["tokens"] == 945
+    saved = json.loads(out.read_text(encoding="utf-8"))
+    assert saved["info"]["token_sets"] == {"JW12": 945}
+    assert saved["info"]["speakers"] == ["F01", "jw11", "JW12"]
