@@ -73,7 +73,8 @@ def _text(info: dict[str, Any]) -> str:
     if info["model"] == "cart":
         lines[0] += (
             f", {info['occurrences']} occurrences: {info['own_trees']} phones with their own "
-            f"trees, {info['n_fell_back']} fell back to a class or the global tree"
+            f"trees, {info['n_fell_back']} fell back to a class tree or "
+            f"{'the global tree' if info['prior'] == 'none' else 'the Cohen-Massaro prior'}"
         )
         for p, v in info["parameters"].items():
             alphas = [a for a in v["alphas"] if a is not None]

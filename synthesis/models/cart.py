@@ -273,7 +273,7 @@ class CartArticulator(BaseEstimator):
 
     def report(self) -> dict[str, Any]:
         """What was learned: per parameter the trees (samples, leaves, α, CV error), and the
-        phones that fell back to a class or the global tree."""
+        phones that fell back to a class tree, the global tree or the prior."""
         check_is_fitted(self, "trees_")
         per_param: dict[str, Any] = {}
         for parameter in PARAMETERS:

@@ -155,8 +155,14 @@ def test_lead_time_cancels_the_servo_lag(head_file: Callable[..., Path]) -> None
         replace={m: "lead_time = 0.0" for m in re.findall(r"lead_time = [\d.]+", text)},
         name="no-lead",
     )
-    with_lead = say(SayOptions(text=SENTENCE)).report["tracking"]["servos"]["jaw"]
-    without = say(SayOptions(text=SENTENCE, head=no_lead)).report["tracking"]["servos"]["jaw"]
+    # The head's lead times were set by hand for the hand table's trajectories; the fitted
+    # default moves the jaw more smoothly, so its lag differs by a frame (lag calibration,
+    # issue #15 item 4, sets lead times per model). Pin the trajectories the lead was set for.
+    table = "cohen-massaro-table"
+    with_lead = say(SayOptions(text=SENTENCE, model=table)).report["tracking"]["servos"]["jaw"]
+    without = say(SayOptions(text=SENTENCE, head=no_lead, model=table)).report["tracking"][
+        "servos"
+    ]["jaw"]
     frame = load_head().bus.period
     assert without["lag_s"] >= frame  # the servo lags its goals by a frame or more
     assert abs(with_lead["lag_s"]) <= frame / 2  # the default head's lead time cancels it
