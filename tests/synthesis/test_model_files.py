@@ -15,7 +15,6 @@ import numpy as np
 import pytest
 from sklearn.tree import DecisionTreeRegressor
 
-from controller.cli import main
 from synthesis.corpora import synthetic_corpus
 from synthesis.corpora.synthetic import timed_utterance
 from synthesis.models import (
@@ -27,6 +26,7 @@ from synthesis.models import (
     save_model,
 )
 from synthesis.models.pruning import TreeArrays
+from talkinghead.cli import main
 
 UTT = timed_utterance("sil 100 s 70 t 30 u 100 m 60 a 120 sil 100")
 MAMA = (

@@ -15,4 +15,8 @@ COMMAND_MODULES: tuple[str, ...] = (
     "train",
     "evaluate",
     "render",
+    "align",
+    "capture",
+    "templates",
+    "corpus",
 )

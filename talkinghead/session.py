@@ -1,0 +1,426 @@
+"""``talkinghead say`` as a composition of reusable stages.
+
+- Bus bring-up and exit policy: :class:`HeadSession`, a context manager. With the port
+  ``sim`` the simulator is started in-process on a pty and the real dynamixel-sdk connects to
+  it, exactly as to an adapter. Torque is left as ``on_exit`` says on a normal end and on
+  Ctrl-C, as ``on_fault`` says after a bus fault or an exception. One session can serve many
+  utterances: each gets its own :meth:`HeadSession.player` (and recording).
+- Synthesis: :class:`talkinghead.producer.SynthesisProducer`, text → one
+  :class:`~controller.timeline.Timeline` per utterance, sentence by sentence, in a thread.
+- Playback: :func:`play_utterance` plays one timeline on a player with an audio sink.
+- Outputs: :mod:`talkinghead.outputs` (window, audio file, video), :mod:`talkinghead.report`.
+
+:func:`say` chains them for one utterance; the report is written in every case.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import signal
+import sys
+import tempfile
+import time
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import FrameType, TracebackType
+from typing import Any
+
+import numpy as np
+
+from controller.bus import BusDisconnected, BusError
+from controller.config import HeadConfig, load_head
+from controller.dynamixel import DynamixelBus
+from controller.mapping import ServoMap
+from controller.mirror import measured_trajectory, tracking_report
+from controller.player import Player, Recording
+from controller.safety import SafetyLimiter
+from controller.timeline import Timeline
+from synthesis.types import Trajectory
+from talkinghead.audio import AudioSink, choose_sink
+from talkinghead.outputs import MIRRORS, WINDOWS, open_window, record_audio, write_video
+from talkinghead.producer import SynthesisProducer, split_sentences
+from talkinghead.report import build_report, jsonable, write_report
+
+log = logging.getLogger(__name__)
+
+SIM_LATENCY_MS = 8.0
+"""Receive allowance on the simulator's pty: no USB latency timer to wait for."""
+
+FIRST_SENTENCE_TIMEOUT_S = 120.0
+"""How long playback waits for the first synthesized sentence."""
+
+__all__ = [
+    "SIM_LATENCY_MS",
+    "HeadSession",
+    "SayOptions",
+    "SayResult",
+    "connected",
+    "play_utterance",
+    "say",
+    "split_sentences",
+]
+
+
+@dataclass
+class SayOptions:
+    """Inputs of one ``say`` run (``text`` xor ``trajectory``)."""
+
+    text: str | None = None
+    trajectory: Path | None = None
+    language: str = "cs"
+    model: str | None = None
+    trust_model: bool = False  # let a pickle/joblib model file load (it can run code)
+    head: Path | None = None
+    bus: str | None = None
+    video: Path | None = None
+    audio: Path | None = None
+    report: Path | None = None
+    sink: str = "auto"
+    mirror: str = "both"  # video: "commanded", "measured" (the digital twin) or "both"
+    window: str | None = None  # live window: "measured", "commanded", or None for none
+    sim_options: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass
+class SayResult:
+    """The report, and the error that ended the run early (``None`` if it finished)."""
+
+    report: dict[str, Any]
+    error: BaseException | None = None
+    recording: Recording | None = None
+    timeline: Timeline | None = None
+
+
+@contextlib.contextmanager
+def _sigterm_as_interrupt() -> Iterator[None]:
+    """Treat SIGTERM like Ctrl-C inside ``say`` so the exit action still runs."""
+
+    def handler(_sig: int, _frame: FrameType | None) -> None:
+        raise KeyboardInterrupt
+
+    try:
+        old = signal.signal(signal.SIGTERM, handler)
+    except ValueError:  # not the main thread
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old)
+
+
+@contextlib.contextmanager
+def _quick_thread_switches(enabled: bool) -> Iterator[None]:
+    """With the simulator in this process, let threads take turns every 0.5 ms.
+
+    The sim's thread needs the GIL to answer a packet; at Python's default 5 ms switch
+    interval a busy synthesis thread can hold it past the SDK's receive timeout.
+    """
+    if not enabled:
+        yield
+        return
+    old = sys.getswitchinterval()
+    sys.setswitchinterval(0.0005)
+    try:
+        yield
+    finally:
+        sys.setswitchinterval(old)
+
+
+def _start_sim(head: HeadConfig, options: dict[str, Any]) -> tuple[Any, HeadConfig]:
+    """Start the simulator for ``head``'s file (its ``[sim]`` table: faults, wire timing).
+
+    Returns the running server and the head re-pointed at its pty, with the receive
+    allowance of a pty (no USB latency timer).
+    """
+    from sim import PtyServer
+
+    server = PtyServer.from_head(head.source, **options)
+    path = server.start()
+    latency = min(head.bus.latency_timer_ms, SIM_LATENCY_MS)
+    return server, head.with_bus(port=path, latency_timer_ms=latency)
+
+
+@contextlib.contextmanager
+def connected(
+    head: HeadConfig, port: str | None = None, *, setup: bool = True
+) -> Iterator[DynamixelBus]:
+    """A bus to ``head`` on ``port`` (default the head's; ``sim`` starts the simulator).
+
+    With ``setup`` the servos are checked and their limits written (:meth:`connect`).
+    On leaving, the port is closed with torque left as it is, and the simulator stopped.
+    """
+    port = port or head.bus.port
+    server = None
+    if port == "sim":
+        server, head = _start_sim(head, {})
+        port = head.bus.port
+    try:
+        bus = DynamixelBus(head, port, torque_off_on_close=False)
+        try:
+            if setup:
+                bus.connect()
+            yield bus
+        finally:
+            bus.close()
+    finally:
+        if server is not None:
+            server.stop()
+
+
+def _apply_exit(
+    action: str, player: Player | None, bus: DynamixelBus | None, gone: bool = False
+) -> str:
+    """Leave the head as ``action`` says; returns what was done."""
+    if bus is None:
+        return "none (no bus)"
+    if gone:
+        with contextlib.suppress(BusError):
+            bus.close(torque_off=False)
+        return f"{action} not possible: the bus is gone"
+    try:
+        if action == "neutral" and player is not None:
+            reached = player.move_to(player.limiter.neutral.astype(np.float64))
+            bus.close(torque_off=False)
+            return "neutral" if reached else "neutral (not reached in time)"
+        bus.close(torque_off=action == "torque_off")
+        return action
+    except BusError as exc:
+        with contextlib.suppress(BusError):
+            bus.close(torque_off=False)
+        return f"{action} failed: {exc}"
+
+
+def ended_by(exc: BaseException | None) -> str:
+    """How a run ended, for the report: ``finished``, ``interrupted``, ``bus_fault``, ``error``."""
+    if exc is None:
+        return "finished"
+    if isinstance(exc, KeyboardInterrupt):
+        return "interrupted"
+    return "bus_fault" if isinstance(exc, BusError) else "error"
+
+
+class HeadSession:
+    """The head's bus, brought up once and held for any number of utterances.
+
+    Entering starts the in-process simulator when the port is ``sim``, connects (checks the
+    servos and writes their position limits), starts the safety limiter from the present
+    positions and turns torque on. Leaving applies the head file's exit policy: ``on_exit``
+    after a normal end or Ctrl-C (``KeyboardInterrupt``), ``on_fault`` after any other
+    exception (``the bus is gone`` when the port went away); then the port is closed and the
+    simulator stopped. A bring-up that fails part-way applies ``on_fault`` the same way.
+    The exception is never swallowed; :attr:`ended`, :attr:`exit_action` and
+    :attr:`sim_stats` tell what happened.
+    """
+
+    def __init__(
+        self,
+        head: HeadConfig,
+        port: str | None = None,
+        *,
+        sim_options: dict[str, Any] | None = None,
+        clock: Callable[[], float] = time.monotonic,
+    ) -> None:
+        self.port = port or head.bus.port
+        self.head = head if self.port == "sim" else head.with_port(self.port)
+        self.sim_options = dict(sim_options or {})
+        self.clock = clock
+        self.servo_map = ServoMap(head.servos)
+        self.limiter = SafetyLimiter(head.servos)
+        self.bus: DynamixelBus | None = None
+        self.server: Any = None
+        self.bus_info: dict[str, Any] = {
+            "port": self.port,
+            "kind": "sim" if self.port == "sim" else "serial",
+        }
+        self.ended: str | None = None
+        self.exit_action = "none"
+        self.sim_stats: Any = None
+        self._exit_player: Player | None = None
+        self._switches = _quick_thread_switches(self.port == "sim")
+
+    def __enter__(self) -> HeadSession:
+        self._switches.__enter__()
+        try:
+            self._bring_up()
+        except BaseException as exc:
+            self._leave(exc)
+            raise
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        self._leave(exc)
+
+    def _bring_up(self) -> None:
+        if self.port == "sim":
+            self.server, self.head = _start_sim(self.head, self.sim_options)
+            self.bus_info["pty"] = self.head.bus.port
+        head = self.head
+        self.bus = DynamixelBus(
+            head, torque_off_on_close=head.bus.on_exit == "torque_off", clock=self.clock
+        )
+        self.bus_info.update(baudrate=head.bus.baudrate, latency_ms=head.bus.latency_timer_ms)
+        self.bus.connect()
+        self.bus_info["limits_written"] = list(self.bus.limits_written)
+        states = self.bus.read_states()
+        self.limiter.reset([states[n].position if n in states else np.nan for n in head.names])
+        self.bus.set_torque(True)
+        self._exit_player = self.player()
+
+    def player(self, on_frame: Callable[[np.ndarray, np.ndarray], None] | None = None) -> Player:
+        """A player for one utterance (its own recording), sharing the bus and the limiter.
+
+        The limiter carries over between utterances, so the first goal of the next one is
+        rate limited from the last goal of this one.
+        """
+        if self.bus is None:
+            raise RuntimeError("the head session is not brought up")
+        return Player(
+            self.head, self.bus, self.servo_map, self.limiter, clock=self.clock, on_frame=on_frame
+        )
+
+    def _leave(self, exc: BaseException | None) -> None:
+        self.ended = ended_by(exc)
+        policy = self.head.bus.on_exit if exc is None or self.ended == "interrupted" else None
+        try:
+            self.exit_action = _apply_exit(
+                policy or self.head.bus.on_fault,
+                self._exit_player,
+                self.bus,
+                gone=isinstance(exc, BusDisconnected),
+            )
+        finally:
+            try:
+                if self.server is not None:
+                    self.sim_stats = self.server.stop()
+                    self.server = None
+            finally:
+                self._switches.__exit__(None, None, None)
+
+
+def play_utterance(
+    player: Player,
+    timeline: Timeline,
+    producer: SynthesisProducer,
+    sink: AudioSink,
+    clock: Callable[[], float] = time.monotonic,
+) -> float:
+    """Play one utterance from its first synthesized sentence to the end of its timeline.
+
+    The audio starts with the first servo frame (t0 on ``clock``, returned). Raises what the
+    producer failed with, after the played part.
+    """
+    if not timeline.wait_first(timeout=FIRST_SENTENCE_TIMEOUT_S):
+        raise timeline.error or RuntimeError("synthesis produced nothing")
+    t0 = clock()
+    producer.playing(t0)
+    sink.start(timeline)
+    try:
+        log.info("playback started on %s (audio: %s)", player.head.bus.port, sink.choice.kind)
+        player.play(timeline, t0)
+    finally:
+        sink.stop()
+    if timeline.error is not None:
+        raise timeline.error
+    return t0
+
+
+def _check(opts: SayOptions) -> tuple[HeadConfig, Trajectory | None]:
+    """Refuse bad options before anything starts; the head, and the trajectory if given."""
+    if (opts.text is None) == (opts.trajectory is None):
+        raise ValueError("give either TEXT or --trajectory IN.csv, not both or neither")
+    if opts.mirror not in MIRRORS:
+        raise ValueError(f"--mirror {opts.mirror!r}: use one of {', '.join(MIRRORS)}")
+    if opts.window is not None and opts.window not in WINDOWS:
+        raise ValueError(f"--window {opts.window!r}: use one of {', '.join(WINDOWS)}")
+    if opts.text is not None and not split_sentences(opts.text):
+        raise ValueError("TEXT is empty; give something to say")
+    head = load_head(opts.head)
+    # A bad file fails here, before anything moves.
+    trajectory = Trajectory.from_csv(opts.trajectory) if opts.trajectory is not None else None
+    return head, trajectory
+
+
+def say(opts: SayOptions, clock: Callable[[], float] = time.monotonic) -> SayResult:
+    """Run one ``say``; never raises for a bus fault (the result carries it)."""
+    t_start = clock()
+    head, trajectory = _check(opts)
+    timeline = Timeline()
+    producer = SynthesisProducer(
+        timeline,
+        text=opts.text,
+        trajectory=trajectory,
+        language=opts.language,
+        model=opts.model,
+        trust_model=opts.trust_model,
+        period=head.bus.period,
+        clock=clock,
+    )
+    producer.start()
+    # While the first sentence is synthesized, and before anything moves: a window that
+    # cannot open is bad input, not a bus fault.
+    session = HeadSession(head, opts.bus, sim_options=opts.sim_options, clock=clock)
+    window, on_frame = open_window(opts.window, session.servo_map) if opts.window else (None, None)
+    recording: Recording | None = None
+    sink: AudioSink | None = None
+    error: BaseException | None = None
+    video_info: dict[str, Any] | None = None
+    tmpdir = tempfile.TemporaryDirectory(prefix="talkinghead-")
+    audio_path = opts.audio or (Path(tmpdir.name) / "audio.wav" if opts.video else None)
+    try:
+        with _sigterm_as_interrupt():
+            try:
+                with session:
+                    player = session.player(on_frame)
+                    recording = player.recording
+                    sink = choose_sink(audio_path, opts.sink)
+                    play_utterance(player, timeline, producer, sink, clock)
+            except BaseException as exc:
+                error = exc
+        ended = session.ended or ended_by(error)
+        record_audio(audio_path, timeline, sink)
+        measured = measured_trajectory(session.servo_map, recording) if recording else None
+        if opts.video is not None and ended != "interrupted" and timeline.segments:
+            try:
+                video_info = write_video(opts.video, timeline, measured, audio_path, opts.mirror)
+            except Exception as exc:  # the report must still be written
+                error = error or exc
+                ended = ended if ended != "finished" else "video_failed"
+    finally:
+        tmpdir.cleanup()
+        if window is not None:
+            window.close()
+    bus = session.bus
+    first = recording.first_frame_clock if recording else None
+    report = build_report(
+        timeline=timeline,
+        language=opts.language,
+        recording=recording,
+        limiter=session.limiter,
+        faults=bus.faults if bus else None,
+        lost=bus.lost if bus else (),
+        tracking=tracking_report(session.servo_map, recording) if recording else None,
+        audio_sink=(
+            {"kind": sink.choice.kind, "reason": sink.choice.reason, "device": sink.choice.device}
+            if sink
+            else None
+        ),
+        time_to_first_motion=None if first is None else first - t_start,
+        video=video_info,
+        bus=session.bus_info,
+        exit_info={"ended": ended, "action": session.exit_action},
+        error=None if error is None else f"{type(error).__name__}: {error}",
+        sim_stats=jsonable(session.sim_stats),
+        t_start=t_start,
+        window=None if window is None else {"mode": opts.window, "draws": window.draws},
+    )
+    if opts.report is not None:
+        write_report(opts.report, report)
+    return SayResult(report, error, recording, timeline)
