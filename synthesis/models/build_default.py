@@ -209,7 +209,9 @@ opening {_fmt(d["long_pause_opening"], 2)} in the middle of 1 s of silence (tabl
 ## Held-out scores
 
 Pearson r and RMSE (normalized units) per parameter over every measured frame inside the
-utterances, each recording predicted by a model fitted without it.
+utterances, each recording predicted by a model fitted without it. (A speaker's normalization
+is computed over all of that speaker's recordings, the held-out one included: it uses no
+labels, only the range of the sensors.)
 
 Leave one recording out (`talkinghead evaluate ../shared/corpus-samples
 ../shared/corpus-extra --model cohen-massaro --by recording`; {rec.folds} folds, the 945 vowel
