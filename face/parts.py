@@ -1,12 +1,12 @@
-"""The inner parts of the default head: teeth and gums, tongue, eyes, mouth cavity.
+"""Inner parts of a head: teeth and gums, tongue, eyes.
 
-Lengths are centimetres in the head frame of :mod:`face.skin`. Each builder returns
-``(vertices (n, 3), faces (m, 3), colors (n, 4))`` with faces counter-clockwise from outside.
+Lengths are centimetres in a head frame with y up and z forward, where the front of the
+upper teeth is at z = UPPER_TEETH_Z and their edge at y = UPPER_EDGE_Y; callers place them.
+Each builder returns ``(vertices (n, 3), faces (m, 3), colors (n, 4))`` with faces
+counter-clockwise from outside.
 """
 
 from __future__ import annotations
-
-from collections.abc import Callable
 
 import numpy as np
 from numpy.typing import NDArray
@@ -19,7 +19,6 @@ ENAMEL = (0.95, 0.93, 0.86, 1.0)
 GUM = (0.80, 0.42, 0.45, 1.0)
 TONGUE = (0.66, 0.29, 0.32, 1.0)
 TONGUE_BACK = (0.38, 0.14, 0.16, 1.0)
-CAVITY = (0.07, 0.02, 0.025, 1.0)
 SCLERA = (0.93, 0.91, 0.87, 1.0)
 IRIS = (0.33, 0.42, 0.50, 1.0)
 PUPIL = (0.03, 0.03, 0.04, 1.0)
@@ -41,6 +40,10 @@ def _arch_slope(x: float) -> float:
 
 UPPER_TEETH_Z = 8.72
 LOWER_TEETH_Z = 8.42
+UPPER_EDGE_Y = -7.47
+LOWER_EDGE_Y = -7.3
+"""Where the arch's front is (z) and the incisal edges are (y): the upper ones overlap the
+lower ones by 1.7 mm and stand 3 mm in front of them."""
 
 
 def uv_sphere(n_lat: int, n_lon: int) -> tuple[FloatArray, IntArray, FloatArray]:
@@ -126,7 +129,7 @@ def teeth(upper: bool) -> Part:
     """A row of teeth along the dental arch, with a gum band, for one jaw."""
     table = _UPPER if upper else _LOWER
     z0 = UPPER_TEETH_Z if upper else LOWER_TEETH_Z
-    edge_y = -7.47 if upper else -7.3  # incisal edges: the upper ones overlap the lower ones
+    edge_y = UPPER_EDGE_Y if upper else LOWER_EDGE_Y
     toward_gum = 1.0 if upper else -1.0
     verts, faces, colors = [], [], []
     count = 0
@@ -136,7 +139,7 @@ def teeth(upper: bool) -> Part:
             centre_arc = side * (arc + w / 2 + 0.005)
             arc += w + 0.01
             x = _arch_x(centre_arc)
-            v, f = superellipsoid((w / 2, h / 2, d / 2), 0.35, 0.6)
+            v, f = superellipsoid((w / 2, h / 2, d / 2), 0.35, 0.6, n_lat=7, n_lon=11)
             # Thin toward the biting edge, as incisors are.
             t = (v[:, 1] / (h / 2)) * toward_gum  # -1 at the edge, +1 at the gum
             v[:, 2] *= 0.55 + 0.45 * (t + 1) / 2 if i < 3 else 1.0
@@ -156,7 +159,7 @@ def teeth(upper: bool) -> Part:
 
 def _gum(upper: bool, z0: float, edge_y: float) -> tuple[FloatArray, IntArray]:
     """A tube along the arch just behind the teeth's roots."""
-    n_along, n_round = 48, 12
+    n_along, n_round = 28, 10
     xs = np.linspace(-2.5, 2.5, n_along)
     ang = np.linspace(0.0, 2.0 * np.pi, n_round, endpoint=False)
     gy = edge_y + (1.12 if upper else -1.02)
@@ -174,22 +177,6 @@ def _gum(upper: bool, z0: float, edge_y: float) -> tuple[FloatArray, IntArray]:
     return v, np.asarray(faces, dtype=np.int64)
 
 
-TONGUE_CENTRE = (0.0, -8.3, 5.3)
-TONGUE_RADII = (1.85, 0.78, 2.6)
-
-
-def tongue() -> Part:
-    """A flattened, front-tapered body resting on the floor of the mouth."""
-    v, f = superellipsoid(TONGUE_RADII, 0.7, 0.85, n_lat=24, n_lon=40)
-    zn = v[:, 2] / TONGUE_RADII[2]
-    v[:, 0] *= np.where(zn > 0, 1.0 - 0.35 * zn**2, 1.0)  # narrower toward the tip
-    v[:, 1] += 0.25 * np.clip(zn, 0, 1) ** 2 * (v[:, 1] > 0)  # the tip curls up slightly
-    v += np.asarray(TONGUE_CENTRE)
-    back = np.clip((TONGUE_CENTRE[2] - v[:, 2]) / TONGUE_RADII[2], 0.0, 1.0)[:, None]
-    colors = np.asarray(TONGUE) * (1 - back) + np.asarray(TONGUE_BACK) * back
-    return v, f, colors
-
-
 def eye(centre: tuple[float, float, float], radius: float) -> Part:
     """An eyeball looking along +z: sclera, iris and pupil as vertex colours."""
     v, f, _ = uv_sphere(40, 64)
@@ -205,49 +192,3 @@ def eye(centre: tuple[float, float, float], radius: float) -> Part:
     # The cornea bulges a little over the iris.
     v[angle < 33] *= 1.0 + 0.05 * np.cos(np.radians(angle[angle < 33]) * 2.7)[:, None]
     return v * radius + np.asarray(centre), f, colors
-
-
-def cavity(surface_z: Callable[[FloatArray], FloatArray]) -> Part:
-    """The dark inside of the mouth: a bowl open toward the lips.
-
-    Its rim runs ``RIM_DEPTH`` behind the face surface (``surface_z`` maps frontal (k, 2)
-    points to the skin's z), around a region larger than the widest mouth opening, so every
-    ray through the lips ends inside; the bowl sweeps back and narrows toward the throat.
-    """
-    n_u, n_w = CAVITY_RIM_POINTS, 14
-    u = np.linspace(0.0, 2.0 * np.pi, n_u, endpoint=False)
-    cy = -8.3
-    rim_xy = np.stack([3.3 * np.cos(u), cy + np.where(np.sin(u) > 0, 2.5, 2.9) * np.sin(u)], axis=1)
-    rim_z = surface_z(rim_xy) - RIM_DEPTH
-    rim = np.column_stack([rim_xy, rim_z])
-    back_centre = np.array([0.0, cy + 0.3, 1.5])
-    w = np.linspace(0.0, 1.0, n_w)
-    verts = []
-    for wk in w:
-        shrink = 1.0 - 0.55 * wk**1.5
-        ring = np.column_stack(
-            [
-                rim[:, 0] * shrink,
-                cy + (rim[:, 1] - cy) * shrink,
-                rim[:, 2] * (1 - wk) + back_centre[2] * wk,
-            ]
-        )
-        verts.append(ring)
-    v = np.concatenate([*verts, back_centre[None]])
-    faces = []
-    for a in range(n_w - 1):
-        for b in range(n_u):
-            p, q = a * n_u + b, a * n_u + (b + 1) % n_u
-            faces += [(p, p + n_u, q), (q, p + n_u, q + n_u)]
-    last, tip = (n_w - 1) * n_u, len(v) - 1
-    faces += [(last + b, tip, last + (b + 1) % n_u) for b in range(n_u)]
-    depth = np.clip((rim_z.max() - v[:, 2]) / 5.0, 0.0, 1.0)[:, None]
-    colors = np.asarray(CAVITY) * (1 - 0.6 * depth)
-    colors[:, 3] = 1.0
-    return v, np.asarray(faces, dtype=np.int64), colors
-
-
-CAVITY_RIM_POINTS = 64
-"""The cavity's first CAVITY_RIM_POINTS vertices are its rim."""
-RIM_DEPTH = 0.75
-"""How far behind the face surface the cavity's rim runs (cm)."""
