@@ -87,6 +87,33 @@ checks it); a phone both inventories list maps to itself, except where an entry 
 otherwise (``ɪ``, ``ɛ``: the Czech front end writes those vowels ``i`` and ``e``)."""
 
 
+NOT_TRANSFERRED: dict[str, tuple[str, str]] = {
+    "lip_protrusion": (
+        "vowel",
+        "American English rounds and spreads the lips less than Czech: its /u/ is fronted "
+        "and weakly rounded, its /ɪ/ and lax vowels barely spread, and its /ɔ/ is nearly "
+        "unrounded (Ladefoged & Johnson ch. 9), while Czech u and o are rounded and i is "
+        "spread (Šimáčková 2012). Fitted on these speakers, Czech u would hardly round "
+        "(the mouth of 'ušij' as wide as its i). Czech vowels keep the hand table's "
+        "protrusion: target, dominance and rates; consonants' protrusion is still fitted",
+    ),
+}
+"""parameter -> (phone class, reason): what English measurements do not set for Czech phones
+of that class. The fit leaves those phones' parameters at the hand table, and the rates' shift
+common to every phone of that parameter, which would move them too, at zero."""
+
+
+def transfers(parameter: str, symbol: str) -> bool:
+    """Whether English data may move ``parameter`` of the Czech phone ``symbol``
+    (:data:`NOT_TRANSFERRED`); phones the Czech inventory lacks always transfer (to
+    themselves)."""
+    info = inventory.get(symbol)
+    rule = NOT_TRANSFERRED.get(parameter)
+    if rule is None or "cs" not in info.languages:
+        return True
+    return not info.has(rule[0])
+
+
 @cache
 def czech_equivalent(symbol: str) -> str:
     """The Czech phone whose lip and jaw gesture ``symbol`` shares, or ``symbol`` itself.

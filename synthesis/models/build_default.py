@@ -113,6 +113,16 @@ def build(corpora: Sequence[str | Path], data_dir: Path = DATA_DIR) -> dict[str,
     return info
 
 
+FIRST_FIT = {"lip_opening": (0.826, 0.187), "lip_protrusion": (0.655, 0.357)}
+"""Leave-one-recording-out (r, RMSE) of the first settings (log α width 1.0, vowel rounding
+fitted), from the same command, before the revision the card describes."""
+
+
+def _first(info: dict[str, Any]) -> str:
+    del info
+    return "; ".join(f"{p} r {r:.3f}, RMSE {e:.3f}" for p, (r, e) in FIRST_FIT.items())
+
+
 def _fmt(x: float | None, digits: int = 3) -> str:
     return "n/a" if x is None or not math.isfinite(float(x)) else f"{float(x):.{digits}f}"
 
@@ -188,9 +198,19 @@ least squares (`synthesis/models/cm_fit.py`), separately per parameter:
 - dominance: a shift of log α per class;
 - rates: shifts of log θ before and after the centre, per class and overall;
 - a ridge towards the table on every shift (prior widths: targets 0.2 per class, 0.1 per
-  phone; log α 1.0; log θ 0.5), one second of speech weighed as 10 observations, frame error
-  scale 0.1, each vowel token weighed as one observation. These widths were set before any
-  held-out score was seen and not tuned on them.
+  phone; log α 0.3; log θ 0.5), one second of speech weighed as 10 observations, frame error
+  scale 0.1, each vowel token weighed as one observation;
+- what does not transfer from English (`NOT_TRANSFERRED` in `synthesis/inventory/czech_map.py`):
+  the lip protrusion of Czech vowels keeps the hand table's target, dominance and rates,
+  because American English rounds and spreads the lips less than Czech.
+
+These settings were revised once, for phonetics, not for scores. The first fit (log α width
+1.0, every parameter of every phone free) scored best held out ({_first(info)}), but on the
+default head its Czech lost two cues a lipreader needs: the a of "Máma peče" between two
+bilabials opened 3.6 mm (the face's test asks at least 4 mm; the table gives 11.3 mm), and
+the u of "ušij" was barely narrower than its i (mouth width ratio 0.93; the test asks at most
+0.8; table 0.73). Dominance may now move by tens of percent, not by factors, and the vowels'
+rounding stays Czech: 5.3 mm and 0.76 on the same head, at the held-out cost below.
 
 English phones reach Czech phones through the explicit map
 `synthesis/inventory/czech_map.py` (e.g. ɑː and ʌ are Czech a; ɪ is Czech i); an English phone
@@ -246,13 +266,19 @@ to the fitted Cohen–Massaro model and CART equals it; with trees grown
 ## What it is not
 
 - **Not Czech.** No Czech articulation was measured; the Czech phones get English speakers'
-  gestures through the map. American English rounds and spreads the lips less than Czech:
+  gestures through the map, except the vowels' rounding, which is the table's. Even so the
+  consonants around them are English-fitted, and contrasts come out smaller than the table's:
   the u–i protrusion contrast at the vowels of "lupy lípy" is
   {_fmt(d["u_minus_i_protrusion_lupy"], 2)} (hand table {_fmt(t["u_minus_i_protrusion_lupy"], 2)});
   u in "tut" reaches protrusion {_fmt(d["u_protrusion_tut"], 2)} (table
   {_fmt(t["u_protrusion_tut"], 2)}), i in "tit" {_fmt(d["i_protrusion_tit"], 2)} (table
   {_fmt(t["i_protrusion_tit"], 2)}). Where textbook Czech lip shapes matter more than fit to
   measured speakers, use `--model cohen-massaro-table`.
+- **Not at rest at the edges of an utterance.** Short pauses take their neighbours' shape (as
+  F01's do), and espeak-ng ends an utterance a few milliseconds after its last phone, so the
+  trajectory ends with the lips where the last phone left them (the hand table's strong pause
+  closed them within those milliseconds). A trailing silence in the playback timeline would
+  let any model come to rest.
 - **Not much data.** Three short recordings of two speakers and the vowel table of a third:
   with leave one speaker out the fitted model loses to the table on lip opening and jaw (table
   above). The upper lip raise is the weakest parameter.

@@ -26,6 +26,10 @@ The objective, all terms squared and summed:
 - **unanchored frames** (a parameter a recording marks ``unanchored``, such as lip opening of a
   speaker with no bilabial closure in the data): as frames, but ``y - a - b·F`` with a, b per
   speaker, in units of the speaker's own spread rescaled to that of the anchored frames.
+- **what does not transfer** (:data:`synthesis.inventory.czech_map.NOT_TRANSFERRED`): the
+  adjustments of a class or key all of whose phones are Czech phones that English data may not
+  move for that parameter (the protrusion of Czech vowels) are held at 0, and so is that
+  parameter's global rate shift, which would move them too.
 - **priors**: every adjustment divided by its prior width (``target_prior`` for class targets,
   ``key_prior`` for key targets, ``alpha_prior``, ``theta_prior``): a ridge towards the table.
 
@@ -50,6 +54,7 @@ from numpy.typing import NDArray
 from threadpoolctl import threadpool_limits
 
 from synthesis.corpora.midpoints import TokenSet
+from synthesis.inventory.czech_map import NOT_TRANSFERRED, transfers
 from synthesis.models.base import PAUSE_HOLD, PhoneTimes, Series, phone_times
 from synthesis.models.cm_params import MAX_REACH, THETA_FLOOR, CMParameters, fit_class
 from synthesis.types import PARAMETER_RANGES, PARAMETERS, PAUSE, Phone, Utterance
@@ -71,7 +76,7 @@ class FitSettings:
     token_weight: float = 1.0
     target_prior: float = 0.2
     key_prior: float = 0.1
-    alpha_prior: float = 1.0
+    alpha_prior: float = 0.3
     theta_prior: float = 0.5
     context_duration: float = 0.08
     pause_duration: float = 0.2
@@ -139,6 +144,7 @@ class _Design:
         self.settings = settings
         self.classes: dict[str, int] = {}
         self.keys: dict[str, int] = {}
+        self.class_keys: dict[str, set[str]] = {}  # the keys seen in each class
         self._n_occ = 0
         chunks: list[dict[str, NDArray]] = []
         rows = 0
@@ -214,6 +220,8 @@ class _Design:
         i, j = np.nonzero(near)
         keys = [params.key(s) for s in phones.symbols]
         cls = np.array([self.classes.setdefault(fit_class(k), len(self.classes)) for k in keys])
+        for k in keys:
+            self.class_keys.setdefault(fit_class(k), set()).add(k)
         key = np.array([self.keys.setdefault(k, len(self.keys)) for k in keys])
         target, log_alpha, theta_b, theta_a = CMParameters.table().arrays(keys)
         occ0 = self._n_occ
@@ -413,9 +421,26 @@ class _Problem:
             lo[sl], hi[sl] = -TARGET_BOUND, TARGET_BOUND
         lo[lay.affine], hi[lay.affine] = -np.inf, np.inf
         lo[lay.affine.start + 1 :: 2] = 1e-6  # b > 0: more of the parameter is more of it
+        self._freeze(lo, hi)
         x0 = np.clip(x0, lo, hi)
         x0[lay.affine.start + 1 :: 2] = np.maximum(x0[lay.affine.start + 1 :: 2], 1e-3)
         return x0, lo, hi
+
+    def _freeze(self, lo: NDArray[np.float64], hi: NDArray[np.float64]) -> None:
+        """Hold at 0 what English data may not move for Czech phones (czech_map)."""
+        name = PARAMETERS[self.p]
+        if name not in NOT_TRANSFERRED:
+            return
+        lay = self.layout
+        lo[[lay.global_b, lay.global_a]] = hi[[lay.global_b, lay.global_a]] = 0.0
+        for klass, c in self.d.classes.items():
+            members = self.d.class_keys.get(klass, ())
+            if members and not any(transfers(name, k) for k in members):
+                for sl in (lay.class_target, lay.log_alpha, lay.theta_b, lay.theta_a):
+                    lo[sl.start + c] = hi[sl.start + c] = 0.0
+        for key, k in self.d.keys.items():
+            if not transfers(name, key):
+                lo[lay.key_target.start + k] = hi[lay.key_target.start + k] = 0.0
 
 
 def levenberg_marquardt(

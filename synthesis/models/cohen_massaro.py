@@ -128,7 +128,7 @@ class CohenMassaro(BaseEstimator):
         token_weight: float = 1.0,
         target_prior: float = 0.2,
         key_prior: float = 0.1,
-        alpha_prior: float = 1.0,
+        alpha_prior: float = 0.3,
         theta_prior: float = 0.5,
     ) -> None:
         self.exponent = exponent

@@ -21,14 +21,19 @@ from synthesis.types import PARAMETERS, Trajectory
 
 TRUTH = CMParameters(
     class_target={
-        "bilabial stop (p b m)": (-0.1, 0.0, 0.0, 0.15),
-        "vowel high back rounded": (0.0, -0.2, 0.0, 0.1),
+        "bilabial stop (p b m)": (-0.1, 0.2, 0.0, 0.15),
+        "vowel high back rounded": (0.1, 0.0, 0.0, 0.1),
     },
     key_target={"a": (0.08, 0.0, 0.0, -0.1)},
     class_log_alpha={"velar (k ɡ x ŋ)": (1.0, 0.0, 0.0, 0.5)},
-    class_log_theta_before={"vowel high back rounded": (0.0, -0.4, 0.0, 0.0)},
+    class_log_theta_before={
+        "vowel high back rounded": (0.0, 0.0, 0.0, -0.4),
+        "post-alveolar (ʃ ʒ t͡ʃ d͡ʒ)": (0.0, -0.4, 0.0, 0.0),
+    },
     log_theta_after=(0.2, 0.0, -0.2, 0.0),
 )
+"""Known adjustments; none touches the protrusion of a Czech vowel, which English data may
+not move (czech_map.NOT_TRANSFERRED) and the fit therefore holds at the table."""
 # Wide priors: with noiseless data the fit must find the generating values, not the table.
 WEAK = {"target_prior": 2.0, "key_prior": 1.0, "alpha_prior": 5.0, "theta_prior": 5.0}
 
@@ -154,3 +159,23 @@ def test_fit_needs_data() -> None:
         CohenMassaro().fit([])
     with pytest.raises(ValueError, match="positive"):
         FitSettings(frame_sigma=0.0)
+
+
+def test_czech_vowel_protrusion_stays_the_tables_whatever_the_data() -> None:
+    # Data in which u is barely rounded and ʃ over-rounded: the fit moves ʃ, never u.
+    unrounded = CMParameters(
+        class_target={"vowel high back rounded": (0.0, -0.5, 0.0, 0.0),
+                      "post-alveolar (ʃ ʒ t͡ʃ d͡ʒ)": (0.0, 0.15, 0.0, 0.0)},
+        class_log_alpha={"vowel high back rounded": (0.0, -1.5, 0.0, 0.0)},
+        log_theta_before=(0.0, -0.5, 0.0, 0.0),
+    )  # fmt: skip
+    corpus = cohen_massaro_corpus(unrounded, 20, seed=6)
+    fitted = CohenMassaro(**WEAK).fit(corpus.recordings)
+    table = CMParameters.table()
+    for s in ("u", "uː", "o", "i", "a"):
+        got, want = fitted.params_.entry(s), table.entry(s)
+        assert [g[1] for g in got] == [w[1] for w in want], s  # target, log α, θ, θ
+    # the consonants' protrusion did move towards the data
+    assert fitted.params_.entry("ʃ")[0][1] > table.entry("ʃ")[0][1] + 0.05
+    # and the other parameters of u are still fitted
+    assert fitted.params_.key_target or fitted.params_.class_target

@@ -67,7 +67,9 @@ def test_k_fold_by_utterance_never_scores_training_data() -> None:
 @pytest.mark.slow
 def test_cart_beats_the_baselines_on_the_rule_corpus() -> None:
     corpus = synthetic_corpus(120, seed=8)
-    result = evaluate(corpus, "cart", folds=3)
+    # The rule corpus interpolates its targets with PCHIP, the paper CART's own curve: score
+    # that CART (the prior-backed one is tested on the rule in test_models_cart.py).
+    result = evaluate(corpus, CartArticulator(prior="none"), folds=3)
     model, mean = result.scores[MODEL], result.scores["mean-targets"]
     assert model is not None and mean is not None
     assert model.rmse[PROT] < 0.8 * mean.rmse[PROT]

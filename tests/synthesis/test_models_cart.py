@@ -71,8 +71,17 @@ def test_cart_recovers_the_context_rule_that_mean_targets_miss(
     # The rule puts protrusion at 0.8 where the consonant's own target is near 0: a
     # context-free target is off by ~0.6 there; CART, asking about the right phone, is not.
     assert mean_rule > 0.4
-    assert cart_rule < 0.15
-    assert cart_all < 0.5 * mean_all
+    if prior == "none":
+        assert cart_rule < 0.15
+        assert cart_all < 0.5 * mean_all
+    else:
+        # The trees learn the residual over the fitted Cohen–Massaro prior, whose curve (not
+        # the corpus's PCHIP) runs between the centres: they must beat their own prior.
+        assert model.prior_ is not None
+        prior_rule, prior_all = _rule_errors(model.prior_, held_out)
+        assert prior_rule > 0.4  # coarticulation alone does not know the rule
+        assert cart_rule < min(0.2, 0.5 * prior_rule)
+        assert cart_all < 0.8 * min(prior_all, mean_all)
     # and the targets it selects before u are the rule's value
     utt = timed_utterance("sil 200 t 70 u 120 t 70 a 120 sil 200")
     targets = model.predict_targets(utt)
