@@ -50,6 +50,9 @@ PROBES = {
 }
 
 
+EDGE_TEXT = "Dobrý den, jak se máte?"
+
+
 def _scores(ev: Evaluation) -> dict[str, Any]:
     data: dict[str, Any] = ev.to_dict()
     return {
@@ -79,6 +82,14 @@ def probes(model: CohenMassaro) -> dict[str, float]:
     out["short_pause_opening"] = float(_centre_values(model, PROBES["short pause"])[1][1, 0])
     out["long_pause_opening"] = float(_centre_values(model, PROBES["long pause"])[1][1, 0])
     out["a_opening_before_pause"] = float(_centre_values(model, PROBES["long pause"])[1][0, 0])
+    try:  # the end of a real espeak-ng utterance (skipped where the front end is missing)
+        from synthesis.pipeline import text_to_utterance
+
+        utt = text_to_utterance(EDGE_TEXT)
+        end = model.values_at(utt, np.array([utt.duration]))[0]
+        out["utterance_end_opening"], out["utterance_end_jaw"] = float(end[0]), float(end[3])
+    except (ImportError, OSError, ValueError):
+        pass
     return out
 
 
@@ -121,6 +132,18 @@ fitted), from the same command, before the revision the card describes."""
 def _first(info: dict[str, Any]) -> str:
     del info
     return "; ".join(f"{p} r {r:.3f}, RMSE {e:.3f}" for p, (r, e) in FIRST_FIT.items())
+
+
+def _pause_words(d: dict[str, float]) -> str:
+    """Whether a short pause goes most of the way to rest or stays with its neighbours."""
+    rest, vowel, got = (
+        d["long_pause_opening"],
+        d["a_opening_before_pause"],
+        d["short_pause_opening"],
+    )
+    share = (vowel - got) / max(vowel - rest, 1e-9)
+    way = "most of the way" if share >= 0.5 else "less than half the way"
+    return f"a short pause goes {way} to rest ({share:.0%})"
 
 
 def _fmt(x: float | None, digits: int = 3) -> str:
@@ -218,12 +241,13 @@ with no Czech counterpart (æ, ə, ɹ, w, θ, ð, American ɔ) is fitted as itse
 from every Czech phone's, so it never moves a Czech target. Long and short vowels share one
 target.
 
-**Pauses** are fitted like any phone, and the fit chose this: the pause's lip-opening
-dominance is low (α = {_fmt(pause_alpha[0])}, target {_fmt(pause[0][0])}), so a short pause
-takes its neighbours' shape: lip opening {_fmt(d["short_pause_opening"], 2)} in the middle of
-60 ms of silence between two a's (hand table {_fmt(t["short_pause_opening"], 2)}); a long pause
-is held at the pause target over its interior, so the lips come to rest nearly closed: lip
-opening {_fmt(d["long_pause_opening"], 2)} in the middle of 1 s of silence (table
+**Pauses** are fitted like any phone (target, dominance, rates), a choice the data make, not
+a rule: the pause's lip-opening target is {_fmt(pause[0][0], 2)} (table 0.00) with dominance
+α = {_fmt(pause_alpha[0], 2)} (table 0.50). In 60 ms of silence between two a's the lips
+reach {_fmt(d["short_pause_opening"], 2)} (table {_fmt(t["short_pause_opening"], 2)}), next to
+{_fmt(d["a_opening_before_pause"], 2)} at the a: {_pause_words(d)}. A long pause is held at
+the pause target over its interior, so the lips come to rest at
+{_fmt(d["long_pause_opening"], 2)} in the middle of 1 s of silence (table
 {_fmt(t["long_pause_opening"], 2)}).
 
 ## Held-out scores
@@ -274,11 +298,12 @@ to the fitted Cohen–Massaro model and CART equals it; with trees grown
   {_fmt(t["u_protrusion_tut"], 2)}), i in "tit" {_fmt(d["i_protrusion_tit"], 2)} (table
   {_fmt(t["i_protrusion_tit"], 2)}). Where textbook Czech lip shapes matter more than fit to
   measured speakers, use `--model cohen-massaro-table`.
-- **Not at rest at the edges of an utterance.** Short pauses take their neighbours' shape (as
-  F01's do), and espeak-ng ends an utterance a few milliseconds after its last phone, so the
-  trajectory ends with the lips where the last phone left them (the hand table's strong pause
-  closed them within those milliseconds). A trailing silence in the playback timeline would
-  let any model come to rest.
+- **Not at rest at the edges of an utterance.** espeak-ng ends an utterance a few milliseconds
+  after its last phone, and the fitted pause is weaker than the table's, so the trajectory ends
+  where the last phone left the lips: at the end of "{EDGE_TEXT}" lip opening
+  {_fmt(d.get("utterance_end_opening"), 2)}, jaw {_fmt(d.get("utterance_end_jaw"), 2)} (table
+  {_fmt(t.get("utterance_end_opening"), 2)}, {_fmt(t.get("utterance_end_jaw"), 2)}). A trailing
+  silence in the playback timeline would let any model come to rest.
 - **Not much data.** Three short recordings of two speakers and the vowel table of a third:
   with leave one speaker out the fitted model loses to the table on lip opening and jaw (table
   above). The upper lip raise is the weakest parameter.

@@ -43,7 +43,10 @@ def rendered(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     pytest.importorskip("pyrender")
     root = tmp_path_factory.mktemp("capture")
     _checked("templates", "--out", str(root / "templates"), "--levels", LEVELS)
-    _checked("trajectory", TEXT, "--out", str(root / "traj.csv"))
+    # The thresholds were set on the hand table's trajectory, whose jaw moves over a wider
+    # range than the fitted default's; capture is tested against a known trajectory, so the
+    # fixture names the model it was set on.
+    _checked("trajectory", TEXT, "--model", "cohen-massaro-table", "--out", str(root / "traj.csv"))
     _checked("render", "--trajectory", str(root / "traj.csv"), "--out", str(root / "video.mp4"))
     return {
         "templates": root / "templates",

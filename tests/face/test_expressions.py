@@ -143,6 +143,9 @@ def test_blinks_in_the_mp4_of_a_ten_second_text_and_no_blink_removes_only_them(
     for flag in ("blink", "no-blink"):
         path = tmp_path / f"{flag}.mp4"
         argv = ["render", TEN_SECONDS, "--out", str(path), "--width", str(w), "--height", str(h)]
+        # The encoder-noise bound below was set on the hand table's mouth movements; the
+        # fitted default moves the mouth differently, and H.264's noise with it.
+        argv += ["--model", "cohen-massaro-table"]
         assert main(argv + (["--no-blink"] if flag == "no-blink" else [])) == 0
         out[flag] = _frames(path, (w, h)).astype(int)
     # A ten-second clip (the decoder may drop the last frame of one of them).
