@@ -13,9 +13,13 @@ import re
 import threading
 import time
 from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 from controller.timeline import Timeline
 from synthesis.types import Trajectory
+
+if TYPE_CHECKING:  # importing the models pulls in scikit-learn: only when synthesizing
+    from synthesis.models.base import ArticulatoryModel
 
 log = logging.getLogger(__name__)
 
@@ -32,8 +36,10 @@ def split_sentences(text: str) -> list[str]:
 class SynthesisProducer:
     """Fills ``timeline`` from ``text`` (with ``language`` and ``model``) or a ``trajectory``.
 
+    ``model`` is a name or path for :func:`synthesis.models.load_model`, or a loaded model.
     ``period`` is the servo frame period: a late sentence starts at least one frame after
-    the moment it is ready. ``clock`` is the playback clock.
+    the moment it is ready. ``clock`` is the playback clock. ``on_append`` is called with
+    the timeline in this thread after each sentence is appended (e.g. to plan its goals).
     """
 
     def __init__(
@@ -43,11 +49,12 @@ class SynthesisProducer:
         text: str | None = None,
         trajectory: Trajectory | None = None,
         language: str = "cs",
-        model: str | None = None,
+        model: str | ArticulatoryModel | None = None,
         trust_model: bool = False,
         period: float = 0.02,
         clock: Callable[[], float] = time.monotonic,
         fps: float = SYNTH_FPS,
+        on_append: Callable[[Timeline], None] | None = None,
     ) -> None:
         if (text is None) == (trajectory is None):
             raise ValueError("a producer takes either text or a trajectory, not both or neither")
@@ -60,6 +67,7 @@ class SynthesisProducer:
         self.period = period
         self.clock = clock
         self.fps = fps
+        self.on_append = on_append
         self._t0: float | None = None
         self._thread = threading.Thread(target=self._run, name="synthesis", daemon=True)
 
@@ -83,6 +91,7 @@ class SynthesisProducer:
         try:
             if self.trajectory is not None:
                 self.timeline.append(self.trajectory)
+                self._appended()
             else:
                 self._synthesize(self.text or "")
         except BaseException as exc:
@@ -94,9 +103,19 @@ class SynthesisProducer:
         from synthesis.models import load_model
         from synthesis.pipeline import text_to_utterance
 
-        model = load_model(self.model, trust=self.trust_model)
+        # A loaded model (a service keeps them warm) is used as it is.
+        model = (
+            load_model(self.model, trust=self.trust_model)
+            if self.model is None or isinstance(self.model, str)
+            else self.model
+        )
         for sentence in split_sentences(text):
             utterance = text_to_utterance(sentence, self.language)
             trajectory = model.trajectory(utterance, fps=self.fps)
             now = self.clock()
             self.timeline.append(trajectory, utterance, self._not_before(now), ready=now)
+            self._appended()
+
+    def _appended(self) -> None:
+        if self.on_append is not None:
+            self.on_append(self.timeline)

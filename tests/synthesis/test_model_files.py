@@ -145,8 +145,18 @@ def test_commands_refuse_the_pickle_and_its_code_never_runs(
     assert not marker.exists()
 
 
+def test_the_service_refuses_the_pickle_when_it_loads_its_models(tmp_path: Path) -> None:
+    from talkinghead.serve.service import HeadService, ServiceOptions
+
+    path, marker = _evil(tmp_path)
+    service = HeadService(ServiceOptions(models={"evil": str(path)}))
+    with pytest.raises(UntrustedModelError, match="--trust-model"):
+        service.warm_up()
+    assert not marker.exists()
+
+
 def test_trust_model_is_explained_in_help(capsys: pytest.CaptureFixture[str]) -> None:
-    for command in ("trajectory", "evaluate", "say", "render", "train"):
+    for command in ("trajectory", "evaluate", "say", "render", "train", "serve"):
         with pytest.raises(SystemExit):
             main([command, "--help"])
         out = " ".join(capsys.readouterr().out.split())
