@@ -58,7 +58,25 @@ def test_cli_serves_a_servo_list_until_sigint() -> None:
         stats = stop_cli(proc)
     assert stats["instructions"] == {"ping": 2}
     assert stats["faults"]["drop"] == 1
-    assert stats["servos"]["2"]["faults"] == {"drop": 1}
+    assert stats["servos"]["2"]["faults"] == {"drop": 1, "corrupt": 0, "jitter": 0, "silenced": 0}
+
+
+@cli
+def test_cli_serves_protocol_one_servos() -> None:
+    proc, path = start_cli("--servos", "1:AX-12A,2:AX-18A,3:MX-28")
+    try:
+        port = sdk.PortHandler(path)
+        assert port.openPort()
+        ph = sdk.PacketHandler(1.0)
+        assert [ph.ping(port, i)[:2] for i in (1, 2, 3)] == [
+            (m, sdk.COMM_SUCCESS) for m in (12, 18, 29)
+        ]
+        assert sdk.PacketHandler(2.0).ping(port, 1)[1] == sdk.COMM_RX_TIMEOUT  # 1.0 only
+        port.closePort()
+    finally:
+        stats = stop_cli(proc)
+    assert stats["protocol"] == 1 and stats["parser"]["crc_errors"] == 0
+    assert [s["model"] for s in stats["servos"].values()] == ["AX-12A", "AX-18A", "MX-28"]
 
 
 @cli
@@ -89,13 +107,21 @@ def test_cli_unplug_ends_the_server() -> None:
     [
         (["--servos", "1:XL999"], "unknown servo model 'XL999'"),
         (["--fault", "boom=1"], "bad fault 'boom=1'"),
-        (["--head", "/no/such/head.toml"], "not found"),
+        (["--head", "/no/such/head.toml"], "cannot read the head file"),
+        (["--servos", "1:XL430,2:AX-12A"], "one wire runs one protocol"),
+        (["--fault", "99:stall=1"], "a fault names servo ID 99, which is not on the bus"),
+        (["--fault", "jitter=inf"], "not a finite number"),
+        (["--servos", "1:XL430", "--fault", "3:drop=0.5"], "servo ID 3"),
         (["--head", "x.toml", "--servos", "1:XL430"], "not allowed with"),
+        # python -m sim reads no head files: it needs --servos
+        (["-m", "sim"], "give the servos to serve, e.g. --servos"),
+        (["-m", "sim", "--servos", "1:AX-12A", "--fault", "jitter=nan"], "not a finite"),
     ],
 )
 def test_cli_bad_input_is_one_line_and_exit_2(args: list[str], message: str) -> None:
+    command = args if args[:1] == ["-m"] else ["-m", "talkinghead", "sim", *args]
     result = subprocess.run(
-        [sys.executable, "-m", "talkinghead", "sim", *args],
+        [sys.executable, *command],
         capture_output=True,
         text=True,
         cwd=ROOT,

@@ -18,6 +18,7 @@ import pytest
 from controller.config import load_head
 from controller.dynamixel import DynamixelBus
 from sim import PtyServer
+from talkinghead.commands.sim_setup import server_for_head
 
 pytestmark = pytest.mark.slow
 
@@ -29,7 +30,7 @@ def served() -> Iterator[Callable[[Path | None], str]]:
     servers: list[PtyServer] = []
 
     def start(head: Path | None) -> str:
-        server = PtyServer.from_head(head)
+        server = server_for_head(head)
         servers.append(server)
         return server.start()
 
