@@ -106,6 +106,7 @@ class SynthesisProducer:
         trajectory: Trajectory | None = None,
         language: str = "cs",
         model: str | ArticulatoryModel | None = None,
+        trust_model: bool = False,
         period: float = 0.02,
         clock: Callable[[], float] = time.monotonic,
         fps: float = SYNTH_FPS,
@@ -121,6 +122,7 @@ class SynthesisProducer:
         self.trajectory = trajectory
         self.language = language
         self.model = model
+        self.trust_model = trust_model
         self.period = period
         self.clock = clock
         self.fps = fps
@@ -188,7 +190,7 @@ class SynthesisProducer:
 
         # A loaded model (a service keeps them warm) is used as it is.
         model = (
-            load_model(self.model)
+            load_model(self.model, trust=self.trust_model)
             if self.model is None or isinstance(self.model, str)
             else self.model
         )

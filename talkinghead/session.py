@@ -80,6 +80,7 @@ class SayOptions:
     trajectory: Path | None = None
     language: str = "cs"
     model: str | None = None
+    trust_model: bool = False  # let a pickle/joblib model file load (it can run code)
     head: Path | None = None
     bus: str | None = None
     video: Path | None = None
@@ -411,7 +412,7 @@ def _check(opts: SayOptions) -> _Plan:
         check_language(opts.language)
         from synthesis.models import load_model
 
-        model = load_model(opts.model)
+        model = load_model(opts.model, trust=opts.trust_model)
     return _Plan(head, trajectory, model)
 
 

@@ -45,7 +45,9 @@ def _inputs(args: argparse.Namespace) -> tuple[Utterance | None, Trajectory]:
             raise CliError("TEXT is empty; give something to say")
         utterance = text_to_utterance(args.text, language=args.lang, backend=args.backend)
     check_frames(utterance.duration, args.fps, f"--labels {args.labels}" if args.labels else "TEXT")
-    return utterance, load_model(args.model).trajectory(utterance, fps=args.fps)
+    return utterance, load_model(args.model, trust=args.trust_model).trajectory(
+        utterance, fps=args.fps
+    )
 
 
 def _head(args: argparse.Namespace) -> Head:
@@ -268,6 +270,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--lang", default="cs", help="language of TEXT (default cs)")
     p.add_argument(
         "--model", default=None, help="articulatory model name or file (default cohen-massaro)"
+    )
+    p.add_argument(
+        "--trust-model",
+        action="store_true",
+        help="also load a pickle/joblib --model file, which can run code; only for files you "
+        "trust (model files are JSON data otherwise)",
     )
     p.add_argument("--backend", default="espeak", help="TTS front end for TEXT (default espeak)")
     p.set_defaults(func=run)

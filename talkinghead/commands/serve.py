@@ -44,6 +44,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="also offer a trained model file under NAME (repeatable)",
     )
     p.add_argument(
+        "--trust-model",
+        action="store_true",
+        help="also load pickle/joblib --model files, which can run code; only for files you "
+        "trust (model files are JSON data otherwise)",
+    )
+    p.add_argument(
         "--sink",
         choices=("auto", "sounddevice", "wav"),
         default="auto",
@@ -59,7 +65,7 @@ def _models(specs: list[str]) -> dict[str, str]:
     for spec in specs:
         name, sep, path = spec.partition("=")
         if not sep or not name or not path:
-            raise ValueError(f"--model {spec!r}: give NAME=PATH, e.g. --model cart=cart.joblib")
+            raise ValueError(f"--model {spec!r}: give NAME=PATH, e.g. --model cart=cart.json")
         if not Path(path).is_file():
             raise ValueError(f"--model {spec!r}: no file {path}; train one with talkinghead train")
         out[name] = path
@@ -88,6 +94,7 @@ def run(args: argparse.Namespace) -> int:
         idle=None if args.idle is None else args.idle == "on",
         sink=args.sink,
         models=_models(args.model),
+        trust_model=args.trust_model,
     )
     try:
         sock = bind(args.host, args.port)

@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 
 from synthesis.frontend import BACKENDS, get_backend
-from synthesis.models import MODEL_NAMES, load_model
+from synthesis.models import MODEL_NAMES, TRUST_HELP, load_model
 from synthesis.pipeline import text_to_utterance
 from talkinghead.atomic import replacing
 from talkinghead.limits import FPS_RANGE
@@ -18,6 +18,7 @@ def run(args: argparse.Namespace) -> int:
     """Build the utterance, run the model, write or print the trajectory."""
     if (args.text is None) == (args.labels is None):
         raise ValueError("give either TEXT or --labels FILE (exactly one)")
+    model = load_model(args.model, trust=args.trust_model)  # before any synthesis work
     out = Path(args.out) if args.out is not None else None
     check_output(out, "--out", (".csv", ".textgrid"))
     if args.labels is not None:
@@ -26,7 +27,7 @@ def run(args: argparse.Namespace) -> int:
         utterance = text_to_utterance(args.text, language=args.lang, backend=args.backend)
     # The frame count is bounded before the model allocates it (--fps 1e9, 1e12 s labels).
     check_frames(utterance.duration, args.fps, f"--labels {args.labels}" if args.labels else "TEXT")
-    trajectory = load_model(args.model).trajectory(utterance, fps=args.fps)
+    trajectory = model.trajectory(utterance, fps=args.fps)
     if out is None:
         sys.stdout.write(trajectory.to_csv())
     elif out.suffix.lower() == ".csv":
@@ -62,9 +63,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--model",
         default=None,
-        help=f"model name ({', '.join(MODEL_NAMES)}; default cohen-massaro) or a file from "
-        f"'talkinghead train'",
+        help=f"model name ({', '.join(MODEL_NAMES)}; default cohen-massaro, fitted to measured "
+        f"articulation) or a JSON model file from 'talkinghead train'",
     )
+    p.add_argument("--trust-model", action="store_true", help=TRUST_HELP)
     p.add_argument(
         "--fps",
         type=_fps,

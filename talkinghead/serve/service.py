@@ -86,6 +86,7 @@ class ServiceOptions:
     idle: bool | None = None  # None: the head file's [idle] enabled
     sink: str = "auto"
     models: dict[str, str] = field(default_factory=dict)  # extra name -> model file
+    trust_model: bool = False  # let a pickle/joblib model file load (it can run code)
     sim_options: dict[str, Any] = field(default_factory=dict)
     reconnect_s: float = 0.5
 
@@ -182,7 +183,7 @@ class HeadService:
         for name in MODEL_NAMES:
             self._models[name] = load_model(name)
         for name, path in self.options.models.items():
-            self._models[name] = load_model(path)
+            self._models[name] = load_model(path, trust=self.options.trust_model)
         self._models[None] = self._models["cohen-massaro"]
         self.model_names = tuple(n for n in self._models if n is not None)
         backend = EspeakBackend()

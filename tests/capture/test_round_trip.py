@@ -53,7 +53,7 @@ def test_render_align_capture_train_evaluate(rendered: dict[str, Path], tmp_path
         assert rec.utterance.audio is not None
         assert any(p.symbol == "m" for p in rec.utterance.phones) or rec.name != "me_1"
         assert rec.measured.names[:4] == PARAMETERS
-    model = tmp_path / "model.joblib"
+    model = tmp_path / "model.json"
     _ok("train", str(corpus), "--model", "cart", "--out", str(model), "--min-occurrences", "2")
     assert model.is_file()
     result = json.loads(
@@ -62,8 +62,12 @@ def test_render_align_capture_train_evaluate(rendered: dict[str, Path], tmp_path
     assert result["recordings"] == len(UTTERANCES)
     assert set(result["scores"]["model"]) == set(PARAMETERS)
     # The recordings were rendered from the default Cohen-Massaro model, so on a corpus
-    # whose alignment and capture are right, that model explains the captured lips well.
-    default = result["scores"]["cohen-massaro-default"]
+    # whose alignment and capture are right, that model (scored as shipped) explains the
+    # captured lips well.
+    shipped = json.loads(
+        _ok("evaluate", str(corpus), "--model", "cohen-massaro", "--as-saved", "--json")
+    )
+    default = shipped["scores"]["model"]
     assert default["lip_opening"]["r"] > 0.7, default
     assert default["jaw_rotation"]["r"] > 0.7, default
     assert np.isfinite(result["scores"]["model"]["lip_opening"]["rmse"])
