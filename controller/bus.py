@@ -28,6 +28,8 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+from controller.control_table import POSITION_CONTROL_MODE
+
 
 class BusError(RuntimeError):
     """A bus failure; ``kind`` is the fault's name in reports."""
@@ -77,13 +79,14 @@ class ServoState:
 
 @dataclass(frozen=True)
 class FoundServo:
-    """One servo answering a scan."""
+    """One servo answering a scan, and the protocol it answered in (1 or 2)."""
 
     id: int
     baudrate: int
     model_number: int
     model: str
     firmware: int
+    protocol: int = 2
 
 
 @dataclass(frozen=True)
@@ -288,6 +291,26 @@ class Bus(abc.ABC):
     def set_position_limits(self, name: str, low: int, high: int) -> bool:
         """Position control between ``low`` and ``high`` ticks; True if anything was written."""
 
+    @property
+    def eeprom_needs_torque_off(self) -> bool:
+        """True where EEPROM registers (the limits) take writes only with torque off
+        (the X series); Protocol 1.0 AX/MX servos lock their EEPROM by Lock(47) instead."""
+        return True
+
+    def limit_registers(self, low: int, high: int) -> dict[str, int]:
+        """The registers (in write order) and values that make position control within
+        ``[low, high]``: X series Operating Mode 3 and Max/Min Position Limit."""
+        return {
+            "operating_mode": POSITION_CONTROL_MODE,
+            "max_position_limit": int(high),
+            "min_position_limit": int(low),
+        }
+
+    def clear_hardware_error(self, name: str) -> str:
+        """Clear servo ``name``'s hardware error (reboot, or the protocol's way); returns
+        what was done. Raises :class:`ServoError` if the servo does not take it."""
+        raise ServoError(name, "not_available", "this bus cannot clear a hardware error")
+
     @abc.abstractmethod
     def read_register(
         self, name: str, register: str, *, retries: int | None = None, alert_ok: bool = False
@@ -332,6 +355,11 @@ class Bus(abc.ABC):
     @abc.abstractmethod
     def ping(self, name: str, *, retries: int | None = None) -> int:
         """The model number of servo ``name``; raises :class:`ServoError` if it is silent."""
+
+    def take_rejoined(self) -> dict[str, float]:
+        """Servos that rejoined since the last call (lost, then recovered), with their
+        measured positions in ticks: the player restarts their limiter there."""
+        return {}
 
     @abc.abstractmethod
     def read_hardware_error(self, name: str) -> list[str]:

@@ -18,7 +18,7 @@ from typing import Any, Literal, cast
 
 from controller.calibration_data import Calibration
 from controller.config_base import ConfigError, check_known, integer, number, read_toml
-from controller.control_table import MODELS, POSITION_RANGE
+from controller.control_table import MODELS
 from synthesis.types import EXPRESSIONS, PARAMETERS
 
 __all__ = [
@@ -37,6 +37,14 @@ __all__ = [
 
 ExitAction = Literal["hold", "neutral", "torque_off"]
 EXIT_ACTIONS: tuple[str, ...] = ("hold", "neutral", "torque_off")
+
+HardwareErrorAction = Literal["limp", "reboot"]
+HARDWARE_ERROR_ACTIONS: tuple[str, ...] = ("limp", "reboot")
+"""What a servo reporting a hardware error gets: left limp (lost for the run), or rebooted
+after ``reboot_cooldown_s`` (Protocol 2.0 REBOOT; 1.0 has none, and writing Torque Limit(34)
+back clears an overload alarm), its limits written again and its torque restored."""
+
+PROTOCOLS: tuple[float, ...] = (1.0, 2.0)
 
 TOP_LEVEL_TABLES: tuple[str, ...] = ("head", "bus", "servos", "idle", "sim")
 """The tables a head file may have (``[sim]`` is the simulator's)."""
@@ -83,6 +91,14 @@ class BusConfig:
     transaction is repeated; a servo that fails ``lost_after`` frames in a row is marked
     lost and skipped.
 
+    ``protocol`` is 1.0 (AX-12A, AX-18A, MX-28) or 2.0 (X series, the PWM node): one wire
+    runs one protocol, so every servo's model must speak it.
+
+    Recovery (:mod:`controller.recovery`): a servo lost to silence is pinged every
+    ``rejoin_interval_s`` (0: never) and rejoins when it answers; one with a hardware error
+    is left limp, or with ``on_hardware_error = "reboot"`` rebooted ``reboot_cooldown_s``
+    after the error, at most ``max_recoveries`` times a run.
+
     ``exit_deadline_s`` bounds the exit policy (``on_exit``/``on_fault``): each servo is
     retried until it confirms its torque state or the deadline passes. ``allow_degraded``
     lets the head run (exit status 0) when a servo cannot be set up; by default that is
@@ -100,6 +116,10 @@ class BusConfig:
     lost_after: int = 3
     exit_deadline_s: float = 2.0
     allow_degraded: bool = False
+    on_hardware_error: HardwareErrorAction = "limp"
+    reboot_cooldown_s: float = 2.0
+    max_recoveries: int = 3
+    rejoin_interval_s: float = 0.5
 
     def __post_init__(self) -> None:
         if not isinstance(self.port, str) or not self.port:
@@ -114,12 +134,13 @@ class BusConfig:
                 f"{self.baudrate} is not a rate dynamixel-sdk accepts",
                 f"use one of {', '.join(map(str, SDK_BAUDRATES))}",
             )
-        if self.protocol != 2.0:
+        if isinstance(self.protocol, bool) or self.protocol not in PROTOCOLS:
             raise ConfigError(
                 "protocol",
-                f"only Protocol 2.0 is supported, got {self.protocol!r}",
-                "set protocol = 2.0",
+                f"Protocol 1.0 and 2.0 are supported, got {self.protocol!r}",
+                "set protocol = 2.0 (X series) or protocol = 1.0 (AX-12A, AX-18A, MX-28)",
             )
+        object.__setattr__(self, "protocol", float(self.protocol))
         number(
             "update_rate_hz",
             self.update_rate_hz,
@@ -150,6 +171,32 @@ class BusConfig:
                 f"must be true or false, got {self.allow_degraded!r}",
                 "set allow_degraded = true to let the head run without a servo that fails setup",
             )
+        if self.on_hardware_error not in HARDWARE_ERROR_ACTIONS:
+            raise ConfigError(
+                "on_hardware_error",
+                f"unknown action {self.on_hardware_error!r}",
+                f"use one of {', '.join(HARDWARE_ERROR_ACTIONS)}",
+            )
+        number(
+            "reboot_cooldown_s",
+            self.reboot_cooldown_s,
+            low=0.0,
+            high=600.0,
+            fix="give the servo time to cool: 1 to 30 s",
+        )
+        integer("max_recoveries", self.max_recoveries, low=0, high=100)
+        number(
+            "rejoin_interval_s",
+            self.rejoin_interval_s,
+            low=0.0,
+            high=60.0,
+            fix="ping a lost servo every 0.2 to 2 s (0: never)",
+        )
+
+    @property
+    def protocol_number(self) -> int:
+        """1 or 2."""
+        return int(self.protocol)
 
     @property
     def period(self) -> float:
@@ -199,13 +246,13 @@ class ServoConfig:
             raise ConfigError(
                 "model", f"unknown model {self.model!r}", f"use one of {', '.join(MODELS)}"
             )
-        lo, hi = POSITION_RANGE
+        lo, hi = MODELS[self.model].position_range
         for key in ("neutral", "min", "max"):
             value = integer(key, getattr(self, key))
             if not lo <= value <= hi:
                 raise ConfigError(
                     key,
-                    f"{value} is outside the position range {lo}..{hi}",
+                    f"{value} is outside the {self.model}'s position range {lo}..{hi}",
                     f"set {key} between {lo} and {hi}",
                 )
         if not self.min <= self.neutral <= self.max or self.min == self.max:
@@ -355,6 +402,17 @@ class HeadConfig:
     def __post_init__(self) -> None:
         if not self.servos:
             raise ConfigError("servos", "no servos", "add at least one [[servos]] table")
+        protocol = self.bus.protocol_number
+        for i, servo in enumerate(self.servos):
+            if MODELS[servo.model].protocol != protocol:
+                other = [n for n, m in MODELS.items() if m.protocol == protocol]
+                raise ConfigError(
+                    f"servos[{i}]({servo.name}).model",
+                    f"{servo.model} speaks Protocol {MODELS[servo.model].protocol}.0 and the "
+                    f"bus runs Protocol {protocol}.0 (one wire runs one protocol)",
+                    f"set [bus] protocol = {MODELS[servo.model].protocol}.0, or use a model "
+                    f"of Protocol {protocol}.0: {', '.join(other)}",
+                )
         for attr in ("name", "id"):
             seen: dict[object, int] = {}
             for i, servo in enumerate(self.servos):

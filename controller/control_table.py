@@ -1,16 +1,18 @@
-"""The controller's view of the Dynamixel control tables (Protocol 2.0 X series and the
-project's PWM node).
+"""The controller's view of the Dynamixel control tables: Protocol 2.0 (X series, the
+project's PWM node) and Protocol 1.0 (AX-12A, AX-18A, MX-28).
 
 The data is the device-side package's (``dynamixel/x_series.py``, the one X-series table,
-and ``dynamixel/models.py``, the model numbers); this module only names the registers the
-driver uses as ``(address, size)`` pairs and adds what only the controller needs: which
-register 126 is on each model and its full-scale value (:class:`ModelInfo`).
+``dynamixel/ax_mx.py``, the AX/MX tables, and ``dynamixel/models.py``, the model numbers);
+this module only names the registers the driver uses as ``(address, size)`` pairs and adds
+what only the controller needs (:class:`ModelInfo`): each model's protocol, position range
+and units, which register 126 is on each X model and its full-scale value.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
+from dynamixel import ax_mx as _ax
 from dynamixel import models as _models
 from dynamixel import x_series as _x
 
@@ -58,25 +60,60 @@ HARDWARE_ERROR_BITS: dict[int, str] = dict(_x.HARDWARE_ERROR_BITS)
 """Bits of Hardware Error Status (address 70) and their names."""
 
 
+# --- Protocol 1.0 (AX-12A, AX-18A, MX-28; dynamixel/ax_mx.py) ------------------------------
+REGISTERS_1: dict[str, tuple[int, int]] = {
+    str(spec[0]): (int(spec[1]), int(spec[2]))
+    for number in (_ax.AX_12A, _ax.MX_28)
+    for spec in _ax.fields(number)
+}
+"""Register name -> (address, size) on the Protocol 1.0 models (the AX's and the MX-28's
+fields; a field one model lacks is refused by that servo)."""
+
+STATE_BLOCK_1 = (36, 6)
+"""Present Position(36), Present Speed(38), Present Load(40): one READ of six bytes."""
+
+ALARM_BITS_1 = 0x01 | 0x04 | 0x20
+"""Protocol 1.0 error-byte bits that are hardware alarms (input voltage, overheating,
+overload): the same bit positions as the X series' Hardware Error Status(70), so one name
+table (:data:`HARDWARE_ERROR_BITS`) serves both."""
+
+DIRECTION_BIT_1 = 0x400
+"""Bit 10 of Present Speed and Present Load: set = clockwise (the value is negative)."""
+
+
 @dataclass(frozen=True)
 class ModelInfo:
     """What the controller needs to know about one servo model.
 
-    ``effort_full_scale`` is the raw value of register 126 that counts as full effort
-    (1.0): 1000 for Present Load (0.1 % units), the factory Current Limit for current
-    models.
+    ``effort_full_scale`` is the raw value of the load register that counts as full effort
+    (1.0): 1000 for Present Load (0.1 % units, X series 126 and AX/MX 40), the factory
+    Current Limit for current models. ``position_range`` is Goal Position's range in
+    position (joint) mode; ``velocity_unit`` is ticks/s per count of Present Velocity (2.0)
+    or Present Speed (1.0).
     """
 
     name: str
     model_number: int
     effort_register: str  # "load" or "current"
     effort_full_scale: float
+    protocol: int = 2
+    family: str = "x"  # "x", "node", "ax", "mx"
+    position_range: tuple[int, int] = (0, _x.TICKS_PER_TURN - 1)
+    velocity_unit: float = _x.VELOCITY_UNIT_RPM * _x.TICKS_PER_TURN / 60.0
 
 
-def _info(name: str, number: int, family: str) -> ModelInfo:
+def _info(name: str, number: int, protocol: int, family: str) -> ModelInfo:
     if family == "node":
         # The PWM servo node: X-series layout, no load sensor (register 126 reads 0).
-        return ModelInfo(name, number, "load", 1000.0)
+        return ModelInfo(name, number, "load", 1000.0, family=family)
+    if family == "ax":
+        # 1024 ticks over 300 degrees: 1228.8 ticks a turn; Moving Speed 0.111 rev/min.
+        per_turn = _ax.TICKS_AX * 360.0 / _ax.RANGE_DEG_AX
+        unit = _ax.SPEED_UNIT_RPM_AX * per_turn / 60.0
+        return ModelInfo(name, number, "load", 1000.0, 1, family, (0, _ax.TICKS_AX - 1), unit)
+    if family == "mx":
+        unit = _ax.SPEED_UNIT_RPM_MX * _ax.TICKS_MX / 60.0
+        return ModelInfo(name, number, "load", 1000.0, 1, family, (0, _ax.TICKS_MX - 1), unit)
     fields = {spec[0]: spec for spec in _x.fields(number)}
     if "present_current" in fields:
         return ModelInfo(name, number, "current", float(fields["current_limit"][5]))
@@ -84,22 +121,24 @@ def _info(name: str, number: int, family: str) -> ModelInfo:
 
 
 MODELS: dict[str, ModelInfo] = {
-    name: _info(name, number, family)
+    name: _info(name, number, protocol, family)
     for name, number, protocol, family in _models.MODELS
-    if protocol == 2
 }
-"""Known Protocol 2.0 models by name (the ``model`` key of a head file)."""
+"""Known models by name (the ``model`` key of a head file), both protocols."""
 
-MODELS_BY_NUMBER: dict[int, ModelInfo] = {m.model_number: m for m in MODELS.values()}
+MODELS_BY_NUMBER: dict[int, ModelInfo] = {
+    m.model_number: m for m in MODELS.values() if m.protocol == 2
+}
+"""Protocol 2.0 models by Model Number (1.0's numbers are :func:`model_name`'s, by protocol)."""
 
 
-def model_name(model_number: int) -> str:
+def model_name(model_number: int, protocol: int = 2) -> str:
     """The model's name for a Model Number register value, or ``"unknown (N)"``."""
-    return str(_models.name_of(model_number, 2))
+    return str(_models.name_of(model_number, protocol))
 
 
 def hardware_error_names(status: int) -> list[str]:
-    """Names of the bits set in a Hardware Error Status value."""
+    """Names of the bits set in a Hardware Error Status value (or 1.0 alarm bits)."""
     return [name for bit, name in HARDWARE_ERROR_BITS.items() if status & (1 << bit)]
 
 
@@ -107,3 +146,9 @@ def to_signed(value: int, nbytes: int) -> int:
     """Two's-complement interpretation of an unsigned register value."""
     bits = 8 * nbytes
     return value - (1 << bits) if value & (1 << (bits - 1)) else value
+
+
+def from_direction_bit(value: int) -> int:
+    """A Protocol 1.0 speed or load (magnitude in bits 0..9, bit 10 clockwise) as signed."""
+    magnitude = value & (DIRECTION_BIT_1 - 1)
+    return -magnitude if value & DIRECTION_BIT_1 else magnitude

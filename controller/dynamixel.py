@@ -17,8 +17,15 @@ Each expected status packet is accounted once in the :class:`~controller.bus.Rep
 (answered, nothing came, or damaged bytes came),
 from the bytes the port received: the simulator counts its injected faults in the same unit.
 
-Protocol-specific knowledge (register addresses, packet layout) lives in :data:`REGISTERS`
-and the ``_PKT_*`` constants only.
+Both protocols run through the same code: ``[bus] protocol`` picks ``PacketHandler(1.0)``
+or ``(2.0)``, the register names' addresses (:data:`REGISTERS`, or
+:data:`controller.control_table.REGISTERS_1`) and the packet layout (:class:`_Wire`). Goals
+go out by ``GroupSyncWrite`` in both. Present state comes back by one sync read (2.0); in
+1.0, which has no sync read, by one BULK_READ where every servo is an MX (sent through
+``ph.bulkReadTx`` and read back packet by packet: dynamixel-sdk 4.1's ``GroupBulkRead``
+cannot send a 1.0 bulk read), otherwise by one READ per servo. Protocol 1.0 has no
+Hardware Error Status register: its alarms ride on every status packet's error byte, in
+the same bit positions, and ``hardware_error_status`` names that byte's alarm bits.
 """
 
 from __future__ import annotations
@@ -28,11 +35,13 @@ import logging
 import select
 import termios
 from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import dataclass
 from functools import partial
 from typing import Any, TypeVar
 
 import dynamixel_sdk as sdk
 import serial
+from dynamixel_sdk import protocol1_packet_handler as p1
 from dynamixel_sdk import protocol2_packet_handler as p2
 
 from controller import control_table as ct
@@ -60,8 +69,28 @@ X-series table (``dynamixel/x_series.py``, the e-Manual's names), plus ``present
 (address 126 is Present Current on current-sensing models, same place)."""
 REGISTERS["present_load"] = ct.PRESENT_LOAD
 
+
+@dataclass(frozen=True)
+class _Wire:
+    """Where a status packet's fields are, per protocol (dynamixel-sdk's PKT_* offsets)."""
+
+    protocol: int
+    pkt_id: int
+    pkt_error: int
+    pkt_data: int  # the first parameter byte of a status packet
+    overhead: int  # bytes of a status packet besides its parameters
+    tail: int  # checksum / CRC bytes at the end
+    registers: Mapping[str, tuple[int, int]]
+
+
+_WIRES = {
+    # header 4, ID, length 2, instruction, error, CRC 2
+    2: _Wire(2, p2.PKT_ID, p2.PKT_ERROR, p2.PKT_PARAMETER0 + 1, 11, 2, REGISTERS),
+    # header 2, ID, length, error, checksum
+    1: _Wire(1, p1.PKT_ID, p1.PKT_ERROR, p1.PKT_PARAMETER0, 6, 1, ct.REGISTERS_1),
+}
 _PKT_ID, _PKT_ERROR, _PKT_DATA = p2.PKT_ID, p2.PKT_ERROR, p2.PKT_PARAMETER0 + 1
-_STATUS_OVERHEAD = 11  # header 4, ID, length 2, instruction, error, CRC 2
+_STATUS_OVERHEAD = 11
 
 MISMATCHED_REPLY = -9001
 """Our result code for a reply that parsed but does not fit the request (a read answered
@@ -79,6 +108,13 @@ _RESULT_KINDS: dict[int, str] = {
     sdk.COMM_RX_CORRUPT: "corrupt",
     sdk.COMM_NOT_AVAILABLE: "not_available",
 }
+_STATUS_ERRORS_1: dict[int, str] = {
+    0x02: "data_limit_error",  # Angle Limit Error: a goal outside CW..CCW Angle Limit
+    0x08: "data_range_error",  # Range Error (also a locked EEPROM, a read-only field)
+    0x10: "crc_error",  # Checksum Error
+    0x40: "instruction_error",
+}
+"""Protocol 1.0 error-byte bits that are not alarms (those are ``ct.ALARM_BITS_1``)."""
 _STATUS_ERRORS: dict[int, str] = {
     1: "result_fail",
     2: "instruction_error",
@@ -170,15 +206,26 @@ class _Port(sdk.PortHandler):
         return waiting
 
 
-def _check(result: int, error: int, servo: str, op: str, alert_ok: bool = False) -> None:
+def _check(
+    result: int, error: int, servo: str, op: str, alert_ok: bool = False, protocol: int = 2
+) -> None:
     """Raise the :class:`ServoError` an SDK result code and status error byte stand for.
 
-    The alert bit (0x80) says the servo has a hardware error; the packet itself is good,
-    so ``alert_ok`` lets a caller that reads the error status take the data.
+    The alert bit (0x80; in Protocol 1.0 the alarm bits) says the servo has a hardware
+    error; the packet itself is good, so ``alert_ok`` lets a caller that reads the error
+    status take the data.
     """
     if result != sdk.COMM_SUCCESS:
         kind = _RESULT_KINDS.get(result, f"result_{result}")
         raise ServoError(servo, kind, f"{op}: {kind.replace('_', ' ')} (SDK code {result})")
+    if protocol == 1:
+        if error & ct.ALARM_BITS_1 and not alert_ok:
+            names = ",".join(ct.hardware_error_names(error & ct.ALARM_BITS_1))
+            raise ServoError(servo, "hardware_alert", f"{op}: the servo reports an alarm ({names})")
+        for bit, kind in _STATUS_ERRORS_1.items():
+            if error & bit:
+                raise ServoError(servo, kind, f"{op}: status packet error {kind}")
+        return
     if error & 0x80 and not alert_ok:
         raise ServoError(servo, "hardware_alert", f"{op}: the servo reports a hardware error")
     if error & 0x7F:
@@ -186,7 +233,9 @@ def _check(result: int, error: int, servo: str, op: str, alert_ok: bool = False)
         raise ServoError(servo, kind, f"{op}: status packet error {kind}")
 
 
-def _open_port(port: str, baudrate: int, latency_ms: float) -> tuple[_Port, Any]:
+def _open_port(
+    port: str, baudrate: int, latency_ms: float, protocol: int = 2
+) -> tuple[_Port, Any]:
     handler = _Port(port, latency_ms)
     try:
         ok = handler.openPort()
@@ -197,7 +246,7 @@ def _open_port(port: str, baudrate: int, latency_ms: float) -> tuple[_Port, Any]
         ) from None
     if not ok or not handler.setBaudRate(baudrate):
         raise BusDisconnected(f"port {port}: dynamixel-sdk refused baud rate {baudrate}")
-    return handler, sdk.PacketHandler(2.0)
+    return handler, sdk.PacketHandler(float(protocol))
 
 
 def _decode(data: Sequence[int], offset: int, size: int, signed: bool = True) -> int:
@@ -220,10 +269,56 @@ class DynamixelBus(ServoBus):
     ) -> None:
         super().__init__(head, port, torque_off_on_close=torque_off_on_close, clock=clock)
         self._gone: str | None = None
+        self.protocol = head.bus.protocol_number
+        self._wire = _WIRES[self.protocol]
         self._port, self._ph = _open_port(
-            self.port_name, head.bus.baudrate, head.bus.latency_timer_ms
+            self.port_name, head.bus.baudrate, head.bus.latency_timer_ms, self.protocol
         )
-        self._sync_write = sdk.GroupSyncWrite(self._port, self._ph, *REGISTERS["goal_position"])
+        self._sync_write = sdk.GroupSyncWrite(
+            self._port, self._ph, *self._wire.registers["goal_position"]
+        )
+        families = {ct.MODELS[s.model].family for s in head.servos}
+        self._bulk_1 = self.protocol == 1 and families == {"mx"}
+        self.read_mode = (
+            "sync_read" if self.protocol == 2 else "bulk_read" if self._bulk_1 else "read"
+        )
+        """How :meth:`read_states` asks: ``sync_read`` (2.0), ``bulk_read`` (1.0, all MX) or
+        ``read`` (1.0, one READ a servo)."""
+
+    # --- what differs between the protocols -----------------------------------------------
+
+    @property
+    def eeprom_needs_torque_off(self) -> bool:
+        # X series: EEPROM writes need Torque Enable = 0. AX/MX: only Lock(47) locks it.
+        return self.protocol == 2
+
+    def limit_registers(self, low: int, high: int) -> dict[str, int]:
+        if self.protocol == 2:
+            return super().limit_registers(low, high)
+        # Joint mode is CW/CCW Angle Limit not both 0 (min < max makes sure of it).
+        return {"cw_angle_limit": int(low), "ccw_angle_limit": int(high)}
+
+    def clear_hardware_error(self, name: str) -> str:
+        """Clear a servo's hardware error; returns what was done.
+
+        Protocol 2.0: REBOOT (RAM back to factory values: torque off, goal = present). 1.0
+        has no REBOOT: Torque Limit(34) is written back to Max Torque(14), which clears an
+        overload alarm (an overheating one stays until the motor has cooled).
+        """
+        if self.protocol == 2:
+            sid = self._id(name)
+
+            def call() -> tuple[None, int, int]:
+                result, error = self._ph.reboot(self._port, sid)
+                return None, result, error
+
+            self._transact(name, "reboot", call, retries=self.setup_retries, alert_ok=True)
+            return "rebooted"
+        top = self.read_register(name, "max_torque", retries=self.setup_retries, alert_ok=True)
+        self.write_register(
+            name, "torque_limit", top, retries=self.setup_retries, alert_ok=True
+        )
+        return f"torque limit written back to {top}"
 
     def port_gone(self) -> str | None:
         if self._gone is None and not self._closed:
@@ -287,7 +382,7 @@ class DynamixelBus(ServoBus):
             except _PORT_ERRORS as exc:
                 raise self._vanished(op, exc) from None
             try:
-                _check(result, error, name, op, alert_ok)
+                _check(result, error, name, op, alert_ok, self.protocol)
                 return value  # type: ignore[return-value]  # a success always carries one
             except ServoError as exc:
                 last = exc
@@ -296,46 +391,67 @@ class DynamixelBus(ServoBus):
         assert last is not None
         raise last
 
+    def _rx(self) -> tuple[list[int], int]:
+        """One status packet from the port (the SDK's parser of this protocol)."""
+        if self.protocol == 1:
+            return self._ph.rxPacket(self._port)  # type: ignore[no-any-return]
+        return self._ph.rxPacket(self._port, False)  # type: ignore[no-any-return]
+
     # --- registers ------------------------------------------------------------------------
 
-    @staticmethod
-    def register(register: str) -> tuple[int, int]:
+    def register(self, register: str) -> tuple[int, int]:
         """(address, size) of a register name; ValueError names the known ones."""
+        table = self._wire.registers
         try:
-            return REGISTERS[register]
+            return table[register]
         except KeyError:
             raise ValueError(
-                f"no register {register!r}; known: {', '.join(sorted(REGISTERS))}"
+                f"no register {register!r} in Protocol {self.protocol}.0 servos; known: "
+                f"{', '.join(sorted(table))}"
             ) from None
 
     def read_register(
         self, name: str, register: str, *, retries: int | None = None, alert_ok: bool = False
     ) -> int:
+        if self.protocol == 1 and register == "hardware_error_status":
+            return self._alarms(name, retries)
         address, size = self.register(register)
         data = self._transact(
             name, f"read {register}", self._reader(name, address, size), retries, alert_ok
         )
         return _decode(data, 0, size, signed=False)
 
+    def _alarms(self, name: str, retries: int | None) -> int:
+        """A Protocol 1.0 servo's alarm bits: the error byte of a one-byte READ."""
+        address, size = self.register("present_temperature")
+        reader = self._reader(name, address, size)
+
+        def call() -> tuple[int, int, int]:
+            _data, result, error = reader()
+            return error & ct.ALARM_BITS_1, result, error
+
+        return int(self._transact(name, "read alarms", call, retries, alert_ok=True))
+
     def _reader(self, name: str, address: int, size: int) -> Callable[[], tuple[Any, int, int]]:
         """One read of ``size`` bytes at ``address`` (the SDK's readTx and rxPacket, as its
         readRx does), refusing a reply whose parameters are not ``size`` bytes long."""
         sid = self._id(name)
+        wire = self._wire
 
         def call() -> tuple[Any, int, int]:
             result = self._ph.readTx(self._port, sid, address, size)
             if result != sdk.COMM_SUCCESS:
                 return [], result, 0
             while True:
-                packet, result = self._ph.rxPacket(self._port, False)
-                if result != sdk.COMM_SUCCESS or packet[_PKT_ID] == sid:
+                packet, result = self._rx()
+                if result != sdk.COMM_SUCCESS or packet[wire.pkt_id] == sid:
                     break
             if result != sdk.COMM_SUCCESS:
                 return [], result, 0
-            data = packet[_PKT_DATA:-2]  # between the error byte and the CRC
+            data = packet[wire.pkt_data : -wire.tail]  # between the error byte and the CRC
             if len(data) != size:
                 return [], MISMATCHED_REPLY, 0
-            return data, result, int(packet[_PKT_ERROR])
+            return data, result, int(packet[wire.pkt_error])
 
         return call
 
@@ -362,18 +478,21 @@ class DynamixelBus(ServoBus):
 
     def ping(self, name: str, *, retries: int | None = None) -> int:
         call = partial(self._ph.ping, self._port, self._id(name))
-        return int(self._transact(name, "ping", call, retries=retries))
+        # A 1.0 ping's model-number read carries the alarm bits: still an answer.
+        alert_ok = self.protocol == 1
+        return int(self._transact(name, "ping", call, retries=retries, alert_ok=alert_ok))
 
     def write_goals(self, goals: Mapping[str, int]) -> None:
         if self._closed:
             raise BusDisconnected(f"bus {self.port_name} is closed")
         self._sync_write.clearParam()
+        size = self._wire.registers["goal_position"][1]
         included = []
         for name, goal in goals.items():
             if name in self._lost:
                 continue
-            value = int(goal) & 0xFFFFFFFF
-            self._sync_write.addParam(self._id(name), list(value.to_bytes(4, "little")))
+            value = int(goal) & (2 ** (8 * size) - 1)
+            self._sync_write.addParam(self._id(name), list(value.to_bytes(size, "little")))
             included.append(name)
         if not included:
             return
@@ -394,20 +513,20 @@ class DynamixelBus(ServoBus):
 
     def read_states(self) -> dict[str, ServoState]:
         names = list(self.active)
-        address, length = ct.STATE_BLOCK
-        ids = [self._id(n) for n in names]
-        self._port.is_using = False
-        try:
-            result = self._ph.syncReadTx(self._port, address, length, ids, len(ids), False)
-            replies = self._sync_replies(names, length) if result == sdk.COMM_SUCCESS else {}
-        except _PORT_ERRORS as exc:
-            raise self._vanished("sync read", exc) from None
+        address, length = ct.STATE_BLOCK if self.protocol == 2 else ct.STATE_BLOCK_1
+        replies: dict[str, tuple[int, list[int]]] = {}
+        if names and self.read_mode != "read":
+            self._port.is_using = False
+            try:
+                replies = self._group_read(names, address, length)
+            except _PORT_ERRORS as exc:
+                raise self._vanished(self.read_mode.replace("_", " "), exc) from None
         states: dict[str, ServoState] = {}
         for name in names:
             if name in replies:
                 error, data = replies[name]
                 try:
-                    _check(sdk.COMM_SUCCESS, error, name, "sync read")
+                    _check(sdk.COMM_SUCCESS, error, name, self.read_mode, False, self.protocol)
                 except ServoError as exc:
                     self._failed(exc)
                     continue
@@ -417,40 +536,54 @@ class DynamixelBus(ServoBus):
             if name in self._lost:
                 continue
             try:
-                # Its sync-read reply did not come (or came damaged): ask it directly, with
-                # the configured retries.
+                # No group read (1.0 AX), or its reply did not come (or came damaged): ask
+                # it directly, with the configured retries.
                 data = self._transact(name, "read state", self._reader(name, address, length))
             except ServoError as exc:
                 self._failed(exc)
                 continue
             states[name] = self._state(name, data)
             self._ok(name)
+        self.recover()
         return states
 
-    def _sync_replies(self, names: list[str], length: int) -> dict[str, tuple[int, list[int]]]:
-        """Collect the status packets of one sync read; ledger every expected reply.
+    def _group_read(
+        self, names: list[str], address: int, length: int
+    ) -> dict[str, tuple[int, list[int]]]:
+        """Send one sync read (2.0) or bulk read (1.0, MX) of ``names``; their replies."""
+        ids = [self._id(n) for n in names]
+        if self.protocol == 2:
+            result = self._ph.syncReadTx(self._port, address, length, ids, len(ids), False)
+        else:
+            param = [v for sid in ids for v in (length, sid, address)]
+            result = self._ph.bulkReadTx(self._port, param, len(param))
+        return self._sync_replies(names, length) if result == sdk.COMM_SUCCESS else {}
 
-        Every status packet of the read is ``11 + length`` bytes. A damaged length field can
-        make the SDK read on into the following packets (one fault, several failures): the
-        packet it returns is then longer, and the bytes past its own length are handed back
-        to the SDK to parse, so each reply is judged on its own bytes.
+    def _sync_replies(self, names: list[str], length: int) -> dict[str, tuple[int, list[int]]]:
+        """Collect the status packets of one sync (or 1.0 bulk) read; ledger every reply.
+
+        Every status packet of the read is ``overhead + length`` bytes. A damaged length
+        field can make the SDK read on into the following packets (one fault, several
+        failures): the packet it returns is then longer, and the bytes past its own length
+        are handed back to the SDK to parse, so each reply is judged on its own bytes.
         """
-        size = _STATUS_OVERHEAD + length
+        wire = self._wire
+        size = wire.overhead + length
         wanted = {self._id(n): n for n in names}
         got: dict[str, tuple[int, list[int]]] = {}
         ends: list[tuple[int, str]] = []  # (stream position where it ended, servo)
         port = self._port
         late = 0
         while len(got) < len(names):
-            packet, result = self._ph.rxPacket(port, False)
+            packet, result = self._rx()
             if result == sdk.COMM_SUCCESS:
-                name = wanted.get(int(packet[_PKT_ID]))
-                data = packet[_PKT_DATA:-2]
+                name = wanted.get(int(packet[wire.pkt_id]))
+                data = packet[wire.pkt_data : -wire.tail]
                 if name is None or name in got or len(data) != length:  # a late reply
                     late += 1
                     port.rx_bytes -= len(packet)  # not one of this read's replies
                     continue
-                got[name] = (int(packet[_PKT_ERROR]), data)
+                got[name] = (int(packet[wire.pkt_error]), data)
                 ends.append((port.position, name))
                 continue
             if result != sdk.COMM_RX_CORRUPT:
@@ -469,6 +602,12 @@ class DynamixelBus(ServoBus):
 
     def _state(self, name: str, data: Sequence[int]) -> ServoState:
         info = ct.MODELS[self._servos[name].model]
+        if self.protocol == 1:  # position 2, speed 2, load 2; direction in bit 10
+            return ServoState(
+                position=float(_decode(data, 0, 2, signed=False)),
+                velocity=ct.from_direction_bit(_decode(data, 2, 2, False)) * info.velocity_unit,
+                effort=ct.from_direction_bit(_decode(data, 4, 2, False)) / info.effort_full_scale,
+            )
         return ServoState(
             position=float(_decode(data, 6, 4)),
             velocity=_decode(data, 2, 4) * ct.TICKS_PER_S_PER_VELOCITY_UNIT,
@@ -480,40 +619,67 @@ class DynamixelBus(ServoBus):
             self._port.closePort()
 
 
+PROTOCOLS: tuple[int, ...] = (2, 1)
+"""The protocols :func:`scan` tries, in order."""
+
+ALL_IDS_1 = tuple(range(0, 253))
+"""Protocol 1.0 has no broadcast ping: without ``ids`` a scan pings each of these."""
+
+
 def scan(
     port: str,
     baudrates: Iterable[int] = DEFAULT_SCAN_BAUDRATES,
     ids: Iterable[int] | None = None,
     latency_ms: float = 16.0,
+    protocols: Iterable[int] = PROTOCOLS,
 ) -> list[FoundServo]:
-    """Servos answering on ``port`` at each baud rate: broadcast ping, or ping ``ids``."""
+    """Servos answering on ``port`` at each baud rate in each protocol.
+
+    Protocol 2.0: broadcast ping, or ping ``ids``; Protocol 1.0 (no broadcast ping): ping
+    ``ids``, or every ID 0..252. Each servo found is reported with its protocol.
+    """
     found: list[FoundServo] = []
-    handler, ph = _open_port(port, 1_000_000, latency_ms)
-    firmware = REGISTERS["firmware_version"][0]
+    handler, _ = _open_port(port, 1_000_000, latency_ms)
+    wanted = None if ids is None else list(ids)
     try:
         for baud in baudrates:
             if not handler.setBaudRate(baud):
                 raise ValueError(f"baud rate {baud} is not one dynamixel-sdk accepts")
-            answers: dict[int, tuple[int, int]] = {}
-            try:
-                if ids is None:
-                    data, result = ph.broadcastPing(handler)
-                    if result == sdk.COMM_SUCCESS:
-                        answers = {int(i): (int(v[0]), int(v[1])) for i, v in data.items()}
-                else:
-                    for sid in ids:
-                        handler.is_using = False
-                        number, result, _ = ph.ping(handler, sid)
-                        if result == sdk.COMM_SUCCESS:
-                            fw, result, _ = ph.read1ByteTxRx(handler, sid, firmware)
-                            answers[sid] = (int(number), int(fw) if result == 0 else -1)
-            except _PORT_ERRORS as exc:
-                why = io_error_reason(exc) or str(exc)
-                raise PortGone(f"port {port} went away during scan ({why})") from None
-            handler.is_using = False
-            for sid, (number, fw) in sorted(answers.items()):
-                found.append(FoundServo(sid, baud, number, ct.model_name(number), fw))
+            for protocol in protocols:
+                ph = sdk.PacketHandler(float(protocol))
+                firmware = _WIRES[protocol].registers["firmware_version"][0]
+                try:
+                    answers = _scan_one(handler, ph, protocol, wanted, firmware)
+                except _PORT_ERRORS as exc:
+                    why = io_error_reason(exc) or str(exc)
+                    raise PortGone(f"port {port} went away during scan ({why})") from None
+                for sid, (number, fw) in sorted(answers.items()):
+                    name = ct.model_name(number, protocol)
+                    found.append(FoundServo(sid, baud, number, name, fw, protocol))
     finally:
         with contextlib.suppress(*_PORT_ERRORS):
             handler.closePort()
     return found
+
+
+def _scan_one(
+    handler: _Port, ph: Any, protocol: int, ids: list[int] | None, firmware: int
+) -> dict[int, tuple[int, int]]:
+    """``{id: (model number, firmware or -1)}`` answering in one protocol at one rate."""
+    answers: dict[int, tuple[int, int]] = {}
+    handler.is_using = False
+    if ids is None and protocol == 2:
+        data, result = ph.broadcastPing(handler)
+        handler.is_using = False
+        if result == sdk.COMM_SUCCESS:
+            answers = {int(i): (int(v[0]), int(v[1])) for i, v in data.items()}
+        return answers
+    for sid in ALL_IDS_1 if ids is None else ids:
+        handler.is_using = False
+        number, result, _ = ph.ping(handler, sid)
+        if result == sdk.COMM_SUCCESS:
+            handler.is_using = False
+            fw, result, _ = ph.read1ByteTxRx(handler, sid, firmware)
+            answers[sid] = (int(number), int(fw) if result == 0 else -1)
+    handler.is_using = False
+    return answers

@@ -188,6 +188,9 @@ def apply_exit_policy(
         raise ValueError(f"deadline_s must be positive, got {deadline_s!r}")
     if bus is None:
         return ExitOutcome(action, "none (no bus)", deadline_s=deadline_s)
+    recovery = getattr(bus, "recovery", None)
+    if recovery is not None:
+        recovery.enabled = False  # no servo rejoins (and gets torque) while the head stops
     start = clock()
     untouched = {f.servo: f for f in bus.setup_failures if left_alone(f)}
     gone = bus.port_gone()

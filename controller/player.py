@@ -137,6 +137,7 @@ class Player:
         """Limit, send and read back one frame due at timeline time ``t``."""
         start = self.clock()
         steps = 1 if self._last_k is None else k - self._last_k
+        self._restart_rejoined()
         goals = self.limiter.step(targets, steps * self.period)
         self._last_k = k
         active = set(self.bus.active)
@@ -159,6 +160,11 @@ class Player:
             rec.overruns += 1
         if start - (t0 + t) > self.late_tolerance * self.period:
             rec.late += 1
+
+    def _restart_rejoined(self) -> None:
+        """A servo that rejoined (controller.recovery) resumes from where it is measured."""
+        for name, position in self.bus.take_rejoined().items():
+            self.limiter.restart(self.head.names.index(name), position)
 
     def play(
         self,
@@ -239,6 +245,7 @@ class Player:
         k = 0
         while True:
             aim = clamped if path is None or k >= len(path) else path[k].astype(np.float64)
+            self._restart_rejoined()
             goals = self.limiter.step(aim, self.period)
             active = set(self.bus.active)
             self.bus.write_goals(

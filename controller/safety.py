@@ -64,6 +64,15 @@ class SafetyLimiter:
         self._last = np.clip(np.rint(start), self.low, self.high).astype(np.int64)
         self._vel[:] = 0.0
 
+    def restart(self, index: int, position: float) -> None:
+        """Restart servo ``index`` alone from ``position`` ticks, at rest (a servo that
+        rejoined: its next goals start where it is). Clipped into its range; NaN: neutral."""
+        if not 0 <= index < len(self.names):
+            raise ValueError(f"servo index {index} is not in 0..{len(self.names) - 1}")
+        start = float(position) if np.isfinite(position) else float(self.neutral[index])
+        self._last[index] = int(np.clip(np.rint(start), self.low[index], self.high[index]))
+        self._vel[index] = 0.0
+
     def step(self, targets: ArrayLike, dt: float) -> NDArray[np.int64]:
         """The safe goals (m,) int for requested ``targets`` (m,) after ``dt`` seconds."""
         if not (isinstance(dt, int | float) and np.isfinite(dt) and dt > 0):

@@ -2,20 +2,24 @@
 
 :class:`ServoBus` keeps the head's bookkeeping (which servos are active or lost, failure
 streaks, setup failures, the fault log) and implements the parts of :class:`~controller.bus.Bus`
-that are sequences of register transactions (setup at connect, torque, hardware errors). A
-driver (:class:`controller.dynamixel.DynamixelBus` for Protocol 2.0) subclasses it and
-supplies the transactions themselves: ``read_register``, ``write_register``, ``ping``,
-``write_goals``, ``read_states`` and ``_close_port``.
+that are sequences of register transactions (setup at connect, torque, hardware errors,
+recovery of lost servos: :mod:`controller.recovery`). A driver
+(:class:`controller.dynamixel.DynamixelBus`, Protocol 1.0 and 2.0) subclasses it and supplies
+the transactions themselves: ``read_register``, ``write_register``, ``ping``,
+``write_goals``, ``read_states`` (which calls :meth:`ServoBus.recover` after each read) and
+``_close_port``.
 """
 
 from __future__ import annotations
 
 import logging
+import time
 from collections.abc import Callable, Sequence
 
 from controller import control_table as ct
 from controller.bus import Bus, BusDisconnected, FaultLog, ServoError, SetupFailure
 from controller.config import HeadConfig, ServoConfig
+from controller.recovery import Recovery
 from controller.servo_setup import setup_servo, write_position_limits
 
 log = logging.getLogger(__name__)
@@ -47,6 +51,7 @@ class ServoBus(Bus):
         self._streak: dict[str, int] = {s.name: 0 for s in head.servos}
         self._setup_failures: list[SetupFailure] = []
         self._closed = False
+        self.recovery = Recovery(self, clock or time.monotonic)
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -69,8 +74,8 @@ class ServoBus(Bus):
         """Retries of setup and torque transactions."""
         return max(SETUP_RETRIES, self.head.bus.retries)
 
-    def _now(self) -> float | None:
-        return self._clock() if self._clock else None
+    def _now(self) -> float:
+        return self._clock() if self._clock else time.monotonic()
 
     def _id(self, name: str) -> int:
         try:
@@ -81,13 +86,18 @@ class ServoBus(Bus):
     def _fault(self, exc: ServoError) -> None:
         self.faults.add(exc.kind, exc.servo, str(exc), self._now())
 
-    def mark_lost(self, name: str, reason: str) -> None:
-        """Stop using servo ``name`` (warned about and counted as a ``servo_lost`` fault)."""
+    def mark_lost(self, name: str, reason: str, *, silent: bool = False) -> None:
+        """Stop using servo ``name`` (warned about and counted as a ``servo_lost`` fault).
+
+        A servo lost to ``silent`` failures is pinged again (:mod:`controller.recovery`).
+        """
         if name in self._lost:
             return
         self._lost.add(name)
         log.warning("servo %s lost (%s); the rest of the head carries on", name, reason)
         self.faults.add("servo_lost", name, reason, self._now())
+        if silent:
+            self.recovery.lost_to_silence(name)
         if not self.active:
             raise BusDisconnected(
                 f"no servo answers on {self.port_name} any more (last: {name}, {reason}); "
@@ -102,15 +112,35 @@ class ServoBus(Bus):
                 bits = self.read_hardware_error(exc.servo)
             except ServoError:
                 bits = []
-            self.faults.add("hardware_error", exc.servo, ",".join(bits) or "unknown")
-            self.mark_lost(exc.servo, f"hardware error {','.join(bits) or 'unknown'}")
+            text = ",".join(bits) or "unknown"
+            self.faults.add("hardware_error", exc.servo, text, self._now())
+            self.recovery.hardware_error(exc.servo, text)
+            self.mark_lost(exc.servo, f"hardware error {text}")
             return
         self._streak[exc.servo] += 1
         if self._streak[exc.servo] >= self.head.bus.lost_after:
-            self.mark_lost(exc.servo, f"{self._streak[exc.servo]} failures in a row ({exc.kind})")
+            self.mark_lost(
+                exc.servo,
+                f"{self._streak[exc.servo]} failures in a row ({exc.kind})",
+                silent=exc.kind in ("timeout", "corrupt", "rx_fail", "mismatched_reply"),
+            )
 
     def _ok(self, name: str) -> None:
         self._streak[name] = 0
+
+    def rejoin(self, name: str) -> None:
+        """Use servo ``name`` again (:mod:`controller.recovery` has restored it)."""
+        self._lost.discard(name)
+        self._streak[name] = 0
+
+    def recover(self) -> None:
+        """Give lost servos whose time has come their try at rejoining."""
+        if not self._closed:
+            self.recovery.step()
+
+    def take_rejoined(self) -> dict[str, float]:
+        """Servos that rejoined since the last call, with their measured positions."""
+        return self.recovery.take_rejoined()
 
     def read_hardware_error(self, name: str) -> list[str]:
         status = self.read_register(name, "hardware_error_status", alert_ok=True)

@@ -1,8 +1,10 @@
 """Setting one servo up at connect, on any :class:`~controller.bus.Bus`: the procedure only.
 
 :func:`setup_servo` pings the servo, checks its model and hardware error status, and writes
-its position limits (:func:`write_position_limits`: Operating Mode and Min/Max Position Limit
-are EEPROM registers, so torque goes off first). A servo lost during those writes would be
+its position limits (:func:`write_position_limits`: the registers the bus names,
+:meth:`~controller.bus.Bus.limit_registers`; on the X series Operating Mode and Min/Max
+Position Limit, EEPROM registers, so torque goes off first; on Protocol 1.0 AX/MX servos
+CW/CCW Angle Limit, whose EEPROM only Lock(47) locks, so torque stays as it is). A servo lost during those writes would be
 left limp: it gets its torque back as it was before, confirmed by reading it back
 (:func:`~controller.exit_policy.settle`), and the failure records the state it is in.
 """
@@ -25,20 +27,26 @@ def write_position_limits(
 ) -> bool:
     """Position control within ``[low, high]``; True if anything was written (read back).
 
-    Torque goes off first when a write is needed, and stays off; once the servo has
-    acknowledged that, ``progress["torque"]`` is ``"off"``.
+    Where the EEPROM needs it (:attr:`~controller.bus.Bus.eeprom_needs_torque_off`) torque
+    goes off first when a write is needed, and stays off; once the servo has acknowledged
+    that, ``progress["torque"]`` is ``"off"``. A Protocol 1.0 servo whose EEPROM is locked
+    (Lock(47) = 1, until power-off) fails with kind ``eeprom_locked``.
     """
-    wanted = {
-        "operating_mode": ct.POSITION_CONTROL_MODE,
-        "max_position_limit": int(high),
-        "min_position_limit": int(low),
-    }
+    wanted = bus.limit_registers(low, high)
     current = {reg: bus.read_register(name, reg, retries=retries) for reg in wanted}
     if current == wanted:
         return False
-    bus.write_register(name, "torque_enable", 0, retries=retries)
-    if progress is not None:
-        progress["torque"] = "off"
+    if bus.eeprom_needs_torque_off:
+        bus.write_register(name, "torque_enable", 0, retries=retries)
+        if progress is not None:
+            progress["torque"] = "off"
+    elif bus.read_register(name, "lock", retries=retries):
+        raise ServoError(
+            name,
+            "eeprom_locked",
+            "its EEPROM is locked (Lock(47) = 1) and the angle limits cannot be written; "
+            "power the servo off and on to unlock it",
+        )
     for reg, value in wanted.items():
         if current[reg] != value:
             bus.write_register(name, reg, value, retries=retries)
@@ -65,9 +73,10 @@ def setup_servo(
         bus.faults.add(exc.kind, name, str(exc))
         reason = f"no answer at connect ({exc.kind})"
         return False, SetupFailure(name, "ping", reason, "unknown", False), "servo_lost"
-    expected = ct.MODELS[servo.model].model_number
-    if number != expected:
-        reason = f"ID {servo.id} is a {ct.model_name(number)}, the head says {servo.model}"
+    info = ct.MODELS[servo.model]
+    if number != info.model_number:
+        found = ct.model_name(number, info.protocol)
+        reason = f"ID {servo.id} is a {found}, the head says {servo.model}"
         return False, SetupFailure(name, "model", reason, "unknown", False), "model_mismatch"
     try:
         status = bus.read_register(name, "hardware_error_status", retries=retries, alert_ok=True)

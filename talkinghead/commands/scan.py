@@ -1,4 +1,6 @@
-"""``talkinghead scan``: list the servos on a port (IDs, models, firmware) across baud rates."""
+"""``talkinghead scan``: list the servos on a port (IDs, models, firmware, protocol) across
+baud rates, in both Dynamixel protocols (2.0 by broadcast ping; 1.0, which has none, ID by
+ID: ``--ids`` makes that quick)."""
 
 from __future__ import annotations
 
@@ -7,7 +9,7 @@ import json
 
 from controller.bus import BusError
 from controller.config import SDK_BAUDRATES
-from controller.dynamixel import DEFAULT_SCAN_BAUDRATES, scan
+from controller.dynamixel import DEFAULT_SCAN_BAUDRATES, PROTOCOLS, scan
 
 MAX_ID = 252
 """Highest servo ID (253..255 are reserved; 254 is broadcast)."""
@@ -49,6 +51,13 @@ def register(sub: argparse._SubParsersAction) -> None:
         + ")",
     )
     p.add_argument("--ids", type=_ids, help="ping these IDs one by one instead of broadcast")
+    p.add_argument(
+        "--protocol",
+        choices=("1", "2", "both"),
+        default="both",
+        help="Dynamixel protocol to try (default both: 2.0 by broadcast ping, then 1.0 ID "
+        "by ID, all IDs 0..252 unless --ids is given)",
+    )
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
     p.set_defaults(func=run)
 
@@ -63,15 +72,23 @@ def run(args: argparse.Namespace) -> int:
                 f"{', '.join(map(str, SDK_BAUDRATES))}"
             )
     try:
-        found = scan(args.port, bauds, args.ids)
+        protocols = PROTOCOLS if args.protocol == "both" else (int(args.protocol),)
+        found = scan(args.port, bauds, args.ids, protocols=protocols)
     except BusError as exc:
         raise ValueError(str(exc)) from None
     if args.json:
         print(json.dumps([vars(f) for f in found]))
     else:
-        print(f"{'baud':>8} {'id':>4}  {'model':<16} {'number':>6} {'firmware':>8}")
+        print(f"{'baud':>8} {'id':>4}  {'model':<16} {'number':>6} {'firmware':>8} protocol")
         for f in found:
-            print(f"{f.baudrate:>8} {f.id:>4}  {f.model:<16} {f.model_number:>6} {f.firmware:>8}")
+            print(
+                f"{f.baudrate:>8} {f.id:>4}  {f.model:<16} {f.model_number:>6} "
+                f"{f.firmware:>8} {f.protocol:.1f}"
+            )
         scanned = ", ".join(map(str, bauds))
-        print(f"{len(found)} servo(s) found on {args.port}; baud rates scanned: {scanned}")
+        tried = " and ".join(f"{p}.0" for p in protocols)
+        print(
+            f"{len(found)} servo(s) found on {args.port}; baud rates scanned: {scanned}; "
+            f"protocols: {tried}"
+        )
     return 0 if found else 1
