@@ -477,10 +477,28 @@ class DynamixelBus(ServoBus):
     # --- the Bus interface ----------------------------------------------------------------
 
     def ping(self, name: str, *, retries: int | None = None) -> int:
+        if self.protocol == 1:
+            return self._ping_1(name, retries)
         call = partial(self._ph.ping, self._port, self._id(name))
-        # A 1.0 ping's model-number read carries the alarm bits: still an answer.
-        alert_ok = self.protocol == 1
-        return int(self._transact(name, "ping", call, retries=retries, alert_ok=alert_ok))
+        return int(self._transact(name, "ping", call, retries=retries))
+
+    def _ping_1(self, name: str, retries: int | None) -> int:
+        """Protocol 1.0: PING (its status has no data), then READ Model Number(0).
+
+        The SDK's ``ping`` makes both in one call, two expected replies; made one by one,
+        each is ledgered as the simulator counts it. Alarm bits are still an answer.
+        """
+        packet = [0] * 6
+        packet[p1.PKT_ID] = self._id(name)
+        packet[p1.PKT_LENGTH] = 2
+        packet[p1.PKT_INSTRUCTION] = sdk.INST_PING
+
+        def call() -> tuple[None, int, int]:
+            _, result, error = self._ph.txRxPacket(self._port, list(packet))
+            return None, result, error
+
+        self._transact(name, "ping", call, retries=retries, alert_ok=True)
+        return self.read_register(name, "model_number", retries=retries, alert_ok=True)
 
     def write_goals(self, goals: Mapping[str, int]) -> None:
         if self._closed:

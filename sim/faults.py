@@ -15,8 +15,12 @@ Servo conditions:
 
 - ``stop_after``: after this many packets addressed to it, the servo is dead: it neither
   acts on nor answers anything (counted as ``silenced`` packets);
+- ``silent_at`` / ``silent_for``: from ``silent_at`` seconds after start, for ``silent_for``
+  seconds (for good without it), the servo is dead in the same way (a loose connector),
+  then hears and answers again as before (``silent_for`` alone does nothing);
 - ``stall_at``: seconds after start, the horn jams where it is; a goal away from there
-  saturates the motor and trips the overload error, which drops torque;
+  saturates the motor and trips the overload error, which drops torque; with
+  ``stall_for`` the jam clears that many seconds later (``stall_for`` alone does nothing);
 - ``overheat_at`` / ``overheat_rate``: seconds after start, the temperature starts
   climbing by ``overheat_rate`` degC/s until the overheating error drops torque;
 - ``obstacle``: a hard stop at this position (ticks) from the start;
@@ -25,7 +29,8 @@ Servo conditions:
 Bus condition: ``unplug_at``: seconds after start the whole bus goes away (the pty closes).
 
 Command-line form (``--fault``, repeatable): ``KIND=VALUE`` for the bus, ``ID:KIND=VALUE``
-for one servo, e.g. ``drop=0.1``, ``3:stop-after=200``, ``2:stall=1.5``, ``jitter=2ms``,
+for one servo, e.g. ``drop=0.1``, ``3:stop-after=200``, ``2:stall=1.5``,
+``2:stall-for=1s``, ``3:silent-at=1s``, ``3:silent-for=2s``, ``jitter=2ms``,
 ``unplug=30s``. The head file's ``[sim]`` table has the same keys (see ``sim/README.md``).
 """
 
@@ -46,7 +51,10 @@ REPLY_KEYS = ("drop", "corrupt", "jitter_ms")
 SERVO_KEYS = (
     *REPLY_KEYS,
     "stop_after",
+    "silent_at",
+    "silent_for",
     "stall_at",
+    "stall_for",
     "overheat_at",
     "overheat_rate",
     "obstacle",
@@ -63,6 +71,10 @@ _ALIASES = {
     "stop_after": "stop_after",
     "stall": "stall_at",
     "stall_at": "stall_at",
+    "stall_for": "stall_for",
+    "silent_at": "silent_at",
+    "silent": "silent_at",
+    "silent_for": "silent_for",
     "overheat": "overheat_at",
     "overheat_at": "overheat_at",
     "overheat_rate": "overheat_rate",
@@ -111,7 +123,10 @@ class ServoFaults(ReplyFaults):
     """Reply faults plus the conditions of one servo (see the module docstring)."""
 
     stop_after: int | None = None
+    silent_at: float | None = None
+    silent_for: float | None = None
     stall_at: float | None = None
+    stall_for: float | None = None
     overheat_at: float | None = None
     overheat_rate: float = 2.0
     obstacle: float | None = None
@@ -122,6 +137,9 @@ class ServoFaults(ReplyFaults):
         if self.stop_after is not None and self.stop_after < 0:
             raise SetupError("stop_after", f"{self.stop_after!r} is negative", "set it >= 0")
         _non_negative("stall_at", self.stall_at)
+        _non_negative("stall_for", self.stall_for)
+        _non_negative("silent_at", self.silent_at)
+        _non_negative("silent_for", self.silent_for)
         _non_negative("overheat_at", self.overheat_at)
         _non_negative("overheat_rate", self.overheat_rate)
         _finite("obstacle", self.obstacle)
@@ -197,9 +215,9 @@ def _number(key: str, text: str) -> float:
         raw = raw[:-2]
     elif key == "jitter_ms" and raw.endswith("s"):
         raw, scale = raw[:-1], 1000.0
-    elif key.endswith("_at") and raw.endswith("ms"):
+    elif key.endswith(("_at", "_for")) and raw.endswith("ms"):
         raw, scale = raw[:-2], 0.001
-    elif key.endswith("_at") and raw.endswith("s"):
+    elif key.endswith(("_at", "_for")) and raw.endswith("s"):
         raw = raw[:-1]
     try:
         value = float(raw) * scale

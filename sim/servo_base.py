@@ -2,14 +2,14 @@
 
 A simulated servo is a :class:`dynamixel.dispatch.Device` whose control table drives a
 :class:`sim.dynamics.Motor`. This base holds what does not depend on the control table:
-the model and its physics, the clock and the lock, the fault schedule (stall, overheat,
-``stop_after``), the hearing rule (Baud Rate, protocol), time integration and the
+the model and its physics, the clock and the lock, the fault schedule (stall and its end,
+overheat, ``stop_after``, a silent window), the hearing rule (Baud Rate, protocol), time integration and the
 thread-safe inspection tests use. A subclass maps its table to the motor: ``_setup()``
 (its own state, at the end of ``__init__``), ``_read_settings()`` (registers ->
 :class:`Settings`), ``_publish()`` (motor -> present registers), ``_trip(event)`` (an
 overload or overheating shutdown), ``_to_register(raw)`` and ``torque_on()``.
 
-Packets a dead (``stop_after``) servo swallows are counted as ``silenced`` only where a
+Packets a dead (``stop_after``, or inside its silent window) servo swallows are counted as ``silenced`` only where a
 reply was owed (``dynamixel.dispatch.reply_expected``), the same unit as dropped and
 corrupted replies: one fault per status packet the client waited for in vain.
 """
@@ -96,6 +96,7 @@ class SimServoBase(Device):
         self._boot = now
         self.epoch = now
         self._stalled = False
+        self._unjammed = False
         self._overheating = False
         self._cache: Settings | None = None
         self._cache_version = -1
@@ -156,9 +157,17 @@ class SimServoBase(Device):
 
     @property
     def dead(self) -> bool:
-        """True once a ``stop_after`` fault has silenced the servo."""
+        """True once a ``stop_after`` fault has silenced the servo, or inside its silent
+        window (``silent_at`` .. ``silent_at + silent_for`` seconds after start)."""
         limit = self.faults.stop_after
-        return limit is not None and self.packets > limit
+        if limit is not None and self.packets > limit:
+            return True
+        start = self.faults.silent_at
+        if start is None:
+            return False
+        length = self.faults.silent_for
+        since = self._last - (self.epoch + start)
+        return since >= 0.0 and (length is None or since < length)
 
     def read_field(self, name: str) -> int:
         """A register's value as a client would read it now."""
@@ -240,6 +249,8 @@ class SimServoBase(Device):
         times = []
         if self.faults.stall_at is not None and not self._stalled:
             times.append(self.epoch + self.faults.stall_at)
+        if self._stalled and self.faults.stall_for is not None and not self._unjammed:
+            times.append(self.epoch + self.faults.stall_at + self.faults.stall_for)  # type: ignore[operator]
         if self.faults.overheat_at is not None and not self._overheating:
             times.append(self.epoch + self.faults.overheat_at)
         return min(times) if times else None
@@ -251,6 +262,15 @@ class SimServoBase(Device):
             self._stalled = True
             self.motor.jam()
             self.fault_counts["stall"] += 1
+        length = faults.stall_for
+        if (
+            self._stalled
+            and not self._unjammed
+            and length is not None
+            and self._last >= self.epoch + (stall or 0.0) + length
+        ):
+            self._unjammed = True
+            self.motor.set_obstacle(faults.obstacle)  # the jam is gone (a set obstacle stays)
         if heat is not None and not self._overheating and self._last >= self.epoch + heat:
             self._overheating = True
             self.motor.extra_heat_c_per_s = faults.overheat_rate
