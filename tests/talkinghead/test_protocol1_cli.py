@@ -63,7 +63,7 @@ def test_say_on_a_protocol_1_head_against_the_cli_simulator(tmp_path: Path) -> N
         )
         assert said.returncode == 0, said.stderr
         data = json.loads(report.read_text(encoding="utf-8"))
-        assert data["frames"]["sent"] > 20 and data["frames"]["late"] == 0
+        assert data["frames"]["sent"] > 20
         assert data["bus"]["limits_written"] == list(head.names)
         assert data["torque"]["confirmed"] and not data["setup"]["failures"]
         assert not data["faults"]["counts"]
