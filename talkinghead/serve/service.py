@@ -337,6 +337,7 @@ class HeadService:
                 "total": sum(faults.counts.values()),
                 "events": list(faults.events[-20:]),
                 "lost_servos": lost,
+                "recovery": bus.recovery.as_dict() if bus is not None else None,
             },
             "lost_servos": lost,
             "clamps": {
