@@ -70,11 +70,13 @@ class ServoError(BusError):
 
 @dataclass(frozen=True)
 class ServoState:
-    """What one servo reported: position in ticks, velocity in ticks/s, effort in [-1, 1]."""
+    """What one servo reported: position in ticks, velocity in ticks/s, effort in [-1, 1],
+    and its temperature in degrees C where the read brought it (a fast read does)."""
 
     position: float
     velocity: float
     effort: float
+    temperature: float | None = None
 
 
 @dataclass(frozen=True)
@@ -190,6 +192,13 @@ class ReplyLedger:
                 self.outcome(names[index], "answered")
             previous_count, previous_index = count, index
 
+    def fast_read(self, names: Sequence[str], outcomes: Mapping[str, str]) -> None:
+        """Ledger one fast read: one expected part a servo (the simulator's unit), each
+        ended as ``outcomes[name]``."""
+        for name in names:
+            self.sent(name, expects_reply=True)
+            self.outcome(name, outcomes[name])
+
     def totals(self) -> dict[str, int]:
         """Outcome counts over all servos."""
         out = dict.fromkeys(REPLY_OUTCOMES, 0)
@@ -230,6 +239,10 @@ RECONCILE: dict[str, str] = {
     "silent.expected_replies of them are silenced",
     "corrupt": "sim corrupt (a damaged length field that made the parser read into the "
     "next replies is undone: those bytes are parsed again, so one fault is one failure)",
+    "fast reads": "one expected part per servo, as the sim counts them; a failed fast read "
+    "is judged from its bytes (parts counted, their IDs and running CRCs checked): exact "
+    "for drops and for damage, but a read with both counts a damaged part that kept its "
+    "ID as answered, so sim corrupt may exceed corrupt there",
     "late_max": "replies that came after their window closed (a loaded machine): each was "
     "counted no_reply although the sim sent it, so sim drop + silenced is within "
     "no_reply - late_max .. no_reply",

@@ -99,6 +99,10 @@ class BusConfig:
     is left limp, or with ``on_hardware_error = "reboot"`` rebooted ``reboot_cooldown_s``
     after the error, at most ``max_recoveries`` times a run.
 
+    ``fast_read``: on a Protocol 2.0 bus of X-series servos, read the state with one
+    FAST_SYNC_READ (or FAST_BULK_READ where the models' Indirect Data addresses differ) of
+    position, velocity, load and temperature through Indirect Data; false: plain sync read.
+
     ``exit_deadline_s`` bounds the exit policy (``on_exit``/``on_fault``): each servo is
     retried until it confirms its torque state or the deadline passes. ``allow_degraded``
     lets the head run (exit status 0) when a servo cannot be set up; by default that is
@@ -120,6 +124,7 @@ class BusConfig:
     reboot_cooldown_s: float = 2.0
     max_recoveries: int = 3
     rejoin_interval_s: float = 0.5
+    fast_read: bool = True
 
     def __post_init__(self) -> None:
         if not isinstance(self.port, str) or not self.port:
@@ -185,6 +190,12 @@ class BusConfig:
             fix="give the servo time to cool: 1 to 30 s",
         )
         integer("max_recoveries", self.max_recoveries, low=0, high=100)
+        if not isinstance(self.fast_read, bool):
+            raise ConfigError(
+                "fast_read",
+                f"must be true or false, got {self.fast_read!r}",
+                "set fast_read = false to read the servos by plain sync read",
+            )
         number(
             "rejoin_interval_s",
             self.rejoin_interval_s,

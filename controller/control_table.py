@@ -44,6 +44,36 @@ PRESENT_TEMPERATURE = _span("present_temperature")  # degrees Celsius
 # One sync read covers load, velocity and position: addresses 126 .. 135.
 STATE_BLOCK = (PRESENT_LOAD[0], PRESENT_POSITION[0] + PRESENT_POSITION[1] - PRESENT_LOAD[0])
 
+# One fast read gathers the state block and the temperature through Indirect Data: Indirect
+# Address n (168 + 2(n - 1) on every X model) points at each byte of these fields in turn.
+FAST_STATE_FIELDS: tuple[tuple[int, int], ...] = (
+    PRESENT_LOAD,
+    PRESENT_VELOCITY,
+    PRESENT_POSITION,
+    PRESENT_TEMPERATURE,
+)
+"""Load (2), velocity (4), position (4): the :data:`STATE_BLOCK`'s layout; then temperature (1)."""
+FAST_STATE_LENGTH = sum(size for _address, size in FAST_STATE_FIELDS)
+INDIRECT_ADDRESS_1 = int(_x.X430_INDIRECT[0][0])
+"""Indirect Address 1: 168 on every X-series model (e-manual, "Indirect Address")."""
+assert _x.X330_INDIRECT[0][0] == INDIRECT_ADDRESS_1
+
+
+def indirect_data_address(model: str) -> int | None:
+    """Indirect Data 1's address on ``model`` (224 on the X430, 208 on the XL330), or None
+    where the model has no Indirect Address block (the PWM node, Protocol 1.0 servos)."""
+    info = MODELS[model]
+    if info.family != "x":
+        return None
+    blocks = _x.indirect(info.model_number)
+    return int(blocks[0][1]) if blocks else None
+
+
+def indirect_pointers() -> list[int]:
+    """The Indirect Address values (one a byte) that lay out :data:`FAST_STATE_FIELDS`."""
+    return [address + i for address, size in FAST_STATE_FIELDS for i in range(size)]
+
+
 POSITION_CONTROL_MODE = 3
 """Operating Mode value of (single-turn) position control."""
 
@@ -121,8 +151,7 @@ def _info(name: str, number: int, protocol: int, family: str) -> ModelInfo:
 
 
 MODELS: dict[str, ModelInfo] = {
-    name: _info(name, number, protocol, family)
-    for name, number, protocol, family in _models.MODELS
+    name: _info(name, number, protocol, family) for name, number, protocol, family in _models.MODELS
 }
 """Known models by name (the ``model`` key of a head file), both protocols."""
 

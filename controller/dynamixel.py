@@ -56,6 +56,7 @@ from controller.config import HeadConfig
 from controller.serial_port import WRITE_TIMEOUT_S, gone_reason, io_error_reason, open_exclusive
 from controller.servo_bus import ServoBus
 from dynamixel import x_series
+from dynamixel.protocol2 import crc16
 
 log = logging.getLogger(__name__)
 
@@ -89,8 +90,9 @@ _WIRES = {
     # header 2, ID, length, error, checksum
     1: _Wire(1, p1.PKT_ID, p1.PKT_ERROR, p1.PKT_PARAMETER0, 6, 1, ct.REGISTERS_1),
 }
-_PKT_ID, _PKT_ERROR, _PKT_DATA = p2.PKT_ID, p2.PKT_ERROR, p2.PKT_PARAMETER0 + 1
-_STATUS_OVERHEAD = 11
+_PKT_ID = p2.PKT_ID
+_FAST_PARTS = p2.PKT_PARAMETER0  # a fast status packet's parts start after its INST byte
+_FAST_HEADER = (0xFF, 0xFF, 0xFD, 0x00, 0xFE)  # header, reserved, ID 0xFE: then LEN, INST
 
 MISMATCHED_REPLY = -9001
 """Our result code for a reply that parsed but does not fit the request (a read answered
@@ -151,6 +153,7 @@ class _Port(sdk.PortHandler):
         self.latency_ms = latency_ms
         self.rx_bytes = 0
         self.stray_bytes = 0
+        self.window = bytearray()  # every byte received since the last packet went out
         self._pushback = b""
 
     @property
@@ -182,6 +185,7 @@ class _Port(sdk.PortHandler):
             self.stray_bytes += waiting
         self.ser.reset_input_buffer()
         self.rx_bytes = 0
+        self.window.clear()
         self._pushback = b""
 
     def setPacketTimeout(self, packet_length: int) -> None:
@@ -196,13 +200,16 @@ class _Port(sdk.PortHandler):
             select.select([self.ser.fileno()], [], [], 0.0005)
         data = bytes(self.ser.read(length))
         self.rx_bytes += len(data)
+        self.window += data
         return data
 
     def drain(self) -> int:
         """Read (and count) whatever has arrived and not been read; returns the count."""
         waiting = self.ser.in_waiting
         if waiting:
-            self.rx_bytes += len(self.ser.read(waiting))
+            data = bytes(self.ser.read(waiting))
+            self.rx_bytes += len(data)
+            self.window += data
         return waiting
 
 
@@ -233,9 +240,7 @@ def _check(
         raise ServoError(servo, kind, f"{op}: status packet error {kind}")
 
 
-def _open_port(
-    port: str, baudrate: int, latency_ms: float, protocol: int = 2
-) -> tuple[_Port, Any]:
+def _open_port(port: str, baudrate: int, latency_ms: float, protocol: int = 2) -> tuple[_Port, Any]:
     handler = _Port(port, latency_ms)
     try:
         ok = handler.openPort()
@@ -254,6 +259,74 @@ def _decode(data: Sequence[int], offset: int, size: int, signed: bool = True) ->
     for i in range(size):
         value |= int(data[offset + i]) << (8 * i)
     return ct.to_signed(value, size) if signed else value
+
+
+def fast_outcomes(
+    names: Sequence[str], ids: Sequence[int], received: bytes, part: int
+) -> dict[str, str]:
+    """What became of each servo's part of a fast read that failed, from the bytes.
+
+    ``received``: every byte of the read; ``part``: one part's size (error, ID, data, CRC).
+    The packet's header travels with the first part sent. A missing part (a servo that did
+    not answer, a dropped part) leaves the read short: the parts that came are counted
+    from the bytes past the header, their ID bytes say whose, and the others are
+    ``no_reply``; a part that came with no ID of this read is ``corrupt``. All parts there
+    and the packet still bad: the damaged parts are those whose running CRC fails (each
+    part's CRC covers the packet so far, e-manual "Fast Sync Read"). Exact for any number
+    of damaged parts, or of missing ones; where one read has both, a damaged part with its
+    ID intact counts as answered.
+    """
+    k = len(names)
+    # The header came if its bytes are there, or (damaged) if the byte count says so.
+    header = received[: len(_FAST_HEADER)] == bytes(_FAST_HEADER) or (
+        len(received) % part == _FAST_PARTS % part and len(received) >= _FAST_PARTS
+    )
+    body = received[_FAST_PARTS:] if header else received
+    came = min(k, round(len(body) / part))
+    if received and not came:
+        came = 1  # bytes came, too few for a part: one damaged part
+    by_id = dict(zip(ids, names, strict=True))
+    present: list[str] = []
+    for i in range(came):
+        o = i * part + 1
+        name = by_id.get(body[o]) if o < len(body) else None
+        if name is not None and name not in present:
+            present.append(name)
+    if came == k and len(present) == k and header:
+        bad = _bad_parts(received, k, part) or {k - 1}
+        return {n: "corrupt" if i in bad else "answered" for i, n in enumerate(names)}
+    outcomes = dict.fromkeys(present, "answered")
+    damaged = came - len(present)  # parts that came with no ID of this read
+    rest = [n for n in names if n not in outcomes]
+    for j, name in enumerate(rest):
+        outcomes[name] = "corrupt" if j < damaged else "no_reply"
+    if not header and came == k and not damaged and rest == []:
+        outcomes[names[0]] = "corrupt"  # every part came, the header damaged
+    return {n: outcomes[n] for n in names}
+
+
+def _bad_parts(packet: bytes, k: int, part: int) -> set[int]:
+    """Indices of the parts whose running CRC does not check.
+
+    Each part's CRC covers the packet so far; the next device goes on from its own CRC
+    bytes (its state is then the CRC over them), so each part is checked from the previous
+    part's CRC bytes as received, or as they should have been (a damaged CRC byte then
+    fails only its own part).
+    """
+    bad: set[int] = set()
+    states = {crc16(packet[:_FAST_PARTS])}
+    for i in range(k):
+        o = _FAST_PARTS + i * part
+        body, tail = packet[o : o + part - 2], packet[o + part - 2 : o + part]
+        if len(tail) < 2:
+            bad.add(i)
+            break
+        got = tail[0] | tail[1] << 8
+        expected = {crc16(body, state) for state in states}
+        if got not in expected:
+            bad.add(i)
+        states = {crc16(tail, got)} | {crc16(bytes([e & 0xFF, e >> 8]), e) for e in expected}
+    return bad
 
 
 class DynamixelBus(ServoBus):
@@ -279,11 +352,54 @@ class DynamixelBus(ServoBus):
         )
         families = {ct.MODELS[s.model].family for s in head.servos}
         self._bulk_1 = self.protocol == 1 and families == {"mx"}
-        self.read_mode = (
-            "sync_read" if self.protocol == 2 else "bulk_read" if self._bulk_1 else "read"
-        )
-        """How :meth:`read_states` asks: ``sync_read`` (2.0), ``bulk_read`` (1.0, all MX) or
-        ``read`` (1.0, one READ a servo)."""
+        self._indirect = {s.name: ct.indirect_data_address(s.model) for s in head.servos}
+        self._fast_possible = self.protocol == 2 and head.bus.fast_read and families == {"x"}
+        self._fast_mapped = False
+        self.fast_read_enabled = True
+        """False: plain sync reads even where fast reads are set up (the benchmark's switch)."""
+
+    @property
+    def read_mode(self) -> str:
+        """How :meth:`read_states` asks now: ``fast_sync_read`` / ``fast_bulk_read`` (2.0,
+        X series, Indirect Data mapped; bulk where the servos' Indirect Data addresses
+        differ), ``sync_read`` (2.0 otherwise), ``bulk_read`` (1.0, all MX) or ``read``
+        (1.0, one READ a servo)."""
+        if self.protocol == 1:
+            return "bulk_read" if self._bulk_1 else "read"
+        if not (self._fast_mapped and self.fast_read_enabled):
+            return "sync_read"
+        addresses = {self._indirect[n] for n in self.active}
+        return "fast_sync_read" if len(addresses) == 1 else "fast_bulk_read"
+
+    def connect(self) -> None:
+        super().connect()
+        if self._fast_possible:
+            self._fast_mapped = all(self._map_indirect(n) for n in self.active)
+
+    def rejoin(self, name: str) -> None:
+        super().rejoin(name)
+        if self._fast_mapped:  # a reboot (or a brown-out) reset its RAM: map it again
+            self._fast_mapped = self._map_indirect(name)
+
+    def _map_indirect(self, name: str) -> bool:
+        """Point ``name``'s Indirect Address 1..11 at its load, velocity, position and
+        temperature bytes (one WRITE of 22 bytes); False, logged, if it does not take it."""
+        data = [b for v in ct.indirect_pointers() for b in (v & 0xFF, v >> 8)]
+        sid = self._id(name)
+
+        def call() -> tuple[None, int, int]:
+            result, error = self._ph.writeTxRx(
+                self._port, sid, ct.INDIRECT_ADDRESS_1, len(data), data
+            )
+            return None, result, error
+
+        try:
+            self._transact(name, "map indirect addresses", call, retries=self.setup_retries)
+        except ServoError as exc:
+            self._fault(exc)
+            log.warning("servo %s: %s; reading the head by plain sync read", name, exc)
+            return False
+        return True
 
     # --- what differs between the protocols -----------------------------------------------
 
@@ -315,9 +431,7 @@ class DynamixelBus(ServoBus):
             self._transact(name, "reboot", call, retries=self.setup_retries, alert_ok=True)
             return "rebooted"
         top = self.read_register(name, "max_torque", retries=self.setup_retries, alert_ok=True)
-        self.write_register(
-            name, "torque_limit", top, retries=self.setup_retries, alert_ok=True
-        )
+        self.write_register(name, "torque_limit", top, retries=self.setup_retries, alert_ok=True)
         return f"torque limit written back to {top}"
 
     def port_gone(self) -> str | None:
@@ -394,8 +508,8 @@ class DynamixelBus(ServoBus):
     def _rx(self) -> tuple[list[int], int]:
         """One status packet from the port (the SDK's parser of this protocol)."""
         if self.protocol == 1:
-            return self._ph.rxPacket(self._port)  # type: ignore[no-any-return]
-        return self._ph.rxPacket(self._port, False)  # type: ignore[no-any-return]
+            return self._ph.rxPacket(self._port)
+        return self._ph.rxPacket(self._port, False)
 
     # --- registers ------------------------------------------------------------------------
 
@@ -533,12 +647,16 @@ class DynamixelBus(ServoBus):
         names = list(self.active)
         address, length = ct.STATE_BLOCK if self.protocol == 2 else ct.STATE_BLOCK_1
         replies: dict[str, tuple[int, list[int]]] = {}
-        if names and self.read_mode != "read":
+        mode = self.read_mode
+        if names and mode != "read":
             self._port.is_using = False
             try:
-                replies = self._group_read(names, address, length)
+                fast = self._fast_replies(names, mode) if mode.startswith("fast") else None
+                # No fast read, or one part of it missing or damaged, which fails the whole
+                # read: a plain sync read finds out who.
+                replies = self._group_read(names, address, length) if fast is None else fast
             except _PORT_ERRORS as exc:
-                raise self._vanished(self.read_mode.replace("_", " "), exc) from None
+                raise self._vanished(mode.replace("_", " "), exc) from None
         states: dict[str, ServoState] = {}
         for name in names:
             if name in replies:
@@ -576,6 +694,45 @@ class DynamixelBus(ServoBus):
             param = [v for sid in ids for v in (length, sid, address)]
             result = self._ph.bulkReadTx(self._port, param, len(param))
         return self._sync_replies(names, length) if result == sdk.COMM_SUCCESS else {}
+
+    def _fast_replies(self, names: list[str], mode: str) -> dict[str, tuple[int, list[int]]] | None:
+        """One FAST_SYNC_READ / FAST_BULK_READ of the Indirect Data of ``names``; their
+        ``(error, data)``, or None if the one status packet did not come whole.
+
+        The packet (ID 0xFE) holds one part a servo, in request order: error, ID, data,
+        CRC (e-manual "Fast Sync Read"). Every part is ledgered as the simulator counts it
+        (:meth:`controller.bus.ReplyLedger.fast_read`).
+        """
+        n = ct.FAST_STATE_LENGTH
+        ids = [self._id(name) for name in names]
+        if mode == "fast_sync_read":
+            address = self._indirect[names[0]]
+            result = self._ph.syncReadTx(self._port, address, n, ids, len(ids), True)
+        else:
+            param = []
+            for name, sid in zip(names, ids, strict=True):
+                address = int(self._indirect[name] or 0)
+                param += [sid, address & 0xFF, address >> 8, n & 0xFF, n >> 8]
+            result = self._ph.bulkReadTx(self._port, param, len(param), True)
+        if result != sdk.COMM_SUCCESS:
+            return None
+        packet, result = self._ph.rxPacket(self._port, True)
+        self._port.drain()
+        part = n + 4  # error, ID, data, CRC
+        ledger = self.faults.replies
+        if result == sdk.COMM_SUCCESS and packet[_PKT_ID] == sdk.BROADCAST_ID:
+            got = {}
+            for i, name in enumerate(names):
+                o = _FAST_PARTS + i * part
+                if o + part > len(packet) or packet[o + 1] != ids[i]:
+                    break
+                got[name] = (int(packet[o]), list(packet[o + 2 : o + 2 + n]))
+            if len(got) == len(names):
+                ledger.fast_read(names, {name: "answered" for name in names})
+                return got
+        ledger.fast_read(names, fast_outcomes(names, ids, bytes(self._port.window), part))
+        ledger.stray_bytes = self._port.stray_bytes
+        return None
 
     def _sync_replies(self, names: list[str], length: int) -> dict[str, tuple[int, list[int]]]:
         """Collect the status packets of one sync (or 1.0 bulk) read; ledger every reply.
@@ -620,6 +777,7 @@ class DynamixelBus(ServoBus):
 
     def _state(self, name: str, data: Sequence[int]) -> ServoState:
         info = ct.MODELS[self._servos[name].model]
+        temperature = float(data[10]) if len(data) > 10 else None  # a fast read's 11th byte
         if self.protocol == 1:  # position 2, speed 2, load 2; direction in bit 10
             return ServoState(
                 position=float(_decode(data, 0, 2, signed=False)),
@@ -630,6 +788,7 @@ class DynamixelBus(ServoBus):
             position=float(_decode(data, 6, 4)),
             velocity=_decode(data, 2, 4) * ct.TICKS_PER_S_PER_VELOCITY_UNIT,
             effort=_decode(data, 0, 2) / info.effort_full_scale,
+            temperature=temperature,
         )
 
     def _close_port(self) -> None:

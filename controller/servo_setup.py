@@ -4,9 +4,10 @@
 its position limits (:func:`write_position_limits`: the registers the bus names,
 :meth:`~controller.bus.Bus.limit_registers`; on the X series Operating Mode and Min/Max
 Position Limit, EEPROM registers, so torque goes off first; on Protocol 1.0 AX/MX servos
-CW/CCW Angle Limit, whose EEPROM only Lock(47) locks, so torque stays as it is). A servo lost during those writes would be
-left limp: it gets its torque back as it was before, confirmed by reading it back
-(:func:`~controller.exit_policy.settle`), and the failure records the state it is in.
+CW/CCW Angle Limit, whose EEPROM only Lock(47) locks, so torque stays as it is). A servo
+lost during those writes would be left limp: it gets its torque back as it was before,
+confirmed by reading it back (:func:`~controller.exit_policy.settle`), and the failure
+records the state it is in.
 """
 
 from __future__ import annotations

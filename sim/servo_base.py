@@ -3,15 +3,17 @@
 A simulated servo is a :class:`dynamixel.dispatch.Device` whose control table drives a
 :class:`sim.dynamics.Motor`. This base holds what does not depend on the control table:
 the model and its physics, the clock and the lock, the fault schedule (stall and its end,
-overheat, ``stop_after``, a silent window), the hearing rule (Baud Rate, protocol), time integration and the
-thread-safe inspection tests use. A subclass maps its table to the motor: ``_setup()``
-(its own state, at the end of ``__init__``), ``_read_settings()`` (registers ->
-:class:`Settings`), ``_publish()`` (motor -> present registers), ``_trip(event)`` (an
-overload or overheating shutdown), ``_to_register(raw)`` and ``torque_on()``.
+overheat, ``stop_after``, a silent window), the hearing rule (Baud Rate, protocol), time
+integration and the thread-safe inspection tests use. A subclass maps its table to the
+motor: ``_setup()`` (its own state, at the end of ``__init__``), ``_read_settings()``
+(registers -> :class:`Settings`), ``_publish()`` (motor -> present registers),
+``_trip(event)`` (an overload or overheating shutdown), ``_to_register(raw)`` and
+``torque_on()``.
 
-Packets a dead (``stop_after``, or inside its silent window) servo swallows are counted as ``silenced`` only where a
-reply was owed (``dynamixel.dispatch.reply_expected``), the same unit as dropped and
-corrupted replies: one fault per status packet the client waited for in vain.
+Packets a dead (``stop_after``, or inside its silent window) servo swallows are counted
+as ``silenced`` only where a reply was owed (``dynamixel.dispatch.reply_expected``), the
+same unit as dropped and corrupted replies: one fault per status packet the client waited
+for in vain.
 """
 
 from __future__ import annotations

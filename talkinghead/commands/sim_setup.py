@@ -12,8 +12,8 @@ controller keeps unread (schema in ``sim/README.md``)::
     [sim]                     seed, wire_timing, return_delay_time, ambient_c
     [sim.faults]              drop, corrupt, jitter_ms, unplug_at          (the whole bus)
     [sim.servos.NAME_OR_ID]   drop, corrupt, jitter_ms, stop_after, silent_at, silent_for,
-                              stall_at, stall_for, overheat_at, overheat_rate, obstacle, rest_position,
-                              initial_position, ambient_c, return_delay_time
+                              stall_at, stall_for, overheat_at, overheat_rate, obstacle,
+                              rest_position, initial_position, ambient_c, return_delay_time
 """
 
 from __future__ import annotations

@@ -1,10 +1,11 @@
 """Per-servo telemetry of the live service: what ``GET /status`` and ``WS /live`` show.
 
-Position and load come with every frame's read-back (the player's sync read); temperature
-and the hardware error status cost a register read each, so one of them is read per frame,
-round robin over the answering servos (every servo's pair is fresh within 2 × servos frames,
-a quarter second for six servos at 50 Hz). Only the motion thread touches the bus; readers
-get a copy under the lock.
+Position and load come with every frame's read-back (the player's sync read); so does the
+temperature where the read is a fast read through Indirect Data (X series). The hardware
+error status, and the temperature where the read-back lacks it, cost a register read each,
+so one of them is read per frame, round robin over the answering servos (every servo's
+pair is fresh within 2 × servos frames, a quarter second for six servos at 50 Hz). Only the
+motion thread touches the bus; readers get a copy under the lock.
 """
 
 from __future__ import annotations
@@ -33,6 +34,7 @@ class Telemetry:
         self._lock = threading.Lock()
         self._servos: dict[str, dict[str, Any]] = {n: self._blank() for n in self.names}
         self._turn = 0
+        self._read_back_temperature: set[str] = set()  # their frames bring it
 
     @staticmethod
     def _blank() -> dict[str, Any]:
@@ -69,6 +71,9 @@ class Telemetry:
                     entry["position"] = _num(state.position)
                     entry["velocity"] = _num(state.velocity)
                     entry["load"] = _num(state.effort)
+                    if state.temperature is not None:
+                        entry["temperature"] = _num(state.temperature)
+                        self._read_back_temperature.add(name)
 
     def poll(self, bus: DynamixelBus) -> None:
         """Read one slow register (temperature or hardware error) of one active servo.
@@ -82,7 +87,7 @@ class Telemetry:
         self._turn = (self._turn + 1) % (2 * len(active))
         name = active[self._turn // 2]
         try:
-            if self._turn % 2 == 0:
+            if self._turn % 2 == 0 and name not in self._read_back_temperature:
                 value: Any = bus.read_register(name, "present_temperature", alert_ok=True)
                 key = "temperature"
             else:

@@ -164,9 +164,13 @@ def test_on_fault_torque_off_is_carried_out_on_a_failing_bus(
     jaw_csv: Callable[[float], Path],
 ) -> None:
     # lost_after = 1: servos are lost at the first failed frame, so the bus soon has none
-    # left; the port is still there, so on_fault must be carried out servo by servo.
+    # left; the port is still there, so on_fault must be carried out servo by servo. No
+    # rejoining (rejoin_interval_s = 0): a lost servo pinged back would keep the bus going.
     head_path = head_file(
-        replace={'on_fault = "hold"': 'on_fault = "torque_off"', "lost_after = 3": "lost_after = 1"}
+        replace={
+            'on_fault = "hold"': 'on_fault = "torque_off"',
+            "lost_after = 3": "lost_after = 1\nrejoin_interval_s = 0",
+        }
     )
     server = served(head_path, [fault], seed)
     assert server.path is not None

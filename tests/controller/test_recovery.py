@@ -98,8 +98,10 @@ def test_a_servo_silent_for_2_s_mid_utterance_rejoins_and_finishes(
     tmp_path: Path, which: str
 ) -> None:
     head = _head(
-        tmp_path, which, "rejoin_interval_s = 0.25", "[sim.servos.jaw]\nsilent_at = 1.5\n"
-        "silent_for = 2.0\n"
+        tmp_path,
+        which,
+        "rejoin_interval_s = 0.25",
+        "[sim.servos.jaw]\nsilent_at = 1.5\nsilent_for = 2.0\n",
     )
     result, stats = _say(head, _csv(tmp_path, "wave"))
     assert result.error is None, result.error
@@ -156,9 +158,10 @@ def test_an_overload_with_reboot_allowed_is_rebooted_and_rejoins(
     instructions = stats["instructions"]
     assert instructions.get("reboot", 0) == (1 if which == "x-series" else 0)
     assert jaw["hardware_error_status"] == 0  # cleared
-    assert sum(result.report["faults"]["replies"]["by_servo"]["jaw"].values()) == jaw[
-        "replies_expected"
-    ]
+    assert (
+        sum(result.report["faults"]["replies"]["by_servo"]["jaw"].values())
+        == jaw["replies_expected"]
+    )
     _resumes_without_a_jump(result, head, "jaw")
 
 

@@ -55,8 +55,17 @@ def test_say_on_a_protocol_1_head_against_the_cli_simulator(tmp_path: Path) -> N
         assert set(factory.values()) == {(0, 1023)}  # the AX's factory angle limits
         report = tmp_path / "r.json"
         said = subprocess.run(
-            [*CLI, "say", "Dobrý den.", "--head", str(AX_HEAD), "--bus", port]
-            + ["--report", str(report)],
+            [
+                *CLI,
+                "say",
+                "Dobrý den.",
+                "--head",
+                str(AX_HEAD),
+                "--bus",
+                port,
+                "--report",
+                str(report),
+            ],
             capture_output=True,
             text=True,
             timeout=300,

@@ -27,8 +27,7 @@ def test_a_silenced_servo_rejoins_and_status_shows_it() -> None:
         assert lost["servos"]["jaw"]["lost"] is True
         assert lost["faults"]["recovery"]["waiting"]["jaw"]["kind"] == "silent"
         back = wait_until(
-            lambda: (s := get(f"{svc.url}/status"))["faults"]["counts"].get("servo_rejoined")
-            and s,
+            lambda: (s := get(f"{svc.url}/status"))["faults"]["counts"].get("servo_rejoined") and s,
             10,
             "rejoined",
         )
