@@ -14,6 +14,14 @@ head), through the real dynamixel-sdk:
 4. *Exit policy*: ``torque_off`` confirmed servo by servo (write, then read Torque Enable
    back) on a clean bus and on one losing half its replies, against the baseline of a
    plain unconfirmed ``set_torque(False)`` on the clean bus, in the same run.
+5. *Fast reads*: the same frame loop reading the state by FAST_BULK_READ of Indirect Data
+   (load, velocity, position, temperature: one status packet, one return delay) and by
+   plain sync read (one status packet and one return delay a servo), interleaved a
+   quarter second at a time in one run on one bus; each beside its wire limit.
+6. *Protocol 1.0*: six AX-12A servos, frames of one sync write and one READ a servo (1.0
+   has no sync read), beside the 1.0 wire limit and the 2.0 frame's.
+
+The ``bus`` figures are the plain sync read frame (``fast_read`` off), as before fast reads.
 
 Run: ``.venv/bin/python benchmarks/bench_controller.py``; the last line is JSON.
 """
@@ -56,8 +64,113 @@ def wire_limit_hz(n_servos: int, return_delay_s: float) -> tuple[float, float]:
     return 1.0 / wire_s, 1.0 / (wire_s + n_servos * return_delay_s)
 
 
-def bench_bus(seconds: float = 3.0) -> dict[str, float]:
+def wire_limit_fast_hz(n_servos: int, return_delay_s: float, bulk: bool) -> float:
+    """Frames/s the wire allows for a sync write + one FAST_SYNC/BULK_READ of Indirect Data."""
+    sync_write = 14 + n_servos * (1 + ct.GOAL_POSITION[1])
+    request = 10 + 5 * n_servos if bulk else 14 + n_servos  # bulk: ID, address 2, length 2
+    status = 8 + n_servos * (ct.FAST_STATE_LENGTH + 4)  # one header; a part: ERR ID data CRC
+    wire_s = (sync_write + request + status) * 10 / BAUD
+    return 1.0 / (wire_s + return_delay_s)  # only the first part waits its return delay
+
+
+def wire_limit_1_hz(n_servos: int, return_delay_s: float) -> float:
+    """Frames/s the wire allows in Protocol 1.0: a sync write + one READ of 6 bytes a servo."""
+    size = ct.REGISTERS_1["goal_position"][1]
+    sync_write = 8 + n_servos * (1 + size)  # FF FF FE LEN INST ADDR LEN (ID data)... CHK
+    read = 8 + 6 + ct.STATE_BLOCK_1[1]  # READ instruction, status with 6 bytes of data
+    wire_s = (sync_write + n_servos * read) * 10 / BAUD
+    return 1.0 / (wire_s + n_servos * return_delay_s)
+
+
+def _frames(bus: DynamixelBus, goals: dict[str, int], seconds: float) -> tuple[int, float]:
+    n = 0
+    start = time.perf_counter()
+    while time.perf_counter() - start < seconds:
+        bus.write_goals(goals)
+        states = bus.read_states()
+        n += 1
+    assert len(states) == len(goals), states
+    return n, time.perf_counter() - start
+
+
+def bench_fast_read(seconds: float = 4.0) -> dict[str, object]:
+    """FAST_BULK_READ of Indirect Data vs plain sync read, interleaved on one bus."""
     head = load_head()
+    server = server_for_head(None, wire_timing=True)
+    port = server.start()
+    try:
+        bus = DynamixelBus(head.with_bus(port=port, latency_timer_ms=SIM_LATENCY_MS))
+        bus.connect()
+        bus.set_torque(True)
+        mode = bus.read_mode
+        rdt = bus.read_register(head.names[0], "return_delay_time") * 2e-6
+        goals = {s.name: s.neutral for s in head.servos}
+        totals = {"fast": [0, 0.0], "sync": [0, 0.0]}
+        chunk = 0.25
+        for _ in range(int(seconds / (2 * chunk))):
+            for label, enabled in (("fast", True), ("sync", False)):
+                bus.fast_read_enabled = enabled
+                n, took = _frames(bus, goals, chunk)
+                totals[label][0] += n
+                totals[label][1] += took
+        faults = sum(bus.faults.counts.values())
+        bus.close()
+    finally:
+        stats = server.stop()
+    fast_hz = totals["fast"][0] / totals["fast"][1]
+    sync_hz = totals["sync"][0] / totals["sync"][1]
+    _, sync_wire = wire_limit_hz(len(head.servos), rdt)
+    fast_wire = wire_limit_fast_hz(len(head.servos), rdt, bulk=mode == "fast_bulk_read")
+    return {
+        "mode": mode,
+        "fast_hz": fast_hz,
+        "sync_hz": sync_hz,
+        "fast_vs_sync_ratio": fast_hz / sync_hz,
+        "fast_wire_limit_hz": fast_wire,
+        "sync_wire_limit_hz": sync_wire,
+        "wire_limit_ratio": fast_wire / sync_wire,
+        "fast_reads": stats["instructions"].get(mode, 0),
+        "faults": faults,
+    }
+
+
+def bench_protocol1(seconds: float = 3.0) -> dict[str, float]:
+    """Six AX-12A on a Protocol 1.0 bus: sync write + one READ a servo, against the wire."""
+    from controller.config import head_from_dict
+
+    servos = [
+        {"name": f"ax{i}", "id": i, "model": "AX-12A", "neutral": 512, "min": 400, "max": 620}
+        | {"map": {"jaw_rotation": 1.0}}
+        for i in range(1, 7)
+    ]
+    head = head_from_dict({"bus": {"protocol": 1, "port": "sim"}, "servos": servos})
+    server = server_for_head(head, wire_timing=True)
+    port = server.start()
+    try:
+        bus = DynamixelBus(head.with_bus(port=port, latency_timer_ms=SIM_LATENCY_MS))
+        bus.connect()
+        bus.set_torque(True)
+        rdt = bus.read_register("ax1", "return_delay_time") * 2e-6
+        n, took = _frames(bus, {s.name: s.neutral for s in head.servos}, seconds)
+        faults = sum(bus.faults.counts.values())
+        bus.close()
+    finally:
+        server.stop()
+    _, wire_2 = wire_limit_hz(len(servos), rdt)
+    wire_1 = wire_limit_1_hz(len(servos), rdt)
+    return {
+        "read_mode": bus.read_mode,
+        "sustained_hz": n / took,
+        "wire_limit_hz": wire_1,
+        "ratio_to_wire_limit": n / took / wire_1,
+        "protocol2_wire_limit_hz": wire_2,
+        "wire_limit_vs_protocol2": wire_1 / wire_2,
+        "faults": faults,
+    }
+
+
+def bench_bus(seconds: float = 3.0) -> dict[str, float]:
+    head = load_head().with_bus(fast_read=False)  # the plain sync read frame
     server = server_for_head(None, wire_timing=True)
     port = server.start()
     try:
@@ -233,6 +346,20 @@ def main() -> None:
         f"attempts a servo, {exits['unconfirmed_servos_drop50']:.0f} unconfirmed"
     )
     figures["exit_policy"] = exits
+    fast = bench_fast_read()
+    print(
+        f"state read, 6 servos at 1 Mbps: {fast['mode']} {fast['fast_hz']:.0f} frames/s vs "
+        f"plain sync read {fast['sync_hz']:.0f} (ratio {fast['fast_vs_sync_ratio']:.2f}); "
+        f"wire limits {fast['fast_wire_limit_hz']:.0f} vs {fast['sync_wire_limit_hz']:.0f} Hz"
+    )
+    figures["fast_read"] = fast
+    one = bench_protocol1()
+    print(
+        f"Protocol 1.0, 6 AX-12A: {one['sustained_hz']:.0f} frames/s ({one['read_mode']} a "
+        f"servo); wire limit {one['wire_limit_hz']:.0f} Hz vs Protocol 2.0's "
+        f"{one['protocol2_wire_limit_hz']:.0f} Hz (ratio {one['wire_limit_vs_protocol2']:.2f})"
+    )
+    figures["protocol1"] = one
     print(json.dumps(figures))
 
 

@@ -119,6 +119,23 @@ def test_stop_after_silences_the_servo() -> None:
     assert bus.stats()["faults"]["silenced"] == 4
 
 
+def test_a_silent_window_silences_the_servo_then_it_answers_again() -> None:
+    faults = FaultConfig(servos={1: ServoFaults(silent_at=1.0, silent_for=2.0)})
+    bus, clock = make_bus(2, faults=faults)
+    ping = p.build_packet(1, p.INST_PING)
+    write = p.build_packet(1, p.INST_WRITE, b"\x41\x00\x01")  # LED on: a status is owed
+    answers = []
+    for step in range(8):  # t = 0, 0.5, ... 3.5 s
+        answers.append(len(bus.receive(ping, now=clock.now())))
+        if step == 3:  # t = 1.5 s, inside the window: it does not act either
+            bus.receive(write, now=clock.now())
+            assert bus.servos[1].table.get("led") == 0
+        clock.advance(0.5)
+    assert answers == [1, 1, 0, 0, 0, 0, 1, 1]  # silent for [1.0, 3.0)
+    assert len(bus.receive(p.build_packet(2, p.INST_PING))) == 1  # the other one never was
+    assert bus.stats()["faults"]["silenced"] == 4 + 1  # four pings and the write's status
+
+
 def test_unplug_is_due_at_its_time_and_counted_once() -> None:
     bus, clock = make_bus(1, faults=FaultConfig(BusFaults(unplug_at=2.0)))
     assert not bus.unplug_due(clock.now() + 1.9)

@@ -181,6 +181,21 @@ def test_stall_fault_jams_the_horn_at_its_time() -> None:
     assert servo.fault_counts["stall"] == 1
 
 
+def test_a_stall_with_stall_for_frees_the_horn_at_its_time() -> None:
+    servo, clock = make(faults=ServoFaults(stall_at=0.5, stall_for=1.0))
+    servo.start(clock.now())
+    ok(servo, "profile_velocity", 50)
+    ok(servo, "torque_enable", 1)
+    ok(servo, "goal_position", 2400)
+    clock.advance(0.5)
+    jammed_at = servo.read_field("present_position")
+    clock.advance(0.9)  # still jammed, just before its end (and before the overload trips)
+    assert servo.read_field("present_position") == jammed_at
+    clock.advance(3.0)  # free from 1.5 s on: it reaches its goal
+    assert servo.read_field("present_position") == 2400
+    assert servo.fault_counts["stall"] == 1
+
+
 def test_overheat_fault_trips_at_the_limit() -> None:
     model = get_model("XM430")
     servo, clock = make(faults=ServoFaults(overheat_at=0.5, overheat_rate=10.0))
