@@ -82,8 +82,9 @@ def calibrate(
     found: dict[str, ServoCalibration] = {}
     for name in names or head.names:
         servo = head.servo(name)
-        lo_win = max(ct.POSITION_RANGE[0], servo.neutral - span)
-        hi_win = min(ct.POSITION_RANGE[1], servo.neutral + span)
+        low, high = ct.MODELS[servo.model].position_range  # an AX stops at 1023
+        lo_win = max(low, servo.neutral - span)
+        hi_win = min(high, servo.neutral + span)
         tell(f"{name} (ID {servo.id}): searching {lo_win}..{hi_win} in steps of {step} ticks")
         bus.set_position_limits(name, lo_win, hi_win)
         try:

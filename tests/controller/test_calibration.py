@@ -66,6 +66,21 @@ def test_auto_calibration_stops_at_an_obstacle(head_file: Callable[..., Path]) -
     assert jaw.neutral == 2048
 
 
+def test_auto_calibration_of_an_ax_servo_stays_in_its_1024_ticks() -> None:
+    # AX-12A: 0..1023 (300 degrees). A window of +-600 around 512 is cut at 0 and 1023; a
+    # limit beyond 1023 would be the servo's Range Error.
+    ax = Path(__file__).resolve().parents[2] / "controller" / "heads" / "ax12-mouth.toml"
+    head = load_head(ax)
+    lines: list[str] = []
+    with connected(head, "sim", setup=False) as bus:
+        cal = calibrate(
+            bus, head, input, lines.append, names=["upper_lip"], step=64, span=600, auto=True
+        )
+    lip = cal.servos["upper_lip"]
+    assert lip.max == 1023 and lip.min == 0  # 512 +- 600, cut at both ends of the range
+    assert any("searching 0..1023" in line for line in lines), lines
+
+
 def test_calibration_of_another_head_names_the_calibration_file(
     head_file: Callable[..., Path], tmp_path: Path
 ) -> None:
