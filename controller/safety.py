@@ -4,7 +4,11 @@ Guarantees, whatever the input holds (NaN, +-inf, huge values, steps): each goal
 by :meth:`SafetyLimiter.step` is an integer in ``[min, max]`` of its servo, and differs
 from the previous goal by at most ``velocity_limit * dt`` ticks. The acceleration limit is
 honoured too (with braking before the target), except where only breaking it keeps a goal
-inside the range. Every intervention is counted, per servo and kind.
+inside the range. A step's velocity belongs to the middle of its interval, so a velocity
+change is spread over the time between two middles, ``(dt_before + dt) / 2``: a frame the
+player skipped (one step of ``2 * dt``) then costs a path planned at the acceleration limit
+nothing, neither at the long step nor at the short one after it. Every intervention is
+counted, per servo and kind.
 """
 
 from __future__ import annotations
@@ -36,6 +40,7 @@ class SafetyLimiter:
         self.counts: NDArray[np.int64] = np.zeros((len(servos), len(CLAMP_KINDS)), dtype=np.int64)
         self._last = self.neutral.copy()
         self._vel = np.zeros(len(servos), dtype=np.float64)
+        self._dt: float | None = None  # the last step's dt; None at rest (after a reset)
 
     @property
     def last(self) -> NDArray[np.int64]:
@@ -63,6 +68,7 @@ class SafetyLimiter:
             start[bad] = self.neutral[bad]
         self._last = np.clip(np.rint(start), self.low, self.high).astype(np.int64)
         self._vel[:] = 0.0
+        self._dt = None
 
     def step(self, targets: ArrayLike, dt: float) -> NDArray[np.int64]:
         """The safe goals (m,) int for requested ``targets`` (m,) after ``dt`` seconds."""
@@ -83,7 +89,7 @@ class SafetyLimiter:
         # Fastest speed that can still stop at the target under the acceleration limit.
         v_brake = np.sign(err) * np.sqrt(2.0 * self.amax * np.abs(err))
         v = np.where(np.abs(v_want) > np.abs(v_brake), v_brake, v_want)
-        dv = self.amax * dt
+        dv = self.amax * (dt if self._dt is None else 0.5 * (self._dt + dt))
         v_acc = np.clip(v, self._vel - dv, self._vel + dv)
         accel = v_acc != v
         v_lim = np.clip(v_acc, -self.vmax, self.vmax)
@@ -97,6 +103,7 @@ class SafetyLimiter:
         self.counts[:, 2] += rate
         self.counts[:, 3] += accel & ~rate
         self._vel = (goal - self._last) / dt
+        self._dt = dt
         self._last = goal
         return goal.copy()
 

@@ -111,3 +111,53 @@ def test_every_goal_sent_through_the_player_is_safe(
         dt = t - prev_t
         assert np.all(np.abs(goal - prev) <= VMAX * dt + 1e-6)
         prev, prev_t = goal, t
+
+
+def test_a_skipped_frame_costs_a_path_at_the_acceleration_limit_nothing() -> None:
+    """The player skips a late frame by sending the next one with twice the dt. A jaw path
+    whose step changes by 36 ticks a frame (90 % of 100000 t/s^2 * 0.02 s^2 = 40 ticks) is
+    followed exactly, with no clamp, when one frame is skipped. Hand-computed: after the
+    double step (mean step (14 - 22) / 2 = -4) the next step -58 changes by 54 ticks over
+    1.5 frames between the steps' middles, inside 1.5 * 40 = 60; a limiter that took the
+    54 ticks over one frame (40) would clamp it."""
+    jaw = HEAD.names.index("jaw")
+    assert HEAD.servos[jaw].acceleration_limit == 100000.0  # the figures above assume it
+    steps = [0, 30, 50, 14, -22, -58, -30, 0]
+    path = 2200 + np.cumsum(steps)
+    lim = SafetyLimiter(HEAD.servos)
+    start = np.array([s.neutral for s in HEAD.servos], dtype=float)
+    start[jaw] = 2200
+    lim.reset(start)
+    skipped = 3  # the frame that ends the step of 14 ticks
+    dt = 0.02
+    for k, x in enumerate(path):
+        if k == skipped:
+            continue
+        row = start.copy()
+        row[jaw] = x
+        goal = lim.step(row, 2 * dt if k == skipped + 1 else dt)
+        assert goal[jaw] == x, (k, goal[jaw], x)
+    assert lim.counts_by_kind() == {"nonfinite": 0, "range": 0, "rate": 0, "accel": 0}
+
+
+def test_the_acceleration_limit_still_holds_across_a_long_step() -> None:
+    """The other side of the same rule: across uneven steps the velocity change never exceeds
+    amax * (dt_before + dt) / 2 (the time between the steps' middles), whatever is asked
+    inside the range (at a range end the goal may brake harder, see the module)."""
+    lim = SafetyLimiter(HEAD.servos)
+    lim.reset()
+    amax = np.array([s.acceleration_limit for s in HEAD.servos])
+    rng = np.random.default_rng(3)
+    prev_v = np.zeros(len(HEAD.servos))
+    prev_dt: float | None = None
+    prev = lim.last
+    for _ in range(200):
+        dt = float(rng.choice([0.02, 0.04, 0.06]))
+        goal = lim.step(rng.uniform(LOW, HIGH), dt)
+        v = (goal - prev) / dt
+        span = dt if prev_dt is None else 0.5 * (prev_dt + dt)
+        # one tick of truncation per step is the only slack (a step rounds toward zero)
+        slack = 1.0 / dt + (0.0 if prev_dt is None else 1.0 / prev_dt)
+        free = (goal > LOW) & (goal < HIGH)  # a goal stopped at a range end may brake harder
+        assert np.all((np.abs(v - prev_v) <= amax * span + slack + 1e-9)[free])
+        prev_v, prev_dt, prev = v, dt, goal
