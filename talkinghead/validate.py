@@ -8,9 +8,10 @@ from __future__ import annotations
 
 import math
 import os
+import sys
 from pathlib import Path
 
-from synthesis.types import PARAMETERS, Trajectory
+from synthesis.types import EXPRESSIONS, PARAMETERS, Trajectory
 from talkinghead.limits import FPS_RANGE, MAX_DURATION_S, MAX_FRAMES, MAX_SAY_CHARS
 from talkinghead.producer import speakable
 
@@ -81,8 +82,21 @@ def check_frames(duration: float, fps: float, what: str) -> int:
 
 def read_trajectory(path: Path, flag: str = "--trajectory", *, complete: bool = True) -> Trajectory:
     """Read a trajectory CSV that can be played: every standard parameter present (with
-    ``complete``; otherwise at least one), at most ``MAX_DURATION_S`` long."""
+    ``complete``; otherwise at least one), at most ``MAX_DURATION_S`` long.
+
+    Columns that are neither a parameter nor an expression (``capture`` writes a
+    ``match_score`` beside the parameters) are left out, with a note on stderr naming them.
+    """
     traj = Trajectory.from_csv(path)
+    known = [n for n in traj.names if n in PARAMETERS or n in EXPRESSIONS]
+    other = [n for n in traj.names if n not in known]
+    if other and known:
+        print(
+            f"note: {flag} {path}: column {', '.join(other)} is not a parameter of the head "
+            f"(known: {', '.join(PARAMETERS + EXPRESSIONS)}); it is not played",
+            file=sys.stderr,
+        )
+        traj = traj.select(known)
     missing = [n for n in PARAMETERS if n not in traj.names]
     if (complete and missing) or len(missing) == len(PARAMETERS):
         raise ValueError(

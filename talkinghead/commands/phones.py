@@ -11,6 +11,8 @@ from synthesis.frontend import BACKENDS, write_label_file
 from synthesis.frontend.audio import write_wav
 from synthesis.pipeline import text_to_utterance
 from synthesis.types import Utterance
+from talkinghead.atomic import replacing
+from talkinghead.validate import check_output
 
 
 def utterance_json(utt: Utterance) -> dict[str, Any]:
@@ -27,21 +29,24 @@ def utterance_json(utt: Utterance) -> dict[str, Any]:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Synthesize, then print JSON and/or write the requested file."""
+    """Synthesize, then print JSON and/or write the requested file.
+
+    The output path is checked before synthesis, and the file is written beside its target
+    and renamed into place, so it is complete or absent."""
+    out = None if args.out is None else Path(args.out)
+    check_output(out, "--out", (".wav", ".textgrid", ".lab", ".txt"))
     utt = text_to_utterance(args.text, language=args.lang, backend=args.backend)
-    if args.out is not None:
-        out = Path(args.out)
-        suffix = out.suffix.lower()
-        if suffix == ".wav":
+    if out is not None:
+        if out.suffix.lower() == ".wav":
             if utt.audio is None:
                 raise ValueError(
                     f"the {args.backend} front end makes no audio; use --backend espeak for a WAV"
                 )
-            write_wav(out, utt.audio, utt.sample_rate)
-        elif suffix in (".textgrid", ".lab", ".txt"):
-            write_label_file(utt.phones, out)
+            with replacing(out, "the audio") as tmp:
+                write_wav(tmp, utt.audio, utt.sample_rate)
         else:
-            raise ValueError(f"--out {out}: use a .wav, .TextGrid or .lab file name")
+            with replacing(out, "the label file") as tmp:
+                write_label_file(utt.phones, tmp)
     if args.json or args.out is None:
         print(json.dumps(utterance_json(utt), ensure_ascii=False))
     return 0

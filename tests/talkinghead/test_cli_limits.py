@@ -92,3 +92,28 @@ def test_render_video_name_without_mp4_is_refused(tmp_path: Path) -> None:
     proc = run(["render", "--trajectory", str(csv), "--out", str(tmp_path / "x.avi")], tmp_path)
     assert proc.returncode == 2
     assert "x.avi" in error_line(proc)
+
+
+def test_a_column_that_is_no_parameter_is_named_not_played(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """``capture`` writes a match_score column; a typo like jaw_rotaton is a column too. Both
+    are left out of what plays, and the note on stderr names them (nothing dropped silently)."""
+    from talkinghead.validate import read_trajectory
+
+    csv_path = tmp_path / "take.csv"
+    csv_path.write_text(
+        "t,lip_opening,lip_protrusion,upper_lip_raise,jaw_rotation,match_score\n"
+        "0,0.1,0,0,0.1,0.9\n0.5,0.6,0,0,0.4,0.8\n"
+    )
+    traj = read_trajectory(csv_path)
+    assert traj.names == ("lip_opening", "lip_protrusion", "upper_lip_raise", "jaw_rotation")
+    assert np.allclose(traj.column("jaw_rotation"), [0.1, 0.4])
+    assert "match_score" in capsys.readouterr().err
+
+    typo = tmp_path / "typo.csv"
+    typo.write_text("t,lip_opening,jaw_rotaton\n0,0.1,0.2\n1,0.3,0.4\n")
+    traj = read_trajectory(typo, complete=False)
+    assert traj.names == ("lip_opening",)
+    err = capsys.readouterr().err
+    assert "jaw_rotaton" in err and "not played" in err

@@ -122,3 +122,18 @@ def test_an_interrupt_a_library_swallows_still_stops_the_video(
     assert data["exit"]["ended"] == "interrupted"
     assert data["outputs"]["errors"] == [f"video {video} not written: interrupted"]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["jaw_0.5.csv", "r.json"]
+
+
+def test_phones_out_is_checked_first_and_written_whole(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """``phones --out`` names a missing directory before synthesis (exit 2, one line), and a
+    written label file is complete with no temporary file left beside it."""
+    assert main(["phones", "Dobrý den", "--out", str(tmp_path / "no" / "x.TextGrid")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "does not exist" in err and len(err.splitlines()) == 1
+    out = tmp_path / "x.lab"
+    assert main(["phones", "Dobrý den", "--out", str(out)]) == 0
+    lines = out.read_text().splitlines()
+    assert lines[-1].split()[2] == "sil" and len(lines) >= 8  # sil d o b r iː d e n sil
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["x.lab"]
