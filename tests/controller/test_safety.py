@@ -161,3 +161,32 @@ def test_the_acceleration_limit_still_holds_across_a_long_step() -> None:
         free = (goal > LOW) & (goal < HIGH)  # a goal stopped at a range end may brake harder
         assert np.all((np.abs(v - prev_v) <= amax * span + slack + 1e-9)[free])
         prev_v, prev_dt, prev = v, dt, goal
+
+
+@settings(max_examples=100, deadline=None)
+@given(
+    st.integers(0, len(HEAD.servos) - 1),
+    st.one_of(st.floats(-1e6, 1e6), st.just(math.nan)),
+    arrays(np.float64, st.tuples(st.integers(1, 20), st.just(6)), elements=wild),
+)
+def test_a_restarted_servo_resumes_from_its_position_within_the_limits(
+    index: int, position: float, targets: np.ndarray
+) -> None:
+    # A servo that rejoined (controller/recovery.py) starts again where it is measured; the
+    # others keep their state, and every goal after it still obeys range and rate.
+    lim = SafetyLimiter(HEAD.servos)
+    lim.step(np.full(6, 4095.0), 0.02)
+    before = lim.last
+    lim.restart(index, position)
+    start = lim.last
+    expected = HEAD.servos[index].neutral if math.isnan(position) else round(position)
+    assert start[index] == min(max(expected, LOW[index]), HIGH[index])
+    others = np.arange(6) != index
+    assert np.array_equal(start[others], before[others])
+    assert lim.velocity[index] == 0.0
+    prev = start
+    for row in targets:
+        goal = lim.step(row, 0.02)
+        assert np.all((goal >= LOW) & (goal <= HIGH))
+        assert np.all(np.abs(goal - prev) <= VMAX * 0.02 + 1e-9)
+        prev = goal
