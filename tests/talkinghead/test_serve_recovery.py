@@ -6,14 +6,51 @@ simulator in this process on a real pty)."""
 from __future__ import annotations
 
 import dataclasses
+from typing import Any
 
 import pytest
 
+from controller.bus import ServoState
+from talkinghead.serve.telemetry import Telemetry
 from tests.talkinghead.serve_harness import get, recording_sim, serve, wait_until
 
-pytestmark = pytest.mark.slow
+
+class _Bus:
+    """Stands in for the bus in a unit test of the telemetry: records the reads asked."""
+
+    active = ("a",)
+
+    def __init__(self) -> None:
+        self.reads: list[str] = []
+
+    def read_register(self, name: str, register: str, **_: Any) -> int:
+        self.reads.append(register)
+        return 70
+
+    def read_hardware_error(self, name: str) -> list[str]:
+        self.reads.append("hardware_error")
+        return []
 
 
+def test_telemetry_takes_the_temperature_from_a_fast_read() -> None:
+    telemetry = Telemetry(["a"])
+    telemetry.frame(None, {"a": ServoState(2048.0, 0.0, 0.25, temperature=33.0)}, ())
+    bus = _Bus()
+    for _ in range(4):
+        telemetry.poll(bus)  # type: ignore[arg-type]
+    entry = telemetry.snapshot()["a"]
+    assert entry["temperature"] == 33.0 and entry["load"] == 0.25
+    assert bus.reads == ["hardware_error"] * 4  # no register read for what the frame brings
+    plain = Telemetry(["a"])  # a plain sync read brings none: polled round robin
+    plain.frame(None, {"a": ServoState(2048.0, 0.0, 0.25)}, ())
+    other = _Bus()
+    for _ in range(4):
+        plain.poll(other)  # type: ignore[arg-type]
+    assert other.reads.count("present_temperature") == 2
+    assert plain.snapshot()["a"]["temperature"] == 70
+
+
+@pytest.mark.slow
 def test_a_silenced_servo_rejoins_and_status_shows_it() -> None:
     with recording_sim() as (server, _recorder), serve("--bus", server.path, "--idle", "on") as svc:
         wait_until(lambda: get(f"{svc.url}/status")["state"] == "idle", 30, "idle")
