@@ -430,9 +430,14 @@ class DynamixelBus(ServoBus):
 
             self._transact(name, "reboot", call, retries=self.setup_retries, alert_ok=True)
             return "rebooted"
-        top = self.read_register(name, "max_torque", retries=self.setup_retries, alert_ok=True)
-        self.write_register(name, "torque_limit", top, retries=self.setup_retries, alert_ok=True)
-        return f"torque limit written back to {top}"
+        retries = self.setup_retries
+        # Torque off first: with Torque Enable still 1 the horn would drive to the goal it
+        # had before the alarm the moment Torque Limit is back (recovery sets the goal to
+        # where the horn is, then turns torque on).
+        self.write_register(name, "torque_enable", 0, retries=retries, alert_ok=True)
+        top = self.read_register(name, "max_torque", retries=retries, alert_ok=True)
+        self.write_register(name, "torque_limit", top, retries=retries, alert_ok=True)
+        return f"torque off, torque limit written back to {top}"
 
     def port_gone(self) -> str | None:
         if self._gone is None and not self._closed:

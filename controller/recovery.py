@@ -8,8 +8,8 @@ Two ways a servo is lost mid-run (:meth:`controller.servo_bus.ServoBus.mark_lost
   no hardware error;
 - **a hardware error** (overload, overheating, ...): reported at once; with
   ``[bus] on_hardware_error = "reboot"`` it is cleared ``reboot_cooldown_s`` later
-  (:meth:`~controller.bus.Bus.clear_hardware_error`: Protocol 2.0 REBOOT, 1.0 Torque Limit
-  written back) and the servo rejoins as above; at most ``max_recoveries`` times a servo in
+  (:meth:`~controller.bus.Bus.clear_hardware_error`: Protocol 2.0 REBOOT; 1.0 torque off
+  and Torque Limit written back) and the servo rejoins as above; at most ``max_recoveries`` times a servo in
   a run. With ``"limp"`` (the default) it stays lost and limp, as before.
 
 Rejoining (:meth:`Recovery._restore`): the position limits are written again (read first,
@@ -21,7 +21,9 @@ through the limiter, with no jump.
 
 Every step is an event in the bus's fault log with its time: ``servo_lost`` and
 ``hardware_error`` (as before), ``reboot_scheduled``, ``servo_rebooted``,
-``servo_rejoined``, ``recovery_failed`` (the error stayed), ``recovery_gave_up``.
+``servo_rejoined``, ``recovery_failed`` (the error stayed), ``recovery_gave_up``. The
+steps of recovery proper are also kept in :attr:`Recovery.history` (the report's
+``faults.recovery.events``), which the fault log's cap of 200 events does not cut.
 """
 
 from __future__ import annotations
@@ -40,6 +42,10 @@ if TYPE_CHECKING:
 log = logging.getLogger(__name__)
 
 REJOIN_KINDS: tuple[str, ...] = ("silent", "hardware")
+
+MAX_HISTORY = 1000
+"""Recovery steps kept for the report (the fault log keeps its first 200 events of all kinds;
+a long run's recoveries must not fall off its end)."""
 
 
 @dataclass
@@ -69,6 +75,7 @@ class Recovery:
         self.rejoined: dict[str, float] = {}  # name -> measured position, for the player
         self.rejoin_count: dict[str, int] = {}
         self.reboot_count: dict[str, int] = {}
+        self.history: list[dict[str, object]] = []  # every step, even past the log's cap
         self._busy = False
 
     # --- what the bus reports -------------------------------------------------------------
@@ -137,13 +144,21 @@ class Recovery:
             "waiting": {n: e.as_dict() for n, e in self.waiting.items()},
             "rejoined": dict(self.rejoin_count),
             "rebooted": dict(self.reboot_count),
+            "events": list(self.history),
         }
 
     # --- internals -----------------------------------------------------------------------
 
+    def note(self, kind: str, name: str, message: str, t: float) -> None:
+        """Keep one step (``servo_lost``, ``hardware_error``, ...) in :attr:`history`."""
+        if len(self.history) < MAX_HISTORY:
+            self.history.append({"kind": kind, "servo": name, "message": message, "t": t})
+
     def _event(self, kind: str, name: str, message: str, t: float | None = None) -> None:
         log.warning("servo %s: %s", name, message)
-        self.bus.faults.add(kind, name, message, self.clock() if t is None else t)
+        when = self.clock() if t is None else t
+        self.bus.faults.add(kind, name, message, when)
+        self.note(kind, name, message, when)
 
     def _retry_later(self, name: str, entry: LostServo) -> None:
         interval = self.bus.head.bus.rejoin_interval_s
@@ -198,7 +213,9 @@ class Recovery:
                 self._event("recovery_failed", name, f"hardware error {text} stayed")
                 self._after_failure(name, entry)
             else:  # it came back with an error: the hardware path takes it from here
-                bus.faults.add("hardware_error", name, text, self.clock())
+                now = self.clock()
+                bus.faults.add("hardware_error", name, text, now)
+                self.note("hardware_error", name, text, now)
                 self.hardware_error(name, text)
             return
         try:

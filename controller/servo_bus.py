@@ -95,7 +95,9 @@ class ServoBus(Bus):
             return
         self._lost.add(name)
         log.warning("servo %s lost (%s); the rest of the head carries on", name, reason)
-        self.faults.add("servo_lost", name, reason, self._now())
+        now = self._now()
+        self.faults.add("servo_lost", name, reason, now)
+        self.recovery.note("servo_lost", name, reason, now)
         if silent:
             self.recovery.lost_to_silence(name)
         if not self.active:
@@ -113,7 +115,9 @@ class ServoBus(Bus):
             except ServoError:
                 bits = []
             text = ",".join(bits) or "unknown"
-            self.faults.add("hardware_error", exc.servo, text, self._now())
+            now = self._now()
+            self.faults.add("hardware_error", exc.servo, text, now)
+            self.recovery.note("hardware_error", exc.servo, text, now)
             self.recovery.hardware_error(exc.servo, text)
             self.mark_lost(exc.servo, f"hardware error {text}")
             return

@@ -124,7 +124,9 @@ def test_a_servo_silent_for_2_s_mid_utterance_rejoins_and_finishes(
     assert mine["no_reply"] - late <= jaw["faults"]["silenced"] <= mine["no_reply"]
     assert sum(mine.values()) == jaw["replies_expected"]
     assert result.report["faults"]["lost_servos"] == []
-    assert result.report["faults"]["recovery"]["rejoined"] == {"jaw": 1}
+    recovery = result.report["faults"]["recovery"]
+    assert recovery["rejoined"] == {"jaw": 1}
+    assert [e["kind"] for e in recovery["events"]] == ["servo_lost", "servo_rejoined"]
     _resumes_without_a_jump(result, head, "jaw")
 
 
@@ -150,11 +152,13 @@ def test_an_overload_with_reboot_allowed_is_rebooted_and_rejoins(
     kinds = [e["kind"] for e in _events(result, "jaw")]
     order = ["hardware_error", "reboot_scheduled", "servo_rebooted", "servo_rejoined"]
     assert [k for k in kinds if k in order] == order
+    history = [e["kind"] for e in result.report["faults"]["recovery"]["events"]]
+    assert history == ["hardware_error", "reboot_scheduled", "servo_lost"] + order[2:]
     events = {e["kind"]: e["t"] for e in _events(result, "jaw")}
     assert events["servo_rebooted"] - events["hardware_error"] >= 1.0  # the cool-down
-    expected = "REBOOT" if which == "x-series" else "torque limit written back"
+    expected = "rebooted" if which == "x-series" else "torque off, torque limit written back"
     rebooted = next(e for e in _events(result, "jaw") if e["kind"] == "servo_rebooted")
-    assert ("rebooted" if expected == "REBOOT" else expected) in str(rebooted["message"])
+    assert str(rebooted["message"]).startswith(expected)
     instructions = stats["instructions"]
     assert instructions.get("reboot", 0) == (1 if which == "x-series" else 0)
     assert jaw["hardware_error_status"] == 0  # cleared
