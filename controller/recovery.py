@@ -9,8 +9,9 @@ Two ways a servo is lost mid-run (:meth:`controller.servo_bus.ServoBus.mark_lost
 - **a hardware error** (overload, overheating, ...): reported at once; with
   ``[bus] on_hardware_error = "reboot"`` it is cleared ``reboot_cooldown_s`` later
   (:meth:`~controller.bus.Bus.clear_hardware_error`: Protocol 2.0 REBOOT; 1.0 torque off
-  and Torque Limit written back) and the servo rejoins as above; at most ``max_recoveries`` times a servo in
-  a run. With ``"limp"`` (the default) it stays lost and limp, as before.
+  and Torque Limit written back) and the servo rejoins as above; at most
+  ``max_recoveries`` times a servo in a run. With ``"limp"`` (the default) it stays lost
+  and limp, as before.
 
 Rejoining (:meth:`Recovery._restore`): the position limits are written again (read first,
 written only where they differ), Goal Position is set to the measured Present Position

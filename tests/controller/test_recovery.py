@@ -153,7 +153,7 @@ def test_an_overload_with_reboot_allowed_is_rebooted_and_rejoins(
     order = ["hardware_error", "reboot_scheduled", "servo_rebooted", "servo_rejoined"]
     assert [k for k in kinds if k in order] == order
     history = [e["kind"] for e in result.report["faults"]["recovery"]["events"]]
-    assert history == ["hardware_error", "reboot_scheduled", "servo_lost"] + order[2:]
+    assert history == ["hardware_error", "reboot_scheduled", "servo_lost", *order[2:]]
     events = {e["kind"]: e["t"] for e in _events(result, "jaw")}
     assert events["servo_rebooted"] - events["hardware_error"] >= 1.0  # the cool-down
     expected = "rebooted" if which == "x-series" else "torque off, torque limit written back"
