@@ -818,7 +818,9 @@ def scan(
     """Servos answering on ``port`` at each baud rate in each protocol.
 
     Protocol 2.0: broadcast ping, or ping ``ids``; Protocol 1.0 (no broadcast ping): ping
-    ``ids``, or every ID 0..252. Each servo found is reported with its protocol.
+    ``ids``, or every ID 0..252 (about 253 receive timeouts a rate), except at a rate where
+    2.0 servos answered a broadcast ping already: one wire runs one protocol. Each servo
+    found is reported with its protocol.
     """
     found: list[FoundServo] = []
     handler, _ = _open_port(port, 1_000_000, latency_ms)
@@ -827,7 +829,10 @@ def scan(
         for baud in baudrates:
             if not handler.setBaudRate(baud):
                 raise ValueError(f"baud rate {baud} is not one dynamixel-sdk accepts")
+            answered_2 = False
             for protocol in protocols:
+                if protocol == 1 and wanted is None and answered_2:
+                    continue  # a 2.0 bus at this rate: no 1.0 servo shares its wire
                 ph = sdk.PacketHandler(float(protocol))
                 firmware = _WIRES[protocol].registers["firmware_version"][0]
                 try:
@@ -835,6 +840,7 @@ def scan(
                 except _PORT_ERRORS as exc:
                     why = io_error_reason(exc) or str(exc)
                     raise PortGone(f"port {port} went away during scan ({why})") from None
+                answered_2 = answered_2 or (protocol == 2 and bool(answers))
                 for sid, (number, fw) in sorted(answers.items()):
                     name = ct.model_name(number, protocol)
                     found.append(FoundServo(sid, baud, number, name, fw, protocol))

@@ -56,7 +56,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         choices=("1", "2", "both"),
         default="both",
         help="Dynamixel protocol to try (default both: 2.0 by broadcast ping, then 1.0 ID "
-        "by ID, all IDs 0..252 unless --ids is given)",
+        "by ID, all IDs 0..252 unless --ids is given, skipped at a rate where 2.0 servos "
+        "answered: one wire runs one protocol)",
     )
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
     p.set_defaults(func=run)

@@ -175,3 +175,17 @@ def test_scan_reports_each_servos_protocol() -> None:
     finally:
         server.stop()
     assert [(f.id, f.protocol) for f in found] == [(1, 2), (2, 2), (3, 2)]
+
+
+def test_a_full_scan_skips_the_1_0_sweep_at_a_rate_where_2_0_servos_answered() -> None:
+    # One wire runs one protocol: after a 2.0 broadcast ping found the default head's six
+    # servos, no 1.0 packet goes out at that rate (the sim's 2.0 parser would discard it).
+    server = server_for_head(None)
+    path = server.start()
+    try:
+        found = scan(path, [1_000_000], latency_ms=2.0)
+    finally:
+        stats = server.stop()
+    assert [(f.id, f.protocol) for f in found] == [(i, 2) for i in range(1, 7)]
+    assert stats["parser"]["discarded_bytes"] == 0
+    assert stats["instructions"]["ping"] == 1  # the broadcast ping alone
