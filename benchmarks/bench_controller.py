@@ -17,7 +17,8 @@ head), through the real dynamixel-sdk:
 5. *Fast reads*: the same frame loop reading the state by FAST_BULK_READ of Indirect Data
    (load, velocity, position, temperature: one status packet, one return delay) and by
    plain sync read (one status packet and one return delay a servo), interleaved a
-   quarter second at a time in one run on one bus; each beside its wire limit.
+   quarter second at a time in one run on one bus; each beside its wire limit; and the
+   200 Hz deadline loop with plain sync reads beside the (fast-read) one of item 2.
 6. *Protocol 1.0*: six AX-12A servos, frames of one sync write and one READ a servo (1.0
    has no sync read), beside the 1.0 wire limit and the 2.0 frame's.
 
@@ -204,9 +205,9 @@ def bench_bus(seconds: float = 3.0) -> dict[str, float]:
     }
 
 
-def bench_loop(rate_hz: float, seconds: float = 3.0) -> dict[str, float]:
+def bench_loop(rate_hz: float, seconds: float = 3.0, fast_read: bool = True) -> dict[str, float]:
     head = load_head()
-    head = head.with_bus(update_rate_hz=rate_hz)
+    head = head.with_bus(update_rate_hz=rate_hz, fast_read=fast_read)
     server = server_for_head(None, wire_timing=True)
     port = server.start()
     try:
@@ -351,6 +352,20 @@ def main() -> None:
         f"state read, 6 servos at 1 Mbps: {fast['mode']} {fast['fast_hz']:.0f} frames/s vs "
         f"plain sync read {fast['sync_hz']:.0f} (ratio {fast['fast_vs_sync_ratio']:.2f}); "
         f"wire limits {fast['fast_wire_limit_hz']:.0f} vs {fast['sync_wire_limit_hz']:.0f} Hz"
+    )
+    # The deadline loop at 200 Hz (5 ms a frame) with plain sync reads, beside the fast one
+    # above (the loops use fast reads, the default).
+    sync_200 = bench_loop(200.0, fast_read=False)
+    fast_200 = next(loop for loop in loops if loop["rate_hz"] == 200.0)
+    fast["loop_200hz"] = {
+        label: {k: loop[k] for k in ("frames", "late", "skipped", "overruns", "work_p50_ms")}
+        for label, loop in (("fast", fast_200), ("sync", sync_200))
+    }
+    print(
+        f"loop 200 Hz with plain sync read: late {sync_200['late']}, skipped "
+        f"{sync_200['skipped']}, overruns {sync_200['overruns']}, work p50 "
+        f"{sync_200['work_p50_ms']:.2f} ms (fast: late {fast_200['late']}, overruns "
+        f"{fast_200['overruns']}, work p50 {fast_200['work_p50_ms']:.2f} ms)"
     )
     figures["fast_read"] = fast
     one = bench_protocol1()
