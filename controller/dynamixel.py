@@ -53,10 +53,10 @@ from controller.bus import (
     ServoState,
 )
 from controller.config import HeadConfig
+from controller.fast_read import FAST_PARTS_AT, fast_outcomes
 from controller.serial_port import WRITE_TIMEOUT_S, gone_reason, io_error_reason, open_exclusive
 from controller.servo_bus import ServoBus
 from dynamixel import x_series
-from dynamixel.protocol2 import crc16
 
 log = logging.getLogger(__name__)
 
@@ -92,7 +92,7 @@ _WIRES = {
 }
 _PKT_ID = p2.PKT_ID
 _FAST_PARTS = p2.PKT_PARAMETER0  # a fast status packet's parts start after its INST byte
-_FAST_HEADER = (0xFF, 0xFF, 0xFD, 0x00, 0xFE)  # header, reserved, ID 0xFE: then LEN, INST
+assert _FAST_PARTS == FAST_PARTS_AT
 
 MISMATCHED_REPLY = -9001
 """Our result code for a reply that parsed but does not fit the request (a read answered
@@ -259,74 +259,6 @@ def _decode(data: Sequence[int], offset: int, size: int, signed: bool = True) ->
     for i in range(size):
         value |= int(data[offset + i]) << (8 * i)
     return ct.to_signed(value, size) if signed else value
-
-
-def fast_outcomes(
-    names: Sequence[str], ids: Sequence[int], received: bytes, part: int
-) -> dict[str, str]:
-    """What became of each servo's part of a fast read that failed, from the bytes.
-
-    ``received``: every byte of the read; ``part``: one part's size (error, ID, data, CRC).
-    The packet's header travels with the first part sent. A missing part (a servo that did
-    not answer, a dropped part) leaves the read short: the parts that came are counted
-    from the bytes past the header, their ID bytes say whose, and the others are
-    ``no_reply``; a part that came with no ID of this read is ``corrupt``. All parts there
-    and the packet still bad: the damaged parts are those whose running CRC fails (each
-    part's CRC covers the packet so far, e-manual "Fast Sync Read"). Exact for any number
-    of damaged parts, or of missing ones; where one read has both, a damaged part with its
-    ID intact counts as answered.
-    """
-    k = len(names)
-    # The header came if its bytes are there, or (damaged) if the byte count says so.
-    header = received[: len(_FAST_HEADER)] == bytes(_FAST_HEADER) or (
-        len(received) % part == _FAST_PARTS % part and len(received) >= _FAST_PARTS
-    )
-    body = received[_FAST_PARTS:] if header else received
-    came = min(k, round(len(body) / part))
-    if received and not came:
-        came = 1  # bytes came, too few for a part: one damaged part
-    by_id = dict(zip(ids, names, strict=True))
-    present: list[str] = []
-    for i in range(came):
-        o = i * part + 1
-        name = by_id.get(body[o]) if o < len(body) else None
-        if name is not None and name not in present:
-            present.append(name)
-    if came == k and len(present) == k and header:
-        bad = _bad_parts(received, k, part) or {k - 1}
-        return {n: "corrupt" if i in bad else "answered" for i, n in enumerate(names)}
-    outcomes = dict.fromkeys(present, "answered")
-    damaged = came - len(present)  # parts that came with no ID of this read
-    rest = [n for n in names if n not in outcomes]
-    for j, name in enumerate(rest):
-        outcomes[name] = "corrupt" if j < damaged else "no_reply"
-    if not header and came == k and not damaged and rest == []:
-        outcomes[names[0]] = "corrupt"  # every part came, the header damaged
-    return {n: outcomes[n] for n in names}
-
-
-def _bad_parts(packet: bytes, k: int, part: int) -> set[int]:
-    """Indices of the parts whose running CRC does not check.
-
-    Each part's CRC covers the packet so far; the next device goes on from its own CRC
-    bytes (its state is then the CRC over them), so each part is checked from the previous
-    part's CRC bytes as received, or as they should have been (a damaged CRC byte then
-    fails only its own part).
-    """
-    bad: set[int] = set()
-    states = {crc16(packet[:_FAST_PARTS])}
-    for i in range(k):
-        o = _FAST_PARTS + i * part
-        body, tail = packet[o : o + part - 2], packet[o + part - 2 : o + part]
-        if len(tail) < 2:
-            bad.add(i)
-            break
-        got = tail[0] | tail[1] << 8
-        expected = {crc16(body, state) for state in states}
-        if got not in expected:
-            bad.add(i)
-        states = {crc16(tail, got)} | {crc16(bytes([e & 0xFF, e >> 8]), e) for e in expected}
-    return bad
 
 
 class DynamixelBus(ServoBus):
