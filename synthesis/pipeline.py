@@ -2,8 +2,14 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
+from synthesis.edges import pad_edges, settle_edges
 from synthesis.frontend import get_backend
 from synthesis.types import Trajectory, Utterance
+
+if TYPE_CHECKING:
+    from synthesis.models.base import ArticulatoryModel
 
 
 def text_to_utterance(text: str, language: str = "cs", backend: str = "espeak") -> Utterance:
@@ -15,6 +21,20 @@ def text_to_utterance(text: str, language: str = "cs", backend: str = "espeak") 
     return get_backend(backend).utterance(text, language)
 
 
+def spoken(text: str, language: str = "cs", backend: str = "espeak") -> Utterance:
+    """The utterance for ``text`` as it is played: a synthesizing front end's sentence gets
+    silence at its edges (:func:`synthesis.edges.pad_edges`); a label file's phones keep their
+    times, which belong to its own audio."""
+    utterance = text_to_utterance(text, language, backend)
+    return utterance if backend == "labels" else pad_edges(utterance)
+
+
+def articulate(model: ArticulatoryModel, utterance: Utterance, fps: float = 25.0) -> Trajectory:
+    """``model``'s trajectory for ``utterance``, at rest at its first and last instant
+    (:func:`synthesis.edges.settle_edges`)."""
+    return settle_edges(model.trajectory(utterance, fps=fps), utterance)
+
+
 def text_to_trajectory(
     text: str,
     language: str = "cs",
@@ -23,7 +43,8 @@ def text_to_trajectory(
     backend: str = "espeak",
     trust_model: bool = False,
 ) -> tuple[Utterance, Trajectory]:
-    """The utterance for ``text`` and the articulatory trajectory that ``model`` gives it.
+    """The utterance for ``text`` and the articulatory trajectory that ``model`` gives it,
+    as played (:func:`spoken`, :func:`articulate`).
 
     ``model`` is a model name or path for :func:`synthesis.models.load_model`; ``None`` is the
     default Cohen–Massaro model (fitted to measured articulation). ``trust_model`` lets a
@@ -32,5 +53,5 @@ def text_to_trajectory(
     from synthesis.models import load_model
 
     articulator = load_model(model, trust=trust_model)
-    utterance = text_to_utterance(text, language, backend)
-    return utterance, articulator.trajectory(utterance, fps=fps)
+    utterance = spoken(text, language, backend)
+    return utterance, articulate(articulator, utterance, fps)

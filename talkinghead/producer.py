@@ -186,7 +186,7 @@ class SynthesisProducer:
 
     def _synthesize(self, text: str) -> None:
         from synthesis.models import load_model
-        from synthesis.pipeline import text_to_utterance
+        from synthesis.pipeline import articulate, spoken
 
         # A loaded model (a service keeps them warm) is used as it is.
         model = (
@@ -203,8 +203,10 @@ class SynthesisProducer:
                 self._wait_for_room()
                 if self._stop.is_set():
                     return
-                utterance = text_to_utterance(piece, self.language)
-                trajectory = model.trajectory(utterance, fps=self.fps)
+                # Silence at its edges, and the lips at rest there: consecutive sentences
+                # are ~0.3 s apart, and the head rests between them (synthesis.edges).
+                utterance = spoken(piece, self.language)
+                trajectory = articulate(model, utterance, fps=self.fps)
                 now = self.clock()
                 self.timeline.append(trajectory, utterance, self._not_before(now), ready=now)
                 self._appended()

@@ -302,8 +302,10 @@ to the fitted Cohen–Massaro model and CART equals it; with trees grown
   after its last phone, and the fitted pause is weaker than the table's, so the trajectory ends
   where the last phone left the lips: at the end of "{EDGE_TEXT}" lip opening
   {_fmt(d.get("utterance_end_opening"), 2)}, jaw {_fmt(d.get("utterance_end_jaw"), 2)} (table
-  {_fmt(t.get("utterance_end_opening"), 2)}, {_fmt(t.get("utterance_end_jaw"), 2)}). A trailing
-  silence in the playback timeline would let any model come to rest.
+  {_fmt(t.get("utterance_end_opening"), 2)}, {_fmt(t.get("utterance_end_jaw"), 2)}). What is
+  played is settled apart from the model: `synthesis.edges` gives every synthesized sentence
+  0.15 s of silence at each edge and brings all four parameters to rest (0) at its first and
+  last instant, whichever model runs.
 - **Not much data.** Three short recordings of two speakers and the vowel table of a third:
   with leave one speaker out the fitted model loses to the table on lip opening and jaw (table
   above). The upper lip raise is the weakest parameter.

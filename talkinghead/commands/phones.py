@@ -1,4 +1,5 @@
-"""``talkinghead phones TEXT``: the front end's timed phones, as JSON, a WAV or a TextGrid."""
+"""``talkinghead phones TEXT``: the timed phones as played (the front end's, with silence at the
+sentence's edges), as JSON, a WAV or a TextGrid."""
 
 from __future__ import annotations
 
@@ -9,7 +10,7 @@ from typing import Any
 
 from synthesis.frontend import BACKENDS, write_label_file
 from synthesis.frontend.audio import write_wav
-from synthesis.pipeline import text_to_utterance
+from synthesis.pipeline import spoken
 from synthesis.types import Utterance
 from talkinghead.atomic import replacing
 from talkinghead.validate import check_output
@@ -35,7 +36,9 @@ def run(args: argparse.Namespace) -> int:
     and renamed into place, so it is complete or absent."""
     out = None if args.out is None else Path(args.out)
     check_output(out, "--out", (".wav", ".textgrid", ".lab", ".txt"))
-    utt = text_to_utterance(args.text, language=args.lang, backend=args.backend)
+    # As played: with silence at the edges (synthesis.edges), so that its WAV and labels
+    # line up with `trajectory` and `say` for the same text.
+    utt = spoken(args.text, language=args.lang, backend=args.backend)
     if out is not None:
         if out.suffix.lower() == ".wav":
             if utt.audio is None:

@@ -33,20 +33,20 @@ def _inputs(args: argparse.Namespace) -> tuple[Utterance | None, Trajectory]:
         return None, traj
     try:
         from synthesis.models import load_model
-        from synthesis.pipeline import text_to_utterance
+        from synthesis.pipeline import articulate, spoken
     except ImportError as exc:  # the synthesis side is optional for --trajectory use
         raise CliError(
             f"text input needs the synthesis pipeline ({exc}); use --trajectory IN.csv"
         ) from exc
     if args.labels is not None:
-        utterance = text_to_utterance(str(args.labels), language=args.lang, backend="labels")
+        utterance = spoken(str(args.labels), language=args.lang, backend="labels")
     else:
         if not args.text.strip():
             raise CliError("TEXT is empty; give something to say")
-        utterance = text_to_utterance(args.text, language=args.lang, backend=args.backend)
+        utterance = spoken(args.text, language=args.lang, backend=args.backend)
     check_frames(utterance.duration, args.fps, f"--labels {args.labels}" if args.labels else "TEXT")
-    return utterance, load_model(args.model, trust=args.trust_model).trajectory(
-        utterance, fps=args.fps
+    return utterance, articulate(
+        load_model(args.model, trust=args.trust_model), utterance, fps=args.fps
     )
 
 

@@ -6,9 +6,9 @@ import argparse
 import sys
 from pathlib import Path
 
-from synthesis.frontend import BACKENDS, get_backend
+from synthesis.frontend import BACKENDS
 from synthesis.models import MODEL_NAMES, TRUST_HELP, load_model
-from synthesis.pipeline import text_to_utterance
+from synthesis.pipeline import articulate, spoken
 from talkinghead.atomic import replacing
 from talkinghead.limits import FPS_RANGE
 from talkinghead.validate import check_fps, check_frames, check_output
@@ -22,12 +22,12 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out is not None else None
     check_output(out, "--out", (".csv", ".textgrid"))
     if args.labels is not None:
-        utterance = get_backend("labels").utterance(str(args.labels), language=args.lang)
+        utterance = spoken(str(args.labels), language=args.lang, backend="labels")
     else:
-        utterance = text_to_utterance(args.text, language=args.lang, backend=args.backend)
+        utterance = spoken(args.text, language=args.lang, backend=args.backend)
     # The frame count is bounded before the model allocates it (--fps 1e9, 1e12 s labels).
     check_frames(utterance.duration, args.fps, f"--labels {args.labels}" if args.labels else "TEXT")
-    trajectory = model.trajectory(utterance, fps=args.fps)
+    trajectory = articulate(model, utterance, fps=args.fps)
     if out is None:
         sys.stdout.write(trajectory.to_csv())
     elif out.suffix.lower() == ".csv":

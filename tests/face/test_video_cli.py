@@ -168,7 +168,7 @@ def test_contact_sheet_one_cell_per_phone(tmp_path: Path) -> None:
 @pytest.mark.slow
 def test_render_text_to_mp4_matches_the_speech(tmp_path: Path) -> None:
     """TEXT goes through the real front end (espeak-ng) and model; the video lasts the speech."""
-    from synthesis.pipeline import text_to_utterance
+    from synthesis.pipeline import spoken
 
     out = tmp_path / "ahoj.mp4"
     assert (
@@ -177,7 +177,7 @@ def test_render_text_to_mp4_matches_the_speech(tmp_path: Path) -> None:
         )
         == 0
     )
-    speech = text_to_utterance("Ahoj, jak se máš?")
+    speech = spoken("Ahoj, jak se máš?")
     assert speech.audio is not None
     seconds = len(speech.audio) / speech.sample_rate
     got = probe(out)

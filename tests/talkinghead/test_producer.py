@@ -95,3 +95,27 @@ def test_stop_ends_it_early_and_closes_the_timeline() -> None:
     producer.stop()
     producer.join(10.0)
     assert timeline.closed and timeline.error is None and len(timeline) == 3
+
+
+def test_sentences_are_apart_and_the_lips_rest_between_them() -> None:
+    """Each sentence is synthesized on its own; played back to back they would be under
+    20 ms apart (espeak-ng pads a sentence by ~10 ms before and a few after). With the edge
+    silence of synthesis.edges the last sound of one and the first of the next are at least
+    2 * EDGE_PAUSE_S apart, and where they meet all four parameters are at rest (0)."""
+    import numpy as np
+
+    from synthesis.edges import EDGE_PAUSE_S
+    from synthesis.types import PARAMETERS, PAUSE
+
+    timeline = Timeline()
+    producer = SynthesisProducer(timeline, text="Máma mele maso. Pepa peče.", lookahead=10)
+    producer.start()
+    producer.join(60.0)
+    first, second = timeline.segments
+    assert first.utterance is not None and second.utterance is not None
+    last_sound = first.start + max(p.end for p in first.utterance.phones if p.symbol != PAUSE)
+    next_sound = second.start + min(p.start for p in second.utterance.phones if p.symbol != PAUSE)
+    assert next_sound - last_sound >= 2 * EDGE_PAUSE_S - 1e-6
+    at_seam = timeline.at(second.start)
+    cols = [timeline.names.index(p) for p in PARAMETERS]
+    np.testing.assert_allclose(at_seam[cols], 0.0, atol=1e-9)
