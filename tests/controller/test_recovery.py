@@ -88,8 +88,13 @@ def _resumes_without_a_jump(result: SayResult, head: Path, servo: str) -> None:
     step = cfg.velocity_limit * config.bus.period + 1.0
     rejoined = [e for e in _events(result, servo) if e["kind"] == "servo_rejoined"]
     at = float(str(rejoined[-1]["message"]).rsplit("from ", 1)[1].split()[0])
-    assert abs(goals[back] - at) <= step, (goals[back], at)
-    assert np.all(np.abs(np.diff(goals[back:])) <= step)
+    times = rec.array("times")
+    # Within one step of the measured position (two, if the player skipped the frame before).
+    frames = round((times[back] - times[back - 1]) / config.bus.period)
+    assert abs(goals[back] - at) <= frames * step, (goals[back], at)
+    # Then at most the rate limit over each frame's time (a skipped frame: twice the time).
+    allowed = cfg.velocity_limit * np.diff(times[back:]) + 1.0
+    assert np.all(np.abs(np.diff(goals[back:])) <= allowed + 1e-6)
     assert np.all(np.isfinite(measured[back:]))  # it answered to the end of the utterance
 
 
