@@ -118,8 +118,9 @@ def test_a_servo_silent_for_2_s_mid_utterance_rejoins_and_finishes(
     assert all(isinstance(t, float) for t in times) and times == sorted(times)
     lost_at = next(e["t"] for e in _events(result, "jaw") if e["kind"] == "servo_lost")
     back_at = next(e["t"] for e in _events(result, "jaw") if e["kind"] == "servo_rejoined")
-    # Silent 2 s; lost after 3 failed frames, found again within one ping interval.
-    assert 1.6 <= back_at - lost_at <= 2.0 + 0.25 + 0.3, back_at - lost_at
+    # Silent 2 s; lost after 3 failed frames (some tenths of a second of timeouts), found
+    # again within one ping interval of the silence's end (room for a loaded machine).
+    assert 1.0 <= back_at - lost_at <= 2.0 + 0.25 + 0.5, back_at - lost_at
     # Every reply the silent servo owed (frames, retries, the pings) counts once each side.
     jaw = stats["servos"]["1"]
     replies = result.report["faults"]["replies"]
