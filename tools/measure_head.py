@@ -86,7 +86,12 @@ def fault_policy() -> dict[str, Any]:
     with tempfile.TemporaryDirectory() as tmp:
         head_path = _head(
             Path(tmp),
-            {'on_fault = "hold"': 'on_fault = "torque_off"', "lost_after = 3": "lost_after = 1"},
+            # No rejoining: the scenario is a bus that runs out of servos (controller/recovery.py
+            # would ping them back and the run would finish normally).
+            {
+                'on_fault = "hold"': 'on_fault = "torque_off"',
+                "lost_after = 3": "lost_after = 1\nrejoin_interval_s = 0",
+            },
         )
         head = load_head(head_path)
         for fault in ("corrupt=0.4", "drop=0.4", "drop=0.5"):
