@@ -25,6 +25,7 @@ from controller.goalplan import GoalPlan
 from controller.mapping import ServoMap
 from controller.planner import ramp
 from controller.safety import SafetyLimiter
+from controller.series import Series
 from controller.timeline import Timeline
 
 
@@ -41,13 +42,15 @@ class Recording:
 
     names: tuple[str, ...]
     period: float
-    times: list[float] = field(default_factory=list)
-    sent_at: list[float] = field(default_factory=list)
-    work: list[float] = field(default_factory=list)
-    goals: list[NDArray[np.int64]] = field(default_factory=list)
-    intended: list[NDArray[np.float64]] = field(default_factory=list)
-    measured: list[NDArray[np.float64]] = field(default_factory=list)
-    commanded: list[NDArray[np.float64]] = field(default_factory=list)
+    # One numpy buffer a series (controller.series): a row costs its data, not ~160 bytes
+    # of array object and list slot, so a long utterance's recording grows ~4x slower.
+    times: Series = field(default_factory=Series)
+    sent_at: Series = field(default_factory=Series)
+    work: Series = field(default_factory=Series)
+    goals: Series = field(default_factory=lambda: Series(np.int64))
+    intended: Series = field(default_factory=Series)
+    measured: Series = field(default_factory=Series)
+    commanded: Series = field(default_factory=Series)
     late: int = 0
     skipped: int = 0
     overruns: int = 0
