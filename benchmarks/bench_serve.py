@@ -9,10 +9,15 @@ runs in a subprocess and is driven over HTTP.
    service).
 2. *First motion*: 20 short sentences, one at a time, head at rest before each: from the
    POST leaving this process to the first goal on the wire (p50, p95), and the service's
-   own ``time_to_first_motion_s`` from the request's arrival (p50, p95).
-3. *Endurance*: 100 utterances through the one service, queued ten at a time: the service's
-   RSS and open file descriptors after the first 10 and after all 100, and whether every
-   report is complete (all ``say --report`` keys, finished, frames sent, time to first motion).
+   own ``time_to_first_motion_s`` from the request's arrival (p50, p95). Each sentence is
+   said twice, interleaved: unplanned (``"plan": false``; ``first_motion``, the figures as
+   before planning) and planned (``"plan": true``, the service's default;
+   ``first_motion_plan_on``, with the plan's first window solve time, its lead-in before
+   the audio and the clamps the limiter made, beside the unplanned clamps).
+3. *Endurance*: 100 utterances through the one service (planned, its default), queued ten
+   at a time: the service's RSS and open file descriptors after the first 10 and after all
+   100, and whether every report is complete (all ``say --report`` keys, finished, frames
+   sent, time to first motion; ``reports_planned``: also a plan block that converged).
 
 Run: ``.venv/bin/python benchmarks/bench_serve.py``; the last line is JSON.
 """
@@ -104,28 +109,45 @@ def bench_baseline(path: str, rec: object) -> dict[str, float]:
     return {"say_process_first_goal_p50_s": pct(waits, 50), "say_process_runs": len(waits)}
 
 
-def bench_first_motion(url: str, rec: object) -> dict[str, float]:
-    wire, service = [], []
+def bench_first_motion(url: str, rec: object) -> dict[bool, dict[str, float]]:
+    """First motion of 20 sentences, each unplanned then planned (keyed by ``plan``)."""
+    wire: dict[bool, list[float]] = {False: [], True: []}
+    service: dict[bool, list[float]] = {False: [], True: []}
+    reports: dict[bool, list[dict]] = {False: [], True: []}
     for i in range(20):
-        quiet(rec)
-        t = time.monotonic()
-        job = post(f"{url}/say", {"text": SENTENCES[i % len(SENTENCES)]})[1]["id"]
-        first = first_write_after(rec, t)
-        report = wait_report(url, job)
-        if first is not None:
-            wire.append(first - t)
-        service.append(report["time_to_first_motion_s"])
-    return {
-        "first_goal_wire_p50_s": pct(wire, 50),
-        "first_goal_wire_p95_s": pct(wire, 95),
-        "time_to_first_motion_p50_s": pct(service, 50),
-        "time_to_first_motion_p95_s": pct(service, 95),
-        "sentences": len(service),
+        for plan in (False, True):
+            quiet(rec)
+            t = time.monotonic()
+            body = {"text": SENTENCES[i % len(SENTENCES)], "plan": plan}
+            job = post(f"{url}/say", body)[1]["id"]
+            first = first_write_after(rec, t)
+            report = wait_report(url, job)
+            if first is not None:
+                wire[plan].append(first - t)
+            service[plan].append(report["time_to_first_motion_s"])
+            reports[plan].append(report)
+    out = {
+        plan: {
+            "first_goal_wire_p50_s": pct(wire[plan], 50),
+            "first_goal_wire_p95_s": pct(wire[plan], 95),
+            "time_to_first_motion_p50_s": pct(service[plan], 50),
+            "time_to_first_motion_p95_s": pct(service[plan], 95),
+            "sentences": len(service[plan]),
+            "goals_clamped_total": sum(r["goals_clamped"]["total"] for r in reports[plan]),
+            "goals_clamped_rate": sum(r["goals_clamped"]["rate"] for r in reports[plan]),
+        }
+        for plan in (False, True)
     }
+    planned = [r["plan"] for r in reports[True]]
+    out[True]["first_window_ms_p50"] = pct([p["first_window_ms"] for p in planned], 50)
+    out[True]["first_window_ms_max"] = max(p["first_window_ms"] for p in planned)
+    out[True]["lead_in_s_p50"] = pct([p["lead_in_s"] for p in planned], 50)
+    out[True]["lead_in_s_max"] = max(p["lead_in_s"] for p in planned)
+    return out
 
 
 def bench_endurance(url: str, pid: int, total: int = 100, batch: int = 10) -> dict[str, object]:
-    complete = 0
+    complete = planned = 0
     rss_10 = fds_10 = None
     for start in range(0, total, batch):
         ids = [
@@ -142,6 +164,8 @@ def bench_endurance(url: str, pid: int, total: int = 100, batch: int = 10) -> di
                 and report["error"] is None
             ):
                 complete += 1
+                plan = report["plan"]
+                planned += int(plan["mode"] == "on" and plan["converged"])
         if start == 0:
             rss_10, fds_10 = process_stats(pid)
     rss_100, fds_100 = process_stats(pid)
@@ -149,6 +173,7 @@ def bench_endurance(url: str, pid: int, total: int = 100, batch: int = 10) -> di
     return {
         "utterances": total,
         "reports_complete": complete,
+        "reports_planned": planned,
         "rss_after_10_mb": rss_10,
         "rss_after_100_mb": rss_100,
         "rss_growth_mb": rss_100 - rss_10,
@@ -169,23 +194,37 @@ def main() -> None:
         )
         figures["baseline"] = base
         with serve("--bus", str(server.path), "--idle", "off") as svc:
-            first = bench_first_motion(svc.url, rec)
+            both = bench_first_motion(svc.url, rec)
+            for plan, first in both.items():
+                print(
+                    f"first goal on the wire after POST /say, plan {'on' if plan else 'off'}: "
+                    f"p50 {first['first_goal_wire_p50_s'] * 1e3:.0f} ms, p95 "
+                    f"{first['first_goal_wire_p95_s'] * 1e3:.0f} ms (service's own time to "
+                    f"first motion p50 {first['time_to_first_motion_p50_s'] * 1e3:.0f} ms, p95 "
+                    f"{first['time_to_first_motion_p95_s'] * 1e3:.0f} ms) over "
+                    f"{first['sentences']} sentences; {first['goals_clamped_total']} goals "
+                    "clamped"
+                )
+            first, planned = both[False], both[True]
             print(
-                f"first goal on the wire after POST /say: p50 "
-                f"{first['first_goal_wire_p50_s'] * 1e3:.0f} ms, p95 "
-                f"{first['first_goal_wire_p95_s'] * 1e3:.0f} ms (service's own time to first "
-                f"motion p50 {first['time_to_first_motion_p50_s'] * 1e3:.0f} ms, p95 "
-                f"{first['time_to_first_motion_p95_s'] * 1e3:.0f} ms) over "
-                f"{first['sentences']} sentences"
+                f"plan on: first window {planned['first_window_ms_p50']:.1f} ms p50 "
+                f"(max {planned['first_window_ms_max']:.1f}), lead-in "
+                f"{planned['lead_in_s_p50'] * 1e3:.0f} ms p50 (max "
+                f"{planned['lead_in_s_max'] * 1e3:.0f}) before the audio"
             )
             figures["first_motion"] = first
+            figures["first_motion_plan_on"] = planned
             figures["first_goal_ratio_to_say_process"] = (
                 first["first_goal_wire_p50_s"] / base["say_process_first_goal_p50_s"]
+            )
+            figures["first_goal_ratio_plan_on_to_off"] = (
+                planned["first_goal_wire_p50_s"] / first["first_goal_wire_p50_s"]
             )
             endurance = bench_endurance(svc.url, svc.proc.pid)
             print(
                 f"endurance: {endurance['reports_complete']}/{endurance['utterances']} reports "
-                f"complete; RSS {endurance['rss_after_10_mb']:.1f} -> "
+                f"complete ({endurance['reports_planned']} planned); RSS "
+                f"{endurance['rss_after_10_mb']:.1f} -> "
                 f"{endurance['rss_after_100_mb']:.1f} MB, open fds {endurance['fds_after_10']}"
                 f" -> {endurance['fds_after_100']}"
             )

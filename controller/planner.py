@@ -160,6 +160,31 @@ class Plan:
     violation: float
 
 
+def holdable(state: PlanState, limits: PlanLimits) -> PlanState:
+    """``state`` with each step (m,) cut, where need be, to one the plan's bounds can brake
+    from without leaving the range: at most ``step + accel`` in size, and toward the nearer
+    end of the range no faster than stopping within ``accel`` a frame allows (a tick kept).
+
+    The limiter brakes at its own bounds, the plan a tick inside them (so that its rounded
+    goals pass): a ramp the limiter was running at full speed, cut short just before a
+    range end (an utterance starting during the ramp to rest), would otherwise leave the
+    plan no feasible first step. A start that can brake in time is returned unchanged.
+    """
+    step = np.asarray(state.step, dtype=np.float64)
+    a = limits.accel
+    toward_low = step < 0
+    room = np.maximum(np.where(toward_low, state.goal - limits.low, limits.high - state.goal), 0.0)
+    # Braking by a a frame after a step u covers j u - a j (j + 1) / 2 ticks more, j the
+    # frames still moving; the fastest u that stops within ``room``:
+    j = np.floor((1.0 + np.sqrt(1.0 + 8.0 * room / a)) / 2.0)
+    fastest = (room + a * j * (j + 1.0) / 2.0) / j - 1.0
+    cap = np.minimum(np.maximum(fastest, 0.0), limits.step + a - 1.0)
+    held = np.clip(step, -cap, cap)
+    if np.array_equal(held, step):
+        return state
+    return PlanState(state.position.copy(), np.asarray(state.goal, dtype=np.float64), held)
+
+
 def solve(
     ideal: ArrayLike,
     weights: ArrayLike,
@@ -185,14 +210,17 @@ def solve(
     if not (np.all(np.isfinite(y)) and np.all(np.isfinite(w)) and np.all(w > 0)):
         raise ValueError("ideal must be finite and weights finite and positive")
     y = np.clip(y, limits.low, limits.high)
+    # The problem starts from a step its bounds can brake from; the whole-tick goals below
+    # follow the true state again (within the limiter's own, slightly wider, bounds).
+    held = holdable(state, limits)
     # A start near the feasible set saves the interior-point method most of its iterations.
-    start = predict(_follow_all(_lag_compensated(y, state, limits), state, limits), state, limits)
+    start = predict(_follow_all(_lag_compensated(y, held, limits), held, limits), held, limits)
     problem = TrackingQP(
         y.T,
         w.T,
         lag=limits.lag,
         bounds=(limits.low, limits.high, limits.step, limits.accel),
-        state=(state.position, state.goal, state.step),
+        state=(held.position, held.goal, held.step),
         end_at_rest=end_at_rest,
         smoothing=smoothing,
     )

@@ -66,6 +66,7 @@ __all__ = [
     "SayOptions",
     "SayResult",
     "connected",
+    "plan_fields",
     "play_utterance",
     "say",
     "split_sentences",
@@ -383,6 +384,21 @@ def play_utterance(
     return t0
 
 
+def plan_fields(
+    plan: GoalPlan | None,
+    servo_map: ServoMap,
+    recording: Recording | None,
+    timeline: Timeline | None,
+) -> dict[str, Any]:
+    """The report's ``plan`` and ``fidelity`` blocks of one utterance (``say`` and ``serve``):
+    the plan's summary (``{"mode": "off"}`` without one), and the measured twin of
+    ``recording`` against ``timeline`` through ``servo_map`` (``None`` if nothing played)."""
+    fidelity = None
+    if recording is not None and timeline is not None:
+        fidelity = fidelity_report(servo_map, recording, timeline)
+    return {"plan": {"mode": "off"} if plan is None else plan.summary(), "fidelity": fidelity}
+
+
 @dataclass
 class _Plan:
     """What ``say`` checked before touching anything: the head, the input, the outputs."""
@@ -573,10 +589,7 @@ def say(opts: SayOptions, clock: Callable[[], float] = time.monotonic) -> SayRes
                 "errors": list(errors),
             },
             signals_deferred=signals,
-            plan={"mode": "off"} if plan is None else plan.summary(),
-            fidelity=(
-                fidelity_report(session.servo_map, recording, timeline) if recording else None
-            ),
+            **plan_fields(plan, session.servo_map, recording, timeline),
         )
         report.update(exit_fields(bus, session.exit_outcome))
         report["faults"]["replies"] = bus.faults.replies.as_dict() if bus else None

@@ -35,6 +35,14 @@ def register(sub: argparse._SubParsersAction) -> None:
         choices=("on", "off"),
         help="life between sentences (breathing, blinks, gaze); default: the head file's [idle]",
     )
+    p.add_argument(
+        "--plan",
+        choices=("on", "off"),
+        default="on",
+        help="plan each utterance's servo goals within the servos' velocity, acceleration and "
+        "lag (default on, as say); off: lead times and the limiter only. A request's "
+        '"plan": true|false overrides it',
+    )
     p.add_argument("--token", help=f"required on every request (default ${TOKEN_ENV})")
     p.add_argument(
         "--model",
@@ -92,6 +100,7 @@ def run(args: argparse.Namespace) -> int:
         head=args.head,
         bus=args.bus,
         idle=None if args.idle is None else args.idle == "on",
+        plan=args.plan == "on",
         sink=args.sink,
         models=_models(args.model),
         trust_model=args.trust_model,

@@ -1,6 +1,8 @@
 """The body of ``POST /say``, validated before anything is queued.
 
-A request is ``{"text": "...", "lang": "cs", "model": "..."}`` or ``{"trajectory": "<CSV>"}``.
+A request is ``{"text": "...", "lang": "cs", "model": "..."}`` or ``{"trajectory": "<CSV>"}``,
+either with an optional ``"plan": true|false`` (plan the goals within the servos' limits, as
+``say --plan``; default: the service's ``--plan``).
 Every problem is a :class:`RequestError` with the HTTP status and one line naming the field
 and the fix; nothing reaches the head until the request is whole.
 """
@@ -24,7 +26,7 @@ MAX_TRAJECTORY_S = 120.0
 MAX_BODY_BYTES = 1 << 20
 """Largest request body the service reads."""
 
-FIELDS: tuple[str, ...] = ("text", "lang", "model", "trajectory")
+FIELDS: tuple[str, ...] = ("text", "lang", "model", "trajectory", "plan")
 
 
 class RequestError(ValueError):
@@ -48,6 +50,7 @@ class SayRequest:
     language: str = "cs"
     model: str | None = None
     trajectory: Trajectory | None = None
+    plan: bool | None = None  # None: the service's default (serve --plan)
 
 
 def parse_json_body(body: bytes) -> dict[str, Any]:
@@ -84,6 +87,11 @@ def say_request(
         raise RequestError(
             400, f"unknown field '{unknown[0]}'; use {', '.join(FIELDS)}", unknown[0]
         )
+    plan = data.get("plan")
+    if plan is not None and not isinstance(plan, bool):
+        raise RequestError(
+            400, f"field 'plan' must be true or false, got {json.dumps(plan)}", "plan"
+        )
     text = _string(data, "text")
     csv_text = _string(data, "trajectory")
     if (text is None) == (csv_text is None):
@@ -92,7 +100,7 @@ def say_request(
         extra = [k for k in ("lang", "model") if k in data]
         if extra:
             raise RequestError(400, f"'{extra[0]}' goes with 'text', not 'trajectory'", extra[0])
-        return SayRequest(trajectory=_trajectory(csv_text))
+        return SayRequest(trajectory=_trajectory(csv_text), plan=plan)
     assert text is not None
     if len(text) > MAX_TEXT_CHARS:
         raise RequestError(
@@ -114,7 +122,7 @@ def say_request(
         raise RequestError(
             400, f"unknown model {model!r}; this service has {', '.join(sorted(models))}", "model"
         )
-    return SayRequest(text=text, language=lang, model=model)
+    return SayRequest(text=text, language=lang, model=model, plan=plan)
 
 
 def _trajectory(csv_text: str) -> Trajectory:

@@ -6,7 +6,11 @@ policy), the models loaded, espeak-ng initialized. Its motion thread plays *epis
 one :class:`~controller.player.Player` run through the same map and safety limiter:
 
 - an utterance, as soon as its first sentence is synthesized (synthesis runs one utterance
-  at a time, in order, ahead of playback);
+  at a time, in order, ahead of playback). With planning on (``serve --plan``, or the
+  request's ``"plan"``) its goals come from a :class:`~controller.goalplan.GoalPlan`, fed
+  sentence by sentence by its producer and started from the limiter's last goals and
+  velocity (so idle or the last utterance hands over without a jump); the servos start the
+  plan's lead-in before the audio, which starts with the frame at t = 0, as in ``say``;
 - idle (breathing, blinks, gaze; :mod:`controller.idle`) while nothing is ready, in chunks
   of :data:`IDLE_CHUNK_S`, ended at the next frame when an utterance becomes ready;
 - with idle off, a ramp to rest after each utterance, then a hold that only polls the
@@ -37,6 +41,7 @@ import numpy as np
 
 from controller.bus import BusError, FaultLog
 from controller.config import HeadConfig, load_head
+from controller.goalplan import GoalPlan
 from controller.idle import IDLE_EXPRESSIONS, IdleMotion
 from controller.mapping import ServoMap
 from controller.mirror import tracking_report
@@ -49,7 +54,7 @@ from talkinghead.report import build_report
 from talkinghead.serve.live import LiveHub, LiveTimeline, rest_timeline
 from talkinghead.serve.requests import RequestError, SayRequest
 from talkinghead.serve.telemetry import Telemetry
-from talkinghead.session import HeadSession
+from talkinghead.session import HeadSession, plan_fields
 
 log = logging.getLogger(__name__)
 
@@ -84,6 +89,7 @@ class ServiceOptions:
     head: Path | None = None
     bus: str | None = None  # "sim", a port, or None for the head file's
     idle: bool | None = None  # None: the head file's [idle] enabled
+    plan: bool = True  # plan utterances' goals within the servos' limits (a request may say)
     sink: str = "auto"
     models: dict[str, str] = field(default_factory=dict)  # extra name -> model file
     trust_model: bool = False  # let a pickle/joblib model file load (it can run code)
@@ -106,6 +112,7 @@ class Job:
     last_frame: float | None = None
     report: dict[str, Any] | None = None
     started_synthesis: bool = False
+    plan: GoalPlan | None = None
 
 
 def _rounded(values: np.ndarray) -> dict[str, float | None]:
@@ -141,8 +148,12 @@ class HeadService:
         self.head: HeadConfig = load_head(options.head)
         self.port = options.bus or self.head.bus.port
         self.idle_on = self.head.idle.enabled if options.idle is None else options.idle
+        self.plan_on = options.plan
         self.idle = IdleMotion(self.head.idle, NAMES)
         self.servo_map = ServoMap(self.head.servos, names=NAMES)
+        expressions = [NAMES.index(n) for n in IDLE_EXPRESSIONS]
+        # Whether a servo follows blink or gaze: the plan then samples the idle motion.
+        self._expression_servos = bool(np.any(self.servo_map.weights[:, expressions]))
         self.period = self.head.bus.period
         self.hub = LiveHub()
         self.telemetry = Telemetry(self.head.names)
@@ -239,6 +250,8 @@ class HeadService:
                 raise RequestError(429, f"{MAX_QUEUE} utterances are queued; wait or POST /stop")
             job_id = uuid.uuid4().hex[:12]
             timeline = LiveTimeline(self.idle, notify=self._wake, expressions=self.idle_on)
+            planned = self.plan_on if request.plan is None else request.plan
+            plan = GoalPlan(self.head, self.servo_map) if planned else None
             producer = SynthesisProducer(
                 timeline,
                 text=request.text,
@@ -247,8 +260,9 @@ class HeadService:
                 model=self._models.get(request.model, request.model),
                 period=self.period,
                 clock=self.clock,
+                on_append=None if plan is None else plan.extend,  # plans each new sentence
             )
-            job = Job(job_id, request, received, timeline, producer)
+            job = Job(job_id, request, received, timeline, producer, plan=plan)
             timeline.on_close = lambda: self._synthesis_done(job)
             self._jobs[job_id] = job
             self._queue.append(job)
@@ -331,6 +345,7 @@ class HeadService:
             "current": current.id if current else None,
             "queue": queue,
             "idle": {"enabled": self.idle_on},
+            "plan": {"enabled": self.plan_on},
             "servos": self.telemetry.snapshot(),
             "faults": {
                 "counts": dict(faults.counts),
@@ -407,6 +422,7 @@ class HeadService:
                 continue
             except BaseException as exc:  # a bug must not leave the head without its policy
                 log.exception("motion thread failed")
+                self._fault(exc)  # its utterance is reported failed, not left speaking
                 session.__exit__(type(exc), exc, exc.__traceback__)
                 self._set_state("fault", f"{type(exc).__name__}: {exc}")
                 self._shutdown.wait(self.options.reconnect_s)
@@ -476,6 +492,7 @@ class HeadService:
     def _player(
         self, session: HeadSession, timeline: LiveTimeline, job: Job | None, until_rest: bool
     ) -> tuple[Player, threading.Event]:
+        """A player for one episode (the job's plan, if it has one) and the event that stops it."""
         stop = job.stop if job is not None else self._episode_stop
         bus = session.bus
         assert bus is not None
@@ -495,17 +512,27 @@ class HeadService:
                     stop.set()
 
         player = Player(
-            session.head, bus, self.servo_map, session.limiter, clock=self.clock, on_frame=on_frame
+            session.head,
+            bus,
+            self.servo_map,
+            session.limiter,
+            clock=self.clock,
+            on_frame=on_frame,
+            plan=job.plan if job is not None else None,
         )
         holder.append(player)
         return player, stop
 
     def _run(
-        self, player: Player, timeline: LiveTimeline, t0: float, stop: threading.Event
+        self,
+        player: Player,
+        timeline: LiveTimeline,
+        t0: float,
+        stop: threading.Event,
+        at_zero: Callable[[], None] | None = None,
     ) -> None:
-        timeline.origin = t0 - self.epoch
         try:
-            player.play(timeline, t0, stop=stop)
+            player.play(timeline, t0, stop=stop, at_zero=at_zero)
         finally:
             rec = player.recording
             if rec.sent_at:
@@ -515,7 +542,9 @@ class HeadService:
         self, session: HeadSession, timeline: LiveTimeline, until_rest: bool = False
     ) -> None:
         player, stop = self._player(session, timeline, None, until_rest)
-        self._run(player, timeline, self._frame_start(), stop)
+        t0 = self._frame_start()
+        timeline.origin = t0 - self.epoch
+        self._run(player, timeline, t0, stop)
 
     def _hold(self, session: HeadSession) -> None:
         """Idle off and nothing to say: read the servos now and then, send nothing."""
@@ -535,13 +564,12 @@ class HeadService:
         fault_counts, fault_events = dict(faults.counts), len(faults.events)
         player, stop = self._player(session, job.timeline, job, until_rest=False)
         sink = self._sink()
-        t0 = self._frame_start()
+        t0 = self._start_plan(session, job)
         job.producer.playing(t0)
-        self._sleep_until(t0)
-        sink.start(job.timeline)
+        timeline = job.timeline
         error: BaseException | None = None
         try:
-            self._run(player, job.timeline, t0, stop)
+            self._run(player, timeline, t0, stop, at_zero=lambda: sink.start(timeline))
         except BusError as exc:
             error = exc
             raise
@@ -573,6 +601,24 @@ class HeadService:
                 ),
             )
 
+    def _start_plan(self, session: HeadSession, job: Job) -> float:
+        """Plan the job's first sentence (if it is planned) and return its t0 on the clock:
+        its first frame a period after the last one sent, the audio the lead-in later."""
+        assert job.timeline is not None
+        # The idle motion's blink and gaze columns run on the service clock from here (the
+        # plan samples them, so this cannot wait for the lead-in it finds).
+        job.timeline.origin = self._frame_start() - self.epoch
+        if job.plan is None:
+            return job.timeline.origin + self.epoch
+        limiter = session.limiter
+        # From the goals and velocity the limiter left (idle, rest or the last utterance).
+        job.plan.start(job.timeline, limiter.last, limiter.velocity * self.period)
+        first = self._frame_start()  # planning took time: the first frame is due from now
+        t0 = first + job.plan.lead_in
+        if not self._expression_servos:  # nothing the plan sampled depends on the origin
+            job.timeline.origin = t0 - self.epoch
+        return t0
+
     def _sink(self) -> AudioSink:
         # Looking for PortAudio costs ~30 ms a time where there is none: ask once, and reuse
         # the answer when it was "no sound card".
@@ -582,10 +628,6 @@ class HeadService:
         if isinstance(sink, WavSink):
             self._no_sound = sink.choice.reason
         return sink
-
-    def _sleep_until(self, t: float) -> None:
-        while (left := t - self.clock()) > 0:
-            time.sleep(left)
 
     # --- reports and /live ------------------------------------------------------------------
 
@@ -618,6 +660,7 @@ class HeadService:
         # The report has what matters; audio and recordings would grow the service.
         job.timeline = None
         job.producer = None
+        job.plan = None
 
     def _report(
         self,
@@ -657,6 +700,7 @@ class HeadService:
             exit_info={"ended": state or job.state, "action": "none (the service holds the head)"},
             error=None if error is None else f"{type(error).__name__}: {error}",
             t_start=job.received,
+            **plan_fields(job.plan, self.servo_map, rec, job.timeline),
         )
         report["id"] = job.id
         report["state"] = state or job.state

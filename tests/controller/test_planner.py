@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import replace
 
@@ -17,6 +18,7 @@ from controller.planner import (
     PlanLimits,
     PlanState,
     frame_weights,
+    holdable,
     integer_goals,
     lag_time_constant,
     predict,
@@ -154,6 +156,60 @@ def test_key_weights_make_the_plan_reach_a_target_early() -> None:
     err_keyed = abs(keyed.positions[53, 0] - 2400.0)
     assert err_keyed < 0.5 * err_plain
     assert err_keyed < 30.0
+
+
+def can_stop(goal: int, step: float, servo: ServoConfig) -> bool:
+    """Whether braking at the limiter's acceleration from ``step`` ticks a frame stops
+    before the range end it moves toward (frame by frame, as the limiter would)."""
+    brake = servo.acceleration_limit * T * T
+    room = goal - servo.min if step < 0 else servo.max - goal
+    speed, covered = abs(step) - brake, 0.0
+    while speed > 0:
+        covered, speed = covered + speed, speed - brake
+    return covered <= room
+
+
+@pytest.mark.parametrize("target", ["rest", "open"])
+def test_a_plan_starts_anywhere_on_the_limiters_ramp_to_rest(target: str) -> None:
+    # The live service starts an utterance's plan from the limiter's goals and velocity,
+    # also mid-ramp: at full speed a frame short of the range end (jaw 2068 moving -60 a
+    # frame toward its min 2048), which the plan's bounds, a tick inside the limiter's,
+    # could not brake from (the solver diverged, NaN). From every state of a real ramp the
+    # plan must now solve, and the limiter continuing from that state pass it unclamped.
+    lim = SafetyLimiter(HEAD.servos)
+    lim.reset([s.max for s in HEAD.servos])
+    rest = np.array([s.neutral for s in HEAD.servos], dtype=np.float64)
+    aim = rest if target == "rest" else np.array([s.max for s in HEAD.servos], dtype=float)
+    limits = PlanLimits.from_head(HEAD)
+    states = clean = 0
+    while not np.array_equal(lim.last, rest) or np.any(lim.velocity):
+        lim.step(rest, T)
+        state = PlanState.at_rest(lim.last, lim.velocity * T)
+        plan = solve(np.repeat(aim[None], 40, axis=0), np.ones((40, 6)), state, limits)
+        assert np.all(np.isfinite(plan.positions))
+        assert np.all((plan.goals >= limits.low) & (plan.goals <= limits.high))
+        after = copy.deepcopy(lim)
+        sent = np.array([after.step(g.astype(float), T) for g in plan.goals])
+        assert np.array_equal(sent, plan.goals)
+        clamps = after.counts - lim.counts
+        # Only a state the limiter's own ramp left still moving into the range end, so
+        # that even braking at its full rate cannot stop inside, costs one accel clamp.
+        forced = [
+            not can_stop(g, v * T, s)
+            for g, v, s in zip(lim.last, lim.velocity, HEAD.servos, strict=True)
+        ]
+        assert np.all(clamps[~np.array(forced)] == 0), (lim.last, lim.velocity, clamps)
+        assert np.all(clamps[:, :3] == 0) and np.all(clamps[:, 3] <= 1)
+        clean += int(not any(forced))
+        states += 1
+    assert states > 5 and clean >= states - 2
+    # the state of the failure: its step is cut to the fastest one that stops in the range
+    # (20 ticks left, braking 38 a frame: 20 + 38 = 58, less the tick kept), the rest kept
+    stuck = PlanState.at_rest([2068, 2048, 2100, 2048, 2048, 2048], [-60, 0, 30, 0, 0, 0])
+    held = holdable(stuck, limits)
+    assert limits.accel[0] == 38.0
+    assert held.step.tolist() == [-57.0, 0, 30, 0, 0, 0]
+    assert holdable(PlanState.at_rest(rest, np.zeros(6)), limits).step.tolist() == [0] * 6
 
 
 def test_integer_goals_keep_the_whole_tick_bounds_and_follow() -> None:

@@ -49,6 +49,8 @@ def test_say_queues_and_reports_in_the_say_schema(service: Served) -> None:
     assert 0 < report["time_to_first_motion_s"] < 5.0
     assert report["audio_sink"]["kind"] in ("wav", "sounddevice")
     assert [p[0] for p in report["phones"]][:2] != []
+    assert report["plan"]["mode"] == "on" and report["plan"]["windows"] >= 1  # serve's default
+    assert set(report["fidelity"]["targets_reached"]) >= {"bilabial_closure", "open_vowel"}
 
 
 def test_utterances_play_in_order(service: Served) -> None:
@@ -80,6 +82,7 @@ def test_utterances_play_in_order(service: Served) -> None:
             "lang",
         ),
         (json.dumps({"text": 5}).encode(), "application/json", 400, "'text' must be a string"),
+        (json.dumps({"text": "Ahoj.", "plan": "no"}).encode(), "application/json", 400, "'plan'"),
         (json.dumps({"text": "   "}).encode(), "application/json", 400, "empty"),
         (json.dumps({}).encode(), "application/json", 400, "either 'text' or 'trajectory'"),
         (

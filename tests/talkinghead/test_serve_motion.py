@@ -105,7 +105,12 @@ def test_barge_in_stops_within_a_frame_and_rests_through_the_limiter() -> None:
 
 
 def test_idle_breathes_with_lips_closed_and_hands_over_to_speech() -> None:
-    with recording_sim() as (server, rec), serve("--bus", server.path, "--idle", "on") as svc:
+    # Unplanned speech, whose first steps are the limiter's: the hand-over bound below is
+    # theirs. A planned hand-over (the default) is tested in test_serve_plan.py.
+    with (
+        recording_sim() as (server, rec),
+        serve("--bus", server.path, "--idle", "on", "--plan", "off") as svc,
+    ):
         t0 = time.monotonic()
         time.sleep(10.5)
         t_say = time.monotonic()
