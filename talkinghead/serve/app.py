@@ -2,7 +2,7 @@
 
 | method | path | what |
 |---|---|---|
-| POST | ``/say`` | ``{"text", "lang", "model"}`` or ``{"trajectory": CSV}`` → 202 ``{"id"}`` |
+| POST | ``/say`` | ``{"text", "lang", "model", "plan"}`` or ``{"trajectory", "plan"}`` → 202 |
 | POST | ``/stop`` | barge-in → 200 ``{"stopped": id or null, "cleared": [ids]}`` |
 | GET | ``/status`` | state, queue, per-servo telemetry, faults, lost servos, clamps |
 | GET | ``/utterances/{id}`` | the utterance's report (``say --report`` schema) |
