@@ -19,6 +19,12 @@ runs in a subprocess and is driven over HTTP.
    100, and whether every report is complete (all ``say --report`` keys, finished, frames
    sent, time to first motion; ``reports_planned``: also a plan block that converged).
 
+4. *Fidelity through the service* (issue 15's check, served): the 15-word bilabial text of
+   ``tests/talkinghead/test_plan_sim.py`` on ``talkinghead sim --pty --wire-timing`` (its own
+   process) through ``serve --bus PTY --idle off``, unplanned and planned, twice each: the
+   limiter's clamps, bilabial closures reached, and the measured twin's r on jaw_rotation and
+   lip_opening, from each utterance's report.
+
 Run: ``.venv/bin/python benchmarks/bench_serve.py``; the last line is JSON.
 """
 
@@ -26,6 +32,7 @@ from __future__ import annotations
 
 import json
 import os
+import signal
 import subprocess
 import sys
 import time
@@ -184,6 +191,49 @@ def bench_endurance(url: str, pid: int, total: int = 100, batch: int = 10) -> di
     }
 
 
+FIDELITY_TEXT = "Pepa má rád bábovku, maminka mu ji peče každou neděli po obědě v malém bytě."
+"""15 Czech words, 14 bilabials (tests/talkinghead/test_plan_sim.py)."""
+
+
+def bench_fidelity(runs: int = 2) -> dict[str, dict[str, object]]:
+    """Clamps and fidelity of the bilabial text, unplanned and planned, over a wire-timed sim."""
+    sim = subprocess.Popen(
+        [sys.executable, "-m", "talkinghead", "sim", "--pty", "--wire-timing"],
+        stdout=subprocess.PIPE,
+        text=True,
+        cwd=ROOT,
+    )
+    assert sim.stdout is not None
+    port = sim.stdout.readline().strip()
+    out: dict[str, dict[str, object]] = {}
+    try:
+        with serve("--bus", port, "--idle", "off") as svc:
+            reports: dict[bool, list[dict]] = {False: [], True: []}
+            for _ in range(runs):
+                for plan in (False, True):
+                    body = {"text": FIDELITY_TEXT, "plan": plan}
+                    reports[plan].append(
+                        wait_report(svc.url, post(f"{svc.url}/say", body)[1]["id"])
+                    )
+        for plan, reps in reports.items():
+            fid = [r["fidelity"] for r in reps]
+            out["plan_on" if plan else "plan_off"] = {
+                "runs": len(reps),
+                "goals_clamped_total": [r["goals_clamped"]["total"] for r in reps],
+                "goals_clamped_rate": [r["goals_clamped"]["rate"] for r in reps],
+                "bilabial_closure_reached": [
+                    f["targets_reached"]["bilabial_closure"]["fraction"] for f in fid
+                ],
+                "jaw_rotation_r": [f["parameters"]["jaw_rotation"]["r"] for f in fid],
+                "lip_opening_r": [f["parameters"]["lip_opening"]["r"] for f in fid],
+                "frames_skipped": [r["frames"]["skipped"] for r in reps],
+            }
+    finally:
+        sim.send_signal(signal.SIGINT)
+        sim.communicate(timeout=30)
+    return out
+
+
 def main() -> None:
     figures: dict[str, object] = {}
     with recording_sim() as (server, rec):
@@ -229,6 +279,14 @@ def main() -> None:
                 f" -> {endurance['fds_after_100']}"
             )
             figures["endurance"] = endurance
+    fidelity = bench_fidelity()
+    for mode, row in fidelity.items():
+        print(
+            f"fidelity through the service, {mode}: clamps {row['goals_clamped_total']}, "
+            f"bilabial closures reached {row['bilabial_closure_reached']}, jaw r "
+            f"{[round(r, 3) for r in row['jaw_rotation_r']]} (wire-timed sim)"  # type: ignore[attr-defined]
+        )
+    figures["fidelity"] = fidelity
     print(json.dumps(figures))
 
 

@@ -605,8 +605,11 @@ class HeadService:
         """Plan the job's first sentence (if it is planned) and return its t0 on the clock:
         its first frame a period after the last one sent, the audio the lead-in later."""
         assert job.timeline is not None
-        # The idle motion's blink and gaze columns run on the service clock from here (the
-        # plan samples them, so this cannot wait for the lead-in it finds).
+        # ``origin`` is the service-clock time of t = 0, at which the idle motion's blink and
+        # gaze columns are read. Where a servo follows them the plan samples them, so it is
+        # set before planning, from the first frame: with a lead-in, blinks and gaze then run
+        # that much late through this utterance (a shift in phase; every goal is planned).
+        # Where none does, nothing planned depends on it, and it is set to the audio's t = 0.
         job.timeline.origin = self._frame_start() - self.epoch
         if job.plan is None:
             return job.timeline.origin + self.epoch
@@ -615,7 +618,7 @@ class HeadService:
         job.plan.start(job.timeline, limiter.last, limiter.velocity * self.period)
         first = self._frame_start()  # planning took time: the first frame is due from now
         t0 = first + job.plan.lead_in
-        if not self._expression_servos:  # nothing the plan sampled depends on the origin
+        if not self._expression_servos:
             job.timeline.origin = t0 - self.epoch
         return t0
 
