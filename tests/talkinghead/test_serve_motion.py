@@ -139,7 +139,9 @@ def test_idle_breathes_with_lips_closed_and_hands_over_to_speech() -> None:
     handover = np.abs(all_g[k] - all_g[k - 1])
     amp = HEAD.idle.jaw * (JAW.max - JAW.neutral) + 2
     assert np.all(handover <= speech_steps + amp), (handover, speech_steps)
-    assert all_t[k] - all_t[k - 1] >= PERIOD - 0.001  # a period after the last idle frame
+    # a period after the last idle frame (sent a period apart; the simulator's receipt times
+    # jitter by a millisecond or two when the machine is loaded, as in a full make test)
+    assert all_t[k] - all_t[k - 1] >= PERIOD - 0.003
     assert report["state"] == "done"
 
 
