@@ -14,7 +14,7 @@ import pytest
 
 from controller.config import load_head
 from tests.talkinghead.serve_harness import post, recording_sim, serve, wait_report
-from tests.talkinghead.test_serve_motion import frames
+from tests.talkinghead.test_serve_motion import frames, wobble_csv
 
 pytestmark = pytest.mark.slow
 
@@ -59,6 +59,9 @@ def test_planned_utterance_is_not_clamped_where_the_unplanned_one_is() -> None:
             post(f"{svc.url}/say", {"text": t, "plan": True})[1]["id"] for t in ("Máma.", "Pápá.")
         ]
         pair = [wait_report(svc.url, i, 60) for i in ids]
+        # a trajectory that starts with the mouth open: the plan needs a lead-in to get there
+        body = {"trajectory": wobble_csv(1.0), "plan": True}
+        opened = wait_report(svc.url, post(f"{svc.url}/say", body)[1]["id"], 60)
         time.sleep(0.3)
     assert off["state"] == on["state"] == "done"
     assert off["plan"] == {"mode": "off"}
@@ -76,10 +79,17 @@ def test_planned_utterance_is_not_clamped_where_the_unplanned_one_is() -> None:
     assert closures_on["phones"] == closures_off["phones"] == 14
     assert closures_on["reached"] > closures_off["reached"]
     assert on["fidelity"]["parameters"]["jaw_rotation"]["r"] > 0.9
-    # the lead-in is honoured: the servos started lead_in_s before t = 0 (the audio's start)
+    # the lead-in is honoured: the servos started lead_in_s before t = 0 (the audio's start,
+    # which the frame at t = 0 triggers): frames from -lead_in_s to the end went out
     assert 0.0 <= on["plan"]["lead_in_s"] <= 0.3
     assert on["frames"]["sent"] == frames_expected(on)
     assert off["frames"]["sent"] == frames_expected(off)
+    assert opened["state"] == "done" and 0.1 <= opened["plan"]["lead_in_s"] <= 0.3
+    assert opened["frames"]["sent"] == frames_expected(opened)
+    assert opened["frames"]["skipped"] < 0.5 * opened["plan"]["lead_in_s"] / PERIOD  # sent
+    assert opened["goals_clamped"]["rate"] == 0
+    # its twin follows the open start from t = 0 on (the lead-in reached the first pose)
+    assert opened["fidelity"]["parameters"]["jaw_rotation"]["r"] > 0.9
     for report in pair:
         assert report["state"] == "done" and report["plan"]["mode"] == "on"
         assert report["goals_clamped"]["rate"] == 0
