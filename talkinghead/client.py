@@ -79,17 +79,23 @@ def say(
     lang: str = "cs",
     model: str | None = None,
     trajectory: str | None = None,
+    plan: bool | None = None,
     token: str | None = None,
     wait: bool = True,
     timeout: float = 300.0,
 ) -> dict[str, Any]:
-    """Queue ``text`` (or a ``trajectory`` CSV text); with ``wait`` return its final report."""
+    """Queue ``text`` (or a ``trajectory`` CSV text); with ``wait`` return its final report.
+
+    ``plan`` asks for planned goals (True) or the limiter alone (False); ``None`` leaves it
+    to the service's ``--plan``."""
     if trajectory is not None:
         body: dict[str, Any] = {"trajectory": trajectory}
     else:
         body = {"text": text, "lang": lang}
         if model is not None:
             body["model"] = model
+    if plan is not None:
+        body["plan"] = plan
     job = request(url, "POST", "/say", body, token=token)
     if not wait:
         return job

@@ -67,7 +67,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--plan",
         choices=("on", "off"),
-        default="on",
+        default=None,
         help="on: plan the servo goals within each servo's velocity and acceleration limits "
         "and lag, early enough to reach the key targets (default); off: command each servo "
         "its lead time ahead and let the safety limiter clamp",
@@ -140,7 +140,12 @@ def _through_server(args: argparse.Namespace) -> int:
             ) from None
     try:
         rep = client.say(
-            args.server, args.text, lang=args.lang, model=args.model, trajectory=csv_text
+            args.server,
+            args.text,
+            lang=args.lang,
+            model=args.model,
+            trajectory=csv_text,
+            plan=None if args.plan is None else args.plan == "on",
         )
     except client.ServiceError as exc:
         if 400 <= exc.status < 500:
@@ -178,7 +183,7 @@ def run(args: argparse.Namespace) -> int:
         sink=args.sink,
         mirror=args.mirror,
         window=args.window,
-        plan=args.plan == "on",
+        plan=args.plan != "off",  # on unless said otherwise
     )
     result = say(opts)
     print(json.dumps(_summary(result.report), ensure_ascii=False))

@@ -197,6 +197,19 @@ def test_python_client_and_say_server(service: Served, tmp_path: Path) -> None:
     summary = json.loads(proc.stdout.strip().splitlines()[-1])
     assert summary["ended"] == "done" and summary["frames_sent"] > 0
     assert json.loads(out.read_text())["text"] == "Nazdar."
+    assert json.loads(out.read_text())["plan"]["mode"] == "on"  # the service's default
+    # say --server --plan off reaches the service: that utterance is not planned
+    proc = subprocess.run(
+        [
+            *(sys.executable, "-m", "talkinghead", "say", "Nazdar.", "--server", service.url),
+            *("--plan", "off", "--report", str(out)),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads(out.read_text())["plan"]["mode"] == "off"
     bad = subprocess.run(
         [sys.executable, "-m", "talkinghead", "say", "x", "--server", service.url, "--lang", "zz"],
         capture_output=True,
