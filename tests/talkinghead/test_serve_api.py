@@ -49,6 +49,8 @@ def test_say_queues_and_reports_in_the_say_schema(service: Served) -> None:
     assert 0 < report["time_to_first_motion_s"] < 5.0
     assert report["audio_sink"]["kind"] in ("wav", "sounddevice")
     assert [p[0] for p in report["phones"]][:2] != []
+    assert report["plan"]["mode"] == "on" and report["plan"]["windows"] >= 1  # serve's default
+    assert set(report["fidelity"]["targets_reached"]) >= {"bilabial_closure", "open_vowel"}
 
 
 def test_utterances_play_in_order(service: Served) -> None:
@@ -80,6 +82,7 @@ def test_utterances_play_in_order(service: Served) -> None:
             "lang",
         ),
         (json.dumps({"text": 5}).encode(), "application/json", 400, "'text' must be a string"),
+        (json.dumps({"text": "Ahoj.", "plan": "no"}).encode(), "application/json", 400, "'plan'"),
         (json.dumps({"text": "   "}).encode(), "application/json", 400, "empty"),
         (json.dumps({}).encode(), "application/json", 400, "either 'text' or 'trajectory'"),
         (
@@ -194,6 +197,19 @@ def test_python_client_and_say_server(service: Served, tmp_path: Path) -> None:
     summary = json.loads(proc.stdout.strip().splitlines()[-1])
     assert summary["ended"] == "done" and summary["frames_sent"] > 0
     assert json.loads(out.read_text())["text"] == "Nazdar."
+    assert json.loads(out.read_text())["plan"]["mode"] == "on"  # the service's default
+    # say --server --plan off reaches the service: that utterance is not planned
+    proc = subprocess.run(
+        [
+            *(sys.executable, "-m", "talkinghead", "say", "Nazdar.", "--server", service.url),
+            *("--plan", "off", "--report", str(out)),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads(out.read_text())["plan"]["mode"] == "off"
     bad = subprocess.run(
         [sys.executable, "-m", "talkinghead", "say", "x", "--server", service.url, "--lang", "zz"],
         capture_output=True,

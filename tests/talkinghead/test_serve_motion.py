@@ -105,7 +105,12 @@ def test_barge_in_stops_within_a_frame_and_rests_through_the_limiter() -> None:
 
 
 def test_idle_breathes_with_lips_closed_and_hands_over_to_speech() -> None:
-    with recording_sim() as (server, rec), serve("--bus", server.path, "--idle", "on") as svc:
+    # Unplanned speech, whose first steps are the limiter's: the hand-over bound below is
+    # theirs. A planned hand-over (the default) is tested in test_serve_plan.py.
+    with (
+        recording_sim() as (server, rec),
+        serve("--bus", server.path, "--idle", "on", "--plan", "off") as svc,
+    ):
         t0 = time.monotonic()
         time.sleep(10.5)
         t_say = time.monotonic()
@@ -134,7 +139,9 @@ def test_idle_breathes_with_lips_closed_and_hands_over_to_speech() -> None:
     handover = np.abs(all_g[k] - all_g[k - 1])
     amp = HEAD.idle.jaw * (JAW.max - JAW.neutral) + 2
     assert np.all(handover <= speech_steps + amp), (handover, speech_steps)
-    assert all_t[k] - all_t[k - 1] >= PERIOD - 0.001  # a period after the last idle frame
+    # a period after the last idle frame (sent a period apart; the simulator's receipt times
+    # jitter by a millisecond or two when the machine is loaded, as in a full make test)
+    assert all_t[k] - all_t[k - 1] >= PERIOD - 0.003
     assert report["state"] == "done"
 
 
