@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from typing import TYPE_CHECKING
 
 from synthesis.edges import pad_edges, settle_edges
@@ -21,11 +22,16 @@ def text_to_utterance(text: str, language: str = "cs", backend: str = "espeak") 
     return get_backend(backend).utterance(text, language)
 
 
-def spoken(text: str, language: str = "cs", backend: str = "espeak") -> Utterance:
+def spoken(
+    text: str, language: str = "cs", backend: str = "espeak", *, audio: bool = True
+) -> Utterance:
     """The utterance for ``text`` as it is played: a synthesizing front end's sentence gets
     silence at its edges (:func:`synthesis.edges.pad_edges`); a label file's phones keep their
-    times, which belong to its own audio."""
+    times, which belong to its own audio. ``audio=False`` drops the audio first, so a long
+    text's samples are never copied for the padding (e.g. when only the phones are wanted)."""
     utterance = text_to_utterance(text, language, backend)
+    if not audio:
+        utterance = dataclasses.replace(utterance, audio=None)
     return utterance if backend == "labels" else pad_edges(utterance)
 
 

@@ -38,7 +38,10 @@ def run(args: argparse.Namespace) -> int:
     check_output(out, "--out", (".wav", ".textgrid", ".lab", ".txt"))
     # As played: with silence at the edges (synthesis.edges), so that its WAV and labels
     # line up with `trajectory` and `say` for the same text.
-    utt = spoken(args.text, language=args.lang, backend=args.backend)
+    # Only a WAV needs the samples: without one they are dropped before the padding copies
+    # them (100k characters are ~500 MB of audio).
+    wav = out is not None and out.suffix.lower() == ".wav"
+    utt = spoken(args.text, language=args.lang, backend=args.backend, audio=wav)
     if out is not None:
         if out.suffix.lower() == ".wav":
             if utt.audio is None:

@@ -110,3 +110,13 @@ def test_the_raw_front_end_is_unchanged() -> None:
     # `phones` reports espeak-ng's own timing; only what is played is padded.
     raw = text_to_utterance("Dobrý den")
     assert raw.phones[0].symbol == PAUSE and raw.phones[1].start < 0.05
+
+
+def test_phones_only_padding_copies_no_audio() -> None:
+    # `phones --json` at 100k characters would otherwise copy ~500 MB of samples to pad them.
+    with_audio = spoken("Máma mele maso.")
+    without = spoken("Máma mele maso.", audio=False)
+    assert without.audio is None and with_audio.audio is not None
+    assert [(p.symbol, round(p.start, 6)) for p in without.phones] == [
+        (p.symbol, round(p.start, 6)) for p in with_audio.phones
+    ]
