@@ -117,6 +117,9 @@ def test_phones_only_padding_copies_no_audio() -> None:
     with_audio = spoken("Máma mele maso.")
     without = spoken("Máma mele maso.", audio=False)
     assert without.audio is None and with_audio.audio is not None
-    assert [(p.symbol, round(p.start, 6)) for p in without.phones] == [
-        (p.symbol, round(p.start, 6)) for p in with_audio.phones
-    ]
+    assert [p.symbol for p in without.phones] == [p.symbol for p in with_audio.phones]
+    # espeak-ng's timing moves by a few samples from call to call (library state)
+    np.testing.assert_allclose(
+        [p.start for p in without.phones], [p.start for p in with_audio.phones], atol=0.002
+    )
+    assert without.phones[1].start >= EDGE_PAUSE_S - 1e-9
