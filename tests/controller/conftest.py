@@ -2,14 +2,19 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import contextlib
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from controller.config import default_head_path
+from controller.config import HeadConfig, default_head_path
+from controller.dynamixel import DynamixelBus
+from sim.pty_server import PtyServer
 from synthesis.types import Trajectory
+from talkinghead.commands.sim_setup import server_for_head
+from talkinghead.session import SIM_LATENCY_MS
 
 
 @pytest.fixture
@@ -42,3 +47,17 @@ def jaw_csv(tmp_path: Path) -> Callable[[float], Path]:
         return path
 
     return make
+
+
+@contextlib.contextmanager
+def bus_on_sim(head: HeadConfig) -> Iterator[tuple[DynamixelBus, PtyServer]]:
+    """A :class:`DynamixelBus` for ``head`` on a simulator of the same head over a pty, both
+    closed at the end (the bus first, so its torque-off reaches a live sim)."""
+    server = server_for_head(head)
+    path = server.start()
+    bus = DynamixelBus(head.with_bus(port=path, latency_timer_ms=SIM_LATENCY_MS))
+    try:
+        yield bus, server
+    finally:
+        bus.close()
+        server.stop()

@@ -21,6 +21,7 @@ from dynamixel import protocol2 as p
 from sim.faults import ServoFaults
 from talkinghead.commands.sim_setup import server_for_head
 from talkinghead.session import SIM_LATENCY_MS
+from tests.controller.conftest import bus_on_sim
 
 NAMES = ["a", "b", "c"]
 IDS = [1, 2, 3]
@@ -104,15 +105,8 @@ def _xl330_head() -> object:
 
 @pytest.fixture
 def default_bus() -> Iterator[tuple[DynamixelBus, object]]:
-    head = load_head()
-    server = server_for_head(head)
-    path = server.start()
-    bus = DynamixelBus(head.with_bus(port=path, latency_timer_ms=SIM_LATENCY_MS))
-    try:
-        yield bus, server
-    finally:
-        bus.close()
-        server.stop()
+    with bus_on_sim(load_head()) as served:
+        yield served
 
 
 def test_the_default_head_reads_by_fast_bulk_read_with_temperature(

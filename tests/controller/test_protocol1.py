@@ -18,6 +18,7 @@ from controller.config import ConfigError, head_from_dict, load_head
 from controller.dynamixel import DynamixelBus, scan
 from talkinghead.commands.sim_setup import server_for_head
 from talkinghead.session import SIM_LATENCY_MS
+from tests.controller.conftest import bus_on_sim
 
 AX_HEAD = Path(__file__).resolve().parents[2] / "controller" / "heads" / "ax12-mouth.toml"
 
@@ -81,15 +82,8 @@ def test_protocol_1_speed_and_load_carry_the_direction_in_bit_10() -> None:
 
 @pytest.fixture
 def ax_bus() -> Iterator[tuple[DynamixelBus, object]]:
-    head = load_head(AX_HEAD)
-    server = server_for_head(head)
-    path = server.start()
-    bus = DynamixelBus(head.with_bus(port=path, latency_timer_ms=SIM_LATENCY_MS))
-    try:
-        yield bus, server
-    finally:
-        bus.close()
-        server.stop()
+    with bus_on_sim(load_head(AX_HEAD)) as served:
+        yield served
 
 
 def test_setup_writes_the_limits_to_cw_ccw_angle_limit_and_goals_converge(
