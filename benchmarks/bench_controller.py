@@ -179,15 +179,7 @@ def bench_bus(seconds: float = 3.0) -> dict[str, float]:
         bus.connect()
         bus.set_torque(True)
         rdt = bus.read_register(head.names[0], "return_delay_time") * 2e-6  # 2 us units
-        goals = {s.name: s.neutral for s in head.servos}
-        n = 0
-        start = time.perf_counter()
-        while time.perf_counter() - start < seconds:
-            bus.write_goals(goals)
-            states = bus.read_states()
-            n += 1
-        elapsed = time.perf_counter() - start
-        assert len(states) == len(head.servos)
+        n, elapsed = _frames(bus, {s.name: s.neutral for s in head.servos}, seconds)
         faults = sum(bus.faults.counts.values())
         bus.close()
     finally:
