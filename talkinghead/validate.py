@@ -80,6 +80,12 @@ def check_frames(duration: float, fps: float, what: str) -> int:
     return frames
 
 
+def unplayable_columns(names: tuple[str, ...]) -> list[str]:
+    """The columns of ``names`` that are neither a parameter nor an expression (nothing
+    plays them: e.g. ``capture``'s ``match_score``, or a misspelt parameter)."""
+    return [n for n in names if n not in PARAMETERS and n not in EXPRESSIONS]
+
+
 def read_trajectory(path: Path, flag: str = "--trajectory", *, complete: bool = True) -> Trajectory:
     """Read a trajectory CSV that can be played: every standard parameter present (with
     ``complete``; otherwise at least one), at most ``MAX_DURATION_S`` long.
@@ -88,8 +94,8 @@ def read_trajectory(path: Path, flag: str = "--trajectory", *, complete: bool = 
     ``match_score`` beside the parameters) are left out, with a note on stderr naming them.
     """
     traj = Trajectory.from_csv(path)
-    known = [n for n in traj.names if n in PARAMETERS or n in EXPRESSIONS]
-    other = [n for n in traj.names if n not in known]
+    other = unplayable_columns(traj.names)
+    known = [n for n in traj.names if n not in other]
     if other and known:
         print(
             f"note: {flag} {path}: column {', '.join(other)} is not a parameter of the head "

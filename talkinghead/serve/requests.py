@@ -16,6 +16,7 @@ from typing import Any
 
 from synthesis.types import PARAMETERS, Trajectory
 from talkinghead.producer import split_sentences
+from talkinghead.validate import unplayable_columns
 
 MAX_TEXT_CHARS = 1000
 """Longest text one request may carry (about a minute of speech)."""
@@ -138,6 +139,16 @@ def _trajectory(csv_text: str) -> Trajectory:
             400,
             f"field 'trajectory' lacks the column {missing[0]!r}; the header must be "
             f"t,{','.join(PARAMETERS)}[,blink,...]",
+            "trajectory",
+        )
+    # The CLI names such columns on stderr and leaves them out; a request has no stderr, so
+    # it is refused instead of the column vanishing silently.
+    other = unplayable_columns(trajectory.names)
+    if other:
+        raise RequestError(
+            400,
+            f"field 'trajectory' has the column {other[0]!r}, which nothing plays; drop it "
+            f"(columns: t,{','.join(PARAMETERS)} and optionally blink, gaze_x, ...)",
             "trajectory",
         )
     if trajectory.duration > MAX_TRAJECTORY_S:

@@ -92,6 +92,17 @@ def test_utterances_play_in_order(service: Served) -> None:
             "not both",
         ),
         (json.dumps({"trajectory": "t,x\n0,1\n"}).encode(), "application/json", 400, "lacks"),
+        (
+            json.dumps(
+                {
+                    "trajectory": "t,lip_opening,lip_protrusion,upper_lip_raise,jaw_rotation,"
+                    "match_score\n0,0,0,0,0,0.9\n"
+                }
+            ).encode(),
+            "application/json",
+            400,
+            "match_score",
+        ),
         (json.dumps({"trajectory": "garbage"}).encode(), "application/json", 400, "trajectory"),
         (b'{"text": "Ahoj."}', "text/plain", 415, "application/json"),
     ],
