@@ -11,11 +11,12 @@ export PYOPENGL_PLATFORM ?= egl
 
 install: $(STAMP)
 
-$(STAMP): pyproject.toml tools/system_deps.sh tools/npm_deps.sh
+$(STAMP): pyproject.toml tools/system_deps.sh tools/npm_deps.sh tools/mediapipe.sh
 	@PYTHON=$(PYTHON) sh tools/system_deps.sh
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
 	$(BIN)/pip install --quiet -e '.[hardware,render,capture,serve,dev]'
+	@sh tools/mediapipe.sh $(BIN)/pip
 	@sh tools/npm_deps.sh
 	@touch $(STAMP)
 

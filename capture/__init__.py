@@ -1,13 +1,17 @@
-"""Lip trajectories from front-view video by template matching (paper §4).
+"""Measuring a real face on video: face landmarks (default) or the paper's templates (§4).
 
->>> from capture import load_templates, capture_video
->>> result = capture_video("take1.mp4", load_templates("templates/"))
->>> result.to_csv("take1.csv")   # t, the four parameters, match_score; one row a frame
+>>> from capture import capture_faces
+>>> track, speaker = capture_faces("take1.mp4")   # MediaPipe Face Mesh, normalized
+>>> track.to_csv("take1.csv")   # t, the four parameters, five expressions, confidence
 
-:mod:`capture.templates` reads and writes template sets (mouth images + parameter CSV),
-:mod:`capture.track` finds and matches the mouth (OpenCV normalized cross-correlation),
-:mod:`capture.video` runs it over a video. numpy and OpenCV only: nothing of ``face`` or
-``controller`` (``talkinghead templates`` renders a set from the project's head).
+>>> from capture import FaceCapture               # frame by frame (a camera)
+>>> FaceCapture().process(frame_bgr)              # FrameResult(params={...}) or None
+
+Landmarks: :mod:`capture.detector` (the detector ABC, MediaPipe), :mod:`capture.landmarks`
+(head pose taken out, raw measures), :mod:`capture.normalize` (the speaker's rest and range),
+:mod:`capture.faces` (streaming and whole videos). Templates: :mod:`capture.templates`,
+:mod:`capture.track` (OpenCV normalized cross-correlation), :mod:`capture.video`. Nothing of
+``face`` or ``controller`` (``talkinghead templates`` renders a set from the project's head).
 """
 
 import os
@@ -16,19 +20,47 @@ import os
 # input gets one line of ours instead. Read when OpenCV loads, so set before any cv2 import.
 os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "-8")
 
+from capture.detector import DETECTORS, LandmarkDetector, MediaPipeFaceMesh, make_detector
+from capture.faces import (
+    CONFIDENCE_COLUMN,
+    FaceCapture,
+    FaceTrack,
+    FrameMeasure,
+    FrameResult,
+    capture_faces,
+    fit_speaker,
+    measure_video,
+)
+from capture.landmarks import MEASURES
+from capture.normalize import OUTPUTS, SpeakerNormalizer
 from capture.templates import CaptureError, TemplateSet, load_templates, save_templates
 from capture.track import MouthTracker, smooth
 from capture.video import SCORE_COLUMN, Capture, capture_video, frames
 
 __all__ = [
+    "CONFIDENCE_COLUMN",
+    "DETECTORS",
+    "MEASURES",
+    "OUTPUTS",
     "SCORE_COLUMN",
     "Capture",
     "CaptureError",
+    "FaceCapture",
+    "FaceTrack",
+    "FrameMeasure",
+    "FrameResult",
+    "LandmarkDetector",
+    "MediaPipeFaceMesh",
     "MouthTracker",
+    "SpeakerNormalizer",
     "TemplateSet",
+    "capture_faces",
     "capture_video",
+    "fit_speaker",
     "frames",
     "load_templates",
+    "make_detector",
+    "measure_video",
     "save_templates",
     "smooth",
 ]
