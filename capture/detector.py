@@ -177,10 +177,12 @@ class MediaPipeFaceMesh(LandmarkDetector):
             self._silencer = None
 
     def close(self) -> None:
-        self._unsilence()
+        # Closing a graph that has seen no frame still starts its models (and their notes):
+        # stderr is given back only after it.
         if self._mesh is not None:
             self._mesh.close()
             self._mesh = None
+        self._unsilence()
 
 
 DETECTORS: dict[str, type[LandmarkDetector]] = {MediaPipeFaceMesh.name: MediaPipeFaceMesh}

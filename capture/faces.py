@@ -223,8 +223,7 @@ def measure_video(
     frames too small for a face.
     """
     fps, stream = frames(path)
-    own = detector is None
-    det = make_detector() if detector is None else detector
+    det = detector
     raws: list[FloatArray] = []
     confs: list[float] = []
     angles: list[FloatArray] = []
@@ -235,6 +234,8 @@ def measure_video(
         for i, frame in enumerate(stream):
             img = check_frame(frame, f"video {path}, frame {i}")
             size = (img.shape[1], img.shape[0])
+            if det is None:  # made once the first frame is known to be usable
+                det = make_detector()
             found = det.detect(img)
             if found is None:
                 raws.append(nan_raw)
@@ -248,7 +249,7 @@ def measure_video(
             angles.append(m.angles)
             points.append(m.landmarks if keep_landmarks else None)
     finally:
-        if own:
+        if detector is None and det is not None:
             det.close()
     if not raws:
         raise CaptureError(f"video {path} has no frames")

@@ -93,7 +93,8 @@ def align(points: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray, Float
 
 def angles_deg(rotation: FloatArray) -> FloatArray:
     """Yaw, pitch and roll (..., 3) in degrees of head rotations (..., 3, 3): yaw turns the
-    face toward the speaker's left (+), pitch tips the chin up (+), roll tilts the head."""
+    face toward the speaker's left (+), pitch tips the chin up (+), roll tilts the head
+    counter-clockwise as the camera sees it (+)."""
     r = np.asarray(rotation, dtype=np.float64)
     yaw = np.degrees(np.arctan2(r[..., 0, 2], r[..., 2, 2]))
     pitch = np.degrees(np.arcsin(np.clip(r[..., 1, 2], -1.0, 1.0)))

@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from capture.detector import check_frame
 from capture.templates import CaptureError, TemplateSet, to_gray
 from capture.track import MouthTracker, smooth
 from synthesis.types import PARAMETERS, Trajectory
@@ -88,8 +89,8 @@ def capture_video(
     fps, stream = frames(path)
     track = tracker if tracker is not None else MouthTracker(templates)
     params, scores, boxes = [], [], []
-    for frame in stream:
-        m = track.match(to_gray(frame))
+    for i, frame in enumerate(stream):
+        m = track.match(to_gray(check_frame(frame, f"video {path}, frame {i}")))
         params.append(m.params)
         scores.append(m.score)
         boxes.append((m.x, m.y, m.scale))
