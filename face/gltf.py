@@ -124,11 +124,22 @@ class _Writer:
         return len(self.accessors) - 1
 
 
-def head_gltf(head: Head, animator: Animator | None = None, seed: int = 0) -> dict[str, Any]:
-    """The glTF JSON (dict) and, under ``"_blob"``, its binary buffer, for ``head``."""
+def head_gltf(
+    head: Head, animator: Animator | None = None, seed: int = 0, arkit: bool = False
+) -> dict[str, Any]:
+    """The glTF JSON (dict) and, under ``"_blob"``, its binary buffer, for ``head``.
+
+    With ``arkit`` the default head's 52 Face Units follow the parameters' morph targets on
+    the meshes they move, named by their ARKit names (:mod:`face.arkit`), and the scene's
+    ``extras.arkit_map`` gives the weights of each parameter."""
     anim = animator or Animator(head)
     rest, deltas = linear_map(anim)
     names = anim.parameters
+    units: dict[str, FloatArray] = {}
+    if arkit:
+        from face.arkit import face_units
+
+        units = face_units(head)
     w = _Writer()
     materials: list[dict[str, Any]] = []
     meshes: list[dict[str, Any]] = []
@@ -157,6 +168,16 @@ def head_gltf(head: Head, animator: Animator | None = None, seed: int = 0) -> di
             {"POSITION": w.add(deltas[name][q].astype(np.float32), "VEC3", _FLOAT, bounds=True)}
             for q in used
         ]
+        target_names = [names[q] for q in used]
+        if name in units:
+            from face.arkit import ARKIT_NAMES
+
+            for k, unit in enumerate(units[name]):
+                if np.abs(unit).max() > 1e-9:
+                    targets.append(
+                        {"POSITION": w.add(unit.astype(np.float32), "VEC3", _FLOAT, bounds=True)}
+                    )
+                    target_names.append(ARKIT_NAMES[k])
         m = part.material
         materials.append(
             {
@@ -179,7 +200,7 @@ def head_gltf(head: Head, animator: Animator | None = None, seed: int = 0) -> di
         if targets:
             primitive["targets"] = targets
             mesh["weights"] = [0.0] * len(targets)
-            mesh["extras"] = {"targetNames": [names[q] for q in used]}
+            mesh["extras"] = {"targetNames": target_names}
         meshes.append(mesh)
         nodes.append({"name": name, "mesh": len(meshes) - 1})
         chain = tuple(i for i, r in enumerate(rots) if name in r.meshes)
@@ -237,6 +258,10 @@ def head_gltf(head: Head, animator: Animator | None = None, seed: int = 0) -> di
         "linearization_error_m": morph_error(head, anim, rest, deltas, seed),
         "size_m": head_size(head),
     }
+    if arkit:
+        from face.arkit import fit_arkit_map
+
+        extras["arkit_map"] = fit_arkit_map(head, animator=anim).to_dict()
     if head.framing is not None:
         extras["framing"] = {"target": list(head.framing.target), "height": head.framing.height}
     gltf: dict[str, Any] = {
@@ -318,14 +343,16 @@ def encode_glb(doc: dict[str, Any]) -> bytes:
     )
 
 
-def gltf_bytes(head: Head, animator: Animator | None = None) -> bytes:
-    """``head`` as a binary glTF (.glb)."""
-    return encode_glb(head_gltf(head, animator))
+def gltf_bytes(head: Head, animator: Animator | None = None, arkit: bool = False) -> bytes:
+    """``head`` as a binary glTF (.glb) (with the ARKit morph targets if ``arkit``)."""
+    return encode_glb(head_gltf(head, animator, arkit=arkit))
 
 
-def write_gltf(path: str | Path, head: Head, animator: Animator | None = None) -> dict[str, Any]:
+def write_gltf(
+    path: str | Path, head: Head, animator: Animator | None = None, arkit: bool = False
+) -> dict[str, Any]:
     """Write ``head`` to ``path`` (.glb); returns the path, size and the scene's extras."""
-    doc = head_gltf(head, animator)
+    doc = head_gltf(head, animator, arkit=arkit)
     data = encode_glb(doc)
     Path(path).write_bytes(data)
     return {"path": str(path), "bytes": len(data), **doc["scenes"][0]["extras"]}

@@ -23,6 +23,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--mesh", type=Path, help="a head mesh any trimesh format (with --features)")
     p.add_argument("--features", type=Path, help="feature points JSON of --mesh")
     p.add_argument("--open-mouth", action="store_true", help="cut the mouth open (with --mesh)")
+    p.add_argument(
+        "--arkit",
+        action="store_true",
+        help="add the 52 ARKit blendshapes (the default head's Face Units) as morph targets "
+        "named by ARKit, and the parameters-to-ARKit map in the scene's extras",
+    )
     p.set_defaults(func=run)
 
 
@@ -38,10 +44,19 @@ def run(args: argparse.Namespace) -> int:
     if (args.mesh is None) != (args.features is None):
         raise ValueError("give --mesh and --features together (or neither: the default head)")
     if args.mesh is not None:
+        if args.arkit:
+            raise ValueError(
+                "--arkit needs the default head (its Face Units are the ARKit shapes); "
+                "drop --mesh or --arkit"
+            )
         head = load_head(args.features, mesh=args.mesh, open_mouth=args.open_mouth)
     else:
         head = load_default_head()
-    info = write_gltf(args.gltf, head)
+    info = write_gltf(args.gltf, head, arkit=args.arkit)
     info.pop("framing", None)
+    if "arkit_map" in info:
+        arkit_map = info.pop("arkit_map")
+        info["arkit_targets"] = len(arkit_map["arkit"])
+        info["arkit_residual"] = arkit_map["residual"]
     print(json.dumps(info))
     return 0

@@ -6,9 +6,12 @@ import argparse
 import sys
 from pathlib import Path
 
+import numpy as np
+
 from synthesis.frontend import BACKENDS
 from synthesis.models import MODEL_NAMES, TRUST_HELP, load_model
 from synthesis.pipeline import articulate, spoken
+from synthesis.types import Trajectory
 from talkinghead.atomic import replacing
 from talkinghead.limits import FPS_RANGE
 from talkinghead.validate import check_fps, check_frames, check_output
@@ -20,7 +23,7 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError("give either TEXT or --labels FILE (exactly one)")
     model = load_model(args.model, trust=args.trust_model)  # before any synthesis work
     out = Path(args.out) if args.out is not None else None
-    check_output(out, "--out", (".csv", ".textgrid"))
+    check_output(out, "--out", (".csv",) if args.arkit else (".csv", ".textgrid"))
     if args.labels is not None:
         utterance = spoken(str(args.labels), language=args.lang, backend="labels")
     else:
@@ -28,6 +31,8 @@ def run(args: argparse.Namespace) -> int:
     # The frame count is bounded before the model allocates it (--fps 1e9, 1e12 s labels).
     check_frames(utterance.duration, args.fps, f"--labels {args.labels}" if args.labels else "TEXT")
     trajectory = articulate(model, utterance, fps=args.fps)
+    if args.arkit:
+        trajectory = arkit_trajectory(trajectory)
     if out is None:
         sys.stdout.write(trajectory.to_csv())
     elif out.suffix.lower() == ".csv":
@@ -37,6 +42,19 @@ def run(args: argparse.Namespace) -> int:
         with replacing(out, "TextGrid") as tmp:
             trajectory.to_textgrid(tmp, utterance.phones)
     return 0
+
+
+def arkit_trajectory(trajectory: Trajectory) -> Trajectory:
+    """The 52 ARKit blendshape weights (:mod:`face.arkit`) of ``trajectory``'s parameters,
+    one row a frame; parameters the map does not know (the tongue) are left out."""
+    from face.arkit import ARKIT_NAMES, default_arkit_map
+
+    arkit = default_arkit_map()
+    values = np.zeros((len(trajectory), len(arkit.parameters)))
+    for j, name in enumerate(arkit.parameters):
+        if name in trajectory.names:
+            values[:, j] = trajectory.column(name)
+    return Trajectory(trajectory.times, arkit.weights(values), ARKIT_NAMES)
 
 
 def _fps(text: str) -> float:
@@ -75,5 +93,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--out", help="write FILE.csv or FILE.TextGrid (default: CSV to stdout)")
     p.add_argument("--lang", default="cs", help="language (default cs)")
+    p.add_argument(
+        "--arkit",
+        action="store_true",
+        help="write the 52 ARKit blendshape weights (0..1) instead of the parameters "
+        "(CSV only; see face/arkit.py for the map and its residual)",
+    )
     p.add_argument("--backend", default="espeak", choices=sorted(BACKENDS), help="front end")
     p.set_defaults(func=run)
