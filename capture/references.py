@@ -17,6 +17,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -121,3 +123,30 @@ def score_video(path: str, smoothing: float = 1.0) -> dict[str, float]:
         "jaw_rotation_r_nose_chin": correlation(jaw, nose_chin(pts)),
         "dark_opening_r_landmark_gap": correlation(dark, landmark_gap(pts)),
     }
+
+
+def transformed_clip(
+    src: str | Path, dst: str | Path, angle: float, scale: float, size: tuple[int, int] = (640, 480)
+) -> Path:
+    """Write ``src`` turned by ``angle`` degrees (counter-clockwise as seen) and scaled by
+    ``scale`` about the face's usual place (the frame's centre, a little high) into a frame
+    of ``size`` (mp4v): a clip capture never saw, for checking it."""
+    import cv2
+
+    cap = cv2.VideoCapture(str(src))
+    fps = cap.get(cv2.CAP_PROP_FPS) or 25.0
+    width, height = size
+    writer = cv2.VideoWriter(str(dst), cv2.VideoWriter.fourcc(*"mp4v"), fps, size)
+    try:
+        while True:
+            ok, frame = cap.read()
+            if not ok:
+                break
+            h, w = frame.shape[:2]
+            m = cv2.getRotationMatrix2D((w / 2, 0.45 * h), angle, scale)
+            m[:, 2] += ((width - w) / 2, (height - h) / 2)
+            writer.write(cv2.warpAffine(frame, m, size, borderMode=cv2.BORDER_REPLICATE))
+    finally:
+        writer.release()
+        cap.release()
+    return Path(dst)

@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 from capture import OUTPUTS, fit_speaker, measure_video
-from capture.references import score_video
+from capture.references import score_video, transformed_clip
 from synthesis.types import Trajectory
 from tests.capture.conftest import cli
 
@@ -52,24 +52,6 @@ def _clip(name: str) -> Path:
     return path
 
 
-def _warp(src: Path, dst: Path, angle: float, scale: float) -> Path:
-    """Turn by ``angle`` degrees and scale about the face, into a 640x480 frame (mp4v)."""
-    cap = cv2.VideoCapture(str(src))
-    fps = cap.get(cv2.CAP_PROP_FPS)
-    writer = cv2.VideoWriter(str(dst), cv2.VideoWriter_fourcc(*"mp4v"), fps, (640, 480))
-    while True:
-        ok, frame = cap.read()
-        if not ok:
-            break
-        h, w = frame.shape[:2]
-        m = cv2.getRotationMatrix2D((w / 2, 0.45 * h), angle, scale)
-        m[:, 2] += ((640 - w) / 2, (480 - h) / 2)
-        writer.write(cv2.warpAffine(frame, m, (640, 480), borderMode=cv2.BORDER_REPLICATE))
-    writer.release()
-    cap.release()
-    return dst
-
-
 def test_capture_follows_the_visible_lips_and_jaw_on_the_shared_clips() -> None:
     scores = {name: score_video(str(_clip(name))) for name in NAMES}
     for name, s in scores.items():
@@ -91,7 +73,7 @@ def test_a_turned_or_scaled_face_gives_the_same_parameters(
     src = _clip("brbk7n")
     base = measure_video(src)
     base = base.normalized(fit_speaker(base))
-    moved = measure_video(_warp(src, tmp_path / "moved.mp4", angle, scale))
+    moved = measure_video(transformed_clip(src, tmp_path / "moved.mp4", angle, scale))
     assert moved.size == (640, 480)
     assert moved.found.all()
     roll = np.median(moved.angles[:, 2] - base.angles[:, 2])
