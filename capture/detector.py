@@ -176,6 +176,11 @@ class MediaPipeFaceMesh(LandmarkDetector):
             self._silencer.stop()
             self._silencer = None
 
+    def __del__(self) -> None:
+        # A detector dropped without close() must not leave stderr silenced.
+        if getattr(self, "_silencer", None) is not None:
+            self._unsilence()
+
     def close(self) -> None:
         # Closing a graph that has seen no frame still starts its models (and their notes):
         # stderr is given back only after it.

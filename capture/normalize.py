@@ -220,6 +220,7 @@ class SpeakerNormalizer:
         except (KeyError, TypeError, ValueError, AttributeError) as exc:
             raise CaptureError(f"calibration {p} is incomplete or malformed ({exc})") from None
         missing = [n for n in OUTPUTS if n not in zero] + [n for n in PARAMETERS if n not in one]
+        missing += [] if "lip_protrusion" in minus else ["lip_protrusion (minus)"]
         values = [*zero.values(), *one.values(), *minus.values()]
         if missing or not all(math.isfinite(v) for v in values):
             raise CaptureError(f"calibration {p} lacks or has non-finite values for {missing}")

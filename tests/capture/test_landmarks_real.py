@@ -90,6 +90,43 @@ def test_a_turned_or_scaled_face_gives_the_same_parameters(
     assert np.corrcoef(base.params[:, k], moved.params[:, k])[0, 1] > 0.95
 
 
+def test_the_streaming_api_gives_what_the_whole_video_gives() -> None:
+    """FaceCapture, one frame at a time (as a camera feeds it), with the speaker's
+    calibration, gives per frame what capture of the whole video gives unsmoothed."""
+    from capture import FaceCapture
+
+    src = _clip("bbaf2n")
+    whole = measure_video(src, smoothing=0.0)
+    speaker = fit_speaker(whole)
+    expected = whole.normalized(speaker).params
+    assert expected is not None
+    cap = cv2.VideoCapture(str(src))
+    got = []
+    with FaceCapture(normalizer=speaker) as live:
+        while True:
+            ok, frame = cap.read()
+            if not ok:
+                break
+            result = live.process(frame)
+            assert result is not None and set(result.params) == set(OUTPUTS)
+            assert 0.0 <= result.confidence <= 1.0
+            got.append([result.params[n] for n in OUTPUTS])
+    np.testing.assert_allclose(np.array(got), expected, atol=1e-9)
+    # Without a calibration it adapts: after the clip it has learned the speaker's scale.
+    adaptive = FaceCapture()
+    cap = cv2.VideoCapture(str(src))
+    while True:
+        ok, frame = cap.read()
+        if not ok:
+            break
+        adaptive.process(frame)
+    adaptive.close()
+    assert adaptive.normalizer.n_frames_ == len(got)
+    assert adaptive.normalizer.zero_["lip_opening"] == pytest.approx(
+        speaker.zero_["lip_opening"], abs=0.5
+    )
+
+
 def _one_line_error(done: object, match: str) -> None:
     assert done.returncode == 2, done.stderr  # type: ignore[attr-defined]
     lines = done.stderr.strip().splitlines()  # type: ignore[attr-defined]
