@@ -33,8 +33,12 @@ from synthesis.frontend.espeak import EspeakBackend, event_phones
 from synthesis.frontend.text import clean_text
 from synthesis.types import PAUSE, Phone
 
-MAX_AUDIO_S = 60.0
-"""Longest recording aligned in one piece (DTW needs memory quadratic in the length)."""
+PIECE_S = 60.0
+"""Longest recording aligned in one piece (DTW needs memory quadratic in the length); longer
+ones are aligned in chunks of a few sentences (:mod:`synthesis.align.chunks`)."""
+MAX_AUDIO_S = 1800.0
+"""Longest recording aligned at all (30 minutes, in chunks): its samples are held in memory
+as float32 (about 350 MB at 48 kHz), its features only a chunk at a time."""
 MIN_AUDIO_S = 0.1
 MIN_PAUSE_S = 0.03
 """Pauses the aligner finds shorter than this are given to the phone before them."""
@@ -110,9 +114,12 @@ def check_text(text: str, language: str, source: str = "text") -> str:
     return cleaned
 
 
-def check_audio(audio: NDArray[np.floating], rate: int, source: str) -> NDArray[np.float64]:
-    """``audio`` as finite mono float64, or :class:`AlignError` naming what is wrong."""
-    x = np.asarray(audio, dtype=np.float64)
+def check_audio(audio: NDArray[np.floating], rate: int, source: str) -> NDArray[np.floating]:
+    """``audio`` as finite mono floats (float32 stays float32: a long recording is never
+    copied whole to float64), or :class:`AlignError` naming what is wrong."""
+    x = np.asarray(audio)
+    if not np.issubdtype(x.dtype, np.floating):
+        x = x.astype(np.float64)
     if x.ndim != 1:
         raise AlignError(f"{source}: audio must be mono, shape (n,), got {x.shape}")
     if x.shape[0] == 0:
@@ -124,8 +131,8 @@ def check_audio(audio: NDArray[np.floating], rate: int, source: str) -> NDArray[
         raise AlignError(f"{source} is only {seconds * 1000:.0f} ms long; nothing to align")
     if seconds > MAX_AUDIO_S:
         raise AlignError(
-            f"{source} is {seconds:.1f} s long, more than the {MAX_AUDIO_S:g} s one alignment "
-            f"takes; cut it at pauses into sentences and align each"
+            f"{source} is {seconds:.1f} s long, more than the {MAX_AUDIO_S:g} s the aligner "
+            f"takes; cut it at pauses into parts and align each"
         )
     return x
 
@@ -224,13 +231,36 @@ def align(
 ) -> Alignment:
     """Label ``audio`` (n,) sampled at ``rate`` Hz with the phones and words of ``text``.
 
-    ``rounds`` of Viterbi re-estimation refine the DTW boundaries (0: DTW only).
+    ``rounds`` of Viterbi re-estimation refine the DTW boundaries (0: DTW only). A recording
+    longer than :data:`PIECE_S` is aligned in chunks of a few sentences
+    (:func:`synthesis.align.chunks.align_long`), up to :data:`MAX_AUDIO_S`.
 
     Raises :class:`AlignError` for input that cannot be aligned (no speech, empty or too long
     audio, unspeakable text, text in another language than ``language``).
     """
     x = check_audio(audio, rate, source)
     cleaned = check_text(text, language, f"the text for {source}")
+    duration = x.shape[0] / rate
+    if duration > PIECE_S:
+        from synthesis.align.chunks import align_long
+
+        phones, words = align_long(x, rate, cleaned, language, source, rounds)
+    else:
+        phones, words = align_piece(x, rate, cleaned, language, source, rounds)
+    warnings = _warnings(phones, words, source)
+    return Alignment(tuple(phones), tuple(words), duration, tuple(warnings), source)
+
+
+def align_piece(
+    x: NDArray[np.floating],
+    rate: int,
+    cleaned: str,
+    language: str,
+    source: str,
+    rounds: int = hmm.ROUNDS,
+) -> tuple[list[Phone], list[AlignedWord]]:
+    """Phones (contiguous over the audio) and words of one piece of at most
+    :data:`PIECE_S`: ``cleaned`` is checked text (:func:`check_text`)."""
     backend = EspeakBackend()
     try:
         raw = backend.synthesize(cleaned, language)
@@ -286,8 +316,7 @@ def align(
         aligned_words.append(
             AlignedWord(w.text, float(times[a]), float(times[b + 1]), _confidence(frames))
         )
-    warnings = _warnings(out_phones, aligned_words, source)
-    return Alignment(tuple(out_phones), tuple(aligned_words), duration, tuple(warnings), source)
+    return out_phones, aligned_words
 
 
 def _phones(units: Sequence[hmm.Segment], times: NDArray[np.float64]) -> list[Phone]:
@@ -349,7 +378,7 @@ def align_file(wav: str | Path, text: str, language: str = "cs") -> Alignment:
     if p.stat().st_size == 0:
         raise AlignError(f"audio file {p} is empty (0 bytes); record it again")
     try:
-        audio, rate = read_wav(p)
+        audio, rate = read_wav(p, max_seconds=MAX_AUDIO_S, what="the aligner")
     except FrontendError as exc:
-        raise AlignError(f"{exc}; give a PCM WAV file") from None
+        raise AlignError(str(exc)) from None
     return align(audio, rate, text, language, source=str(p))

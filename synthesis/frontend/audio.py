@@ -8,25 +8,20 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from synthesis.frontend.base import FrontendError
 from synthesis.types import Phone
 
 
-def read_wav(path: str | Path) -> tuple[NDArray[np.float32], int]:
-    """Mono float32 audio in [-1, 1] and its sample rate (channels are averaged)."""
-    from scipy.io import wavfile
+def read_wav(
+    path: str | Path, max_seconds: float | None = None, what: str = "this"
+) -> tuple[NDArray[np.float32], int]:
+    """Mono float32 audio in [-1, 1] and its sample rate (channels are averaged).
 
-    try:
-        rate, data = wavfile.read(str(path))
-    except (OSError, ValueError) as exc:
-        raise FrontendError(f"cannot read WAV {path}: {exc}") from None
-    arr = np.asarray(data)
-    if np.issubdtype(arr.dtype, np.integer):
-        arr = arr.astype(np.float32) / float(np.iinfo(arr.dtype).max + 1)
-    arr = arr.astype(np.float32)
-    if arr.ndim == 2:
-        arr = arr.mean(axis=1)
-    return arr, int(rate)
+    Any PCM (8-bit unsigned, 16, 24, 32-bit) or float WAV; the header is checked first and
+    ``max_seconds`` refuses a longer file before its samples are read
+    (:mod:`synthesis.frontend.wav`)."""
+    from synthesis.frontend.wav import read_wav_file
+
+    return read_wav_file(path, max_seconds, what)
 
 
 def write_wav(path: str | Path, audio: NDArray[np.floating], sample_rate: int) -> None:
