@@ -110,6 +110,32 @@ class Phone:
         return self.symbol == PAUSE
 
 
+@dataclass(frozen=True)
+class Word:
+    """A word of the text placed in time: as written, ``start`` to ``end`` seconds, and where
+    it was aligned to a recording, the aligner's ``confidence`` in [0, 1] (else ``None``)."""
+
+    text: str
+    start: float
+    end: float
+    confidence: float | None = None
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.text, str) or not self.text.strip():
+            raise ValueError(f"Word text must be a non-empty string, got {self.text!r}")
+        for name in ("start", "end"):
+            value = getattr(self, name)
+            if not isinstance(value, int | float) or not math.isfinite(value) or value < 0:
+                raise ValueError(
+                    f"Word {self.text!r}: {name} must be finite and >= 0, got {value!r}"
+                )
+        if self.end < self.start:
+            raise ValueError(f"Word {self.text!r}: end {self.end} is before start {self.start}")
+        c = self.confidence
+        if c is not None and not (isinstance(c, int | float) and 0.0 <= c <= 1.0):
+            raise ValueError(f"Word {self.text!r}: confidence must lie in [0, 1], got {c!r}")
+
+
 def validate_phone_sequence(phones: Sequence[Phone], source: str = "phones") -> None:
     """Raise ``ValueError`` unless ``phones`` is non-empty, sorted and non-overlapping.
 
@@ -136,7 +162,9 @@ class Utterance:
     """A sentence as timed phones, with its audio and per-phone energy where known.
 
     ``audio`` is float32 mono of shape (n_samples,) or ``None``; ``energy`` has one value per
-    phone (RMS of the audio inside it) or is ``None``.
+    phone (RMS of the audio inside it) or is ``None``. ``words`` are the text's words in time,
+    in order (with the aligner's confidence where the phones were aligned to a recording), or
+    empty where the front end gives none.
     """
 
     text: str
@@ -145,9 +173,14 @@ class Utterance:
     audio: NDArray[np.float32] | None = None
     sample_rate: int = 22050
     energy: NDArray[np.float64] | None = field(default=None)
+    words: tuple[Word, ...] = ()
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "phones", tuple(self.phones))
+        object.__setattr__(self, "words", tuple(self.words))
+        for a, b in zip(self.words, self.words[1:], strict=False):
+            if b.start < a.end - _TIME_EPS:
+                raise ValueError(f"words {a.text!r} and {b.text!r} overlap or are out of order")
         if not isinstance(self.language, str) or not self.language:
             raise ValueError(
                 f"Utterance language must be a non-empty string, got {self.language!r}"

@@ -24,14 +24,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from synthesis import inventory
-from synthesis.align import dtw, hmm
+from synthesis.align import cohort, dtw, hmm, match
 from synthesis.align.features import HOP_S, Features, features, speech_span
 from synthesis.align.languages import language_problem
 from synthesis.align.words import text_words
 from synthesis.frontend.base import FrontendError
 from synthesis.frontend.espeak import EspeakBackend, event_phones
 from synthesis.frontend.text import clean_text
-from synthesis.types import PAUSE, Phone
+from synthesis.types import PAUSE, Phone, Word
 
 PIECE_S = 60.0
 """Longest recording aligned in one piece (DTW needs memory quadratic in the length); longer
@@ -45,13 +45,8 @@ MIN_PAUSE_S = 0.03
 LONG_SILENCE_S = 0.5
 """A pause inside the speech at least this long is reported as a warning."""
 LOW_CONFIDENCE = 0.5
-"""Words below this confidence are named in the mismatch warning."""
-RATIO_NONE = 0.55
-RATIO_FULL = 0.85
-"""Mean DTW match ratio of a word's frames that gives confidence 0 and 1. Measured here:
-the right text on a real speaker (Haskins F01, cross-speaker) about 0.76, a wrong sentence on
-the same audio about 0.67; espeak-ng's own voice time-stretched about 0.88 with its text and
-0.46-0.57 with another."""
+"""Words below this confidence (:func:`synthesis.align.match.word_confidence`: under
+:data:`~synthesis.align.match.MATCH_Z_MIN` impostor deviations) are named as doubtful."""
 
 _DTW_DECIMATE = 2  # DTW on every other 5 ms frame
 _OPEN_END_SHARE = 0.15  # the DTW path may skip this share of the speech span at either end
@@ -61,14 +56,8 @@ class AlignError(ValueError):
     """Input the aligner cannot label; the message names the input and the fix."""
 
 
-@dataclass(frozen=True)
-class AlignedWord:
-    """A word of the text placed in the recording, with a confidence in [0, 1]."""
-
-    text: str
-    start: float
-    end: float
-    confidence: float
+AlignedWord = Word
+"""A word of the text placed in the recording, with a confidence in [0, 1]."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -80,11 +69,20 @@ class Alignment:
     duration: float
     warnings: tuple[str, ...] = field(default=())
     source: str = "audio"
+    match: float = float("inf")
+    """The match score (:mod:`synthesis.align.match`; the lowest of any chunk): below
+    :data:`~synthesis.align.match.MATCH_Z_MIN` the recording does not say the text."""
+
+    @property
+    def matches(self) -> bool:
+        """Whether the recording says the text, by the measured rule of
+        :data:`synthesis.align.match.MATCH_Z_MIN`."""
+        return self.match >= match.MATCH_Z_MIN
 
     @property
     def confidence(self) -> float:
         """The mean word confidence."""
-        return float(np.mean([w.confidence for w in self.words])) if self.words else 0.0
+        return float(np.mean([w.confidence or 0.0 for w in self.words])) if self.words else 0.0
 
 
 @cache
@@ -146,6 +144,26 @@ def _stretch(x: NDArray[np.float64], n: int) -> NDArray[np.float64]:
     return x[lo] * (1.0 - frac) + x[hi] * frac
 
 
+DTW_ENERGY_WEIGHT = 0.5
+"""Weight of the normalized log energy (c0 and its slope) beside the 12 MFCCs and their
+slopes in the DTW's cosine distance. Chosen on a development set of other synthesizers'
+speech (Festival's Czech dita, machac, krb, ph and English kal, ked, slt voices: 84 sentences
+with their word times), never on the Haskins recordings the aligner is scored on: word
+boundaries within 60 ms went from 0.868 to 0.891 (English) and 0.942 to 0.944 (Czech)."""
+
+
+def _dtw_feats(f: Features, span: tuple[int, int]) -> NDArray[np.float64]:
+    """(T, 26) DTW features: MFCC 1..12 and slopes, and the weighted energy, normalized over
+    ``span`` (energy is comparable within one recording only, so it is normalized too)."""
+    m = f.matrix(True, span)
+    return np.hstack([m[:, :24], DTW_ENERGY_WEIGHT * m[:, 24:26]])
+
+
+@cache
+def _cohort(language: str) -> tuple[NDArray[np.float64], ...]:
+    return cohort.cohort_frames(language, _dtw_feats, _DTW_DECIMATE)
+
+
 def _warp(
     synth: Features,
     rec: Features,
@@ -153,16 +171,18 @@ def _warp(
     r_span: tuple[int, int],
     points: NDArray[np.float64],
     pause_frames: NDArray[np.bool_],
-) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    language: str = "",
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
     """Map synthetic frame positions ``points`` (k,) into the recording by DTW of the
     synthetic speech onto the recording's speech span, with open ends inside the span's
     first and last :data:`_OPEN_END_SHARE` (the span is found generously, so noise or a
     breath may lie at its edges). ``pause_frames`` marks the synthetic frames inside pauses,
-    which may stretch or shrink freely. Also returns the mean cosine distance along the
-    path."""
+    which may stretch or shrink freely. Also returns the match ratio of every 10 ms
+    recording frame of the span (m,) and those of the cohort's impostors (C, m)
+    (:mod:`synthesis.align.match`)."""
     d = _DTW_DECIMATE
-    a = synth.matrix(False, s_span)[s_span[0] : s_span[1] : d]
-    b = rec.matrix(False, r_span)[r_span[0] : r_span[1] : d]
+    a = _dtw_feats(synth, s_span)[s_span[0] : s_span[1] : d]
+    b = _dtw_feats(rec, r_span)[r_span[0] : r_span[1] : d]
     if a.shape[0] < 2 or b.shape[0] < 2:
         raise AlignError("the speech is too short to align (under 20 ms)")
     slack = int(_OPEN_END_SHARE * b.shape[0])
@@ -175,12 +195,13 @@ def _warp(
     scale = (target - 1) / max(a.shape[0] - 1, 1)
     local = (np.asarray(points) - s_span[0]) / d * scale
     mapped = dtw.path_map(path, np.clip(local, 0, target - 1)) * d + r_span[0]
-    on_path = cost[path[:, 0], path[:, 1]]
-    visits = np.bincount(path[:, 1], minlength=b.shape[0])
-    col_cost = np.bincount(path[:, 1], weights=on_path, minlength=b.shape[0])
-    with np.errstate(invalid="ignore", divide="ignore"):
-        ratio = np.where(visits > 0, cost.min(axis=0) / (col_cost / np.maximum(visits, 1)), np.nan)
-    return mapped, np.clip(ratio, 0.0, 1.0)
+    # The best any speech explains each frame: the text's own, or the cohort's (cohort.py),
+    # and how close the text's path and each cohort sentence's come to it (match.py).
+    sentences = _cohort(language)
+    best = np.minimum(cost.min(axis=0), cohort.best_match(sentences, b))
+    ratio = match.path_ratio(cost, path, best)
+    impostors = match.impostor_ratios(list(sentences), b, target, slack, best, _stretch)
+    return mapped, ratio, impostors
 
 
 def _units(
@@ -212,15 +233,6 @@ def _units(
     return units, owner
 
 
-def _confidence(ratio: NDArray[np.float64]) -> float:
-    """Word confidence from the DTW match ratios of its frames (see :func:`_warp`), mapped
-    linearly from :data:`RATIO_NONE` (0) to :data:`RATIO_FULL` (1)."""
-    r = ratio[np.isfinite(ratio)]
-    if r.size == 0:
-        return 0.0
-    return float(np.clip((r.mean() - RATIO_NONE) / (RATIO_FULL - RATIO_NONE), 0.0, 1.0))
-
-
 def align(
     audio: NDArray[np.floating],
     rate: int,
@@ -244,11 +256,11 @@ def align(
     if duration > PIECE_S:
         from synthesis.align.chunks import align_long
 
-        phones, words = align_long(x, rate, cleaned, language, source, rounds)
+        phones, words, score = align_long(x, rate, cleaned, language, source, rounds)
     else:
-        phones, words = align_piece(x, rate, cleaned, language, source, rounds)
-    warnings = _warnings(phones, words, source)
-    return Alignment(tuple(phones), tuple(words), duration, tuple(warnings), source)
+        phones, words, score = align_piece(x, rate, cleaned, language, source, rounds)
+    warnings = _warnings(phones, words, source, score)
+    return Alignment(tuple(phones), tuple(words), duration, tuple(warnings), source, score)
 
 
 def align_piece(
@@ -258,9 +270,10 @@ def align_piece(
     language: str,
     source: str,
     rounds: int = hmm.ROUNDS,
-) -> tuple[list[Phone], list[AlignedWord]]:
-    """Phones (contiguous over the audio) and words of one piece of at most
-    :data:`PIECE_S`: ``cleaned`` is checked text (:func:`check_text`)."""
+) -> tuple[list[Phone], list[AlignedWord], float]:
+    """Phones (contiguous over the audio), words and the match score
+    (:func:`synthesis.align.match.z_score`) of one piece of at most :data:`PIECE_S`:
+    ``cleaned`` is checked text (:func:`check_text`)."""
     backend = EspeakBackend()
     try:
         raw = backend.synthesize(cleaned, language)
@@ -293,7 +306,7 @@ def align_piece(
     for p in inner:
         if p.symbol == PAUSE:
             pause_frames[round(p.start / HOP_S) : round(p.end / HOP_S)] = True
-    mapped, ratio = _warp(synth, rec, s_span, r_span, edges, pause_frames)
+    mapped, ratio, impostors = _warp(synth, rec, s_span, r_span, edges, pause_frames, language)
     symbols = [
         _canonical(p.symbol, f"the text for {source}") if p.symbol != PAUSE else PAUSE
         for p in inner
@@ -302,6 +315,7 @@ def align_piece(
     units, owner = _units(symbols, mapped[:-1], mapped[1:], word_last, rec.n_frames)
     feats = rec.matrix(True, r_span)
     bounds, _ = hmm.refine(feats, units, rounds=rounds, window_frames=round(hmm.WINDOW_S / HOP_S))
+    bounds = _speech_edges(bounds, rec.energy_db)
     duration = x.shape[0] / rate
     times = np.clip((bounds - 0.5) * HOP_S, 0.0, duration)
     times[0], times[-1] = 0.0, duration
@@ -312,11 +326,54 @@ def align_piece(
         b = owner.index(w.last - first)
         lo = (int(bounds[a]) - r_span[0]) // _DTW_DECIMATE
         hi = -(-(int(bounds[b + 1]) - r_span[0]) // _DTW_DECIMATE)
-        frames = ratio[max(lo, 0) : max(hi, lo + 1, 0)]
-        aligned_words.append(
-            AlignedWord(w.text, float(times[a]), float(times[b + 1]), _confidence(frames))
-        )
-    return out_phones, aligned_words
+        cols = slice(max(lo, 0), max(hi, lo + 1, 0))
+        confidence = match.word_confidence(ratio[cols], impostors[:, cols])
+        aligned_words.append(AlignedWord(w.text, float(times[a]), float(times[b + 1]), confidence))
+    return out_phones, aligned_words, match.z_score(ratio, impostors)
+
+
+EDGE_DB = 10.0
+"""A frame this far above the recording's noise floor is still speech at the utterance edges."""
+EDGE_REACH_S = 0.3
+EDGE_GAP_S = 0.04
+
+
+def _speech_edges(bounds: NDArray[np.int64], energy_db: NDArray[np.float64]) -> NDArray[np.int64]:
+    """``bounds`` with the start of the first speech unit and the end of the last moved out
+    to where the speech's energy begins and ends (within :data:`EDGE_REACH_S`).
+
+    The pause models are trained on the recording's own silence, which a final fricative or
+    stop release resembles more than any phone does (it is quiet), so Viterbi tends to end
+    the last word early and start the first late; the energy says where sound is. Frames
+    :data:`EDGE_DB` above the floor (the 5th percentile) count as sound, across gaps up to
+    :data:`EDGE_GAP_S` (a stop's closure before its release)."""
+    out = bounds.copy()
+    n = energy_db.shape[0]
+    if len(out) < 4:
+        return out
+    active = energy_db > np.percentile(energy_db, 5) + EDGE_DB
+    reach, gap = round(EDGE_REACH_S / HOP_S), round(EDGE_GAP_S / HOP_S)
+
+    def extent(start: int, step: int, limit: int) -> int:
+        """The last active frame reached from ``start`` stepping by ``step`` over gaps."""
+        best, quiet, k = start, 0, start
+        while 0 <= k + step < n and abs(k + step - start) <= reach and k + step != limit:
+            k += step
+            if active[k]:
+                best, quiet = k, 0
+            else:
+                quiet += 1
+                if quiet > gap:
+                    break
+        return best
+
+    end = int(out[-2])
+    if end > 0:
+        out[-2] = min(extent(end - 1, 1, int(out[-1])) + 1, int(out[-1]))
+    start = int(out[1])
+    if start < n:
+        out[1] = max(extent(start, -1, -1), int(out[0]))
+    return out
 
 
 def _phones(units: Sequence[hmm.Segment], times: NDArray[np.float64]) -> list[Phone]:
@@ -341,7 +398,18 @@ def _phones(units: Sequence[hmm.Segment], times: NDArray[np.float64]) -> list[Ph
     return [Phone(s, a, b) for s, a, b in merged]
 
 
-def _warnings(phones: Sequence[Phone], words: Sequence[AlignedWord], source: str) -> list[str]:
+def mismatch_message(source: str, score: float) -> str:
+    """The one line that says a recording does not say its text (the rule of
+    :data:`synthesis.align.match.MATCH_Z_MIN`)."""
+    return (
+        f"{source}: the audio does not match the text (match score {score:.2f}, below the "
+        f"{match.MATCH_Z_MIN:g} every right transcript measured here reached); check the text"
+    )
+
+
+def _warnings(
+    phones: Sequence[Phone], words: Sequence[AlignedWord], source: str, score: float
+) -> list[str]:
     out = []
     speech = [p for p in phones if p.symbol != PAUSE]
     if speech:
@@ -355,15 +423,15 @@ def _warnings(phones: Sequence[Phone], words: Sequence[AlignedWord], source: str
                     f"{source}: long silence of {p.duration:.2f} s at {p.start:.2f}-{p.end:.2f} s"
                     f"{between}; check that the text has nothing missing there"
                 )
-    low = [w for w in words if w.confidence < LOW_CONFIDENCE]
-    if words and len(low) > len(words) / 2:
-        shown = ", ".join(f"{w.text!r} ({w.confidence:.2f})" for w in low[:5])
-        out.append(
-            f"{source}: the audio does not seem to match the text: {len(low)} of {len(words)} "
-            f"words have low confidence ({shown}); check the text"
-        )
+    low = [w for w in words if (w.confidence or 0.0) < LOW_CONFIDENCE]
+    if score < match.MATCH_Z_MIN:
+        out.append(mismatch_message(source, score))
     elif low:
-        shown = ", ".join(f"{w.text!r} at {w.start:.2f} s ({w.confidence:.2f})" for w in low[:5])
+        shown = ", ".join(
+            f"{w.text!r} at {w.start:.2f} s ({w.confidence:.2f})"
+            for w in low[:5]
+            if w.confidence is not None
+        )
         out.append(f"{source}: doubtful words: {shown}")
     return out
 

@@ -121,9 +121,9 @@ def align_long(
     language: str,
     source: str,
     rounds: int,
-) -> tuple[list[Phone], list[AlignedWord]]:
-    """Phones (contiguous over ``x``) and words of a long recording, chunk by chunk (see the
-    module docstring)."""
+) -> tuple[list[Phone], list[AlignedWord], float]:
+    """Phones (contiguous over ``x``), words and the lowest match score of any chunk of a
+    long recording, chunk by chunk (see the module docstring)."""
     backend = EspeakBackend()
     pieces = text_pieces(cleaned)
     groups = _groups(pieces, [_synthetic_seconds(backend, p, language, source) for p in pieces])
@@ -140,6 +140,7 @@ def align_long(
     pos = max(bounds[0] - 0.5, 0.0)
     phones: list[Phone] = [Phone(PAUSE, 0.0, pos)] if pos > 0 else []
     words: list[AlignedWord] = []
+    score = float("inf")
     for g, (text, seconds) in enumerate(groups):
         last = g == len(groups) - 1
         end = min(pos + _SLACK_FACTOR * seconds * ratio + _SLACK_S, duration, pos + PIECE_S)
@@ -150,9 +151,10 @@ def align_long(
         cut = (
             end if whole else pos + find_end(x[a : round(end * rate)], rate, text, language, source)
         )
-        piece_phones, piece_words = align_piece(
+        piece_phones, piece_words, piece_score = align_piece(
             x[a : round(cut * rate)], rate, text, language, f"{source} at {pos:.1f} s", rounds
         )
+        score = min(score, piece_score)
         shift = [Phone(p.symbol, p.start + pos, p.end + pos) for p in piece_phones]
         words += [
             AlignedWord(w.text, w.start + pos, w.end + pos, w.confidence) for w in piece_words
@@ -162,7 +164,7 @@ def align_long(
         pos = phones[-1].end if phones else pos
     if pos < duration - 1e-9:
         phones.append(Phone(PAUSE, pos, duration))
-    return _merge_pauses(phones), words
+    return _merge_pauses(phones), words, score
 
 
 def _merge_pauses(phones: list[Phone]) -> list[Phone]:

@@ -90,6 +90,8 @@ ALIASES: dict[str, str] = {
     "əl": "l̩",  # espeak en writes syllabic l as əl
     "ɹ̩": "ɚ",
     "ɝː": "ɝ",
+    "ᵻ": "ɪ",  # espeak en-us writes the reduced vowel of "-es", "-ed" (roses, wanted) as ᵻ,
+    # a near-close central vowel: the lips and jaw of ɪ.
 }
 """Whole-symbol aliases, applied after untied spellings are given their tie bars."""
 

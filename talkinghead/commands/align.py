@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from synthesis.align import AlignError, Alignment, align_file, write_alignment
+from synthesis.align.aligner import mismatch_message
 
 
 def alignment_json(result: Alignment) -> dict[str, Any]:
@@ -18,12 +19,14 @@ def alignment_json(result: Alignment) -> dict[str, Any]:
         "source": result.source,
         "duration": round(result.duration, 6),
         "confidence": round(result.confidence, 3),
+        "match": round(result.match, 3) if result.match != float("inf") else None,
+        "matches": result.matches,
         "words": [
             {
                 "word": w.text,
                 "start": round(w.start, 4),
                 "end": round(w.end, 4),
-                "confidence": round(w.confidence, 3),
+                "confidence": round(w.confidence or 0.0, 3),
             }
             for w in result.words
         ],
@@ -44,8 +47,20 @@ def _read_text(path: Path) -> str:
         raise AlignError(f"text file {path} cannot be read: {exc.strerror}") from None
 
 
-def _one(wav: Path, text: str, lang: str, out: Path | None, as_json: bool) -> Alignment:
+def _checked(wav: Path, text: str, lang: str, accept_mismatch: bool) -> Alignment:
+    """The alignment, refused (AlignError, exit 2) when the audio does not say the text."""
     result = align_file(wav, text, lang)
+    if not result.matches and not accept_mismatch:
+        raise AlignError(
+            f"{mismatch_message(str(wav), result.match)}, or give --accept-mismatch to write "
+            "the labels anyway"
+        )
+    return result
+
+
+def _one(args: argparse.Namespace, wav: Path, text: str, out: Path | None) -> Alignment:
+    result = _checked(wav, text, args.lang, args.accept_mismatch)
+    as_json = args.json
     if out is not None:
         write_alignment(result, out)
     for warning in result.warnings:
@@ -81,7 +96,7 @@ def _directory(args: argparse.Namespace, folder: Path) -> int:
         try:
             if not txt.is_file():
                 raise AlignError(f"{wav} has no text beside it; write it to {txt}")
-            result = align_file(wav, _read_text(txt), args.lang)
+            result = _checked(wav, _read_text(txt), args.lang, args.accept_mismatch)
             target = out_dir / f"{wav.stem}.{args.format}"
             write_alignment(result, target)
         except AlignError as exc:
@@ -117,7 +132,7 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else None
     if out is not None:
         _check_out(out)
-    _one(source, text, args.lang, out, args.json)
+    _one(args, source, text, out)
     return 0
 
 
@@ -128,8 +143,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="label a recording with phones and words (TextGrid or label file)",
         description="Synthesizes the text with espeak-ng, warps it onto the recording (MFCC "
         "+ DTW) and refines the boundaries by Viterbi training of per-phone HMMs. Prints each "
-        "word with its start, end and confidence; warns about long silences and text that "
-        "does not match. AUDIO may be a directory of NAME.wav + NAME.txt pairs.",
+        "word with its start, end and confidence; warns about long silences and doubtful "
+        "words, and refuses a recording that does not say its text (exit 2). AUDIO may be a "
+        "directory of NAME.wav + NAME.txt pairs.",
     )
     p.add_argument("audio", help="recording (.wav), or a directory of NAME.wav + NAME.txt")
     p.add_argument("--text", help="what is said (default: the .txt beside the recording)")
@@ -146,4 +162,10 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="directory mode: file type written per recording (default TextGrid)",
     )
     p.add_argument("--json", action="store_true", help="print words, phones and warnings as JSON")
+    p.add_argument(
+        "--accept-mismatch",
+        action="store_true",
+        help="write the labels even when the audio does not say the text (a warning then); "
+        "by default such a recording is refused (exit 2)",
+    )
     p.set_defaults(func=run)

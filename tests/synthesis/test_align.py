@@ -91,8 +91,8 @@ def test_haskins_phone_boundaries(haskins) -> None:  # type: ignore[no-untyped-d
 @needs_haskins
 def test_haskins_words_are_confident_and_unwarned(haskins) -> None:  # type: ignore[no-untyped-def]
     for _, result in haskins:
-        assert result.confidence > 0.5
-        assert not any("does not seem to match" in w for w in result.warnings)
+        assert result.matches and result.match > 2.0
+        assert not any("does not match" in w for w in result.warnings)
 
 
 @pytest.fixture(scope="module")
@@ -167,10 +167,11 @@ def test_text_that_does_not_match_the_audio_is_warned_about() -> None:
     utt = get_backend("espeak").utterance("Máma mele maso a táta čte noviny.")
     assert utt.audio is not None
     result = align(utt.audio, utt.sample_rate, "Šest křečků se schovalo ve skříni.", "cs")
-    assert any("does not seem to match" in w for w in result.warnings)
+    assert any("does not match the text" in w for w in result.warnings)
+    assert not result.matches
     good = align(utt.audio, utt.sample_rate, "Máma mele maso a táta čte noviny.", "cs")
-    assert good.confidence > result.confidence + 0.2
-    assert not good.warnings
+    assert good.matches and good.confidence > result.confidence + 0.2
+    assert not any("does not match" in w for w in good.warnings)
 
 
 # --- bad input: one line, exit 2 ------------------------------------------------------------
