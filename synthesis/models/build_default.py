@@ -103,6 +103,10 @@ def build(corpora: Sequence[str | Path], data_dir: Path = DATA_DIR) -> dict[str,
         "cart_by_recording": evaluate(corpus, "cart", by="recording"),
         "cart_trees_by_recording": evaluate(corpus, CartArticulator(**CART_TREES), by="recording"),
     }
+    from synthesis.models.acoustic import leave_one_recording_out
+
+    acoustic = leave_one_recording_out(corpus)
+    runs_acoustic = {"text": acoustic["text"], "audio": acoustic["audio"]}
     table = CohenMassaro.table()
     info: dict[str, Any] = {
         "trained_on": {
@@ -114,13 +118,18 @@ def build(corpora: Sequence[str | Path], data_dir: Path = DATA_DIR) -> dict[str,
         },
         "held_out": {k: _scores(v) for k, v in runs.items()},
         "probes": {"default": probes(model), "table": probes(table)},
+        "audio_informed": {
+            "held_out": acoustic["held_out"],
+            **{k: v.to_dict() for k, v in runs_acoustic.items()},
+        },
         "model_card": CARD_FILE,
         "rebuild": "python -m synthesis.models.build_default ../shared/corpus-samples "
         "../shared/corpus-extra",
     }
     data_dir.mkdir(parents=True, exist_ok=True)
     save_model(model, data_dir / DEFAULT_FILE, info)
-    (data_dir / CARD_FILE).write_text(card(model, runs, info), encoding="utf-8")
+    text = card(model, runs, info) + acoustic_section(acoustic)
+    (data_dir / CARD_FILE).write_text(text, encoding="utf-8")
     return info
 
 
@@ -315,6 +324,34 @@ to the fitted Cohen–Massaro model and CART equals it; with trees grown
   {_fmt(d["a_opening_tat"], 2)}, jaw {_fmt(d["a_jaw_tat"], 2)} in "tat"; table
   {_fmt(t["a_opening_tat"], 2)}, {_fmt(t["a_jaw_tat"], 2)}).
 - Not a model of the tongue, of emotion or of speaking style; timing is the front end's.
+"""
+
+
+def acoustic_section(result: dict[str, Any]) -> str:
+    """The card's section on the audio-informed articulation (synthesis/models/acoustic.py)."""
+    head = "| model | " + " | ".join(f"{p} r | RMSE" for p in PARAMETERS) + " |"
+    lines = [head, "|---|" + "---:|---:|" * len(PARAMETERS)]
+    for key, label in (("text", "text only (fitted Cohen–Massaro)"), ("audio", "audio-informed")):
+        s = result[key]
+        cells = " | ".join(f"{_fmt(s.r[k])} | {_fmt(s.rmse[k])}" for k in range(len(PARAMETERS)))
+        lines.append(f"| {label} | {cells} |")
+    table = "\n".join(lines)
+    return f"""
+## Audio-informed articulation (where the voice is known)
+
+`synthesis.models.acoustic.AcousticArticulator` corrects the lip opening and jaw of a text
+model by the recording's loudness and coarse spectral shape (six cues, a ridge regression;
+the other two parameters stay the text model's); without audio it is the text model. Scored
+leave one recording out on the recordings that carry audio
+({", ".join(result["held_out"])}): each is predicted by a Cohen–Massaro model fitted on all
+the other recordings and vowel tokens, and by the same model corrected with weights fitted
+on the other recording with audio, both from the corpus's own phone labels:
+
+{table}
+
+The cues, the ridge (0.1) and the lag (none) were chosen among four variants scored on these
+same two folds (with energy alone lip opening r was 0.778-0.789), so the gain over text only
+is an upper estimate on two readings of one sentence by one speaker.
 """
 
 
