@@ -6,6 +6,8 @@ Measures, on this machine:
   Haskins recordings (44.1 kHz, cross-speaker) and on Czech espeak-ng speech time-stretched by
   0.8 and 1.25 (librosa); the baseline in the same run is DTW alone (``rounds=0``, no Viterbi
   refinement), so ``viterbi_cost_ratio`` is what the HMM pass adds;
+- a 64 s recording (espeak-ng Czech sentences with pauses), aligned in chunks: its real-time
+  factor and phone-boundary error (``long_*``);
 - accuracy on the same inputs: Haskins word and phone boundaries against the corpus's own
   WORDS and PHONES, with the letter-count baseline (words spread over the speech span by
   their letter counts) in the same run, and the Czech phone boundaries against espeak-ng's
@@ -115,6 +117,23 @@ def main() -> None:
                     if len(got) == len(known):
                         cz.append(np.array(got) - np.array(known))
     results["czech_stretched_phones"] = summary(np.concatenate(cz), within=0.020)
+
+    # A recording over one piece (60 s), aligned in chunks: 16 sentences with pauses.
+    long_audio, long_known, t0 = [], [], 0.0
+    for i, text in enumerate(CZECH * 4):
+        utt = espeak.utterance(text)
+        assert utt.audio is not None
+        gap = np.zeros(int(0.4 * utt.sample_rate) * (1 + i % 3), np.float32)
+        long_known += [p.start + t0 for p in utt.phones if p.symbol != PAUSE]
+        long_audio += [utt.audio, gap]
+        t0 += (utt.audio.shape[0] + gap.shape[0]) / utt.sample_rate
+    x = np.concatenate(long_audio)
+    result, dt = _timed(lambda: align(x, warm.sample_rate, " ".join(CZECH * 4), "cs"))
+    got = [p.start for p in result.phones if p.symbol != PAUSE]
+    results["long_recording_s"] = round(x.shape[0] / warm.sample_rate, 1)
+    results["long_align_rtf"] = round(dt / (x.shape[0] / warm.sample_rate), 4)
+    if len(got) == len(long_known):
+        results["long_phones"] = summary(np.array(got) - np.array(long_known), within=0.020)
     results["audio_s"] = round(audio_s["full"], 2)
     results["align_time_s"] = round(spent["full"], 3)
     results["align_rtf"] = round(spent["full"] / audio_s["full"], 4)
