@@ -4,7 +4,8 @@ The head file (:mod:`controller.config`) and the calibration file
 (:mod:`controller.calibration_data`) are read through :func:`read_toml`, which names the file
 in every error, refuses text that is not UTF-8, and bounds the size and the nesting depth
 before :mod:`tomllib` sees the text (tomllib recurses once per nested array or inline table,
-so a few hundred levels end in a RecursionError).
+so a few hundred levels end in a RecursionError). A path that is not a regular file (a FIFO,
+a device) is refused without waiting on it (:mod:`synthesis.inputs`).
 """
 
 from __future__ import annotations
@@ -15,6 +16,8 @@ import tomllib
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
+
+from synthesis.inputs import open_regular
 
 MAX_FILE_BYTES = 1_000_000
 """A head or calibration file is a few kB; anything above this is not one."""
@@ -130,7 +133,7 @@ def read_toml(path: str | Path, what: str, missing_fix: str) -> dict[str, Any]:
     """Parse the TOML file ``path`` (a ``what``, e.g. "head file"); ConfigError names it."""
     source = str(path)
     try:
-        with open(path, "rb") as f:
+        with open_regular(path) as f:  # a FIFO would block a plain open()
             raw = f.read(MAX_FILE_BYTES + 1)
     except OSError as exc:
         raise ConfigError(

@@ -12,6 +12,7 @@ from praatio.data_classes.interval_tier import IntervalTier
 from praatio.data_classes.point_tier import PointTier
 from praatio.utilities.errors import PraatioException
 
+from synthesis.inputs import problem
 from synthesis.types import PAUSE, PAUSE_ALIASES, Phone
 
 if TYPE_CHECKING:
@@ -23,8 +24,9 @@ PHONE_TIER_NAMES = ("phones", "phone", "phonemes", "phoneme", "segments", "segme
 
 def _open(path: str | Path) -> tgio.Textgrid:
     p = Path(path)
-    if not p.is_file():
-        raise ValueError(f"TextGrid {p} does not exist")
+    why = problem(p)
+    if why is not None:
+        raise ValueError(f"TextGrid {p} {why}")
     try:
         return tgio.openTextgrid(str(p), includeEmptyIntervals=True, reportingMode="silence")
     except (PraatioException, ValueError, IndexError, UnicodeDecodeError) as exc:

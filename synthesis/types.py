@@ -44,6 +44,8 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from synthesis.inputs import read_text
+
 PARAMETERS: tuple[str, ...] = ("lip_opening", "lip_protrusion", "upper_lip_raise", "jaw_rotation")
 """The four standard articulatory parameters, in their canonical order."""
 
@@ -331,7 +333,7 @@ class Trajectory:
         if isinstance(source, Path) or "\n" not in str(source):
             name = str(source)
             try:
-                text = Path(source).read_text(encoding="utf-8")
+                text = read_text(source)  # a regular file only: a FIFO would hang
             except OSError as exc:
                 raise ValueError(f"cannot read trajectory CSV {name}: {exc.strerror}") from exc
             except UnicodeDecodeError as exc:

@@ -43,6 +43,7 @@ from synthesis.corpora.mocha import load_mocha
 from synthesis.corpora.normalize import SpeakerNormalization, normalize_speakers
 from synthesis.corpora.synthetic import synthetic_corpus
 from synthesis.corpora.xrmb import load_xrmb
+from synthesis.inputs import problem
 
 FORMATS: dict[str, tuple[str, Callable[..., tuple[list[Any], list[str]]]]] = {
     "haskins": (".mat", load_haskins),
@@ -85,7 +86,8 @@ def _files(spec: str | Path, fmt: str | None) -> list[Path]:
         return files
     if path.is_file():
         return [path]
-    raise ValueError(f"corpus {path} does not exist; give a recording file or a directory")
+    why = problem(path) or "cannot be read"  # a FIFO or a device is not a recording file
+    raise ValueError(f"corpus {path} {why}; give a recording file or a directory")
 
 
 def load_corpus(

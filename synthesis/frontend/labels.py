@@ -17,6 +17,7 @@ from pathlib import Path
 from synthesis.frontend.audio import phone_energy, read_wav
 from synthesis.frontend.base import Backend, FrontendError
 from synthesis.frontend.phones import canonical_phones
+from synthesis.inputs import problem, read_bytes, read_text
 from synthesis.textgrid import read_phones_textgrid, write_phones_textgrid
 from synthesis.types import PAUSE, PAUSE_ALIASES, Phone, Utterance
 
@@ -29,7 +30,9 @@ frames downstream. Split longer recordings into several files."""
 
 def _parse_lines(path: Path) -> list[Phone]:
     try:
-        text = path.read_text(encoding="utf-8")
+        text = read_text(path)
+    except OSError as exc:
+        raise FrontendError(f"label file {path} cannot be read: {exc.strerror}") from None
     except UnicodeDecodeError:
         raise FrontendError(f"label file {path} is not UTF-8 text; save it as UTF-8") from None
     phones: list[Phone] = []
@@ -75,7 +78,7 @@ def _check_bound(t: float, where: str) -> None:
 def _check_textgrid_encoding(path: Path) -> None:
     """Praat writes UTF-8 or UTF-16 (with a byte-order mark); anything else names the file."""
     try:
-        data = path.read_bytes()
+        data = read_bytes(path)
     except OSError as exc:
         raise FrontendError(f"TextGrid {path} cannot be read: {exc.strerror}") from None
     if data.startswith((b"\xff\xfe", b"\xfe\xff")):
@@ -94,8 +97,9 @@ def read_raw_labels(path: str | Path) -> list[Phone]:
     inventory (pause spellings become :data:`PAUSE`), times validated per label but not yet
     for order or gaps. Corpus loaders use it to map another alphabet (ARPAbet) first."""
     p = Path(path)
-    if not p.is_file():
-        raise FrontendError(f"label file {p} does not exist")
+    why = problem(p)
+    if why is not None:
+        raise FrontendError(f"label file {p} {why}")
     if p.suffix.lower() != ".textgrid":
         return _parse_lines(p)
     _check_textgrid_encoding(p)
