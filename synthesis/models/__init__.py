@@ -19,6 +19,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from pathlib import Path
 
+from synthesis.inputs import problem
 from synthesis.models.base import ArticulatoryModel
 from synthesis.models.cart import CartArticulator
 from synthesis.models.cohen_massaro import CohenMassaro
@@ -57,7 +58,10 @@ def load_model(spec: str | Path | None = None, trust: bool = False) -> Articulat
     if name in NAMED:
         return NAMED[name]()
     path = Path(name)
-    if not path.is_file():
+    why = problem(path)
+    if why is not None and why != "does not exist":  # a FIFO, a directory: say so
+        raise ValueError(f"model file {path} {why}")
+    if why is not None:
         hint = (
             "; train one first: talkinghead train CORPUS --out MODEL.json"
             if name in TRAINABLE

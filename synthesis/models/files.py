@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import re
 from functools import cache
 from importlib import resources
@@ -29,6 +30,7 @@ from typing import Any
 
 import numpy as np
 
+from synthesis.inputs import open_regular
 from synthesis.models.cart import CartArticulator
 from synthesis.models.cm_params import CMParameters
 from synthesis.models.cohen_massaro import CohenMassaro
@@ -39,8 +41,14 @@ from synthesis.types import PARAMETERS
 
 FORMAT = "talkinghead-model"
 VERSION = 1
-MAX_BYTES = 256 * 1024 * 1024
-"""Larger files are refused before they are read (a trained model is a few MB at most)."""
+MAX_MODEL_FILE_BYTES = 32 * 1024 * 1024
+"""Larger model files are refused before they are read or parsed. A trained model is far
+smaller (CART on 300 synthetic recordings: 75 kB; the shipped default: 23 kB); parsing JSON
+takes about 13 times the file's size in memory, so this bounds a load to about 0.5 GB."""
+
+MAX_MODEL_NUMBER = 1e15
+"""Largest magnitude of a number in a model file (counts, tree thresholds, parameters are
+far smaller); non-finite values are written as ``null``, so ``NaN``/``Infinity`` are refused."""
 
 DEFAULT_FILE = "cohen_massaro_default.json"
 """The shipped default model, in ``synthesis/data/`` (its model card beside it)."""
@@ -307,6 +315,57 @@ def model_from_dict(data: Any, what: str = "model") -> Any:
         raise ValueError(f"{what}: {exc}") from None
 
 
+class _BadNumber:
+    """Stands in for a number a model file may not hold, so its field can be named."""
+
+    def __init__(self, text: str) -> None:
+        self.text = text
+
+
+def _parse_json(raw: bytes, what: str) -> Any:
+    """The JSON value of ``raw`` (``None`` if it is not JSON); ``ValueError`` naming the
+    field of the first non-finite number or one beyond ``MAX_MODEL_NUMBER``."""
+    bad: list[_BadNumber] = []
+
+    def checked(text: str, cast: type) -> Any:
+        value = cast(text) if len(text) <= 40 else math.inf  # no 4,300-digit integers
+        if not math.isfinite(value) or abs(value) > MAX_MODEL_NUMBER:
+            bad.append(_BadNumber(text if len(text) <= 40 else text[:20] + "..."))
+            return bad[-1]
+        return value
+
+    try:
+        data = json.loads(
+            raw.decode("utf-8"),
+            parse_constant=lambda text: checked(text, float),  # NaN, Infinity, -Infinity
+            parse_int=lambda text: checked(text, int),
+            parse_float=lambda text: checked(text, float),
+        )
+    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError):
+        return None
+    if bad:
+        raise ValueError(
+            f"{what}: field {_field_of(data, bad[0])} is {bad[0].text}; numbers in a model "
+            f"file must be finite and within +-{MAX_MODEL_NUMBER:g} (MAX_MODEL_NUMBER); a "
+            "non-finite value is written as null"
+        )
+    return data
+
+
+def _field_of(data: Any, target: object) -> str:
+    """The dotted path (``learned.n_frames``, ``learned.trees[3].alpha``) of ``target``."""
+    stack: list[tuple[Any, str]] = [(data, "")]
+    while stack:
+        node, where = stack.pop()
+        if node is target:
+            return where or "(top level)"
+        if isinstance(node, dict):
+            stack.extend((v, f"{where}.{k}" if where else str(k)) for k, v in node.items())
+        elif isinstance(node, list):
+            stack.extend((v, f"{where}[{i}]") for i, v in enumerate(node))
+    return "(unknown)"  # pragma: no cover  (the marker is in the data it came from)
+
+
 def looks_like_pickle(path: Path, head: bytes) -> bool:
     """Whether a file is (probably) a pickle or a joblib container, from its name and bytes."""
     return path.suffix.lower() in PICKLE_SUFFIXES or head.startswith(_PICKLE_MAGIC)
@@ -330,16 +389,19 @@ def read_model_file(path: str | Path, trust: bool = False) -> Any:
     """
     p = Path(path)
     try:
-        size = p.stat().st_size
-        if size > MAX_BYTES:
-            raise ValueError(f"model file {p} is {size} bytes; model files are at most {MAX_BYTES}")
-        raw = p.read_bytes()
+        with open_regular(p) as f:  # a FIFO or a device is refused, never waited on
+            size = os.fstat(f.fileno()).st_size
+            if size > MAX_MODEL_FILE_BYTES:
+                raise ValueError(
+                    f"model file {p} is {size} bytes, over the limit of {MAX_MODEL_FILE_BYTES} "
+                    "(MAX_MODEL_FILE_BYTES); a trained model is a few MB at most"
+                )
+            raw = f.read(MAX_MODEL_FILE_BYTES + 1)
     except OSError as exc:
         raise ValueError(f"model file {p} cannot be read: {exc.strerror}") from None
-    try:
-        data = json.loads(raw.decode("utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError):
-        data = None
+    if len(raw) > MAX_MODEL_FILE_BYTES:  # it grew after the size check
+        raise ValueError(f"model file {p} is over the limit of {MAX_MODEL_FILE_BYTES} bytes")
+    data = _parse_json(raw, f"model file {p}")
     if data is not None:
         return model_from_dict(data, f"model file {p}")
     if not trust:
