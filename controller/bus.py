@@ -125,6 +125,8 @@ class ReplyLedger:
     ``expected_since_reply`` how many of those expected one. ``stray_bytes`` counts bytes
     that arrived outside any reply window (a late reply), discarded before a new packet;
     ``late_replies`` whole replies that came in a later read's window (a duplicate).
+    ``min_reply_bytes`` is the shortest status packet of the bus's protocol (2.0: 11 bytes;
+    1.0: 6, an acknowledgement or a ping's answer), set by the driver.
     """
 
     outcomes: dict[str, dict[str, int]] = field(default_factory=dict)
@@ -134,15 +136,16 @@ class ReplyLedger:
     first_unanswered_packets: dict[str, int] = field(default_factory=dict)
     stray_bytes: int = 0
     late_replies: int = 0
+    min_reply_bytes: int = 11
 
     @property
     def late_max(self) -> int:
         """At most this many expected replies were counted ``no_reply`` only for being late.
 
         A late reply is either seen again (``late_replies``) or thrown away as stray bytes,
-        at least 11 bytes (the shortest status packet) each.
+        at least ``min_reply_bytes`` (the protocol's shortest status packet) each.
         """
-        return self.late_replies + -(-self.stray_bytes // 11)
+        return self.late_replies + -(-self.stray_bytes // max(1, self.min_reply_bytes))
 
     def sent(self, servo: str, expects_reply: bool) -> None:
         """One instruction addressed to ``servo`` went out."""
@@ -228,6 +231,7 @@ class ReplyLedger:
             "silent": silent,
             "stray_bytes": self.stray_bytes,
             "late_replies": self.late_replies,
+            "min_reply_bytes": self.min_reply_bytes,
             "late_max": self.late_max,
             "reconcile": dict(RECONCILE),
         }
@@ -245,7 +249,8 @@ RECONCILE: dict[str, str] = {
     "ID as answered, so sim corrupt may exceed corrupt there",
     "late_max": "replies that came after their window closed (a loaded machine): each was "
     "counted no_reply although the sim sent it, so sim drop + silenced is within "
-    "no_reply - late_max .. no_reply",
+    "no_reply - late_max .. no_reply; late_max = late_replies + stray_bytes / "
+    "min_reply_bytes (rounded up), the protocol's shortest status packet",
 }
 """How the ledger's counts map onto the simulator's injected faults (``sim/faults.py``)."""
 

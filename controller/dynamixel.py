@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import contextlib
 import logging
+import os
 import select
 import termios
 from collections.abc import Callable, Iterable, Mapping, Sequence
@@ -245,9 +246,13 @@ def _open_port(port: str, baudrate: int, latency_ms: float, protocol: int = 2) -
     try:
         ok = handler.openPort()
     except _PORT_ERRORS as exc:
+        # pyserial nests the OS error in its text ("could not open port X: [Errno 2] ..."):
+        # the OS's own words are enough.
+        code = getattr(exc, "errno", None)
+        why = os.strerror(code) if isinstance(code, int) else str(exc)
         raise PortGone(
-            f"cannot open port {port} ({exc}); check that the adapter is plugged in, or pass "
-            "the right device with --bus / --port"
+            f"cannot open port {port} ({why}); check that the adapter is plugged in and "
+            f"that {port} is its device (ls /dev/serial/by-id/)"
         ) from None
     if not ok or not handler.setBaudRate(baudrate):
         raise BusDisconnected(f"port {port}: dynamixel-sdk refused baud rate {baudrate}")
@@ -276,6 +281,8 @@ class DynamixelBus(ServoBus):
         self._gone: str | None = None
         self.protocol = head.bus.protocol_number
         self._wire = _WIRES[self.protocol]
+        # Late replies thrown away as stray bytes are counted in this protocol's shortest one.
+        self.faults.replies.min_reply_bytes = self._wire.overhead
         self._port, self._ph = _open_port(
             self.port_name, head.bus.baudrate, head.bus.latency_timer_ms, self.protocol
         )
@@ -395,6 +402,8 @@ class DynamixelBus(ServoBus):
         if result in _NOT_SENT:
             return
         ledger = self.faults.replies
+        # Stray bytes are discarded before every packet, not only before a failed one.
+        ledger.stray_bytes = self._port.stray_bytes
         ledger.sent(name, expects_reply=True)
         if result == sdk.COMM_SUCCESS:
             ledger.outcome(name, "answered")
@@ -729,6 +738,12 @@ class DynamixelBus(ServoBus):
         )
 
     def _close_port(self) -> None:
+        if self._gone is None and self._port.ser is not None:
+            with contextlib.suppress(*_PORT_ERRORS, AttributeError):
+                # Replies that came after the last window are stray bytes too (the ledger's
+                # late_max must cover them: the simulator counts them as sent).
+                self._port.clearPort()
+                self.faults.replies.stray_bytes = self._port.stray_bytes
         with contextlib.suppress(*_PORT_ERRORS):
             self._port.closePort()
 
@@ -746,29 +761,45 @@ def scan(
     ids: Iterable[int] | None = None,
     latency_ms: float = 16.0,
     protocols: Iterable[int] = PROTOCOLS,
+    progress: Callable[[int, int, str], None] | None = None,
 ) -> list[FoundServo]:
     """Servos answering on ``port`` at each baud rate in each protocol.
 
     Protocol 2.0: broadcast ping, or ping ``ids``; Protocol 1.0 (no broadcast ping): ping
     ``ids``, or every ID 0..252 (about 253 receive timeouts a rate), except at a rate where
     2.0 servos answered a broadcast ping already: one wire runs one protocol. Each servo
-    found is reported with its protocol.
+    found is reported with its protocol. ``progress(done, total, what)`` is called as IDs
+    are checked (a broadcast ping checks all of them at once; a skipped pass counts as done).
     """
     found: list[FoundServo] = []
     handler, _ = _open_port(port, 1_000_000, latency_ms)
     wanted = None if ids is None else list(ids)
+    bauds, protos = list(baudrates), list(protocols)
+    per_pass = len(ALL_IDS_1) if wanted is None else len(wanted)
+    total, done = per_pass * len(bauds) * len(protos), 0
+
+    def checked(n: int, what: str) -> None:
+        nonlocal done
+        done += n
+        if progress is not None:
+            progress(done, total, what)
+
     try:
-        for baud in baudrates:
+        for baud in bauds:
             if not handler.setBaudRate(baud):
                 raise ValueError(f"baud rate {baud} is not one dynamixel-sdk accepts")
             answered_2 = False
-            for protocol in protocols:
+            for protocol in protos:
+                what = f"{baud} baud, protocol {protocol}.0"
                 if protocol == 1 and wanted is None and answered_2:
+                    checked(per_pass, what)
                     continue  # a 2.0 bus at this rate: no 1.0 servo shares its wire
                 ph = sdk.PacketHandler(float(protocol))
                 firmware = _WIRES[protocol].registers["firmware_version"][0]
                 try:
-                    answers = _scan_one(handler, ph, protocol, wanted, firmware)
+                    answers = _scan_one(
+                        handler, ph, protocol, wanted, firmware, partial(checked, what=what)
+                    )
                 except _PORT_ERRORS as exc:
                     why = io_error_reason(exc) or str(exc)
                     raise PortGone(f"port {port} went away during scan ({why})") from None
@@ -783,9 +814,15 @@ def scan(
 
 
 def _scan_one(
-    handler: _Port, ph: Any, protocol: int, ids: list[int] | None, firmware: int
+    handler: _Port,
+    ph: Any,
+    protocol: int,
+    ids: list[int] | None,
+    firmware: int,
+    checked: Callable[[int], None] = lambda n: None,
 ) -> dict[int, tuple[int, int]]:
-    """``{id: (model number, firmware or -1)}`` answering in one protocol at one rate."""
+    """``{id: (model number, firmware or -1)}`` answering in one protocol at one rate;
+    ``checked(n)`` after each ``n`` IDs checked."""
     answers: dict[int, tuple[int, int]] = {}
     handler.is_using = False
     if ids is None and protocol == 2:
@@ -793,6 +830,7 @@ def _scan_one(
         handler.is_using = False
         if result == sdk.COMM_SUCCESS:
             answers = {int(i): (int(v[0]), int(v[1])) for i, v in data.items()}
+        checked(len(ALL_IDS_1))
         return answers
     for sid in ALL_IDS_1 if ids is None else ids:
         handler.is_using = False
@@ -801,5 +839,6 @@ def _scan_one(
             handler.is_using = False
             fw, result, _ = ph.read1ByteTxRx(handler, sid, firmware)
             answers[sid] = (int(number), int(fw) if result == 0 else -1)
+        checked(1)
     handler.is_using = False
     return answers

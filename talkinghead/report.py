@@ -9,7 +9,9 @@ Fields (all always present; ``null`` where not known):
 - ``frames``: ``sent``, ``late``, ``skipped``, ``overruns``, ``rate_hz``;
 - ``goals_clamped``: totals by kind (``nonfinite``, ``range``, ``rate``, ``accel``,
   ``total``) and ``by_servo``;
-- ``faults``: counts by kind, ``events`` (the first ones, in order), ``lost_servos``;
+- ``faults``: counts by kind, ``events`` (the first ones, in order), ``lost_servos``; the
+  bus fault that ended the run (the port gone, in use, no servo answering) is counted and
+  listed too, the last event;
 - ``tracking``: ``servos`` (ticks, with ``lag_s``, the lag the lead time left) and
   ``parameters`` (normalized units), each ``{rms, max, frames}``;
 - ``audio_sink`` ``{kind, reason, device}``, ``time_to_first_motion_s``,
@@ -92,8 +94,18 @@ def build_report(
     signals_deferred: list[str] | None = None,
     plan: dict[str, Any] | None = None,
     fidelity: dict[str, Any] | None = None,
+    ending_fault: tuple[str, str] | None = None,
 ) -> dict[str, Any]:
-    """Assemble the report from the parts of a run (any of which may be missing)."""
+    """Assemble the report from the parts of a run (any of which may be missing).
+
+    ``ending_fault`` is ``(kind, message)`` of the bus error that ended the run, which the
+    bus's own log does not hold (it raised it instead: an unplug, a port in use)."""
+    counts = dict(faults.counts) if faults else {}
+    events = list(faults.events) if faults else []
+    if ending_fault is not None:
+        kind, message = ending_fault
+        counts[kind] = counts.get(kind, 0) + 1
+        events.append({"kind": kind, "servo": None, "message": message, "t": None})
     segs = timeline.segments if timeline is not None else ()
     audio_s = timeline.end if timeline is not None and segs else None
     rec = recording
@@ -128,9 +140,9 @@ def build_report(
         },
         "goals_clamped": clamps,
         "faults": {
-            "counts": dict(faults.counts) if faults else {},
-            "total": sum(faults.counts.values()) if faults else 0,
-            "events": list(faults.events) if faults else [],
+            "counts": counts,
+            "total": sum(counts.values()),
+            "events": events,
             "lost_servos": list(lost),
         },
         "tracking": tracking or {"servos": {}, "parameters": {}},

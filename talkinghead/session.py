@@ -589,6 +589,7 @@ def say(opts: SayOptions, clock: Callable[[], float] = time.monotonic) -> SayRes
                 "errors": list(errors),
             },
             signals_deferred=signals,
+            ending_fault=(error.kind, str(error)) if isinstance(error, BusError) else None,
             **plan_fields(plan, session.servo_map, recording, timeline),
         )
         report.update(exit_fields(bus, session.exit_outcome))
