@@ -3,7 +3,8 @@
 One controller per port: :func:`open_exclusive` opens the device with pyserial's
 ``exclusive=True`` (a ``flock(LOCK_EX | LOCK_NB)`` on the descriptor), so a second
 controller, in this process or another, is refused with :class:`~controller.bus.PortInUse`
-naming the port and, from ``/proc/locks``, the process that holds it.
+naming the port and, from ``/proc/locks``, the process that holds it (its pid and program
+name, never its arguments).
 
 "The port is gone" is what the operating system says, never a guess from missing replies:
 :func:`gone_reason` checks that the device node still exists and the descriptor is still
@@ -50,13 +51,14 @@ def lock_holder(path: str) -> int | None:
 
 
 def describe_pid(pid: int) -> str:
-    """``pid`` with its command line, where ``/proc`` shows it."""
+    """``pid`` with its program name (``/proc/PID/comm``), never its arguments: a command
+    line can hold a secret (``serve --token ...``), and this text goes to stderr and reports."""
     try:
-        raw = Path(f"/proc/{pid}/cmdline").read_bytes()
+        name = Path(f"/proc/{pid}/comm").read_text(encoding="utf-8", errors="replace").strip()
     except OSError:
         return f"pid {pid}"
-    command = " ".join(part.decode("utf-8", "replace") for part in raw.split(b"\0") if part)
-    return f"pid {pid} ({command[:120]})" if command else f"pid {pid}"
+    name = "".join(c for c in name if c.isprintable())
+    return f"pid {pid} ({name})" if name else f"pid {pid}"
 
 
 def open_exclusive(path: str, baudrate: int) -> serial.Serial:

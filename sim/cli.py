@@ -4,8 +4,10 @@
 where ``talkinghead sim`` adds ``--head``), ``serve(setup, args)`` serves a
 :class:`sim.SimSetup` until SIGINT or SIGTERM (or ``--duration``, or an unplug fault): it
 prints the pty device path as its first stdout line (flushed) and the statistics as one
-JSON line at the end. ``run(args)`` is ``python -m sim``, which needs ``--servos``: the
-simulator reads no head files (``talkinghead sim --head FILE`` turns one into a setup).
+JSON line at the end, and returns 130 after a signal (0 after ``--duration`` or an
+unplug), as every ``talkinghead`` command does. ``run(args)`` is ``python -m sim``, which
+needs ``--servos``: the simulator reads no head files (``talkinghead sim --head FILE``
+turns one into a setup).
 Bad input raises ``ValueError`` with a message naming the input and the fix.
 """
 
@@ -34,7 +36,10 @@ DESCRIPTION = (
 def add_arguments(p: argparse.ArgumentParser) -> argparse._MutuallyExclusiveGroup:
     """Declare the simulator's options on ``p``; returns the group ``--servos`` is in."""
     p.add_argument(
-        "--pty", action="store_true", help="serve on a pty (the only transport; the default)"
+        "--pty",
+        action="store_true",
+        help="accepted for scripts that name it; a pty is the only transport, so it changes "
+        "nothing",
     )
     source = p.add_mutually_exclusive_group()
     source.add_argument(
@@ -91,8 +96,10 @@ def serve(setup: SimSetup, args: argparse.Namespace) -> int:
     """Serve until a signal, the duration, or an unplug fault; print the stats."""
     server = build_server(setup, args)
     done = threading.Event()
+    signalled: list[int] = []
 
     def _stop(signum: int, frame: FrameType | None) -> None:
+        signalled.append(signum)
         done.set()
 
     old = {s: signal.signal(s, _stop) for s in (signal.SIGINT, signal.SIGTERM)}
@@ -112,7 +119,7 @@ def serve(setup: SimSetup, args: argparse.Namespace) -> int:
     if stats.get("server_error"):
         print(f"sim: error: {stats['server_error']}", file=sys.stderr)
         return 1
-    return 0
+    return 130 if signalled else 0  # stopped by SIGINT/SIGTERM: interrupted, as every command
 
 
 def run(args: argparse.Namespace) -> int:

@@ -1,5 +1,5 @@
 """``talkinghead phones TEXT``: the timed phones as played (the front end's, with silence at the
-sentence's edges), as JSON, a WAV or a TextGrid."""
+sentence's edges), as a table (the default), JSON (``--json``), a WAV or a TextGrid."""
 
 from __future__ import annotations
 
@@ -30,7 +30,7 @@ def utterance_json(utt: Utterance) -> dict[str, Any]:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Synthesize, then print JSON and/or write the requested file.
+    """Synthesize, then print the phones (a table, or JSON) and/or write the requested file.
 
     The output path is checked before synthesis, and the file is written beside its target
     and renamed into place, so it is complete or absent."""
@@ -53,17 +53,39 @@ def run(args: argparse.Namespace) -> int:
         else:
             with replacing(out, "the label file") as tmp:
                 write_label_file(utt.phones, tmp)
-    if args.json or args.out is None:
+    if args.json:
         print(json.dumps(utterance_json(utt), ensure_ascii=False))
+    elif out is None:
+        print(utterance_table(utt))
+    else:
+        print(out)
     return 0
+
+
+def utterance_table(utt: Utterance) -> str:
+    """The human-readable form: one ``start end phone`` line a phone, under a title line."""
+    lines = [
+        f"{utt.text!r} ({utt.language}): {len(utt.phones)} phones, {utt.duration:.3f} s",
+        f"{'start':>8} {'end':>8}  phone",
+    ]
+    lines += [f"{p.start:8.3f} {p.end:8.3f}  {p.symbol}" for p in utt.phones]
+    return "\n".join(lines)
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add the ``phones`` subcommand."""
-    p = sub.add_parser("phones", help="text to timed IPA phones (and audio)")
+    p = sub.add_parser(
+        "phones",
+        help="text to timed IPA phones (and audio)",
+        description="Synthesize TEXT and print its phones with their times in seconds, as "
+        "played (with the silence at the sentence's edges): a table, or JSON with --json; "
+        "--out writes them as a TextGrid or label file, or the audio as a WAV.",
+    )
     p.add_argument("text", help="text to speak, e.g. 'Dobrý den'")
     p.add_argument("--lang", default="cs", help="language / espeak-ng voice (default cs)")
     p.add_argument("--backend", default="espeak", choices=sorted(BACKENDS), help="front end")
-    p.add_argument("--json", action="store_true", help="print the phones as JSON")
+    p.add_argument(
+        "--json", action="store_true", help="print the phones as JSON (default: a table)"
+    )
     p.add_argument("--out", help="write FILE.wav (audio), FILE.TextGrid or FILE.lab (alignment)")
     p.set_defaults(func=run)

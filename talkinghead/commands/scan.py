@@ -7,9 +7,9 @@ from __future__ import annotations
 import argparse
 import json
 
-from controller.bus import BusError
 from controller.config import SDK_BAUDRATES
 from controller.dynamixel import DEFAULT_SCAN_BAUDRATES, PROTOCOLS, scan
+from talkinghead.progress import Progress
 
 MAX_ID = 252
 """Highest servo ID (253..255 are reserved; 254 is broadcast)."""
@@ -40,7 +40,14 @@ def _ids(text: str) -> list[int]:
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add the ``scan`` subcommand."""
-    p = sub.add_parser("scan", help="list servo IDs, models and firmware on a port")
+    p = sub.add_parser(
+        "scan",
+        help="list servo IDs, models and firmware on a port",
+        description="Ping every servo ID on PORT at each baud rate, in Dynamixel Protocol 2.0 "
+        "(broadcast ping) and 1.0 (ID by ID), and list what answered. A full scan of 1.0 "
+        "takes some 10 s a baud rate; --ids and --protocol make it quick. Progress is shown "
+        "on a terminal.",
+    )
     p.add_argument("--port", required=True, help="serial port or pty, e.g. /dev/ttyUSB0")
     p.add_argument(
         "--baud",
@@ -72,11 +79,16 @@ def run(args: argparse.Namespace) -> int:
                 f"--baud {b} is not a rate dynamixel-sdk accepts; use one of "
                 f"{', '.join(map(str, SDK_BAUDRATES))}"
             )
-    try:
-        protocols = PROTOCOLS if args.protocol == "both" else (int(args.protocol),)
-        found = scan(args.port, bauds, args.ids, protocols=protocols)
-    except BusError as exc:
-        raise ValueError(str(exc)) from None
+    protocols = PROTOCOLS if args.protocol == "both" else (int(args.protocol),)
+    # A port that cannot be opened, or is in use, is a BusError: the CLI's exit 1.
+    with Progress("scan", unit="IDs") as bar:
+        found = scan(
+            args.port,
+            bauds,
+            args.ids,
+            protocols=protocols,
+            progress=lambda done, total, what: bar.update(done, total, what),
+        )
     if args.json:
         print(json.dumps([vars(f) for f in found]))
     else:

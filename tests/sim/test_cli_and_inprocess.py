@@ -39,7 +39,7 @@ def start_cli(*args: str) -> tuple[subprocess.Popen[str], str]:
 def stop_cli(proc: subprocess.Popen[str], sig: int = signal.SIGINT) -> dict:
     proc.send_signal(sig)
     out, err = proc.communicate(timeout=20)
-    assert proc.returncode == 0, err
+    assert proc.returncode == 130, err  # stopped by a signal: interrupted, as every command
     return json.loads(out.strip().splitlines()[-1])
 
 
