@@ -224,25 +224,39 @@ class SounddeviceSink(AudioSink):
             self._reader.close()
 
 
-def choose_sink(wav_path: str | Path | None, prefer: str = "auto") -> AudioSink:
+def _no_card(why: str, wav_path: str | Path | None, elsewhere: str | None) -> WavSink:
+    """The WAV sink, with a reason that says truthfully where the audio goes."""
+    if wav_path is not None:
+        where = f"the audio is written to {wav_path} instead"
+    elif elsewhere is not None:
+        where = f"the audio is not played; it goes only into {elsewhere}"
+    else:
+        where = "the audio is not played, and no audio file was asked for (--audio OUT.wav)"
+    return WavSink(wav_path, f"{why}; {where}")
+
+
+def choose_sink(
+    wav_path: str | Path | None, prefer: str = "auto", *, elsewhere: str | None = None
+) -> AudioSink:
     """A sounddevice sink if PortAudio and an output device exist (``prefer="auto"``), else WAV.
 
-    ``prefer="wav"`` forces the file sink. The returned sink's ``choice.reason`` says why.
+    ``prefer="wav"`` forces the file sink. The returned sink's ``choice.reason`` says why,
+    and where the audio goes without a sound card: to ``wav_path``, only into ``elsewhere``
+    (e.g. a video's sound track), or nowhere.
     """
     if prefer == "wav":
-        return WavSink(wav_path, "WAV sink requested")
+        return _no_card("WAV sink requested", wav_path, elsewhere)
     if prefer not in ("auto", "sounddevice"):
         raise ValueError(f"audio sink {prefer!r} is unknown; use auto, sounddevice or wav")
     try:
         import sounddevice as sd
     except OSError as exc:  # the module raises OSError when PortAudio is missing
-        reason = f"sounddevice unavailable ({exc}); writing WAV instead"
-        return WavSink(wav_path, reason)
+        return _no_card(f"sounddevice unavailable ({exc})", wav_path, elsewhere)
     except ImportError:
-        return WavSink(wav_path, "sounddevice is not installed; writing WAV instead")
+        return _no_card("sounddevice is not installed", wav_path, elsewhere)
     try:
         info = sd.query_devices(kind="output")
     except Exception as exc:  # PortAudioError or ValueError: no default output device
-        return WavSink(wav_path, f"no audio output device ({exc}); writing WAV instead")
+        return _no_card(f"no audio output device ({exc})", wav_path, elsewhere)
     name = str(info.get("name", "default")) if isinstance(info, dict) else "default"
     return SounddeviceSink(sd, name, f"output device {name!r} found")

@@ -8,17 +8,25 @@
 
 A token (a non-local service) comes from ``token=`` or ``$TALKINGHEAD_TOKEN``. A refused
 request raises :class:`ServiceError` with the service's status and message; a service that
-cannot be reached raises :class:`ServiceUnreachable`.
+cannot be reached raises :class:`ServiceUnreachable`, and something at the URL that does not
+answer as the service does (not HTTP, not a JSON object, no utterance id: another program on
+that port) :class:`NotAService`, one of them.
 """
 
 from __future__ import annotations
 
+import http.client
 import json
 import os
 import time
 import urllib.error
+import urllib.parse
 import urllib.request
+from collections.abc import Callable
 from typing import Any
+
+MAX_ANSWER_BYTES = 64 * 1024 * 1024
+"""Longest answer read (an utterance's report of hours of speech is a few MB)."""
 
 FINAL_STATES = frozenset({"done", "stopped", "failed", "cancelled"})
 """States an utterance does not leave."""
@@ -35,6 +43,28 @@ class ServiceError(RuntimeError):
 
 class ServiceUnreachable(ConnectionError):
     """Nothing answers at the URL."""
+
+
+class NotAService(ServiceUnreachable):
+    """Something answers at the URL, but not as ``talkinghead serve`` does."""
+
+
+def _not_a_service(url: str, what: str) -> NotAService:
+    return NotAService(
+        f"{url} does not answer as talkinghead serve does ({what}); check the URL and its "
+        "port (serve prints its URL as its first line)"
+    )
+
+
+def _json_object(url: str, raw: bytes) -> dict[str, Any]:
+    """The JSON object of a 2xx answer; :class:`NotAService` for anything else."""
+    try:
+        value = json.loads(raw or b"{}")
+    except (json.JSONDecodeError, UnicodeDecodeError, RecursionError):
+        raise _not_a_service(url, f"its answer is not JSON: {raw[:40]!r}") from None
+    if not isinstance(value, dict):
+        raise _not_a_service(url, f"its answer is a JSON {type(value).__name__}, not an object")
+    return value
 
 
 def request(
@@ -55,21 +85,35 @@ def request(
         headers["Content-Type"] = "application/json"
     if token:
         headers["Authorization"] = f"Bearer {token}"
+    parts = urllib.parse.urlsplit(url)
+    if parts.scheme not in ("http", "https") or not parts.hostname:
+        raise ValueError(
+            f"{url!r} is not the URL of a service; give it as serve prints it, e.g. "
+            "http://127.0.0.1:8765"
+        )
     req = urllib.request.Request(url.rstrip("/") + path, data, headers, method=method)
     try:
         with urllib.request.urlopen(req, timeout=timeout) as response:
-            return dict(json.loads(response.read() or b"{}"))
+            raw = response.read(MAX_ANSWER_BYTES + 1)
     except urllib.error.HTTPError as exc:
         try:
             payload = json.loads(exc.read() or b"{}")
-        except json.JSONDecodeError:
+        except (json.JSONDecodeError, UnicodeDecodeError, RecursionError, OSError):
             payload = {"error": exc.reason}
-        raise ServiceError(exc.code, payload if isinstance(payload, dict) else {}) from None
+        if not isinstance(payload, dict):
+            payload = {"error": exc.reason}
+        raise ServiceError(exc.code, payload) from None
+    except http.client.HTTPException as exc:  # an SSH banner; an answer broken off
+        line = exc.args[0] if exc.args and isinstance(exc.args[0], str) else type(exc).__name__
+        raise _not_a_service(url, f"not an HTTP answer: {line.strip()[:60]!r}") from None
     except (urllib.error.URLError, OSError) as exc:
         reason = getattr(exc, "reason", exc)
         raise ServiceUnreachable(
             f"cannot reach {url} ({reason}); start it with: talkinghead serve"
         ) from None
+    if len(raw) > MAX_ANSWER_BYTES:
+        raise _not_a_service(url, f"its answer is over {MAX_ANSWER_BYTES} bytes")
+    return _json_object(url, raw)
 
 
 def say(
@@ -83,11 +127,12 @@ def say(
     token: str | None = None,
     wait: bool = True,
     timeout: float = 300.0,
+    on_poll: Callable[[dict[str, Any]], None] | None = None,
 ) -> dict[str, Any]:
     """Queue ``text`` (or a ``trajectory`` CSV text); with ``wait`` return its final report.
 
     ``plan`` asks for planned goals (True) or the limiter alone (False); ``None`` leaves it
-    to the service's ``--plan``."""
+    to the service's ``--plan``. ``on_poll`` sees each report while it is waited for."""
     if trajectory is not None:
         body: dict[str, Any] = {"trajectory": trajectory}
     else:
@@ -97,18 +142,30 @@ def say(
     if plan is not None:
         body["plan"] = plan
     job = request(url, "POST", "/say", body, token=token)
+    job_id = job.get("id")
+    if not isinstance(job_id, str) or not job_id:
+        raise _not_a_service(url, f"POST /say answered without an utterance id: {job!r:.60}")
     if not wait:
         return job
-    return wait_for(url, str(job["id"]), token=token, timeout=timeout)
+    return wait_for(url, job_id, token=token, timeout=timeout, on_poll=on_poll)
 
 
 def wait_for(
-    url: str, job_id: str, *, token: str | None = None, timeout: float = 300.0, poll: float = 0.1
+    url: str,
+    job_id: str,
+    *,
+    token: str | None = None,
+    timeout: float = 300.0,
+    poll: float = 0.1,
+    on_poll: Callable[[dict[str, Any]], None] | None = None,
 ) -> dict[str, Any]:
-    """Poll ``/utterances/{id}`` until it is done, stopped, failed or cancelled."""
+    """Poll ``/utterances/{id}`` until it is done, stopped, failed or cancelled (each report
+    seen goes to ``on_poll``); ``TimeoutError`` after ``timeout`` seconds."""
     deadline = time.monotonic() + timeout
     while True:
         report = request(url, "GET", f"/utterances/{job_id}", token=token)
+        if on_poll is not None:
+            on_poll(report)
         if report.get("state") in FINAL_STATES:
             return report
         if time.monotonic() > deadline:

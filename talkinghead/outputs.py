@@ -58,11 +58,13 @@ def write_video(
     measured: Trajectory | None,
     audio_path: Path | None,
     mirror: str = "both",
+    progress: Callable[[int, int], None] | None = None,
 ) -> dict[str, Any]:
     """Render the virtual head: commanded, measured (the servos' twin), or side by side.
 
     The measured trajectory is resampled onto the video frame times from the servo frame
-    times. Returns the report's video timeline fields.
+    times; ``progress(frames done, frames)`` as frames render. Returns the report's video
+    timeline fields.
     """
     from face.video import write_video as render_video
 
@@ -78,7 +80,12 @@ def write_video(
             )
         )
     render_video(
-        path, [t for _, t in shown], audio_path, fps=VIDEO_FPS, labels=[n for n, _ in shown]
+        path,
+        [t for _, t in shown],
+        audio_path,
+        fps=VIDEO_FPS,
+        labels=[n for n, _ in shown],
+        progress=progress,
     )
     import imageio_ffmpeg
 

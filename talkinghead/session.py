@@ -43,6 +43,7 @@ from talkinghead.atomic import OutputError, replacing, temp_beside
 from talkinghead.audio import AudioSink, WavWriter, choose_sink
 from talkinghead.outputs import MIRRORS, WINDOWS, open_window, write_video
 from talkinghead.producer import SynthesisProducer, split_sentences
+from talkinghead.progress import Progress, Ticker
 from talkinghead.report import build_report, jsonable, write_report
 from talkinghead.signals import SHUTDOWN_DEADLINE_S, interrupts_noted, signals_deferred
 from talkinghead.validate import (
@@ -453,8 +454,8 @@ def _video(
     with interrupts_noted() as noted:
         log.info("rendering video %s", opts.video)
         try:
-            with replacing(opts.video, "video") as tmp:
-                info = write_video(tmp, timeline, measured, audio, opts.mirror)
+            with replacing(opts.video, "video") as tmp, Progress("video", unit="frames") as bar:
+                info = write_video(tmp, timeline, measured, audio, opts.mirror, bar.update)
                 if noted.interrupted:  # the renderer swallowed it: stop all the same
                     raise KeyboardInterrupt
         except Exception:
@@ -466,6 +467,20 @@ def _video(
     return info
 
 
+def _played(
+    recording: Recording, timeline: Timeline
+) -> Callable[[], tuple[float, float | None, str | None]]:
+    """The playback's progress for a :class:`~talkinghead.progress.Ticker`: seconds of servo
+    frames sent of the seconds synthesized so far."""
+
+    def poll() -> tuple[float, float | None, str | None]:
+        played = float(recording.times[-1]) if len(recording.times) else 0.0
+        note = None if timeline.closed else "synthesizing"
+        return max(0.0, played), timeline.end or None, note
+
+    return poll
+
+
 def say(opts: SayOptions, clock: Callable[[], float] = time.monotonic) -> SayResult:
     """Run one ``say``; never raises for a bus fault or an output that failed (the result
     carries it). Bad input raises ``ValueError`` before anything is touched."""
@@ -474,7 +489,9 @@ def say(opts: SayOptions, clock: Callable[[], float] = time.monotonic) -> SayRes
     head = checked.head
     # Sentences whose audio every reader (WAV file, sound card) has passed are dropped.
     timeline = Timeline(keep_audio=False)
-    sink = choose_sink(opts.audio, opts.sink)
+    # Without a sound card the audio goes to --audio, only into the video, or nowhere: said.
+    into_video = f"the video {opts.video}" if opts.video is not None else None
+    sink = choose_sink(opts.audio, opts.sink, elsewhere=into_video)
     sink.bind(timeline)
     plan = GoalPlan(head, ServoMap(head.servos)) if opts.plan else None
     producer = SynthesisProducer(
@@ -516,7 +533,8 @@ def say(opts: SayOptions, clock: Callable[[], float] = time.monotonic) -> SayRes
                     with session:
                         player = session.player(on_frame, plan)
                         recording = player.recording
-                        play_utterance(player, timeline, producer, sink, clock)
+                        with Ticker(Progress("say", unit="s"), _played(recording, timeline)):
+                            play_utterance(player, timeline, producer, sink, clock)
             except BaseException as exc:
                 error = exc
             finally:

@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import argparse
 import json
+from typing import Any
 
 from synthesis.corpora import load_corpus
 from synthesis.evaluation import BY, evaluate
 from synthesis.models import NAMED, TRAINABLE, TRUST_HELP, load_model
 from talkinghead.commands.train import add_corpus_arguments
+from talkinghead.progress import working
 
 
 def run(args: argparse.Namespace) -> int:
@@ -20,7 +22,19 @@ def run(args: argparse.Namespace) -> int:
     if args.model in NAMED and (as_saved or args.model not in TRAINABLE):
         # A ready model by name (the table, or the shipped default as saved): no training.
         model, as_saved = load_model(args.model), True
-    corpus = load_corpus(args.corpus, fmt=args.format, alphabet=args.alphabet)
+    with working("evaluate", f"loading {' '.join(args.corpus)}"):
+        corpus = load_corpus(args.corpus, fmt=args.format, alphabet=args.alphabet)
+    with working("evaluate", f"scoring {args.model} on {len(corpus)} recordings"):
+        result = _score(args, corpus, model, as_saved)
+    if args.json:
+        print(json.dumps(result.to_dict(), ensure_ascii=False))
+    else:
+        print(result.table())
+    return 0
+
+
+def _score(args: argparse.Namespace, corpus: Any, model: object, as_saved: bool) -> Any:
+    """``model`` scored on ``corpus``: as saved (a ready model), or refitted fold by fold."""
     if not isinstance(model, str):
         from synthesis.evaluation import score_as_saved
 
@@ -37,11 +51,7 @@ def run(args: argparse.Namespace) -> int:
             by=args.by,
             trust=args.trust_model,
         )
-    if args.json:
-        print(json.dumps(result.to_dict(), ensure_ascii=False))
-    else:
-        print(result.table())
-    return 0
+    return result
 
 
 def register(sub: argparse._SubParsersAction) -> None:

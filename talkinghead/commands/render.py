@@ -14,6 +14,7 @@ from face.model import Head
 from synthesis.types import Trajectory, Utterance
 from talkinghead.atomic import replacing, temp_beside
 from talkinghead.cli import CliError
+from talkinghead.progress import Progress
 from talkinghead.validate import check_frames, check_output, read_trajectory
 
 log = logging.getLogger(__name__)
@@ -184,7 +185,7 @@ def _mp4(
             audio = write_wav(speech, utterance.audio, utterance.sample_rate)
         elif utterance is not None:
             log.warning("the front end gave no audio; the video is silent")
-        with replacing(out, "video") as tmp:
+        with replacing(out, "video") as tmp, Progress("render", unit="frames") as bar:
             info = write_video(
                 tmp,
                 [traj],
@@ -195,6 +196,7 @@ def _mp4(
                 head=head,
                 view=args.view,
                 blink=not args.no_blink,
+                progress=bar.update,
             )
     finally:
         if speech is not None:

@@ -4,10 +4,15 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
+from synthesis.inputs import read_text
 from talkinghead.limits import MAX_SAY_CHARS
+from talkinghead.progress import Progress, tell
 from talkinghead.report import write_report
 from talkinghead.session import SayOptions, say
 from talkinghead.validate import check_output
@@ -82,13 +87,15 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def read_text_file(path: Path) -> str:
-    """The text of ``path`` (``-``: stdin), refused past ``MAX_SAY_CHARS`` without reading on."""
+    """The text of ``path`` (``-``: stdin), refused past ``MAX_SAY_CHARS`` without reading on.
+
+    A path that is not a regular file (a FIFO, a device) is refused without waiting on it;
+    stdin is read as it comes."""
     try:
         if str(path) == "-":
             text = sys.stdin.read(MAX_SAY_CHARS + 1)
         else:
-            with path.open(encoding="utf-8") as f:
-                text = f.read(MAX_SAY_CHARS + 1)
+            text = read_text(path, MAX_SAY_CHARS)
     except UnicodeDecodeError as exc:
         raise ValueError(
             f"--text-file {path} is not UTF-8 text (offset {exc.start}); save it as UTF-8"
@@ -103,14 +110,53 @@ def read_text_file(path: Path) -> str:
     return text
 
 
-def _summary(rep: dict) -> dict:
+def _summary(rep: dict[str, Any]) -> dict[str, Any]:
+    """The one JSON line ``say`` prints; ``None`` where a report lacks a field."""
+
+    def part(key: str) -> dict[str, Any]:
+        value = rep.get(key)
+        return value if isinstance(value, dict) else {}
+
     return {
-        "frames_sent": rep["frames"]["sent"],
-        "audio_s": rep["audio_duration_s"],
-        "sink": (rep["audio_sink"] or {}).get("kind"),
-        "faults": rep["faults"]["counts"],
-        "ended": rep["exit"]["ended"],
+        "frames_sent": part("frames").get("sent"),
+        "audio_s": rep.get("audio_duration_s"),
+        "sink": part("audio_sink").get("kind"),
+        "faults": part("faults").get("counts"),
+        "ended": part("exit").get("ended"),
     }
+
+
+def _playing(bar: Progress) -> Callable[[dict[str, Any]], None]:
+    """``wait_for``'s hook: seconds played of the seconds synthesized so far, on ``bar``."""
+
+    def on_poll(rep: dict[str, Any]) -> None:  # a JSON object (the client checks)
+        state = str(rep.get("state"))
+        timelines = rep.get("timelines")
+        played = timelines.get("servo_s") if isinstance(timelines, dict) else None
+        audio = rep.get("audio_duration_s")
+        if isinstance(audio, int | float) and isinstance(played, int | float) and audio > 0:
+            bar.update(min(float(played), float(audio)), float(audio), state)
+        else:
+            bar.update(0.0, None, state)
+
+    return on_poll
+
+
+def _tell_outputs(rep: dict[str, Any], report: Path | None) -> None:
+    """Say on stderr which files were written, and where the audio went without a card."""
+    outputs = rep.get("outputs") or {}
+    written = [
+        f"{path} ({what})"
+        for what, path in (("video", outputs.get("video")), ("audio", outputs.get("audio")))
+        if path is not None
+    ]
+    if report is not None:
+        written.append(f"{report} (report)")
+    if written:
+        tell(f"talkinghead say: wrote {', '.join(written)}")
+    sink = rep.get("audio_sink") or {}
+    if sink.get("kind") == "wav" and outputs.get("audio") is None and not outputs.get("video"):
+        tell(f"talkinghead say: note: {sink.get('reason')}")  # not played, not written
 
 
 def _through_server(args: argparse.Namespace) -> int:
@@ -133,32 +179,43 @@ def _through_server(args: argparse.Namespace) -> int:
     csv_text = None
     if args.trajectory is not None:
         try:
-            csv_text = args.trajectory.read_text(encoding="utf-8")
-        except OSError as exc:
-            raise ValueError(
-                f"cannot read --trajectory {args.trajectory}: {exc.strerror}"
-            ) from None
+            csv_text = read_text(args.trajectory)  # a regular file: a FIFO would hang
+        except (OSError, UnicodeDecodeError) as exc:
+            why = exc.strerror if isinstance(exc, OSError) else "not UTF-8 text"
+            raise ValueError(f"cannot read --trajectory {args.trajectory}: {why}") from None
     try:
-        rep = client.say(
-            args.server,
-            args.text,
-            lang=args.lang,
-            model=args.model,
-            trajectory=csv_text,
-            plan=None if args.plan is None else args.plan == "on",
-        )
+        # Waits as long as the service speaks (a long text takes minutes): Ctrl-C ends it.
+        with Progress("say", unit="s of audio") as bar:
+            rep = client.say(
+                args.server,
+                args.text,
+                lang=args.lang,
+                model=args.model,
+                trajectory=csv_text,
+                plan=None if args.plan is None else args.plan == "on",
+                timeout=math.inf,
+                on_poll=_playing(bar),
+            )
     except client.ServiceError as exc:
         if 400 <= exc.status < 500:
             raise ValueError(f"the service refused it: {exc.body.get('error', exc)}") from None
         print(f"talkinghead say: error: the service failed: {exc}", file=sys.stderr)
         return 1
-    except client.ServiceUnreachable as exc:
+    except client.ServiceUnreachable as exc:  # nothing there, or not the service
         print(f"talkinghead say: error: {exc}", file=sys.stderr)
         return 1
     if args.report is not None:
         write_report(args.report, rep)  # atomic: complete or absent
-    print(json.dumps({**_summary(rep), "id": rep["id"]}, ensure_ascii=False))
-    return 0 if rep["state"] in ("done", "stopped") else 1
+    print(json.dumps({**_summary(rep), "id": rep.get("id")}, ensure_ascii=False))
+    if rep.get("state") in ("done", "stopped"):
+        return 0
+    why = rep.get("error") or "the service gave no reason"
+    where = f"; report written to {args.report}" if args.report is not None else ""
+    print(
+        f"talkinghead say: error: utterance {rep.get('id')} {rep.get('state')}: {why}{where}",
+        file=sys.stderr,
+    )
+    return 1
 
 
 def run(args: argparse.Namespace) -> int:
@@ -187,6 +244,8 @@ def run(args: argparse.Namespace) -> int:
     )
     result = say(opts)
     print(json.dumps(_summary(result.report), ensure_ascii=False))
+    if result.error is None:  # after a failure the one error line says what was written
+        _tell_outputs(result.report, args.report if result.report_written else None)
     if isinstance(result.error, KeyboardInterrupt):
         raise KeyboardInterrupt
     if result.error is not None:

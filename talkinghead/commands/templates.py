@@ -18,6 +18,7 @@ import numpy as np
 from capture import save_templates
 from synthesis.types import PARAMETER_RANGES, PARAMETERS
 from talkinghead.cli import CliError
+from talkinghead.progress import Progress
 
 DEFAULT_LEVELS = (5, 5, 2, 3)
 """Grid levels of lip_opening, lip_protrusion, upper_lip_raise, jaw_rotation (150 templates)."""
@@ -85,11 +86,15 @@ def run(args: argparse.Namespace) -> int:
     values = grid(args.levels)
     head = load_default_head()
     images = []
-    with Renderer(head, args.width, args.height, view="front", samples=0) as renderer:
+    with (
+        Renderer(head, args.width, args.height, view="front", samples=0) as renderer,
+        Progress("templates", len(values), unit="images") as bar,
+    ):
         x, y, w, h = mouth_box(renderer.project, head, args.width, args.height)
         for p in values:
             frame = renderer.render(p)
             images.append(np.ascontiguousarray(frame[y : y + h, x : x + w]))
+            bar.advance()
     index = save_templates(out, images, values)
     (out / "box.txt").write_text(
         f"# mouth box in the {args.width}x{args.height} front render: x y width height\n"

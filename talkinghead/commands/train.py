@@ -21,6 +21,7 @@ from synthesis.models import (
     save_model,
 )
 from synthesis.types import PARAMETERS
+from talkinghead.progress import working
 
 
 def summary(model: Any) -> dict[str, Any]:
@@ -122,7 +123,8 @@ def run(args: argparse.Namespace) -> int:
         return 0
     if not args.corpus:
         raise ValueError("give CORPUS to train on (or --convert OLD to convert a model file)")
-    corpus = load_corpus(args.corpus, fmt=args.format, alphabet=args.alphabet)
+    with working("train", f"loading {' '.join(args.corpus)}"):
+        corpus = load_corpus(args.corpus, fmt=args.format, alphabet=args.alphabet)
     if args.model == "cart":
         model = CartArticulator(
             min_samples_leaf=args.min_samples_leaf,
@@ -132,7 +134,8 @@ def run(args: argparse.Namespace) -> int:
     else:
         model = TRAINABLE[args.model]()
     items = corpus.training_items if args.model != "mean-targets" else corpus.recordings
-    model.fit(items)
+    with working("train", f"fitting {args.model} to {len(corpus)} recordings"):
+        model.fit(items)
     data = {
         "recordings": [r.name for r in corpus],
         "token_sets": {t.speaker: len(t) for t in corpus.token_sets},

@@ -46,6 +46,7 @@ def test_choice_here_is_wav_with_a_reason(tmp_path: Path) -> None:
     sink = choose_sink(tmp_path / "a.wav")
     assert isinstance(sink, WavSink)
     assert sink.choice.kind == "wav" and "instead" in sink.choice.reason
+    assert f"written to {tmp_path / 'a.wav'}" in sink.choice.reason
     assert sink.choice.device == str(tmp_path / "a.wav")
 
 
