@@ -7,8 +7,9 @@
 on stderr when stderr is a terminal, at most every :data:`REDRAW_S` seconds, and clears it
 when the job ends, so what the command prints next starts on a clean line. When stderr is
 not a terminal (a pipe, a log file, a test) nothing is written at all, and ``-q`` turns it
-off on a terminal too (:func:`set_quiet`, called by the CLI). The time left is the elapsed
-time scaled by the work left, so it is shown once some work is done; a job whose total is
+off on a terminal too (:func:`set_quiet`, called by the CLI). The time left is the work left
+at the rate seen since the first update (start-up is not work), so it is shown once some
+work is done; a job whose total is
 not known shows its count and the time so far. :class:`Ticker` redraws one from a thread
 for jobs that report no steps of their own (a poll, playback, a model being fitted).
 """
@@ -84,11 +85,14 @@ class Progress:
         self._drawn_at: float | None = None
         self._width = 0
         self._text = ""
+        self._first: tuple[float, float] | None = None  # (time, done) of the first update
         self._lock = threading.Lock()
 
     def update(self, done: float, total: float | None = None, note: str | None = None) -> None:
         """``done`` units of ``total`` (if it changed) are done; ``note`` replaces the note."""
         with self._lock:
+            if self._first is None:
+                self._first = (self.clock(), done)
             self.done = done
             if total is not None:
                 self.total = total
@@ -114,8 +118,9 @@ class Progress:
             filled = round(frac * BAR_WIDTH)
             parts.append(f"{_count(self.done)}/{_count(self.total)}{unit}")
             parts.append(f"[{'#' * filled}{'.' * (BAR_WIDTH - filled)}]  {frac * 100:3.0f}%")
-            if 0 < self.done < self.total and elapsed > 0:
-                parts.append(f"{duration(elapsed * (self.total - self.done) / self.done)} left")
+            left = self._left(now)
+            if left is not None:
+                parts.append(f"{duration(left)} left")
         else:  # no total: the count so far (if the job counts anything) and the time
             if self.unit:
                 parts.append(f"{_count(self.done)}{unit}")
@@ -123,6 +128,18 @@ class Progress:
         if self.note:
             parts.append(self.note)
         return "  ".join(parts)
+
+    def _left(self, now: float) -> float | None:
+        """Seconds left at the rate since the first update (a job's start-up, such as a
+        renderer's, is not work done), or since the start when the first update was 0."""
+        if self.total is None or not 0 < self.done < self.total:
+            return None
+        t0, d0 = self._first if self._first is not None else (self.started, 0.0)
+        if self.done <= d0 or now <= t0:
+            t0, d0 = self.started, 0.0
+        if now <= t0:
+            return None
+        return (now - t0) * (self.total - self.done) / (self.done - d0)
 
     def _draw(self, now: float) -> None:
         if not self.enabled:
@@ -132,20 +149,18 @@ class Progress:
             self._drawn_at = now
             return
         pad = " " * max(0, self._width - len(text))  # cover what a longer line left
+        # Noted before the write: an interrupt in the middle of it still gets the line cleared.
+        self._width, self._text, self._drawn_at = max(self._width, len(text)), text, now
         try:
             self.stream.write(f"\r{text}{pad}")
             self.stream.flush()
         except (OSError, ValueError):  # the terminal went away: stop drawing
             self.enabled = False
-            return
-        self._width = len(text)
-        self._text = text
-        self._drawn_at = now
 
     def close(self) -> None:
         """Clear the line (the job is over); idempotent."""
         with self._lock:
-            if self.enabled and self._drawn_at is not None:
+            if self.enabled and self._width:
                 try:
                     self.stream.write("\r" + " " * self._width + "\r")
                     self.stream.flush()

@@ -57,8 +57,20 @@ def test_the_line_has_a_count_a_bar_and_the_time_left() -> None:
     clock.now += 1.0
     bar.update(200)  # the end is always drawn
     assert "200/200 IDs" in term.getvalue() and "100%" in term.getvalue()
+    longest = max(len(line) for line in term.getvalue().split("\r"))
     bar.close()
-    assert term.getvalue().endswith("\r" + " " * len(bar.line()) + "\r")  # line cleared
+    assert term.getvalue().endswith("\r" + " " * longest + "\r")  # the line is cleared
+
+
+def test_the_time_left_leaves_the_start_up_out() -> None:
+    clock = FakeClock()
+    bar = Progress("render", 100, unit="frames", stream=FakeTerminal(), clock=clock)
+    clock.now += 60.0  # a renderer starting up: no frame yet
+    bar.update(1)
+    assert bar.line().endswith("1:39:00 h left")  # one frame a minute, so far
+    clock.now += 2.0
+    bar.update(3)  # two frames in 2 s since the first: 97 more take 97 s
+    assert bar.line().endswith("1:37 min left")
 
 
 def test_unknown_totals_show_the_count_and_the_time_so_far() -> None:
