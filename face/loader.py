@@ -43,6 +43,7 @@ from face.model import (
     Vec3,
     vec3,
 )
+from synthesis.inputs import problem, read_text
 from synthesis.types import PARAMETERS
 
 log = logging.getLogger(__name__)
@@ -63,8 +64,9 @@ class MeshFileError(ValueError):
 
 
 def _read_mesh_file(path: Path, default_name: str) -> dict[str, trimesh.Trimesh]:
-    if not path.is_file():
-        raise MeshFileError(f"mesh file {path} does not exist")
+    why = problem(path)  # a FIFO is refused, not waited on
+    if why is not None:
+        raise MeshFileError(f"mesh file {path} {why}")
     kwargs: dict[str, Any] = {"process": False}
     if path.suffix.lower() == ".obj":
         kwargs["maintain_order"] = True
@@ -161,7 +163,7 @@ def load_head(
     else:
         fpath = Path(features)
         try:
-            spec = json.loads(fpath.read_text(encoding="utf-8"))
+            spec = json.loads(read_text(fpath))  # a regular file: a FIFO would hang
         except OSError as exc:
             raise ValueError(f"cannot read feature file {fpath}: {exc.strerror}") from exc
         except json.JSONDecodeError as exc:

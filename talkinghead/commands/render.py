@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 
 from face.model import Head
+from synthesis.inputs import problem
 from synthesis.types import Trajectory, Utterance
 from talkinghead.atomic import replacing, temp_beside
 from talkinghead.cli import CliError
@@ -72,8 +73,9 @@ def _check_audio(path: Path) -> None:
     """Refuse an ``--audio`` file ffmpeg cannot read as audio, before anything renders."""
     from face.video import audio_duration
 
-    if not path.is_file():
-        raise CliError(f"--audio {path}: no such file")
+    why = problem(path)  # missing, or a FIFO that ffmpeg would wait on
+    if why is not None:
+        raise CliError(f"--audio {path} {why}")
     try:
         audio_duration(path)
     except (ValueError, RuntimeError):  # wave.Error became ValueError; ffmpeg's RuntimeError

@@ -142,3 +142,27 @@ def test_a_fifo_corpus_is_named_for_what_it_is(tmp_path: Path) -> None:
 
     fifo = _fifo(tmp_path, "rec.csv")
     assert "corpus" in refused(fifo, lambda: load_corpus(str(fifo)))
+
+
+def test_a_fifo_feature_file_or_mesh_is_refused(tmp_path: Path) -> None:
+    from face import load_head
+
+    fifo = _fifo(tmp_path, "features.json")
+    assert "feature file" in refused(fifo, lambda: load_head(fifo))
+    mesh = _fifo(tmp_path, "head.obj")
+    assert "mesh file" in refused(mesh, lambda: load_head("mediapipe", mesh))
+
+
+def test_a_fifo_audio_for_render_is_refused(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from talkinghead.cli import main
+
+    fifo = _fifo(tmp_path, "speech.wav")
+    csv = tmp_path / "t.csv"
+    csv.write_text("t,jaw_rotation\n0,0\n0.5,0.5\n", encoding="utf-8")
+    argv = ["render", "--trajectory", str(csv), "--audio", str(fifo), "--out", "x.mp4"]
+    status: list[int] = []
+    assert finishes(fifo, lambda: status.append(main(argv))) is None
+    assert status == [2]
+    assert f"--audio {fifo} is a FIFO" in capsys.readouterr().err
