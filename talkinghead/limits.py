@@ -9,6 +9,13 @@
 - ``MAX_FRAMES``: frames one trajectory may have (duration x fps): 2 M frames is 5.5 hours
   at 100 fps, 80 MB of values.
 - ``MAX_DURATION_S``: longest trajectory file ``say`` or ``render`` plays (24 hours).
+
+Limits that belong to a lower package live there and are named in its refusals too: model
+files (``synthesis.models.files.MAX_MODEL_FILE_BYTES``, 32 MiB, checked before a byte is
+read; ``MAX_MODEL_NUMBER``, 1e15), head and calibration files
+(``controller.config_base.MAX_FILE_BYTES``), label files
+(``synthesis.frontend.labels.MAX_LABEL_SECONDS``), answers read by ``say --server``
+(``talkinghead.client.MAX_ANSWER_BYTES``).
 """
 
 from __future__ import annotations
