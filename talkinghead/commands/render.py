@@ -11,9 +11,11 @@ from typing import Any
 import numpy as np
 
 from face.model import Head
+from synthesis.inputs import problem
 from synthesis.types import Trajectory, Utterance
 from talkinghead.atomic import replacing, temp_beside
 from talkinghead.cli import CliError
+from talkinghead.progress import Progress
 from talkinghead.validate import check_frames, check_output, read_trajectory
 
 log = logging.getLogger(__name__)
@@ -71,8 +73,9 @@ def _check_audio(path: Path) -> None:
     """Refuse an ``--audio`` file ffmpeg cannot read as audio, before anything renders."""
     from face.video import audio_duration
 
-    if not path.is_file():
-        raise CliError(f"--audio {path}: no such file")
+    why = problem(path)  # missing, or a FIFO that ffmpeg would wait on
+    if why is not None:
+        raise CliError(f"--audio {path} {why}")
     try:
         audio_duration(path)
     except (ValueError, RuntimeError):  # wave.Error became ValueError; ffmpeg's RuntimeError
@@ -184,7 +187,7 @@ def _mp4(
             audio = write_wav(speech, utterance.audio, utterance.sample_rate)
         elif utterance is not None:
             log.warning("the front end gave no audio; the video is silent")
-        with replacing(out, "video") as tmp:
+        with replacing(out, "video") as tmp, Progress("render", unit="frames") as bar:
             info = write_video(
                 tmp,
                 [traj],
@@ -195,6 +198,7 @@ def _mp4(
                 head=head,
                 view=args.view,
                 blink=not args.no_blink,
+                progress=bar.update,
             )
     finally:
         if speech is not None:
