@@ -14,6 +14,16 @@ Two things the raw events do not give, and this module adds:
   vowel before it. Such a phone gets its share of that neighbour (the previous speech phone,
   else the next one), split by the phones' typical durations
   (:func:`~synthesis.frontend.czech_rules.typical_duration`).
+- **Language switches are pauses, the foreign phones its own.** Where the voice's dictionary
+  says a word is foreign (the Czech one says so of ``C++``, ``Windows``, ``meeting``),
+  espeak-ng speaks it with that language's phones, between two marker events named after the
+  language (``(en)`` ... ``(cs)``). The marker is not a phone: it sits on the silence of the
+  word break, so its event becomes a pause. The foreign word's phones stay as spoken, since
+  they are what the audio says (the inventory has espeak-ng's English phones, the language
+  the Czech dictionary switches to); one the inventory lacks is shown as its nearest
+  inventory phone (:func:`synthesis.inventory.nearest.nearest`). Speaking the word in the
+  main language instead would need a second synthesis without the switch, which the C API
+  does not offer, and would mispronounce words a Czech speaker says in English.
 - **The leading pause is always there.** Words starting with a sonorant (``les``, ``mír``)
   have their first event at sample 0, others (``dům``) after a few ms of silence; every
   synthesis is padded so that at least :data:`MIN_LEADING_PAUSE_S` of silence precedes the
@@ -25,7 +35,9 @@ from __future__ import annotations
 import ctypes
 import logging
 import math
+import re
 import threading
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -55,6 +67,9 @@ PHONEMES_IPA = 0x02
 
 MIN_LEADING_PAUSE_S = 0.010
 """Least silence before the first phone of every espeak-ng utterance (padded where shorter)."""
+
+LANGUAGE_SWITCH = re.compile(r"\(([a-z]{2,3}(?:-[a-z0-9]+)*)\)")
+"""A phoneme event or transcription name that is espeak-ng's language-switch marker."""
 
 # Audio is gathered in blocks of about this many samples: the callback's small chunks are
 # joined per block, so a long text holds a few hundred large arrays instead of 10^5 small
@@ -245,6 +260,8 @@ class _Engine:
             blocks, self._blocks = self._blocks, []
             events, words = tuple(self._events), tuple(self._words)
             self._events, self._words = [], []
+        names = resolve_switches([name for _, name in events], voice)
+        events = tuple((s, name) for (s, _), name in zip(events, names, strict=True))
         need = math.ceil(MIN_LEADING_PAUSE_S * self.sample_rate)
         pad = max(0, need - events[0][0]) if events else 0
         audio = _join_blocks(blocks, pad, np.float32 if as_float else np.int16)
@@ -268,7 +285,40 @@ class _Engine:
                     names = [n for n in word.split("_") if n]
                     if names:
                         words.append(names)
-            return words
+        # A switch marker may sit inside a word's name list; it is no phone here.
+        flat = resolve_switches([n for w in words for n in w], voice)
+        out_words, pos = [], 0
+        for w in words:
+            kept = [n for n in flat[pos : pos + len(w)] if n]
+            pos += len(w)
+            if kept:
+                out_words.append(kept)
+        return out_words
+
+
+def resolve_switches(names: Sequence[str], voice: str) -> list[str]:
+    """Phoneme ``names`` with espeak-ng's language-switch markers made pauses (``""``) and
+    each phone of a switched-to language that the inventory lacks made its nearest inventory
+    phone (see the module docstring). ``voice`` is the main voice (``cs``, ``en-us``)."""
+    from synthesis import inventory
+    from synthesis.inventory.nearest import nearest
+
+    main = voice.split("-")[0]
+    foreign: str | None = None
+    out: list[str] = []
+    for name in names:
+        marker = LANGUAGE_SWITCH.fullmatch(name)
+        if marker is not None:
+            lang = marker.group(1)
+            foreign = None if lang.split("-")[0] == main else lang
+            out.append("")
+            continue
+        if foreign is not None and name and not inventory.is_known(inventory.canonical(name)):
+            mapped = nearest(name)
+            log.info("espeak-ng spoke %r of %s; shown as the inventory's %r", name, foreign, mapped)
+            name = mapped
+        out.append(name)
+    return out
 
 
 def _join_blocks(
