@@ -5,9 +5,10 @@ of sentence n overlaps synthesis of sentence n+1, and stays at most ``lookahead`
 ahead of playback: memory is flat in the length of the text. Once playback has begun
 (:meth:`playing`), a sentence that is ready late is placed no earlier than the next servo
 frame, never in the past. A sentence longer than ``MAX_CHUNK_CHARS`` is cut at clause
-punctuation, then at spaces; a piece with no letter or digit (``...``, an emoji) is skipped
-and counted. Any error closes the timeline with it, for the consumer to raise;
-:meth:`stop` ends the producer early (barge-in, or playback failed).
+punctuation, then at spaces; a piece with no letter or digit (``...``, an emoji), or one
+in which the voice finds nothing to say, is skipped and counted. Any error closes the
+timeline with it, for the consumer to raise; :meth:`stop` ends the producer early (barge-in,
+or playback failed).
 """
 
 from __future__ import annotations
@@ -185,6 +186,7 @@ class SynthesisProducer:
         self.timeline.close()
 
     def _synthesize(self, text: str) -> None:
+        from synthesis.frontend.base import NothingToSay
         from synthesis.models import load_model
         from synthesis.pipeline import articulate, spoken
 
@@ -205,7 +207,12 @@ class SynthesisProducer:
                     return
                 # Silence at its edges, and the lips at rest there: consecutive sentences
                 # are ~0.3 s apart, and the head rests between them (synthesis.edges).
-                utterance = spoken(piece, self.language)
+                try:
+                    utterance = spoken(piece, self.language)
+                except NothingToSay:  # letters the voice has no words for (e.g. ١٢٣)
+                    self.skipped += 1
+                    log.info("espeak-ng finds nothing to say in %r; skipped", piece[:40])
+                    continue
                 trajectory = articulate(model, utterance, fps=self.fps)
                 now = self.clock()
                 self.timeline.append(trajectory, utterance, self._not_before(now), ready=now)

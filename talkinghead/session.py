@@ -424,8 +424,8 @@ def _check(opts: SayOptions) -> _Plan:
     if opts.trajectory is not None:
         trajectory = read_trajectory(opts.trajectory)
     else:
-        check_text(opts.text or "")
         check_language(opts.language)
+        check_text(opts.text or "", language=opts.language)
         from synthesis.models import load_model
 
         model = load_model(opts.model, trust=opts.trust_model)

@@ -8,16 +8,94 @@ from __future__ import annotations
 
 import math
 import os
+import re
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 
 from synthesis.types import EXPRESSIONS, PARAMETERS, Trajectory
 from talkinghead.limits import FPS_RANGE, MAX_DURATION_S, MAX_FRAMES, MAX_SAY_CHARS
-from talkinghead.producer import speakable
+from talkinghead.producer import chunks, iter_sentences, speakable
+
+SPOKEN_S_PER_PHONE = 0.07
+SPOKEN_S_PER_BREAK = 0.18
+"""The estimate of :attr:`Reading.spoken_s`: seconds per phone and per punctuation pause,
+fitted to espeak-ng's ``cs`` voice on this project's test texts (prose, digits, letters,
+abbreviations); the real duration was 0.73 to 1.18 times the estimate
+(``tests/talkinghead/test_speakable.py`` checks a spread of that size)."""
+
+_BREAK = re.compile(r"[,;:.!?…]")
 
 
-def check_text(text: str, what: str = "TEXT") -> None:
-    """Refuse text that is empty, over ``MAX_SAY_CHARS`` or has nothing speakable."""
+@dataclass(frozen=True)
+class Reading:
+    """What espeak-ng's transcription (no audio) finds in a text: ``phones`` it would speak,
+    ``breaks`` (punctuation pauses), and the first phone the inventory lacks with the piece
+    of text it is in (``unknown``), if any."""
+
+    phones: int = 0
+    breaks: int = 0
+    unknown: tuple[str, str] | None = None
+
+    @property
+    def spoken_s(self) -> float:
+        """About how long the text takes to say (see :data:`SPOKEN_S_PER_PHONE`)."""
+        return SPOKEN_S_PER_PHONE * self.phones + SPOKEN_S_PER_BREAK * self.breaks
+
+
+def read_text(text: str, language: str) -> Reading:
+    """espeak-ng's transcription of ``text`` piece by piece, as the producer speaks it (the
+    pieces with no letter or digit skipped). Fast: about 2 ms per 1000 characters."""
+    from synthesis import inventory
+    from synthesis.frontend.base import NothingToSay
+    from synthesis.frontend.espeak import EspeakBackend
+
+    backend = EspeakBackend()
+    phones = breaks = 0
+    unknown: tuple[str, str] | None = None
+    for sentence in iter_sentences(text):
+        for piece in chunks(sentence):
+            if not speakable(piece):
+                continue
+            try:
+                words = backend.text_to_phonemes(piece, language)
+            except NothingToSay:
+                continue
+            names = [n for w in words for n in w]
+            phones += len(names)
+            breaks += len(_BREAK.findall(piece)) if names else 0
+            if unknown is None:
+                bad = [n for n in names if not inventory.is_known(inventory.canonical(n))]
+                if bad:
+                    unknown = (bad[0], piece)
+    return Reading(phones, breaks, unknown)
+
+
+def _not_unicode(text: str, what: str) -> str | None:
+    """A message naming the first lone surrogate of ``text`` (bytes that were not UTF-8, as
+    Python decodes them from a command line, or a broken ``\\ud800`` escape in JSON)."""
+    for i, ch in enumerate(text):
+        code = ord(ch)
+        if 0xDC80 <= code <= 0xDCFF:
+            return (
+                f"{what} is not UTF-8: byte {code - 0xDC00:#04x} at character {i} is not "
+                "text; convert it to UTF-8 (e.g. iconv -f ISO-8859-2 -t UTF-8) or set a "
+                "UTF-8 locale"
+            )
+        if 0xD800 <= code <= 0xDFFF:
+            return (
+                f"{what} holds a lone surrogate U+{code:04X} at character {i}, which is not "
+                "text; send valid Unicode (UTF-8)"
+            )
+    return None
+
+
+def check_text(text: str, what: str = "TEXT", language: str | None = None) -> Reading | None:
+    """Refuse text that is empty, over ``MAX_SAY_CHARS``, not valid Unicode or has nothing
+    speakable: no letter or digit, or (with ``language``) nothing espeak-ng's voice speaks
+    (digits it has no words for), or a phone the inventory lacks (another voice's own
+    sounds). The one rule of ``say`` and ``POST /say``; with ``language`` it returns the
+    :class:`Reading`."""
     if not text.strip():
         raise ValueError(f"{what} is empty; give something to say, e.g. 'Dobrý den'")
     if len(text) > MAX_SAY_CHARS:
@@ -25,11 +103,30 @@ def check_text(text: str, what: str = "TEXT") -> None:
             f"{what} has {len(text)} characters, over the limit of {MAX_SAY_CHARS}; "
             "split it into several runs"
         )
+    broken = _not_unicode(text, what)
+    if broken is not None:
+        raise ValueError(broken)
     if not speakable(text):
         raise ValueError(
             f"{what} has nothing speakable (no letters or digits; emoji and symbols are "
             "skipped); give words to say"
         )
+    if language is None:
+        return None
+    reading = read_text(text, language)
+    if reading.phones == 0:
+        raise ValueError(
+            f"{what} has nothing speakable: espeak-ng's {language!r} voice finds no word in "
+            "it (digits or letters it cannot read); give words to say"
+        )
+    if reading.unknown is not None:
+        phone, piece = reading.unknown
+        raise ValueError(
+            f"{what}: espeak-ng's {language!r} voice speaks {piece[:40]!r} with the phone "
+            f"{phone!r}, which the phone inventory (Czech and English) lacks; use the language "
+            "cs or en, or other words"
+        )
+    return reading
 
 
 def check_language(language: str, backend: str = "espeak") -> None:

@@ -11,6 +11,11 @@ class FrontendError(ValueError):
     """Input the front end cannot turn into phones; the message names the input and the fix."""
 
 
+class NothingToSay(FrontendError):
+    """Text in which the front end finds no phone to speak (``"!!!"``, emoji, digits the
+    voice has no words for): a piece of a longer text that can be skipped."""
+
+
 class Backend(abc.ABC):
     """A TTS front end that yields timed phones (and audio, where it synthesizes).
 

@@ -45,7 +45,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from synthesis.frontend.audio import phone_energy
-from synthesis.frontend.base import Backend, FrontendError
+from synthesis.frontend.base import Backend, FrontendError, NothingToSay
 from synthesis.frontend.phones import canonical_phones
 from synthesis.frontend.text import clean_text
 from synthesis.types import PAUSE, Phone, Utterance
@@ -485,7 +485,7 @@ def _utterance(
 ) -> Utterance:
     phones = events_to_phones(events, audio.shape[0], sample_rate)
     if all(p.symbol == PAUSE for p in phones):
-        raise FrontendError(f"espeak-ng found nothing to say in {text[:60]!r}; give words to say")
+        raise NothingToSay(f"espeak-ng found nothing to say in {text[:60]!r}; give words to say")
     phones = canonical_phones(phones, source="espeak-ng")
     return Utterance(
         text=text,

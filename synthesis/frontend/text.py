@@ -5,7 +5,7 @@ from __future__ import annotations
 import logging
 import unicodedata
 
-from synthesis.frontend.base import FrontendError
+from synthesis.frontend.base import FrontendError, NothingToSay
 
 log = logging.getLogger(__name__)
 
@@ -49,7 +49,7 @@ def clean_text(text: str) -> str:
         )
         text = "".join(" " if _unspeakable(ch) else ch for ch in text)
     if not any(ch.isalnum() for ch in text):
-        raise FrontendError(
+        raise NothingToSay(
             "text has nothing speakable (no letters or digits"
             + (", emoji are skipped" if removed else "")
             + "); give words to say"

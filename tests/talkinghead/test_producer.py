@@ -8,6 +8,7 @@ from __future__ import annotations
 import itertools
 import time
 
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -76,14 +77,21 @@ def test_stays_at_most_lookahead_sentences_ahead_of_the_playhead() -> None:
     assert all(b.start >= a.end for a, b in itertools.pairwise(timeline.segments))
 
 
-def test_pieces_with_nothing_to_say_are_skipped_not_fatal() -> None:
+@pytest.mark.parametrize(
+    ("middle", "skipped"),
+    [
+        ("... 😀🎉.", 2),  # no letter or digit
+        ("١٢٣.", 1),  # digits the cs voice reads as nothing (espeak-ng's NothingToSay)
+    ],
+)
+def test_pieces_with_nothing_to_say_are_skipped_not_fatal(middle: str, skipped: int) -> None:
     timeline = Timeline()
-    producer = SynthesisProducer(timeline, text="Ahoj. ... 😀🎉. Nazdar.", lookahead=10)
+    producer = SynthesisProducer(timeline, text=f"Ahoj. {middle} Nazdar.", lookahead=10)
     producer.start()
     producer.join(60.0)
     assert timeline.closed and timeline.error is None
     assert [s.utterance.text for s in timeline.segments if s.utterance] == ["Ahoj.", "Nazdar."]
-    assert producer.skipped == 2
+    assert producer.skipped == skipped
 
 
 def test_stop_ends_it_early_and_closes_the_timeline() -> None:
