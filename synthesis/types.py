@@ -341,7 +341,11 @@ class Trajectory:
                 ) from None
         else:
             name, text = "<csv text>", str(source)
-        rows = [r for r in csv.reader(io.StringIO(text)) if r and any(c.strip() for c in r)]
+        try:  # newline=None: any line ends, a lone CR included
+            reader = csv.reader(io.StringIO(text, newline=None))
+            rows = [r for r in reader if r and any(c.strip() for c in r)]
+        except csv.Error as exc:
+            raise ValueError(f"{name}: not CSV ({exc}); write one frame a line, t first") from None
         if not rows:
             raise ValueError(f"{name}: empty trajectory CSV; expected a header 't,<name>,...'")
         header = [h.strip() for h in rows[0]]

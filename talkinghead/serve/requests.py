@@ -15,14 +15,17 @@ from dataclasses import dataclass
 from typing import Any
 
 from synthesis.types import PARAMETERS, Trajectory
-from talkinghead.producer import split_sentences
-from talkinghead.validate import unplayable_columns
+from talkinghead.validate import check_text, unplayable_columns
 
 MAX_TEXT_CHARS = 1000
 """Longest text one request may carry (about a minute of speech)."""
 
 MAX_TRAJECTORY_S = 120.0
 """Longest trajectory one request may carry, in seconds."""
+
+MAX_SPEECH_S = MAX_TRAJECTORY_S
+"""Longest a text may take to say, by :attr:`talkinghead.validate.Reading.spoken_s` (an
+estimate from espeak-ng's transcription, made before the 202)."""
 
 MAX_BODY_BYTES = 1 << 20
 """Largest request body the service reads."""
@@ -41,6 +44,10 @@ class RequestError(ValueError):
     def as_json(self) -> dict[str, Any]:
         """The error body: ``{"error": message, "field": name or null}``."""
         return {"error": str(self), "field": self.field}
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        # Whole across a process boundary (the body parser's worker process).
+        return (RequestError, (self.status, str(self), self.field))
 
 
 @dataclass(frozen=True)
@@ -62,11 +69,21 @@ def parse_json_body(body: bytes) -> dict[str, Any]:
         return {}
     try:
         data = json.loads(body)
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+    except RecursionError:
+        raise RequestError(
+            400, "body is JSON nested too deep to read; send a flat JSON object"
+        ) from None
+    except ValueError as exc:  # bad JSON, not UTF-8, or an integer of over 4300 digits
         raise RequestError(400, f"body is not valid JSON ({exc}); send a JSON object") from None
     if not isinstance(data, dict):
         raise RequestError(400, f"body must be a JSON object, got {type(data).__name__}")
     return data
+
+
+def parse_say(body: bytes, languages: Collection[str], models: Collection[str]) -> SayRequest:
+    """The ``/say`` body as a validated request (:func:`parse_json_body`, :func:`say_request`);
+    a plain function of picklable arguments, so a worker process can run it."""
+    return say_request(parse_json_body(body), languages=lambda: languages, models=models)
 
 
 def _string(data: Mapping[str, Any], key: str) -> str | None:
@@ -110,8 +127,6 @@ def say_request(
             "split it into several requests",
             "text",
         )
-    if not split_sentences(text):
-        raise RequestError(400, "field 'text' is empty; give something to say", "text")
     lang = _string(data, "lang") or "cs"
     known = languages()
     if lang not in known:
@@ -123,14 +138,29 @@ def say_request(
         raise RequestError(
             400, f"unknown model {model!r}; this service has {', '.join(sorted(models))}", "model"
         )
+    try:  # the rule of ``say``: what it refuses with exit 2 is a 400 here, before the 202
+        reading = check_text(text, "field 'text'", lang)
+    except ValueError as exc:
+        raise RequestError(400, str(exc), "text") from None
+    assert reading is not None
+    if reading.spoken_s > MAX_SPEECH_S:
+        raise RequestError(
+            413,
+            f"field 'text' takes about {reading.spoken_s:.0f} s to say; the limit is "
+            f"{MAX_SPEECH_S:.0f} s: split it into several requests",
+            "text",
+        )
     return SayRequest(text=text, language=lang, model=model, plan=plan)
 
 
 def _trajectory(csv_text: str) -> Trajectory:
     if len(csv_text.encode("utf-8")) > MAX_BODY_BYTES:
         raise RequestError(413, f"field 'trajectory' is over {MAX_BODY_BYTES} bytes", "trajectory")
+    # Any line ends (CR LF, or a lone CR as old Mac exports write); a trailing newline marks
+    # the text as CSV text for from_csv, which reads a path otherwise.
+    csv_text = csv_text.replace("\r\n", "\n").replace("\r", "\n") + "\n"
     try:
-        trajectory = Trajectory.from_csv(csv_text if "\n" in csv_text else csv_text + "\n")
+        trajectory = Trajectory.from_csv(csv_text)
     except ValueError as exc:
         raise RequestError(400, f"field 'trajectory': {exc}", "trajectory") from None
     missing = [n for n in PARAMETERS if n not in trajectory.names]

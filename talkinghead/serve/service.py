@@ -52,6 +52,7 @@ from talkinghead.audio import AudioSink, WavSink, choose_sink
 from talkinghead.producer import SynthesisProducer
 from talkinghead.report import build_report
 from talkinghead.serve.live import LiveHub, LiveTimeline, rest_timeline
+from talkinghead.serve.logs import note_lateness
 from talkinghead.serve.requests import RequestError, SayRequest
 from talkinghead.serve.telemetry import Telemetry
 from talkinghead.session import HeadSession, plan_fields
@@ -215,8 +216,9 @@ class HeadService:
         if self._startup_error is not None:
             raise self._startup_error
 
-    def close(self, timeout: float = 10.0) -> None:
-        """Stop speaking, leave the head as ``on_exit`` says, close the bus."""
+    def begin_close(self) -> None:
+        """Stop speaking and let the motion thread leave the head as ``on_exit`` says, without
+        waiting for it (a signal's first act, while HTTP clients are still let finish)."""
         self._shutdown.set()
         now = self.clock()
         with self._lock:
@@ -225,6 +227,15 @@ class HeadService:
                     job.stop_requested = now
                 job.stop.set()
         self._wake()
+
+    @property
+    def running(self) -> bool:
+        """True while the motion thread runs (it holds the bus)."""
+        return self._thread.is_alive()
+
+    def close(self, timeout: float = 10.0) -> None:
+        """Stop speaking, leave the head as ``on_exit`` says, close the bus."""
+        self.begin_close()
         if self._thread.is_alive():
             self._thread.join(timeout)
 
@@ -546,6 +557,7 @@ class HeadService:
         t0 = self._frame_start()
         timeline.origin = t0 - self.epoch
         self._run(player, timeline, t0, stop)
+        note_lateness("rest" if until_rest else "idle", player.recording)
 
     def _hold(self, session: HeadSession) -> None:
         """Idle off and nothing to say: read the servos now and then, send nothing."""
@@ -577,6 +589,7 @@ class HeadService:
         finally:
             sink.stop()
             rec = player.recording
+            note_lateness(f"utterance {job.id}", rec)
             job.last_frame = t0 + rec.sent_at[-1] if rec.sent_at else None
             state = "stopped" if job.stop_requested is not None else "done"
             if error is not None:

@@ -59,15 +59,22 @@ class Served:
 
 
 @contextlib.contextmanager
-def serve(*args: str, env: dict[str, str] | None = None, timeout: float = 90.0) -> Iterator[Served]:
-    """Run ``talkinghead serve --port 0 ARGS``; yields once its URL line is out."""
+def serve(
+    *args: str,
+    env: dict[str, str] | None = None,
+    timeout: float = 90.0,
+    preexec_fn: Any = None,
+    cli: tuple[str, ...] = (),
+) -> Iterator[Served]:
+    """Run ``talkinghead CLI serve --port 0 ARGS``; yields once its URL line is out."""
     proc = subprocess.Popen(
-        [sys.executable, "-m", "talkinghead", "serve", "--port", "0", *args],
+        [sys.executable, "-m", "talkinghead", *cli, "serve", "--port", "0", *args],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
         cwd=ROOT,
         env={**os.environ, **(env or {})},
+        preexec_fn=preexec_fn,
     )
     assert proc.stdout is not None and proc.stderr is not None
     errors: list[str] = []

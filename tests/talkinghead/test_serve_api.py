@@ -275,7 +275,7 @@ def test_non_local_bind_needs_a_token() -> None:
     ],
 )
 def test_every_request_without_the_token_is_401(guarded: Served, method: str, path: str) -> None:
-    url = guarded.url.replace("0.0.0.0", "127.0.0.1")
+    url = guarded.url  # a wildcard bind prints its loopback URL
     body = {"text": "Ahoj."} if method == "POST" else None
     for headers in ({}, {"Authorization": "Bearer wrong"}):
         code, answer, got = http(url + path, method, body, headers)
@@ -284,7 +284,7 @@ def test_every_request_without_the_token_is_401(guarded: Served, method: str, pa
 
 
 def test_the_token_opens_every_way(guarded: Served) -> None:
-    url = guarded.url.replace("0.0.0.0", "127.0.0.1")
+    url = guarded.url
     code, _, _ = http(f"{url}/status", headers={"Authorization": f"Bearer {TOKEN}"})
     assert code == 200
     code, _, got = http(f"{url}/?token={TOKEN}")
@@ -298,7 +298,7 @@ def test_the_token_opens_every_way(guarded: Served) -> None:
 def test_live_without_the_token_is_refused(guarded: Served) -> None:
     from websockets.exceptions import InvalidStatus
 
-    ws_url = guarded.url.replace("http://0.0.0.0", "ws://127.0.0.1") + "/live"
+    ws_url = guarded.url.replace("http://", "ws://") + "/live"
     with pytest.raises(InvalidStatus) as err, connect(ws_url, open_timeout=10):
         pass
     assert err.value.response.status_code == 401

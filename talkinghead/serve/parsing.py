@@ -1,0 +1,71 @@
+"""Where ``POST /say`` bodies are parsed: never on the event loop, big ones not in this process.
+
+A text request is small (at most 1000 characters) and its check needs espeak-ng's
+transcription, which is warm in the service: it is parsed in a worker thread. A body over
+:data:`PROCESS_BYTES` is a trajectory CSV (or junk): parsing 1 MB of CSV takes a few hundred
+milliseconds of Python, and in a thread it holds the GIL against the event loop, the motion
+thread and an in-process simulator (``/status`` took up to 0.5 s with four such clients,
+about as long as with the parse on the loop). So it goes to one worker process, started with
+the service (``spawn``: a fork would copy the motion thread's locks), and only the parsed
+arrays come back. A worker that dies is replaced, and its request answered 503.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import concurrent.futures
+import logging
+import multiprocessing
+from collections.abc import Callable, Collection
+
+from talkinghead.serve.requests import RequestError, SayRequest, parse_say
+
+log = logging.getLogger(__name__)
+
+PROCESS_BYTES = 64 * 1024
+"""Bodies larger than this are parsed in the worker process (a text body is at most ~6 KB)."""
+
+
+def _ready() -> bool:
+    return True
+
+
+class BodyParser:
+    """Parses ``/say`` bodies against the service's ``languages`` and ``models``."""
+
+    def __init__(
+        self, languages: Callable[[], Collection[str]], models: Callable[[], Collection[str]]
+    ) -> None:
+        self.languages = languages
+        self.models = models
+        self._pool: concurrent.futures.ProcessPoolExecutor | None = None
+
+    def _worker(self) -> concurrent.futures.ProcessPoolExecutor:
+        if self._pool is None:
+            self._pool = concurrent.futures.ProcessPoolExecutor(
+                max_workers=1, mp_context=multiprocessing.get_context("spawn")
+            )
+        return self._pool
+
+    def start(self) -> None:
+        """Start the worker process now (about a second), not on the first big body."""
+        self._worker().submit(_ready)
+
+    async def parse(self, body: bytes) -> SayRequest:
+        """The validated request, or a :class:`RequestError` (4xx; 503 if the worker died)."""
+        languages, models = frozenset(self.languages()), tuple(self.models())
+        if len(body) <= PROCESS_BYTES:
+            return await asyncio.to_thread(parse_say, body, languages, models)
+        loop = asyncio.get_running_loop()
+        try:
+            return await loop.run_in_executor(self._worker(), parse_say, body, languages, models)
+        except concurrent.futures.process.BrokenProcessPool:
+            log.warning("the body parser's worker process died; starting another")
+            self.close()
+            raise RequestError(503, "the body parser restarted; send the request again") from None
+
+    def close(self) -> None:
+        """Stop the worker process."""
+        if self._pool is not None:
+            self._pool.shutdown(wait=False, cancel_futures=True)
+            self._pool = None
