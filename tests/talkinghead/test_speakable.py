@@ -4,6 +4,7 @@ check the duration estimate)."""
 
 from __future__ import annotations
 
+import os
 import re
 import subprocess
 import sys
@@ -45,17 +46,18 @@ def test_speakable_text_passes(text: str) -> None:
     assert reading is not None and reading.phones > 0 and reading.unknown is None
 
 
-def test_say_refuses_with_the_same_rule() -> None:
+@pytest.mark.parametrize("arg", ["١٢٣".encode(), "Příliš".encode("iso-8859-2")])
+def test_say_refuses_with_the_same_rule(arg: bytes) -> None:
     proc = subprocess.run(
-        [sys.executable, "-m", "talkinghead", "say", "١٢٣"],
+        [sys.executable.encode(), b"-m", b"talkinghead", b"say", arg],
         capture_output=True,
-        text=True,
         timeout=120,
     )
-    assert proc.returncode == 2, proc.stderr
-    with pytest.raises(ValueError) as err:
-        check_text("١٢٣", "TEXT", "cs")
-    assert str(err.value) in proc.stderr and "Traceback" not in proc.stderr
+    stderr = proc.stderr.decode("utf-8", "replace")
+    assert proc.returncode == 2, stderr
+    with pytest.raises(ValueError) as err:  # argv as Python decodes it
+        check_text(os.fsdecode(arg), "TEXT", "cs")
+    assert str(err.value) in stderr and "Traceback" not in stderr
 
 
 @pytest.mark.parametrize(
