@@ -6,8 +6,9 @@ transcription, which is warm in the service: it is parsed in a worker thread. A 
 milliseconds of Python, and in a thread it holds the GIL against the event loop, the motion
 thread and an in-process simulator (``/status`` took up to 0.5 s with four such clients,
 about as long as with the parse on the loop). So it goes to one worker process, started with
-the service (``spawn``: a fork would copy the motion thread's locks), and only the parsed
-arrays come back. A worker that dies is replaced, and its request answered 503.
+the service (``spawn``: a fork would copy the motion thread's locks) at a lower CPU priority,
+and only the parsed arrays come back. A worker that dies is replaced, and its request
+answered 503.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ import asyncio
 import concurrent.futures
 import logging
 import multiprocessing
+import os
 from collections.abc import Callable, Collection
 
 from talkinghead.serve.requests import RequestError, SayRequest, parse_say
@@ -24,6 +26,10 @@ log = logging.getLogger(__name__)
 
 PROCESS_BYTES = 64 * 1024
 """Bodies larger than this are parsed in the worker process (a text body is at most ~6 KB)."""
+
+WORKER_NICE = 10
+"""How much lower the worker's CPU priority is: its start (imports) and its parses must not
+take the CPU from the motion thread, which has a frame due every 20 ms."""
 
 
 def _ready() -> bool:
@@ -43,7 +49,10 @@ class BodyParser:
     def _worker(self) -> concurrent.futures.ProcessPoolExecutor:
         if self._pool is None:
             self._pool = concurrent.futures.ProcessPoolExecutor(
-                max_workers=1, mp_context=multiprocessing.get_context("spawn")
+                max_workers=1,
+                mp_context=multiprocessing.get_context("spawn"),
+                initializer=os.nice,  # background work: the motion thread comes first
+                initargs=(WORKER_NICE,),
             )
         return self._pool
 
