@@ -5,13 +5,16 @@ talkinghead.serve.access: 127.0.0.1:50412 POST /say 202 4.1 ms``.
 
 | verbosity | what shows |
 |---|---|
-| ``-q`` (-1) | warnings and errors: late frames, bus faults, a servo lost or rebooted, 5xx |
+| ``-qq`` (-2) | errors |
+| ``-q`` (-1) | also warnings: late frames, bus faults, a servo lost or rebooted, 5xx |
 | default (0) | also one line per request (``talkinghead.serve.access``) |
 | ``-v`` (1) | also the service's and the libraries' progress (INFO), uvicorn's own lines |
 | ``-vv`` (2) | debug |
 
-:func:`configure` is the hook: ``serve`` calls it with the verbosity the command line gave,
-from ``args.verbose`` (a flag or a count) and ``args.quiet`` where the parser has them.
+:func:`configure` is the hook: ``serve`` calls it with the verbosity the command line gave
+(:func:`verbosity_of`: the ``-v`` count less the ``-q`` count, from whatever ``verbose*`` and
+``quiet*`` values the parser stored). It keeps the handler the command line set up (adding
+one if there is none) and gives it timestamps: a service's log is read afterwards.
 :func:`note_lateness` is the warning for late frames, one line an episode.
 """
 
@@ -31,21 +34,32 @@ log = logging.getLogger("talkinghead.serve")
 
 
 def verbosity_of(args: argparse.Namespace) -> int:
-    """-1 (quiet), 0, 1 or more from ``args.verbose`` (bool or count) and ``args.quiet``."""
-    if getattr(args, "quiet", False):
-        return -1
-    return int(getattr(args, "verbose", 0) or 0)
+    """The ``-v`` count less the ``-q`` count (flags or counts, before or after the
+    subcommand: every ``verbose*`` and ``quiet*`` attribute of ``args``)."""
+    items = vars(args).items()
+    more = sum(int(v or 0) for k, v in items if k.startswith("verbose"))
+    less = sum(int(v or 0) for k, v in items if k.startswith("quiet"))
+    return more - less
+
+
+def _level(verbosity: int) -> int:
+    levels = (logging.ERROR, logging.WARNING, logging.WARNING, logging.INFO, logging.DEBUG)
+    return levels[max(0, min(len(levels) - 1, verbosity + 2))]
 
 
 def configure(verbosity: int) -> None:
     """Set up stderr logging for the service at ``verbosity`` (see the module docstring)."""
-    root = logging.INFO if verbosity >= 1 else logging.WARNING
-    if verbosity >= 2:
-        root = logging.DEBUG
-    logging.basicConfig(level=root, format=FORMAT, force=True)
-    serve = logging.WARNING if verbosity < 0 else logging.INFO
-    logging.getLogger("talkinghead.serve").setLevel(logging.DEBUG if verbosity >= 2 else serve)
-    logging.getLogger("uvicorn").setLevel(logging.INFO if verbosity >= 1 else logging.WARNING)
+    root = logging.getLogger()
+    if not root.handlers:
+        logging.basicConfig()
+    for handler in root.handlers:
+        handler.setFormatter(logging.Formatter(FORMAT))
+    root.setLevel(_level(verbosity))
+    # The request lines are INFO on the service's own logger: shown by default, one notch
+    # chattier than the other commands.
+    serve = logging.INFO if verbosity == 0 else _level(verbosity)
+    logging.getLogger("talkinghead.serve").setLevel(serve)
+    logging.getLogger("uvicorn").setLevel(_level(verbosity))
 
 
 def note_lateness(what: str, recording: Any) -> None:

@@ -119,22 +119,42 @@ def restore_logging() -> Any:
 
 
 @pytest.mark.parametrize(
-    ("verbosity", "requests", "uvicorn_info", "library_info"),
-    [(-1, False, False, False), (0, True, False, False), (1, True, True, True)],
+    ("verbosity", "requests", "warnings", "uvicorn_info", "library_info"),
+    [
+        (-2, False, False, False, False),
+        (-1, False, True, False, False),
+        (0, True, True, False, False),
+        (1, True, True, True, True),
+    ],
 )
 def test_verbosity_chooses_what_shows(
-    restore_logging: Any, verbosity: int, requests: bool, uvicorn_info: bool, library_info: bool
+    restore_logging: Any,
+    verbosity: int,
+    requests: bool,
+    warnings: bool,
+    uvicorn_info: bool,
+    library_info: bool,
 ) -> None:
     logs.configure(verbosity)
     assert logging.getLogger("talkinghead.serve.access").isEnabledFor(logging.INFO) is requests
-    assert logging.getLogger("talkinghead.serve").isEnabledFor(logging.WARNING)
+    assert logging.getLogger("talkinghead.serve").isEnabledFor(logging.WARNING) is warnings
+    assert logging.getLogger("controller.servo_bus").isEnabledFor(logging.WARNING) is warnings
     assert logging.getLogger("uvicorn.error").isEnabledFor(logging.INFO) is uvicorn_info
     assert logging.getLogger("synthesis.frontend").isEnabledFor(logging.INFO) is library_info
+    assert logging.getLogger().handlers  # a handler, with the time on each line
+    assert all("asctime" in (h.formatter._fmt or "") for h in logging.getLogger().handlers)  # type: ignore[union-attr]
 
 
 @pytest.mark.parametrize(
     ("args", "verbosity"),
-    [({}, 0), ({"verbose": True}, 1), ({"verbose": 2}, 2), ({"quiet": True, "verbose": 1}, -1)],
+    [
+        ({}, 0),
+        ({"verbose": True}, 1),
+        ({"verbose": 2}, 2),
+        ({"quiet": True, "verbose": 0}, -1),
+        ({"verbose": 1, "verbose_command": 1, "quiet": 0, "quiet_command": 0}, 2),
+        ({"verbose": 0, "quiet": 1, "quiet_command": 1}, -2),
+    ],
 )
 def test_verbosity_of_reads_the_flags_the_parser_has(args: dict[str, Any], verbosity: int) -> None:
     assert logs.verbosity_of(argparse.Namespace(**args)) == verbosity
