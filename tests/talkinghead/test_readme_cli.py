@@ -46,7 +46,13 @@ def _synopsis() -> dict[str, str]:
 def test_the_synopsis_names_every_option(name: str) -> None:
     synopsis = _synopsis()
     assert name in synopsis, f"no synopsis line for {name}"
-    options = {o for a in _subcommands()[name]._actions for o in a.option_strings}
+    # A hidden option (help=SUPPRESS, e.g. serve's refused --token) is not offered to users.
+    options = {
+        o
+        for a in _subcommands()[name]._actions
+        if a.help != argparse.SUPPRESS
+        for o in a.option_strings
+    }
     missing = sorted(o for o in options if o.startswith("--") and o not in ALWAYS)
     missing = [o for o in missing if not re.search(re.escape(o) + r"(?![\w-])", synopsis[name])]
     assert not missing, f"{name}: {missing} not in the README synopsis"
