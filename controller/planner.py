@@ -321,27 +321,48 @@ def _stopping(speed: int, accel: int) -> int:
     return q * speed - accel * q * (q + 1) // 2
 
 
-def _ramp_1d(start: int, step: int, target: int, vmax: int, amax: int) -> list[int]:
+def _ramp_1d(
+    start: int, step: int, target: int, vmax: int, amax: int, low: int, high: int
+) -> list[int]:
     """Whole-tick goals from ``start`` (moving ``step`` a frame) to rest at ``target``, as
-    fast as |step| <= vmax and |step change| <= amax allow: each frame takes the largest
-    step toward the target from which it can still brake to a stop exactly there."""
+    fast as |step| <= vmax and |step change| <= amax allow, every goal in [low, high].
+
+    Each frame takes the largest step toward the target from which it can still brake to a
+    stop exactly there. Where none exists (moving away from the target, or toward it too
+    fast to stop in time) it brakes as hard as allowed: the step that slows the current
+    motion most. From a state that can stop, it always can again, one tick closer at least,
+    so the path reaches the target; before that it moves away from it at most the braking
+    distance of ``step`` (:func:`_stopping`). A goal past a range end is held at that end
+    (only a start moving into the end too fast to stop inside needs it).
+    """
+    if not low <= target <= high:
+        raise ValueError(f"ramp target {target} is outside the range {low}..{high}")
     out: list[int] = []
-    pos, s = start, step
-    for _ in range(100_000):  # far beyond any range / step; a guard, never reached
+    pos, s = min(max(start, low), high), step
+    # Far beyond any path: braking takes |step| / amax frames, then at least a tick a frame
+    # over at most the range plus the overshoot. Reaching it would be a bug: raise, never
+    # hand back a path that does not end at the target.
+    guard = 4 * (abs(step) // max(amax, 1) + 2) + 2 * (high - low + 2 * abs(step) + 2)
+    for _ in range(guard):
         rem = target - pos
         if rem == 0 and s == 0:
-            break
+            return out
         toward = 1 if rem > 0 else -1 if rem < 0 else (-1 if s > 0 else 1)
         lo, hi = max(s - amax, -vmax), min(s + amax, vmax)
+        if lo > hi:  # moving faster than vmax + amax: the velocity limit binds first
+            lo = hi = vmax if s > 0 else -vmax
         order = range(hi, lo - 1, -1) if toward > 0 else range(lo, hi + 1)
-        chosen = lo if toward > 0 else hi  # brake as hard as allowed if nothing stops in time
+        chosen = lo if s > 0 else hi  # nothing stops in time: brake as hard as allowed
         for c in order:
             if toward * c >= 0 and toward * (rem - c) >= _stopping(abs(c), amax):
                 chosen = c
                 break
-        pos, s = pos + chosen, chosen
+        nxt = min(max(pos + chosen, low), high)
+        pos, s = nxt, nxt - pos
         out.append(pos)
-    return out
+    raise RuntimeError(
+        f"ramp from {start} (step {step}) to {target} did not converge within {guard} frames"
+    )
 
 
 def ramp(
@@ -362,6 +383,8 @@ def ramp(
             int(aim[i]),
             int(limits.step_int[i]),
             int(limits.accel_int[i]),
+            int(low[i]),
+            int(high[i]),
         )
         for i in range(limits.size)
     ]
