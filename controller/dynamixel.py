@@ -54,7 +54,13 @@ from controller.bus import (
 )
 from controller.config import HeadConfig
 from controller.fast_read import FAST_PARTS_AT, fast_outcomes
-from controller.serial_port import WRITE_TIMEOUT_S, gone_reason, io_error_reason, open_exclusive
+from controller.serial_port import (
+    WRITE_TIMEOUT_S,
+    gone_reason,
+    io_error_reason,
+    open_exclusive,
+    write_all,
+)
 from controller.servo_bus import ServoBus
 from dynamixel import x_series
 
@@ -191,6 +197,10 @@ class _Port(sdk.PortHandler):
     def setPacketTimeout(self, packet_length: int) -> None:
         self.packet_start_time = self.getCurrentTime()
         self.packet_timeout = self.tx_time_per_byte * packet_length + 2.0 * self.latency_ms + 2.0
+
+    def writePort(self, packet: Sequence[int]) -> int:
+        # Not pyserial's write: it times out a write that went through after a pause.
+        return write_all(self.ser, bytes(packet))
 
     def readPort(self, length: int) -> bytes:
         if self._pushback:

@@ -6,6 +6,14 @@ back, and records both. A frame whose slot has passed when the loop gets to it i
 not queued; a frame sent more than ``late_tolerance`` periods after its deadline is counted
 late; a frame whose work outlasts its period is an overrun. Each servo is commanded
 ``lead_time`` ahead of the timeline to cancel its lag.
+
+The limiter is given each frame's real time since the last one (``steps * period``), so a
+skipped frame or two cost a path planned at the limits nothing. A frame after a *gap*
+(more than :data:`GAP_PERIODS` periods: the process was stopped, the machine stalled) would
+be allowed the whole gap's motion in one step; instead the servos are read and the limiter
+restarts from their measured positions, at rest, as for a servo that rejoined, and the
+frame moves at most one period's worth from there. The gap is a ``gap`` event in the bus's
+fault log and in :attr:`Recording.gaps`.
 """
 
 from __future__ import annotations
@@ -27,6 +35,10 @@ from controller.planner import ramp
 from controller.safety import SafetyLimiter
 from controller.series import Series
 from controller.timeline import Timeline
+
+GAP_PERIODS = 4
+"""A frame more than this many periods after the last one sent comes after a gap: the
+limiter restarts from the measured positions instead of allowing the gap's motion."""
 
 
 @dataclass
@@ -55,6 +67,7 @@ class Recording:
     skipped: int = 0
     overruns: int = 0
     first_frame_clock: float | None = None
+    gaps: list[dict[str, float]] = field(default_factory=list)  # {"t", "seconds"} each
 
     @property
     def frames_sent(self) -> int:
@@ -141,6 +154,9 @@ class Player:
         start = self.clock()
         steps = 1 if self._last_k is None else k - self._last_k
         self._restart_rejoined()
+        if steps > GAP_PERIODS:
+            self._restart_after_gap(t, steps * self.period)
+            steps = 1
         goals = self.limiter.step(targets, steps * self.period)
         self._last_k = k
         active = set(self.bus.active)
@@ -163,6 +179,26 @@ class Player:
             rec.overruns += 1
         if start - (t0 + t) > self.late_tolerance * self.period:
             rec.late += 1
+
+    def _restart_after_gap(self, t: float, seconds: float) -> None:
+        """Restart the limiter from where the servos are (see the module docstring); a servo
+        that does not answer restarts from its last goal, which it has held through the gap."""
+        states = self.bus.read_states()
+        positions = np.array(
+            [
+                states[n].position if n in states else float(g)
+                for n, g in zip(self.head.names, self.limiter.last, strict=True)
+            ]
+        )
+        self.limiter.reset(positions)
+        self.recording.gaps.append({"t": t, "seconds": seconds})
+        self.bus.faults.add(
+            "gap",
+            None,
+            f"{seconds:.2f} s between two frames (at t = {t:.2f} s): the limiter restarted "
+            "from the measured positions",
+            self.clock(),
+        )
 
     def _restart_rejoined(self) -> None:
         """A servo that rejoined (controller.recovery) resumes from where it is measured."""

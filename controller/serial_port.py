@@ -16,6 +16,8 @@ from __future__ import annotations
 import errno
 import os
 import re
+import select
+import time
 from pathlib import Path
 
 import serial
@@ -90,6 +92,34 @@ def open_exclusive(path: str, baudrate: int) -> serial.Serial:
             "controller (or close its bus) first",
             holder,
         ) from None
+
+
+def write_all(ser: serial.Serial, data: bytes, timeout_s: float = WRITE_TIMEOUT_S) -> int:
+    """Write all of ``data`` to the open port ``ser``; ``SerialTimeoutException`` only when
+    the port takes no byte for ``timeout_s`` (a full buffer nobody reads).
+
+    pyserial's own ``write`` also raises its timeout after a write that went through whole,
+    when the process was stopped between its start and its check (``kill -STOP``, a machine
+    that stalled for a second): the controller would take a working port for a hung one.
+    Here a timeout is a port found not writable at the deadline, never the time alone.
+    """
+    view = memoryview(data)
+    deadline = time.monotonic() + timeout_s
+    while view:
+        try:
+            view = view[os.write(ser.fd, view) :]
+        except BlockingIOError:
+            pass
+        except InterruptedError:
+            continue
+        except OSError as exc:
+            raise serial.SerialException(f"write failed: {exc}") from exc
+        if not view:
+            break
+        _, ready, _ = select.select([], [ser.fd], [], max(deadline - time.monotonic(), 0.0))
+        if not ready:  # polled even past the deadline: a pause alone is no timeout
+            raise serial.SerialTimeoutException("Write timeout")
+    return len(data)
 
 
 def io_error_reason(exc: BaseException) -> str | None:

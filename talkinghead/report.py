@@ -6,7 +6,9 @@ Fields (all always present; ``null`` where not known):
   ``audio_duration_s``, ``gaps`` (silences inserted because synthesis ran late),
   ``sentences`` (each one's place on the timeline and when its synthesis was ready,
   seconds after the command started);
-- ``frames``: ``sent``, ``late``, ``skipped``, ``overruns``, ``rate_hz``;
+- ``frames``: ``sent``, ``late``, ``skipped``, ``overruns``, ``rate_hz``, ``gaps`` (each
+  pause of the player longer than a few periods, ``{t, seconds}``, after which the limiter
+  restarted from the measured positions; also a ``gap`` fault event);
 - ``goals_clamped``: totals by kind (``nonfinite``, ``range``, ``rate``, ``accel``,
   ``total``) and ``by_servo``;
 - ``faults``: counts by kind, ``events`` (the first ones, in order), ``lost_servos``;
@@ -125,6 +127,7 @@ def build_report(
             "skipped": rec.skipped if rec else 0,
             "overruns": rec.overruns if rec else 0,
             "rate_hz": 1.0 / rec.period if rec else None,
+            "gaps": list(rec.gaps) if rec else [],
         },
         "goals_clamped": clamps,
         "faults": {

@@ -2,17 +2,21 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
+import pytest
 
 from controller.config import load_head
 from controller.mapping import ServoMap
-from controller.player import Player, Recording
+from controller.player import GAP_PERIODS, Player, Recording
 from controller.safety import SafetyLimiter
 from controller.timeline import Timeline
 from synthesis.types import Trajectory
 from tests.controller.fakes import FakeClock, RecordingBus
 
 HEAD = load_head()
+PERIOD = HEAD.bus.period
 
 
 def make(
@@ -80,8 +84,6 @@ def test_lead_time_commands_ahead() -> None:
 def test_an_interrupt_mid_frame_leaves_whole_frames_recorded() -> None:
     # Ctrl-C can land between any two statements; here it lands after a frame was sent
     # and half recorded (its commanded parameters in, its intended ticks not yet).
-    import pytest
-
     from controller.mirror import tracking_report
 
     player, tl, _clock, _bus = make(1.0)
@@ -102,3 +104,75 @@ def test_an_interrupt_mid_frame_leaves_whole_frames_recorded() -> None:
     assert set(lengths.values()) == {5}, lengths  # frames 0..4 whole, frame 5 dropped
     player.map.ticks = real_ticks  # type: ignore[method-assign]
     assert tracking_report(player.map, rec)["servos"]["jaw"].frames == 5
+
+
+def _stalling(at_frame: int, seconds: float, push: float = 0.0) -> tuple[Player, Timeline, Any]:
+    """A player on a 6 s timeline whose jaw opens fully from 0.3 s to 0.5 s, and whose
+    machine stalls for ``seconds`` after frame ``at_frame`` (the fake clock jumps, as after
+    ``kill -STOP``/``-CONT``); meanwhile the jaw's horn is pushed ``push`` ticks."""
+    tl = Timeline()
+    t = np.arange(0.0, 6.0 + 1e-9, 0.01)
+    vals = np.zeros((t.size, 4))
+    vals[:, 3] = np.clip((t - 0.3) / 0.2, 0.0, 1.0)
+    tl.append(Trajectory(t, vals))
+    tl.close()
+    clock = FakeClock()
+    bus = RecordingBus(HEAD.names, clock, work=0.001)
+    lim = SafetyLimiter(HEAD.servos)
+    lim.reset()
+    frames = {"n": 0}
+
+    def on_frame(_params: np.ndarray, _measured: np.ndarray) -> None:
+        frames["n"] += 1
+        if frames["n"] == at_frame:
+            clock.now += seconds
+            bus.position["jaw"] += push
+
+    player = Player(
+        HEAD, bus, ServoMap(HEAD.servos), lim, clock=clock, sleep=clock.sleep, on_frame=on_frame
+    )
+    return player, tl, bus
+
+
+def test_a_frame_after_a_gap_restarts_the_limiter_from_the_measured_positions() -> None:
+    # The machine stalls 3 s at t = 0.4 s, the jaw half way up its 0.2 s opening (so it is
+    # moving at its limit) and its horn pushed 7 ticks meanwhile. Without the restart the
+    # limiter would allow 3 s of motion (9,000 ticks) in one step: the jaw would jump to its
+    # max. With it, the frame after the gap starts from the measured position at rest: one
+    # frame's acceleration from there, amax T^2 = 1e5 * 0.02^2 = 40 ticks at most.
+    player, tl, bus = _stalling(at_frame=21, seconds=3.0, push=7.0)
+    rec = player.play(tl, 100.0)
+    jaw = rec.array("goals")[:, 0]
+    times = rec.array("times")
+    after = int(np.flatnonzero(np.diff(times) > 1.0)[0]) + 1
+    before_goal = jaw[after - 1]
+    assert 2048 < before_goal < 2560  # mid-move when it stalled
+    measured = before_goal + 7.0
+    cfg = HEAD.servo("jaw")
+    step = cfg.acceleration_limit * PERIOD * PERIOD
+    assert abs(jaw[after] - measured) <= step + 1e-9, (jaw[after], measured)
+    assert abs(jaw[after] - before_goal) <= cfg.velocity_limit * PERIOD  # one frame's bound
+    # the gap is in the recording and the fault log, once
+    assert len(rec.gaps) == 1 and rec.gaps[0]["seconds"] >= 3.0
+    assert np.isclose(rec.gaps[0]["t"], times[after])
+    events = [e for e in bus.faults.events if e["kind"] == "gap"]
+    assert len(events) == 1 and "restarted" in str(events[0]["message"])
+    assert bus.faults.counts["gap"] == 1
+    # after it, the jaw still gets where the timeline goes, through the limiter
+    assert jaw[-1] == cfg.max
+
+
+@pytest.mark.parametrize(
+    ("stall", "skipped", "gap"), [(0.07, 2, False), (0.09, 3, False), (0.11, 4, True)]
+)
+def test_a_few_frames_skipped_are_no_gap(stall: float, skipped: int, gap: bool) -> None:
+    # A frame or three skipped is the loaded machine's everyday: the limiter gets the frames'
+    # real time (a path at the limits costs nothing), no restart, no event. By hand: frame
+    # 0.40 s ends at 0.401 + stall; the next frame sent is the first whose slot is not over,
+    # (0.401 + stall) // 0.02 * 0.02, after ``skipped`` skipped; more than GAP_PERIODS (4)
+    # periods after the last one sent is a gap.
+    player, tl, bus = _stalling(at_frame=21, seconds=stall)
+    rec = player.play(tl, 100.0)
+    assert rec.skipped == skipped
+    assert (len(rec.gaps) == 1) is gap and ("gap" in bus.faults.counts) is gap
+    assert gap == (skipped + 1 > GAP_PERIODS)  # the table above follows the constant
