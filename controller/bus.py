@@ -369,6 +369,11 @@ class Bus(abc.ABC):
     def ping(self, name: str, *, retries: int | None = None) -> int:
         """The model number of servo ``name``; raises :class:`ServoError` if it is silent."""
 
+    def torque_to_restore(self) -> dict[str, bool]:
+        """Servos whose torque an unfinished setup changed, with the state they had before
+        the run: the exit policy puts it back (an interrupted setup leaves none worse off)."""
+        return {}
+
     def take_rejoined(self) -> dict[str, float]:
         """Servos that rejoined since the last call (lost, then recovered), with their
         measured positions in ticks: the player restarts their limiter there."""
@@ -377,6 +382,13 @@ class Bus(abc.ABC):
     @abc.abstractmethod
     def read_hardware_error(self, name: str) -> list[str]:
         """Names of the hardware error bits servo ``name`` reports (empty: healthy)."""
+
+    def limp_reason(self, name: str, *, retries: int | None = None) -> str:
+        """Why servo ``name`` holds nothing whatever its Torque Enable says ('' if it holds):
+        a hardware error it reports (an alarm shutdown drops its output)."""
+        del retries  # the default asks through read_hardware_error, with its own retries
+        errors = self.read_hardware_error(name)
+        return f"hardware error {','.join(errors)}" if errors else ""
 
     def port_gone(self) -> str | None:
         """Why the operating system says the port is gone, or None while it is there."""

@@ -381,6 +381,15 @@ class DynamixelBus(ServoBus):
         self.write_register(name, "torque_limit", top, retries=retries, alert_ok=True)
         return f"torque off, torque limit written back to {top}"
 
+    def limp_reason(self, name: str, *, retries: int | None = None) -> str:
+        why = super().limp_reason(name, retries=retries)
+        if why or self.protocol != 1:
+            return why
+        # 1.0: an alarm shutdown sets Torque Limit(34) to 0 and leaves Torque Enable at 1.
+        if self.read_register(name, "torque_limit", retries=retries, alert_ok=True) == 0:
+            return "Torque Limit(34) is 0"
+        return ""
+
     def port_gone(self) -> str | None:
         if self._gone is None and not self._closed:
             self._gone = gone_reason(self.port_name, self._port.ser)

@@ -12,10 +12,21 @@ tried. Otherwise:
 
 Each servo is retried explicitly, one attempt per servo per round (so one dead servo cannot
 starve the others), until it confirms by a read-back of Torque Enable or ``deadline_s``
-passes. The outcome lists each servo's final torque state (``on``/``off``/``unknown``) and
-whether it was confirmed. A servo never set up at connect (silent, another model, a
-hardware error) was never powered by this run and is left alone (``touched`` false), as is
-one whose setup ended with its torque off (see :func:`left_alone`).
+passes. The outcome lists each servo's final torque state (``on``/``off``/``limp``/
+``unknown``) and whether it was confirmed. Torque Enable alone does not say a servo holds:
+one that reports a hardware error (Protocol 2.0 Hardware Error Status; 1.0 its alarm bits)
+or, on 1.0, has Torque Limit(34) at 0 (an alarm shutdown sets it so while Torque Enable
+stays 1) is ``limp``, and the run fails (:attr:`ExitOutcome.limp`).
+
+A setup that did not finish (a signal, a fault) may have switched torque off for the
+EEPROM writes: with ``hold`` and ``neutral`` each such servo that had torque before the run
+gets it back (:meth:`~controller.bus.Bus.torque_to_restore`), confirmed the same way, so no
+servo leaves a run worse off than it came. ``torque_off`` turns them off like the rest (the
+head file's choice for every end of a run).
+
+A servo never set up at connect (silent, another model, a hardware error) was never
+powered by this run and is left alone (``touched`` false), as is one whose setup ended with
+its torque off (see :func:`left_alone`).
 """
 
 from __future__ import annotations
@@ -45,7 +56,7 @@ class ServoExit:
     (false for a servo never set up at connect, which was left alone).
     """
 
-    torque: str
+    torque: str  # on, off, limp (torque enabled or not, it holds nothing) or unknown
     confirmed: bool
     attempts: int = 0
     touched: bool = True
@@ -77,6 +88,11 @@ class ExitOutcome:
         """True when every touched servo confirmed its torque state."""
         return not self.unconfirmed
 
+    @property
+    def limp(self) -> tuple[str, ...]:
+        """Servos this run touched that read back limp (a hardware error, no torque limit)."""
+        return tuple(n for n, s in self.servos.items() if s.touched and s.torque == "limp")
+
     def as_dict(self) -> dict[str, Any]:
         """The report's ``torque`` field."""
         return {
@@ -84,6 +100,7 @@ class ExitOutcome:
             "summary": self.summary,
             "confirmed": self.confirmed,
             "unconfirmed": list(self.unconfirmed),
+            "limp": list(self.limp),
             "port_gone": self.port_gone,
             "deadline_s": self.deadline_s,
             "elapsed_s": round(self.elapsed_s, 4),
@@ -112,6 +129,8 @@ def settle(
     """Bring each servo's Torque Enable to ``wants[name]`` (None: leave it) and read it back.
 
     ``known`` gives a servo's state as last acknowledged, reported if nothing is read back.
+    A servo whose Torque Enable reads as wanted is then asked whether it is limp
+    (:meth:`~controller.bus.Bus.limp_reason`); one that is reports ``limp``, with the reason.
 
     Round robin: each round makes one write (until one is acknowledged) and one read per
     servo not yet confirmed; stops when all are confirmed or ``deadline_s`` has passed
@@ -140,16 +159,20 @@ def settle(
                     acked.add(name)
                     state[name] = _state(want)
                 value = bool(bus.read_register(name, "torque_enable", retries=0, alert_ok=True))
+                state[name] = _state(value)
+                if want is not None and value != want:
+                    acked.discard(name)  # it did not take: write again next round
+                    continue
+                why = bus.limp_reason(name, retries=0)
             except ServoError:
                 continue
             except BusDisconnected as exc:  # gone, or closed: no further attempt can work
                 note = f"stopped: {exc}"
                 break
-            state[name] = _state(value)
-            if want is None or value == want:
-                done[name] = ServoExit(state[name], True, attempts[name])
+            if why:
+                done[name] = ServoExit("limp", True, attempts[name], note=why)
             else:
-                acked.discard(name)  # it did not take: write again next round
+                done[name] = ServoExit(state[name], True, attempts[name])
         first_round = False
     for name in wants:
         if name not in done:
@@ -213,8 +236,10 @@ def apply_exit_policy(
     if action == "neutral":
         moved = _to_neutral(player, bus, NEUTRAL_MOVE_S)
     touched = [n for n in bus.names if n not in untouched]
-    want = False if action == "torque_off" else None
-    settled = settle(bus, dict.fromkeys(touched, want), deadline_s=deadline_s, clock=clock)
+    # hold / neutral: a servo an unfinished setup left off gets its torque back as it was.
+    restore = {} if action == "torque_off" else bus.torque_to_restore()
+    wants = {n: False if action == "torque_off" else restore.get(n) for n in touched}
+    settled = settle(bus, wants, deadline_s=deadline_s, clock=clock)
     servos: dict[str, ServoExit] = {}
     for name in bus.names:
         if name in untouched:
@@ -230,6 +255,9 @@ def apply_exit_policy(
     summary = action if not moved else f"{action} ({moved})"
     if unconfirmed:
         summary += f": torque of {', '.join(unconfirmed)} not confirmed within {deadline_s:g} s"
+    limp = [f"{n} ({servos[n].note})" for n in touched if servos[n].torque == "limp"]
+    if limp:
+        summary += f"; limp: {', '.join(limp)}"
     return ExitOutcome(action, summary, servos, outcome_gone, deadline_s, clock() - start)
 
 

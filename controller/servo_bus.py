@@ -20,7 +20,7 @@ from controller import control_table as ct
 from controller.bus import Bus, BusDisconnected, FaultLog, ServoError, SetupFailure
 from controller.config import HeadConfig, ServoConfig
 from controller.recovery import Recovery
-from controller.servo_setup import setup_servo, write_position_limits
+from controller.servo_setup import SetupProgress, setup_servo, write_position_limits
 
 log = logging.getLogger(__name__)
 
@@ -50,6 +50,9 @@ class ServoBus(Bus):
         self._lost: set[str] = set()
         self._streak: dict[str, int] = {s.name: 0 for s in head.servos}
         self._setup_failures: list[SetupFailure] = []
+        # Each servo's setup so far (its torque found, a torque-off sent), until the run
+        # sets its torque itself: an interrupted setup is undone from these.
+        self._setup_progress: dict[str, SetupProgress] = {}
         self._closed = False
         self.recovery = Recovery(self, clock or time.monotonic)
 
@@ -150,6 +153,11 @@ class ServoBus(Bus):
         status = self.read_register(name, "hardware_error_status", alert_ok=True)
         return ct.hardware_error_names(status)
 
+    def limp_reason(self, name: str, *, retries: int | None = None) -> str:
+        status = self.read_register(name, "hardware_error_status", retries=retries, alert_ok=True)
+        errors = ct.hardware_error_names(status)
+        return f"hardware error {','.join(errors)}" if errors else ""
+
     def connect(self) -> None:
         """Set every servo up (:func:`controller.servo_setup.setup_servo`).
 
@@ -159,8 +167,13 @@ class ServoBus(Bus):
         :class:`BusDisconnected`.
         """
         for servo in self.head.servos:
+            progress = self._setup_progress[servo.name] = SetupProgress()
             written, failure, kind = setup_servo(
-                self, servo, retries=self.setup_retries, deadline_s=self.head.bus.exit_deadline_s
+                self,
+                servo,
+                retries=self.setup_retries,
+                deadline_s=self.head.bus.exit_deadline_s,
+                progress=progress,
             )
             if written:
                 self.limits_written.append(servo.name)
@@ -194,6 +207,13 @@ class ServoBus(Bus):
                 self.write_register(name, "torque_enable", value, retries=self.setup_retries)
             except ServoError as exc:
                 self._failed(exc)
+                continue
+            self._setup_progress.pop(name, None)  # the run has set it: nothing to undo
+
+    def torque_to_restore(self) -> dict[str, bool]:
+        """Servos whose torque setup switched off and the run has not set since, with the
+        state to put back (on: they had it before the run)."""
+        return {n: True for n, p in self._setup_progress.items() if p.to_restore}
 
     def read_torque(self, names: Sequence[str] | None = None) -> dict[str, bool]:
         out = {}

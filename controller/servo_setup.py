@@ -8,14 +8,41 @@ CW/CCW Angle Limit, whose EEPROM only Lock(47) locks, so torque stays as it is).
 lost during those writes would be left limp: it gets its torque back as it was before,
 confirmed by reading it back (:func:`~controller.exit_policy.settle`), and the failure
 records the state it is in.
+
+A signal (Ctrl-C, SIGTERM) can end setup between any two statements, inside a transaction
+too. What a servo's setup has done so far is therefore kept in a :class:`SetupProgress` the
+caller owns, written *before* each step that changes the servo: its Torque Enable as found,
+and whether a Torque Enable = 0 went out. Whatever way setup ends, the exit policy puts the
+torque of every servo in :attr:`SetupProgress.to_restore` back as it was.
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 from controller import control_table as ct
 from controller.bus import Bus, ServoError, SetupFailure
 from controller.config import ServoConfig
 from controller.exit_policy import settle
+
+
+@dataclass
+class SetupProgress:
+    """How far one servo's setup got (see the module docstring).
+
+    ``before``: Torque Enable as read before anything was written (None: not read yet).
+    ``switched_off``: a Torque Enable = 0 was sent for the EEPROM writes (from the moment it
+    is about to go out, acknowledged or not); ``acknowledged_off``: the servo acknowledged it.
+    """
+
+    before: bool | None = None
+    switched_off: bool = False
+    acknowledged_off: bool = False
+
+    @property
+    def to_restore(self) -> bool:
+        """True if the servo had torque before and setup may have switched it off."""
+        return self.before is True and self.switched_off
 
 
 def write_position_limits(
@@ -24,23 +51,25 @@ def write_position_limits(
     low: int,
     high: int,
     retries: int,
-    progress: dict[str, str] | None = None,
+    progress: SetupProgress | None = None,
 ) -> bool:
     """Position control within ``[low, high]``; True if anything was written (read back).
 
     Where the EEPROM needs it (:attr:`~controller.bus.Bus.eeprom_needs_torque_off`) torque
-    goes off first when a write is needed, and stays off; once the servo has acknowledged
-    that, ``progress["torque"]`` is ``"off"``. A Protocol 1.0 servo whose EEPROM is locked
-    (Lock(47) = 1, until power-off) fails with kind ``eeprom_locked``.
+    goes off first when a write is needed, and stays off (``progress`` records it, before
+    the write goes out and once it is acknowledged). A Protocol 1.0 servo whose EEPROM is
+    locked (Lock(47) = 1, until power-off) fails with kind ``eeprom_locked``.
     """
     wanted = bus.limit_registers(low, high)
     current = {reg: bus.read_register(name, reg, retries=retries) for reg in wanted}
     if current == wanted:
         return False
     if bus.eeprom_needs_torque_off:
+        if progress is not None:
+            progress.switched_off = True  # first: an interrupt may come mid-transaction
         bus.write_register(name, "torque_enable", 0, retries=retries)
         if progress is not None:
-            progress["torque"] = "off"
+            progress.acknowledged_off = True
     elif bus.read_register(name, "lock", retries=retries):
         raise ServoError(
             name,
@@ -60,13 +89,20 @@ def write_position_limits(
 
 
 def setup_servo(
-    bus: Bus, servo: ServoConfig, *, retries: int, deadline_s: float
+    bus: Bus,
+    servo: ServoConfig,
+    *,
+    retries: int,
+    deadline_s: float,
+    progress: SetupProgress | None = None,
 ) -> tuple[bool, SetupFailure | None, str]:
     """Set ``servo`` up; ``(limits written, failure or None, fault kind of the failure)``.
 
     Transaction faults are counted in ``bus.faults`` as they happen; the caller marks a
-    failed servo lost.
+    failed servo lost. ``progress`` (the caller's, so an interrupt cannot lose it) records
+    the torque state found and any change made to it.
     """
+    progress = SetupProgress() if progress is None else progress
     name = servo.name
     try:
         number = bus.ping(name, retries=retries)
@@ -89,18 +125,19 @@ def setup_servo(
     if errors:
         failure = SetupFailure(name, "hardware_error", ",".join(errors), "unknown", False)
         return False, failure, "hardware_error"
-    before: bool | None = None
-    progress: dict[str, str] = {}
     try:
-        before = bool(bus.read_register(name, "torque_enable", retries=retries))
+        progress.before = bool(bus.read_register(name, "torque_enable", retries=retries))
         written = write_position_limits(bus, name, servo.min, servo.max, retries, progress)
         return written, None, ""
     except ServoError as exc:
         bus.faults.add(exc.kind, name, str(exc))
         kind = exc.kind
     # Torque may have gone off for the EEPROM writes: put it back as it was, confirmed.
-    known = progress.get("torque", "unknown" if before is None else _state(before))
+    before = progress.before
+    known = "off" if progress.acknowledged_off else "unknown" if before is None else _state(before)
     state = settle(bus, {name: before}, deadline_s=deadline_s, known={name: known})[name]
+    if state.confirmed and before is not None and state.torque == _state(before):
+        progress.switched_off = False  # back as it was: nothing left to restore
     reason = f"setup failed ({kind}) while writing position limits"
     failure = SetupFailure(name, "limits", reason, state.torque, state.confirmed)
     return False, failure, "servo_lost"

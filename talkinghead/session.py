@@ -179,10 +179,18 @@ class HeadDegraded(BusError):
     kind = "head_degraded"
 
 
-def safety_error(bus: DynamixelBus | None, outcome: ExitOutcome | None) -> BusError | None:
-    """The error a run ends with when its servos were not all set up, or not left confirmed.
+class ServoLimp(BusError):
+    """Servos read back limp at the end: a hardware error (alarm) dropped their output."""
 
-    A servo whose torque could not be confirmed at exit is also a warning on stderr.
+    kind = "servo_limp"
+
+
+def safety_error(bus: DynamixelBus | None, outcome: ExitOutcome | None) -> BusError | None:
+    """The error a run ends with when its servos were not all set up, or not left confirmed,
+    or left limp.
+
+    A servo whose torque could not be confirmed at exit, or that is limp, is also a warning
+    on stderr.
     """
     if outcome is not None and outcome.unconfirmed:
         names = ", ".join(outcome.unconfirmed)
@@ -194,6 +202,13 @@ def safety_error(bus: DynamixelBus | None, outcome: ExitOutcome | None) -> BusEr
         return TorqueUnconfirmed(
             f"after {outcome.action}, the torque of {names} could not be confirmed "
             f"(no read-back within {outcome.deadline_s:g} s); check those servos"
+        )
+    if outcome is not None and outcome.limp:
+        limp = "; ".join(f"{n}: {outcome.servos[n].note}" for n in outcome.limp)
+        log.warning("after %s these servos are limp: %s", outcome.action, limp)
+        return ServoLimp(
+            f"after {outcome.action}, servos are limp and hold nothing ({limp}); free what "
+            "jams them or let them cool, then power them off and on"
         )
     if bus is not None and bus.setup_failures and not bus.head.bus.allow_degraded:
         failed = "; ".join(f"{f.servo}: {f.reason} (torque {f.torque})" for f in bus.setup_failures)

@@ -20,7 +20,7 @@ from controller.exit_policy import TorqueUnconfirmed, apply_exit_policy, settle
 from sim import PtyServer
 from sim.faults import parse_fault_specs
 from talkinghead.commands.sim_setup import server_for_head
-from talkinghead.session import SayOptions, say
+from talkinghead.session import SayOptions, ServoLimp, safety_error, say
 from tests.controller.fakes import FakeClock, RecordingBus
 
 NAMES = ("jaw", "lower_lip", "upper_lip", "corner_left", "corner_right", "lip_pucker")
@@ -120,6 +120,60 @@ def test_servos_never_set_up_are_left_alone() -> None:
     # upper_lip's torque was restored on after a failed setup: the policy turns it off.
     assert out.servos["upper_lip"].touched and out.servos["upper_lip"].torque == "off"
     assert out.confirmed
+
+
+class _Alarmed(RecordingBus):
+    """The fake bus whose servos in ``alarms`` report hardware errors (an alarm shutdown)."""
+
+    def __init__(self, alarms: dict[str, list[str]], clock: FakeClock) -> None:
+        super().__init__(NAMES, clock, work=0.01)
+        self.alarms = alarms
+        for name in NAMES:
+            self.torque[name] = True
+
+    def read_hardware_error(self, name: str) -> list[str]:
+        self._register_call(name)
+        return self.alarms.get(name, [])
+
+
+@pytest.mark.parametrize("action", ["hold", "neutral", "torque_off"])
+def test_a_servo_with_an_alarm_is_limp_whatever_its_torque_enable_says(action: str) -> None:
+    # Protocol 1.0's overload alarm sets Torque Limit to 0 and leaves Torque Enable at 1: a
+    # read-back of Torque Enable alone said "on, confirmed" for a limp jaw.
+    clock = FakeClock()
+    bus = _Alarmed({"jaw": ["overload"]}, clock)
+    out = apply_exit_policy(bus, action, player=None, port_gone=False, deadline_s=1.0, clock=clock)
+    jaw = out.servos["jaw"]
+    assert (jaw.torque, jaw.confirmed, jaw.note) == ("limp", True, "hardware error overload")
+    assert out.limp == ("jaw",) and out.as_dict()["limp"] == ["jaw"]
+    assert "limp: jaw (hardware error overload)" in out.summary
+    healthy = "off" if action == "torque_off" else "on"
+    assert all(out.servos[n].torque == healthy for n in NAMES[1:])
+    error = safety_error(None, out)
+    assert isinstance(error, ServoLimp) and "jaw: hardware error overload" in str(error)
+
+
+def test_an_unfinished_setup_gets_its_torque_back_under_hold_and_neutral() -> None:
+    # Setup switched jaw and lower_lip off for their EEPROM writes and was then interrupted:
+    # they had torque before the run, so hold and neutral put it back (and confirm it);
+    # torque_off turns them off like the rest.
+    class Unfinished(RecordingBus):
+        def torque_to_restore(self) -> dict[str, bool]:
+            return {"jaw": True, "lower_lip": True}
+
+    for action, expected in (("hold", True), ("neutral", True), ("torque_off", False)):
+        clock = FakeClock()
+        bus = Unfinished(NAMES, clock, work=0.01)
+        for name in NAMES:
+            bus.torque[name] = name not in ("jaw", "lower_lip")
+        out = apply_exit_policy(
+            bus, action, player=None, port_gone=False, deadline_s=1.0, clock=clock
+        )
+        assert out.confirmed, action
+        assert bus.torque["jaw"] is expected and bus.torque["lower_lip"] is expected, action
+        assert out.servos["jaw"].torque == ("on" if expected else "off")
+        if action == "hold":  # the others are only read back
+            assert not any(bus.registers[n] for n in NAMES[2:])
 
 
 @pytest.mark.parametrize("bad", [{"action": "explode"}, {"deadline_s": 0.0}])

@@ -18,7 +18,7 @@ import pytest
 
 from controller.bus import ServoError
 from controller.config import load_head
-from controller.servo_setup import setup_servo
+from controller.servo_setup import SetupProgress, setup_servo
 from tests.controller.fakes import FakeClock, RecordingBus
 
 HEAD = load_head()
@@ -68,6 +68,38 @@ def test_a_silent_servo_is_a_ping_failure_never_touched() -> None:
     _, failure, kind = setup_servo(bus, HEAD.servo("jaw"), retries=3, deadline_s=0.5)
     assert failure is not None and failure.stage == "ping" and failure.torque == "unknown"
     assert bus.transactions == 0 and kind == "servo_lost"
+
+
+@pytest.mark.parametrize("register", ["torque_enable", "max_position_limit"])
+def test_an_interrupt_inside_setup_leaves_what_to_restore_in_the_callers_progress(
+    register: str,
+) -> None:
+    # Ctrl-C / SIGTERM land between any two statements, inside a transaction too: on the
+    # torque-off write itself (sent, perhaps, its reply never read) or on a limit write
+    # after it. Either way the caller's progress says the servo had torque and may be off.
+    class Interrupted(_FailsAt):
+        def write_register(self, name: str, reg: str, value: int, **kw: object) -> None:
+            if (name, reg) == self.fail:
+                raise KeyboardInterrupt
+            super().write_register(name, reg, value)
+
+    bus = Interrupted("jaw", register)
+    bus.torque["jaw"] = True
+    progress = SetupProgress()
+    with pytest.raises(KeyboardInterrupt):
+        setup_servo(bus, HEAD.servo("jaw"), retries=3, deadline_s=0.5, progress=progress)
+    assert progress.before is True and progress.switched_off and progress.to_restore
+    assert progress.acknowledged_off is (register != "torque_enable")
+
+
+def test_a_servo_found_unpowered_has_nothing_to_restore() -> None:
+    bus = _FailsAt("jaw", "none")  # every write works; jaw's torque was off before the run
+    progress = SetupProgress()
+    written, failure, _ = setup_servo(
+        bus, HEAD.servo("jaw"), retries=3, deadline_s=0.5, progress=progress
+    )
+    assert written and failure is None and progress.switched_off
+    assert progress.before is False and not progress.to_restore
 
 
 def _say(head: Path, csv: Path, report: Path) -> subprocess.CompletedProcess[str]:

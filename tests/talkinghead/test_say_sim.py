@@ -17,7 +17,7 @@ import pytest
 
 from controller.config import load_head
 from synthesis.pipeline import text_to_trajectory
-from talkinghead.session import SayOptions, say
+from talkinghead.session import SayOptions, ServoLimp, say
 
 pytestmark = pytest.mark.slow
 
@@ -147,8 +147,10 @@ def test_hardware_error_servo_is_reported_and_left_alone(
         encoding="utf-8",
     )
     result = say(SayOptions(trajectory=csv, head=head, report=tmp_path / "r.json"))
-    assert result.error is None
+    # The rest of the head finished; the jaw is limp at the end, which fails the run (exit 1).
+    assert isinstance(result.error, ServoLimp), result.error
     report = json.loads((tmp_path / "r.json").read_text(encoding="utf-8"))
+    assert report["exit"]["ended"] == "finished" and report["torque"]["limp"] == ["jaw"]
     counts = report["faults"]["counts"]
     assert counts.get("hardware_alert", 0) >= 1 and counts.get("hardware_error", 0) >= 1
     assert report["faults"]["lost_servos"] == ["jaw"]
