@@ -97,7 +97,8 @@ class BusConfig:
     Recovery (:mod:`controller.recovery`): a servo lost to silence is pinged every
     ``rejoin_interval_s`` (0: never) and rejoins when it answers; one with a hardware error
     is left limp, or with ``on_hardware_error = "reboot"`` rebooted ``reboot_cooldown_s``
-    after the error, at most ``max_recoveries`` times a run.
+    after the error, at most ``max_recoveries`` times a run. A servo rejoins at most
+    ``max_rejoins_per_minute`` times in any 60 s; lost again past that, it stays lost.
 
     ``fast_read``: on a Protocol 2.0 bus of X-series servos, read the state with one
     FAST_SYNC_READ (or FAST_BULK_READ where the models' Indirect Data addresses differ) of
@@ -124,6 +125,7 @@ class BusConfig:
     reboot_cooldown_s: float = 2.0
     max_recoveries: int = 3
     rejoin_interval_s: float = 0.5
+    max_rejoins_per_minute: int = 5
     fast_read: bool = True
 
     def __post_init__(self) -> None:
@@ -190,6 +192,7 @@ class BusConfig:
             fix="give the servo time to cool: 1 to 30 s",
         )
         integer("max_recoveries", self.max_recoveries, low=0, high=100)
+        integer("max_rejoins_per_minute", self.max_rejoins_per_minute, low=0, high=1000)
         if not isinstance(self.fast_read, bool):
             raise ConfigError(
                 "fast_read",

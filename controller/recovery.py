@@ -13,6 +13,10 @@ Two ways a servo is lost mid-run (:meth:`controller.servo_bus.ServoBus.mark_lost
   ``max_recoveries`` times a servo in a run. With ``"limp"`` (the default) it stays lost
   and limp, as before.
 
+A servo that keeps coming and going (a loose connector) is bounded too: it may rejoin at
+most ``[bus] max_rejoins_per_minute`` times in any :data:`REJOIN_WINDOW_S` seconds; lost
+again past that, it stays lost for the rest of the run (``recovery_gave_up``).
+
 Rejoining (:meth:`Recovery._restore`): the position limits are written again (read first,
 written only where they differ), Goal Position is set to the measured Present Position
 before torque goes on (so the horn does not jump to a goal from before the fault), torque
@@ -43,6 +47,9 @@ if TYPE_CHECKING:
 log = logging.getLogger(__name__)
 
 REJOIN_KINDS: tuple[str, ...] = ("silent", "hardware")
+
+REJOIN_WINDOW_S = 60.0
+"""The window ``max_rejoins_per_minute`` counts a servo's rejoins in (sliding)."""
 
 MAX_HISTORY = 1000
 """Recovery steps kept for the report (the fault log keeps its first 200 events of all kinds;
@@ -76,6 +83,7 @@ class Recovery:
         self.rejoined: dict[str, float] = {}  # name -> measured position, for the player
         self.rejoin_count: dict[str, int] = {}
         self.reboot_count: dict[str, int] = {}
+        self._rejoined_at: dict[str, list[float]] = {}  # clock times, for the rejoin bound
         self.history: list[dict[str, object]] = []  # every step, even past the log's cap
         self._busy = False
 
@@ -86,6 +94,25 @@ class Recovery:
         now = self.clock()
         interval = self.bus.head.bus.rejoin_interval_s
         self.waiting[name] = LostServo("silent", now, now + interval if interval > 0 else None)
+        self._bound_rejoins(name, now)
+
+    def _bound_rejoins(self, name: str, now: float) -> bool:
+        """Past ``max_rejoins_per_minute`` rejoins in the window, ``name`` (just lost) stays
+        lost; True if so (with a ``recovery_gave_up`` event)."""
+        limit = self.bus.head.bus.max_rejoins_per_minute
+        times = [t for t in self._rejoined_at.get(name, []) if now - t < REJOIN_WINDOW_S]
+        self._rejoined_at[name] = times
+        if len(times) < limit:
+            return False
+        self.waiting[name].due = None
+        self._event(
+            "recovery_gave_up",
+            name,
+            f"rejoined {len(times)} times in the last {REJOIN_WINDOW_S:g} s "
+            f"(max_rejoins_per_minute = {limit}): left lost for the rest of the run",
+            now,
+        )
+        return True
 
     def hardware_error(self, name: str, errors: str) -> None:
         """``name`` reported ``errors``: left limp, or a reboot after the cool-down."""
@@ -104,6 +131,8 @@ class Recovery:
             return
         if done >= cfg.max_recoveries:
             self._event("recovery_gave_up", name, f"{done} recoveries already: left limp")
+            return
+        if self._bound_rejoins(name, now):
             return
         entry.due = now + cfg.reboot_cooldown_s
         self._event(
@@ -228,6 +257,7 @@ class Recovery:
         del self.waiting[name]
         self.rejoined[name] = position
         self.rejoin_count[name] = self.rejoin_count.get(name, 0) + 1
+        self._rejoined_at.setdefault(name, []).append(self.clock())
         away = self.clock() - entry.since
         bus.rejoin(name)
         self._event(
