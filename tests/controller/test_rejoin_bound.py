@@ -10,9 +10,6 @@ trajectory on the default head with ``max_rejoins_per_minute = 2``.
 
 from __future__ import annotations
 
-import dataclasses
-import threading
-import time
 from collections.abc import Callable
 from pathlib import Path
 
@@ -21,6 +18,7 @@ import pytest
 from controller.config import ConfigError, load_head
 from talkinghead.commands.sim_setup import server_for_head
 from talkinghead.session import SayOptions, say
+from tests.talkinghead.edge_harness import flapping
 
 
 @pytest.mark.parametrize("value", [-1, 1001, 2.5, True])
@@ -50,24 +48,10 @@ def test_a_flapping_servo_stays_lost_after_its_rejoins(
     )
     server = server_for_head(head, seed=3)
     path = server.start()
-    jaw = server.servos[1]
-    stop = threading.Event()
-
-    def flap() -> None:  # one 0.3 s silent window every second, from 1 s on
-        time.sleep(1.0)
-        while not stop.is_set():
-            with jaw.lock:
-                since = jaw.clock.now() - jaw.epoch
-                jaw.set_faults(dataclasses.replace(jaw.faults, silent_at=since, silent_for=0.3))
-            stop.wait(1.0)
-
-    flapper = threading.Thread(target=flap, daemon=True)
     try:
-        flapper.start()
-        result = say(SayOptions(trajectory=jaw_csv(8.0), head=head, bus=path))
+        with flapping(server, 1):  # the jaw silent 0.3 s of every second, from 1 s on
+            result = say(SayOptions(trajectory=jaw_csv(8.0), head=head, bus=path))
     finally:
-        stop.set()
-        flapper.join(5)
         server.stop()
     events = [e for e in result.report["faults"]["events"] if e["servo"] == "jaw"]
     kinds = [e["kind"] for e in events]

@@ -24,8 +24,14 @@ import pytest
 
 from controller.config import HeadConfig, load_head
 from controller.player import GAP_PERIODS
-from synthesis.types import Trajectory
-from tests.talkinghead.edge_harness import AX_HEAD, finish, pause, say_process, when_playing
+from tests.talkinghead.edge_harness import (
+    AX_HEAD,
+    finish,
+    pause,
+    say_process,
+    swing_then_open,
+    when_playing,
+)
 from tests.talkinghead.serve_harness import (
     GoalRecorder,
     get,
@@ -39,23 +45,6 @@ from tests.talkinghead.serve_harness import (
 pytestmark = pytest.mark.slow
 
 HEADS = {"default": None, "ax": AX_HEAD}
-
-
-def swing_then_open(path: Path, seconds: float) -> Path:
-    """A trajectory CSV: the mouth swings a little (jaw 0 .. 0.3 at 1.5 Hz, lips and upper
-    lip with it) for 2 s, then opens wide and stays open to ``seconds``. A pause from about
-    1 s on lands mid-swing and resumes where the mouth should be wide open: without the
-    restart, one frame would jump there (the jaw 360 ticks on the default head, 130 on the AX
-    head, against 60 and 30 a frame)."""
-    t = np.arange(0.0, seconds + 1e-9, 0.01)
-    swing = 0.15 - 0.15 * np.cos(2 * np.pi * 1.5 * t)
-    jaw = np.where(t < 2.0, swing, np.clip(swing[200] + (t - 2.0) / 0.3, 0.0, 1.0))
-    values = np.zeros((t.size, 4))
-    values[:, 0] = jaw  # lip_opening
-    values[:, 2] = 0.5 * jaw  # upper_lip_raise
-    values[:, 3] = jaw  # jaw_rotation
-    Trajectory(t, values).to_csv(path)
-    return path
 
 
 def check_wire(head: HeadConfig, rec: GoalRecorder, paused_s: float, until: float = np.inf) -> None:

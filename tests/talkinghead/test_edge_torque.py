@@ -19,14 +19,16 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import pytest
 
 from controller.config import default_head_path, load_head
-from sim.faults import parse_fault_specs
-from synthesis.types import Trajectory
-from talkinghead.commands.sim_setup import server_for_head
-from tests.talkinghead.edge_harness import AX_HEAD, LONG_TEXT, finish, say_process
+from tests.talkinghead.edge_harness import (
+    AX_HEAD,
+    LONG_TEXT,
+    limp_in_sim,
+    open_jaw_csv,
+    say_on_sim,
+)
 
 pytestmark = pytest.mark.slow
 
@@ -44,35 +46,13 @@ def head_with(tmp_path: Path, which: str, bus_lines: str, sim: str = "") -> Path
     return path
 
 
-def open_jaw_csv(tmp_path: Path, seconds: float = 7.0) -> Path:
-    """The jaw opens at 0.5 s and is held open to the end: a jammed jaw overloads."""
-    t = np.arange(0.0, seconds + 1e-9, 0.01)
-    values = np.zeros((t.size, 4))
-    values[:, 3] = np.clip((t - 0.5) / 0.3, 0.0, 1.0)
-    path = tmp_path / "open.csv"
-    Trajectory(t, values).to_csv(path)
-    return path
-
-
 def run_say(
     tmp_path: Path, head: Path, *say_args: str, faults: list[str] | None = None
 ) -> tuple[int, dict[str, Any], dict[str, Any]]:
     """``say`` over a simulator of ``head`` (plus ``faults``); exit status, report, sim stats."""
-    server = server_for_head(head, faults=parse_fault_specs(faults or []), client_in_process=False)
-    path = server.start()
-    try:
-        run = finish(
-            say_process(tmp_path / "report.json", *say_args, "--bus", path, "--head", str(head))
-        )
-    finally:
-        stats = server.stop()
+    run, stats = say_on_sim(tmp_path / "report.json", head, *say_args, faults=faults)
     assert run.report is not None, run.log
     return int(run.rc or 0), run.report, stats
-
-
-def limp_in_sim(stats: dict[str, Any], servo_id: int) -> bool:
-    servo = stats["servos"][str(servo_id)]
-    return not servo["torque_enable"] or servo["hardware_error_status"] != 0
 
 
 @pytest.mark.parametrize("which", sorted(HEADS))
@@ -82,7 +62,9 @@ def test_a_servo_left_limp_by_an_overload_is_reported_limp_and_fails_the_run(
     head = head_with(
         tmp_path, which, 'on_hardware_error = "limp"', "[sim.servos.jaw]\nstall_at = 0.0\n"
     )
-    rc, report, stats = run_say(tmp_path, head, "--trajectory", str(open_jaw_csv(tmp_path)))
+    rc, report, stats = run_say(
+        tmp_path, head, "--trajectory", str(open_jaw_csv(tmp_path / "open.csv"))
+    )
     jaw = report["torque"]["servos"]["jaw"]
     assert limp_in_sim(stats, 1) and stats["servos"]["1"]["hardware_errors"]["overload"] >= 1
     assert (jaw["torque"], jaw["confirmed"]) == ("limp", True), jaw
@@ -102,7 +84,9 @@ def test_after_recovery_gave_up_the_ax_jaw_is_limp_and_the_run_fails(tmp_path: P
         'on_hardware_error = "reboot"\nreboot_cooldown_s = 0.3\nmax_recoveries = 1',
         "[sim.servos.jaw]\nstall_at = 0.0\n",
     )
-    rc, report, stats = run_say(tmp_path, head, "--trajectory", str(open_jaw_csv(tmp_path, 8.0)))
+    rc, report, stats = run_say(
+        tmp_path, head, "--trajectory", str(open_jaw_csv(tmp_path / "open.csv", 8.0))
+    )
     kinds = [e["kind"] for e in report["faults"]["events"] if e["servo"] == "jaw"]
     assert "servo_rebooted" in kinds and "recovery_gave_up" in kinds, kinds
     assert limp_in_sim(stats, 1)
