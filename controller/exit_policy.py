@@ -181,6 +181,14 @@ def settle(
     return {name: done[name] for name in wants}
 
 
+def restore_torque(bus: Bus, deadline_s: float) -> dict[str, ServoExit]:
+    """Give each servo an unfinished setup switched off its torque back as it was before
+    (:meth:`~controller.bus.Bus.torque_to_restore`), confirmed by read-back; never raises a
+    BusError. For a caller without an exit policy (``talkinghead calibrate``'s bus)."""
+    wants: dict[str, bool | None] = dict(bus.torque_to_restore())
+    return settle(bus, wants, deadline_s=deadline_s) if wants else {}
+
+
 def left_alone(failure: SetupFailure) -> bool:
     """True if a servo that failed setup is not the exit policy's to handle.
 

@@ -30,7 +30,12 @@ import numpy as np
 from controller.bus import BusError, PortGone
 from controller.config import HeadConfig, load_head
 from controller.dynamixel import DynamixelBus
-from controller.exit_policy import ExitOutcome, TorqueUnconfirmed, apply_exit_policy
+from controller.exit_policy import (
+    ExitOutcome,
+    TorqueUnconfirmed,
+    apply_exit_policy,
+    restore_torque,
+)
 from controller.fidelity import fidelity_report
 from controller.goalplan import GoalPlan
 from controller.mapping import ServoMap
@@ -144,7 +149,9 @@ def connected(
 ) -> Iterator[DynamixelBus]:
     """A bus to ``head`` on ``port`` (default the head's; ``sim`` starts the simulator).
 
-    With ``setup`` the servos are checked and their limits written (:meth:`connect`).
+    With ``setup`` the servos are checked and their limits written (:meth:`connect`); a
+    setup that does not finish (a signal, a fault) gives each servo it switched off its
+    torque back as it was (:func:`controller.exit_policy.restore_torque`).
     On leaving, the port is closed with torque left as it is, and the simulator stopped.
     """
     port = port or head.bus.port
@@ -156,7 +163,12 @@ def connected(
         bus = DynamixelBus(head, port, torque_off_on_close=False)
         try:
             if setup:
-                bus.connect()
+                try:
+                    bus.connect()
+                except BaseException:
+                    with signals_deferred(SHUTDOWN_DEADLINE_S):  # a second Ctrl-C waits
+                        restore_torque(bus, head.bus.exit_deadline_s)
+                    raise
             yield bus
         finally:
             bus.close()
