@@ -18,6 +18,7 @@ fault log and in :attr:`Recording.gaps`.
 
 from __future__ import annotations
 
+import logging
 import math
 import threading
 import time
@@ -35,6 +36,8 @@ from controller.planner import ramp
 from controller.safety import SafetyLimiter
 from controller.series import Series
 from controller.timeline import Timeline
+
+log = logging.getLogger(__name__)
 
 GAP_PERIODS = 4
 """A frame more than this many periods after the last one sent comes after a gap: the
@@ -279,7 +282,11 @@ class Player:
         path = None
         if self.plan is not None:
             lim = self.limiter
-            path = ramp(self.plan.limits, lim.last, lim.velocity * self.period, clamped)
+            try:
+                path = ramp(self.plan.limits, lim.last, lim.velocity * self.period, clamped)
+            except RuntimeError as exc:  # proved never to happen (tests/controller/test_ramp.py)
+                log.error("%s; moving by the limiter alone", exc)  # which gets there too
+                path = None
         t0 = self.clock()
         k = 0
         while True:

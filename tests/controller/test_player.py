@@ -176,3 +176,34 @@ def test_a_few_frames_skipped_are_no_gap(stall: float, skipped: int, gap: bool) 
     assert rec.skipped == skipped
     assert (len(rec.gaps) == 1) is gap and ("gap" in bus.faults.counts) is gap
     assert gap == (skipped + 1 > GAP_PERIODS)  # the table above follows the constant
+
+
+def test_the_move_to_neutral_gets_there_even_if_the_ramp_failed(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    # The planned ramp raises rather than hand back a path that does not arrive (it never
+    # does: test_ramp.py proves it). Were it ever to, the exit's move to neutral must still
+    # happen, through the limiter alone.
+    from controller import player as player_module
+    from controller.goalplan import GoalPlan
+
+    def broken(*args: object) -> np.ndarray:
+        raise RuntimeError("ramp did not converge (test)")
+
+    monkeypatch.setattr(player_module, "ramp", broken)
+    clock = FakeClock()
+    start = {n: 2300 if n == "jaw" else 2048 for n in HEAD.names}
+    bus = RecordingBus(HEAD.names, clock, work=0.001, start=start)
+    lim = SafetyLimiter(HEAD.servos)
+    lim.reset([start[n] for n in HEAD.names])
+    player = Player(
+        HEAD,
+        bus,
+        ServoMap(HEAD.servos),
+        lim,
+        clock=clock,
+        sleep=clock.sleep,
+        plan=GoalPlan(HEAD, ServoMap(HEAD.servos)),
+    )
+    assert player.move_to(lim.neutral.astype(float)) is True
+    assert bus.position["jaw"] == HEAD.servo("jaw").neutral
