@@ -9,8 +9,8 @@ End to end: a fresh simulator of the default head for each run (its EEPROM at fa
 values, so setup really writes the limits), in the test process on a real pty; the head's
 torque switched on as ``talkinghead torque on`` does it (its own code path, in process);
 ``talkinghead say`` in its own process, SIGTERM sent 0, 5, ..., 100 ms (and up to 1 s) after
-it holds the port's lock (read from ``/proc/locks``), with and without ``jitter=20ms``. Asserted from the
-simulator's own registers: every servo has torque after the run.
+it holds the port's lock (read from ``/proc/locks``), with and without ``jitter=20ms``.
+Asserted from the simulator's own registers: every servo has torque after the run.
 """
 
 from __future__ import annotations
