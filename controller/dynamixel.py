@@ -55,7 +55,13 @@ from controller.bus import (
 )
 from controller.config import HeadConfig
 from controller.fast_read import FAST_PARTS_AT, fast_outcomes
-from controller.serial_port import WRITE_TIMEOUT_S, gone_reason, io_error_reason, open_exclusive
+from controller.serial_port import (
+    WRITE_TIMEOUT_S,
+    gone_reason,
+    io_error_reason,
+    open_exclusive,
+    write_all,
+)
 from controller.servo_bus import ServoBus
 from dynamixel import x_series
 
@@ -192,6 +198,10 @@ class _Port(sdk.PortHandler):
     def setPacketTimeout(self, packet_length: int) -> None:
         self.packet_start_time = self.getCurrentTime()
         self.packet_timeout = self.tx_time_per_byte * packet_length + 2.0 * self.latency_ms + 2.0
+
+    def writePort(self, packet: Sequence[int]) -> int:
+        # Not pyserial's write: it times out a write that went through after a pause.
+        return write_all(self.ser, bytes(packet))
 
     def readPort(self, length: int) -> bytes:
         if self._pushback:
@@ -377,6 +387,15 @@ class DynamixelBus(ServoBus):
         top = self.read_register(name, "max_torque", retries=retries, alert_ok=True)
         self.write_register(name, "torque_limit", top, retries=retries, alert_ok=True)
         return f"torque off, torque limit written back to {top}"
+
+    def limp_reason(self, name: str, *, retries: int | None = None) -> str:
+        why = super().limp_reason(name, retries=retries)
+        if why or self.protocol != 1:
+            return why
+        # 1.0: an alarm shutdown sets Torque Limit(34) to 0 and leaves Torque Enable at 1.
+        if self.read_register(name, "torque_limit", retries=retries, alert_ok=True) == 0:
+            return "Torque Limit(34) is 0"
+        return ""
 
     def port_gone(self) -> str | None:
         if self._gone is None and not self._closed:

@@ -30,7 +30,12 @@ import numpy as np
 from controller.bus import BusError, PortGone
 from controller.config import HeadConfig, load_head
 from controller.dynamixel import DynamixelBus
-from controller.exit_policy import ExitOutcome, TorqueUnconfirmed, apply_exit_policy
+from controller.exit_policy import (
+    ExitOutcome,
+    TorqueUnconfirmed,
+    apply_exit_policy,
+    restore_torque,
+)
 from controller.fidelity import fidelity_report
 from controller.goalplan import GoalPlan
 from controller.mapping import ServoMap
@@ -145,7 +150,9 @@ def connected(
 ) -> Iterator[DynamixelBus]:
     """A bus to ``head`` on ``port`` (default the head's; ``sim`` starts the simulator).
 
-    With ``setup`` the servos are checked and their limits written (:meth:`connect`).
+    With ``setup`` the servos are checked and their limits written (:meth:`connect`); a
+    setup that does not finish (a signal, a fault) gives each servo it switched off its
+    torque back as it was (:func:`controller.exit_policy.restore_torque`).
     On leaving, the port is closed with torque left as it is, and the simulator stopped.
     """
     port = port or head.bus.port
@@ -157,7 +164,12 @@ def connected(
         bus = DynamixelBus(head, port, torque_off_on_close=False)
         try:
             if setup:
-                bus.connect()
+                try:
+                    bus.connect()
+                except BaseException:
+                    with signals_deferred(SHUTDOWN_DEADLINE_S):  # a second Ctrl-C waits
+                        restore_torque(bus, head.bus.exit_deadline_s)
+                    raise
             yield bus
         finally:
             bus.close()
@@ -180,10 +192,18 @@ class HeadDegraded(BusError):
     kind = "head_degraded"
 
 
-def safety_error(bus: DynamixelBus | None, outcome: ExitOutcome | None) -> BusError | None:
-    """The error a run ends with when its servos were not all set up, or not left confirmed.
+class ServoLimp(BusError):
+    """Servos read back limp at the end: a hardware error (alarm) dropped their output."""
 
-    A servo whose torque could not be confirmed at exit is also a warning on stderr.
+    kind = "servo_limp"
+
+
+def safety_error(bus: DynamixelBus | None, outcome: ExitOutcome | None) -> BusError | None:
+    """The error a run ends with when its servos were not all set up, or not left confirmed,
+    or left limp.
+
+    A servo whose torque could not be confirmed at exit, or that is limp, is also a warning
+    on stderr.
     """
     if outcome is not None and outcome.unconfirmed:
         names = ", ".join(outcome.unconfirmed)
@@ -195,6 +215,13 @@ def safety_error(bus: DynamixelBus | None, outcome: ExitOutcome | None) -> BusEr
         return TorqueUnconfirmed(
             f"after {outcome.action}, the torque of {names} could not be confirmed "
             f"(no read-back within {outcome.deadline_s:g} s); check those servos"
+        )
+    if outcome is not None and outcome.limp:
+        limp = "; ".join(f"{n}: {outcome.servos[n].note}" for n in outcome.limp)
+        log.warning("after %s these servos are limp: %s", outcome.action, limp)
+        return ServoLimp(
+            f"after {outcome.action}, servos are limp and hold nothing ({limp}); free what "
+            "jams them or let them cool, then power them off and on"
         )
     if bus is not None and bus.setup_failures and not bus.head.bus.allow_degraded:
         failed = "; ".join(f"{f.servo}: {f.reason} (torque {f.torque})" for f in bus.setup_failures)
