@@ -334,7 +334,9 @@ def _ramp_1d(start: int, step: int, target: int, vmax: int, amax: int) -> list[i
         toward = 1 if rem > 0 else -1 if rem < 0 else (-1 if s > 0 else 1)
         lo, hi = max(s - amax, -vmax), min(s + amax, vmax)
         order = range(hi, lo - 1, -1) if toward > 0 else range(lo, hi + 1)
-        chosen = lo if toward > 0 else hi  # brake as hard as allowed if nothing stops in time
+        # Nothing stops in time (moving away, or too fast to stop there): brake as hard as
+        # allowed, toward rest, which turns the motion back toward the target.
+        chosen = lo if s > 0 else hi
         for c in order:
             if toward * c >= 0 and toward * (rem - c) >= _stopping(abs(c), amax):
                 chosen = c
