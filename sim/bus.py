@@ -218,7 +218,7 @@ class SimBus:
                 kinds.update({k: int(v) for k, v in own.items() if k not in kinds})
                 expected = self.expected_per_servo.get(dxl_id, 0) + kinds["silenced"]
                 expected_total += expected
-                servos[str(dxl_id)] = {
+                entry: dict[str, object] = {
                     "name": servo.name,
                     "model": servo.model.name,
                     "protocol": servo.protocol,
@@ -234,6 +234,14 @@ class SimBus:
                     "present_position": servo.table.get("present_position"),
                     "present_temperature": servo.table.get("present_temperature"),
                 }
+                watchdog = getattr(servo, "watchdog", None)  # the X series' Bus Watchdog(98)
+                if watchdog is not None:
+                    entry["bus_watchdog"] = {
+                        "value": servo.table.get("bus_watchdog"),
+                        "expired": watchdog.tripped,
+                        "trips": watchdog.trips,
+                    }
+                servos[str(dxl_id)] = entry
             counter = FaultCounter()
             counter.total = faults
             return {

@@ -12,6 +12,8 @@ in step:
   when they arrive through Indirect Data;
 - overload (a goal held against an obstacle or a stall) and overheating set Hardware
   Error Status(70) when enabled in Shutdown(63) and drop torque; only REBOOT re-enables it;
+- Bus Watchdog(98) (:mod:`sim.watchdog`): too long without a packet while torque is on,
+  the servo stops where it is and its goals are read-only until 0 is written;
 - a servo whose Baud Rate(8) does not match the bus, whose Protocol Type(13) is not 2.0,
   or that a ``stop_after`` fault has killed, hears nothing.
 
@@ -35,6 +37,7 @@ from sim.dynamics import (
     Limits,
 )
 from sim.servo_base import Settings, SimServoBase
+from sim.watchdog import ERROR_VALUE, BusWatchdog
 
 OVERLOAD_BIT = 0x20  # Hardware Error Status(70) / Shutdown(63) bits (e-manual, Shutdown)
 OVERHEATING_BIT = 0x04
@@ -55,6 +58,8 @@ class SimServo(SimServoBase):
 
     def _setup(self) -> None:
         self._profile_override: tuple[float, float] | None = None
+        self.watchdog = BusWatchdog()
+        self._held: float | None = None  # raw position the expired watchdog holds
         if self.model.load_register == "present_load":
             self._load_scale = 1000.0  # 0.1 % units
         else:
@@ -68,11 +73,21 @@ class SimServo(SimServoBase):
 
     # -- dispatcher hooks ---------------------------------------------------------------
 
+    def receive(self, packet: proto.Packet) -> bool:
+        """As the base; a packet the servo hears also feeds its Bus Watchdog."""
+        if not super().receive(packet):
+            return False
+        self.watchdog.heard(self._last)
+        return True
+
     def validate_write(self, writes: list[tuple[Field, int]]) -> int:
-        """No torque after a shutdown; Goal Position within the limits in position mode."""
+        """No torque after a shutdown; Goal Position within the limits in position mode;
+        no goal (and no Bus Watchdog but 0) while the Bus Watchdog Error stands."""
         error = super().validate_write(writes)
         if error:
             return error
+        if self.watchdog.refuses([(f.name, value) for f, value in writes]):
+            return proto.ERR_DATA_RANGE
         for f, goal in writes:
             if f.name == "goal_position" and self.table.get("operating_mode") == MODE_POSITION:
                 low = self.table.get("min_position_limit")
@@ -88,6 +103,9 @@ class SimServo(SimServoBase):
             return
         self._invalidate()
         names = {f.name for f in fields}
+        if "bus_watchdog" in names:
+            self.watchdog.written(self.table.get("bus_watchdog"), self._last)
+            self._held = None
         if names & {"torque_enable", "operating_mode"}:
             self.motor.hold_trajectory()
             self.motor.saturated_for = 0.0
@@ -117,6 +135,25 @@ class SimServo(SimServoBase):
         self._publish()
         return proto.ERR_NONE
 
+    def _next_fault_time(self) -> float | None:
+        pending = super()._next_fault_time()
+        deadline = self.watchdog.deadline
+        if deadline is None or not self.torque_on():  # it watches only while torque is on
+            return pending
+        return deadline if pending is None else min(pending, deadline)
+
+    def _apply_due_faults(self) -> None:
+        super()._apply_due_faults()
+        if self.watchdog.due(self._last) and self.torque_on():
+            self._expire_watchdog()
+
+    def _expire_watchdog(self) -> None:
+        """Bus Watchdog Error: stop at once where the horn is; the register reads -1."""
+        self.watchdog.trip()
+        self.table.set("bus_watchdog", ERROR_VALUE)
+        self._held = self.motor.position
+        self._shutdown()
+
     def _trip(self, event: str) -> None:
         bit = _EVENT_BITS[event]
         self.table.set("hardware_error_status", self.table.get("hardware_error_status") | bit)
@@ -130,6 +167,8 @@ class SimServo(SimServoBase):
         self.motor.saturated_for = 0.0
         self._boot = self._last
         self._profile_override = None
+        self.watchdog.reset()  # RAM back at its initial values: off
+        self._held = None
         self._publish_goal()
         self._publish()
 
@@ -168,6 +207,15 @@ class SimServo(SimServoBase):
             * default_gain
             / max(get("position_p_gain"), 1),
         )
+        if self._held is not None:  # stopped by the Bus Watchdog: hold, at once, no profile
+            command = replace(
+                command,
+                goal_position=self._held,
+                goal_velocity=0.0,
+                effort=0.0,
+                profile_velocity=0.0,
+                profile_acceleration=0.0,
+            )
         shutdown = get("shutdown")
         error = get("hardware_error_status")
         overload = None
