@@ -79,6 +79,9 @@ MAX_VELOCITY_LIMIT = 20_000.0
 MAX_ACCELERATION_LIMIT = 10_000_000.0
 """ticks/s^2."""
 
+MIN_WATCHDOG_FRAMES = 5
+"""A Bus Watchdog shorter than this many frame periods would trip on a late frame."""
+
 
 @dataclass(frozen=True)
 class BusConfig:
@@ -107,6 +110,11 @@ class BusConfig:
     retried until it confirms its torque state or the deadline passes. ``allow_degraded``
     lets the head run (exit status 0) when a servo cannot be set up; by default that is
     an error after the run.
+
+    ``bus_watchdog_ms``: the X series' Bus Watchdog(98) (:mod:`controller.bus_watchdog`),
+    written at connect and cleared at close: a servo that hears nothing from the controller
+    this long stops where it is (0: off). A multiple of 20 ms, at most 2540, and at least
+    :data:`MIN_WATCHDOG_FRAMES` frame periods (and 100 ms) so normal traffic never trips it.
     """
 
     port: str = "sim"
@@ -125,6 +133,7 @@ class BusConfig:
     max_recoveries: int = 3
     rejoin_interval_s: float = 0.5
     fast_read: bool = True
+    bus_watchdog_ms: int = 500
 
     def __post_init__(self) -> None:
         if not isinstance(self.port, str) or not self.port:
@@ -203,6 +212,21 @@ class BusConfig:
             high=60.0,
             fix="ping a lost servo every 0.2 to 2 s (0: never)",
         )
+        self._check_watchdog()
+
+    def _check_watchdog(self) -> None:
+        fix = "use 0 (off) or a multiple of 20 ms from 100 to 2540 (500 is the default)"
+        value = integer("bus_watchdog_ms", self.bus_watchdog_ms, low=0, high=2540)
+        if value % 20:
+            raise ConfigError("bus_watchdog_ms", f"{value} is not in 20 ms steps", fix)
+        shortest = max(100.0, MIN_WATCHDOG_FRAMES * 1000.0 / self.update_rate_hz)
+        if 0 < value < shortest:
+            raise ConfigError(
+                "bus_watchdog_ms",
+                f"{value} ms would trip between frames at {self.update_rate_hz:g} Hz "
+                f"(at least {shortest:g} ms)",
+                fix,
+            )
 
     @property
     def protocol_number(self) -> int:

@@ -52,6 +52,7 @@ from controller.bus import (
     ServoError,
     ServoState,
 )
+from controller.bus_watchdog import GOAL_REGISTERS, BusWatchdog
 from controller.config import HeadConfig
 from controller.fast_read import FAST_PARTS_AT, fast_outcomes
 from controller.serial_port import WRITE_TIMEOUT_S, gone_reason, io_error_reason, open_exclusive
@@ -289,6 +290,8 @@ class DynamixelBus(ServoBus):
         self._fast_mapped = False
         self.fast_read_enabled = True
         """False: plain sync reads even where fast reads are set up (the benchmark's switch)."""
+        self.watchdog = BusWatchdog(self, head, event_clock=self._now)
+        """The X series' Bus Watchdog(98): armed at connect, turned off at close."""
 
     @property
     def read_mode(self) -> str:
@@ -307,11 +310,18 @@ class DynamixelBus(ServoBus):
         super().connect()
         if self._fast_possible:
             self._fast_mapped = all(self._map_indirect(n) for n in self.active)
+        self.watchdog.arm(self.active, self.setup_retries)
 
     def rejoin(self, name: str) -> None:
         super().rejoin(name)
         if self._fast_mapped:  # a reboot (or a brown-out) reset its RAM: map it again
             self._fast_mapped = self._map_indirect(name)
+        self.watchdog.arm([name], self.setup_retries)
+
+    def close(self, torque_off: bool | None = None) -> None:
+        if not self._closed and self._gone is None and self.port_gone() is None:
+            self.watchdog.disarm()  # a head left powered must not stop on its own later
+        super().close(torque_off)
 
     def _map_indirect(self, name: str) -> bool:
         """Point ``name``'s Indirect Address 1..11 at its load, velocity, position and
@@ -424,6 +434,7 @@ class DynamixelBus(ServoBus):
         for _ in range(1 + (self.head.bus.retries if retries is None else retries)):
             self._port.is_using = False  # an earlier exception inside the SDK leaves it set
             value: T | None = None
+            sent = self.watchdog.clock()
             try:
                 try:
                     value, result, error = call()
@@ -432,6 +443,8 @@ class DynamixelBus(ServoBus):
                 self._account(name, result)
             except _PORT_ERRORS as exc:
                 raise self._vanished(op, exc) from None
+            if result == sdk.COMM_SUCCESS:
+                self.watchdog.heard(name, sent)
             try:
                 _check(result, error, name, op, alert_ok, self.protocol)
                 return value  # type: ignore[return-value]  # a success always carries one
@@ -518,6 +531,8 @@ class DynamixelBus(ServoBus):
         address, size = self.register(register)
         sid = self._id(name)
         fn = {1: self._ph.write1ByteTxRx, 2: self._ph.write2ByteTxRx, 4: self._ph.write4ByteTxRx}
+        if register in GOAL_REGISTERS:
+            self.watchdog.before_goal(name)
 
         def call() -> tuple[None, int, int]:
             result, error = fn[size](self._port, sid, address, int(value) & (2 ** (8 * size) - 1))
@@ -554,6 +569,9 @@ class DynamixelBus(ServoBus):
     def write_goals(self, goals: Mapping[str, int]) -> None:
         if self._closed:
             raise BusDisconnected(f"bus {self.port_name} is closed")
+        for name in goals:
+            if name not in self._lost:
+                self.watchdog.before_goal(name)
         self._sync_write.clearParam()
         size = self._wire.registers["goal_position"][1]
         included = []
@@ -585,6 +603,7 @@ class DynamixelBus(ServoBus):
         address, length = ct.STATE_BLOCK if self.protocol == 2 else ct.STATE_BLOCK_1
         replies: dict[str, tuple[int, list[int]]] = {}
         mode = self.read_mode
+        sent = self.watchdog.clock()
         if names and mode != "read":
             self._port.is_using = False
             try:
@@ -598,6 +617,7 @@ class DynamixelBus(ServoBus):
         for name in names:
             if name in replies:
                 error, data = replies[name]
+                self.watchdog.heard(name, sent)
                 try:
                     _check(sdk.COMM_SUCCESS, error, name, self.read_mode, False, self.protocol)
                 except ServoError as exc:

@@ -594,6 +594,7 @@ def say(opts: SayOptions, clock: Callable[[], float] = time.monotonic) -> SayRes
         report.update(exit_fields(bus, session.exit_outcome))
         report["faults"]["replies"] = bus.faults.replies.as_dict() if bus else None
         report["faults"]["recovery"] = bus.recovery.as_dict() if bus else None
+        report["faults"]["bus_watchdog"] = bus.watchdog.as_dict() if bus else None
         written = False
         if opts.report is not None:
             try:
