@@ -32,6 +32,7 @@ from controller.config import HeadConfig, load_head
 from controller.dynamixel import DynamixelBus
 from controller.exit_policy import ExitOutcome, TorqueUnconfirmed, apply_exit_policy
 from controller.fidelity import fidelity_report
+from controller.guardian import Guardian
 from controller.goalplan import GoalPlan
 from controller.mapping import ServoMap
 from controller.mirror import measured_trajectory, tracking_report
@@ -268,6 +269,7 @@ class HeadSession:
         self.exit_action = "none"
         self.exit_outcome: ExitOutcome | None = None
         self.sim_stats: Any = None
+        self.guardian: Guardian | None = None
         self._exit_player: Player | None = None
         self._switches = _quick_thread_switches(self.port == "sim")
 
@@ -303,6 +305,42 @@ class HeadSession:
         self.limiter.reset([states[n].position if n in states else np.nan for n in head.names])
         self.bus.set_torque(True)
         self._exit_player = self.player()
+        self._arm_guardian()
+
+    def spawn_guardian(self) -> None:
+        """Start the process that carries out ``on_exit`` if this one dies without a clean
+        exit (:mod:`controller.guardian`); early, so its start-up overlaps this one's. It is
+        armed once the bus is up. An in-process simulator dies with this process: nothing
+        to guard. Whoever calls this calls :meth:`release_guardian` when done."""
+        if self.port == "sim" or self.guardian is not None:
+            return
+        try:
+            self.guardian = Guardian.spawn()
+        except OSError as exc:
+            log.warning("no guardian for the head (%s): a kill -9 leaves it as it is", exc)
+            self.bus_info["guardian"] = {"pid": None, "reason": str(exc)}
+
+    def release_guardian(self) -> None:
+        """This process's exit policy is done (or its bus never came up): the guardian goes."""
+        if self.guardian is not None:
+            self.guardian.release()
+            self.guardian = None
+
+    def _arm_guardian(self) -> None:
+        if self.port == "sim":
+            self.bus_info["guardian"] = {"pid": None, "reason": "in-process simulator"}
+            return
+        self.spawn_guardian()
+        if self.guardian is None:
+            return
+        try:
+            self.guardian.arm(self.head)
+        except OSError as exc:
+            log.warning("the guardian is gone (%s): a kill -9 leaves the head as it is", exc)
+            self.bus_info["guardian"] = {"pid": None, "reason": f"it ended: {exc}"}
+            self.release_guardian()
+            return
+        self.bus_info["guardian"] = {"pid": self.guardian.pid}
 
     def player(
         self,
@@ -342,6 +380,7 @@ class HeadSession:
                     gone=isinstance(exc, PortGone),
                 )
                 self.exit_action = self.exit_outcome.summary
+                self.release_guardian()  # done: the guardian has nothing left to do
             finally:
                 try:
                     if self.server is not None:
@@ -488,6 +527,7 @@ def say(opts: SayOptions, clock: Callable[[], float] = time.monotonic) -> SayRes
         on_append=None if plan is None else plan.extend,
     )
     session = HeadSession(head, opts.bus, sim_options=opts.sim_options, clock=clock)
+    session.spawn_guardian()  # it loads while the first sentence is synthesized
     recording: Recording | None = None
     window: Any = None
     error: BaseException | None = None
@@ -543,6 +583,7 @@ def say(opts: SayOptions, clock: Callable[[], float] = time.monotonic) -> SayRes
         if errors and ended == "finished":
             ended = "output_failed"
     finally:
+        session.release_guardian()  # a bus that never came up (bad input, Ctrl-C before)
         producer.stop()
         if writer is not None:
             writer.abort()  # no-op after finish: removes only a temporary file

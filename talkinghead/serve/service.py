@@ -353,6 +353,7 @@ class HeadService:
                 "events": list(faults.events[-20:]),
                 "lost_servos": lost,
                 "recovery": bus.recovery.as_dict() if bus is not None else None,
+                "bus_watchdog": bus.watchdog.as_dict() if bus is not None else None,
             },
             "lost_servos": lost,
             "clamps": {
@@ -365,6 +366,7 @@ class HeadService:
                 "error": self.bus_error,
                 "reconnects": self.reconnects,
                 "exit_action": session.exit_action if session is not None else None,
+                "guardian": session.bus_info.get("guardian") if session is not None else None,
                 "history": list(self.history),
             },
             "rate_hz": 1.0 / self.period,

@@ -56,6 +56,7 @@ class Served:
     url: str
     proc: subprocess.Popen[str]
     stderr: list[str] = field(default_factory=list)
+    stderr_reader: threading.Thread | None = None  # ends when every writer (a guardian too) has
 
 
 @contextlib.contextmanager
@@ -71,7 +72,8 @@ def serve(*args: str, env: dict[str, str] | None = None, timeout: float = 90.0) 
     )
     assert proc.stdout is not None and proc.stderr is not None
     errors: list[str] = []
-    threading.Thread(target=lambda: errors.extend(proc.stderr), daemon=True).start()
+    stderr_reader = threading.Thread(target=lambda: errors.extend(proc.stderr), daemon=True)
+    stderr_reader.start()
     line: list[str] = []
     reader = threading.Thread(target=lambda: line.append(proc.stdout.readline()), daemon=True)
     reader.start()
@@ -80,7 +82,7 @@ def serve(*args: str, env: dict[str, str] | None = None, timeout: float = 90.0) 
         proc.kill()
         proc.wait(10)
         raise AssertionError(f"serve printed no URL: {line!r}; stderr: {''.join(errors)}")
-    served = Served(line[0].strip(), proc, errors)
+    served = Served(line[0].strip(), proc, errors, stderr_reader)
     try:
         yield served
     finally:
