@@ -32,8 +32,8 @@ from controller.config import HeadConfig, load_head
 from controller.dynamixel import DynamixelBus
 from controller.exit_policy import ExitOutcome, TorqueUnconfirmed, apply_exit_policy
 from controller.fidelity import fidelity_report
-from controller.guardian import Guardian
 from controller.goalplan import GoalPlan
+from controller.guardian import Guardian
 from controller.mapping import ServoMap
 from controller.mirror import measured_trajectory, tracking_report
 from controller.player import Player, Recording
@@ -166,6 +166,19 @@ def connected(
             server.stop()
 
 
+def spawn_guardian(port: str) -> Guardian | None:
+    """A guardian (:mod:`controller.guardian`) for a head on ``port``, not yet armed; None
+    for the in-process simulator (it dies with this process: nothing to guard) or when it
+    cannot be started (warned about)."""
+    if port == "sim":
+        return None
+    try:
+        return Guardian.spawn()
+    except OSError as exc:
+        log.warning("no guardian for the head (%s): a kill -9 leaves it as it is", exc)
+        return None
+
+
 def _apply_exit(
     action: str, player: Player | None, bus: DynamixelBus | None, gone: bool = False
 ) -> ExitOutcome:
@@ -250,7 +263,9 @@ class HeadSession:
         sim_options: dict[str, Any] | None = None,
         clock: Callable[[], float] = time.monotonic,
         exit_deadline_s: float = SHUTDOWN_DEADLINE_S,
+        guardian: Guardian | None = None,
     ) -> None:
+        """``guardian``: one spawned earlier (:func:`spawn_guardian`), to arm at bring-up."""
         self.port = port or head.bus.port
         self.exit_deadline_s = exit_deadline_s
         self.signals_deferred: list[str] = []  # SIGINT/SIGTERM that came during the exit
@@ -269,7 +284,7 @@ class HeadSession:
         self.exit_action = "none"
         self.exit_outcome: ExitOutcome | None = None
         self.sim_stats: Any = None
-        self.guardian: Guardian | None = None
+        self.guardian = guardian
         self._exit_player: Player | None = None
         self._switches = _quick_thread_switches(self.port == "sim")
 
@@ -312,13 +327,8 @@ class HeadSession:
         exit (:mod:`controller.guardian`); early, so its start-up overlaps this one's. It is
         armed once the bus is up. An in-process simulator dies with this process: nothing
         to guard. Whoever calls this calls :meth:`release_guardian` when done."""
-        if self.port == "sim" or self.guardian is not None:
-            return
-        try:
-            self.guardian = Guardian.spawn()
-        except OSError as exc:
-            log.warning("no guardian for the head (%s): a kill -9 leaves it as it is", exc)
-            self.bus_info["guardian"] = {"pid": None, "reason": str(exc)}
+        if self.guardian is None:
+            self.guardian = spawn_guardian(self.port)
 
     def release_guardian(self) -> None:
         """This process's exit policy is done (or its bus never came up): the guardian goes."""
@@ -332,6 +342,7 @@ class HeadSession:
             return
         self.spawn_guardian()
         if self.guardian is None:
+            self.bus_info["guardian"] = {"pid": None, "reason": "it could not be started"}
             return
         try:
             self.guardian.arm(self.head)

@@ -42,6 +42,7 @@ import numpy as np
 from controller.bus import BusError, FaultLog
 from controller.config import HeadConfig, load_head
 from controller.goalplan import GoalPlan
+from controller.guardian import Guardian
 from controller.idle import IDLE_EXPRESSIONS, IdleMotion
 from controller.mapping import ServoMap
 from controller.mirror import tracking_report
@@ -54,7 +55,7 @@ from talkinghead.report import build_report
 from talkinghead.serve.live import LiveHub, LiveTimeline, rest_timeline
 from talkinghead.serve.requests import RequestError, SayRequest
 from talkinghead.serve.telemetry import Telemetry
-from talkinghead.session import HeadSession, plan_fields
+from talkinghead.session import HeadSession, plan_fields, spawn_guardian
 
 log = logging.getLogger(__name__)
 
@@ -180,6 +181,7 @@ class HeadService:
         self._idle_since: float | None = None
         self.history: deque[dict[str, Any]] = deque(maxlen=50)
         self._session: HeadSession | None = None
+        self._guardian: Guardian | None = None  # spawned by start(), armed by the bring-up
         self._thread = threading.Thread(target=self._main, name="head-motion", daemon=True)
         self.done = 0
 
@@ -208,7 +210,14 @@ class HeadService:
 
     def start(self, timeout: float = 60.0) -> None:
         """Warm up, bring the head up (raises what the first bring-up failed with)."""
-        self.warm_up()
+        # The guardian loads while the models do; the first bring-up arms it.
+        self._guardian = spawn_guardian(self.port)
+        try:
+            self.warm_up()
+        except BaseException:
+            if self._guardian is not None:
+                self._guardian.release()
+            raise
         self._thread.start()
         if not self._started.wait(timeout):
             raise TimeoutError(f"the head on {self.port} did not come up in {timeout:.0f} s")
@@ -392,8 +401,13 @@ class HeadService:
         first = True
         while not self._shutdown.is_set():
             session = HeadSession(
-                self.head, self.port, sim_options=self.options.sim_options, clock=self.clock
+                self.head,
+                self.port,
+                sim_options=self.options.sim_options,
+                clock=self.clock,
+                guardian=self._guardian,
             )
+            self._guardian = None  # a reconnect's session starts its own
             try:
                 session.__enter__()
             except BaseException as exc:
