@@ -161,15 +161,27 @@ class SimBus:
                 self.set_line_baudrate(line_baudrate)
             self.bytes_received += len(data)
             self._last_rx = now
-            return self._handle(self.parser.feed(data), now)
+            out = self._handle(self.parser.feed(data), now)
+            self._looked(now)
+            return out
 
     def poll(self, now: float | None = None) -> list[Outgoing]:
         """Called when idle: a partial packet older than the packet timeout is dropped."""
         with self.lock:
             now = self.clock.now() if now is None else now
+            out: list[Outgoing] = []
             if self.parser.pending and now - self._last_rx >= self.packet_timeout_s:
-                return self._handle(self.parser.expire(), now)
-            return []
+                out = self._handle(self.parser.expire(), now)
+            self._looked(now)
+            return out
+
+    def _looked(self, now: float) -> None:
+        """The line was watched up to ``now``: the servos' Bus Watchdogs may expire over a
+        silence seen, never over the time this bus was not looking (sim/watchdog.py)."""
+        for servo in self.servos.values():
+            watchdog = getattr(servo, "watchdog", None)
+            if watchdog is not None:
+                watchdog.looked(now)
 
     def _handle(self, packets: list[Packet], now: float) -> list[Outgoing]:
         out: list[Outgoing] = []

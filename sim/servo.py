@@ -137,7 +137,7 @@ class SimServo(SimServoBase):
 
     def _next_fault_time(self) -> float | None:
         pending = super()._next_fault_time()
-        deadline = self.watchdog.deadline
+        deadline = self.watchdog.seen_deadline
         if deadline is None or not self.torque_on():  # it watches only while torque is on
             return pending
         return deadline if pending is None else min(pending, deadline)

@@ -18,6 +18,12 @@ writing a non-zero value while the error stands is refused with the Data Range E
 it expired, and once the error is cleared the servo follows Goal Position again (which the
 stop left unchanged). REBOOT resets the RAM area, so the watchdog is off afterwards.
 
+The silence is one the bus saw: the watchdog expires only once the simulator has watched
+the line past the deadline (:meth:`BusWatchdog.looked`, called by :class:`sim.bus.SimBus`
+each time it reads the line or finds it idle). A simulator thread starved by a busy
+machine reads the packets that queued meanwhile all at once; they were sent in time, and a
+real servo would have heard them in time.
+
 This module is the state machine only; :class:`sim.servo.SimServo` wires it to the packets,
 the table and the motor.
 """
@@ -42,6 +48,7 @@ class BusWatchdog:
         self.tripped = False
         self.trips = 0
         self.deadline: float | None = None  # when the silence since the last packet expires
+        self.observed = float("-inf")  # the line was watched up to here
 
     @property
     def timeout_s(self) -> float:
@@ -67,9 +74,21 @@ class BusWatchdog:
         self.units = value
         self.deadline = now + self.timeout_s if value else None
 
+    def looked(self, now: float) -> None:
+        """The bus watched the line up to ``now`` (and handed over what it found)."""
+        if now > self.observed:
+            self.observed = now
+
+    @property
+    def seen_deadline(self) -> float | None:
+        """The deadline, once the line has been watched past it (None before)."""
+        deadline = self.deadline
+        return deadline if deadline is not None and self.observed >= deadline else None
+
     def due(self, now: float) -> bool:
-        """True once the silence has lasted longer than the set time (torque on)."""
-        return self.deadline is not None and now >= self.deadline
+        """True once a silence longer than the set time has been seen (torque on)."""
+        deadline = self.seen_deadline
+        return deadline is not None and now >= deadline
 
     def trip(self) -> None:
         """The silence was too long: the error stands until 0 is written."""
