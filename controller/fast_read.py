@@ -30,10 +30,10 @@ def fast_outcomes(
     not answer, a dropped part) leaves the read short: the parts that came are counted
     from the bytes past the header, their ID bytes say whose, and the others are
     ``no_reply``; a part that came with no ID of this read is ``corrupt``. All parts there
-    and the packet still bad: the damaged parts are those whose running CRC fails (each
-    part's CRC covers the packet so far, e-manual "Fast Sync Read"). Exact for any number
-    of damaged parts, or of missing ones; where one read has both, a damaged part with its
-    ID intact counts as answered.
+    and the packet still bad (every part's bytes there, an ID byte hit or not): the damaged
+    parts are those whose running CRC fails (each part's CRC covers the packet so far,
+    e-manual "Fast Sync Read"). Exact for any number of damaged parts, or of missing ones;
+    where one read has both, a damaged part with its ID intact counts as answered.
     """
     k = len(names)
     # The header came if its bytes are there, or (damaged) if the byte count says so.
@@ -51,7 +51,7 @@ def fast_outcomes(
         name = by_id.get(body[o]) if o < len(body) else None
         if name is not None and name not in present:
             present.append(name)
-    if came == k and len(present) == k and header:
+    if came == k and header and len(body) == k * part:
         bad = _bad_parts(received, k, part) or {k - 1}
         return {n: "corrupt" if i in bad else "answered" for i, n in enumerate(names)}
     outcomes = dict.fromkeys(present, "answered")

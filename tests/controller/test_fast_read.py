@@ -90,6 +90,20 @@ def test_two_damaged_parts_are_two() -> None:
     }
 
 
+def test_a_damaged_id_beside_another_damaged_part_is_two() -> None:
+    # Every part's bytes came, so each is where it belongs: the running CRCs tell which
+    # are damaged, an ID byte hit among them (it once counted c answered, the ID's part
+    # taking the one damage the read was thought to hold).
+    damaged = bytearray(_packet())
+    damaged[8 + PART + 1] ^= 1  # b's ID
+    damaged[8 + 2 * PART + 4] ^= 1  # c's data
+    assert fast_outcomes(NAMES, IDS, bytes(damaged), PART) == {
+        "a": "answered",
+        "b": "corrupt",
+        "c": "corrupt",
+    }
+
+
 def test_nothing_at_all_is_no_reply_for_everyone() -> None:
     assert fast_outcomes(NAMES, IDS, b"", PART) == dict.fromkeys(NAMES, "no_reply")
 
