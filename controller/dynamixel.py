@@ -34,6 +34,7 @@ import contextlib
 import logging
 import select
 import termios
+import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from functools import partial
@@ -55,7 +56,13 @@ from controller.bus import (
 from controller.bus_watchdog import GOAL_REGISTERS, BusWatchdog
 from controller.config import HeadConfig
 from controller.fast_read import FAST_PARTS_AT, fast_outcomes
-from controller.serial_port import WRITE_TIMEOUT_S, gone_reason, io_error_reason, open_exclusive
+from controller.serial_port import (
+    WRITE_TIMEOUT_S,
+    gone_reason,
+    io_error_reason,
+    is_url,
+    open_exclusive,
+)
 from controller.servo_bus import ServoBus
 from dynamixel import x_series
 
@@ -156,6 +163,7 @@ class _Port(sdk.PortHandler):
         self.stray_bytes = 0
         self.window = bytearray()  # every byte received since the last packet went out
         self._pushback = b""
+        self._fd: int | None = None
 
     @property
     def position(self) -> int:
@@ -176,6 +184,7 @@ class _Port(sdk.PortHandler):
         else:
             self.ser = open_exclusive(self.port_name, self.baudrate)
             self.is_open = True
+            self._fd = None if is_url(self.port_name) else self.ser.fileno()
         self.ser.reset_input_buffer()
         self.tx_time_per_byte = (1000.0 / self.baudrate) * 10.0
         return True
@@ -198,7 +207,10 @@ class _Port(sdk.PortHandler):
             data, self._pushback = self._pushback[:length], self._pushback[length:]
             return data
         if self.ser.in_waiting == 0:
-            select.select([self.ser.fileno()], [], [], 0.0005)
+            if self._fd is not None:
+                select.select([self._fd], [], [], 0.0005)
+            else:  # a pyserial URL has no descriptor to wait on
+                time.sleep(0.0002)
         data = bytes(self.ser.read(length))
         self.rx_bytes += len(data)
         self.window += data

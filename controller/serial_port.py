@@ -9,6 +9,12 @@ naming the port and, from ``/proc/locks``, the process that holds it.
 :func:`gone_reason` checks that the device node still exists and the descriptor is still
 open, and :func:`io_error_reason` reads the errno of an I/O exception (EIO, ENXIO, ENODEV,
 EBADF: the adapter was unplugged or the pty's other end closed).
+
+A port may also be a pyserial URL (``socket://HOST:PORT`` for a networked adapter,
+``rfc2217://``, or a handler a program registers, such as the simulator's in-process
+``sim://NAME``, which the tests run on the simulator's own clock): it is opened with
+``serial.serial_for_url``; there is no device node to lock, so the transport itself decides
+who may connect.
 """
 
 from __future__ import annotations
@@ -59,14 +65,24 @@ def describe_pid(pid: int) -> str:
     return f"pid {pid} ({command[:120]})" if command else f"pid {pid}"
 
 
+def is_url(path: str) -> bool:
+    """True for a pyserial URL (``scheme://...``) rather than a device path."""
+    return "://" in path
+
+
 def open_exclusive(path: str, baudrate: int) -> serial.Serial:
     """Open ``path`` raw, non-blocking reads (timeout 0), holding an exclusive lock.
 
     Writes give up after :data:`WRITE_TIMEOUT_S` (``serial.SerialTimeoutException``).
 
     Raises :class:`PortInUse` if another open file holds the lock, and lets pyserial's
-    ``SerialException`` through for every other failure (no such device, permissions).
+    ``SerialException`` through for every other failure (no such device, permissions). A
+    URL (:func:`is_url`) is opened by ``serial.serial_for_url``, without a lock.
     """
+    if is_url(path):
+        return serial.serial_for_url(
+            path, baudrate=baudrate, timeout=0, write_timeout=WRITE_TIMEOUT_S
+        )
     try:
         return serial.Serial(
             port=path,
@@ -111,7 +127,11 @@ def io_error_reason(exc: BaseException) -> str | None:
 
 def gone_reason(path: str, ser: serial.Serial | None) -> str | None:
     """Why the port ``path`` (open as ``ser``) is gone, or None if the OS still has it."""
-    if ser is None or not ser.is_open or ser.fd is None:
+    if ser is None or not ser.is_open:
+        return "the port's descriptor is closed"
+    if is_url(path):
+        return None  # no descriptor or device node: its own reads and writes say so
+    if ser.fd is None:
         return "the port's descriptor is closed"
     try:
         os.fstat(ser.fd)

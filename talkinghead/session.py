@@ -38,6 +38,7 @@ from controller.mapping import ServoMap
 from controller.mirror import measured_trajectory, tracking_report
 from controller.player import Player, Recording
 from controller.safety import SafetyLimiter
+from controller.serial_port import is_url
 from controller.timeline import Timeline
 from synthesis.types import Trajectory
 from talkinghead.atomic import OutputError, replacing, temp_beside
@@ -170,7 +171,7 @@ def spawn_guardian(port: str) -> Guardian | None:
     """A guardian (:mod:`controller.guardian`) for a head on ``port``, not yet armed; None
     for the in-process simulator (it dies with this process: nothing to guard) or when it
     cannot be started (warned about)."""
-    if port == "sim":
+    if port == "sim" or is_url(port):  # a URL (sim://) may be this process's own
         return None
     try:
         return Guardian.spawn()
@@ -264,14 +265,17 @@ class HeadSession:
         clock: Callable[[], float] = time.monotonic,
         exit_deadline_s: float = SHUTDOWN_DEADLINE_S,
         guardian: Guardian | None = None,
+        sleep: Callable[[float], None] = time.sleep,
     ) -> None:
-        """``guardian``: one spawned earlier (:func:`spawn_guardian`), to arm at bring-up."""
+        """``guardian``: one spawned earlier (:func:`spawn_guardian`), to arm at bring-up.
+        ``clock`` and ``sleep`` pace the players (a simulator's clock in tests)."""
         self.port = port or head.bus.port
         self.exit_deadline_s = exit_deadline_s
         self.signals_deferred: list[str] = []  # SIGINT/SIGTERM that came during the exit
         self.head = head if self.port == "sim" else head.with_port(self.port)
         self.sim_options = dict(sim_options or {})
         self.clock = clock
+        self.sleep = sleep
         self.servo_map = ServoMap(head.servos)
         self.limiter = SafetyLimiter(head.servos)
         self.bus: DynamixelBus | None = None
@@ -337,7 +341,7 @@ class HeadSession:
             self.guardian = None
 
     def _arm_guardian(self) -> None:
-        if self.port == "sim":
+        if self.port == "sim" or is_url(self.port):
             self.bus_info["guardian"] = {"pid": None, "reason": "in-process simulator"}
             return
         self.spawn_guardian()
@@ -372,6 +376,7 @@ class HeadSession:
             self.servo_map,
             self.limiter,
             clock=self.clock,
+            sleep=self.sleep,
             on_frame=on_frame,
             plan=plan,
         )
@@ -516,9 +521,14 @@ def _video(
     return info
 
 
-def say(opts: SayOptions, clock: Callable[[], float] = time.monotonic) -> SayResult:
+def say(
+    opts: SayOptions,
+    clock: Callable[[], float] = time.monotonic,
+    sleep: Callable[[float], None] = time.sleep,
+) -> SayResult:
     """Run one ``say``; never raises for a bus fault or an output that failed (the result
-    carries it). Bad input raises ``ValueError`` before anything is touched."""
+    carries it). Bad input raises ``ValueError`` before anything is touched. ``clock`` and
+    ``sleep`` pace it (tests run it on a simulator's own clock, ``tests/sim_time.py``)."""
     t_start = clock()
     checked = _check(opts)
     head = checked.head
@@ -537,7 +547,7 @@ def say(opts: SayOptions, clock: Callable[[], float] = time.monotonic) -> SayRes
         clock=clock,
         on_append=None if plan is None else plan.extend,
     )
-    session = HeadSession(head, opts.bus, sim_options=opts.sim_options, clock=clock)
+    session = HeadSession(head, opts.bus, sim_options=opts.sim_options, clock=clock, sleep=sleep)
     session.spawn_guardian()  # it loads while the first sentence is synthesized
     recording: Recording | None = None
     window: Any = None
