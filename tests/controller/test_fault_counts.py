@@ -4,8 +4,11 @@ The simulator counts each injected fault once per status packet (drop, corrupt) 
 packet a dead servo receives (silenced). The controller's reply ledger counts each expected
 status packet once, from the bytes that arrived, so the two agree; what can still differ
 (a reply that came late on a loaded machine, a silent servo's sync writes) is bounded by
-fields of the report, which these tests check. Real pty, real dynamixel-sdk, the sim served
-from this process; the ledger's arithmetic is checked by hand on a made-up sync read.
+fields of the report, which these tests check. The reconciling runs use the real
+dynamixel-sdk on the simulator's own clock (``tests/sim_time.py``: no reply is ever late
+there, however busy the machine, so the counts must match exactly, ``late_max`` 0); the
+last test makes replies late on purpose, over a real pty. The ledger's arithmetic is
+checked by hand on a made-up sync read.
 """
 
 from __future__ import annotations
@@ -20,7 +23,8 @@ import pytest
 from controller.bus import ReplyLedger
 from sim.faults import parse_fault_specs
 from talkinghead.commands.sim_setup import server_for_head
-from talkinghead.session import SayOptions, say
+from talkinghead.session import SayOptions
+from tests.sim_time import say_on_sim_time
 
 
 def test_sync_read_ledger_by_hand() -> None:
@@ -59,14 +63,11 @@ def _run(
     extra: str = "",
 ) -> tuple[dict[str, Any], dict[str, Any]]:
     head = head_file(extra)
-    server = server_for_head(head, faults=parse_fault_specs(faults), seed=7)
-    path = server.start()
-    try:
-        result = say(SayOptions(trajectory=jaw_csv(2.0), head=head, bus=path))
-    finally:
-        stats = server.stop()
+    options = SayOptions(trajectory=jaw_csv(2.0), head=head)
+    result, stats = say_on_sim_time(options, faults=parse_fault_specs(faults), seed=7)
     replies = result.report["faults"]["replies"]
     assert replies["reconcile"]  # the report says how its counts map onto the sim's
+    assert replies["late_max"] == 0  # nothing is late on the simulator's clock
     return replies, stats
 
 

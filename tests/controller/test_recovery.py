@@ -1,6 +1,8 @@
 """Recovery of lost servos (controller/recovery.py), against the simulator's fault injection
-over a real pty through the real dynamixel-sdk, in both protocols (the default X-series head
-and the shipped AX head).
+through the real dynamixel-sdk, in both protocols (the default X-series head and the shipped
+AX head), on the simulator's own clock (``tests/sim_time.py``): the fault schedule
+(``silent_at``, ``stall_at``: seconds after the simulator starts) and the player share one
+clock, so how long ``say`` takes to start, or a machine that stalls, changes nothing.
 
 - A servo silenced for 2 s mid-utterance (``silent_at`` / ``silent_for``) is lost, pinged
   again, rejoins and finishes the utterance; its goals resume from its measured position
@@ -20,8 +22,8 @@ import pytest
 
 from controller.config import default_head_path, load_head
 from synthesis.types import Trajectory
-from talkinghead.commands.sim_setup import server_for_head
-from talkinghead.session import SayOptions, SayResult, say
+from talkinghead.session import SayOptions, SayResult
+from tests.sim_time import say_on_sim_time
 
 pytestmark = pytest.mark.slow
 
@@ -59,13 +61,7 @@ def _csv(tmp_path: Path, kind: str) -> Path:
 
 
 def _say(head: Path, csv: Path) -> tuple[SayResult, dict[str, Any]]:
-    server = server_for_head(head, seed=7)
-    path = server.start()
-    try:
-        result = say(SayOptions(trajectory=csv, head=head, bus=path))
-    finally:
-        stats = server.stop()
-    return result, stats
+    return say_on_sim_time(SayOptions(trajectory=csv, head=head), seed=7)
 
 
 def _events(result: SayResult, servo: str) -> list[dict[str, Any]]:
@@ -118,8 +114,8 @@ def test_a_servo_silent_for_2_s_mid_utterance_rejoins_and_finishes(
     assert all(isinstance(t, float) for t in times) and times == sorted(times)
     lost_at = next(e["t"] for e in _events(result, "jaw") if e["kind"] == "servo_lost")
     back_at = next(e["t"] for e in _events(result, "jaw") if e["kind"] == "servo_rejoined")
-    # Silent 2 s; lost after 3 failed frames (some tenths of a second of timeouts), found
-    # again within one ping interval of the silence's end (room for a loaded machine).
+    # Silent 2 s; lost after 3 failed frames, found again within one ping interval of the
+    # silence's end.
     assert 1.0 <= back_at - lost_at <= 2.0 + 0.25 + 0.5, back_at - lost_at
     # Every reply the silent servo owed (frames, retries, the pings) counts once each side.
     jaw = stats["servos"]["1"]
