@@ -77,8 +77,9 @@ class BusWatchdog:
         clock: Callable[[], float] = time.monotonic,
         event_clock: Callable[[], float] | None = None,
     ) -> None:
-        """``clock`` measures the silences (the servo's watchdog runs on real time);
-        ``event_clock`` stamps the fault events (the bus's clock)."""
+        """``clock`` measures the silences: the bus's clock, real time but for a test that
+        runs the servos on a simulated one; ``event_clock`` stamps the fault events
+        (default: ``clock``)."""
         self.bus = bus
         self.units = head.bus.bus_watchdog_ms // UNIT_MS
         self.names = frozenset(watched_servos(head))

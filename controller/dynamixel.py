@@ -302,7 +302,7 @@ class DynamixelBus(ServoBus):
         self._fast_mapped = False
         self.fast_read_enabled = True
         """False: plain sync reads even where fast reads are set up (the benchmark's switch)."""
-        self.watchdog = BusWatchdog(self, head, event_clock=self._now)
+        self.watchdog = BusWatchdog(self, head, clock=self._now)
         """The X series' Bus Watchdog(98): armed at connect, turned off at close."""
 
     @property
