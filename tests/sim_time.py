@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import threading
 from collections.abc import Iterator
 from typing import Any
 
@@ -27,14 +28,23 @@ from sim.clock import SimClock
 from sim.faults import FaultConfig
 from sim.serial_port import register_bus, register_url_handler, unregister_bus
 from talkinghead.commands.sim_setup import sim_setup
+from talkinghead.limits import LOOKAHEAD_SENTENCES
+from talkinghead.producer import split_sentences
 from talkinghead.session import SayOptions, SayResult, say
 
 
 class SimTime:
-    """The simulator's clock as a player's ``clock`` and ``sleep``."""
+    """The simulator's clock as a player's ``clock`` and ``sleep``.
+
+    Synthesis takes no time on it: before time moves on, the synthesis thread of a ``say``
+    (its producer) is waited for, so a sentence is never late for the player, however slow
+    the machine synthesizes. (A producer waits for room only past three sentences, so a
+    text of at most three is synthesized whole before the clock first moves.)
+    """
 
     def __init__(self, start: float = 100.0) -> None:
         self.clock = SimClock(start)
+        self._before = set(threading.enumerate())  # other tests' threads are not ours
 
     def now(self) -> float:
         """Seconds on the simulator's clock."""
@@ -42,6 +52,9 @@ class SimTime:
 
     def sleep(self, seconds: float) -> None:
         """Let ``seconds`` pass on the simulator's clock (at once in real time)."""
+        for thread in threading.enumerate():
+            if thread.name == "synthesis" and thread not in self._before:
+                thread.join()
         if seconds > 0:
             self.clock.advance(seconds)
 
@@ -87,7 +100,10 @@ def say_on_sim_time(
     options: SayOptions, *, faults: FaultConfig | None = None, seed: int | None = None
 ) -> tuple[SayResult, dict[str, Any]]:
     """``say`` on the simulator's clock: the result and the simulator's statistics. The
-    head is ``options.head`` (its ``[sim]`` table applies); ``options.bus`` is set here."""
+    head is ``options.head`` (its ``[sim]`` table applies); ``options.bus`` is set here.
+    A text has at most three sentences (see :class:`SimTime`)."""
+    if options.text is not None and len(split_sentences(options.text)) > LOOKAHEAD_SENTENCES:
+        raise ValueError("on the simulator's clock a say takes at most three sentences")
     head = load_head(options.head)
     with sim_time_port(head, faults=faults, seed=seed) as (url, sim, time):
         result = say(dataclasses.replace(options, bus=url), clock=time.now, sleep=time.sleep)

@@ -1,6 +1,8 @@
-"""Planned goals end to end: ``talkinghead sim --pty --wire-timing`` in its own process and
-``say --bus PTY`` through the real dynamixel-sdk, with the plan on and off; ``calibrate
---lag`` as a user runs it. Faked: only the audio device (none here; the WAV sink stands in)."""
+"""Planned goals end to end, with the plan on and off: ``say`` on the simulator's own clock
+(``tests/sim_time.py``) for the fidelity figures, which must not depend on how fast the
+machine runs; ``talkinghead sim --pty --wire-timing`` in its own process and ``say --bus
+PTY`` through the real dynamixel-sdk for what holds at any speed; ``calibrate --lag`` as a
+user runs it. Faked: only the audio device (none here; the WAV sink stands in)."""
 
 from __future__ import annotations
 
@@ -18,6 +20,7 @@ import pytest
 from controller.calibration import Calibration, ServoCalibration
 from controller.config import load_head
 from talkinghead.session import SayOptions, say
+from tests.sim_time import say_on_sim_time
 
 pytestmark = pytest.mark.slow
 
@@ -52,45 +55,63 @@ def run(port: str, plan: bool, **options: object) -> dict:
     return result.report
 
 
-def test_planned_goals_need_no_clamping_and_reach_the_closures(wire_sim: str) -> None:
-    on, off = run(wire_sim, True), run(wire_sim, False)
-    # Unplanned, the limiter clamps this text's fast jaw; planned, it has nothing to do
-    # (skipped frames, when the machine stalls the player, are the one exception: the
-    # limiter then sees two frames' motion at once).
+def on_sim_time(plan: bool, **options: object) -> dict:
+    """``say TEXT`` on the simulator's own clock: no frame is late or skipped, however busy
+    the machine, so the fidelity figures are the plan's, not the machine's."""
+    opts = SayOptions(text=TEXT, plan=plan, sink="wav", **options)  # type: ignore[arg-type]
+    result, _ = say_on_sim_time(opts)
+    assert result.error is None, result.error
+    assert result.report["frames"]["skipped"] == 0
+    return result.report
+
+
+def test_planned_goals_need_no_clamping_and_reach_the_closures() -> None:
+    on, off = on_sim_time(True), on_sim_time(False)
+    # Unplanned, the limiter clamps this text's fast jaw; planned, it has nothing to do.
     assert off["goals_clamped"]["rate"] > 0
-    if on["frames"]["skipped"] == 0:
-        assert on["goals_clamped"]["total"] == 0
+    assert on["goals_clamped"]["total"] == 0
     assert on["plan"]["mode"] == "on" and on["plan"]["converged"]
     assert off["plan"] == {"mode": "off"}
     closures_on = on["fidelity"]["targets_reached"]["bilabial_closure"]
     closures_off = off["fidelity"]["targets_reached"]["bilabial_closure"]
     assert closures_on["phones"] == closures_off["phones"] == 14
     assert closures_on["reached"] > closures_off["reached"]
+    assert closures_on["fraction"] >= 0.9  # 14/14 here
     jaw = on["fidelity"]["parameters"]["jaw_rotation"]
     assert abs(jaw["lag_s"]) < 0.02
-    # 14/14 and jaw r 0.98-0.99 are what runs with sound timing show here; a stalled
-    # player (frames skipped on a loaded machine) misses some, so only then is it looser.
-    healthy = on["frames"]["skipped"] <= 2
-    assert closures_on["fraction"] >= (0.9 if healthy else 0.7)
-    assert jaw["r"] >= (0.95 if healthy else 0.9)
+    assert jaw["r"] >= 0.95  # 0.997 here
     assert (
         on["fidelity"]["parameters"]["lip_opening"]["r"]
         > off["fidelity"]["parameters"]["lip_opening"]["r"]
     )
+
+
+def test_planned_say_on_a_wire_timed_sim_in_its_own_process(wire_sim: str) -> None:
+    """The same run as a user makes it, on real time: what holds however busy the machine
+    is (the figures themselves are the test above's, on the simulator's clock)."""
+    on, off = run(wire_sim, True), run(wire_sim, False)
+    # Skipped frames, when the machine stalls the player, are the one case the limiter
+    # clamps a plan: it then sees two frames' motion at once.
+    if on["frames"]["skipped"] == 0:
+        assert on["goals_clamped"]["total"] == 0
+    assert on["plan"]["mode"] == "on" and on["plan"]["converged"]
+    assert off["plan"] == {"mode": "off"}
+    for report in (on, off):
+        closures = report["fidelity"]["targets_reached"]["bilabial_closure"]
+        assert closures["phones"] == 14 and 0 <= closures["reached"] <= 14
+        assert set(report["fidelity"]["parameters"]["jaw_rotation"]) == {"r", "rmse", "lag_s"}
     # The lead-in moves the servos before the audio: first motion is not later for it.
     assert on["time_to_first_motion_s"] > 0
 
 
-def test_the_plan_cancels_the_lag_without_lead_times(
-    head_file: Callable[..., Path], wire_sim: str
-) -> None:
+def test_the_plan_cancels_the_lag_without_lead_times(head_file: Callable[..., Path]) -> None:
     # The plan models each servo's lag (time_constant, delay); lead_time plays no part.
     text = head_file().read_text(encoding="utf-8")
     no_lead = head_file(
         replace={m: "lead_time = 0.0" for m in re.findall(r"lead_time = [\d.]+", text)},
         name="no-lead",
     )
-    report = run(wire_sim, True, head=no_lead)
+    report = on_sim_time(True, head=no_lead)
     frame = load_head().bus.period
     assert abs(report["fidelity"]["parameters"]["jaw_rotation"]["lag_s"]) < frame / 2
 
