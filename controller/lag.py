@@ -198,14 +198,16 @@ def calibrate_lag(
     *,
     steps: int = 8,
     hold: float = 0.25,
+    clock: Callable[[], float] = time.monotonic,
+    sleep: Callable[[float], None] = time.sleep,
 ) -> dict[str, LagFit]:
     """Measure the lag of each servo (``names``, default all that answer), one at a time;
     each is back at rest with torque off afterwards. A servo that fails is reported and
-    skipped."""
+    skipped. ``clock`` and ``sleep`` as :func:`measure_lag`'s."""
     fits: dict[str, LagFit] = {}
     for name in names or bus.active:
         try:
-            fit = measure_lag(bus, head, name, steps=steps, hold=hold)
+            fit = measure_lag(bus, head, name, steps=steps, hold=hold, clock=clock, sleep=sleep)
         except (ServoError, ValueError) as exc:
             tell(f"{name}: lag not measured ({exc})")
             continue

@@ -15,8 +15,7 @@ from controller.config import ConfigError, load_head
 from controller.dynamixel import DynamixelBus
 from controller.lag import LagFit, calibrate_lag, fit_lag, step_response, with_lag
 from sim.models import get_model
-from talkinghead.commands.sim_setup import server_for_head
-from talkinghead.session import SIM_LATENCY_MS
+from tests.sim_time import SimTime, sim_time_bus
 
 HEAD = load_head()
 POSITION_P_GAIN = "position_p_gain"  # X-series control table, e-Manual: address 84, 2 bytes
@@ -59,27 +58,27 @@ def test_the_lead_time_is_the_ramp_lag_of_the_model() -> None:
 
 
 @pytest.fixture
-def sim_bus() -> Iterator[DynamixelBus]:
-    server = server_for_head(None, wire_timing=True)
-    port = server.start()
-    try:
-        bus = DynamixelBus(HEAD.with_bus(port=port, latency_timer_ms=SIM_LATENCY_MS))
+def sim_bus() -> Iterator[tuple[DynamixelBus, SimTime]]:
+    """The default head's servos on the simulator's own clock (tests/sim_time.py): a reading
+    is stamped at the instant the servo was read, however busy the machine."""
+    with sim_time_bus(HEAD) as (bus, _, time):
         bus.connect()
-        yield bus
-        bus.close()
-    finally:
-        server.stop()
+        yield bus, time
 
 
 @pytest.mark.slow
-def test_the_simulators_time_constants_are_recovered(sim_bus: DynamixelBus) -> None:
+def test_the_simulators_time_constants_are_recovered(
+    sim_bus: tuple[DynamixelBus, SimTime],
+) -> None:
     # The simulator's position loop: tau = the model's constant x default P gain / P gain
     # (sim/dynamics.py). Halving the jaw's P gain doubles its tau; the others keep theirs.
+    bus, time = sim_bus
     model = get_model("XM430-W350-T")
     default_gain = 800  # the XM430-W350's Position P Gain default (e-Manual; sim table)
-    sim_bus.write_register("jaw", POSITION_P_GAIN, default_gain // 2)
+    bus.write_register("jaw", POSITION_P_GAIN, default_gain // 2)
     lines: list[str] = []
-    fits = calibrate_lag(sim_bus, HEAD, lines.append, ["jaw", "lower_lip", "upper_lip"])
+    names = ["jaw", "lower_lip", "upper_lip"]
+    fits = calibrate_lag(bus, HEAD, lines.append, names, clock=time.now, sleep=time.sleep)
     assert set(fits) == {"jaw", "lower_lip", "upper_lip"}
     expected = {
         "jaw": model.position_time_constant_s * 2,
@@ -88,10 +87,10 @@ def test_the_simulators_time_constants_are_recovered(sim_bus: DynamixelBus) -> N
     }
     for name, tau in expected.items():
         assert fits[name].time_constant == pytest.approx(tau, rel=0.2), name
-        assert 0.0 <= fits[name].delay < 0.005  # bytes on the wire at 1 Mbps, a pty hop
+        assert 0.0 <= fits[name].delay < 0.005  # no wire time here: none, to a reading
     assert len(lines) == 3 and all("time constant" in line for line in lines)
     # The steps were inside the limits; torque is off again afterwards.
-    assert sim_bus.read_torque(["jaw"]) == {"jaw": False}
+    assert bus.read_torque(["jaw"]) == {"jaw": False}
 
 
 def test_the_lags_go_into_the_calibration_file(tmp_path: Path) -> None:

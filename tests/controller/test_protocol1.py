@@ -19,6 +19,7 @@ from controller.dynamixel import DynamixelBus, scan
 from talkinghead.commands.sim_setup import server_for_head
 from talkinghead.session import SIM_LATENCY_MS
 from tests.controller.conftest import bus_on_sim
+from tests.sim_time import sim_time_port
 
 AX_HEAD = Path(__file__).resolve().parents[2] / "controller" / "heads" / "ax12-mouth.toml"
 
@@ -150,24 +151,18 @@ def test_an_mx_head_reads_its_state_by_one_bulk_read() -> None:
 
 
 def test_scan_reports_each_servos_protocol() -> None:
-    server = server_for_head(AX_HEAD)
-    path = server.start()
-    try:
-        found = scan(path, [1_000_000], ids=range(0, 6), latency_ms=2.0)
-    finally:
-        server.stop()
+    # On the simulator's clock (tests/sim_time.py): a ping's reply is there when it is
+    # looked for, so a 2 ms receive window misses no servo on a busy machine.
+    with sim_time_port(load_head(AX_HEAD)) as (url, _, _):
+        found = scan(url, [1_000_000], ids=range(0, 6), latency_ms=2.0)
     assert [(f.id, f.model, f.protocol) for f in found] == [
         (1, "AX-18A", 1),
         (2, "AX-12A", 1),
         (3, "AX-12A", 1),
         (4, "AX-12A", 1),
     ]
-    server = server_for_head(None)  # the default head: Protocol 2.0
-    path = server.start()
-    try:
-        found = scan(path, [1_000_000], ids=[1, 2, 3], latency_ms=2.0)
-    finally:
-        server.stop()
+    with sim_time_port(load_head()) as (url, _, _):  # the default head: Protocol 2.0
+        found = scan(url, [1_000_000], ids=[1, 2, 3], latency_ms=2.0)
     assert [(f.id, f.protocol) for f in found] == [(1, 2), (2, 2), (3, 2)]
 
 

@@ -146,9 +146,12 @@ def test_calibrate_lag_writes_and_keeps_the_file(tmp_path: Path) -> None:
     cal = Calibration.load(out)
     jaw = cal.servos["jaw"]
     assert (jaw.min, jaw.max, jaw.neutral) == (2048, 2500, 2060)  # kept
+    # How close the fit comes is measured on the simulator's clock (test_lag.py: within 20 %
+    # of the simulator's constants); measured here, on real time, it depends on how busy
+    # the machine is, so only a physical fit is asked for.
     for name in ("jaw", "lip_pucker"):
         c = cal.servos[name]
-        assert c.time_constant is not None and abs(c.time_constant - 0.02) < 0.004
+        assert c.time_constant is not None and 0.0 < c.time_constant < 0.5
         assert c.lead_time is not None and c.delay is not None
         assert c.lead_time == pytest.approx(
             c.delay + 0.02 / (1 - np.exp(-0.02 / c.time_constant)), abs=1e-5

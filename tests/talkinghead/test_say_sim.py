@@ -1,7 +1,9 @@
 """``say`` end to end on the simulated bus: the sim serves a real pty, the real dynamixel-sdk
-drives it. Faked here: the audio device (there is none on this machine; the WAV sink stands
-in for it, and the test checks the choice is reported), and in one test the front end,
-which fails on the second sentence to raise an error after the servos are torqued."""
+drives it; how well the servos track is measured with ``say`` on the simulator's own clock
+(``tests/sim_time.py``), where a busy machine cannot make frames late. Faked here: the
+audio device (there is none on this machine; the WAV sink stands in for it, and the test
+checks the choice is reported), and in one test the front end, which fails on the second
+sentence to raise an error after the servos are torqued."""
 
 from __future__ import annotations
 
@@ -18,6 +20,7 @@ import pytest
 from controller.config import load_head
 from synthesis.pipeline import text_to_trajectory
 from talkinghead.session import SayOptions, say
+from tests.sim_time import say_on_sim_time
 
 pytestmark = pytest.mark.slow
 
@@ -32,21 +35,30 @@ def _wav_seconds(path: Path) -> float:
         return w.getnframes() / w.getframerate()
 
 
-def test_servos_follow_the_synthesized_jaw(tmp_path: Path) -> None:
-    report_path, wav = tmp_path / "r.json", tmp_path / "a.wav"
-    result = say(SayOptions(text=SENTENCE, report=report_path, audio=wav))
+def test_servos_follow_the_synthesized_jaw() -> None:
+    # On the simulator's clock: how well the horn follows is the servos' doing, not the
+    # machine's (a busy one makes frames late on real time).
+    result, _ = say_on_sim_time(SayOptions(text=SENTENCE, sink="wav"))
     assert result.error is None
     rec = result.recording
     assert rec is not None and rec.frames_sent > 50
     # The synthesized jaw, computed independently of the run.
-    utt, traj = text_to_trajectory(SENTENCE, "cs", fps=100)
+    traj = text_to_trajectory(SENTENCE, "cs", fps=100)[1]
     jaw_cmd = traj.at(np.asarray(rec.times))[:, traj.names.index("jaw_rotation")]
     jaw_measured = rec.array("measured")[:, 0]
-    # A reply lost to a busy machine leaves one NaN reading; the rest must track.
-    answered = np.isfinite(jaw_measured)
-    assert answered.mean() >= 0.95
-    r = np.corrcoef(jaw_measured[answered], jaw_cmd[answered])[0, 1]
+    assert np.isfinite(jaw_measured).all()  # no reply is late there
+    r = np.corrcoef(jaw_measured, jaw_cmd)[0, 1]
     assert r > JAW_CORRELATION_BOUND, r
+    assert result.report["tracking"]["servos"]["jaw"]["rms"] < 60  # ticks, of a 512 range
+
+
+def test_say_on_the_simulators_pty_plays_safely_and_reports(tmp_path: Path) -> None:
+    report_path, wav = tmp_path / "r.json", tmp_path / "a.wav"
+    result = say(SayOptions(text=SENTENCE, report=report_path, audio=wav))
+    assert result.error is None
+    rec = result.recording
+    assert rec is not None and rec.frames_sent > 10
+    utt = text_to_trajectory(SENTENCE, "cs", fps=100)[0]
 
     head = load_head()
     goals = rec.array("goals")
@@ -75,7 +87,6 @@ def test_servos_follow_the_synthesized_jaw(tmp_path: Path) -> None:
     for key in ("p50", "p99", "max"):
         assert report["jitter_ms"][key] >= 0
     assert set(report["tracking"]["servos"]) == set(head.names)
-    assert report["tracking"]["servos"]["jaw"]["rms"] < 60  # ticks, of a 512-tick range
     assert report["exit"] == {"ended": "finished", "action": "neutral"}
     # on_exit = "neutral": the sim's servos end at neutral with torque still on
     for servo in head.servos:
@@ -174,10 +185,11 @@ def test_lead_time_cancels_the_servo_lag(head_file: Callable[..., Path]) -> None
     # times were set by hand for the hand table's trajectories; the fitted default moves the
     # jaw more smoothly and its lag differs by a frame, so name the model they were set for.
     table = "cohen-massaro-table"
-    with_lead = say(SayOptions(text=SENTENCE, plan=False, model=table)).report["tracking"]
-    without = say(SayOptions(text=SENTENCE, head=no_lead, plan=False, model=table)).report[
-        "tracking"
+    runs = [  # on the simulator's clock: the lag measured is the servos', not the machine's
+        say_on_sim_time(SayOptions(text=SENTENCE, head=h, plan=False, model=table, sink="wav"))
+        for h in (None, no_lead)
     ]
+    with_lead, without = (result.report["tracking"] for result, _ in runs)
     with_lead, without = with_lead["servos"]["jaw"], without["servos"]["jaw"]
     frame = load_head().bus.period
     assert without["lag_s"] >= frame  # the servo lags its goals by a frame or more
