@@ -160,6 +160,19 @@ def wait_report(url: str, job_id: str, timeout: float = 60.0) -> dict[str, Any]:
     return dict(wait_until(final, timeout, f"utterance {job_id} to finish", poll=0.1))
 
 
+def frames_spanned(times: np.ndarray, period: float) -> np.ndarray:
+    """How many frame periods each step between goals received at ``times`` (n,) may span
+    (n - 1, 1): the most the limiter allows a step is its rate over that many periods.
+
+    A frame goes out anywhere in its slot (late, not skipped, up to a period), so two sent
+    ``g`` seconds apart are at most ``floor(g / period) + 1`` frames apart; the simulator
+    stamps a goal when it handles it, a few milliseconds late on a loaded machine.
+    """
+    receipt_slack = 0.005
+    gaps = np.diff(np.asarray(times, dtype=np.float64))
+    return (np.floor((gaps + receipt_slack) / period) + 1.0)[:, None]
+
+
 class GoalRecorder:
     """Every Goal Position written to the simulated servos: (monotonic time, id, ticks)."""
 

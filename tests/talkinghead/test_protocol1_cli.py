@@ -27,12 +27,18 @@ def _angle_limits(port: str, ids: list[int]) -> dict[int, tuple[int, int]]:
     assert handler.openPort()
     ph = sdk.PacketHandler(1.0)
     out = {}
+
+    def read(sid: int, address: int) -> int:
+        # A reply the simulator's process sent late on a busy machine is asked for again.
+        for _ in range(5):
+            value, result, _ = ph.read2ByteTxRx(handler, sid, address)
+            if result == sdk.COMM_SUCCESS:
+                return int(value)
+        raise AssertionError(f"servo {sid} did not answer a read of {address} five times")
+
     try:
         for sid in ids:
-            cw, r1, _ = ph.read2ByteTxRx(handler, sid, 6)
-            ccw, r2, _ = ph.read2ByteTxRx(handler, sid, 8)
-            assert r1 == r2 == sdk.COMM_SUCCESS
-            out[sid] = (cw, ccw)
+            out[sid] = (read(sid, 6), read(sid, 8))
     finally:
         handler.closePort()
     return out

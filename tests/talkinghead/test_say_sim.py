@@ -101,9 +101,12 @@ def test_say_on_the_simulators_pty_plays_safely_and_reports(tmp_path: Path) -> N
 def test_unresponsive_servo_the_others_finish(
     head_file: Callable[..., Path], tmp_path: Path
 ) -> None:
-    # upper_lip (ID 3) goes silent after 60 packets: mid-utterance
+    # upper_lip (ID 3) goes silent after 60 packets: mid-utterance. On the simulator's clock,
+    # where the timeouts it costs every frame make no frame late (on real time, a busy
+    # machine then skips frames, the last one among them).
     head = head_file("[sim.servos.upper_lip]\nstop_after = 60\n")
-    result = say(SayOptions(text=SENTENCE, head=head, report=tmp_path / "r.json"))
+    options = SayOptions(text=SENTENCE, head=head, report=tmp_path / "r.json", sink="wav")
+    result, stats = say_on_sim_time(options)
     # The others finished; the silent one's torque cannot be confirmed, and the run says so.
     from controller.exit_policy import TorqueUnconfirmed
 
@@ -113,7 +116,7 @@ def test_unresponsive_servo_the_others_finish(
     assert report["faults"]["lost_servos"] == ["upper_lip"]
     assert report["faults"]["counts"]["servo_lost"] == 1
     assert report["faults"]["counts"].get("timeout", 0) >= 3
-    assert report["sim"]["faults"]["silenced"] > 0
+    assert stats["faults"]["silenced"] > 0
     rec = result.recording
     assert rec is not None
     measured = rec.array("measured")

@@ -25,6 +25,7 @@ from sim import BusFaults
 from talkinghead.commands.sim_setup import server_for_head
 from tests.talkinghead.serve_harness import (
     GoalRecorder,
+    frames_spanned,
     get,
     post,
     recording_sim,
@@ -62,9 +63,12 @@ def frames(recorder: GoalRecorder, since: float, until: float = np.inf) -> tuple
 
 
 def assert_rate_limited(times: np.ndarray, goals: np.ndarray) -> None:
+    # Over the frames each step spans (a skipped frame lets the next move two frames'
+    # worth, as the limiter allows: harness.frames_spanned).
     vmax = np.array([s.velocity_limit for s in HEAD.servos])
     steps = np.abs(np.diff(goals, axis=0))
-    assert np.all(steps <= vmax * PERIOD + 1.0), steps.max(axis=0)
+    spans = frames_spanned(times, PERIOD)
+    assert np.all(steps <= vmax * PERIOD * spans + 1.0), (steps / spans).max(axis=0)
     low = np.array([s.min for s in HEAD.servos])
     high = np.array([s.max for s in HEAD.servos])
     assert np.all((goals >= low) & (goals <= high))

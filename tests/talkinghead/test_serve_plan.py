@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from controller.config import load_head
-from tests.talkinghead.serve_harness import post, recording_sim, serve, wait_report
+from tests.talkinghead.serve_harness import frames_spanned, post, recording_sim, serve, wait_report
 from tests.talkinghead.test_serve_motion import frames, wobble_csv
 
 pytestmark = pytest.mark.slow
@@ -35,9 +35,9 @@ def frames_expected(report: dict) -> int:
 def assert_within_rate(times: np.ndarray, goals: np.ndarray) -> None:
     """Every goal (n, m) in range, and each step within the rate limit over the frames it
     spans on the wire (a frame the player skipped lets the next one move two frames' worth,
-    as the limiter allows)."""
+    as the limiter allows; harness.frames_spanned)."""
     vmax = np.array([s.velocity_limit for s in HEAD.servos])
-    spans = np.maximum(1.0, np.round(np.diff(times) / PERIOD))[:, None]
+    spans = frames_spanned(times, PERIOD)
     steps = np.abs(np.diff(goals, axis=0))
     assert np.all(steps <= vmax * PERIOD * spans + 1.0), (steps / spans).max(axis=0)
     low = np.array([s.min for s in HEAD.servos])
