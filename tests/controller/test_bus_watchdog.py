@@ -6,6 +6,8 @@ servos have expired however slow the machine is; nothing is timed."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import pytest
 
 from controller.bus_watchdog import EXPIRED, watched_servos
@@ -125,6 +127,10 @@ def test_only_x_series_servos_on_protocol_2_have_it() -> None:
     assert watched_servos(HEAD) == HEAD.names
     assert watched_servos(HEAD.with_bus(bus_watchdog_ms=0)) == ()
     assert watched_servos(AX_HEAD) == ()
+    # A PWM node channel keeps its own watchdog, as the node is configured (firmware_proto).
+    node = dataclasses.replace(HEAD.servos[1], model="TH-PWM-NODE")
+    mixed = dataclasses.replace(HEAD, servos=(HEAD.servos[0], node, *HEAD.servos[2:]))
+    assert watched_servos(mixed) == tuple(n for n in HEAD.names if n != node.name)
 
 
 @pytest.mark.parametrize(
