@@ -29,7 +29,7 @@ from sim.faults import FaultConfig
 from sim.serial_port import register_bus, register_url_handler, unregister_bus
 from talkinghead.commands.sim_setup import sim_setup
 from talkinghead.limits import LOOKAHEAD_SENTENCES
-from talkinghead.producer import split_sentences
+from talkinghead.producer import chunks, split_sentences
 from talkinghead.session import SayOptions, SayResult, say
 
 
@@ -102,8 +102,10 @@ def say_on_sim_time(
     """``say`` on the simulator's clock: the result and the simulator's statistics. The
     head is ``options.head`` (its ``[sim]`` table applies); ``options.bus`` is set here.
     A text has at most three sentences (see :class:`SimTime`)."""
-    if options.text is not None and len(split_sentences(options.text)) > LOOKAHEAD_SENTENCES:
-        raise ValueError("on the simulator's clock a say takes at most three sentences")
+    if options.text is not None:
+        pieces = [p for sentence in split_sentences(options.text) for p in chunks(sentence)]
+        if len(pieces) > LOOKAHEAD_SENTENCES:  # the producer would wait for the playhead
+            raise ValueError("on the simulator's clock a say takes at most three sentences")
     head = load_head(options.head)
     with sim_time_port(head, faults=faults, seed=seed) as (url, sim, time):
         result = say(dataclasses.replace(options, bus=url), clock=time.now, sleep=time.sleep)
