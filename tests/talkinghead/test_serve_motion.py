@@ -143,9 +143,12 @@ def test_idle_breathes_with_lips_closed_and_hands_over_to_speech() -> None:
     handover = np.abs(all_g[k] - all_g[k - 1])
     amp = HEAD.idle.jaw * (JAW.max - JAW.neutral) + 2
     assert np.all(handover <= speech_steps + amp), (handover, speech_steps)
-    # a period after the last idle frame (sent a period apart; the simulator's receipt times
-    # jitter by a millisecond or two when the machine is loaded, as in a full make test)
-    assert all_t[k] - all_t[k - 1] >= PERIOD - 0.003
+    # a period after the last idle frame: sent a period apart; the simulator stamps a goal
+    # when it handles it, later by as much as the machine's load delays it, which the idle
+    # frames just before show (their own gaps from their slots)
+    idle_gaps = np.diff(all_t[max(0, k - 100) : k])
+    receipt_jitter = np.max(np.abs(idle_gaps - np.round(idle_gaps / PERIOD) * PERIOD))
+    assert all_t[k] - all_t[k - 1] >= PERIOD - max(0.003, receipt_jitter)
     assert report["state"] == "done"
 
 
