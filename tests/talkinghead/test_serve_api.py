@@ -25,6 +25,7 @@ from tests.talkinghead.serve_harness import (
     post,
     serve,
     wait_report,
+    wait_until,
 )
 
 pytestmark = pytest.mark.slow
@@ -143,7 +144,13 @@ def test_local_bind_refuses_foreign_host_and_origin(service: Served) -> None:
 
 
 def test_status_shows_telemetry_of_every_servo(service: Served) -> None:
-    status = get(f"{service.url}/status")
+    # With idle off the service reads the servos every 0.2 s: the first read may be still
+    # to come when this runs first (a hang guard, not a timing).
+    status = wait_until(
+        lambda: (s := get(f"{service.url}/status"))["servos"]["jaw"]["position"] is not None and s,
+        60,
+        "the first read of the servos",
+    )
     assert status["state"] in ("idle", "speaking")
     assert set(status["servos"]) == set(load_head().names)
     jaw = status["servos"]["jaw"]
