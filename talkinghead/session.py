@@ -38,10 +38,12 @@ from controller.exit_policy import (
 )
 from controller.fidelity import fidelity_report
 from controller.goalplan import GoalPlan
+from controller.guardian import Guardian
 from controller.mapping import ServoMap
 from controller.mirror import measured_trajectory, tracking_report
 from controller.player import Player, Recording
 from controller.safety import SafetyLimiter
+from controller.serial_port import is_url
 from controller.timeline import Timeline
 from synthesis.types import Trajectory
 from talkinghead.atomic import OutputError, replacing, temp_beside
@@ -178,6 +180,19 @@ def connected(
             server.stop()
 
 
+def spawn_guardian(port: str) -> Guardian | None:
+    """A guardian (:mod:`controller.guardian`) for a head on ``port``, not yet armed; None
+    for the in-process simulator (it dies with this process: nothing to guard) or when it
+    cannot be started (warned about)."""
+    if port == "sim" or is_url(port):  # a URL (sim://) may be this process's own
+        return None
+    try:
+        return Guardian.spawn()
+    except OSError as exc:
+        log.warning("no guardian for the head (%s): a kill -9 leaves it as it is", exc)
+        return None
+
+
 def _apply_exit(
     action: str, player: Player | None, bus: DynamixelBus | None, gone: bool = False
 ) -> ExitOutcome:
@@ -277,13 +292,18 @@ class HeadSession:
         sim_options: dict[str, Any] | None = None,
         clock: Callable[[], float] = time.monotonic,
         exit_deadline_s: float = SHUTDOWN_DEADLINE_S,
+        guardian: Guardian | None = None,
+        sleep: Callable[[float], None] = time.sleep,
     ) -> None:
+        """``guardian``: one spawned earlier (:func:`spawn_guardian`), to arm at bring-up.
+        ``clock`` and ``sleep`` pace the players (a simulator's clock in tests)."""
         self.port = port or head.bus.port
         self.exit_deadline_s = exit_deadline_s
         self.signals_deferred: list[str] = []  # SIGINT/SIGTERM that came during the exit
         self.head = head if self.port == "sim" else head.with_port(self.port)
         self.sim_options = dict(sim_options or {})
         self.clock = clock
+        self.sleep = sleep
         self.servo_map = ServoMap(head.servos)
         self.limiter = SafetyLimiter(head.servos)
         self.bus: DynamixelBus | None = None
@@ -296,6 +316,7 @@ class HeadSession:
         self.exit_action = "none"
         self.exit_outcome: ExitOutcome | None = None
         self.sim_stats: Any = None
+        self.guardian = guardian
         self._exit_player: Player | None = None
         self._switches = _quick_thread_switches(self.port == "sim")
 
@@ -331,6 +352,38 @@ class HeadSession:
         self.limiter.reset([states[n].position if n in states else np.nan for n in head.names])
         self.bus.set_torque(True)
         self._exit_player = self.player()
+        self._arm_guardian()
+
+    def spawn_guardian(self) -> None:
+        """Start the process that carries out ``on_exit`` if this one dies without a clean
+        exit (:mod:`controller.guardian`); early, so its start-up overlaps this one's. It is
+        armed once the bus is up. An in-process simulator dies with this process: nothing
+        to guard. Whoever calls this calls :meth:`release_guardian` when done."""
+        if self.guardian is None:
+            self.guardian = spawn_guardian(self.port)
+
+    def release_guardian(self) -> None:
+        """This process's exit policy is done (or its bus never came up): the guardian goes."""
+        if self.guardian is not None:
+            self.guardian.release()
+            self.guardian = None
+
+    def _arm_guardian(self) -> None:
+        if self.port == "sim" or is_url(self.port):
+            self.bus_info["guardian"] = {"pid": None, "reason": "in-process simulator"}
+            return
+        self.spawn_guardian()
+        if self.guardian is None:
+            self.bus_info["guardian"] = {"pid": None, "reason": "it could not be started"}
+            return
+        try:
+            self.guardian.arm(self.head)
+        except OSError as exc:
+            log.warning("the guardian is gone (%s): a kill -9 leaves the head as it is", exc)
+            self.bus_info["guardian"] = {"pid": None, "reason": f"it ended: {exc}"}
+            self.release_guardian()
+            return
+        self.bus_info["guardian"] = {"pid": self.guardian.pid}
 
     def player(
         self,
@@ -351,6 +404,7 @@ class HeadSession:
             self.servo_map,
             self.limiter,
             clock=self.clock,
+            sleep=self.sleep,
             on_frame=on_frame,
             plan=plan,
         )
@@ -370,6 +424,7 @@ class HeadSession:
                     gone=isinstance(exc, PortGone),
                 )
                 self.exit_action = self.exit_outcome.summary
+                self.release_guardian()  # done: the guardian has nothing left to do
             finally:
                 try:
                     if self.server is not None:
@@ -508,9 +563,14 @@ def _played(
     return poll
 
 
-def say(opts: SayOptions, clock: Callable[[], float] = time.monotonic) -> SayResult:
+def say(
+    opts: SayOptions,
+    clock: Callable[[], float] = time.monotonic,
+    sleep: Callable[[float], None] = time.sleep,
+) -> SayResult:
     """Run one ``say``; never raises for a bus fault or an output that failed (the result
-    carries it). Bad input raises ``ValueError`` before anything is touched."""
+    carries it). Bad input raises ``ValueError`` before anything is touched. ``clock`` and
+    ``sleep`` pace it (tests run it on a simulator's own clock, ``tests/sim_time.py``)."""
     t_start = clock()
     checked = _check(opts)
     head = checked.head
@@ -531,7 +591,8 @@ def say(opts: SayOptions, clock: Callable[[], float] = time.monotonic) -> SayRes
         clock=clock,
         on_append=None if plan is None else plan.extend,
     )
-    session = HeadSession(head, opts.bus, sim_options=opts.sim_options, clock=clock)
+    session = HeadSession(head, opts.bus, sim_options=opts.sim_options, clock=clock, sleep=sleep)
+    session.spawn_guardian()  # it loads while the first sentence is synthesized
     recording: Recording | None = None
     window: Any = None
     error: BaseException | None = None
@@ -588,6 +649,7 @@ def say(opts: SayOptions, clock: Callable[[], float] = time.monotonic) -> SayRes
         if errors and ended == "finished":
             ended = "output_failed"
     finally:
+        session.release_guardian()  # a bus that never came up (bad input, Ctrl-C before)
         producer.stop()
         if writer is not None:
             writer.abort()  # no-op after finish: removes only a temporary file
@@ -640,6 +702,7 @@ def say(opts: SayOptions, clock: Callable[[], float] = time.monotonic) -> SayRes
         report.update(exit_fields(bus, session.exit_outcome))
         report["faults"]["replies"] = bus.faults.replies.as_dict() if bus else None
         report["faults"]["recovery"] = bus.recovery.as_dict() if bus else None
+        report["faults"]["bus_watchdog"] = bus.watchdog.as_dict() if bus else None
         written = False
         if opts.report is not None:
             try:
