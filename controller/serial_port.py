@@ -120,7 +120,12 @@ def write_all(ser: serial.Serial, data: bytes, timeout_s: float = WRITE_TIMEOUT_
     when the process was stopped between its start and its check (``kill -STOP``, a machine
     that stalled for a second): the controller would take a working port for a hung one.
     Here a timeout is a port found not writable at the deadline, never the time alone.
+    A port without a descriptor (a pyserial URL transport such as ``sim://`` or
+    ``socket://``) is written by its own ``write``, which has no such pause to misread.
     """
+    if getattr(ser, "fd", None) is None:
+        written = ser.write(data)
+        return len(data) if written is None else int(written)
     view = memoryview(data)
     deadline = time.monotonic() + timeout_s
     while view:
