@@ -39,8 +39,9 @@ OPTIONAL_MODULES: dict[str, str] = {
 EXIT_CODES: dict[int, str] = {
     0: "done",
     1: "a fault or an output: the bus failed (its port cannot be opened or is in use, "
-    "servos were lost), the service failed or cannot be reached, or an output could not be "
-    "written; one line on stderr says which",
+    "servos were lost, a servo ended the run limp or its torque could not be confirmed), "
+    "the service failed or cannot be reached, or an output could not be written; one line on "
+    "stderr says which",
     2: "bad input: an option, a file or a value the command cannot use, named in one line "
     "with the fix",
     130: "interrupted by SIGINT (Ctrl-C) or SIGTERM",

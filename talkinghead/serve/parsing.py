@@ -15,9 +15,12 @@ from __future__ import annotations
 
 import asyncio
 import concurrent.futures
+import ctypes
 import logging
 import multiprocessing
 import os
+import signal
+import sys
 from collections.abc import Callable, Collection
 
 from talkinghead.serve.requests import RequestError, SayRequest, parse_say
@@ -27,6 +30,8 @@ log = logging.getLogger(__name__)
 PROCESS_BYTES = 64 * 1024
 """Bodies larger than this are parsed in the worker process (a text body is at most ~6 KB)."""
 
+PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
+
 WORKER_NICE = 10
 """How much lower the worker's CPU priority is: its start (imports) and its parses must not
 take the CPU from the motion thread, which has a frame due every 20 ms."""
@@ -34,6 +39,22 @@ take the CPU from the motion thread, which has a frame due every 20 ms."""
 
 def _ready() -> bool:
     return True
+
+
+def _init_worker(nice: int, parent: int) -> None:
+    """The worker's start: a lower priority, and death with the service.
+
+    A service killed outright (``kill -9``, the OOM killer) must not leave this process
+    behind: it would hold the service's stderr and its port's memory, and an orphan parser is
+    of use to nobody. Linux delivers SIGKILL to it when the service's thread that started
+    it dies (``PR_SET_PDEATHSIG``); a parent already gone by then is checked for too.
+    """
+    os.nice(nice)
+    if sys.platform.startswith("linux"):
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+    if os.getppid() != parent:
+        os._exit(0)
 
 
 class BodyParser:
@@ -51,8 +72,8 @@ class BodyParser:
             self._pool = concurrent.futures.ProcessPoolExecutor(
                 max_workers=1,
                 mp_context=multiprocessing.get_context("spawn"),
-                initializer=os.nice,  # background work: the motion thread comes first
-                initargs=(WORKER_NICE,),
+                initializer=_init_worker,  # background work: the motion thread comes first
+                initargs=(WORKER_NICE, os.getpid()),
             )
         return self._pool
 
