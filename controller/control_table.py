@@ -10,6 +10,7 @@ and units, which register 126 is on each X model and its full-scale value.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 from dynamixel import ax_mx as _ax
@@ -86,6 +87,13 @@ VELOCITY_UNIT_RPM = _x.VELOCITY_UNIT_RPM
 
 TICKS_PER_S_PER_VELOCITY_UNIT = VELOCITY_UNIT_RPM * TICKS_PER_TURN / 60.0
 
+TICKS_PER_S2_PER_ACCELERATION_UNIT = _x.ACCELERATION_UNIT_RPM2 * TICKS_PER_TURN / 3600.0
+"""Profile Acceleration(108): 214.577 rev/min^2 a count, about 244.1 ticks/s^2."""
+
+DRIVE_MODE_TIME_BASED = 0x04
+"""Drive Mode(10) bit 2: 1 = time-based profile (Profile Velocity and Acceleration in ms),
+0 = velocity-based (0.229 rev/min and 214.577 rev/min^2 a count; e-manual, "Drive Mode")."""
+
 HARDWARE_ERROR_BITS: dict[int, str] = dict(_x.HARDWARE_ERROR_BITS)
 """Bits of Hardware Error Status (address 70) and their names."""
 
@@ -119,7 +127,10 @@ class ModelInfo:
     (1.0): 1000 for Present Load (0.1 % units, X series 126 and AX/MX 40), the factory
     Current Limit for current models. ``position_range`` is Goal Position's range in
     position (joint) mode; ``velocity_unit`` is ticks/s per count of Present Velocity (2.0)
-    or Present Speed (1.0).
+    or Present Speed (1.0), which is also the unit of the register that caps the speed
+    (Profile Velocity(112), Moving Speed(32)); ``acceleration_unit`` ticks/s^2 per count of
+    the one that caps the acceleration (Profile Acceleration(108), the MX's Goal
+    Acceleration(73)), None where there is none (the AX).
     """
 
     name: str
@@ -130,6 +141,7 @@ class ModelInfo:
     family: str = "x"  # "x", "node", "ax", "mx"
     position_range: tuple[int, int] = (0, _x.TICKS_PER_TURN - 1)
     velocity_unit: float = _x.VELOCITY_UNIT_RPM * _x.TICKS_PER_TURN / 60.0
+    acceleration_unit: float | None = _x.ACCELERATION_UNIT_RPM2 * _x.TICKS_PER_TURN / 3600.0
 
 
 def _info(name: str, number: int, protocol: int, family: str) -> ModelInfo:
@@ -140,10 +152,13 @@ def _info(name: str, number: int, protocol: int, family: str) -> ModelInfo:
         # 1024 ticks over 300 degrees: 1228.8 ticks a turn; Moving Speed 0.111 rev/min.
         per_turn = _ax.TICKS_AX * 360.0 / _ax.RANGE_DEG_AX
         unit = _ax.SPEED_UNIT_RPM_AX * per_turn / 60.0
-        return ModelInfo(name, number, "load", 1000.0, 1, family, (0, _ax.TICKS_AX - 1), unit)
+        top = (0, _ax.TICKS_AX - 1)
+        return ModelInfo(name, number, "load", 1000.0, 1, family, top, unit, None)
     if family == "mx":
         unit = _ax.SPEED_UNIT_RPM_MX * _ax.TICKS_MX / 60.0
-        return ModelInfo(name, number, "load", 1000.0, 1, family, (0, _ax.TICKS_MX - 1), unit)
+        acceleration = _ax.GOAL_ACCELERATION_UNIT_DEG_S2 * _ax.TICKS_MX / 360.0
+        top = (0, _ax.TICKS_MX - 1)
+        return ModelInfo(name, number, "load", 1000.0, 1, family, top, unit, acceleration)
     fields = {spec[0]: spec for spec in _x.fields(number)}
     if "present_current" in fields:
         return ModelInfo(name, number, "current", float(fields["current_limit"][5]))
@@ -159,6 +174,49 @@ MODELS_BY_NUMBER: dict[int, ModelInfo] = {
     m.model_number: m for m in MODELS.values() if m.protocol == 2
 }
 """Protocol 2.0 models by Model Number (1.0's numbers are :func:`model_name`'s, by protocol)."""
+
+
+PROFILE_TOPS: dict[str, int] = {
+    "profile_velocity": 32767,
+    "profile_acceleration": 32767,
+    "moving_speed": 1023,  # joint mode; 1024..2047 is wheel mode's clockwise half
+    "goal_acceleration": 254,
+}
+"""The highest value of each profile register (the control tables' ranges)."""
+
+
+def profile_registers(
+    model: str, velocity_limit: float, acceleration_limit: float
+) -> dict[str, int]:
+    """The registers, in write order, with which the servo's own controller keeps ``model``
+    within ``velocity_limit`` (ticks/s) and ``acceleration_limit`` (ticks/s^2).
+
+    X series and the PWM node: Profile Acceleration(108) and Profile Velocity(112) in the
+    velocity-based profile (Drive Mode(10) bit 2 = 0): the servo plans a trapezoid (a
+    triangle for a short move) toward each new goal from its present velocity. AX: Moving
+    Speed(32) (the AX has no acceleration register); MX-28 (1.0): Moving Speed(32) and Goal
+    Acceleration(73). Each value is the limit in the register's unit rounded down, so the
+    servo never exceeds it, but at least 1 (0 means "no limit" in every one of them; a limit
+    below one count, 15.6 ticks/s on the X series, is then exceeded by less than a count)
+    and at most the register's top (a limit above it leaves the servo slower).
+    """
+    info = MODELS[model]
+    wanted: dict[str, int] = {}
+    if info.family in ("x", "node"):
+        assert info.acceleration_unit is not None
+        wanted["profile_acceleration"] = _count(acceleration_limit, info.acceleration_unit)
+        wanted["profile_velocity"] = _count(velocity_limit, info.velocity_unit)
+    else:
+        wanted["moving_speed"] = _count(velocity_limit, info.velocity_unit)
+        if info.acceleration_unit is not None:
+            wanted["goal_acceleration"] = _count(acceleration_limit, info.acceleration_unit)
+    return {reg: min(value, PROFILE_TOPS[reg]) for reg, value in wanted.items()}
+
+
+def _count(limit: float, unit: float) -> int:
+    if not limit > 0:
+        raise ValueError(f"a profile limit must be positive, got {limit!r}")
+    return max(1, math.floor(limit / unit))
 
 
 def model_name(model_number: int, protocol: int = 2) -> str:

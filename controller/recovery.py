@@ -14,11 +14,12 @@ Two ways a servo is lost mid-run (:meth:`controller.servo_bus.ServoBus.mark_lost
   and limp, as before.
 
 Rejoining (:meth:`Recovery._restore`): the position limits are written again (read first,
-written only where they differ), Goal Position is set to the measured Present Position
-before torque goes on (so the horn does not jump to a goal from before the fault), torque
-on, and the measured position is handed to the player (:meth:`Recovery.take_rejoined`),
-which restarts that servo's safety limiter there: its goals resume from where it is,
-through the limiter, with no jump.
+written only where they differ), the velocity and acceleration limits into the servo's
+profile registers (RAM, which a reboot resets), Goal Position is set to the measured
+Present Position before torque goes on (so the horn does not jump to a goal from before
+the fault), torque on, and the measured position is handed to the player
+(:meth:`Recovery.take_rejoined`), which restarts that servo's safety limiter there: its
+goals resume from where it is, through the limiter, with no jump.
 
 Every step is an event in the bus's fault log with its time: ``servo_lost`` and
 ``hardware_error`` (as before), ``reboot_scheduled``, ``servo_rebooted``,
@@ -243,6 +244,7 @@ class Recovery:
         retries = bus.setup_retries
         try:
             bus.set_position_limits(name, servo.min, servo.max)
+            bus.set_profile(name)  # RAM: a reboot or a power cycle reset it to "no limit"
             raw = bus.read_register(name, "present_position", retries=retries)
             position = float(ct.to_signed(raw, 4))  # 1.0's 2-byte positions stay positive
             goal = min(max(round(position), servo.min), servo.max)

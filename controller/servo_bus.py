@@ -20,7 +20,7 @@ from controller import control_table as ct
 from controller.bus import Bus, BusDisconnected, FaultLog, ServoError, SetupFailure
 from controller.config import HeadConfig, ServoConfig
 from controller.recovery import Recovery
-from controller.servo_setup import setup_servo, write_position_limits
+from controller.servo_setup import setup_servo, write_position_limits, write_profile
 
 log = logging.getLogger(__name__)
 
@@ -186,6 +186,11 @@ class ServoBus(Bus):
 
     def set_position_limits(self, name: str, low: int, high: int) -> bool:
         return write_position_limits(self, name, low, high, self.setup_retries)
+
+    def set_profile(self, name: str) -> dict[str, int]:
+        """Write servo ``name``'s velocity and acceleration limits into its own profile
+        registers (:func:`controller.servo_setup.write_profile`); what it holds, read back."""
+        return write_profile(self, self._servos[name], self.setup_retries)
 
     def set_torque(self, enabled: bool, names: Sequence[str] | None = None) -> None:
         for name in self.active if names is None else names:

@@ -4,7 +4,9 @@
 its position limits (:func:`write_position_limits`: the registers the bus names,
 :meth:`~controller.bus.Bus.limit_registers`; on the X series Operating Mode and Min/Max
 Position Limit, EEPROM registers, so torque goes off first; on Protocol 1.0 AX/MX servos
-CW/CCW Angle Limit, whose EEPROM only Lock(47) locks, so torque stays as it is). A servo
+CW/CCW Angle Limit, whose EEPROM only Lock(47) locks, so torque stays as it is), then its
+velocity and acceleration limits into its own profile (:func:`write_profile`; after the
+limits, because writing Operating Mode resets the X series' profile to 0). A servo
 lost during those writes would be left limp: it gets its torque back as it was before,
 confirmed by reading it back (:func:`~controller.exit_policy.settle`), and the failure
 records the state it is in.
@@ -48,15 +50,70 @@ def write_position_limits(
             "its EEPROM is locked (Lock(47) = 1) and the angle limits cannot be written; "
             "power the servo off and on to unlock it",
         )
+    _write_confirmed(bus, name, wanted, retries, ("position limits", "limit_write_failed"), current)
+    return True
+
+
+def _write_confirmed(
+    bus: Bus,
+    name: str,
+    wanted: dict[str, int],
+    retries: int,
+    what: tuple[str, str],
+    current: dict[str, int] | None = None,
+) -> dict[str, int]:
+    """Write ``wanted`` (where ``current`` differs) and read it back; ServoError of kind
+    ``what[1]`` naming ``what[0]`` if the servo holds something else."""
     for reg, value in wanted.items():
-        if current[reg] != value:
+        if current is None or current[reg] != value:
             bus.write_register(name, reg, value, retries=retries)
     readback = {reg: bus.read_register(name, reg, retries=retries) for reg in wanted}
     if readback != wanted:
-        raise ServoError(
-            name, "limit_write_failed", f"position limits read back {readback}, wrote {wanted}"
-        )
-    return True
+        raise ServoError(name, what[1], f"{what[0]} read back {readback}, wrote {wanted}")
+    return readback
+
+
+def write_profile(
+    bus: Bus, servo: ServoConfig, retries: int, progress: dict[str, str] | None = None
+) -> dict[str, int]:
+    """Make the servo's own controller hold ``servo``'s velocity and acceleration limits;
+    returns the profile registers as read back (ServoError ``profile_write_failed`` if
+    they differ from what was written).
+
+    Values: :func:`controller.control_table.profile_registers`. X series: Drive Mode(10)
+    bit 2 cleared (velocity-based profile: a time-based one would read the registers as
+    milliseconds), an EEPROM write, so torque goes off first where it is needed
+    (``progress["torque"]`` then says so); Profile Velocity no higher than the servo's
+    Velocity Limit(44), which it may not exceed (e-manual, "Profile Velocity"). The PWM node
+    (``firmware_proto``) has no Drive Mode: its profile is velocity-based only, so that
+    write is skipped; it caps Profile Velocity by its calibrated Velocity Limit too. The
+    profile registers are RAM: written again after a reboot or a rejoin
+    (:mod:`controller.recovery`).
+    """
+    name = servo.name
+    family = ct.MODELS[servo.model].family
+    wanted = ct.profile_registers(servo.model, servo.velocity_limit, servo.acceleration_limit)
+    if family == "x":
+        mode = bus.read_register(name, "drive_mode", retries=retries)
+        if mode & ct.DRIVE_MODE_TIME_BASED:
+            if bus.eeprom_needs_torque_off:
+                bus.write_register(name, "torque_enable", 0, retries=retries)
+                if progress is not None:
+                    progress["torque"] = "off"
+            velocity_based = mode & ~ct.DRIVE_MODE_TIME_BASED
+            bus.write_register(name, "drive_mode", velocity_based, retries=retries)
+            back = bus.read_register(name, "drive_mode", retries=retries)
+            if back != velocity_based:
+                raise ServoError(
+                    name,
+                    "profile_write_failed",
+                    f"Drive Mode read back {back}, wrote {velocity_based}",
+                )
+    if "profile_velocity" in wanted:
+        cap = bus.read_register(name, "velocity_limit", retries=retries)
+        if cap > 0:
+            wanted["profile_velocity"] = min(wanted["profile_velocity"], cap)
+    return _write_confirmed(bus, name, wanted, retries, ("profile", "profile_write_failed"))
 
 
 def setup_servo(
@@ -94,6 +151,7 @@ def setup_servo(
     try:
         before = bool(bus.read_register(name, "torque_enable", retries=retries))
         written = write_position_limits(bus, name, servo.min, servo.max, retries, progress)
+        write_profile(bus, servo, retries, progress)
         return written, None, ""
     except ServoError as exc:
         bus.faults.add(exc.kind, name, str(exc))

@@ -214,7 +214,12 @@ class Motor:
         else:
             new_v = sign * min(vmax, abs(distance) / dt)
         new_x = x + 0.5 * (v + new_v) * dt
-        overshoot = (goal - new_x) * sign <= 0.0
+        # Arrived (or passed the goal slowly enough to stop within this step): at rest on
+        # it. Passing it fast (a new goal too close to brake for) keeps the velocity
+        # continuous: the profile brakes at Profile Acceleration, overshoots and comes back
+        # (velocity override), never stopping harder than it may.
+        slow = amax <= 0.0 or abs(new_v) <= amax * dt
+        overshoot = (goal - new_x) * sign <= 0.0 and slow
         if overshoot or (abs(goal - new_x) < 0.5 and abs(new_v) <= max(amax * dt, 1.0)):
             new_x, new_v = goal, 0.0
         self.traj_position, self.traj_velocity = new_x, new_v

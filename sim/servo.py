@@ -9,7 +9,8 @@ in step:
 - a read publishes the present registers (position, velocity, load or current, PWM,
   temperature, moving, moving status, trajectory, realtime tick, input voltage);
 - writes of torque, goal, mode, homing offset or drive mode take effect at once, also
-  when they arrive through Indirect Data;
+  when they arrive through Indirect Data; a write of Operating Mode resets Profile
+  Velocity and Profile Acceleration to 0, as the e-manual says;
 - overload (a goal held against an obstacle or a stall) and overheating set Hardware
   Error Status(70) when enabled in Shutdown(63) and drop torque; only REBOOT re-enables it;
 - a servo whose Baud Rate(8) does not match the bus, whose Protocol Type(13) is not 2.0,
@@ -88,6 +89,12 @@ class SimServo(SimServoBase):
             return
         self._invalidate()
         names = {f.name for f in fields}
+        if "operating_mode" in names:
+            # e-manual, Operating Mode(11): switching the mode resets the profile generator,
+            # Profile Velocity(112) and Profile Acceleration(108) to 0.
+            self.table.set("profile_velocity", 0)
+            self.table.set("profile_acceleration", 0)
+            self._invalidate()
         if names & {"torque_enable", "operating_mode"}:
             self.motor.hold_trajectory()
             self.motor.saturated_for = 0.0

@@ -7,6 +7,7 @@ real dynamixel-sdk on a pty served by the simulator in this process.
     .venv/bin/python tools/measure_head.py fidelity [--runs 2]
     .venv/bin/python tools/measure_head.py fault-policy
     .venv/bin/python tools/measure_head.py fault-counts
+    .venv/bin/python tools/measure_head.py velocity
 
 Each prints one line per run and a final JSON line.
 """
@@ -158,16 +159,91 @@ def fault_counts() -> dict[str, Any]:
     return out
 
 
+def _square_wave_reads(head_path: Path, profile: bool) -> tuple[Any, list[dict[str, float]]]:
+    """Each frame's |Present Velocity| by servo over a 4 s square wave (plan off)."""
+    import time
+
+    from controller import control_table as ct
+    from controller.dynamixel import DynamixelBus
+    from controller.mapping import ServoMap
+    from controller.player import Player
+    from controller.safety import SafetyLimiter
+    from controller.timeline import Timeline
+    from talkinghead.session import SIM_LATENCY_MS
+
+    head = load_head(head_path)
+    t = np.arange(0.0, 4.0 + 1e-9, 0.01)
+    high = (np.floor(t / 0.5) % 2 == 1).astype(np.float64)
+    timeline = Timeline()
+    timeline.append(Trajectory(t, np.repeat(high[:, None], 4, axis=1)))
+    timeline.close()
+    server = server_for_head(head)
+    port = server.start()
+    bus = DynamixelBus(head.with_bus(port=port, latency_timer_ms=SIM_LATENCY_MS))
+    reads: list[dict[str, float]] = []
+    try:
+        bus.connect()
+        if not profile:  # the registers back to "no limit", as before setup wrote them
+            for servo in head.servos:
+                for reg in ct.profile_registers(servo.model, 1.0, 1.0):
+                    bus.write_register(servo.name, reg, 0)
+        states = bus.read_states()
+        limiter = SafetyLimiter(head.servos)
+        limiter.reset([states[n].position for n in head.names])
+        bus.set_torque(True)
+        player = Player(head, bus, ServoMap(head.servos), limiter)
+
+        def keep(_commanded: Any, _measured: Any) -> None:
+            reads.append({n: abs(s.velocity) for n, s in player.last_states.items()})
+
+        player.on_frame = keep
+        player.play(timeline, time.monotonic() + 0.05)
+    finally:
+        bus.close()
+        server.stop()
+    return head, reads
+
+
+def velocity() -> dict[str, Any]:
+    """A 4 s square-wave trajectory (every parameter 0 <-> 1 each 0.5 s) on the default head
+    and the AX head, through the player with the plan off (the limiter's goals): every
+    Present Velocity read back against each servo's ``velocity_limit``. Once with the
+    profile setup writes (Profile Velocity / Acceleration, Moving Speed), once with those
+    registers written back to 0 ("no limit", as before setup wrote them)."""
+    out: dict[str, Any] = {}
+    for label, path in (
+        ("default", default_head_path()),
+        ("ax12", default_head_path().parent / "ax12-mouth.toml"),
+    ):
+        for profile in (True, False):
+            head, reads = _square_wave_reads(path, profile)
+            rows = {}
+            for servo in head.servos:
+                speeds = np.array([r[servo.name] for r in reads if servo.name in r])
+                rows[servo.name] = {
+                    "limit": servo.velocity_limit,
+                    "reads": int(speeds.size),
+                    "over": int(np.sum(speeds > servo.velocity_limit)),
+                    "peak": round(float(speeds.max()), 1),
+                }
+            key = f"{label}:{'profile' if profile else 'no_profile'}"
+            print(key, json.dumps(rows), flush=True)
+            out[key] = rows
+    return out
+
+
 def main() -> None:
     """Run the chosen measurement and print its JSON line."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("what", choices=("fidelity", "fault-policy", "fault-counts"))
+    parser.add_argument("what", choices=("fidelity", "fault-policy", "fault-counts", "velocity"))
     parser.add_argument("--runs", type=int, default=2, help="fidelity runs per plan setting")
     args = parser.parse_args()
     if args.what == "fidelity":
         result = fidelity(args.runs)
     elif args.what == "fault-policy":
         result = fault_policy()
+    elif args.what == "velocity":
+        result = velocity()
     else:
         result = fault_counts()
     print(json.dumps({"measure": args.what, **result}))

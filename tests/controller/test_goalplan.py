@@ -133,7 +133,10 @@ def test_the_player_with_a_plan_sends_its_goals_and_clamps_nothing() -> None:
     plan = GoalPlan(HEAD, MAP)
     player = Player(HEAD, bus, MAP, lim, clock=clock, sleep=clock.sleep, plan=plan)
     zero = []
-    rec = player.play(tl, clock() + 0.0, at_zero=lambda: zero.append(clock()))
+    # As say does: planned first, the audio its lead-in from now (the servos' delay makes
+    # the plan start before t = 0), so no frame of the lead-in is already past.
+    plan.start(tl, lim.last, lim.velocity * T)
+    rec = player.play(tl, clock() + plan.lead_in, at_zero=lambda: zero.append(clock()))
     assert sum(lim.counts_by_kind().values()) == 0
     sent = np.array([[g[n] for n in HEAD.names] for g in bus.sent])
     assert np.array_equal(sent, plan._goals[: sent.shape[0]])

@@ -11,9 +11,10 @@ import numpy as np
 import pytest
 
 from controller.calibration import Calibration, ServoCalibration
-from controller.config import ConfigError, load_head
+from controller.config import ConfigError, HeadConfig, load_head
 from controller.dynamixel import DynamixelBus
 from controller.lag import LagFit, calibrate_lag, fit_lag, step_response, with_lag
+from controller.planner import PlanLimits
 from sim.models import get_model
 from talkinghead.commands.sim_setup import server_for_head
 from talkinghead.session import SIM_LATENCY_MS
@@ -88,7 +89,17 @@ def test_the_simulators_time_constants_are_recovered(sim_bus: DynamixelBus) -> N
     }
     for name, tau in expected.items():
         assert fits[name].time_constant == pytest.approx(tau, rel=0.2), name
-        assert 0.0 <= fits[name].delay < 0.005  # bytes on the wire at 1 Mbps, a pty hop
+        # The dead time is the servo's own profile (setup writes acceleration_limit into
+        # Profile Acceleration, 214.577 rev/min^2 = 244.1 ticks/s^2 a count, rounded down):
+        # a step of one frame's acceleration becomes a triangle from rest to rest, whose
+        # middle, sqrt(step / a) after the write, is where a pure delay fits it; the bytes
+        # on the wire and a pty hop add well under a millisecond.
+        servo = HEAD.servo(name)
+        one = HeadConfig(HEAD.name, HEAD.bus, (servo,), HEAD.source)
+        step = float(PlanLimits.from_head(one).accel_int[0])
+        unit = 214.577 * 4096 / 3600
+        profile = math.floor(servo.acceleration_limit / unit) * unit
+        assert fits[name].delay == pytest.approx(math.sqrt(step / profile), rel=0.3), name
     assert len(lines) == 3 and all("time constant" in line for line in lines)
     # The steps were inside the limits; torque is off again afterwards.
     assert sim_bus.read_torque(["jaw"]) == {"jaw": False}
