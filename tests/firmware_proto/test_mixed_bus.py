@@ -184,6 +184,18 @@ def test_controller_drives_a_jaw_servo_and_firmware_lip_corners_on_one_bus(
     # The controller wrote its calibrated limits into the node's EEPROM registers.
     assert set(report["bus"]["limits_written"]) >= {"corner_left", "corner_right"}
     assert [c.table.get("min_position_limit") for c in node.channels] == [1800, 1796]
+    # And the head's velocity and acceleration limits into each channel's profile (the node
+    # has no Drive Mode: velocity-based only), Profile Velocity within its Velocity Limit:
+    # 2500 ticks/s over 0.229 rev/min (15.63 ticks/s) counts, 50000 ticks/s^2 over 214.577
+    # rev/min^2 (244.1 ticks/s^2), rounded down.
+    for channel in node.channels:
+        cap = channel.table.get("velocity_limit")
+        assert channel.table.get("profile_velocity") == min(
+            math.floor(2500 / (0.229 * 4096 / 60)), cap
+        )
+        assert channel.table.get("profile_acceleration") == math.floor(
+            50000 / (214.577 * 4096 / 3600)
+        )
     # Commanded and measured (the node's slew-model estimate, read back by sync read)
     # agree for every servo, the simulated XL430 and the two PWM channels alike.
     tracking = report["tracking"]["servos"]

@@ -58,9 +58,10 @@ def test_profile_bounds_velocity_and_acceleration_for_any_goals(
             servo.refresh()  # the dynamics run up to the clock when looked at
             desired = servo.motor.traj_velocity
             assert abs(desired) <= v_max * (1 + 1e-9)
-            # One step's change, or two on the step that lands on the goal (it brakes,
-            # then stops from a velocity below one step's change).
-            assert abs(desired - previous) <= 2 * a_step * (1 + 1e-6) + 1e-6
+            # One step's change, or on the step that lands on the goal one and the stop
+            # (from below one step's change, or from a crawl of 1 tick/s within half a
+            # tick of it).
+            assert abs(desired - previous) <= a_step + max(a_step, 1.0) + 1e-6
             previous = desired
             assert abs(servo.read_field("present_velocity")) <= velocity + 1
     last = sequence[-1][0]
