@@ -24,11 +24,17 @@ status packet*, the unit the simulator counts its injected faults in
 from __future__ import annotations
 
 import abc
+import contextlib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 from controller.control_table import POSITION_CONTROL_MODE
+
+OUT_OF_TIME = "out_of_time"
+"""The :class:`ServoError` kind of a transaction not sent because the frame's budget for
+replies was spent (:meth:`Bus.frame_budget`): nothing was asked, so it is no fault of the
+servo's."""
 
 
 class BusError(RuntimeError):
@@ -368,6 +374,17 @@ class Bus(abc.ABC):
     @abc.abstractmethod
     def ping(self, name: str, *, retries: int | None = None) -> int:
         """The model number of servo ``name``; raises :class:`ServoError` if it is silent."""
+
+    def frame_budget(self, seconds: float | None) -> contextlib.AbstractContextManager[None]:
+        """Within it, every reply wait ends ``seconds`` from now and no transaction starts
+        after that (it raises :class:`ServoError` of kind :data:`OUT_OF_TIME`); None lifts
+        an outer budget. A frame's reads then cost at most the rest of its frame, never the
+        next one. A bus without timeouts of its own (a fake) has nothing to bound."""
+        return contextlib.nullcontext()
+
+    def has_frame_time(self) -> bool:
+        """Whether the current frame's budget leaves time for one more transaction."""
+        return True
 
     def take_rejoined(self) -> dict[str, float]:
         """Servos that rejoined since the last call (lost, then recovered), with their

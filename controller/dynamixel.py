@@ -34,7 +34,9 @@ import contextlib
 import logging
 import select
 import termios
-from collections.abc import Callable, Iterable, Mapping, Sequence
+import time
+from collections import deque
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from functools import partial
 from typing import Any, TypeVar
@@ -46,6 +48,7 @@ from dynamixel_sdk import protocol2_packet_handler as p2
 
 from controller import control_table as ct
 from controller.bus import (
+    OUT_OF_TIME,
     BusDisconnected,
     FoundServo,
     PortGone,
@@ -53,7 +56,7 @@ from controller.bus import (
     ServoState,
 )
 from controller.config import HeadConfig
-from controller.fast_read import FAST_PARTS_AT, fast_outcomes
+from controller.fast_read import FAST_PARTS_AT, fast_outcomes, status_packets
 from controller.serial_port import WRITE_TIMEOUT_S, gone_reason, io_error_reason, open_exclusive
 from controller.servo_bus import ServoBus
 from dynamixel import x_series
@@ -132,6 +135,16 @@ _PORT_ERRORS = (serial.SerialException, OSError, termios.error, TypeError)
 _RETRYABLE = {"timeout", "corrupt", "rx_fail", "port_busy", "mismatched_reply"}
 _NOT_SENT = {sdk.COMM_PORT_BUSY, sdk.COMM_TX_FAIL, sdk.COMM_TX_ERROR, sdk.COMM_NOT_AVAILABLE}
 
+FAST_WINDOW = 10
+FAST_FAILURES = 3
+FAST_REST = 50
+"""A fast read fails whole on one lost part: when :data:`FAST_FAILURES` of the last
+:data:`FAST_WINDOW` failed, the next :data:`FAST_REST` frames read by plain sync read
+(a reply a servo: one lost costs that servo's reply only), then fast reads are tried again."""
+
+REPLY_SAMPLES = 64
+"""How many of the latest reply times say what a healthy reply needs."""
+
 DEFAULT_SCAN_BAUDRATES: tuple[int, ...] = (1_000_000, 57_600, 115_200, 2_000_000, 3_000_000)
 
 
@@ -144,6 +157,8 @@ class _Port(sdk.PortHandler):
     ``rx_bytes`` counts the bytes received since the last packet went out (the SDK clears
     the input before each); ``stray_bytes`` those thrown away then (late replies).
     :meth:`push_back` returns bytes to be read again (see ``DynamixelBus._sync_replies``).
+    Within a frame's budget (:attr:`deadline`) a reply wait lasts what a healthy reply
+    needs (:meth:`needed_ms`) and ends by the deadline (the frame's first one excepted).
     """
 
     def __init__(self, port_name: str, latency_ms: float) -> None:
@@ -155,11 +170,30 @@ class _Port(sdk.PortHandler):
         self.stray_bytes = 0
         self.window = bytearray()  # every byte received since the last packet went out
         self._pushback = b""
+        self.deadline: float | None = None
+        """:meth:`getCurrentTime` (ms) by which every reply wait ends: the frame's budget
+        (:meth:`DynamixelBus.frame_budget`), or None: waits as long as the latency allows."""
+        self.fresh = False
+        """True in a frame whose budget no wait has used yet: its first read always starts,
+        and waits at least what a healthy reply needs (:meth:`needed_ms`)."""
+        self.reserved = False
+        """True while every wait may take what a healthy reply needs (a rejoin's ping)."""
+        self.reserve_ms = 0.0
+        """Of the frame's budget, what the reads that may follow the next wait need (ms):
+        that wait may use the rest (but at least what a healthy reply needs)."""
+        self.reply_ms: deque[float] = deque(maxlen=REPLY_SAMPLES)
+        """How long the last reads' replies took to come whole, beyond their wire time (ms)."""
+        self.stale = bytearray()  # bytes thrown away before a packet went out, unjudged
+        self._last_byte = -1e9  # getCurrentTime() when a byte last came
+        self._grace = False
 
-    @property
-    def position(self) -> int:
-        """Bytes of the current reply window handed to the SDK so far."""
-        return self.rx_bytes - len(self._pushback)
+    def getCurrentTime(self) -> float:
+        # Monotonic milliseconds (the SDK's wall clock would jump with the system time).
+        return time.monotonic() * 1000.0
+
+    def left_ms(self) -> float | None:
+        """Milliseconds left of the frame's budget for replies, or None without one."""
+        return None if self.deadline is None else self.deadline - self.getCurrentTime()
 
     def pending(self) -> int:
         """Bytes ready to read now: handed back, or waiting in the OS buffer."""
@@ -180,17 +214,73 @@ class _Port(sdk.PortHandler):
         return True
 
     def clearPort(self) -> None:
-        waiting = self.ser.in_waiting
-        if waiting:
-            self.stray_bytes += waiting
-        self.ser.reset_input_buffer()
+        # Read what is waiting rather than flush it: every late byte is counted (a flush
+        # would drop bytes arriving meanwhile uncounted), and kept for who sent it.
+        while waiting := self.ser.in_waiting:
+            data = bytes(self.ser.read(waiting))
+            self.stray_bytes += len(data)
+            self.stale += data  # late replies: who sent them is alive
         self.rx_bytes = 0
         self.window.clear()
         self._pushback = b""
 
     def setPacketTimeout(self, packet_length: int) -> None:
         self.packet_start_time = self.getCurrentTime()
-        self.packet_timeout = self.tx_time_per_byte * packet_length + 2.0 * self.latency_ms + 2.0
+        timeout = self.tx_time_per_byte * packet_length + 2.0 * self.latency_ms + 2.0
+        left = self.left_ms()
+        if left is not None:
+            # In a frame a wait takes what is left of the budget after the time the reads
+            # that may follow it need (so a lost reply leaves them theirs), at least what a
+            # healthy reply needs, and never past the frame's end (the frame's first read
+            # and a rejoin's ping excepted): a lost reply costs at most the rest of its
+            # frame, and the frame has time to ask again. Waiting long, not just long
+            # enough, keeps replies slowed by a loaded machine from coming late.
+            wait = max(self.needed_ms(packet_length), left - self.reserve_ms)
+            if not (self.fresh or self.reserved):
+                wait = min(wait, max(left, 0.0))
+            timeout = min(timeout, wait)
+            self.fresh = False
+        self.packet_timeout = timeout
+        self._grace = left is not None
+
+    def needed_ms(self, packet_length: int = 64) -> float:
+        """What a healthy reply of ``packet_length`` bytes may take to come whole: its wire
+        time and a millisecond, plus one latency timer of the adapter until replies have
+        been timed, then twice the delay beyond their wire time within which nine in ten
+        of the last ones came, within the allowance (two latency timers and a millisecond).
+        A pty or a tuned adapter answers in well under a millisecond, so a lost reply
+        costs little and the frame can ask again; a slow reply now and then on a loaded
+        machine does not shut the frame; a bus slower than the frame (replies 30 ms late)
+        makes the frame's first read wait for them, as before the budget, rather than
+        count every servo silent."""
+        wait = self.latency_ms
+        if len(self.reply_ms) >= REPLY_SAMPLES // 4:
+            delays = sorted(self.reply_ms)
+            wait = min(2.0 * self.latency_ms + 1.0, 2.0 * delays[int(0.9 * (len(delays) - 1))])
+        return 1.0 + packet_length * self.tx_time_per_byte + wait
+
+    def replied(self) -> None:
+        """A read's replies have all come: how long they took beyond their wire time."""
+        took = self.getCurrentTime() - self.packet_start_time
+        self.reply_ms.append(max(took - len(self.window) * self.tx_time_per_byte, 0.0))
+
+    def grace_ms(self) -> float:
+        """How long a reply already arriving may take to finish: a long status packet's
+        wire time and a millisecond."""
+        return 1.0 + 128 * self.tx_time_per_byte
+
+    def isPacketTimeout(self) -> bool:
+        if self.getTimeSinceStart() <= self.packet_timeout:
+            return False
+        if self._grace and self.getCurrentTime() - self._last_byte < self.grace_ms():
+            # Bytes were still coming when the frame's time ran out: a reply on its way,
+            # not a lost one. Once a wait, it may finish instead of being cut and judged
+            # damaged (its rest would come as stray bytes).
+            self._grace = False
+            self.packet_timeout += self.grace_ms()
+            return False
+        self.packet_timeout = 0
+        return True
 
     def readPort(self, length: int) -> bytes:
         if self._pushback:
@@ -199,9 +289,19 @@ class _Port(sdk.PortHandler):
         if self.ser.in_waiting == 0:
             select.select([self.ser.fileno()], [], [], 0.0005)
         data = bytes(self.ser.read(length))
+        if data:
+            self._last_byte = self.getCurrentTime()
         self.rx_bytes += len(data)
         self.window += data
         return data
+
+    def settle(self, expected: int) -> None:
+        """Read on until the window holds ``expected`` bytes or the wait times out: a reply
+        the parser gave up on early (a damaged length field) is judged on all its bytes."""
+        while len(self.window) < expected and not self.isPacketTimeout():
+            if self.ser.in_waiting == 0:
+                select.select([self.ser.fileno()], [], [], 0.0005)
+            self.drain()
 
     def drain(self) -> int:
         """Read (and count) whatever has arrived and not been read; returns the count."""
@@ -287,6 +387,10 @@ class DynamixelBus(ServoBus):
         self._indirect = {s.name: ct.indirect_data_address(s.model) for s in head.servos}
         self._fast_possible = self.protocol == 2 and head.bus.fast_read and families == {"x"}
         self._fast_mapped = False
+        self._turn = 0  # where the direct reads of a frame start (rotating)
+        self._fast_failed: deque[bool] = deque(maxlen=FAST_WINDOW)
+        self._fast_rest = 0  # frames to read by plain sync read, the fast read failing
+        self._by_id = {s.id: s.name for s in head.servos}
         self.fast_read_enabled = True
         """False: plain sync reads even where fast reads are set up (the benchmark's switch)."""
 
@@ -294,14 +398,44 @@ class DynamixelBus(ServoBus):
     def read_mode(self) -> str:
         """How :meth:`read_states` asks now: ``fast_sync_read`` / ``fast_bulk_read`` (2.0,
         X series, Indirect Data mapped; bulk where the servos' Indirect Data addresses
-        differ), ``sync_read`` (2.0 otherwise), ``bulk_read`` (1.0, all MX) or ``read``
-        (1.0, one READ a servo)."""
+        differ), ``sync_read`` (2.0 otherwise, and for a while after fast reads failed
+        often: :data:`FAST_FAILURES`), ``bulk_read`` (1.0, all MX) or ``read`` (1.0, one
+        READ a servo)."""
         if self.protocol == 1:
             return "bulk_read" if self._bulk_1 else "read"
-        if not (self._fast_mapped and self.fast_read_enabled):
+        if not (self._fast_mapped and self.fast_read_enabled) or self._fast_rest > 0:
             return "sync_read"
         addresses = {self._indirect[n] for n in self.active}
         return "fast_sync_read" if len(addresses) == 1 else "fast_bulk_read"
+
+    @contextlib.contextmanager
+    def frame_budget(self, seconds: float | None) -> Iterator[None]:
+        port = self._port
+        before = port.deadline, port.fresh
+        port.deadline = None if seconds is None else port.getCurrentTime() + 1e3 * max(seconds, 0)
+        port.fresh = seconds is not None
+        try:
+            yield
+        finally:
+            port.deadline, port.fresh = before
+
+    def has_frame_time(self) -> bool:
+        """No budget, the frame's first read, or time left for a healthy reply."""
+        port = self._port
+        left = port.left_ms()
+        return left is None or port.fresh or port.reserved or left >= port.needed_ms()
+
+    def recover(self) -> bool:
+        # A rejoin's ping (two transactions in 1.0) waits what a healthy reply needs even
+        # past the frame's end: a lost servo costs at most that, once a ping interval.
+        port = self._port
+        if not self.has_frame_time():
+            return False
+        before, port.reserved = port.reserved, True
+        try:
+            return super().recover()
+        finally:
+            port.reserved = before
 
     def connect(self) -> None:
         super().connect()
@@ -396,16 +530,68 @@ class DynamixelBus(ServoBus):
             return
         ledger = self.faults.replies
         ledger.sent(name, expects_reply=True)
+        if result != sdk.COMM_SUCCESS:
+            self._port.drain()
+        sid = self._id(name)
+        # Whole replies of other IDs in the window (another servo's, a fast read's) came
+        # late to earlier requests: the parser skipped them; they are none of this one's.
+        _ends, late, own = self._judge_window(lambda pid, _size: pid == sid)
+        ledger.late_replies += late
+        ledger.stray_bytes = self._port.stray_bytes
         if result == sdk.COMM_SUCCESS:
+            self._port.replied()
             ledger.outcome(name, "answered")
             return
         if result == MISMATCHED_REPLY:
-            ledger.late_replies += 1  # someone else's reply; this one's did not come in time
+            ledger.late_replies += 1  # its own earlier reply; this one's did not come in time
             ledger.outcome(name, "no_reply")
             return
-        self._port.drain()
-        ledger.stray_bytes = self._port.stray_bytes
-        ledger.outcome(name, "corrupt" if self._port.rx_bytes else "no_reply")
+        ledger.outcome(name, "corrupt" if own else "no_reply")
+
+    def _judge_window(
+        self, mine: Callable[[int, int], bool]
+    ) -> tuple[list[tuple[int, int]], int, bytes]:
+        """The reply window's whole status packets (:func:`status_packets`) sorted into this
+        read's and late ones: ``(ends, late, own)``. ``mine(id, size)`` says which may be
+        this read's (the first such a servo); ``ends`` holds each one's ID and where it
+        ends among ``own``, the window's bytes without the ``late`` packets (replies to
+        earlier requests that came in this read's window)."""
+        port = self._port
+        window = bytes(port.window)
+        ends: list[tuple[int, int]] = []
+        seen: set[int] = set()
+        late = 0
+        own = bytearray()
+        start = 0
+        for offset, size, pid in status_packets(window, self.protocol):
+            if pid not in seen and mine(pid, size):
+                seen.add(pid)
+                own += window[start : offset + size]
+                ends.append((len(own), pid))
+            else:
+                # A late fast read's packet holds one reply a servo listed in it.
+                parts = (size - _FAST_PARTS) // (ct.FAST_STATE_LENGTH + 4)
+                late += max(1, parts) if pid == sdk.BROADCAST_ID else 1
+                own += window[start:offset]
+                self._alive(window[offset : offset + size], pid)
+            start = offset + size
+        own += window[start:]
+        stale, port.stale = bytes(port.stale), bytearray()
+        for offset, size, pid in status_packets(stale, self.protocol):
+            self._alive(stale[offset : offset + size], pid)
+        return ends, late, bytes(own)
+
+    def _alive(self, packet: bytes, pid: int) -> None:
+        """A whole late reply came from ``pid`` (or, a fast read's, from the servos whose
+        parts it holds): slow, not silent, so its run of failed frames starts again."""
+        ids = [pid]
+        if pid == sdk.BROADCAST_ID:
+            part = ct.FAST_STATE_LENGTH + 4
+            ids = [packet[o + 1] for o in range(_FAST_PARTS, len(packet) - part + 1, part)]
+        for sid in ids:
+            name = self._by_id.get(int(sid))
+            if name is not None and name not in self._lost:
+                self._ok(name)
 
     def _transact(
         self,
@@ -422,6 +608,10 @@ class DynamixelBus(ServoBus):
             raise PortGone(f"port {self.port_name} is gone ({self._gone})")
         last: ServoError | None = None
         for _ in range(1 + (self.head.bus.retries if retries is None else retries)):
+            if not self.has_frame_time():  # the frame's budget is spent: no attempt starts
+                if last is not None:
+                    break
+                raise ServoError(name, OUT_OF_TIME, f"{op}: not sent, the frame's time is spent")
             self._port.is_using = False  # an earlier exception inside the SDK leaves it set
             value: T | None = None
             try:
@@ -581,43 +771,92 @@ class DynamixelBus(ServoBus):
         raise BusDisconnected(f"port {self.port_name}: sync write failed (SDK code {result})")
 
     def read_states(self) -> dict[str, ServoState]:
-        names = list(self.active)
+        """The states of the active servos that answered.
+
+        Within a frame's budget (:meth:`frame_budget`) each wait lasts what a healthy
+        reply needs and ends by the frame's deadline; after the frame's first read, a read
+        starts only with that much time left (:meth:`has_frame_time`). A fast read that
+        failed is judged from its bytes; with time left a sync read finds who, and direct
+        reads ask who it missed. A servo whose own reply did not come in the frame fails
+        the frame (unless a late reply of its shows it alive); one not asked for lack of
+        time is deferred to the next (:attr:`reads_deferred`), not failed.
+        Direct reads take the servos in turn from a rotating start, so deferrals spread.
+        A lost servo due for another try (:mod:`controller.recovery`) is tried first.
+        """
+        names = list(self.active)  # one that rejoins now is read from the next frame on
+        # A lost servo due for its ping goes first in the frame (with a healthy reply's time:
+        # after the states there may be none left), then the states of the others.
+        recovered = self.recover()
         address, length = ct.STATE_BLOCK if self.protocol == 2 else ct.STATE_BLOCK_1
         replies: dict[str, tuple[int, list[int]]] = {}
+        missed: dict[str, str] = {}  # no reply of its own (or a damaged one) this frame
         mode = self.read_mode
+        self._fast_rest = max(self._fast_rest - 1, 0)
         if names and mode != "read":
             self._port.is_using = False
             try:
-                fast = self._fast_replies(names, mode) if mode.startswith("fast") else None
+                fast = None
+                if mode.startswith("fast"):
+                    fast, missed = self._fast_replies(names, mode)
+                    self._fast_failed.append(fast is None)
+                    if sum(self._fast_failed) >= FAST_FAILURES:
+                        self._fast_rest = FAST_REST
+                        self._fast_failed.clear()
                 # No fast read, or one part of it missing or damaged, which fails the whole
                 # read: a plain sync read finds out who.
-                replies = self._group_read(names, address, length) if fast is None else fast
+                if fast is not None:
+                    replies = fast
+                elif self.has_frame_time():
+                    self._port.reserve_ms = self._port.needed_ms()  # a direct read may follow
+                    try:
+                        replies = self._group_read(names, address, length)
+                    finally:
+                        self._port.reserve_ms = 0.0
+                    missed = {n: "timeout" for n in names if n not in replies}
             except _PORT_ERRORS as exc:
                 raise self._vanished(mode.replace("_", " "), exc) from None
         states: dict[str, ServoState] = {}
         for name in names:
-            if name in replies:
-                error, data = replies[name]
-                try:
-                    _check(sdk.COMM_SUCCESS, error, name, self.read_mode, False, self.protocol)
-                except ServoError as exc:
-                    self._failed(exc)
-                    continue
-                states[name] = self._state(name, data)
-                self._ok(name)
+            if name not in replies:
                 continue
-            if name in self._lost:
-                continue
+            error, data = replies[name]
             try:
-                # No group read (1.0 AX), or its reply did not come (or came damaged): ask
-                # it directly, with the configured retries.
-                data = self._transact(name, "read state", self._reader(name, address, length))
+                _check(sdk.COMM_SUCCESS, error, name, self.read_mode, False, self.protocol)
             except ServoError as exc:
                 self._failed(exc)
                 continue
             states[name] = self._state(name, data)
             self._ok(name)
-        self.recover()
+        direct = [n for n in names if n not in replies]
+        self._turn = (self._turn + 1) % max(len(direct), 1)
+        order = direct[self._turn :] + direct[: self._turn]
+        for i, name in enumerate(order):
+            if name in self._lost:
+                continue
+            # Each read leaves the ones after it what a healthy reply needs.
+            self._port.reserve_ms = (len(order) - 1 - i) * self._port.needed_ms()
+            try:
+                # No group read (1.0 AX), or its reply did not come (or came damaged): ask
+                # it directly, with the configured retries the frame has time for.
+                data = self._transact(name, "read state", self._reader(name, address, length))
+            except ServoError as exc:
+                if exc.kind != OUT_OF_TIME:
+                    self._failed(exc)
+                elif name in missed:  # its reply did not come in this frame's group read
+                    kind = missed[name]
+                    self._failed(ServoError(name, kind, f"read state: {kind} in the frame"))
+                else:
+                    self.reads_deferred += 1
+                continue
+            finally:
+                self._port.reserve_ms = 0.0
+            states[name] = self._state(name, data)
+            self._ok(name)
+        if len(self.active) < len(names):  # the fast reads failed for a servo now lost
+            self._fast_failed.clear()
+            self._fast_rest = 0
+        if not recovered:
+            self.recover()
         return states
 
     def _group_read(
@@ -632,9 +871,12 @@ class DynamixelBus(ServoBus):
             result = self._ph.bulkReadTx(self._port, param, len(param))
         return self._sync_replies(names, length) if result == sdk.COMM_SUCCESS else {}
 
-    def _fast_replies(self, names: list[str], mode: str) -> dict[str, tuple[int, list[int]]] | None:
-        """One FAST_SYNC_READ / FAST_BULK_READ of the Indirect Data of ``names``; their
-        ``(error, data)``, or None if the one status packet did not come whole.
+    def _fast_replies(
+        self, names: list[str], mode: str
+    ) -> tuple[dict[str, tuple[int, list[int]]] | None, dict[str, str]]:
+        """One FAST_SYNC_READ / FAST_BULK_READ of the Indirect Data of ``names``: their
+        ``(error, data)``, or None if the one status packet did not come whole; and then
+        the servos whose part did not come (``"timeout"``) or came damaged (``"corrupt"``).
 
         The packet (ID 0xFE) holds one part a servo, in request order: error, ID, data,
         CRC (e-manual "Fast Sync Read"). Every part is ledgered as the simulator counts it
@@ -642,6 +884,17 @@ class DynamixelBus(ServoBus):
         """
         n = ct.FAST_STATE_LENGTH
         ids = [self._id(name) for name in names]
+        # The sync read that finds who failed it, and a direct read, may follow.
+        port = self._port
+        port.reserve_ms = port.needed_ms(len(names) * 21) + port.needed_ms(21)
+        try:
+            return self._fast_read(names, ids, mode, n)
+        finally:
+            port.reserve_ms = 0.0
+
+    def _fast_read(
+        self, names: list[str], ids: list[int], mode: str, n: int
+    ) -> tuple[dict[str, tuple[int, list[int]]] | None, dict[str, str]]:
         if mode == "fast_sync_read":
             address = self._indirect[names[0]]
             result = self._ph.syncReadTx(self._port, address, n, ids, len(ids), True)
@@ -652,11 +905,18 @@ class DynamixelBus(ServoBus):
                 param += [sid, address & 0xFF, address >> 8, n & 0xFF, n >> 8]
             result = self._ph.bulkReadTx(self._port, param, len(param), True)
         if result != sdk.COMM_SUCCESS:
-            return None
-        packet, result = self._ph.rxPacket(self._port, True)
-        self._port.drain()
+            return None, {}
+        while True:  # a late reply to an earlier request may come first: read on past it
+            packet, result = self._ph.rxPacket(self._port, True)
+            if result != sdk.COMM_SUCCESS or packet[_PKT_ID] == sdk.BROADCAST_ID:
+                break
         part = n + 4  # error, ID, data, CRC
+        if result != sdk.COMM_SUCCESS:  # all the parts that are coming, before judging them
+            self._port.settle(_FAST_PARTS + len(names) * part)
+        self._port.drain()
         ledger = self.faults.replies
+        _ends, late, own = self._judge_window(lambda pid, _size: pid == sdk.BROADCAST_ID)
+        ledger.late_replies += late
         if result == sdk.COMM_SUCCESS and packet[_PKT_ID] == sdk.BROADCAST_ID:
             got = {}
             for i, name in enumerate(names):
@@ -665,11 +925,14 @@ class DynamixelBus(ServoBus):
                     break
                 got[name] = (int(packet[o]), list(packet[o + 2 : o + 2 + n]))
             if len(got) == len(names):
+                self._port.replied()
                 ledger.fast_read(names, {name: "answered" for name in names})
-                return got
-        ledger.fast_read(names, fast_outcomes(names, ids, bytes(self._port.window), part))
+                return got, {}
+        outcomes = fast_outcomes(names, ids, own, part)
+        ledger.fast_read(names, outcomes)
         ledger.stray_bytes = self._port.stray_bytes
-        return None
+        kinds = {"no_reply": "timeout", "corrupt": "corrupt"}
+        return None, {n: kinds[o] for n, o in outcomes.items() if o in kinds}
 
     def _sync_replies(self, names: list[str], length: int) -> dict[str, tuple[int, list[int]]]:
         """Collect the status packets of one sync (or 1.0 bulk) read; ledger every reply.
@@ -683,20 +946,15 @@ class DynamixelBus(ServoBus):
         size = wire.overhead + length
         wanted = {self._id(n): n for n in names}
         got: dict[str, tuple[int, list[int]]] = {}
-        ends: list[tuple[int, str]] = []  # (stream position where it ended, servo)
         port = self._port
-        late = 0
         while len(got) < len(names):
             packet, result = self._rx()
             if result == sdk.COMM_SUCCESS:
                 name = wanted.get(int(packet[wire.pkt_id]))
                 data = packet[wire.pkt_data : -wire.tail]
-                if name is None or name in got or len(data) != length:  # a late reply
-                    late += 1
-                    port.rx_bytes -= len(packet)  # not one of this read's replies
-                    continue
+                if name is None or name in got or len(data) != length:
+                    continue  # a late reply to an earlier request: counted from the bytes
                 got[name] = (int(packet[wire.pkt_error]), data)
-                ends.append((port.position, name))
                 continue
             if result != sdk.COMM_RX_CORRUPT:
                 break
@@ -705,9 +963,15 @@ class DynamixelBus(ServoBus):
                 continue
             if port.isPacketTimeout() and not port.pending():
                 break  # bytes already here are parsed even past the window: they came in time
+        if len(got) == len(names):
+            port.replied()
         port.drain()
+        # Judged from the bytes: each reply of this read where it ended, without the late
+        # replies to earlier requests (a fast read's too, which this parser cannot see).
+        marks, late, own = self._judge_window(lambda pid, n: pid in wanted and n == size)
+        ends = [(end, wanted[pid]) for end, pid in marks]
         ledger = self.faults.replies
-        ledger.sync_read(names, ends, port.rx_bytes, size)
+        ledger.sync_read(names, ends, len(own), size)
         ledger.late_replies += late
         ledger.stray_bytes = port.stray_bytes
         return got

@@ -1,5 +1,8 @@
-"""Judging a fast read that failed, from its bytes: whose part came, whose did not, whose
-came damaged (pure functions; the driver, :mod:`controller.dynamixel`, sends the read).
+"""Judging reads from their bytes (pure functions; the driver, :mod:`controller.dynamixel`,
+sends the reads): a fast read that failed, whose part came, whose did not, whose came
+damaged; and the whole status packets among a read's bytes (:func:`status_packets`), so a
+late reply to an earlier request that lands in a later read's window is told apart from
+that read's own replies.
 
 A Fast Sync Read / Fast Bulk Read status packet (Protocol 2.0, e-manual "Fast Sync Read
 (0x8A)") is one header (``FF FF FD 00``, ID ``FE``, length, instruction ``55``: 8 bytes)
@@ -12,6 +15,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+from dynamixel.protocol1 import checksum
 from dynamixel.protocol2 import crc16
 
 FAST_HEADER = (0xFF, 0xFF, 0xFD, 0x00, 0xFE)
@@ -30,8 +34,9 @@ def fast_outcomes(
     not answer, a dropped part) leaves the read short: the parts that came are counted
     from the bytes past the header, their ID bytes say whose, and the others are
     ``no_reply``; a part that came with no ID of this read is ``corrupt``. All parts there
-    and the packet still bad: the damaged parts are those whose running CRC fails (each
-    part's CRC covers the packet so far, e-manual "Fast Sync Read"). Exact for any number
+    (every byte, a part with a damaged ID byte too) and the packet still bad: the damaged
+    parts are those whose running CRC fails (each part's CRC covers the packet so far,
+    e-manual "Fast Sync Read"). Exact for any number
     of damaged parts, or of missing ones; where one read has both, a damaged part with its
     ID intact counts as answered.
     """
@@ -51,7 +56,10 @@ def fast_outcomes(
         name = by_id.get(body[o]) if o < len(body) else None
         if name is not None and name not in present:
             present.append(name)
-    if came == k and len(present) == k and header:
+    whole = len(received) == FAST_PARTS_AT + k * part
+    if header and came == k and (len(present) == k or whole):
+        # Every part is here, in request order (a damaged ID byte included): each one's
+        # running CRC says whether it is damaged.
         bad = _bad_parts(received, k, part) or {k - 1}
         return {n: "corrupt" if i in bad else "answered" for i, n in enumerate(names)}
     outcomes = dict.fromkeys(present, "answered")
@@ -86,3 +94,42 @@ def _bad_parts(packet: bytes, k: int, part: int) -> set[int]:
             bad.add(i)
         states = {crc16(tail, got)} | {crc16(bytes([e & 0xFF, e >> 8]), e) for e in expected}
     return bad
+
+
+def status_packets(data: bytes, protocol: int) -> list[tuple[int, int, int]]:
+    """``(offset, length, id)`` of every whole, intact status packet in ``data``, in order.
+
+    Protocol 2.0: header ``FF FF FD 00``, ID, length (2), instruction ``0x55``, error,
+    parameters, CRC-16 over all before it (a fast read's packet, ID ``0xFE``, included).
+    Protocol 1.0: ``FF FF``, ID, length, error, parameters, checksum. Bytes that make no
+    such packet are skipped one at a time, as a parser does.
+    """
+    out: list[tuple[int, int, int]] = []
+    header = b"\xff\xff\xfd\x00" if protocol == 2 else b"\xff\xff"
+    i = data.find(header)
+    while i >= 0:
+        size = _status_size(data, i, protocol)
+        if size:
+            out.append((i, size, data[i + (4 if protocol == 2 else 2)]))
+            i = data.find(header, i + size)
+        else:
+            i = data.find(header, i + 1)
+    return out
+
+
+def _status_size(data: bytes, i: int, protocol: int) -> int:
+    """The length of the intact status packet starting at ``data[i]``, or 0."""
+    if protocol == 2:
+        if i + 11 > len(data):
+            return 0
+        size = 7 + (data[i + 5] | data[i + 6] << 8)
+        if data[i + 7] != 0x55 or size < 11 or i + size > len(data):
+            return 0
+        crc = data[i + size - 2] | data[i + size - 1] << 8
+        return size if crc16(data[i : i + size - 2]) == crc else 0
+    if i + 6 > len(data):
+        return 0
+    size = 4 + data[i + 3]
+    if data[i + 3] < 2 or i + size > len(data):
+        return 0
+    return size if checksum(data[i + 2 : i + size - 1]) == data[i + size - 1] else 0

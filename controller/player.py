@@ -6,6 +6,11 @@ back, and records both. A frame whose slot has passed when the loop gets to it i
 not queued; a frame sent more than ``late_tolerance`` periods after its deadline is counted
 late; a frame whose work outlasts its period is an overrun. Each servo is commanded
 ``lead_time`` ahead of the timeline to cancel its lag.
+
+Goals go out first in every frame; the reads after them, and whatever the frame's
+``on_frame`` asks of the bus, run within the frame's budget (:meth:`Bus.frame_budget`):
+they end :data:`READ_END` of a period after the frame's deadline, so a lost reply costs at
+most the rest of its frame, never the next one.
 """
 
 from __future__ import annotations
@@ -27,6 +32,13 @@ from controller.planner import ramp
 from controller.safety import SafetyLimiter
 from controller.series import Series
 from controller.timeline import Timeline
+
+READ_END = 0.8
+"""A frame's reads end this fraction of a period after its deadline: the rest of the period
+is the next frame's computing (plan, limiter) and the wake-up."""
+
+MIN_READ_SHARE = 0.25
+"""A frame that starts late still gets this fraction of a period for its reads."""
 
 
 @dataclass
@@ -164,6 +176,11 @@ class Player:
         if start - (t0 + t) > self.late_tolerance * self.period:
             rec.late += 1
 
+    def _read_budget(self, deadline: float) -> float:
+        """Seconds the frame due at ``deadline`` has left for its reads, from now."""
+        end = deadline + READ_END * self.period - self.clock()
+        return max(end, MIN_READ_SHARE * self.period)
+
     def _restart_rejoined(self) -> None:
         """A servo that rejoined (controller.recovery) resumes from where it is measured."""
         for name, position in self.bus.take_rejoined().items():
@@ -222,11 +239,12 @@ class Player:
                 rows = timeline.at(t + self.leads)  # (m, k): each servo at its own lead
                 targets = self.map.ticks_per_servo(rows)
             now_params = timeline.at(t)
-            self.send_frame(k, t, targets, t0)
-            rec.commanded.append(now_params)
-            rec.intended.append(self.map.ticks(now_params))
-            if self.on_frame is not None:
-                self.on_frame(now_params, rec.measured[-1])
+            with self.bus.frame_budget(self._read_budget(deadline)):
+                self.send_frame(k, t, targets, t0)
+                rec.commanded.append(now_params)
+                rec.intended.append(self.map.ticks(now_params))
+                if self.on_frame is not None:
+                    self.on_frame(now_params, rec.measured[-1])
             k += 1
         return rec
 
@@ -255,7 +273,8 @@ class Player:
                 {n: int(g) for n, g in zip(self.head.names, goals, strict=True) if n in active}
             )
             if np.all(np.abs(goals - clamped) <= 1.0):
-                states = self.bus.read_states()
+                with self.bus.frame_budget(self._read_budget(t0 + k * self.period)):
+                    states = self.bus.read_states()
                 if all(
                     abs(states[n].position - clamped[i]) <= tolerance
                     for i, n in enumerate(self.head.names)

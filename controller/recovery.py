@@ -116,12 +116,16 @@ class Recovery:
 
     # --- the work, a little each frame ----------------------------------------------------
 
-    def step(self) -> None:
-        """Try the servos whose time has come (called after each read of the states)."""
+    def due(self) -> list[str]:
+        """The lost servos whose next try is due now."""
         if not self.enabled or self._busy or not self.waiting:
-            return
+            return []
         now = self.clock()
-        due = [n for n, e in self.waiting.items() if e.due is not None and e.due <= now]
+        return [n for n, e in self.waiting.items() if e.due is not None and e.due <= now]
+
+    def step(self) -> None:
+        """Try the servos whose time has come (called with each read of the states)."""
+        due = self.due()
         if not due:
             return
         self._busy = True  # the steps below read and write registers; no re-entry
@@ -129,7 +133,9 @@ class Recovery:
             for name in due:
                 entry = self.waiting[name]
                 if entry.kind == "hardware":
-                    self._reboot(name, entry)
+                    # Done whole, not cut off at the frame's end (a rare, setup-grade step).
+                    with self.bus.frame_budget(None):
+                        self._reboot(name, entry)
                 else:
                     self._ping(name, entry)
         finally:
@@ -178,7 +184,8 @@ class Recovery:
             self._event("recovery_failed", name, f"answers as model {number}, not {expected}")
             entry.due = None
             return
-        self._rejoin(name, entry)
+        with self.bus.frame_budget(None):  # the ping fitted the frame; the rejoin is done whole
+            self._rejoin(name, entry)
 
     def _reboot(self, name: str, entry: LostServo) -> None:
         entry.recoveries += 1

@@ -6,7 +6,7 @@ that are sequences of register transactions (setup at connect, torque, hardware 
 recovery of lost servos: :mod:`controller.recovery`). A driver
 (:class:`controller.dynamixel.DynamixelBus`, Protocol 1.0 and 2.0) subclasses it and supplies
 the transactions themselves: ``read_register``, ``write_register``, ``ping``,
-``write_goals``, ``read_states`` (which calls :meth:`ServoBus.recover` after each read) and
+``write_goals``, ``read_states`` (which calls :meth:`ServoBus.recover` with each read) and
 ``_close_port``.
 """
 
@@ -51,6 +51,8 @@ class ServoBus(Bus):
         self._streak: dict[str, int] = {s.name: 0 for s in head.servos}
         self._setup_failures: list[SetupFailure] = []
         self._closed = False
+        self.reads_deferred = 0
+        """Servo reads not made for lack of the frame's time (:meth:`frame_budget`)."""
         self.recovery = Recovery(self, clock or time.monotonic)
 
     @property
@@ -137,10 +139,15 @@ class ServoBus(Bus):
         self._lost.discard(name)
         self._streak[name] = 0
 
-    def recover(self) -> None:
-        """Give lost servos whose time has come their try at rejoining."""
-        if not self._closed:
-            self.recovery.step()
+    def recover(self) -> bool:
+        """Give lost servos whose time has come their try at rejoining; True if any was due.
+
+        In a frame, only while its budget leaves time for a reply (otherwise the driver
+        makes it the next frame's first transaction, before the states)."""
+        if self._closed or not self.has_frame_time() or not self.recovery.due():
+            return False
+        self.recovery.step()
+        return True
 
     def take_rejoined(self) -> dict[str, float]:
         """Servos that rejoined since the last call, with their measured positions."""

@@ -90,6 +90,19 @@ def test_two_damaged_parts_are_two() -> None:
     }
 
 
+def test_a_damaged_crc_beside_a_damaged_id_is_two() -> None:
+    # b's CRC byte and c's ID byte: every byte is there, so each part's own running CRC
+    # judges it (the ID byte of c alone would make it look like a missing part).
+    damaged = bytearray(_packet())
+    damaged[8 + 2 * PART - 1] ^= 2  # b's CRC, high byte
+    damaged[8 + 2 * PART + 1] ^= 8  # c's ID
+    assert fast_outcomes(NAMES, IDS, bytes(damaged), PART) == {
+        "a": "answered",
+        "b": "corrupt",
+        "c": "corrupt",
+    }
+
+
 def test_nothing_at_all_is_no_reply_for_everyone() -> None:
     assert fast_outcomes(NAMES, IDS, b"", PART) == dict.fromkeys(NAMES, "no_reply")
 

@@ -114,7 +114,10 @@ def test_silenced_packets_reconcile(
     late = replies["late_max"]
     # The sim counts the replies a dead servo owed; so does the report, from its last answer.
     assert silent["expected_replies"] - late <= silenced <= silent["expected_replies"]
-    assert replies["by_servo"]["upper_lip"]["no_reply"] == silent["expected_replies"]
+    # Its replies that did not come: those it owed once silent, and any that came too
+    # late for their read before (a loaded machine), which late_max bounds.
+    no_reply = replies["by_servo"]["upper_lip"]["no_reply"]
+    assert silent["expected_replies"] <= no_reply <= silent["expected_replies"] + late
     assert set(replies["silent"]) == {"upper_lip"}
 
 

@@ -81,9 +81,15 @@ def _resumes_without_a_jump(result: SayResult, head: Path, servo: str) -> None:
     rec = result.recording
     assert rec is not None
     goals, measured = rec.array("goals")[:, index], rec.array("measured")[:, index]
-    lost = np.flatnonzero(np.isnan(measured))
-    assert lost.size > 0  # it was lost for a while
-    back = int(lost[-1]) + 1  # the first frame after the last unanswered one
+    # It was lost for a while: the longest stretch of frames without its reading. (A frame
+    # whose reads ran out of its time, on a loaded machine, defers a servo to the next
+    # one: a single frame without a reading now and then.)
+    unread = np.concatenate([[0], np.isnan(measured).astype(np.int8), [0]])
+    starts, ends = np.flatnonzero(np.diff(unread) == 1), np.flatnonzero(np.diff(unread) == -1)
+    assert starts.size > 0
+    longest = int(np.argmax(ends - starts))
+    assert ends[longest] - starts[longest] >= config.bus.lost_after
+    back = int(ends[longest])  # the first frame read after it
     assert back < len(goals) - 20  # it rejoined well before the end
     step = cfg.velocity_limit * config.bus.period + 1.0
     rejoined = [e for e in _events(result, servo) if e["kind"] == "servo_rejoined"]
@@ -95,7 +101,8 @@ def _resumes_without_a_jump(result: SayResult, head: Path, servo: str) -> None:
     # Then at most the rate limit over each frame's time (a skipped frame: twice the time).
     allowed = cfg.velocity_limit * np.diff(times[back:]) + 1.0
     assert np.all(np.abs(np.diff(goals[back:])) <= allowed + 1e-6)
-    assert np.all(np.isfinite(measured[back:]))  # it answered to the end of the utterance
+    # It answered to the end of the utterance (all but the odd deferred frame).
+    assert np.mean(np.isfinite(measured[back:])) >= 0.9
 
 
 @pytest.mark.parametrize("which", sorted(HEADS))
@@ -126,7 +133,9 @@ def test_a_servo_silent_for_2_s_mid_utterance_rejoins_and_finishes(
     replies = result.report["faults"]["replies"]
     late = replies["late_max"]
     mine = replies["by_servo"]["jaw"]
-    assert jaw["faults"]["silenced"] > 10
+    # At least: the reads of the lost_after frames that lose it, and a ping each 0.25 s of
+    # the rest of the 2 s (reads are not retried past their frame's end).
+    assert jaw["faults"]["silenced"] >= 3 + 6
     assert mine["no_reply"] - late <= jaw["faults"]["silenced"] <= mine["no_reply"]
     assert sum(mine.values()) == jaw["replies_expected"]
     assert result.report["faults"]["lost_servos"] == []

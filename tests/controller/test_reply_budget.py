@@ -1,0 +1,96 @@
+"""A reply budget inside the frame (issue 19 item 6): lost replies cost at most the rest of
+their frame, goals go out every frame, and 10 % reply loss skips no more frames than a
+clean bus does (plus 5 % of the frames), on the default head (X series, fast reads) and the
+AX head (Protocol 1.0, a READ a servo).
+
+Real pty, real dynamixel-sdk, the simulator in this process dropping a tenth of its status
+packets; the head file's receive allowance (16 ms: a lost reply waits 34 ms without the
+budget). The skip bound is taken against a clean run in the same test, so what a loaded
+machine costs both runs cancels; the rest are counts (goal writes the simulator received,
+replies it dropped against the ledger), whatever the machine's speed.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from controller.config import default_head_path, load_head
+from controller.dynamixel import DynamixelBus
+from controller.mapping import ServoMap
+from controller.player import Player
+from controller.safety import SafetyLimiter
+from controller.timeline import Timeline
+from sim.faults import parse_fault_specs
+from synthesis.types import Trajectory
+from talkinghead.commands.sim_setup import server_for_head
+
+AX_HEAD = default_head_path().parent / "ax12-mouth.toml"
+SECONDS = 4.0
+
+
+def _timeline() -> Timeline:
+    t = np.arange(0.0, SECONDS + 1e-9, 0.01)
+    values = np.zeros((t.size, 4))
+    values[:, 3] = 0.5 - 0.5 * np.cos(2 * np.pi * 1.5 * t)
+    values[:, 0] = 0.6 * values[:, 3]
+    timeline = Timeline()
+    timeline.append(Trajectory(t, values))
+    timeline.close()
+    return timeline
+
+
+def _play(path: Path, faults: list[str]) -> dict[str, Any]:
+    head = load_head(path)
+    server = server_for_head(head, faults=parse_fault_specs(faults), seed=11)
+    port = server.start()
+    try:
+        bus = DynamixelBus(head.with_bus(port=port))  # the head's own 16 ms latency timer
+        try:
+            bus.connect()
+            states = bus.read_states()
+            limiter = SafetyLimiter(head.servos)
+            limiter.reset([states[n].position for n in head.names])
+            bus.set_torque(True)
+            writes_before = server.bus.stats()["instructions"].get("sync_write", 0)
+            rec = Player(head, bus, ServoMap(head.servos), limiter).play(
+                _timeline(), time.monotonic() + 0.05
+            )
+            writes = server.bus.stats()["instructions"].get("sync_write", 0) - writes_before
+            replies = bus.faults.replies.as_dict()
+            lost = bus.faults.counts.get("servo_lost", 0)
+        finally:
+            bus.close()
+    finally:
+        stats = server.stop()
+    return {
+        "sent": rec.frames_sent,
+        "due": rec.frames_sent + rec.skipped,
+        "skipped": rec.skipped,
+        "goal_writes": writes,
+        "lost": lost,
+        "replies": replies,
+        "drops": stats["faults"]["drop"],
+    }
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("path", [default_head_path(), AX_HEAD], ids=["default", "ax12"])
+def test_ten_percent_reply_loss_skips_at_most_five_percent_more_frames(path: Path) -> None:
+    clean = _play(path, [])
+    lossy = _play(path, ["drop=0.1"])
+    assert lossy["drops"] > 50  # the case arose
+    # Goals every frame, reads or no reads: one sync write of goals a frame sent.
+    for run in (clean, lossy):
+        assert run["goal_writes"] == run["sent"], run
+    # A lost reply costs at most the rest of its frame: beyond what the machine costs a
+    # clean run, at most 5 % of the frames due are skipped (without the budget: about 40 %).
+    assert lossy["skipped"] <= clean["skipped"] + 0.05 * lossy["due"], (clean, lossy)
+    assert lossy["lost"] == 0  # no servo is taken for dead for a few lost replies
+    # Every drop the simulator made is a reply the ledger counted as not come.
+    totals, late = lossy["replies"]["totals"], lossy["replies"]["late_max"]
+    assert totals["no_reply"] - late <= lossy["drops"] <= totals["no_reply"]
