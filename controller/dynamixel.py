@@ -246,8 +246,8 @@ class _Port(sdk.PortHandler):
     def needed_ms(self, packet_length: int = 64) -> float:
         """What a healthy reply of ``packet_length`` bytes may take to come whole: its wire
         time and a millisecond, plus one latency timer of the adapter until replies have
-        been timed, then twice the delay beyond their wire time within which nine in ten
-        of the last ones came, within the allowance (two latency timers and a millisecond).
+        been timed, then three times the median delay beyond their wire time of the last
+        ones, within the allowance (two latency timers and a millisecond).
         A pty or a tuned adapter answers in well under a millisecond, so a lost reply
         costs little and the frame can ask again; a slow reply now and then on a loaded
         machine does not shut the frame; a bus slower than the frame (replies 30 ms late)
@@ -256,8 +256,13 @@ class _Port(sdk.PortHandler):
         wait = self.latency_ms
         if len(self.reply_ms) >= REPLY_SAMPLES // 4:
             delays = sorted(self.reply_ms)
-            wait = min(2.0 * self.latency_ms + 1.0, 2.0 * delays[int(0.9 * (len(delays) - 1))])
+            wait = min(2.0 * self.latency_ms + 1.0, 3.0 * delays[len(delays) // 2])
         return 1.0 + packet_length * self.tx_time_per_byte + wait
+
+    def following_ms(self, packet_length: int = 64) -> float:
+        """What to keep for a read that may follow: what its reply needs, and a
+        millisecond for the work between two reads."""
+        return self.needed_ms(packet_length) + 1.0
 
     def replied(self) -> None:
         """A read's replies have all come: how long they took beyond their wire time."""
@@ -807,7 +812,8 @@ class DynamixelBus(ServoBus):
                 if fast is not None:
                     replies = fast
                 elif self.has_frame_time():
-                    self._port.reserve_ms = self._port.needed_ms()  # a direct read may follow
+                    # two direct reads of who it missed may follow
+                    self._port.reserve_ms = 2 * self._port.following_ms()
                     try:
                         replies = self._group_read(names, address, length)
                     finally:
@@ -834,7 +840,7 @@ class DynamixelBus(ServoBus):
             if name in self._lost:
                 continue
             # Each read leaves the ones after it what a healthy reply needs.
-            self._port.reserve_ms = (len(order) - 1 - i) * self._port.needed_ms()
+            self._port.reserve_ms = (len(order) - 1 - i) * self._port.following_ms()
             try:
                 # No group read (1.0 AX), or its reply did not come (or came damaged): ask
                 # it directly, with the configured retries the frame has time for.
@@ -884,9 +890,9 @@ class DynamixelBus(ServoBus):
         """
         n = ct.FAST_STATE_LENGTH
         ids = [self._id(name) for name in names]
-        # The sync read that finds who failed it, and a direct read, may follow.
+        # The sync read that finds who failed it, and two direct reads, may follow.
         port = self._port
-        port.reserve_ms = port.needed_ms(len(names) * 21) + port.needed_ms(21)
+        port.reserve_ms = port.following_ms(len(names) * 21) + 2 * port.following_ms()
         try:
             return self._fast_read(names, ids, mode, n)
         finally:
