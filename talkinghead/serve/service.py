@@ -41,6 +41,7 @@ import numpy as np
 
 from controller.bus import BusError, FaultLog
 from controller.config import HeadConfig, load_head
+from controller.dynamixel import DynamixelBus
 from controller.goalplan import GoalPlan
 from controller.idle import IDLE_EXPRESSIONS, IdleMotion
 from controller.mapping import ServoMap
@@ -53,7 +54,7 @@ from talkinghead.producer import SynthesisProducer
 from talkinghead.report import build_report
 from talkinghead.serve.live import LiveHub, LiveTimeline, rest_timeline
 from talkinghead.serve.requests import RequestError, SayRequest
-from talkinghead.serve.telemetry import Telemetry
+from talkinghead.serve.telemetry import LoopHealth, Telemetry
 from talkinghead.session import HeadSession, plan_fields
 
 log = logging.getLogger(__name__)
@@ -157,6 +158,7 @@ class HeadService:
         self.period = self.head.bus.period
         self.hub = LiveHub()
         self.telemetry = Telemetry(self.head.names)
+        self.health = LoopHealth()
         self.epoch = clock()
         self.state = "starting"
         self.bus_error: str | None = None
@@ -340,6 +342,7 @@ class HeadService:
                 state = "speaking" if current is not None else "idle"
         faults = bus.faults if bus is not None else FaultLog()
         lost = list(bus.lost) if bus is not None else []
+        loop = self._loop()
         return {
             "state": state,
             "current": current.id if current else None,
@@ -355,6 +358,7 @@ class HeadService:
                 "recovery": bus.recovery.as_dict() if bus is not None else None,
             },
             "lost_servos": lost,
+            "loop": loop,
             "clamps": {
                 **(limiter.counts_by_kind() if limiter is not None else {}),
                 "by_servo": limiter.counts_by_servo() if limiter is not None else {},
@@ -362,6 +366,7 @@ class HeadService:
             "bus": {
                 "port": self.port,
                 "connected": state not in ("fault", "starting"),
+                "degraded": loop["degraded"],
                 "error": self.bus_error,
                 "reconnects": self.reconnects,
                 "exit_action": session.exit_action if session is not None else None,
@@ -373,6 +378,25 @@ class HeadService:
             "uptime_s": self.clock() - self.epoch,
             "live_clients": self.hub.clients,
         }
+
+    def _loop(self) -> dict[str, Any]:
+        """The loop's health (:class:`LoopHealth`), its times on the service's clock."""
+        loop = self.health.snapshot(self.clock())
+        since = loop["degraded_since"]
+        loop["degraded_since"] = None if since is None else since - self.epoch
+        return loop
+
+    def _loop_brief(self) -> dict[str, Any]:
+        """The loop's health as ``/live`` frames carry it."""
+        loop = self.health.snapshot(self.clock())
+        keys = ("degraded", "read_failure_rate", "frames_skipped", "window_s")
+        return {k: loop[k] for k in keys}
+
+    def _health_frame(self, bus: DynamixelBus, sent: int, skipped: int) -> None:
+        """One frame (``sent`` 1) or poll (0) into the loop's health, from the bus's counts."""
+        self.health.frame(
+            self.clock(), bus.faults.replies.totals(), sent, skipped, bus.reads_deferred
+        )
 
     # --- the motion thread ------------------------------------------------------------------
 
@@ -407,6 +431,7 @@ class HeadService:
             first = False
             self._session = session
             self.telemetry.reset()
+            self.health.reset()
             self._last_frame = -np.inf
             self._set_state("idle")
             self._started.set()
@@ -499,6 +524,7 @@ class HeadService:
         assert bus is not None
         rest = self.servo_map.ticks(np.zeros(len(NAMES)))
         holder: list[Player] = []
+        skipped = [0]  # the player's skipped frames already counted
 
         def on_frame(commanded: np.ndarray, measured: np.ndarray) -> None:
             player = holder[0]
@@ -506,6 +532,8 @@ class HeadService:
             goals = rec.goals[-1]
             self.telemetry.frame(goals, player.last_states, bus.lost)
             self.telemetry.poll(bus)
+            self._health_frame(bus, 1, rec.skipped - skipped[0])
+            skipped[0] = rec.skipped
             self._publish(job, timeline, rec.times[-1], commanded, measured)
             if until_rest and np.all(np.abs(goals - rest) <= 1.0):
                 ok = np.isfinite(measured)
@@ -556,7 +584,15 @@ class HeadService:
         states = bus.read_states()
         self.telemetry.frame(None, states, bus.lost)
         self.telemetry.poll(bus)
-        self.hub.publish({"type": "status", "state": "idle", "servos": self.telemetry.bars()})
+        self._health_frame(bus, 0, 0)
+        self.hub.publish(
+            {
+                "type": "status",
+                "state": "idle",
+                "servos": self.telemetry.bars(),
+                "loop": self._loop_brief(),
+            }
+        )
 
     def _speak(self, session: HeadSession, job: Job) -> None:
         assert job.timeline is not None and job.producer is not None
@@ -751,5 +787,6 @@ class HeadService:
                 "measured": _rounded(params),
                 "servos": self.telemetry.bars(),
                 "lost": list(self._session.bus.lost) if self._session and self._session.bus else [],
+                "loop": self._loop_brief(),
             }
         )

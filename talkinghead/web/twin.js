@@ -18,7 +18,9 @@ scene.add(key);
 const camera = new THREE.PerspectiveCamera(28, 1, 0.01, 10);
 
 // Exposed for tests and curious users: the latest frame, counts, the mouth on screen.
-const twin = { ready: false, frames: 0, last: null, state: 'connecting', stop: null, error: null };
+const twin = {
+  ready: false, frames: 0, last: null, state: 'connecting', stop: null, error: null, loop: null,
+};
 window.twin = twin;
 
 const heads = {};      // mode name -> { root, meshes, hinge }
@@ -123,6 +125,18 @@ function servoBars(servos) {
   }
 }
 
+// The motion loop's health (GET /status "loop"): degraded while many replies fail or
+// frames are skipped; the figures are over the window the service says.
+function showLoop(loop) {
+  if (!loop) return;
+  twin.loop = loop;
+  const el = $('loop');
+  const failed = `${Math.round(100 * loop.read_failure_rate)} % replies failed`;
+  const skipped = `${loop.frames_skipped} frames skipped`;
+  el.textContent = loop.degraded ? `degraded: ${failed}, ${skipped} (${loop.window_s} s)` : 'ok';
+  el.className = loop.degraded ? 'degraded' : '';
+}
+
 function showState(state) {
   twin.state = state;
   $('state').textContent = state;
@@ -144,9 +158,11 @@ function connect() {
       $('phone').textContent = msg.phone || '–';
       $('utterance').textContent = msg.id || '–';
       servoBars(msg.servos);
+      showLoop(msg.loop);
     } else if (msg.type === 'status') {
       showState(msg.state);
       servoBars(msg.servos);
+      showLoop(msg.loop);
     } else if (msg.type === 'state' || msg.type === 'fault') {
       showState(msg.state || 'fault');
       $('message').textContent = msg.error || '';
