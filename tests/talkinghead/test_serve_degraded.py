@@ -98,9 +98,11 @@ def test_status_and_live_show_a_degraded_loop_while_it_lasts() -> None:
         # A clean bus while the head idles: once a window of frames has read back (a read
         # the warming machine was too slow for has left it), nothing is degraded.
         clean = wait_until(
-            lambda: (s := get(f"{svc.url}/status"))["loop"]["frames_sent"] > 20
-            and not s["loop"]["degraded"]
-            and s,
+            lambda: (
+                (s := get(f"{svc.url}/status"))["loop"]["frames_sent"] > 20
+                and not s["loop"]["degraded"]
+                and s
+            ),
             30,
             "a clean window",
         )
