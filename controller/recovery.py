@@ -18,11 +18,12 @@ most ``[bus] max_rejoins_per_minute`` times in any :data:`REJOIN_WINDOW_S` secon
 again past that, it stays lost for the rest of the run (``recovery_gave_up``).
 
 Rejoining (:meth:`Recovery._restore`): the position limits are written again (read first,
-written only where they differ), Goal Position is set to the measured Present Position
-before torque goes on (so the horn does not jump to a goal from before the fault), torque
-on, and the measured position is handed to the player (:meth:`Recovery.take_rejoined`),
-which restarts that servo's safety limiter there: its goals resume from where it is,
-through the limiter, with no jump.
+written only where they differ), the velocity and acceleration limits into the servo's
+profile registers (RAM, which a reboot resets), Goal Position is set to the measured
+Present Position before torque goes on (so the horn does not jump to a goal from before
+the fault), torque on, and the measured position is handed to the player
+(:meth:`Recovery.take_rejoined`), which restarts that servo's safety limiter there: its
+goals resume from where it is, through the limiter, with no jump.
 
 Every step is an event in the bus's fault log with its time: ``servo_lost`` and
 ``hardware_error`` (as before), ``reboot_scheduled``, ``servo_rebooted``,
@@ -144,12 +145,16 @@ class Recovery:
 
     # --- the work, a little each frame ----------------------------------------------------
 
-    def step(self) -> None:
-        """Try the servos whose time has come (called after each read of the states)."""
+    def due(self) -> list[str]:
+        """The lost servos whose next try is due now."""
         if not self.enabled or self._busy or not self.waiting:
-            return
+            return []
         now = self.clock()
-        due = [n for n, e in self.waiting.items() if e.due is not None and e.due <= now]
+        return [n for n, e in self.waiting.items() if e.due is not None and e.due <= now]
+
+    def step(self) -> None:
+        """Try the servos whose time has come (called with each read of the states)."""
+        due = self.due()
         if not due:
             return
         self._busy = True  # the steps below read and write registers; no re-entry
@@ -157,7 +162,9 @@ class Recovery:
             for name in due:
                 entry = self.waiting[name]
                 if entry.kind == "hardware":
-                    self._reboot(name, entry)
+                    # Done whole, not cut off at the frame's end (a rare, setup-grade step).
+                    with self.bus.frame_budget(None):
+                        self._reboot(name, entry)
                 else:
                     self._ping(name, entry)
         finally:
@@ -206,7 +213,8 @@ class Recovery:
             self._event("recovery_failed", name, f"answers as model {number}, not {expected}")
             entry.due = None
             return
-        self._rejoin(name, entry)
+        with self.bus.frame_budget(None):  # the ping fitted the frame; the rejoin is done whole
+            self._rejoin(name, entry)
 
     def _reboot(self, name: str, entry: LostServo) -> None:
         entry.recoveries += 1
@@ -273,6 +281,7 @@ class Recovery:
         retries = bus.setup_retries
         try:
             bus.set_position_limits(name, servo.min, servo.max)
+            bus.set_profile(name)  # RAM: a reboot or a power cycle reset it to "no limit"
             raw = bus.read_register(name, "present_position", retries=retries)
             position = float(ct.to_signed(raw, 4))  # 1.0's 2-byte positions stay positive
             goal = min(max(round(position), servo.min), servo.max)

@@ -6,7 +6,7 @@ that are sequences of register transactions (setup at connect, torque, hardware 
 recovery of lost servos: :mod:`controller.recovery`). A driver
 (:class:`controller.dynamixel.DynamixelBus`, Protocol 1.0 and 2.0) subclasses it and supplies
 the transactions themselves: ``read_register``, ``write_register``, ``ping``,
-``write_goals``, ``read_states`` (which calls :meth:`ServoBus.recover` after each read) and
+``write_goals``, ``read_states`` (which calls :meth:`ServoBus.recover` with each read) and
 ``_close_port``.
 """
 
@@ -20,7 +20,12 @@ from controller import control_table as ct
 from controller.bus import Bus, BusDisconnected, FaultLog, ServoError, SetupFailure
 from controller.config import HeadConfig, ServoConfig
 from controller.recovery import Recovery
-from controller.servo_setup import SetupProgress, setup_servo, write_position_limits
+from controller.servo_setup import (
+    SetupProgress,
+    setup_servo,
+    write_position_limits,
+    write_profile,
+)
 
 log = logging.getLogger(__name__)
 
@@ -54,6 +59,8 @@ class ServoBus(Bus):
         # sets its torque itself: an interrupted setup is undone from these.
         self._setup_progress: dict[str, SetupProgress] = {}
         self._closed = False
+        self.reads_deferred = 0
+        """Servo reads not made for lack of the frame's time (:meth:`frame_budget`)."""
         self.recovery = Recovery(self, clock or time.monotonic)
 
     @property
@@ -140,10 +147,15 @@ class ServoBus(Bus):
         self._lost.discard(name)
         self._streak[name] = 0
 
-    def recover(self) -> None:
-        """Give lost servos whose time has come their try at rejoining."""
-        if not self._closed:
-            self.recovery.step()
+    def recover(self) -> bool:
+        """Give lost servos whose time has come their try at rejoining; True if any was due.
+
+        In a frame, only while its budget leaves time for a reply (otherwise the driver
+        makes it the next frame's first transaction, before the states)."""
+        if self._closed or not self.has_frame_time() or not self.recovery.due():
+            return False
+        self.recovery.step()
+        return True
 
     def take_rejoined(self) -> dict[str, float]:
         """Servos that rejoined since the last call, with their measured positions."""
@@ -199,6 +211,11 @@ class ServoBus(Bus):
 
     def set_position_limits(self, name: str, low: int, high: int) -> bool:
         return write_position_limits(self, name, low, high, self.setup_retries)
+
+    def set_profile(self, name: str) -> dict[str, int]:
+        """Write servo ``name``'s velocity and acceleration limits into its own profile
+        registers (:func:`controller.servo_setup.write_profile`); what it holds, read back."""
+        return write_profile(self, self._servos[name], self.setup_retries)
 
     def set_torque(self, enabled: bool, names: Sequence[str] | None = None) -> None:
         for name in self.active if names is None else names:
