@@ -61,10 +61,12 @@ def _play(path: Path, faults: list[str]) -> dict[str, Any]:
                 _timeline(), time.monotonic() + 0.05
             )
             writes = server.bus.stats()["instructions"].get("sync_write", 0) - writes_before
-            replies = bus.faults.replies.as_dict()
             lost = bus.faults.counts.get("servo_lost", 0)
         finally:
             bus.close()
+        # After close: closing writes too (the Bus Watchdog set back to 0), whose replies
+        # the simulator may drop like any other.
+        replies = bus.faults.replies.as_dict()
     finally:
         stats = server.stop()
     return {
