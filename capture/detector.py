@@ -9,9 +9,12 @@ each frame's search starts from the last frame's face.
 
 from __future__ import annotations
 
+import contextlib
 import importlib.util
 import os
+import re
 import sys
+import tempfile
 import time
 import warnings
 from abc import ABC, abstractmethod
@@ -24,8 +27,9 @@ from capture.reference import N_LANDMARKS
 from capture.templates import CaptureError
 
 QUIET_S = 3.0
-"""stderr is silenced from a MediaPipe detector's start until its first frame after this many
-seconds, or its close (see :class:`_Silencer`)."""
+"""stderr is held aside from a MediaPipe detector's start until its first frame with a face (both
+models have started then), its first frame after this many seconds, or its close (see
+:class:`_Silencer`)."""
 
 MIN_SIDE = 32
 """Frames smaller than this (pixels, either side) cannot show a measurable face."""
@@ -64,6 +68,9 @@ class LandmarkDetector(ABC):
     def close(self) -> None:  # noqa: B027 (optional hook: most detectors hold nothing)
         """Release what the detector holds."""
 
+    def reset(self) -> None:  # noqa: B027 (optional hook: most detectors keep no state)
+        """Forget the frames seen: the next one is searched for as if it were the first."""
+
     def __enter__(self) -> LandmarkDetector:
         return self
 
@@ -71,34 +78,57 @@ class LandmarkDetector(ABC):
         self.close()
 
 
+NOTES = re.compile(
+    rb"^(?:[IWEF]\d{4} |INFO: Created TensorFlow Lite|WARNING: All log messages before absl)"
+)
+"""MediaPipe's start-up notes: absl/glog lines (``W0000 00:00:...``), TensorFlow Lite's
+delegate, absl's note about its own logging."""
+
+
 class _Silencer:
-    """File descriptor 2 pointed at /dev/null until :meth:`stop`: MediaPipe's C++ threads
-    print start-up notes (TensorFlow Lite's delegate, absl's logging) at no fixed point
-    during the first second or two of a graph, not inside any one call."""
+    """File descriptor 2 held aside until :meth:`stop`, then given back with what was written
+    meanwhile, less MediaPipe's start-up notes (:data:`NOTES`): its C++ threads print those
+    (TensorFlow Lite's delegate, absl's logging) when a graph starts and each model first
+    runs, not inside any one call. Nothing else written to stderr meanwhile (by any thread)
+    is lost; it comes out when the silencer stops."""
 
     def __init__(self) -> None:
         self._saved: int | None = None
+        self._held: Any = None
         self.started = time.monotonic()
         try:
             sys.stderr.flush()
             saved = os.dup(2)
         except (OSError, ValueError):  # no stderr to silence
             return
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, 2)
-        os.close(devnull)
+        self._held = tempfile.TemporaryFile()  # noqa: SIM115 (held until stop)
+        os.dup2(self._held.fileno(), 2)
         self._saved = saved
 
     def stop(self) -> None:
-        """Give stderr back (idempotent)."""
-        if self._saved is not None:
-            os.dup2(self._saved, 2)
-            os.close(self._saved)
-            self._saved = None
+        """Give stderr back, with the lines held meanwhile that are not notes (idempotent)."""
+        if self._saved is None:
+            return
+        with contextlib.suppress(OSError, ValueError):
+            sys.stderr.flush()
+        os.dup2(self._saved, 2)
+        os.close(self._saved)
+        self._saved = None
+        held, self._held = self._held, None
+        held.seek(0)
+        kept = [line for line in held.read().splitlines(keepends=True) if not NOTES.match(line)]
+        held.close()
+        if kept:
+            with contextlib.suppress(OSError):
+                os.write(2, b"".join(kept))
 
 
 class MediaPipeFaceMesh(LandmarkDetector):
     """MediaPipe's Face Mesh with refined landmarks (lips, eyes, irises), one face.
+
+    stderr is held aside from the start (or a :meth:`reset`) until the first frame with a
+    face (every model has run then) or ``QUIET_S``, and given back without the graph's
+    start-up notes (:class:`_Silencer`).
 
     The legacy graph gives no per-frame score: its face-presence score only decides, at
     ``min_tracking_confidence``, whether the face is still tracked or searched for again;
@@ -159,9 +189,12 @@ class MediaPipeFaceMesh(LandmarkDetector):
             except BaseException:
                 self._unsilence()
                 raise
-        if self._silencer is not None and time.monotonic() - self._silencer.started > QUIET_S:
-            self._unsilence()
         faces = result.multi_face_landmarks
+        # Both models have started once a face is found: their notes are over.
+        if self._silencer is not None and (
+            faces or time.monotonic() - self._silencer.started > QUIET_S
+        ):
+            self._unsilence()
         if not faces:
             return None
         h, w = img.shape[:2]
@@ -170,6 +203,15 @@ class MediaPipeFaceMesh(LandmarkDetector):
             raise CaptureError(f"MediaPipe gave {pts.shape[0]} landmarks, expected {N_LANDMARKS}")
         # Normalized x by the width, y by the height; z is in x's scale.
         return pts * np.array([w, h, w], dtype=np.float64)
+
+    def reset(self) -> None:
+        """Start the graph afresh (its tracking forgotten). Its models note their start on
+        stderr again at the next frames: held aside until the next face, as at the start."""
+        if self._mesh is None:
+            raise CaptureError("the MediaPipe detector was closed; make a new one")
+        if self._silencer is None:
+            self._silencer = _Silencer()
+        self._mesh.reset()
 
     def _unsilence(self) -> None:
         if self._silencer is not None:

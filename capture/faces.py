@@ -104,14 +104,22 @@ class FaceCapture:
     def process(self, frame: NDArray[np.uint8]) -> FrameResult | None:
         """The face's parameters in ``frame``, or ``None`` when it shows no face."""
         m = self.measure(frame)
-        if m is None:
-            return None
+        return None if m is None else self.normalize(m)
+
+    def normalize(self, m: FrameMeasure) -> FrameResult | None:
+        """One measured face's parameters (the normalizer learning from it first, when it
+        adapts); ``None`` until a confident frame has set the speaker's scale."""
         if self.adapt and m.confidence >= FIT_CONFIDENCE:
             self.normalizer.partial_fit(m.raw[None, :])
         if not hasattr(self.normalizer, "zero_"):
             return None  # nothing trustworthy seen yet to set the scale from
         values = self.normalizer.transform(m.raw)
         return FrameResult(dict(zip(OUTPUTS, (float(v) for v in values), strict=True)), m)
+
+    @property
+    def learned_frames(self) -> int:
+        """How many frames the speaker's rest and range are learned from (0 before any)."""
+        return int(getattr(self.normalizer, "n_frames_", 0))
 
     def close(self) -> None:
         """Release the detector."""
