@@ -71,6 +71,56 @@ def identifiable(servo_map: ServoMap, valid: NDArray[np.bool_]) -> NDArray[np.bo
     return np.isclose(np.diag(projector), 1.0, atol=1e-9)
 
 
+def per_parameter(
+    names: tuple[str, ...],
+    observable: NDArray[np.bool_],
+    ideal: NDArray[np.float64],
+    twin: NDArray[np.float64],
+    period: float,
+) -> dict[str, dict[str, float | None]]:
+    """``{name: {r, rmse, lag_s}}`` of the twin (n, k) against the ideal (n, k), sampled every
+    ``period`` s, for the ``observable`` (k,) parameters; ``r`` is ``None`` where either
+    series is flat."""
+    out: dict[str, dict[str, float | None]] = {}
+    for j, name in enumerate(names):
+        if not observable[j]:
+            continue
+        a, b = ideal[:, j], twin[:, j]
+        r = float(np.corrcoef(a, b)[0, 1]) if np.std(a) > 0 and np.std(b) > 0 else None
+        out[name] = {
+            "r": r,
+            "rmse": float(np.sqrt(np.mean((b - a) ** 2))),
+            "lag_s": best_lag(a, b, period),
+        }
+    return out
+
+
+def follow_fidelity(servo_map: ServoMap, rec: Recording) -> dict[str, Any]:
+    """The ``fidelity`` block of a live run (the head following a source with no timeline
+    ahead, e.g. ``mimic``): per observable parameter, the measured twin against what each
+    frame commanded (the newest sample), ``r``, ``rmse`` and ``lag_s``, and ``r_at_lag``:
+    ``r`` with the twin moved back by its lag in whole frames (live, no lead time can
+    cancel the servos' lag, so this says how well the shape is followed)."""
+    out: dict[str, Any] = {"parameters": {}, "frames": rec.frames_sent, "against": "commanded"}
+    if rec.frames_sent < 2:
+        return out
+    measured = rec.array("measured")
+    valid: NDArray[np.bool_] = np.asarray(np.isfinite(measured).any(axis=0), dtype=bool)
+    observable = identifiable(servo_map, valid)
+    twin = measured_parameters(servo_map, rec)
+    commanded = rec.array("commanded")
+    found = per_parameter(servo_map.names, observable, commanded, twin, rec.period)
+    n = commanded.shape[0]
+    for name, entry in found.items():
+        j = servo_map.names.index(name)
+        shift = 0 if entry["lag_s"] is None else round(entry["lag_s"] / rec.period)
+        a, b = commanded[: n - shift, j], twin[shift:, j]
+        ok = 0 <= shift < n // 2 and np.std(a) > 0 and np.std(b) > 0
+        entry["r_at_lag"] = float(np.corrcoef(a, b)[0, 1]) if ok else None
+    out["parameters"] = found
+    return out
+
+
 def fidelity_report(
     servo_map: ServoMap, rec: Recording, timeline: Timeline, tolerance: float = TOLERANCE
 ) -> dict[str, Any]:
@@ -93,16 +143,7 @@ def fidelity_report(
     if when.size < 2:
         return out
     ideal = timeline.at(when)  # (n, k)
-    for j, name in enumerate(servo_map.names):
-        if not observable[j]:
-            continue
-        a, b = ideal[:, j], twin[:, j]
-        r = float(np.corrcoef(a, b)[0, 1]) if np.std(a) > 0 and np.std(b) > 0 else None
-        out["parameters"][name] = {
-            "r": r,
-            "rmse": float(np.sqrt(np.mean((b - a) ** 2))),
-            "lag_s": best_lag(a, b, rec.period),
-        }
+    out["parameters"] = per_parameter(servo_map.names, observable, ideal, twin, rec.period)
     names = list(servo_map.names)
     phones = [
         (target, p)
