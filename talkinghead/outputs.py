@@ -7,6 +7,7 @@ is at k / VIDEO_FPS on the same timeline as the audio and the servo frames.
 
 from __future__ import annotations
 
+import argparse
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -24,30 +25,61 @@ WINDOWS = ("measured", "commanded")
 """What a live window shows."""
 
 
+def add_view_options(parser: argparse.ArgumentParser) -> None:
+    """``--window [measured|commanded]`` and ``--mirror both|commanded|measured``: what a live
+    window and the video show (``say``, ``mimic``)."""
+    parser.add_argument(
+        "--window",
+        nargs="?",
+        const="measured",
+        choices=WINDOWS,
+        help="show the head live in a window (needs a display): the servos' measured twin "
+        "(default) or what they were commanded",
+    )
+    parser.add_argument(
+        "--mirror",
+        choices=MIRRORS,
+        default="both",
+        help="video shows the commanded face, the servos' measured twin, or both side by side",
+    )
+
+
 def open_window(
-    mode: str, servo_map: ServoMap
+    mode: str, servo_map: ServoMap, *, title: str = "talkinghead say", blink: bool = True
 ) -> tuple[Any, Callable[[np.ndarray, np.ndarray], None]]:
     """A live window of the virtual head, and the player's per-frame hook that feeds it.
 
     ``measured`` shows the digital twin: the present positions read back, through the
-    inverse map; ``commanded`` shows what the servos were told. A window that cannot open
-    is a ``ValueError`` (bad input: no display).
+    inverse map; ``commanded`` shows what the servos were told. The map's columns are shown
+    by name (the articulation, and expressions such as ``blink`` where it has them); ``blink``
+    adds the window's automatic blinks. A window that cannot open is a ``ValueError`` (bad
+    input: no display).
     """
     from face import load_default_head
     from face.window import LiveWindow
 
+    head = load_default_head()
     try:
-        window = LiveWindow(load_default_head(), title=f"talkinghead say ({mode})")
+        window = LiveWindow(head, title=f"{title} ({mode})", blink=blink)
     except RuntimeError as exc:
         raise ValueError(f"--window: {exc}") from None
+    # Where each of the map's columns goes in the face's parameter vector (-1: not a face's).
+    where = np.array([head.parameters.index(n) if n in head.parameters else -1
+                      for n in servo_map.names])  # fmt: skip
+    shown = where >= 0
+
+    def show(params: np.ndarray) -> None:
+        full = np.zeros(len(head.parameters))
+        full[where[shown]] = params[shown]
+        window.show(full)
 
     def on_frame(commanded: np.ndarray, measured: np.ndarray) -> None:
         if mode == "commanded":
-            window.show(commanded)
+            show(commanded)
             return
         valid = np.isfinite(measured)
         ticks = np.where(valid, measured, 0.0)[None]
-        window.show(servo_map.inverse(ticks, commanded[None], valid)[0])
+        show(servo_map.inverse(ticks, commanded[None], valid)[0])
 
     return window, on_frame
 
@@ -59,12 +91,14 @@ def write_video(
     audio_path: Path | None,
     mirror: str = "both",
     progress: Callable[[int, int], None] | None = None,
+    blink: bool = True,
 ) -> dict[str, Any]:
     """Render the virtual head: commanded, measured (the servos' twin), or side by side.
 
     The measured trajectory is resampled onto the video frame times from the servo frame
-    times; ``progress(frames done, frames)`` as frames render. Returns the report's video
-    timeline fields.
+    times; ``progress(frames done, frames)`` as frames render; ``blink`` adds automatic
+    blinks (off where the trajectory has real ones). Returns the report's video timeline
+    fields.
     """
     from face.video import write_video as render_video
 
@@ -86,6 +120,7 @@ def write_video(
         fps=VIDEO_FPS,
         labels=[n for n, _ in shown],
         progress=progress,
+        blink=blink,
     )
     import imageio_ffmpeg
 

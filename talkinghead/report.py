@@ -71,6 +71,11 @@ def _clean(value: Any) -> Any:
     return value
 
 
+def json_ready(value: Any) -> Any:
+    """``value`` as JSON data: NaN/inf as ``None``, numpy scalars and arrays as Python."""
+    return _clean(value)
+
+
 def build_report(
     *,
     timeline: Timeline | None,

@@ -19,7 +19,7 @@ import contextlib
 import logging
 import sys
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import TracebackType
@@ -38,7 +38,7 @@ from controller.mirror import measured_trajectory, tracking_report
 from controller.player import Player, Recording
 from controller.safety import SafetyLimiter
 from controller.timeline import Timeline
-from synthesis.types import Trajectory
+from synthesis.types import PARAMETERS, Trajectory
 from talkinghead.atomic import OutputError, replacing, temp_beside
 from talkinghead.audio import AudioSink, WavWriter, choose_sink
 from talkinghead.outputs import MIRRORS, WINDOWS, open_window, write_video
@@ -66,9 +66,12 @@ __all__ = [
     "HeadSession",
     "SayOptions",
     "SayResult",
+    "add_bus_fields",
     "connected",
     "plan_fields",
     "play_utterance",
+    "render_video",
+    "run_ended",
     "say",
     "split_sentences",
 ]
@@ -216,6 +219,29 @@ def exit_fields(bus: DynamixelBus | None, outcome: ExitOutcome | None) -> dict[s
     }
 
 
+def add_bus_fields(
+    report: dict[str, Any], bus: DynamixelBus | None, outcome: ExitOutcome | None
+) -> None:
+    """Put the exit policy's and the setup's fields (:func:`exit_fields`) and the bus's reply
+    ledger and recovery counts into ``report`` (whose ``faults`` block is there)."""
+    report.update(exit_fields(bus, outcome))
+    report["faults"]["replies"] = bus.faults.replies.as_dict() if bus else None
+    report["faults"]["recovery"] = bus.recovery.as_dict() if bus else None
+
+
+def run_ended(
+    session: HeadSession, error: BaseException | None, interrupted: bool
+) -> tuple[BaseException | None, str]:
+    """The error a run on ``session`` ends with and how it ended (:func:`ended_by`): an
+    interrupt noted (``interrupted``) that a library swallowed still ends it as interrupted,
+    and servos not set up or not left confirmed are its error when nothing else is."""
+    if interrupted and error is None:  # a library swallowed it: stop all the same
+        error = KeyboardInterrupt()
+    swallowed = isinstance(error, KeyboardInterrupt) and session.ended == "finished"
+    ended = "interrupted" if swallowed else session.ended or ended_by(error)
+    return error or safety_error(session.bus, session.exit_outcome), ended
+
+
 def ended_by(exc: BaseException | None) -> str:
     """How a run ended, for the report: ``finished``, ``interrupted``, ``bus_fault``, ``error``."""
     if exc is None:
@@ -250,6 +276,7 @@ class HeadSession:
         sim_options: dict[str, Any] | None = None,
         clock: Callable[[], float] = time.monotonic,
         exit_deadline_s: float = SHUTDOWN_DEADLINE_S,
+        names: Sequence[str] = PARAMETERS,
     ) -> None:
         self.port = port or head.bus.port
         self.exit_deadline_s = exit_deadline_s
@@ -257,7 +284,8 @@ class HeadSession:
         self.head = head if self.port == "sim" else head.with_port(self.port)
         self.sim_options = dict(sim_options or {})
         self.clock = clock
-        self.servo_map = ServoMap(head.servos)
+        # The parameter columns the players read (``mimic`` adds the expressions).
+        self.servo_map = ServoMap(head.servos, names)
         self.limiter = SafetyLimiter(head.servos)
         self.bus: DynamixelBus | None = None
         self.server: Any = None
@@ -445,17 +473,22 @@ def _finish_audio(writer: WavWriter | None, errors: list[str]) -> bool:
     return True
 
 
-def _video(
-    opts: SayOptions, timeline: Timeline, measured: Trajectory | None, audio: Path | None
+def render_video(
+    path: Path,
+    mirror: str,
+    timeline: Timeline,
+    measured: Trajectory | None,
+    audio: Path | None,
+    *,
+    blink: bool = True,
 ) -> dict[str, Any]:
-    """Render the video into a file beside ``--video`` and rename it into place; a SIGINT
+    """Render the video into a file beside ``path`` and rename it into place; a SIGINT
     or SIGTERM meanwhile raises ``KeyboardInterrupt`` and leaves no file."""
-    assert opts.video is not None
     with interrupts_noted() as noted:
-        log.info("rendering video %s", opts.video)
+        log.info("rendering video %s", path)
         try:
-            with replacing(opts.video, "video") as tmp, Progress("video", unit="frames") as bar:
-                info = write_video(tmp, timeline, measured, audio, opts.mirror, bar.update)
+            with replacing(path, "video") as tmp, Progress("video", unit="frames") as bar:
+                info = write_video(tmp, timeline, measured, audio, mirror, bar.update, blink)
                 if noted.interrupted:  # the renderer swallowed it: stop all the same
                     raise KeyboardInterrupt
         except Exception:
@@ -539,18 +572,16 @@ def say(opts: SayOptions, clock: Callable[[], float] = time.monotonic) -> SayRes
                 error = exc
             finally:
                 producer.stop()
-        if noted.interrupted and error is None:  # a library swallowed it: stop all the same
-            error = KeyboardInterrupt()
-        swallowed = isinstance(error, KeyboardInterrupt) and session.ended == "finished"
-        ended = "interrupted" if swallowed else session.ended or ended_by(error)
+        error, ended = run_ended(session, error, noted.interrupted)
         interrupted = ended == "interrupted" or bool(session.signals_deferred)
-        error = error or safety_error(session.bus, session.exit_outcome)
         with signals_deferred() as deferred:
             audio_ok = _finish_audio(writer, errors)
         measured = measured_trajectory(session.servo_map, recording) if recording else None
         if opts.video is not None and not (interrupted or deferred.interrupted):
             try:
-                video_info = _video(opts, timeline, measured, audio_path if audio_ok else None)
+                video_info = render_video(
+                    opts.video, opts.mirror, timeline, measured, audio_path if audio_ok else None
+                )
             except KeyboardInterrupt as exc:  # stops the video, not the report
                 error, ended = error or exc, "interrupted"
                 errors.append(f"video {opts.video} not written: interrupted")
@@ -610,9 +641,7 @@ def say(opts: SayOptions, clock: Callable[[], float] = time.monotonic) -> SayRes
             ending_fault=(error.kind, str(error)) if isinstance(error, BusError) else None,
             **plan_fields(plan, session.servo_map, recording, timeline),
         )
-        report.update(exit_fields(bus, session.exit_outcome))
-        report["faults"]["replies"] = bus.faults.replies.as_dict() if bus else None
-        report["faults"]["recovery"] = bus.recovery.as_dict() if bus else None
+        add_bus_fields(report, bus, session.exit_outcome)
         written = False
         if opts.report is not None:
             try:

@@ -19,6 +19,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "capture",
     "templates",
     "corpus",
+    "mimic",
     "serve",
     "export",
 )

@@ -12,6 +12,7 @@ from typing import Any
 
 from synthesis.inputs import read_text
 from talkinghead.limits import MAX_SAY_CHARS
+from talkinghead.outputs import add_view_options
 from talkinghead.progress import Progress, tell
 from talkinghead.report import write_report
 from talkinghead.session import SayOptions, say
@@ -55,20 +56,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         default="auto",
         help="audio output: auto picks a sound card if there is one, else WAV",
     )
-    p.add_argument(
-        "--window",
-        nargs="?",
-        const="measured",
-        choices=("measured", "commanded"),
-        help="show the head live in a window (needs a display): the servos' measured twin "
-        "(default) or the commanded articulation",
-    )
-    p.add_argument(
-        "--mirror",
-        choices=("both", "commanded", "measured"),
-        default="both",
-        help="video shows the commanded face, the servos' measured twin, or both side by side",
-    )
+    add_view_options(p)
     p.add_argument(
         "--plan",
         choices=("on", "off"),

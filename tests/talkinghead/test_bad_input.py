@@ -96,6 +96,25 @@ CASES: dict[str, tuple[Callable[[Path], list[str]], str]] = {
 }
 
 
+def refused_untouched(
+    command: str,
+    argv: list[str],
+    sim: PtyServer,
+    capsys: pytest.CaptureFixture[str],
+    named: str,
+) -> None:
+    """``command ARGV --bus SIM`` exits 2 with one line naming ``named``, and the simulator
+    received not one byte."""
+    status = main([command, *argv, "--bus", str(sim.path)])
+    err = capsys.readouterr().err
+    lines = err.strip().splitlines()
+    assert status == 2, err
+    assert len(lines) == 1 and lines[0].startswith(f"talkinghead {command}: error:"), err
+    assert named in lines[0], lines[0]
+    stats = sim.bus.stats()
+    assert stats["bytes_received"] == 0 and stats["packets_received"] == 0  # untouched
+
+
 @pytest.mark.parametrize("case", sorted(CASES))
 def test_refused_before_the_bus_is_touched(
     case: str,
@@ -111,14 +130,7 @@ def test_refused_before_the_bus_is_touched(
     report = tmp_path / "r.json"
     if "--report" not in argv:
         argv += ["--report", str(report)]
-    status = main(["say", *argv, "--bus", str(sim.path)])
-    err = capsys.readouterr().err
-    lines = err.strip().splitlines()
-    assert status == 2, err
-    assert len(lines) == 1 and lines[0].startswith("talkinghead say: error:"), err
-    assert named in lines[0]
-    stats = sim.bus.stats()
-    assert stats["bytes_received"] == 0 and stats["packets_received"] == 0  # untouched
+    refused_untouched("say", argv, sim, capsys, named)
     assert not report.exists()
     leftovers = [p.name for p in outputs.iterdir() if p.suffix not in (".csv", ".txt")]
     assert leftovers == []

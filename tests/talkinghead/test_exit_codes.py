@@ -24,6 +24,7 @@ from talkinghead.commands.sim_setup import server_for_head
 
 ROOT = Path(__file__).resolve().parents[2]
 SECRET = "s3cret-token-value"
+CLIP = ROOT.parent / "shared" / "video-samples" / "bbaf2n.mpg"
 HEADER = "t,lip_opening,lip_protrusion,upper_lip_raise,jaw_rotation\n"
 
 
@@ -55,6 +56,7 @@ BAD_INPUT: dict[str, tuple[Callable[[Path], list[str]], str]] = {
     ),
     "serve": (lambda d: ["serve", "--host", "0.0.0.0"], "token"),
     "export": (lambda d: ["export", "--gltf", str(d / "head.obj")], "head.obj"),
+    "mimic": (lambda d: ["mimic", str(d / "none.mp4")], "none.mp4"),
 }
 
 
@@ -126,6 +128,7 @@ PORT_USERS: dict[str, Callable[[str, Path], list[str]]] = {
     "torque": lambda port, d: ["torque", "status", "--port", port],
     "calibrate": lambda port, d: ["calibrate", "--out", str(d / "c.toml"), "--port", port],
     "serve": lambda port, d: ["serve", "--bus", port, "--port", "0"],
+    "mimic": lambda port, d: ["mimic", str(CLIP), "--bus", port],
 }
 
 
