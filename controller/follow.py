@@ -93,7 +93,7 @@ class FollowTimeline(Timeline):
         self._face: _Sample | None = None  # the last sample with values
         self._away: float | None = None  # when the face was lost (first sample without one)
         self._blend: tuple[float, Array] | None = None  # a face's return: (since, from values)
-        self._sent: set[int] = set()
+        self._last_sent: int | None = None  # tags grow with the samples' order
         self._end: float | None = None
         self.pushed = 0
         self.adopted = 0
@@ -102,7 +102,7 @@ class FollowTimeline(Timeline):
 
     def push(self, t: float, values: ArrayLike | None, tag: int) -> None:
         """A sample at timeline time ``t``: the values (k,), or ``None`` (no face); ``tag``
-        names it in :meth:`frame_sent`."""
+        names it in :meth:`frame_sent` (tags grow: a source's frame index)."""
         v = None
         if values is not None:
             v = np.asarray(values, dtype=np.float64).copy()
@@ -149,9 +149,11 @@ class FollowTimeline(Timeline):
         with self._flock:
             self._adopted = False
             cur = self._current
-            if cur is None or cur.values is None or cur.tag in self._sent:
+            if cur is None or cur.values is None:
                 return None
-            self._sent.add(cur.tag)
+            if self._last_sent is not None and cur.tag <= self._last_sent:
+                return None
+            self._last_sent = cur.tag
             return cur.tag
 
     def _adopt(self, now: float) -> None:

@@ -21,6 +21,25 @@ Speaker normalization: ``--calibration`` (capture's JSON or a video of the speak
 learned live: the first ``warmup`` seconds of confident face frames set the rest and range
 while the head holds rest; after that the normalizer keeps adapting over its window (the
 last 1500 frames, a minute at 25 fps) and the head follows.
+
+The report is ``say``'s (:mod:`talkinghead.report`: frames, goals clamped, faults, tracking,
+jitter, bus, exit, torque, sim, window, outputs, signals) without the speech fields
+(:data:`SPEECH_ONLY`), plus:
+
+- ``input``: the source (``kind`` video or camera, ``name``, ``fps``, ``size``), frames
+  ``delivered``, ``skipped`` by the source (their time had passed), ``dropped`` (replaced
+  before the reader took them), ``read``, ``frames`` by status (``face``, ``no_face``,
+  ``warmup``), ``no_face_spans`` ([start, end] seconds, the first 50), their number and
+  total seconds, the median confidence;
+- ``normalization``: ``source`` (the calibration, or ``adaptive``), ``warmup_frames``,
+  ``learned_frames``, ``window_frames``;
+- ``latency``: ``frame_to_goal_ms`` (p50, p95, max, n: a frame delivered to the end of the
+  first servo frame carrying its parameters, goals written and positions read back),
+  ``capture_ms`` (delivered to parameters ready), ``goal_ms`` (one video frame plus one servo
+  period), ``followed`` (samples whose goals went out);
+- ``follow``: the hold, ease, return and stall times;
+- ``fidelity``: :func:`controller.fidelity.follow_fidelity`, per parameter the servos
+  determine: ``r``, ``rmse``, ``lag_s``, ``r_at_lag`` of the twin against what was commanded.
 """
 
 from __future__ import annotations
@@ -122,7 +141,9 @@ class SampleLog:
         self.status = Series(np.int8)
         self.confidence = Series()
         self.values = Series()
-        self.goals: dict[int, float] = {}  # sample index -> clock time its goal was out
+        # The samples whose goal went out (in order), and the clock time it was out.
+        self.sent_index = Series(np.int64)
+        self.sent_at = Series()
 
     def add(self, s: FaceSample) -> None:
         """Record one sample."""
@@ -134,18 +155,26 @@ class SampleLog:
         self.values.append(s.values if s.values is not None else np.full(len(OUTPUTS), np.nan))
 
     def goal(self, index: int, at: float) -> None:
-        """Sample ``index`` went out with a servo frame at clock time ``at``."""
-        self.goals.setdefault(index, at)
+        """Sample ``index`` first went out with a servo frame at clock time ``at``."""
+        self.sent_index.append(index)
+        self.sent_at.append(at)
 
     def __len__(self) -> int:
         return min(len(self.index), len(self.values))
 
+    @property
+    def followed(self) -> int:
+        """How many samples' goals went out."""
+        return min(len(self.sent_index), len(self.sent_at))
+
     def latency_ms(self) -> np.ndarray:
         """Frame-to-goal latency (n,) ms of the samples whose goal went out."""
-        n = len(self)
+        n, m = len(self), self.followed
         index, delivered = np.asarray(self.index)[:n], np.asarray(self.delivered)[:n]
-        at = {int(i): d for i, d in zip(index, delivered, strict=True)}
-        return np.array([(t - at[i]) * 1e3 for i, t in self.goals.items() if i in at])
+        sent, at = np.asarray(self.sent_index)[:m], np.asarray(self.sent_at)[:m]
+        where = np.searchsorted(index, sent)  # indices grow with the order read
+        known = (where < n) & (index[np.minimum(where, max(n - 1, 0))] == sent) if n else sent < 0
+        return np.asarray((at[known] - delivered[where[known]]) * 1e3)
 
 
 def _ms(values: np.ndarray) -> dict[str, float | int | None]:
@@ -241,7 +270,7 @@ def _input_fields(
             "frame_to_goal_ms": _ms(log_.latency_ms()),
             "capture_ms": _ms(capture_ms),
             "goal_ms": None,  # filled in with the servo period
-            "followed": len(log_.goals),
+            "followed": log_.followed,
         },
         "follow": {"hold_s": HOLD_S, "ease_s": EASE_S, "return_s": RETURN_S, "stall_s": STALL_S},
     }

@@ -113,14 +113,19 @@ def test_no_camera_is_one_error_naming_it() -> None:
         CameraSource(-1)
 
 
-class ClipCamera:
-    """FAKE of ``cv2.VideoCapture(N)`` (no camera here): the shared clip's frames, each
-    ``read`` blocking until the next frame's time at 25 fps, as a camera's does; ``stall_after``
-    frames in, it stops delivering (an unplugged camera's read fails)."""
+def clip_frames() -> list[np.ndarray]:
+    """The shared clip's frames (BGR)."""
+    _fps, stream = frames(CLIP)
+    return list(stream)
 
-    def __init__(self, index: int, stall_after: int | None = None) -> None:
-        _fps, stream = frames(CLIP)
-        self.frames = list(stream)
+
+class ClipCamera:
+    """FAKE of ``cv2.VideoCapture(N)`` (no camera here): ``images`` (the shared clip's frames,
+    over and over), each ``read`` blocking until the next frame's time at 25 fps, as a
+    camera's does; ``stall_after`` frames in, it stops delivering (an unplugged camera)."""
+
+    def __init__(self, images: list[np.ndarray], stall_after: int | None = None) -> None:
+        self.frames = images
         self.i = 0
         self.t0: float | None = None
         self.stall_after = stall_after
@@ -155,8 +160,10 @@ class ClipCamera:
 def test_a_camera_is_read_as_fast_as_it_delivers_newest_first() -> None:
     cams: list[ClipCamera] = []
 
+    images = clip_frames()
+
     def opener(i: int) -> ClipCamera:
-        cams.append(ClipCamera(i))
+        cams.append(ClipCamera(images))
         return cams[-1]
 
     source = CameraSource(0, opener=opener)
@@ -177,7 +184,8 @@ def test_a_camera_that_stops_delivering_ends_with_an_error(monkeypatch: pytest.M
     import capture.stream as stream
 
     monkeypatch.setattr(stream, "CAMERA_GIVES_UP_S", 0.3)
-    source = CameraSource(0, opener=lambda i: ClipCamera(i, stall_after=5))
+    images = clip_frames()
+    source = CameraSource(0, opener=lambda i: ClipCamera(images, stall_after=5))
     slot = NewestFrame()
     source.start(slot, time.monotonic())
     while slot.take(timeout=5) is not None:

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -36,8 +37,10 @@ from controller.dynamixel import DynamixelBus
 from controller.follow import EASE_S, HOLD_S, RETURN_S
 from sim import PtyServer
 from synthesis.types import Trajectory
+from talkinghead.cli import main
 from talkinghead.commands.sim_setup import server_for_head
 from talkinghead.mimic import MimicOptions, MimicResult, mimic
+from tests.capture.test_stream import ClipCamera, clip_frames
 from tests.talkinghead.mimic_clips import CLIP, blank_clip, edited_clip
 from tests.talkinghead.test_bad_input import refused_untouched
 from tests.talkinghead.test_cli_sim import _killed_on_exit, _wait_for
@@ -257,7 +260,10 @@ def test_over_an_external_sim_pty_the_twin_follows(calib: Path, tmp_path: Path) 
         simproc.wait(timeout=30)
 
 
-def test_ctrl_c_mid_mimic_exits_130_with_on_exit_carried_out(calib: Path, tmp_path: Path) -> None:
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_ctrl_c_mid_mimic_exits_130_with_on_exit_carried_out(
+    sig: signal.Signals, calib: Path, tmp_path: Path
+) -> None:
     long = edited_clip(CLIP, tmp_path / "long.mp4", repeat=5)  # 15 s
     server = server_for_head(None)
     port = server.start()
@@ -271,7 +277,7 @@ def test_ctrl_c_mid_mimic_exits_130_with_on_exit_carried_out(calib: Path, tmp_pa
         with _killed_on_exit(proc):
             _wait_for(proc, "following")
             time.sleep(1.5)  # the mouth is moving by now
-            proc.send_signal(signal.SIGINT)
+            proc.send_signal(sig)
             _out, err = proc.communicate(timeout=60)
         assert proc.returncode == 130, err
         assert "Traceback" not in err and "interrupted" in err
@@ -351,3 +357,75 @@ def test_video_shows_commanded_and_twin_with_the_clips_sound(calib: Path, tmp_pa
     rep = json.loads((tmp_path / "r.json").read_text(encoding="utf-8"))
     assert rep["outputs"]["video"] == str(video)
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no temporary left
+
+
+@pytest.fixture
+def fake_camera(monkeypatch: pytest.MonkeyPatch) -> Callable[[int | None], None]:
+    """Camera N of OpenCV replaced by the FAKE ClipCamera (no camera exists here): the shared
+    clip at a camera's pace; a file path still opens the real way."""
+    import cv2
+
+    images = clip_frames()
+    real = cv2.VideoCapture
+
+    def install(stall_after: int | None = None) -> None:
+        def opener(what: Any, *args: Any) -> Any:
+            return ClipCamera(images, stall_after) if isinstance(what, int) else real(what, *args)
+
+        monkeypatch.setattr(cv2, "VideoCapture", opener)
+
+    return install
+
+
+def test_a_camera_is_followed_from_a_live_start_until_the_duration(
+    fake_camera: Callable[[int | None], None], tmp_path: Path
+) -> None:
+    fake_camera(None)
+    result = mimic(MimicOptions(camera=0, duration=3.0, warmup=0.5))
+    assert result.error is None, result.error
+    rep = result.report
+    assert rep["input"]["kind"] == "camera" and rep["input"]["name"] == "camera 0"
+    assert rep["input"]["fps"] == 30.0  # the fake reports none, like many USB cameras
+    assert rep["normalization"]["source"] == "adaptive"
+    assert rep["normalization"]["warmup_frames"] == 15  # 0.5 s at the assumed 30 fps
+    frames = rep["input"]["frames"]
+    assert frames["warmup"] >= 14 and frames["face"] >= 30  # it delivers 25 a second
+    assert rep["frames"]["sent"] + rep["frames"]["skipped"] == pytest.approx(150, abs=5)
+    assert rep["exit"] == {"ended": "finished", "action": "neutral"}
+    fid = rep["fidelity"]["parameters"]
+    assert fid["jaw_rotation"]["r_at_lag"] >= 0.85, fid
+    _check_goals_are_safe(result)
+
+
+def test_a_camera_that_stops_ends_the_run_with_exit_1_and_on_exit(
+    fake_camera: Callable[[int | None], None],
+    monkeypatch: pytest.MonkeyPatch,
+    capsys: pytest.CaptureFixture[str],
+    tmp_path: Path,
+) -> None:
+    import capture.stream
+
+    monkeypatch.setattr(capture.stream, "CAMERA_GIVES_UP_S", 0.5)
+    fake_camera(40)
+    report = tmp_path / "r.json"
+    assert main(["mimic", "--camera", "0", "--report", str(report)]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1].startswith("talkinghead mimic: error: camera 0 stopped delivering frames")
+    rep = json.loads(report.read_text(encoding="utf-8"))
+    assert rep["exit"] == {"ended": "input_failed", "action": "neutral"}  # the head is fine
+    assert "stopped delivering" in rep["error"]
+    assert rep["torque"]["action"] == "neutral" and not rep["torque"]["unconfirmed"]
+
+
+@pytest.mark.skipif(shutil.which("xvfb-run") is None, reason="no Xvfb (make install adds it)")
+def test_the_window_shows_the_twin_on_a_display(calib: Path, tmp_path: Path) -> None:
+    env = {k: v for k, v in os.environ.items() if k != "PYOPENGL_PLATFORM"}
+    report = tmp_path / "r.json"
+    done = subprocess.run(
+        ["xvfb-run", "-a", "-s", "-screen 0 1024x768x24", *CLI, "mimic", str(CLIP),
+         "--calibration", str(calib), "--window", "--report", str(report)],
+        capture_output=True, text=True, timeout=300, env=env,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    rep = json.loads(report.read_text(encoding="utf-8"))
+    assert rep["window"]["mode"] == "measured" and rep["window"]["draws"] > 0
