@@ -105,8 +105,9 @@ def run(args: argparse.Namespace) -> int:
     spans = (rep.get("input") or {}).get("no_face_spans_total") or 0
     if spans:
         secs = rep["input"].get("no_face_s") or 0.0
-        tell(f"talkinghead mimic: note: no face for {secs:.2f} s in {spans} spans; the head "
-             f"held, then eased to rest (the report lists them)")  # fmt: skip
+        where = f"{spans} span{'s' if spans != 1 else ''}"
+        tell(f"talkinghead mimic: note: no face for {secs:.2f} s in {where}; the head held, "
+             f"then eased to rest (the report lists them)")  # fmt: skip
     if isinstance(result.error, KeyboardInterrupt):
         raise KeyboardInterrupt
     if result.error is not None:
