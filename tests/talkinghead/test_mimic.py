@@ -124,10 +124,10 @@ def test_the_twin_follows_a_real_face_in_process(calib: Path, tmp_path: Path) ->
     exact = rep["input"]["dropped"] + rep["input"]["skipped"] == 0
     for name in OUTPUTS:
         diff = np.abs(live.column(name) - ref.column(name)[frames])
-        # MediaPipe's video-mode tracking starts each frame from the last one's face: the
-        # search for a face before the run, or a dropped frame, moves it a little.
-        assert np.median(diff) <= 0.01, (name, np.median(diff))
-        assert diff.max() <= (0.06 if exact else 0.2), (name, diff.max())
+        # Equal but for the CSV's 5 digits; a dropped frame moves what MediaPipe's video-mode
+        # tracking starts the next frame from (the run itself starts untracked: reset).
+        assert np.median(diff) <= (1e-4 if exact else 0.03), (name, np.median(diff))
+        assert diff.max() <= (1e-4 if exact else 0.6), (name, diff.max())
 
 
 def _commanded(result: MimicResult) -> tuple[np.ndarray, np.ndarray]:
