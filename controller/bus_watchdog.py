@@ -129,10 +129,16 @@ class BusWatchdog:
         quiet = self.clock() - self._heard.get(name, -1e9) > 0.5 * self.timeout_s
         if not quiet and name not in self._gap:
             return
+        # Not cut short by the frame's budget: an expired servo would silently ignore the
+        # goal, and the next one would be a frame's motion further on.
+        with self.bus.frame_budget(None):
+            self._check(name)
+
+    def _check(self, name: str) -> None:
         try:
             value = self.bus.read_register(name, "bus_watchdog", alert_ok=True)
         except ServoError:
-            return  # not answering: the goal write and the read-back find out
+            return  # not answering: the goal write and the read-back find out; asked again
         if value == self.units:
             self._gap.discard(name)
             return
@@ -144,7 +150,19 @@ class BusWatchdog:
             )
             log.warning("servo %s: %s", name, message)
             self.bus.faults.add("bus_watchdog", name, message, self.event_clock())
-        self.arm([name], self.bus.head.bus.retries)  # expired, or reset (a reboot: 0)
+        retries = self.bus.head.bus.retries
+        try:  # expired, or reset (a reboot: 0): cleared, then armed again
+            self.bus.write_register(name, "bus_watchdog", 0, retries=retries, alert_ok=True)
+            self.bus.write_register(
+                name, "bus_watchdog", self.units, retries=retries, alert_ok=True
+            )
+        except ServoError as exc:
+            # Still armed and still suspect: checked again before the next goal, so a
+            # servo whose clearing was lost is not left refusing goals for the rest of the run.
+            log.warning("servo %s: its Bus Watchdog could not be cleared (%s)", name, exc)
+            return
+        self._heard[name] = self.clock()
+        self._gap.discard(name)
 
     def disarm(self) -> None:
         """Turn the watchdog off on every servo it was set on (at close; a lost servo gets

@@ -194,16 +194,33 @@ class Player:
             rec.late += 1
 
     def _restart_after_gap(self, t: float, seconds: float) -> None:
-        """Restart the limiter from where the servos are (see the module docstring); a servo
-        that does not answer restarts from its last goal, which it has held through the gap."""
-        states = self.bus.read_states()
+        """Restart the limiter from where the servos are, at rest (see the module docstring);
+        a servo that does not answer restarts from its last goal, which it has held through
+        the gap.
+
+        A servo need not be at its last goal after a gap: its Bus Watchdog stops it where
+        it is once the controller has been silent long enough (mid-move, short of the goal),
+        or a hand moved it. Its restart position is then taken no farther from the last goal
+        than lets the first goal after the gap stay within one frame's velocity bound of it:
+        the goals on the wire never jump, and the servo's own profile (velocity and
+        acceleration limits, written at setup) takes it the rest of the way.
+        """
+        # Outside the frame's budget: the frame is late anyway, and a servo not read here
+        # would restart from its last goal and have its Bus Watchdog left unchecked.
+        with self.bus.frame_budget(None):
+            states = self.bus.read_states()
+        last = self.limiter.last.astype(np.float64)
         positions = np.array(
             [
-                states[n].position if n in states else float(g)
-                for n, g in zip(self.head.names, self.limiter.last, strict=True)
+                states[n].position if n in states else g
+                for n, g in zip(self.head.names, last, strict=True)
             ]
         )
-        self.limiter.reset(positions)
+        lim, dt = self.limiter, self.period
+        bound = np.trunc(lim.vmax * dt)  # a frame's most, in whole ticks
+        first = np.minimum(lim.amax * dt * dt, bound)  # the most a frame from rest moves
+        reach = np.maximum(bound - np.ceil(first), 0.0)
+        self.limiter.reset(np.clip(positions, last - reach, last + reach))
         self.recording.gaps.append({"t": t, "seconds": seconds})
         self.bus.faults.add(
             "gap",

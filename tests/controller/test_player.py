@@ -162,6 +162,25 @@ def test_a_frame_after_a_gap_restarts_the_limiter_from_the_measured_positions() 
     assert jaw[-1] == cfg.max
 
 
+def test_a_servo_stopped_short_during_a_gap_gets_no_jump_either() -> None:
+    # Its Bus Watchdog stopped the jaw 150 ticks short of its goal during the stall (or a
+    # hand moved it): restarting exactly from there would put the first goal after the gap
+    # ~110 ticks from the last one sent. The restart goes as far toward the measured
+    # position as keeps that first goal within one frame's bound of the last goal.
+    player, tl, _ = _stalling(at_frame=21, seconds=3.0, push=-150.0)
+    rec = player.play(tl, 100.0)
+    jaw = rec.array("goals")[:, 0]
+    times = rec.array("times")
+    after = int(np.flatnonzero(np.diff(times) > 1.0)[0]) + 1
+    cfg = HEAD.servo("jaw")
+    bound = cfg.velocity_limit * PERIOD
+    assert abs(jaw[after] - jaw[after - 1]) <= bound
+    # and from as near where the servo is (below) as that allows: from the last goal less
+    # (bound - step), at rest, one frame from rest moves at most step = amax T^2 up.
+    step = cfg.acceleration_limit * PERIOD * PERIOD
+    assert jaw[after] <= jaw[after - 1] - (bound - step) + step
+
+
 @pytest.mark.parametrize(
     ("stall", "skipped", "gap"), [(0.07, 2, False), (0.09, 3, False), (0.11, 4, True)]
 )
