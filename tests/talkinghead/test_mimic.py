@@ -330,7 +330,8 @@ def test_lids_eyes_and_brows_on_servos_follow_the_face(
     cmd = rec.array("commanded")[:, OUTPUTS.index("blink")]
     assert cmd.max() == pytest.approx(1.0)
     measured = rec.array("measured")[:, lids]
-    assert measured.max() >= head.servo("lids").max - 60  # it got (nearly) shut
+    # nanmax: with ten servos a frame's budget may defer a read (no reading that frame)
+    assert np.nanmax(measured) >= head.servo("lids").max - 60  # it got (nearly) shut
     _check_goals_are_safe(result, head_path)
 
 
