@@ -40,7 +40,7 @@ from controller.dynamixel import DynamixelBus
 from controller.mapping import ServoMap
 from controller.player import Player
 from controller.safety import SafetyLimiter
-from controller.timeline import Timeline
+from synthesis.timeline import Timeline
 from synthesis.types import Trajectory
 from talkinghead.commands.sim_setup import server_for_head
 from talkinghead.session import SIM_LATENCY_MS, SayOptions, say, split_sentences

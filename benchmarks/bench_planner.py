@@ -27,9 +27,9 @@ import numpy as np
 from controller.config import load_head
 from controller.goalplan import GoalPlan
 from controller.mapping import ServoMap
-from controller.timeline import Timeline
 from synthesis.models import load_model
 from synthesis.pipeline import text_to_utterance
+from synthesis.timeline import Timeline
 from synthesis.types import Trajectory, Utterance
 from talkinghead.producer import SYNTH_FPS, split_sentences
 from talkinghead.session import SayOptions, say

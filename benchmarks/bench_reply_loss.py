@@ -37,7 +37,7 @@ from controller.dynamixel import DynamixelBus
 from controller.mapping import ServoMap
 from controller.player import Player
 from controller.safety import SafetyLimiter
-from controller.timeline import Timeline
+from synthesis.timeline import Timeline
 from synthesis.types import Trajectory
 
 HEADS = {"default": default_head_path(), "ax12": default_head_path().parent / "ax12-mouth.toml"}

@@ -25,7 +25,7 @@ from controller.key_targets import KEY_TARGETS, TOLERANCE, key_phones
 from controller.mapping import ServoMap
 from controller.mirror import measured_parameters
 from controller.player import Recording
-from controller.timeline import Timeline
+from synthesis.timeline import Timeline
 
 MAX_LAG_S = 0.2
 

@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from controller.timeline import Timeline
+from synthesis.timeline import Timeline
 
 Array = NDArray[np.float64]
 

@@ -31,7 +31,7 @@ from controller.config import HeadConfig
 from controller.key_targets import key_phones
 from controller.mapping import ServoMap
 from controller.planner import PlanLimits, PlanState, frame_weights, predict, ramp, solve
-from controller.timeline import Timeline
+from synthesis.timeline import Timeline
 
 KEY_WEIGHT = 20.0
 """Extra weight of a key phone's centre over an ordinary frame (the plan trades error

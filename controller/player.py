@@ -39,7 +39,7 @@ from controller.mapping import ServoMap
 from controller.planner import ramp
 from controller.safety import SafetyLimiter
 from controller.series import Series
-from controller.timeline import Timeline
+from synthesis.timeline import Timeline
 
 log = logging.getLogger(__name__)
 

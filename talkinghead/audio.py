@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from controller.timeline import AudioReader, Timeline
+from synthesis.timeline import AudioReader, Timeline
 from talkinghead.atomic import OutputError, describe, fsync, open_for_writing, temp_beside
 
 log = logging.getLogger(__name__)

@@ -72,7 +72,7 @@ from controller.follow import EASE_S, HOLD_S, RETURN_S, STALL_S, FollowTimeline
 from controller.mirror import measured_trajectory, tracking_report
 from controller.player import Recording
 from controller.series import Series
-from controller.timeline import Timeline
+from synthesis.timeline import Timeline
 from synthesis.types import Trajectory
 from talkinghead.atomic import OutputError, temp_beside, write_bytes
 from talkinghead.outputs import MIRRORS, WINDOWS, open_window

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from controller.mapping import ServoMap
-from controller.timeline import Timeline
+from synthesis.timeline import Timeline
 from synthesis.types import Trajectory
 
 VIDEO_FPS = 25.0

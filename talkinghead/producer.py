@@ -20,7 +20,7 @@ import time
 from collections.abc import Callable, Iterator
 from typing import TYPE_CHECKING
 
-from controller.timeline import Timeline
+from synthesis.timeline import Timeline
 from synthesis.types import Trajectory
 from talkinghead.limits import LOOKAHEAD_SENTENCES, MAX_CHUNK_CHARS
 

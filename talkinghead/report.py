@@ -52,7 +52,7 @@ from controller.bus import FaultLog
 from controller.mirror import Tracking
 from controller.player import Recording
 from controller.safety import SafetyLimiter
-from controller.timeline import Timeline
+from synthesis.timeline import Timeline
 from talkinghead.atomic import write_bytes
 
 

@@ -6,7 +6,7 @@
   Ctrl-C, as ``on_fault`` says after a bus fault or an exception. One session can serve many
   utterances: each gets its own :meth:`HeadSession.player` (and recording).
 - Synthesis: :class:`talkinghead.producer.SynthesisProducer`, text → one
-  :class:`~controller.timeline.Timeline` per utterance, sentence by sentence, in a thread.
+  :class:`~synthesis.timeline.Timeline` per utterance, sentence by sentence, in a thread.
 - Playback: :func:`play_utterance` plays one timeline on a player with an audio sink.
 - Outputs: :mod:`talkinghead.outputs` (window, audio file, video), :mod:`talkinghead.report`.
 
@@ -44,7 +44,7 @@ from controller.mirror import measured_trajectory, tracking_report
 from controller.player import Player, Recording
 from controller.safety import SafetyLimiter
 from controller.serial_port import is_url
-from controller.timeline import Timeline
+from synthesis.timeline import Timeline
 from synthesis.types import PARAMETERS, Trajectory
 from talkinghead.atomic import OutputError, replacing, temp_beside
 from talkinghead.audio import AudioSink, WavWriter, choose_sink

@@ -387,7 +387,7 @@ def _square_wave_reads(head_path: Path, profile: bool) -> tuple[Any, list[dict[s
     from controller.mapping import ServoMap
     from controller.player import Player
     from controller.safety import SafetyLimiter
-    from controller.timeline import Timeline
+    from synthesis.timeline import Timeline
     from talkinghead.session import SIM_LATENCY_MS
 
     head = load_head(head_path)

@@ -1,6 +1,6 @@
 """What the service plays, and how its frames reach ``WS /live``.
 
-:class:`LiveTimeline` is a :class:`~controller.timeline.Timeline` on the service's columns
+:class:`LiveTimeline` is a :class:`~synthesis.timeline.Timeline` on the service's columns
 (the four articulatory parameters, then blink and gaze). Speech segments carry the
 articulation; the expression columns a segment lacks come from the idle motion at the
 service's own clock, so blinks and gaze run on through speech without a seam. An idle
@@ -23,8 +23,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from controller.idle import IdleMotion
-from controller.timeline import Segment, Timeline
+from synthesis.idle import IdleMotion
+from synthesis.timeline import Segment, Timeline
 from synthesis.types import Trajectory, Utterance
 
 FRAME_QUEUE = 100

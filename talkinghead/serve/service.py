@@ -11,7 +11,7 @@ one :class:`~controller.player.Player` run through the same map and safety limit
   sentence by sentence by its producer and started from the limiter's last goals and
   velocity (so idle or the last utterance hands over without a jump); the servos start the
   plan's lead-in before the audio, which starts with the frame at t = 0, as in ``say``;
-- idle (breathing, blinks, gaze; :mod:`controller.idle`) while nothing is ready, in chunks
+- idle (breathing, blinks, gaze; :mod:`synthesis.idle`) while nothing is ready, in chunks
   of :data:`IDLE_CHUNK_S`, ended at the next frame when an utterance becomes ready;
 - with idle off, a ramp to rest after each utterance, then a hold that only polls the
   servos.
@@ -44,11 +44,11 @@ from controller.config import HeadConfig, load_head
 from controller.dynamixel import DynamixelBus
 from controller.goalplan import GoalPlan
 from controller.guardian import Guardian
-from controller.idle import IDLE_EXPRESSIONS, IdleMotion
 from controller.mapping import ServoMap
 from controller.mirror import tracking_report
 from controller.player import Player
 from controller.safety import SafetyLimiter
+from synthesis.idle import IDLE_EXPRESSIONS, IdleMotion
 from synthesis.types import PARAMETERS
 from talkinghead.audio import AudioSink, WavSink, choose_sink
 from talkinghead.producer import SynthesisProducer

@@ -10,7 +10,7 @@ from controller.fidelity import best_lag, fidelity_report
 from controller.key_targets import KEY_TARGETS, TOLERANCE, key_phones
 from controller.mapping import ServoMap
 from controller.player import Recording
-from controller.timeline import Timeline
+from synthesis.timeline import Timeline
 from synthesis.types import Phone, Trajectory, Utterance
 
 HEAD = load_head()

@@ -9,7 +9,7 @@ from controller.goalplan import GoalPlan, target_servos
 from controller.mapping import ServoMap
 from controller.player import Player
 from controller.safety import SafetyLimiter
-from controller.timeline import Timeline
+from synthesis.timeline import Timeline
 from synthesis.types import Phone, Trajectory, Utterance
 from tests.controller.fakes import FakeClock, RecordingBus
 

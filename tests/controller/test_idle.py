@@ -1,4 +1,4 @@
-"""Idle motion (controller/idle.py): pure, seeded, lips closed, bounded, smooth.
+"""Idle motion (synthesis/idle.py): pure, seeded, lips closed, bounded, smooth.
 
 Expectations come from the closed forms in the module docstring: breathing is
 ``jaw * (1 - cos)/2`` and ``lips * sin``; a raised-cosine blink of length d is above one half
@@ -15,8 +15,8 @@ import numpy as np
 import pytest
 
 from controller.config import ConfigError, IdleConfig, head_from_dict, load_head
-from controller.idle import IDLE_EXPRESSIONS, SACCADE_S, IdleMotion
 from controller.mapping import ServoMap
+from synthesis.idle import IDLE_EXPRESSIONS, SACCADE_S, IdleMotion
 from synthesis.types import PARAMETERS
 
 NAMES = PARAMETERS + IDLE_EXPRESSIONS

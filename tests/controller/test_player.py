@@ -11,7 +11,7 @@ from controller.config import load_head
 from controller.mapping import ServoMap
 from controller.player import GAP_PERIODS, Player, Recording
 from controller.safety import SafetyLimiter
-from controller.timeline import Timeline
+from synthesis.timeline import Timeline
 from synthesis.types import Trajectory
 from tests.controller.fakes import FakeClock, RecordingBus
 

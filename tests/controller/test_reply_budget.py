@@ -24,8 +24,8 @@ from controller.dynamixel import DynamixelBus
 from controller.mapping import ServoMap
 from controller.player import Player
 from controller.safety import SafetyLimiter
-from controller.timeline import Timeline
 from sim.faults import parse_fault_specs
+from synthesis.timeline import Timeline
 from synthesis.types import Trajectory
 from talkinghead.commands.sim_setup import server_for_head
 

@@ -27,7 +27,7 @@ from controller.mapping import ServoMap
 from controller.player import Player
 from controller.safety import SafetyLimiter
 from controller.servo_setup import setup_servo
-from controller.timeline import Timeline
+from synthesis.timeline import Timeline
 from synthesis.types import Trajectory
 from tests.controller.conftest import bus_on_sim
 from tests.controller.fakes import FakeClock, RecordingBus

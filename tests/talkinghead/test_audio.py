@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from controller.timeline import Timeline
+from synthesis.timeline import Timeline
 from synthesis.types import Phone, Trajectory, Utterance
 from talkinghead.atomic import OutputError
 from talkinghead.audio import SounddeviceSink, WavSink, WavWriter, choose_sink

@@ -12,7 +12,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from controller.timeline import Timeline
+from synthesis.timeline import Timeline
 from talkinghead.producer import SynthesisProducer, chunks, iter_sentences, split_sentences
 
 WORDS = st.text(alphabet="abcdeěščřžýáíé,;:", min_size=1, max_size=60)

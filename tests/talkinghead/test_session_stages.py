@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from controller.config import load_head
-from controller.timeline import Timeline
+from synthesis.timeline import Timeline
 from synthesis.types import Trajectory
 from talkinghead.audio import WavSink
 from talkinghead.producer import SynthesisProducer

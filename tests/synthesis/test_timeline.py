@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from controller.timeline import Timeline
+from synthesis.timeline import Timeline
 from synthesis.types import PAUSE, Phone, Trajectory, Utterance
 
 

@@ -1,7 +1,7 @@
 """Life between sentences: breathing, blinks and gaze as parameter trajectories.
 
 Hardware-agnostic and pure: :class:`IdleMotion` maps times (seconds on any continuous clock)
-to parameter vectors, the same for the same :class:`~controller.config.IdleConfig` and seed,
+to parameter vectors, the same for the same :class:`IdleSettings` and seed,
 whoever asks and in whatever chunks. Anything that plays it (the live service) sends it
 through the same map and safety limiter as speech.
 
@@ -23,11 +23,10 @@ and back without a seam. The random numbers come from a counter-based hash (Spli
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-
-from controller.config import IdleConfig
 
 IDLE_EXPRESSIONS: tuple[str, ...] = ("blink", "gaze_x", "gaze_y")
 """The expression parameters idle motion drives (units in :mod:`synthesis.types`)."""
@@ -41,6 +40,30 @@ SACCADE_S = 0.06
 _GAZE_Y_SCALE = 0.5  # eyes wander less vertically than horizontally
 
 Array = NDArray[np.float64]
+
+
+class IdleSettings(Protocol):
+    """What :class:`IdleMotion` reads (the head file's ``[idle]`` table is one:
+    :class:`controller.config.IdleConfig`; synthesis imports no controller)."""
+
+    @property
+    def breathing_hz(self) -> float: ...
+    @property
+    def jaw(self) -> float: ...
+    @property
+    def lips(self) -> float: ...
+    @property
+    def blink_rate_hz(self) -> float: ...
+    @property
+    def blink_s(self) -> float: ...
+    @property
+    def gaze(self) -> float: ...
+    @property
+    def gaze_interval_s(self) -> float: ...
+    @property
+    def fade_s(self) -> float: ...
+    @property
+    def seed(self) -> int: ...
 
 
 def _unit_hash(seed: int, stream: int, index: NDArray[np.int64]) -> Array:
@@ -66,7 +89,7 @@ class IdleMotion:
     (n, len(names)); a scalar gives (len(names),).
     """
 
-    def __init__(self, config: IdleConfig, names: Sequence[str]) -> None:
+    def __init__(self, config: IdleSettings, names: Sequence[str]) -> None:
         self.config = config
         self.names = tuple(names)
         self._col = {n: i for i, n in enumerate(self.names)}
