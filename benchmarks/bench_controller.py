@@ -36,7 +36,7 @@ import numpy as np
 
 from controller import control_table as ct
 from controller.config import load_head
-from controller.dynamixel import DynamixelBus
+from controller.dxl import DynamixelBus
 from controller.mapping import ServoMap
 from controller.player import Player
 from controller.safety import SafetyLimiter

@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 
 from controller.config import default_head_path, load_head
-from controller.dynamixel import DynamixelBus
+from controller.dxl import DynamixelBus
 from controller.mapping import ServoMap
 from controller.player import Player
 from controller.safety import SafetyLimiter

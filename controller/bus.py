@@ -1,6 +1,6 @@
 """The bus interface the rest of the controller talks to (named servos, ticks, seconds).
 
-Only :mod:`controller.dynamixel` implements it over dynamixel-sdk; tests may implement it
+Only :mod:`controller.dxl` implements it over dynamixel-sdk; tests may implement it
 with a recording fake. Faults are exceptions from this module:
 
 - a single servo's trouble is a :class:`ServoError` (the caller skips that servo);

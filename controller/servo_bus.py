@@ -4,7 +4,7 @@
 streaks, setup failures, the fault log) and implements the parts of :class:`~controller.bus.Bus`
 that are sequences of register transactions (setup at connect, torque, hardware errors,
 recovery of lost servos: :mod:`controller.recovery`). A driver
-(:class:`controller.dynamixel.DynamixelBus`, Protocol 1.0 and 2.0) subclasses it and supplies
+(:class:`controller.dxl.DynamixelBus`, Protocol 1.0 and 2.0) subclasses it and supplies
 the transactions themselves: ``read_register``, ``write_register``, ``ping``,
 ``write_goals``, ``read_states`` (which calls :meth:`ServoBus.recover` with each read) and
 ``_close_port``.

@@ -16,13 +16,13 @@ import numpy as np
 
 from controller.bus import BusDisconnected, BusError, PortGone, PortInUse
 from controller.config import HeadConfig
-from controller.dynamixel import DynamixelBus
+from controller.dxl import DynamixelBus
+from controller.dxl.serial_port import describe_pid
 from controller.exit_policy import apply_exit_policy
 from controller.goalplan import GoalPlan
 from controller.mapping import ServoMap
 from controller.player import Player
 from controller.safety import SafetyLimiter
-from controller.serial_port import describe_pid
 
 Say = Callable[[str], None]
 

@@ -29,7 +29,8 @@ import numpy as np
 
 from controller.bus import BusError, PortGone
 from controller.config import HeadConfig, load_head
-from controller.dynamixel import DynamixelBus
+from controller.dxl import DynamixelBus
+from controller.dxl.serial_port import is_url
 from controller.exit_policy import (
     ExitOutcome,
     TorqueUnconfirmed,
@@ -43,7 +44,6 @@ from controller.mapping import ServoMap
 from controller.mirror import measured_trajectory, tracking_report
 from controller.player import Player, Recording
 from controller.safety import SafetyLimiter
-from controller.serial_port import is_url
 from synthesis.timeline import Timeline
 from synthesis.types import PARAMETERS, Trajectory
 from talkinghead.atomic import OutputError, replacing, temp_beside

@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from controller.config import HeadConfig, load_head
-from controller.dynamixel import DynamixelBus
+from controller.dxl import DynamixelBus
 from controller.safety import SafetyLimiter
 from sim.bus import SimBus
 from sim.clock import SimClock

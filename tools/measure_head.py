@@ -383,7 +383,7 @@ def _square_wave_reads(head_path: Path, profile: bool) -> tuple[Any, list[dict[s
     import time
 
     from controller import control_table as ct
-    from controller.dynamixel import DynamixelBus
+    from controller.dxl import DynamixelBus
     from controller.mapping import ServoMap
     from controller.player import Player
     from controller.safety import SafetyLimiter

@@ -8,7 +8,7 @@ import argparse
 import json
 
 from controller.config import SDK_BAUDRATES
-from controller.dynamixel import DEFAULT_SCAN_BAUDRATES, PROTOCOLS, scan
+from controller.dxl import DEFAULT_SCAN_BAUDRATES, PROTOCOLS, scan
 from talkinghead.progress import Progress
 
 MAX_ID = 252

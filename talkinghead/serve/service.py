@@ -41,7 +41,7 @@ import numpy as np
 
 from controller.bus import BusError, FaultLog
 from controller.config import HeadConfig, load_head
-from controller.dynamixel import DynamixelBus
+from controller.dxl import DynamixelBus
 from controller.goalplan import GoalPlan
 from controller.guardian import Guardian
 from controller.mapping import ServoMap

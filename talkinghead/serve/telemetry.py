@@ -27,7 +27,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from controller.bus import BusDisconnected, ServoError, ServoState
-from controller.dynamixel import DynamixelBus
+from controller.dxl import DynamixelBus
 
 
 def _num(value: float | None) -> float | None:

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from controller.config import HeadConfig, default_head_path
-from controller.dynamixel import DynamixelBus
+from controller.dxl import DynamixelBus
 from sim.pty_server import PtyServer
 from synthesis.types import Trajectory
 from talkinghead.commands.sim_setup import server_for_head

@@ -12,7 +12,7 @@ import pytest
 
 from controller.bus_watchdog import EXPIRED, watched_servos
 from controller.config import ConfigError, default_head_path, load_head
-from controller.dynamixel import DynamixelBus
+from controller.dxl import DynamixelBus
 from sim.bus import SimBus
 from sim.faults import ServoFaults
 from tests.controller.conftest import bus_on_sim

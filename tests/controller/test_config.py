@@ -201,7 +201,7 @@ def test_config_does_not_import_the_bus_or_the_procedure() -> None:
     # The old circle calibration <-> config <-> dynamixel is gone: config needs neither.
     code = (
         "import sys, controller.config as c; c.load_head(); "
-        "bad = [m for m in ('controller.calibration', 'controller.dynamixel', "
+        "bad = [m for m in ('controller.calibration', 'controller.dxl', "
         "'dynamixel_sdk') if m in sys.modules]; print(bad); sys.exit(1 if bad else 0)"
     )
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)

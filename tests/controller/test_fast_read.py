@@ -15,8 +15,8 @@ import pytest
 
 from controller import control_table as ct
 from controller.config import head_from_dict, load_head
-from controller.dynamixel import DynamixelBus
-from controller.fast_read import fast_outcomes
+from controller.dxl import DynamixelBus
+from controller.dxl.fast_read import fast_outcomes
 from dynamixel import protocol2 as p
 from sim.faults import ServoFaults
 from talkinghead.commands.sim_setup import server_for_head

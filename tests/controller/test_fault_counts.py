@@ -135,7 +135,7 @@ def test_late_replies_are_never_taken_for_another_read() -> None:
     # (the SDK alone would hand back the wrong bytes, or index past a short reply).
     from controller.bus import ServoError
     from controller.config import load_head
-    from controller.dynamixel import DynamixelBus
+    from controller.dxl import DynamixelBus
 
     server = server_for_head(None, faults=parse_fault_specs(["jitter=6ms"]), seed=3)
     path = server.start()

@@ -17,7 +17,7 @@ import pytest
 
 from controller.bus import ReplyLedger, ServoError
 from controller.config import load_head
-from controller.dynamixel import DynamixelBus
+from controller.dxl import DynamixelBus
 from sim.faults import parse_fault_specs
 from talkinghead.commands.sim_setup import server_for_head
 from talkinghead.session import SayOptions, say

@@ -20,8 +20,8 @@ from pathlib import Path
 import pytest
 
 from controller.config import head_from_dict, load_head
+from controller.dxl.serial_port import open_exclusive
 from controller.guardian import CLEAN_EXIT, Link, head_to_dict
-from controller.serial_port import open_exclusive
 from sim.pty_server import PtyServer
 from talkinghead.commands.sim_setup import server_for_head
 
@@ -32,7 +32,7 @@ OPEN_JAW = 2250
 CONTROLLER = """
 import sys, time
 from controller.config import load_head
-from controller.dynamixel import DynamixelBus
+from controller.dxl import DynamixelBus
 from controller.guardian import Guardian
 port, on_exit, mode = sys.argv[1:4]
 head = load_head().with_bus(port=port, latency_timer_ms=8.0, on_exit=on_exit)

@@ -12,7 +12,7 @@ import pytest
 
 from controller.calibration import Calibration, ServoCalibration
 from controller.config import ConfigError, HeadConfig, load_head
-from controller.dynamixel import DynamixelBus
+from controller.dxl import DynamixelBus
 from controller.lag import LagFit, calibrate_lag, fit_lag, step_response, with_lag
 from controller.planner import PlanLimits
 from sim.models import get_model

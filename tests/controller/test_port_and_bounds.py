@@ -17,8 +17,8 @@ import pytest
 
 from controller.bus import BusDisconnected, PortGone, PortInUse
 from controller.config import load_head
-from controller.dynamixel import DynamixelBus
-from controller.serial_port import lock_holder
+from controller.dxl import DynamixelBus
+from controller.dxl.serial_port import lock_holder
 from sim import PtyServer
 from talkinghead.commands.sim_setup import server_for_head
 
@@ -62,7 +62,7 @@ def test_a_second_controller_process_is_refused_naming_the_holder(
         [
             sys.executable,
             "-c",
-            "import sys, time; from controller.serial_port import open_exclusive; "
+            "import sys, time; from controller.dxl.serial_port import open_exclusive; "
             f"p = open_exclusive({path!r}, 1000000); print('held', flush=True); "
             "sys.stdin.read()",
         ],
@@ -186,8 +186,8 @@ def test_a_port_nobody_reads_cannot_hang_the_controller() -> None:
     # policy then gives up at once instead of blocking.
     import tty
 
+    from controller.dxl.serial_port import WRITE_TIMEOUT_S
     from controller.exit_policy import apply_exit_policy
-    from controller.serial_port import WRITE_TIMEOUT_S
 
     master, slave = os.openpty()
     tty.setraw(slave)

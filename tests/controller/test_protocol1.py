@@ -15,7 +15,7 @@ import pytest
 
 from controller import control_table as ct
 from controller.config import ConfigError, head_from_dict, load_head
-from controller.dynamixel import DynamixelBus, scan
+from controller.dxl import DynamixelBus, scan
 from talkinghead.commands.sim_setup import server_for_head
 from talkinghead.session import SIM_LATENCY_MS
 from tests.controller.conftest import bus_on_sim

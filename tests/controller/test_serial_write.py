@@ -3,7 +3,7 @@
 pyserial's ``write`` checks its write timeout *after* a write that went through whole: a
 process stopped for a second between the start of a write and that check (``kill -STOP``,
 a stalled machine) took its working port for one nobody reads, and the run ended in a bus
-fault. :func:`controller.serial_port.write_all` times out only on a port that is not
+fault. :func:`controller.dxl.serial_port.write_all` times out only on a port that is not
 writable. The pause is simulated by a monotonic clock that jumps 5 s after its first read
 (the only thing a stopped process notices); the pty is a real one, read by the test.
 """
@@ -18,8 +18,8 @@ from collections.abc import Iterator
 import pytest
 import serial
 
-from controller import serial_port
-from controller.serial_port import write_all
+from controller.dxl import serial_port
+from controller.dxl.serial_port import write_all
 
 
 @pytest.fixture

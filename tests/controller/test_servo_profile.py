@@ -22,7 +22,7 @@ import pytest
 from controller import control_table as ct
 from controller.bus import ServoState
 from controller.config import HeadConfig, default_head_path, load_head
-from controller.dynamixel import DynamixelBus
+from controller.dxl import DynamixelBus
 from controller.mapping import ServoMap
 from controller.player import Player
 from controller.safety import SafetyLimiter

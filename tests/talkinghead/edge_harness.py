@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 
 from controller.config import HeadConfig, load_head
-from controller.serial_port import lock_holder
+from controller.dxl.serial_port import lock_holder
 from sim.faults import parse_fault_specs
 from synthesis.types import Trajectory
 from talkinghead.commands.sim_setup import server_for_head

@@ -17,7 +17,7 @@ from pathlib import Path
 import pytest
 
 from controller.config import HeadConfig, load_head
-from controller.dynamixel import DynamixelBus
+from controller.dxl import DynamixelBus
 from sim import PtyServer
 from talkinghead.commands.sim_setup import server_for_head
 

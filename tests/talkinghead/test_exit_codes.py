@@ -94,7 +94,7 @@ def held_port() -> Iterator[tuple[str, subprocess.Popen[str]]]:
         [
             sys.executable,
             "-c",
-            "import sys; from controller.serial_port import open_exclusive; "
+            "import sys; from controller.dxl.serial_port import open_exclusive; "
             "p = open_exclusive(sys.argv[1], 1000000); print('held', flush=True); "
             "sys.stdin.read()",
             path,

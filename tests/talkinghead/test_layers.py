@@ -67,12 +67,13 @@ def test_package_imports_only_what_it_may(package: str) -> None:
 
 def test_only_the_driver_imports_the_sdk() -> None:
     importers = [
-        str(path.relative_to(ROOT))
+        path.relative_to(ROOT).as_posix()
         for package in PROJECT
         for path in sorted((ROOT / package).rglob("*.py"))
         if "dynamixel_sdk" in imported_packages(path)
     ]
-    assert importers == ["controller/dynamixel.py"]
+    assert importers, "the driver imports dynamixel_sdk somewhere in controller/dxl/"
+    assert [p for p in importers if not p.startswith("controller/dxl/")] == []
 
 
 def test_importing_all_of_controller_loads_no_face_sim_or_app() -> None:

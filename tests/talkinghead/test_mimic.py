@@ -33,7 +33,7 @@ import pytest
 from capture import OUTPUTS
 from capture.faces import fit_speaker, measure_video
 from controller.config import load_head
-from controller.dynamixel import DynamixelBus
+from controller.dxl import DynamixelBus
 from controller.follow import EASE_S, HOLD_S, RETURN_S
 from sim import PtyServer
 from synthesis.types import Trajectory

@@ -6,7 +6,7 @@ that fails ``BusConfig.lost_after`` frames in a row is marked lost, warned about
 An I/O error from the port (the OS says the adapter or pty is gone) is
 :class:`~controller.bus.PortGone`; a bus where no servo answers any more is
 :class:`~controller.bus.BusDisconnected` with the port still open, so the exit policy can
-keep trying. The port is opened exclusively (:mod:`controller.serial_port`).
+keep trying. The port is opened exclusively (:mod:`controller.dxl.serial_port`).
 
 Every bus call is bounded: one attempt waits at most the packet's wire time plus
 ``2 * latency_timer_ms + 2`` ms (latency at most 255 ms) for its reply and
@@ -58,8 +58,8 @@ from controller.bus import (
 )
 from controller.bus_watchdog import GOAL_REGISTERS, BusWatchdog
 from controller.config import HeadConfig
-from controller.fast_read import FAST_PARTS_AT, fast_outcomes, status_packets
-from controller.serial_port import (
+from controller.dxl.fast_read import FAST_PARTS_AT, fast_outcomes, status_packets
+from controller.dxl.serial_port import (
     WRITE_TIMEOUT_S,
     gone_reason,
     io_error_reason,

@@ -1,4 +1,4 @@
-"""Judging reads from their bytes (pure functions; the driver, :mod:`controller.dynamixel`,
+"""Judging reads from their bytes (pure functions; the driver, :mod:`controller.dxl`,
 sends the reads): a fast read that failed, whose part came, whose did not, whose came
 damaged; and the whole status packets among a read's bytes (:func:`status_packets`), so a
 late reply to an earlier request that lands in a later read's window is told apart from
