@@ -34,7 +34,7 @@ from typing import Any
 import numpy as np
 
 from capture.faces import fit_speaker, measure_video
-from talkinghead.mimic import MimicOptions, mimic
+from talkinghead.stages.mimic import MimicOptions, mimic
 
 CLIPS = Path(__file__).resolve().parents[2] / "shared" / "video-samples"
 NAMES = ("bbaf2n", "brbk7n", "lbax4n")

@@ -2,7 +2,7 @@
 
 :class:`SimSetup` is everything a simulated bus needs, validated on construction; the
 simulator never reads a head file itself. The app side builds one from a head
-(``talkinghead/commands/sim_setup.py``: HeadConfig and its ``[sim]`` table -> SimSetup);
+(``talkinghead/stages/simulator.py``: HeadConfig and its ``[sim]`` table -> SimSetup);
 ``--servos ID:MODEL,...`` builds one here (:func:`setup_from_servo_list`).
 
 One wire runs one protocol: a setup whose models speak different protocols (AX-12A in

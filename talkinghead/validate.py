@@ -15,7 +15,7 @@ from pathlib import Path
 
 from synthesis.types import EXPRESSIONS, PARAMETERS, Trajectory
 from talkinghead.limits import FPS_RANGE, MAX_DURATION_S, MAX_FRAMES, MAX_SAY_CHARS
-from talkinghead.producer import chunks, iter_sentences, speakable
+from talkinghead.stages.producer import chunks, iter_sentences, speakable
 
 SPOKEN_S_PER_PHONE = 0.07
 SPOKEN_S_PER_BREAK = 0.18

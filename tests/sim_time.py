@@ -27,10 +27,10 @@ from sim.bus import SimBus
 from sim.clock import SimClock
 from sim.faults import FaultConfig
 from sim.serial_port import register_bus, register_url_handler, unregister_bus
-from talkinghead.commands.sim_setup import sim_setup
 from talkinghead.limits import LOOKAHEAD_SENTENCES
-from talkinghead.producer import chunks, split_sentences
-from talkinghead.session import SayOptions, SayResult, say
+from talkinghead.stages.producer import chunks, split_sentences
+from talkinghead.stages.session import SayOptions, SayResult, say
+from talkinghead.stages.simulator import sim_setup
 
 
 class SimTime:

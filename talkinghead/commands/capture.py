@@ -13,13 +13,11 @@ from capture import (
     CaptureError,
     FaceTrack,
     MouthTracker,
-    SpeakerNormalizer,
     capture_faces,
     capture_video,
-    fit_speaker,
     load_templates,
-    measure_video,
 )
+from talkinghead.stages.speaker import calibration
 
 
 def _out_path(args: argparse.Namespace) -> Path:
@@ -29,19 +27,6 @@ def _out_path(args: argparse.Namespace) -> Path:
     if out.is_dir():
         raise CaptureError(f"--out {out} is a directory; give a file name ending in .csv")
     return out
-
-
-def calibration(source: str | None, smoothing: float = 1.0) -> SpeakerNormalizer | None:
-    """The speaker's normalizer from ``source``: a JSON written by ``--save-calibration`` or a
-    video of the speaker (lips closed and opened wide, as in speech); ``None`` without one."""
-    if source is None:
-        return None
-    if Path(source).suffix.lower() == ".json":
-        return SpeakerNormalizer.load(source)
-    track = measure_video(source, smoothing=smoothing)
-    if not track.found.any():
-        raise CaptureError(f"--calibration {source}: no frame shows a face")
-    return fit_speaker(track)
 
 
 def describe_missing(track: FaceTrack) -> str | None:

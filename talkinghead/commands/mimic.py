@@ -9,8 +9,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from talkinghead.outputs import add_view_options
 from talkinghead.progress import tell
+from talkinghead.stages.outputs import add_view_options
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -83,7 +83,7 @@ def summary(rep: dict[str, Any]) -> dict[str, Any]:
 def run(args: argparse.Namespace) -> int:
     """Run ``mimic``; exit 1 (with the report written) when the bus, the input or an output
     failed."""
-    from talkinghead.mimic import MimicOptions, mimic
+    from talkinghead.stages.mimic import MimicOptions, mimic
 
     opts = MimicOptions(
         video=args.video,

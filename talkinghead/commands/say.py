@@ -12,10 +12,10 @@ from typing import Any
 
 from synthesis.inputs import read_text
 from talkinghead.limits import MAX_SAY_CHARS
-from talkinghead.outputs import add_view_options
 from talkinghead.progress import Progress, tell
 from talkinghead.report import write_report
-from talkinghead.session import SayOptions, say
+from talkinghead.stages.outputs import add_view_options
+from talkinghead.stages.session import SayOptions, say
 from talkinghead.validate import check_output
 
 

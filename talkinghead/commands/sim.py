@@ -5,7 +5,7 @@ or ``talkinghead say --bus PATH``; when the server stops, its statistics follow 
 JSON line. With no ``--head`` and no ``--servos`` it serves the default head's servos.
 The options and the serving loop are the simulator's own (:mod:`sim.cli`, also
 ``python -m sim``, which takes ``--servos`` only); reading the head file and its ``[sim]``
-table is this side's (:mod:`talkinghead.commands.sim_setup`).
+table is this side's (:mod:`talkinghead.stages.simulator`).
 """
 
 from __future__ import annotations
@@ -34,7 +34,7 @@ def run(args: argparse.Namespace) -> int:
     setup = setup_from_args(args)
     if setup is None:
         from controller.config import load_head
-        from talkinghead.commands.sim_setup import sim_setup
+        from talkinghead.stages.simulator import sim_setup
 
         if args.baudrate is not None:
             raise ValueError("--baudrate goes with --servos; a head file sets [bus] baudrate")

@@ -1,7 +1,7 @@
 """The live head service's engine: one motion thread that owns the bus, a queue of utterances.
 
 Nothing here speaks HTTP (:mod:`talkinghead.serve.app` does). :class:`HeadService` holds
-the head warm: one :class:`~talkinghead.session.HeadSession` (bus bring-up and exit
+the head warm: one :class:`~talkinghead.stages.session.HeadSession` (bus bring-up and exit
 policy), the models loaded, espeak-ng initialized. Its motion thread plays *episodes*, each
 one :class:`~controller.player.Player` run through the same map and safety limiter:
 
@@ -50,14 +50,14 @@ from controller.player import Player
 from controller.safety import SafetyLimiter
 from synthesis.idle import IDLE_EXPRESSIONS, IdleMotion
 from synthesis.types import PARAMETERS
-from talkinghead.audio import AudioSink, WavSink, choose_sink
-from talkinghead.producer import SynthesisProducer
 from talkinghead.report import build_report
 from talkinghead.serve.live import LiveHub, LiveTimeline, rest_timeline
 from talkinghead.serve.logs import note_lateness
 from talkinghead.serve.requests import RequestError, SayRequest
 from talkinghead.serve.telemetry import LoopHealth, Telemetry
-from talkinghead.session import HeadSession, plan_fields, spawn_guardian
+from talkinghead.stages.audio import AudioSink, WavSink, choose_sink
+from talkinghead.stages.producer import SynthesisProducer
+from talkinghead.stages.session import HeadSession, plan_fields, spawn_guardian
 
 log = logging.getLogger(__name__)
 

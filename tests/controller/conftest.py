@@ -13,8 +13,8 @@ from controller.config import HeadConfig, default_head_path
 from controller.dxl import DynamixelBus
 from sim.pty_server import PtyServer
 from synthesis.types import Trajectory
-from talkinghead.commands.sim_setup import server_for_head
-from talkinghead.session import SIM_LATENCY_MS
+from talkinghead.stages.session import SIM_LATENCY_MS
+from talkinghead.stages.simulator import server_for_head
 
 
 @pytest.fixture

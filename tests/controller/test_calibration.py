@@ -11,7 +11,7 @@ import pytest
 from controller.calibration import calibrate
 from controller.calibration_data import Calibration, ServoCalibration
 from controller.config import ConfigError, load_head
-from talkinghead.session import connected
+from talkinghead.stages.session import connected
 from tests.controller.fakes import FakeClock, RecordingBus
 
 

@@ -19,8 +19,8 @@ from controller.config import load_head
 from controller.exit_policy import TorqueUnconfirmed, apply_exit_policy, settle
 from sim import PtyServer
 from sim.faults import parse_fault_specs
-from talkinghead.commands.sim_setup import server_for_head
-from talkinghead.session import SayOptions, ServoLimp, safety_error, say
+from talkinghead.stages.session import SayOptions, ServoLimp, safety_error, say
+from talkinghead.stages.simulator import server_for_head
 from tests.controller.fakes import FakeClock, RecordingBus
 
 NAMES = ("jaw", "lower_lip", "upper_lip", "corner_left", "corner_right", "lip_pucker")

@@ -19,8 +19,8 @@ from controller.dxl import DynamixelBus
 from controller.dxl.fast_read import fast_outcomes
 from dynamixel import protocol2 as p
 from sim.faults import ServoFaults
-from talkinghead.commands.sim_setup import server_for_head
-from talkinghead.session import SIM_LATENCY_MS
+from talkinghead.stages.session import SIM_LATENCY_MS
+from talkinghead.stages.simulator import server_for_head
 from tests.controller.conftest import bus_on_sim
 
 NAMES = ["a", "b", "c"]

@@ -22,8 +22,8 @@ import pytest
 
 from controller.bus import ReplyLedger
 from sim.faults import parse_fault_specs
-from talkinghead.commands.sim_setup import server_for_head
-from talkinghead.session import SayOptions
+from talkinghead.stages.session import SayOptions
+from talkinghead.stages.simulator import server_for_head
 from tests.sim_time import say_on_sim_time
 
 

@@ -19,8 +19,8 @@ from controller.bus import ReplyLedger, ServoError
 from controller.config import load_head
 from controller.dxl import DynamixelBus
 from sim.faults import parse_fault_specs
-from talkinghead.commands.sim_setup import server_for_head
-from talkinghead.session import SayOptions, say
+from talkinghead.stages.session import SayOptions, say
+from talkinghead.stages.simulator import server_for_head
 
 AX_HEAD = Path(__file__).resolve().parents[2] / "controller" / "heads" / "ax12-mouth.toml"
 

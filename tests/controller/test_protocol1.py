@@ -16,8 +16,8 @@ import pytest
 from controller import control_table as ct
 from controller.config import ConfigError, head_from_dict, load_head
 from controller.dxl import DynamixelBus, scan
-from talkinghead.commands.sim_setup import server_for_head
-from talkinghead.session import SIM_LATENCY_MS
+from talkinghead.stages.session import SIM_LATENCY_MS
+from talkinghead.stages.simulator import server_for_head
 from tests.controller.conftest import bus_on_sim
 from tests.sim_time import sim_time_port
 

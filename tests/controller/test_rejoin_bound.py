@@ -16,8 +16,8 @@ from pathlib import Path
 import pytest
 
 from controller.config import ConfigError, load_head
-from talkinghead.commands.sim_setup import server_for_head
-from talkinghead.session import SayOptions, say
+from talkinghead.stages.session import SayOptions, say
+from talkinghead.stages.simulator import server_for_head
 from tests.talkinghead.edge_harness import flapping
 
 

@@ -1,5 +1,5 @@
 """A head file for the simulator: HeadConfig and its [sim] table -> SimSetup (the app side,
-talkinghead/commands/sim_setup.py); every error a ConfigError naming file, key and fix."""
+talkinghead/stages/simulator.py); every error a ConfigError naming file, key and fix."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ import pytest
 
 from controller.config import ConfigError, default_head_path, head_from_dict, load_head
 from sim.faults import BusFaults, ServoFaults
-from talkinghead.commands.sim_setup import server_for_head, sim_setup
+from talkinghead.stages.simulator import server_for_head, sim_setup
 
 
 def _servo(name: str, dxl_id: int, model: str, neutral: int = 2048) -> dict[str, Any]:

@@ -24,8 +24,8 @@ from typing import Any
 import numpy as np
 
 from sim import PtyServer, SimServo
-from talkinghead.commands.sim_setup import server_for_head
 from talkinghead.report import build_report
+from talkinghead.stages.simulator import server_for_head
 
 ROOT = Path(__file__).resolve().parents[2]
 

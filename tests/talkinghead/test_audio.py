@@ -20,7 +20,7 @@ import pytest
 from synthesis.timeline import Timeline
 from synthesis.types import Phone, Trajectory, Utterance
 from talkinghead.atomic import OutputError
-from talkinghead.audio import SounddeviceSink, WavSink, WavWriter, choose_sink
+from talkinghead.stages.audio import SounddeviceSink, WavSink, WavWriter, choose_sink
 
 
 def sentence(n: int, sr: int, value: float = 0.0) -> tuple[Trajectory, Utterance]:
@@ -116,7 +116,7 @@ class FullDisk(io.RawIOBase):
 def test_full_disk_gives_one_error_and_no_file(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    monkeypatch.setattr("talkinghead.audio.open_for_writing", lambda _path: FullDisk(1000))
+    monkeypatch.setattr("talkinghead.stages.audio.open_for_writing", lambda _path: FullDisk(1000))
     tl = timeline(n=5000)
     target = tmp_path / "a.wav"
     writer = WavWriter(target, tl).start()

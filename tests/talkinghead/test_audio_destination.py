@@ -11,8 +11,8 @@ from pathlib import Path
 
 import pytest
 
-from talkinghead.audio import choose_sink
 from talkinghead.cli import main
+from talkinghead.stages.audio import choose_sink
 
 HEADER = "t,lip_opening,lip_protrusion,upper_lip_raise,jaw_rotation\n"
 

@@ -13,8 +13,8 @@ import pytest
 
 from sim import PtyServer
 from talkinghead.cli import main
-from talkinghead.commands.sim_setup import server_for_head
 from talkinghead.limits import MAX_SAY_CHARS
+from talkinghead.stages.simulator import server_for_head
 
 HEADER = "t,lip_opening,lip_protrusion,upper_lip_raise,jaw_rotation\n"
 

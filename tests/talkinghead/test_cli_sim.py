@@ -19,7 +19,7 @@ import pytest
 from controller.config import HeadConfig, load_head
 from controller.dxl import DynamixelBus
 from sim import PtyServer
-from talkinghead.commands.sim_setup import server_for_head
+from talkinghead.stages.simulator import server_for_head
 
 pytestmark = pytest.mark.slow
 

@@ -27,8 +27,8 @@ import pytest
 from controller.config import load_head
 from sim.pty_server import PtyServer
 from sim.watchdog import ERROR_VALUE
-from talkinghead.commands.sim_setup import server_for_head
-from talkinghead.session import SayOptions, say
+from talkinghead.stages.session import SayOptions, say
+from talkinghead.stages.simulator import server_for_head
 from tests.talkinghead.serve_harness import post, serve
 
 pytestmark = pytest.mark.slow

@@ -100,3 +100,35 @@ def test_importing_all_of_controller_loads_no_face_sim_or_app() -> None:
 def test_there_is_no_app_code_left_in_controller() -> None:
     for moved in ("cli.py", "__main__.py", "session.py", "report.py", "audio.py", "commands"):
         assert not (ROOT / "controller" / moved).exists(), moved
+
+
+def test_the_stages_import_no_command() -> None:
+    # Commands and the service compose stages; a stage that reached back into a command
+    # would make the reusable part depend on one CLI entry point.
+    stages = sorted((ROOT / "talkinghead" / "stages").rglob("*.py"))
+    assert len(stages) >= 6  # session, simulator, producer, audio, outputs, mimic
+    offenders = [
+        f"{path.relative_to(ROOT)} imports talkinghead.commands"
+        for path in stages
+        if _imports_commands(path)
+    ]
+    assert offenders == []
+
+
+def _imports_commands(path: Path) -> bool:
+    tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            if any(a.name.startswith("talkinghead.commands") for a in node.names):
+                return True
+        elif (
+            isinstance(node, ast.ImportFrom)
+            and node.level == 0
+            and node.module
+            and (
+                node.module.startswith("talkinghead.commands")
+                or (node.module == "talkinghead" and any(a.name == "commands" for a in node.names))
+            )
+        ):
+            return True
+    return False

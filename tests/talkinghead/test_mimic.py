@@ -38,8 +38,8 @@ from controller.follow import EASE_S, HOLD_S, RETURN_S
 from sim import PtyServer
 from synthesis.types import Trajectory
 from talkinghead.cli import main
-from talkinghead.commands.sim_setup import server_for_head
-from talkinghead.mimic import MimicOptions, MimicResult, mimic
+from talkinghead.stages.mimic import MimicOptions, MimicResult, mimic
+from talkinghead.stages.simulator import server_for_head
 from tests.capture.test_stream import ClipCamera, clip_frames
 from tests.talkinghead.mimic_clips import CLIP, blank_clip, edited_clip
 from tests.talkinghead.test_bad_input import refused_untouched

@@ -18,8 +18,8 @@ from typing import Any
 import pytest
 
 from talkinghead.cli import main
-from talkinghead.session import SayOptions, say
 from talkinghead.signals import signals_deferred
+from talkinghead.stages.session import SayOptions, say
 from tests.talkinghead.test_audio import FullDisk
 
 
@@ -47,7 +47,9 @@ def test_full_disk_for_the_wav_still_writes_the_report(
     other.mkdir()
     wav, report = full / "a.wav", other / "r.json"
     argv = ["--trajectory", str(jaw_csv(1.0)), "--audio", str(wav), "--report", str(report)]
-    line = say_on_a_full_disk(argv, "talkinghead.audio.open_for_writing", 4000, monkeypatch, capsys)
+    line = say_on_a_full_disk(
+        argv, "talkinghead.stages.audio.open_for_writing", 4000, monkeypatch, capsys
+    )
     assert f"cannot write audio {wav}: No space left on device" in line
     assert f"report written to {report}" in line
     assert list(full.iterdir()) == []  # no half WAV, no temporary file
@@ -114,7 +116,7 @@ def test_an_interrupt_a_library_swallows_still_stops_the_video(
         path.write_bytes(b"a whole video")
         return {"video_s": 0.5, "video_frames": 12, "frame_s": 0.04}
 
-    monkeypatch.setattr("talkinghead.session.write_video", swallowing_renderer)
+    monkeypatch.setattr("talkinghead.stages.session.write_video", swallowing_renderer)
     video, report = tmp_path / "v.mp4", tmp_path / "r.json"
     result = say(SayOptions(trajectory=jaw_csv(0.5), video=video, report=report))
     assert isinstance(result.error, KeyboardInterrupt)

@@ -13,7 +13,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from synthesis.timeline import Timeline
-from talkinghead.producer import SynthesisProducer, chunks, iter_sentences, split_sentences
+from talkinghead.stages.producer import SynthesisProducer, chunks, iter_sentences, split_sentences
 
 WORDS = st.text(alphabet="abcdeěščřžýáíé,;:", min_size=1, max_size=60)
 

@@ -22,8 +22,8 @@ import numpy as np
 import pytest
 
 from synthesis.types import Trajectory
-from talkinghead.commands.sim_setup import server_for_head
 from talkinghead.progress import Progress, Ticker, duration, on_terminal, set_quiet
+from talkinghead.stages.simulator import server_for_head
 
 CLI = [sys.executable, "-m", "talkinghead"]
 ROOT = Path(__file__).resolve().parents[2]

@@ -19,7 +19,7 @@ import pytest
 
 from controller.config import load_head
 from synthesis.pipeline import text_to_trajectory
-from talkinghead.session import SayOptions, ServoLimp, say
+from talkinghead.stages.session import SayOptions, ServoLimp, say
 from tests.sim_time import say_on_sim_time
 
 pytestmark = pytest.mark.slow

@@ -22,7 +22,7 @@ from websockets.sync.client import connect
 from controller.config import load_head
 from controller.mapping import ServoMap
 from sim import BusFaults
-from talkinghead.commands.sim_setup import server_for_head
+from talkinghead.stages.simulator import server_for_head
 from tests.talkinghead.serve_harness import (
     GoalRecorder,
     frames_spanned,

@@ -16,9 +16,9 @@ import pytest
 from controller.config import load_head
 from synthesis.timeline import Timeline
 from synthesis.types import Trajectory
-from talkinghead.audio import WavSink
-from talkinghead.producer import SynthesisProducer
-from talkinghead.session import HeadSession, play_utterance
+from talkinghead.stages.audio import WavSink
+from talkinghead.stages.producer import SynthesisProducer
+from talkinghead.stages.session import HeadSession, play_utterance
 
 pytestmark = pytest.mark.slow
 

@@ -1,6 +1,6 @@
 """The output stage of one utterance: the live window and the video.
 
-The audio sinks and the streaming WAV writer are in :mod:`talkinghead.audio`, the report in
+The audio sinks and the streaming WAV writer are in :mod:`talkinghead.stages.audio`, the report in
 :mod:`talkinghead.report`, atomic file writing in :mod:`talkinghead.atomic`. Video frame k
 is at k / VIDEO_FPS on the same timeline as the audio and the servo frames.
 """

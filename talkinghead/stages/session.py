@@ -5,10 +5,10 @@
   it, exactly as to an adapter. Torque is left as ``on_exit`` says on a normal end and on
   Ctrl-C, as ``on_fault`` says after a bus fault or an exception. One session can serve many
   utterances: each gets its own :meth:`HeadSession.player` (and recording).
-- Synthesis: :class:`talkinghead.producer.SynthesisProducer`, text → one
+- Synthesis: :class:`talkinghead.stages.producer.SynthesisProducer`, text → one
   :class:`~synthesis.timeline.Timeline` per utterance, sentence by sentence, in a thread.
 - Playback: :func:`play_utterance` plays one timeline on a player with an audio sink.
-- Outputs: :mod:`talkinghead.outputs` (window, audio file, video), :mod:`talkinghead.report`.
+- Outputs: :mod:`talkinghead.stages.outputs` (window, audio file, video), :mod:`talkinghead.report`.
 
 :func:`say` chains them for one utterance; the report is written in every case.
 """
@@ -47,12 +47,12 @@ from controller.safety import SafetyLimiter
 from synthesis.timeline import Timeline
 from synthesis.types import PARAMETERS, Trajectory
 from talkinghead.atomic import OutputError, replacing, temp_beside
-from talkinghead.audio import AudioSink, WavWriter, choose_sink
-from talkinghead.outputs import MIRRORS, WINDOWS, open_window, write_video
-from talkinghead.producer import SynthesisProducer, split_sentences
 from talkinghead.progress import Progress, Ticker
 from talkinghead.report import build_report, jsonable, write_report
 from talkinghead.signals import SHUTDOWN_DEADLINE_S, interrupts_noted, signals_deferred
+from talkinghead.stages.audio import AudioSink, WavWriter, choose_sink
+from talkinghead.stages.outputs import MIRRORS, WINDOWS, open_window, write_video
+from talkinghead.stages.producer import SynthesisProducer, split_sentences
 from talkinghead.validate import (
     check_language,
     check_output,
@@ -141,7 +141,7 @@ def _start_sim(head: HeadConfig, options: dict[str, Any]) -> tuple[Any, HeadConf
     Returns the running server and the head re-pointed at its pty, with the receive
     allowance of a pty (no USB latency timer).
     """
-    from talkinghead.commands.sim_setup import server_for_head
+    from talkinghead.stages.simulator import server_for_head
 
     server = server_for_head(head, **options)
     path = server.start()

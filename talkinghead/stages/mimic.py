@@ -9,7 +9,7 @@ A composition of the stages ``say`` uses, with a live source in place of synthes
 - **capture**: :class:`capture.stream.LiveFaces` reads the newest frame in a thread and pushes
   its parameters (the four articulatory ones, blink, gaze, brows, smile) into a
   :class:`controller.follow.FollowTimeline`, which holds, then eases to rest where no face is;
-- **bus bring-up and exit policy**: :class:`talkinghead.session.HeadSession` on the
+- **bus bring-up and exit policy**: :class:`talkinghead.stages.session.HeadSession` on the
   capture's columns, so servos mapped to blink or gaze follow the eyes;
 - **playback**: a :class:`~controller.player.Player` (no plan: the future is not known),
   every goal through the session's safety limiter;
@@ -75,10 +75,10 @@ from controller.series import Series
 from synthesis.timeline import Timeline
 from synthesis.types import Trajectory
 from talkinghead.atomic import OutputError, temp_beside, write_bytes
-from talkinghead.outputs import MIRRORS, WINDOWS, open_window
 from talkinghead.report import build_report, json_ready, jsonable, write_report
-from talkinghead.session import HeadSession, add_bus_fields, render_video, run_ended
 from talkinghead.signals import interrupts_noted, signals_deferred
+from talkinghead.stages.outputs import MIRRORS, WINDOWS, open_window
+from talkinghead.stages.session import HeadSession, add_bus_fields, render_video, run_ended
 from talkinghead.validate import check_output
 
 log = logging.getLogger(__name__)
@@ -200,7 +200,7 @@ def _check(opts: MimicOptions) -> _Checked:
     check_output(opts.video_out, "--video", (".mp4",))
     check_output(opts.out, "--out", (".csv",))
     head = load_head(opts.head)
-    from talkinghead.commands.capture import calibration
+    from talkinghead.stages.speaker import calibration
 
     normalizer = calibration(opts.calibration)
     source: FrameSource = (
