@@ -25,7 +25,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from firmware_proto import perf  # noqa: E402 - after the path setup above
-from tests.firmware_proto import micropython_harness as harness  # noqa: E402
+from tests.harness.micropython import harness  # noqa: E402
 
 REPEATS = 3
 CPYTHON_FRAMES = 2000

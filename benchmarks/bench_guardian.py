@@ -34,8 +34,8 @@ sys.path.insert(0, str(ROOT))
 from controller.config import load_head  # noqa: E402
 from sim.pty_server import PtyServer  # noqa: E402
 from talkinghead.stages.simulator import server_for_head  # noqa: E402
-from tests.talkinghead.serve_harness import post, serve  # noqa: E402
-from tests.talkinghead.test_kill_9 import TEXT, guardian_of  # noqa: E402
+from tests.harness.guardian import TEXT, guardian_of  # noqa: E402
+from tests.harness.serve import post, serve  # noqa: E402
 
 CLI = [sys.executable, "-m", "talkinghead"]
 HEAD = load_head()

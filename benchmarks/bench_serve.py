@@ -43,7 +43,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from tests.talkinghead.serve_harness import (  # noqa: E402
+from tests.harness.serve import (  # noqa: E402
     REPORT_KEYS,
     get,
     post,

@@ -35,8 +35,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from tests.talkinghead.serve_harness import http, recording_sim, serve  # noqa: E402
-from tests.talkinghead.serve_limits_harness import (  # noqa: E402
+from tests.harness.serve import http, recording_sim, serve  # noqa: E402
+from tests.harness.serve_limits import (  # noqa: E402
     big_trajectory,
     hold_body_open,
     stream_body,

@@ -16,7 +16,7 @@ real dynamixel-sdk on a pty served by the simulator in this process.
 
 Each prints one line per run and a final JSON line. The issue 19 scenarios run ``say`` in
 its own process and signal it from outside, through the edge tests' harness
-(``tests/talkinghead/edge_harness.py``), so the figures are of the same runs the tests check.
+(``tests/harness/edge.py``), so the figures are of the same runs the tests check.
 """
 
 from __future__ import annotations
@@ -173,7 +173,7 @@ def _harness() -> Any:
     root = str(Path(__file__).resolve().parents[1])
     if root not in sys.path:
         sys.path.insert(0, root)
-    import tests.talkinghead.edge_harness as harness
+    import tests.harness.edge as harness
 
     return harness
 
@@ -228,7 +228,7 @@ def pause() -> dict[str, Any]:
     process recording every goal it receives): the first goal step after the pause and the
     largest step anywhere, as fractions of one frame's velocity bound; the gap events."""
     h = _harness()
-    from tests.talkinghead.serve_harness import recording_sim
+    from tests.harness.serve import recording_sim
 
     rows = []
     with tempfile.TemporaryDirectory() as tmp:

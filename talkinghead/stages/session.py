@@ -604,7 +604,7 @@ def say(
 ) -> SayResult:
     """Run one ``say``; never raises for a bus fault or an output that failed (the result
     carries it). Bad input raises ``ValueError`` before anything is touched. ``clock`` and
-    ``sleep`` pace it (tests run it on a simulator's own clock, ``tests/sim_time.py``)."""
+    ``sleep`` pace it (tests run it on a simulator's own clock, ``tests/harness/sim_time.py``)."""
     t_start = clock()
     checked = _check(opts)
     head = checked.head

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from capture import OUTPUTS, CaptureError, FaceCapture, frames
+from capture import OUTPUTS, CaptureError, FaceCapture
 from capture.faces import fit_speaker, measure_video
 from capture.stream import (
     CameraSource,
@@ -26,6 +26,7 @@ from capture.stream import (
     VideoFileSource,
     first_face,
 )
+from tests.harness.clips import ClipCamera, clip_frames
 
 pytest.importorskip("cv2")
 SAMPLES = Path(__file__).resolve().parents[2].parent / "shared" / "video-samples"
@@ -111,50 +112,6 @@ def test_no_camera_is_one_error_naming_it() -> None:
         CameraSource(9)
     with pytest.raises(CaptureError, match="camera number"):
         CameraSource(-1)
-
-
-def clip_frames() -> list[np.ndarray]:
-    """The shared clip's frames (BGR)."""
-    _fps, stream = frames(CLIP)
-    return list(stream)
-
-
-class ClipCamera:
-    """FAKE of ``cv2.VideoCapture(N)`` (no camera here): ``images`` (the shared clip's frames,
-    over and over), each ``read`` blocking until the next frame's time at 25 fps, as a
-    camera's does; ``stall_after`` frames in, it stops delivering (an unplugged camera)."""
-
-    def __init__(self, images: list[np.ndarray], stall_after: int | None = None) -> None:
-        self.frames = images
-        self.i = 0
-        self.t0: float | None = None
-        self.stall_after = stall_after
-        self.released = False
-
-    def isOpened(self) -> bool:  # OpenCV's name
-        return True
-
-    def set(self, prop: int, value: float) -> bool:
-        return True
-
-    def get(self, prop: int) -> float:
-        return 0.0  # like many USB cameras: no rate reported
-
-    def read(self) -> tuple[bool, np.ndarray | None]:
-        if self.stall_after is not None and self.i >= self.stall_after:
-            time.sleep(0.01)
-            return False, None
-        if self.t0 is None:
-            self.t0 = time.monotonic()
-        wait = self.t0 + self.i / 25.0 - time.monotonic()
-        if wait > 0:
-            time.sleep(wait)
-        frame = self.frames[self.i % len(self.frames)]
-        self.i += 1
-        return True, frame
-
-    def release(self) -> None:
-        self.released = True
 
 
 def test_a_camera_is_read_as_fast_as_it_delivers_newest_first() -> None:

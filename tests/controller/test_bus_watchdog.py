@@ -1,7 +1,7 @@
 """The X series' Bus Watchdog(98) from the controller's side, with the real dynamixel-sdk:
 armed at connect, off at close, and a watchdog that expired while the controller was
 quiet (a pause, a servo silent for a while) never makes it lose a goal. The pauses run on
-the simulator's own clock (``tests/sim_time.py``), the line watched to their end, so the
+the simulator's own clock (``tests/harness/sim_time.py``), the line watched to their end, so the
 servos have expired however slow the machine is; nothing is timed."""
 
 from __future__ import annotations
@@ -15,8 +15,8 @@ from controller.config import ConfigError, default_head_path, load_head
 from controller.dxl import DynamixelBus
 from sim.bus import SimBus
 from sim.faults import ServoFaults
-from tests.controller.conftest import bus_on_sim
-from tests.sim_time import SimTime, sim_time_bus
+from tests.harness.sim import bus_on_sim
+from tests.harness.sim_time import SimTime, sim_time_bus
 
 HEAD = load_head()
 AX_HEAD = load_head(default_head_path().parent / "ax12-mouth.toml")

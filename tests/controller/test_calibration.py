@@ -11,8 +11,8 @@ import pytest
 from controller.calibration import calibrate
 from controller.calibration_data import Calibration, ServoCalibration
 from controller.config import ConfigError, load_head
-from talkinghead.stages.session import connected
-from tests.controller.fakes import FakeClock, RecordingBus
+from tests.harness.fakes import FakeClock, RecordingBus
+from tests.harness.sim import connected
 
 
 def test_round_trip_and_apply(tmp_path: Path) -> None:

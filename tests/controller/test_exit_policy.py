@@ -20,8 +20,8 @@ from controller.exit_policy import TorqueUnconfirmed, apply_exit_policy, settle
 from sim import PtyServer
 from sim.faults import parse_fault_specs
 from talkinghead.stages.session import SayOptions, ServoLimp, safety_error, say
-from talkinghead.stages.simulator import server_for_head
-from tests.controller.fakes import FakeClock, RecordingBus
+from tests.harness.fakes import FakeClock, RecordingBus
+from tests.harness.sim import server_for_head
 
 NAMES = ("jaw", "lower_lip", "upper_lip", "corner_left", "corner_right", "lip_pucker")
 

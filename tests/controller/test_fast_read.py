@@ -19,9 +19,7 @@ from controller.dxl import DynamixelBus
 from controller.dxl.fast_read import fast_outcomes
 from dynamixel import protocol2 as p
 from sim.faults import ServoFaults
-from talkinghead.stages.session import SIM_LATENCY_MS
-from talkinghead.stages.simulator import server_for_head
-from tests.controller.conftest import bus_on_sim
+from tests.harness.sim import SIM_LATENCY_MS, bus_on_sim, server_for_head
 
 NAMES = ["a", "b", "c"]
 IDS = [1, 2, 3]

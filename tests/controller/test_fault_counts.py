@@ -5,7 +5,7 @@ packet a dead servo receives (silenced). The controller's reply ledger counts ea
 status packet once, from the bytes that arrived, so the two agree; what can still differ
 (a reply that came late on a loaded machine, a silent servo's sync writes) is bounded by
 fields of the report, which these tests check. The reconciling runs use the real
-dynamixel-sdk on the simulator's own clock (``tests/sim_time.py``: no reply is ever late
+dynamixel-sdk on the simulator's own clock (``tests/harness/sim_time.py``: no reply is ever late
 there, however busy the machine, so the counts must match exactly, ``late_max`` 0); the
 last test makes replies late on purpose, over a real pty. The ledger's arithmetic is
 checked by hand on a made-up sync read.
@@ -23,8 +23,8 @@ import pytest
 from controller.bus import ReplyLedger
 from sim.faults import parse_fault_specs
 from talkinghead.stages.session import SayOptions
-from talkinghead.stages.simulator import server_for_head
-from tests.sim_time import say_on_sim_time
+from tests.harness.sim import server_for_head
+from tests.harness.sim_time import say_on_sim_time
 
 
 def test_sync_read_ledger_by_hand() -> None:

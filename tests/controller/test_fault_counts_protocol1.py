@@ -20,7 +20,7 @@ from controller.config import load_head
 from controller.dxl import DynamixelBus
 from sim.faults import parse_fault_specs
 from talkinghead.stages.session import SayOptions, say
-from talkinghead.stages.simulator import server_for_head
+from tests.harness.sim import server_for_head
 
 AX_HEAD = Path(__file__).resolve().parents[2] / "controller" / "heads" / "ax12-mouth.toml"
 

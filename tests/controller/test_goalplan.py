@@ -11,7 +11,7 @@ from controller.player import Player
 from controller.safety import SafetyLimiter
 from synthesis.timeline import Timeline
 from synthesis.types import Phone, Trajectory, Utterance
-from tests.controller.fakes import FakeClock, RecordingBus
+from tests.harness.fakes import FakeClock, RecordingBus
 
 HEAD = load_head()
 MAP = ServoMap(HEAD.servos)

@@ -23,7 +23,7 @@ from controller.config import head_from_dict, load_head
 from controller.dxl.serial_port import open_exclusive
 from controller.guardian import CLEAN_EXIT, Link, head_to_dict
 from sim.pty_server import PtyServer
-from talkinghead.stages.simulator import server_for_head
+from tests.harness.sim import server_for_head
 
 HEAD = load_head()
 ROOT = Path(__file__).resolve().parents[2]

@@ -16,7 +16,7 @@ from controller.dxl import DynamixelBus
 from controller.lag import LagFit, calibrate_lag, fit_lag, step_response, with_lag
 from controller.planner import PlanLimits
 from sim.models import get_model
-from tests.sim_time import SimTime, sim_time_bus
+from tests.harness.sim_time import SimTime, sim_time_bus
 
 HEAD = load_head()
 POSITION_P_GAIN = "position_p_gain"  # X-series control table, e-Manual: address 84, 2 bytes
@@ -60,7 +60,7 @@ def test_the_lead_time_is_the_ramp_lag_of_the_model() -> None:
 
 @pytest.fixture
 def sim_bus() -> Iterator[tuple[DynamixelBus, SimTime]]:
-    """The default head's servos on the simulator's own clock (tests/sim_time.py): a reading
+    """The default head's servos on the simulator's own clock (tests/harness/sim_time.py): a reading
     is stamped at the instant the servo was read, however busy the machine."""
     with sim_time_bus(HEAD) as (bus, _, time):
         bus.connect()

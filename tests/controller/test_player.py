@@ -13,7 +13,7 @@ from controller.player import GAP_PERIODS, Player, Recording
 from controller.safety import SafetyLimiter
 from synthesis.timeline import Timeline
 from synthesis.types import Trajectory
-from tests.controller.fakes import FakeClock, RecordingBus
+from tests.harness.fakes import FakeClock, RecordingBus
 
 HEAD = load_head()
 PERIOD = HEAD.bus.period

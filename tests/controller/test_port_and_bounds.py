@@ -20,7 +20,7 @@ from controller.config import load_head
 from controller.dxl import DynamixelBus
 from controller.dxl.serial_port import lock_holder
 from sim import PtyServer
-from talkinghead.stages.simulator import server_for_head
+from tests.harness.sim import server_for_head
 
 CLI = [sys.executable, "-m", "talkinghead"]
 HEADER = "t,lip_opening,lip_protrusion,upper_lip_raise,jaw_rotation"

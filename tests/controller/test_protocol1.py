@@ -16,10 +16,8 @@ import pytest
 from controller import control_table as ct
 from controller.config import ConfigError, head_from_dict, load_head
 from controller.dxl import DynamixelBus, scan
-from talkinghead.stages.session import SIM_LATENCY_MS
-from talkinghead.stages.simulator import server_for_head
-from tests.controller.conftest import bus_on_sim
-from tests.sim_time import sim_time_port
+from tests.harness.sim import SIM_LATENCY_MS, bus_on_sim, server_for_head
+from tests.harness.sim_time import sim_time_port
 
 AX_HEAD = Path(__file__).resolve().parents[2] / "controller" / "heads" / "ax12-mouth.toml"
 
@@ -151,7 +149,7 @@ def test_an_mx_head_reads_its_state_by_one_bulk_read() -> None:
 
 
 def test_scan_reports_each_servos_protocol() -> None:
-    # On the simulator's clock (tests/sim_time.py): a ping's reply is there when it is
+    # On the simulator's clock (tests/harness/sim_time.py): a ping's reply is there when it is
     # looked for, so a 2 ms receive window misses no servo on a busy machine.
     with sim_time_port(load_head(AX_HEAD)) as (url, _, _):
         found = scan(url, [1_000_000], ids=range(0, 6), latency_ms=2.0)

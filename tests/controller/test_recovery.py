@@ -1,6 +1,6 @@
 """Recovery of lost servos (controller/recovery.py), against the simulator's fault injection
 through the real dynamixel-sdk, in both protocols (the default X-series head and the shipped
-AX head), on the simulator's own clock (``tests/sim_time.py``): the fault schedule
+AX head), on the simulator's own clock (``tests/harness/sim_time.py``): the fault schedule
 (``silent_at``, ``stall_at``: seconds after the simulator starts) and the player share one
 clock, so how long ``say`` takes to start, or a machine that stalls, changes nothing.
 
@@ -23,7 +23,7 @@ import pytest
 from controller.config import default_head_path, load_head
 from synthesis.types import Trajectory
 from talkinghead.stages.session import SayOptions, SayResult
-from tests.sim_time import say_on_sim_time
+from tests.harness.sim_time import say_on_sim_time
 
 pytestmark = pytest.mark.slow
 

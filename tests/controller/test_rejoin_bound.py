@@ -17,8 +17,8 @@ import pytest
 
 from controller.config import ConfigError, load_head
 from talkinghead.stages.session import SayOptions, say
-from talkinghead.stages.simulator import server_for_head
-from tests.talkinghead.edge_harness import flapping
+from tests.harness.edge import flapping
+from tests.harness.sim import server_for_head
 
 
 @pytest.mark.parametrize("value", [-1, 1001, 2.5, True])

@@ -27,7 +27,7 @@ from controller.safety import SafetyLimiter
 from sim.faults import parse_fault_specs
 from synthesis.timeline import Timeline
 from synthesis.types import Trajectory
-from talkinghead.stages.simulator import server_for_head
+from tests.harness.sim import server_for_head
 
 AX_HEAD = default_head_path().parent / "ax12-mouth.toml"
 SECONDS = 4.0

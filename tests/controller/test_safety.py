@@ -21,7 +21,7 @@ from controller.player import Player
 from controller.safety import SafetyLimiter
 from synthesis.timeline import Timeline
 from synthesis.types import Trajectory
-from tests.controller.fakes import FakeClock, RecordingBus
+from tests.harness.fakes import FakeClock, RecordingBus
 
 HEAD = load_head()
 LOW = np.array([s.min for s in HEAD.servos])

@@ -29,8 +29,8 @@ from controller.safety import SafetyLimiter
 from controller.servo_setup import setup_servo
 from synthesis.timeline import Timeline
 from synthesis.types import Trajectory
-from tests.controller.conftest import bus_on_sim
-from tests.controller.fakes import FakeClock, RecordingBus
+from tests.harness.fakes import FakeClock, RecordingBus
+from tests.harness.sim import bus_on_sim
 
 AX_HEAD = default_head_path().parent / "ax12-mouth.toml"
 

@@ -19,7 +19,7 @@ import pytest
 from controller.bus import ServoError
 from controller.config import load_head
 from controller.servo_setup import SetupProgress, setup_servo
-from tests.controller.fakes import FakeClock, RecordingBus
+from tests.harness.fakes import FakeClock, RecordingBus
 
 HEAD = load_head()
 CLI = [sys.executable, "-m", "talkinghead"]

@@ -7,7 +7,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from tests.talkinghead.test_layers import imported_packages
+from tests.harness.layers import imported_packages
 
 ROOT = Path(__file__).resolve().parents[2]
 PROJECT = {"synthesis", "face", "controller", "sim", "firmware_proto", "talkinghead", "capture"}

@@ -1,6 +1,6 @@
 """The firmware really runs under MicroPython: the device-side Dynamixel package's tests
 (codecs, control table, dispatcher, tables) and the node's are run a second time inside
-MicroPython's WebAssembly build (micropython_harness.py).
+MicroPython's WebAssembly build (tests/harness/micropython/harness.py).
 
 Each portable test module runs in one MicroPython process; every test function the module
 has under CPython must report there, and none may fail. Hypothesis tests, tests that use the
@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import pytest
 
-from tests.firmware_proto import micropython_harness as harness
+from tests.harness.micropython import harness
 
 PORTABLE_MODULES = (
     ("dynamixel", "test_protocol2"),  # Protocol 2.0 codec, fast status

@@ -28,7 +28,7 @@ from sim import (
     parse_fault_specs,
 )
 from sim.servo import OVERLOAD_BIT
-from talkinghead.stages.simulator import server_for_head
+from tests.harness.sim import server_for_head
 
 VELOCITY_UNIT = 0.229 * 4096 / 60
 ADDR_TORQUE, ADDR_PROFILE_VELOCITY, ADDR_GOAL, ADDR_MOVING = 64, 112, 116, 122

@@ -11,7 +11,7 @@ import pytest
 
 from controller.config import ConfigError, default_head_path, head_from_dict, load_head
 from sim.faults import BusFaults, ServoFaults
-from talkinghead.stages.simulator import server_for_head, sim_setup
+from tests.harness.sim import server_for_head, sim_setup
 
 
 def _servo(name: str, dxl_id: int, model: str, neutral: int = 2048) -> dict[str, Any]:

@@ -15,8 +15,7 @@ from synthesis.evaluation import evaluate
 from synthesis.models import CartArticulator, CohenMassaro, load_model
 from synthesis.models.build_default import CART_TREES, probes
 from synthesis.models.files import DEFAULT_FILE, default_model_info
-from tests.synthesis.test_corpora_midpoints import EXTRA, needs_extra
-from tests.synthesis.test_corpora_real import SAMPLES, needs_samples
+from tests.synthesis.corpus_data import EXTRA, SAMPLES, needs_extra, needs_samples
 
 OPEN, PROT = 0, 1
 

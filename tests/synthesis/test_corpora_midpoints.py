@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import numpy as np
@@ -10,18 +9,8 @@ import pytest
 
 from synthesis.corpora import load_corpus
 from synthesis.corpora.midpoints import COLUMNS, is_midpoint_table, load_midpoints
-from tests.synthesis.test_corpora_real import SAMPLES, needs_samples
+from tests.synthesis.corpus_data import EXTRA, JW12, SAMPLES, needs_extra, needs_samples
 
-EXTRA = Path(
-    os.environ.get(
-        "TALKINGHEAD_CORPUS_EXTRA", Path(__file__).resolve().parents[3] / "shared" / "corpus-extra"
-    )
-)
-JW12 = EXTRA / "jw12_vowel_midpoints.csv"
-needs_extra = pytest.mark.skipif(
-    not (JW12.is_file() and (EXTRA / "F01_B01_S01_R01_F.mat").is_file()),
-    reason=f"shared corpus extras not in {EXTRA}",
-)
 OPEN, PROT, RAISE, JAW = range(4)
 
 HEADER = ",".join(COLUMNS) + ",T1x,F1"

@@ -6,7 +6,6 @@ The samples live beside the project in ``../shared/corpus-samples/`` (or where
 
 from __future__ import annotations
 
-import os
 import shutil
 from pathlib import Path
 
@@ -17,19 +16,8 @@ from synthesis.corpora import load_corpus
 from synthesis.corpora.haskins import load_haskins
 from synthesis.corpora.xrmb import load_xrmb, read_txy
 from synthesis.types import PARAMETERS, PAUSE
+from tests.synthesis.corpus_data import HASKINS, SAMPLES, XRMB, needs_samples
 
-SAMPLES = Path(
-    os.environ.get(
-        "TALKINGHEAD_CORPUS_SAMPLES",
-        Path(__file__).resolve().parents[3] / "shared" / "corpus-samples",
-    )
-)
-HASKINS = SAMPLES / "F01_B01_S01_R01_N.mat"
-XRMB = SAMPLES / "jw11_tp005.txy"
-
-needs_samples = pytest.mark.skipif(
-    not (HASKINS.is_file() and XRMB.is_file()), reason=f"shared corpus samples not in {SAMPLES}"
-)
 OPEN, PROT, RAISE, JAW = range(4)
 
 

@@ -14,7 +14,7 @@ from synthesis.corpora import Corpus, load_corpus, synthetic_corpus
 from synthesis.evaluation import BASELINES, MODEL, Score, evaluate
 from synthesis.models import CartArticulator, MeanTargets, save_model
 from synthesis.types import PARAMETERS, Utterance
-from tests.synthesis.test_corpora_real import SAMPLES, needs_samples
+from tests.synthesis.corpus_data import SAMPLES, needs_samples
 
 PROT = PARAMETERS.index("lip_protrusion")
 

@@ -11,7 +11,7 @@ import pytest
 from synthesis.frontend import available_backends, write_label_file
 from synthesis.types import PAUSE, Phone, Trajectory
 from talkinghead.cli import main
-from tests.synthesis.test_corpora_real import SAMPLES, needs_samples
+from tests.synthesis.corpus_data import SAMPLES, needs_samples
 
 MAMA = (
     "0.000 0.100 sil\n0.100 0.187 m\n0.187 0.290 a\n0.290 0.377 m\n0.377 0.480 a\n0.480 0.600 sil\n"
@@ -130,7 +130,7 @@ def test_evaluate_by_recording_and_ready_models(capsys: pytest.CaptureFixture[st
 def test_train_on_two_folders_with_vowel_tokens(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    from tests.synthesis.test_corpora_midpoints import EXTRA
+    from tests.synthesis.corpus_data import EXTRA
 
     if not EXTRA.is_dir():
         pytest.skip(f"shared corpus extras not in {EXTRA}")

@@ -1,5 +1,5 @@
-"""Fixtures of the app-layer tests: the controller tests' head-file and trajectory writers."""
+"""Fixtures of the app-layer tests: the head-file and trajectory writers of the harness."""
 
-from tests.controller.conftest import head_file, jaw_csv
+from tests.harness.heads import head_file, jaw_csv
 
 __all__ = ["head_file", "jaw_csv"]

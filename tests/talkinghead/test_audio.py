@@ -7,8 +7,6 @@ blocks), since no audio device exists here. A full disk is faked at the write bo
 
 from __future__ import annotations
 
-import errno
-import io
 import time
 import wave
 from pathlib import Path
@@ -21,6 +19,7 @@ from synthesis.timeline import Timeline
 from synthesis.types import Phone, Trajectory, Utterance
 from talkinghead.atomic import OutputError
 from talkinghead.stages.audio import SounddeviceSink, WavSink, WavWriter, choose_sink
+from tests.harness.fakes import FullDisk
 
 
 def sentence(n: int, sr: int, value: float = 0.0) -> tuple[Trajectory, Utterance]:
@@ -85,32 +84,6 @@ def test_writer_streams_sentences_as_they_come_and_renames_at_the_end(tmp_path: 
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a.wav"]  # no temporary file left
     with pytest.raises(RuntimeError, match="released"):
         tl.audio()
-
-
-class FullDisk(io.RawIOBase):
-    """Stands in for a file on a full disk: the first ``room`` bytes fit, then ENOSPC."""
-
-    def __init__(self, room: int) -> None:
-        self.room = room
-        self.buffer = bytearray()
-
-    def writable(self) -> bool:
-        return True
-
-    def seekable(self) -> bool:
-        return True
-
-    def tell(self) -> int:
-        return len(self.buffer)
-
-    def seek(self, pos: int, whence: int = 0) -> int:
-        return len(self.buffer) if whence else pos
-
-    def write(self, data: Any) -> int:
-        if len(self.buffer) + len(data) > self.room:
-            raise OSError(errno.ENOSPC, "No space left on device")
-        self.buffer += bytes(data)
-        return len(data)
 
 
 def test_full_disk_gives_one_error_and_no_file(

@@ -17,7 +17,7 @@ from pathlib import Path
 import pytest
 
 from controller.config import load_head
-from tests.talkinghead.edge_harness import (
+from tests.harness.edge import (
     AX_HEAD,
     LONG_TEXT,
     finish,

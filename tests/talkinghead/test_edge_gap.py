@@ -6,7 +6,7 @@ frame's time, so the first goal after it jumped (the AX jaw 699 -> 513 in one fr
 allowed). Now a frame after a gap restarts the limiter from the measured positions.
 
 End to end: the simulator runs in the test process on a real pty and records every Goal
-Position its servos receive (device side, :class:`tests.talkinghead.serve_harness.GoalRecorder`);
+Position its servos receive (device side, :class:`tests.harness.serve.GoalRecorder`);
 ``talkinghead say`` (and ``talkinghead serve``) runs in its own process, which is what gets
 stopped. Asserted, at any machine speed: the first goal after the pause is within one
 frame's velocity bound of the last goal before it, no goal ever moves more than the most a
@@ -24,7 +24,7 @@ import pytest
 
 from controller.config import HeadConfig, load_head
 from controller.player import GAP_PERIODS
-from tests.talkinghead.edge_harness import (
+from tests.harness.edge import (
     AX_HEAD,
     finish,
     pause,
@@ -32,7 +32,7 @@ from tests.talkinghead.edge_harness import (
     swing_then_open,
     when_playing,
 )
-from tests.talkinghead.serve_harness import (
+from tests.harness.serve import (
     GoalRecorder,
     get,
     post,

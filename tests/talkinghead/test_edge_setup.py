@@ -22,7 +22,7 @@ from typing import Any
 import pytest
 
 from controller.config import load_head
-from tests.talkinghead.edge_harness import sigterm_after_lock
+from tests.harness.edge import sigterm_after_lock
 
 pytestmark = pytest.mark.slow
 

@@ -22,7 +22,7 @@ from typing import Any
 import pytest
 
 from controller.config import default_head_path, load_head
-from tests.talkinghead.edge_harness import (
+from tests.harness.edge import (
     AX_HEAD,
     LONG_TEXT,
     limp_in_sim,

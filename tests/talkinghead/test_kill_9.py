@@ -29,7 +29,8 @@ from sim.pty_server import PtyServer
 from sim.watchdog import ERROR_VALUE
 from talkinghead.stages.session import SayOptions, say
 from talkinghead.stages.simulator import server_for_head
-from tests.talkinghead.serve_harness import post, serve
+from tests.harness.guardian import GUARD_S, TEXT, guardian_of
+from tests.harness.serve import post, serve
 
 pytestmark = pytest.mark.slow
 
@@ -37,14 +38,8 @@ ROOT = Path(__file__).resolve().parents[2]
 CLI = [sys.executable, "-m", "talkinghead"]
 HEAD = load_head()
 NEUTRAL = {s.id: s.neutral for s in HEAD.servos}
-TEXT = (
-    "Dobrý den, jak se máte? Dnes je krásný den a venku svítí slunce. "
-    "Maminka peče bábovku a tatínek čte noviny."
-)
 ARRIVED = 3.0
 """Ticks within which the exit policy's move to neutral counts a servo as there."""
-GUARD_S = 120.0
-"""Hang guard of every wait (not a timing: on time the waits end far sooner)."""
 
 
 def say_process(port: str, *args: str, verbose: bool = False) -> subprocess.Popen[str]:
@@ -170,23 +165,6 @@ def test_kill_9_of_serve_mid_sentence_leaves_every_servo_at_neutral(sim: PtyServ
         said = "".join(served.stderr)
     assert "ended without a clean exit" in said and "on_exit: neutral" in said, said
     assert_at_neutral(sim)
-
-
-def guardian_of(pid: int) -> int:
-    """The pid of ``pid``'s guardian (its command line names the controller's pid)."""
-    deadline = time.monotonic() + GUARD_S
-    while time.monotonic() < deadline:
-        for entry in Path("/proc").iterdir():
-            if not entry.name.isdigit():
-                continue
-            try:
-                args = (entry / "cmdline").read_bytes().split(b"\0")
-            except OSError:
-                continue
-            if b"controller.guardian" in args and str(pid).encode() in args:
-                return int(entry.name)
-        time.sleep(0.05)
-    raise AssertionError(f"no guardian of pid {pid}")
 
 
 def test_with_the_guardian_killed_too_the_bus_watchdog_stops_the_head(sim: PtyServer) -> None:

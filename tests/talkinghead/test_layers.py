@@ -11,6 +11,8 @@ from pathlib import Path
 
 import pytest
 
+from tests.harness.layers import imported_packages
+
 ROOT = Path(__file__).resolve().parents[2]
 PROJECT = ("synthesis", "face", "controller", "sim", "firmware_proto", "talkinghead", "capture")
 FORBIDDEN: dict[str, set[str]] = {
@@ -22,27 +24,6 @@ FORBIDDEN: dict[str, set[str]] = {
     "capture": {"face", "controller", "sim", "firmware_proto", "talkinghead"},
 }
 """Packages each package must not import; the app layer (talkinghead) may import them all."""
-
-
-def imported_packages(path: Path) -> set[str]:
-    """Top-level names of every module ``path`` imports (absolute imports only)."""
-    tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
-    names: set[str] = set()
-    for node in ast.walk(tree):
-        if isinstance(node, ast.Import):
-            names.update(alias.name.split(".")[0] for alias in node.names)
-        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
-            names.add(node.module.split(".")[0])
-        elif (
-            isinstance(node, ast.Call)
-            and isinstance(node.func, ast.Attribute)
-            and node.func.attr == "import_module"
-            and node.args
-            and isinstance(node.args[0], ast.Constant)
-            and isinstance(node.args[0].value, str)
-        ):
-            names.add(node.args[0].value.split(".")[0])
-    return names
 
 
 def test_the_parser_sees_function_level_imports(tmp_path: Path) -> None:

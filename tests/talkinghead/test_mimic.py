@@ -40,8 +40,7 @@ from synthesis.types import Trajectory
 from talkinghead.cli import main
 from talkinghead.stages.mimic import MimicOptions, MimicResult, mimic
 from talkinghead.stages.simulator import server_for_head
-from tests.capture.test_stream import ClipCamera, clip_frames
-from tests.talkinghead.mimic_clips import CLIP, blank_clip, edited_clip
+from tests.harness.clips import CLIP, ClipCamera, blank_clip, clip_frames, edited_clip
 from tests.talkinghead.test_bad_input import refused_untouched
 from tests.talkinghead.test_cli_sim import _killed_on_exit, _wait_for
 

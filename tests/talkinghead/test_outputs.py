@@ -1,7 +1,7 @@
 """Outputs are complete or absent (issue #14 item 5): a full disk gives one line and leaves
 no half file, a WAV that cannot be written does not cost the report, signal deferral.
 
-The full disk is faked at the write boundary: ``FullDisk`` (tests/talkinghead/test_audio.py),
+The full disk is faked at the write boundary: ``FullDisk`` (tests/harness/fakes.py),
 a file object that raises ENOSPC after a few bytes, stands in for the file that
 ``open_for_writing`` opens. Everything else is real: the sim on a pty, the SDK, espeak-ng."""
 
@@ -20,7 +20,7 @@ import pytest
 from talkinghead.cli import main
 from talkinghead.signals import signals_deferred
 from talkinghead.stages.session import SayOptions, say
-from tests.talkinghead.test_audio import FullDisk
+from tests.harness.fakes import FullDisk
 
 
 def say_on_a_full_disk(

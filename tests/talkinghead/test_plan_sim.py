@@ -1,5 +1,5 @@
 """Planned goals end to end, with the plan on and off: ``say`` on the simulator's own clock
-(``tests/sim_time.py``) for the fidelity figures, which must not depend on how fast the
+(``tests/harness/sim_time.py``) for the fidelity figures, which must not depend on how fast the
 machine runs; ``talkinghead sim --pty --wire-timing`` in its own process and ``say --bus
 PTY`` through the real dynamixel-sdk for what holds at any speed; ``calibrate --lag`` as a
 user runs it. Faked: only the audio device (none here; the WAV sink stands in)."""
@@ -20,7 +20,7 @@ import pytest
 from controller.calibration import Calibration, ServoCalibration
 from controller.config import load_head
 from talkinghead.stages.session import SayOptions, say
-from tests.sim_time import say_on_sim_time
+from tests.harness.sim_time import say_on_sim_time
 
 pytestmark = pytest.mark.slow
 

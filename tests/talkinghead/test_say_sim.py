@@ -1,6 +1,6 @@
 """``say`` end to end on the simulated bus: the sim serves a real pty, the real dynamixel-sdk
 drives it; how well the servos track is measured with ``say`` on the simulator's own clock
-(``tests/sim_time.py``), where a busy machine cannot make frames late. Faked here: the
+(``tests/harness/sim_time.py``), where a busy machine cannot make frames late. Faked here: the
 audio device (there is none on this machine; the WAV sink stands in for it, and the test
 checks the choice is reported), and in one test the front end, which fails on the second
 sentence to raise an error after the servos are torqued."""
@@ -20,7 +20,7 @@ import pytest
 from controller.config import load_head
 from synthesis.pipeline import text_to_trajectory
 from talkinghead.stages.session import SayOptions, ServoLimp, say
-from tests.sim_time import say_on_sim_time
+from tests.harness.sim_time import say_on_sim_time
 
 pytestmark = pytest.mark.slow
 

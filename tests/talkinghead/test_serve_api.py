@@ -17,7 +17,7 @@ from websockets.sync.client import connect
 from controller.config import load_head
 from talkinghead import client
 from talkinghead.serve.requests import MAX_TEXT_CHARS
-from tests.talkinghead.serve_harness import (
+from tests.harness.serve import (
     REPORT_KEYS,
     Served,
     get,

@@ -24,7 +24,7 @@ from websockets.sync.client import connect
 
 from synthesis.models import load_model
 from synthesis.types import Phone, Trajectory, Utterance
-from tests.talkinghead.serve_harness import get, post, serve, wait_report, wait_until
+from tests.harness.serve import get, post, serve, wait_report, wait_until
 
 pytestmark = pytest.mark.slow
 

@@ -17,7 +17,7 @@ import pytest
 from websockets.sync.client import connect
 
 from talkinghead.serve.telemetry import MIN_REPLIES, LoopHealth
-from tests.talkinghead.serve_harness import get, recording_sim, serve, wait_until
+from tests.harness.serve import get, recording_sim, serve, wait_until
 
 
 def _totals(answered: int, no_reply: int, corrupt: int = 0) -> dict[str, int]:

@@ -23,7 +23,7 @@ from websockets.sync.client import connect
 
 from talkinghead.serve.server import ServerLimits
 from talkinghead.validate import check_text
-from tests.talkinghead.serve_harness import (
+from tests.harness.serve import (
     Served,
     get,
     http,
@@ -33,7 +33,7 @@ from tests.talkinghead.serve_harness import (
     wait_report,
     wait_until,
 )
-from tests.talkinghead.serve_limits_harness import (
+from tests.harness.serve_limits import (
     big_trajectory,
     hold_body_open,
     stream_body,

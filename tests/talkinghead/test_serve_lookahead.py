@@ -9,7 +9,7 @@ import time
 
 import pytest
 
-from tests.talkinghead.serve_harness import get, post, recording_sim, serve, wait_report, wait_until
+from tests.harness.serve import get, post, recording_sim, serve, wait_report, wait_until
 
 pytestmark = pytest.mark.slow
 

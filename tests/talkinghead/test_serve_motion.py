@@ -23,8 +23,9 @@ from controller.config import load_head
 from controller.mapping import ServoMap
 from sim import BusFaults
 from talkinghead.stages.simulator import server_for_head
-from tests.talkinghead.serve_harness import (
+from tests.harness.serve import (
     GoalRecorder,
+    frames,
     frames_spanned,
     get,
     post,
@@ -32,6 +33,7 @@ from tests.talkinghead.serve_harness import (
     serve,
     wait_report,
     wait_until,
+    wobble_csv,
 )
 
 pytestmark = pytest.mark.slow
@@ -41,25 +43,6 @@ PERIOD = HEAD.bus.period
 BUS_ALLOWANCE_S = 0.010  # one frame's sync write + sync read on a pty, with room for a busy CPU
 VMAX = {s.id: s.velocity_limit for s in HEAD.servos}
 JAW = HEAD.servo("jaw")
-
-
-def wobble_csv(seconds: float = 4.0) -> str:
-    """A jaw swinging at 2 Hz between 0.1 and 0.9 (lips following), ``seconds`` long."""
-    t = np.arange(0.0, seconds, 0.01)
-    jaw = 0.5 + 0.4 * np.sin(2 * np.pi * 2.0 * t)
-    rows = ["t,lip_opening,lip_protrusion,upper_lip_raise,jaw_rotation"]
-    rows += [f"{a:.3f},{0.6 * j:.4f},0,0.1,{j:.4f}" for a, j in zip(t, jaw, strict=True)]
-    return "\n".join(rows) + "\n"
-
-
-def frames(recorder: GoalRecorder, since: float, until: float = np.inf) -> tuple[np.ndarray, ...]:
-    """Per-frame goals of every servo (n, m) in head order, and the frame times (n,)."""
-    series = [recorder.series(s.id, since) for s in HEAD.servos]
-    n = min(len(t) for t, _ in series)
-    times = series[0][0][:n]
-    keep = times <= until
-    goals = np.stack([g[:n] for _, g in series], axis=1)[keep]
-    return times[keep], goals
 
 
 def assert_rate_limited(times: np.ndarray, goals: np.ndarray) -> None:

@@ -13,8 +13,15 @@ import numpy as np
 import pytest
 
 from controller.config import load_head
-from tests.talkinghead.serve_harness import frames_spanned, post, recording_sim, serve, wait_report
-from tests.talkinghead.test_serve_motion import frames, wobble_csv
+from tests.harness.serve import (
+    frames,
+    frames_spanned,
+    post,
+    recording_sim,
+    serve,
+    wait_report,
+    wobble_csv,
+)
 
 pytestmark = pytest.mark.slow
 

@@ -12,7 +12,7 @@ import pytest
 
 from controller.bus import ServoState
 from talkinghead.serve.telemetry import Telemetry
-from tests.talkinghead.serve_harness import get, recording_sim, serve, wait_until
+from tests.harness.serve import get, recording_sim, serve, wait_until
 
 
 class _Bus:

@@ -23,7 +23,7 @@ from talkinghead.serve.middleware import AccessLog, JSONResponse, host_name, is_
 from talkinghead.serve.parsing import PROCESS_BYTES, BodyParser
 from talkinghead.serve.requests import RequestError, SayRequest
 from talkinghead.serve.server import SELECT_LIMIT, ServerLimits, connection_cap
-from tests.talkinghead.serve_limits_harness import big_trajectory
+from tests.harness.serve_limits import big_trajectory
 
 
 @pytest.mark.parametrize(

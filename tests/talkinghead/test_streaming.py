@@ -17,7 +17,7 @@ from controller.player import Player
 from controller.safety import SafetyLimiter
 from synthesis.timeline import Timeline
 from synthesis.types import Trajectory
-from tests.controller.fakes import RecordingBus
+from tests.harness.fakes import RecordingBus
 
 HEAD = load_head()
 

@@ -1,16 +1,19 @@
-"""Thin fakes at two boundaries the unit tests cannot cross for real.
+"""Thin fakes at the boundaries the unit tests cannot cross for real.
 
 ``FakeClock`` stands in for ``time.monotonic``/``time.sleep`` so deadline logic is exact;
 ``RecordingBus`` stands in for the serial bus (a perfect servo: it is wherever it was last
 told to go; ``silent`` servos time out every register transaction, each costing ``work`` on
 the fake clock) so the map → safety → bus path and the exit policy's deadline logic can be
 checked over many cases. The end-to-end tests use the real dynamixel-sdk on the
-simulator's pty instead.
+simulator's pty instead. ``FullDisk`` stands in for a file on a disk that fills up.
 """
 
 from __future__ import annotations
 
+import errno
+import io
 from collections.abc import Mapping, Sequence
+from typing import Any
 
 from controller.bus import Bus, FaultLog, ServoError, ServoState
 
@@ -124,3 +127,29 @@ class RecordingBus(Bus):
     def close(self, torque_off: bool | None = None) -> None:
         if torque_off:
             self.set_torque(False)
+
+
+class FullDisk(io.RawIOBase):
+    """Stands in for a file on a full disk: the first ``room`` bytes fit, then ENOSPC."""
+
+    def __init__(self, room: int) -> None:
+        self.room = room
+        self.buffer = bytearray()
+
+    def writable(self) -> bool:
+        return True
+
+    def seekable(self) -> bool:
+        return True
+
+    def tell(self) -> int:
+        return len(self.buffer)
+
+    def seek(self, pos: int, whence: int = 0) -> int:
+        return len(self.buffer) if whence else pos
+
+    def write(self, data: Any) -> int:
+        if len(self.buffer) + len(data) > self.room:
+            raise OSError(errno.ENOSPC, "No space left on device")
+        self.buffer += bytes(data)
+        return len(data)

@@ -27,7 +27,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-REPO = Path(__file__).resolve().parents[2]
+REPO = Path(__file__).resolve().parents[3]
 FIRMWARE_PACKAGES = ("dynamixel", "firmware_proto")
 """The packages a board carries: the device-side Dynamixel package and the node."""
 HERE = Path(__file__).resolve().parent

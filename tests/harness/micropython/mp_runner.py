@@ -1,7 +1,7 @@
 # ruff: noqa: B905, SIM105 - MicroPython code: no zip(strict=), no contextlib there
 """Runs the test functions of one module inside MicroPython and prints one result a line.
 
-Loaded by micropython_harness.py after it has written the firmware package, the shims and
+Loaded by harness.py after it has written the firmware package, the shims and
 the test module into MicroPython's virtual filesystem. Each result line is
 ``@@RESULT {"test": name, "case": index, "outcome": "passed"|"failed"|"skipped", "detail": ...}``
 and the run ends with ``@@DONE``; a crash before that is a failure on the CPython side.

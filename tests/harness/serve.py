@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from controller.config import load_head
 from sim import PtyServer, SimServo
 from talkinghead.report import build_report
 from talkinghead.stages.simulator import server_for_head
@@ -228,3 +229,22 @@ def recording_sim(
         yield server, recorder
     finally:
         server.stop()
+
+
+def wobble_csv(seconds: float = 4.0) -> str:
+    """A jaw swinging at 2 Hz between 0.1 and 0.9 (lips following), ``seconds`` long."""
+    t = np.arange(0.0, seconds, 0.01)
+    jaw = 0.5 + 0.4 * np.sin(2 * np.pi * 2.0 * t)
+    rows = ["t,lip_opening,lip_protrusion,upper_lip_raise,jaw_rotation"]
+    rows += [f"{a:.3f},{0.6 * j:.4f},0,0.1,{j:.4f}" for a, j in zip(t, jaw, strict=True)]
+    return "\n".join(rows) + "\n"
+
+
+def frames(recorder: GoalRecorder, since: float, until: float = np.inf) -> tuple[np.ndarray, ...]:
+    """Per-frame goals of every servo (n, m) in head order, and the frame times (n,)."""
+    series = [recorder.series(s.id, since) for s in load_head().servos]
+    n = min(len(t) for t, _ in series)
+    times = series[0][0][:n]
+    keep = times <= until
+    goals = np.stack([g[:n] for _, g in series], axis=1)[keep]
+    return times[keep], goals

@@ -1,0 +1,33 @@
+"""The simulator behind a real pty for a head, as the app layer starts it, and a bus on it.
+
+The simulator's start-up for a head file (:func:`server_for_head`, :func:`sim_setup`,
+:data:`SIM_LATENCY_MS`) and :func:`connected` (a bus without the exit policy) are the app
+layer's stages; this module is the one place the hardware-layer tests reach them through.
+"""
+
+from __future__ import annotations
+
+import contextlib
+from collections.abc import Iterator
+
+from controller.config import HeadConfig
+from controller.dxl import DynamixelBus
+from sim.pty_server import PtyServer
+from talkinghead.stages.session import SIM_LATENCY_MS, connected
+from talkinghead.stages.simulator import server_for_head, sim_setup
+
+__all__ = ["SIM_LATENCY_MS", "bus_on_sim", "connected", "server_for_head", "sim_setup"]
+
+
+@contextlib.contextmanager
+def bus_on_sim(head: HeadConfig) -> Iterator[tuple[DynamixelBus, PtyServer]]:
+    """A :class:`DynamixelBus` for ``head`` on a simulator of the same head over a pty, both
+    closed at the end (the bus first, so its torque-off reaches a live sim)."""
+    server = server_for_head(head)
+    path = server.start()
+    bus = DynamixelBus(head.with_bus(port=path, latency_timer_ms=SIM_LATENCY_MS))
+    try:
+        yield bus, server
+    finally:
+        bus.close()
+        server.stop()
