@@ -86,20 +86,6 @@ def test_curve_must_increase(tmp_path: Path) -> None:
         load_head(_write(tmp_path, text))
 
 
-def test_cli_reports_bad_head_in_one_line(tmp_path: Path) -> None:
-    path = _write(tmp_path, DEFAULT.replace("min = 2048\nmax = 2560", "min = 2048\nmax = 9000"))
-    proc = subprocess.run(
-        [sys.executable, "-m", "talkinghead", "say", "Ahoj.", "--head", str(path)],
-        capture_output=True,
-        text=True,
-        timeout=60,
-    )
-    assert proc.returncode == 2
-    lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1, proc.stderr
-    assert "servos[0](jaw).max" in lines[0] and "Traceback" not in proc.stderr
-
-
 # --- issue 14 items 3, 7 and 9: everything in the head file is checked before a bus opens ---
 
 

@@ -1,5 +1,6 @@
 """Report accounting on the Protocol 1.0 head (issue 20 item 14): the ``late_max`` bound of
-``faults.replies`` in the unit of the bus's protocol, and the fault that ended a run counted.
+``faults.replies`` in the unit of the bus's protocol (the fault that ended a ``say`` run,
+counted in its report, is tests/talkinghead/test_fault_counts_e2e.py).
 
 A Protocol 1.0 status packet can be 6 bytes (a ping's answer, a write's acknowledgement), so
 stray bytes from late replies are counted in 6-byte replies there, not in Protocol 2.0's 11.
@@ -19,7 +20,6 @@ from controller.bus import ReplyLedger, ServoError
 from controller.config import load_head
 from controller.dxl import DynamixelBus
 from sim.faults import parse_fault_specs
-from talkinghead.stages.session import SayOptions, say
 from tests.harness.sim import server_for_head
 
 AX_HEAD = Path(__file__).resolve().parents[2] / "controller" / "heads" / "ax12-mouth.toml"
@@ -66,18 +66,3 @@ def test_the_bound_holds_on_the_ax_head_with_late_replies() -> None:
     assert sum(totals.values()) == stats["replies_expected"]  # one entry per owed reply
     assert totals["no_reply"] > 20  # the case did arise
     assert totals["no_reply"] <= ledger.late_max, (totals, ledger.as_dict())
-
-
-@pytest.mark.slow
-def test_an_unplug_is_counted_in_the_reports_faults(tmp_path: Path) -> None:
-    head = tmp_path / "ax-unplug.toml"
-    text = AX_HEAD.read_text(encoding="utf-8")
-    head.write_text(text + "\n[sim.faults]\nunplug_at = 1.0\n", encoding="utf-8")
-    long_text = "Dobrý den, jak se máte? " * 4
-    result = say(SayOptions(text=long_text, head=head))
-    report = result.report
-    assert report["exit"]["ended"] == "bus_fault" and report["sim"]["faults"]["unplug"] == 1
-    assert report["faults"]["counts"] == {"port_gone": 1}, report["faults"]
-    assert report["faults"]["total"] == 1
-    last = report["faults"]["events"][-1]
-    assert last["kind"] == "port_gone" and "went away" in last["message"]

@@ -5,12 +5,15 @@ report and no temporary file or folder is left anywhere."""
 
 from __future__ import annotations
 
+import subprocess
+import sys
 import tempfile
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import pytest
 
+from controller.config import default_head_path
 from sim import PtyServer
 from talkinghead.cli import main
 from talkinghead.limits import MAX_SAY_CHARS
@@ -135,3 +138,20 @@ def test_refused_before_the_bus_is_touched(
     leftovers = [p.name for p in outputs.iterdir() if p.suffix not in (".csv", ".txt")]
     assert leftovers == []
     assert list(scratch.iterdir()) == []
+
+
+def test_cli_reports_bad_head_in_one_line(tmp_path: Path) -> None:
+    default = default_head_path().read_text(encoding="utf-8")
+    path = _file(
+        tmp_path, "head.toml", default.replace("min = 2048\nmax = 2560", "min = 2048\nmax = 9000")
+    )
+    proc = subprocess.run(
+        [sys.executable, "-m", "talkinghead", "say", "Ahoj.", "--head", str(path)],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1, proc.stderr
+    assert "servos[0](jaw).max" in lines[0] and "Traceback" not in proc.stderr
