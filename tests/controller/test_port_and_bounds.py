@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import os
 import time
-from collections.abc import Iterator
 
 import pytest
 
@@ -15,15 +14,6 @@ from controller.config import load_head
 from controller.dxl import DynamixelBus
 from controller.dxl.serial_port import lock_holder
 from sim import PtyServer
-from tests.harness.sim import server_for_head
-
-
-@pytest.fixture
-def pty() -> Iterator[tuple[PtyServer, str]]:
-    server = server_for_head(None)
-    path = server.start()
-    yield server, path
-    server.stop()
 
 
 def test_a_second_bus_on_the_same_port_is_refused(pty: tuple[PtyServer, str]) -> None:

@@ -10,13 +10,15 @@ from __future__ import annotations
 import contextlib
 from collections.abc import Iterator
 
+import pytest
+
 from controller.config import HeadConfig
 from controller.dxl import DynamixelBus
 from sim.pty_server import PtyServer
 from talkinghead.stages.session import SIM_LATENCY_MS, connected
 from talkinghead.stages.simulator import server_for_head, sim_setup
 
-__all__ = ["SIM_LATENCY_MS", "bus_on_sim", "connected", "server_for_head", "sim_setup"]
+__all__ = ["SIM_LATENCY_MS", "bus_on_sim", "connected", "pty", "server_for_head", "sim_setup"]
 
 
 @contextlib.contextmanager
@@ -31,3 +33,12 @@ def bus_on_sim(head: HeadConfig) -> Iterator[tuple[DynamixelBus, PtyServer]]:
     finally:
         bus.close()
         server.stop()
+
+
+@pytest.fixture
+def pty() -> Iterator[tuple[PtyServer, str]]:
+    """The default head's simulator on a pty (a fixture): ``(server, device path)``."""
+    server = server_for_head(None)
+    path = server.start()
+    yield server, path
+    server.stop()

@@ -10,25 +10,15 @@ import signal
 import subprocess
 import sys
 import time
-from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
 
 from controller.config import load_head
 from sim import PtyServer
-from tests.harness.sim import server_for_head
 
 CLI = [sys.executable, "-m", "talkinghead"]
 HEADER = "t,lip_opening,lip_protrusion,upper_lip_raise,jaw_rotation"
-
-
-@pytest.fixture
-def pty() -> Iterator[tuple[PtyServer, str]]:
-    server = server_for_head(None)
-    path = server.start()
-    yield server, path
-    server.stop()
 
 
 @pytest.mark.slow
