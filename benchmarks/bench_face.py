@@ -38,7 +38,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import numpy as np
 
-from face import Animator, Head
+from face import Animator, FaceModel
 from synthesis.types import PARAMETERS, Trajectory
 
 
@@ -50,7 +50,7 @@ def _params(n: int, seed: int = 0) -> np.ndarray:
 
 
 def _render_fps(
-    head: Head,
+    head: FaceModel,
     anim: Animator,
     frames: int,
     size: tuple[int, int] = (640, 480),
@@ -78,11 +78,11 @@ def _render_fps(
 
 def _mouth_widths() -> dict[str, float]:
     """The mouth's width (mm) at the centres of u and i of a sentence, through the pipeline."""
-    from face import lips, load_default_head
+    from face import lips, load_default_face
     from synthesis.models import load_model
     from synthesis.pipeline import text_to_utterance
 
-    head = load_default_head()
+    head = load_default_face()
     anim = Animator(head)
     utt = text_to_utterance("Dobrý den, ušij mi modrou košili.")
     traj = load_model(None).trajectory(utt, fps=100.0)
@@ -97,11 +97,11 @@ def _mouth_widths() -> dict[str, float]:
 
 def main() -> None:
     quick = "--quick" in sys.argv
-    from face.default_head import load_default_head
+    from face.default_head import load_default_face
     from face.video import write_video, write_wav
 
     t = time.perf_counter()
-    head = load_default_head()
+    head = load_default_face()
     build_s = time.perf_counter() - t
     t = time.perf_counter()
     anim = Animator(head)
@@ -193,10 +193,10 @@ def main() -> None:
 
 
 def _gl_renderer() -> str:
-    from face.default_head import load_default_head
+    from face.default_head import load_default_face
     from face.render import Renderer
 
-    with Renderer(load_default_head(), 16, 16) as r:
+    with Renderer(load_default_face(), 16, 16) as r:
         r._renderer._platform.make_current()
         from OpenGL import GL
 

@@ -2,10 +2,10 @@
 
 Public API (paper §3; see each module for details)::
 
-    from face import load_default_head, load_head, save_head, Animator, Renderer
-    head = load_default_head()              # MakeHuman hm08 (CC0), built once per process
-    head = load_head("features.json", mesh="scan.ply", open_mouth=True)   # a user's head
-    head = load_head("mediapipe", mesh="face.obj", open_mouth=True)       # MediaPipe topology
+    from face import load_default_face, load_face, save_face, Animator, Renderer
+    head = load_default_face()              # MakeHuman hm08 (CC0), built once per process
+    head = load_face("features.json", mesh="scan.ply", open_mouth=True)   # a user's head
+    head = load_face("mediapipe", mesh="face.obj", open_mouth=True)       # MediaPipe topology
     anim = Animator(head)                   # precomputes zones, weights, the linear map
     anim.deform(params)                     # (4,) in PARAMETERS order -> {mesh: (n_i, 3)}
     anim.linear_map(), anim.rotations       # the map itself (for export as morph targets)
@@ -22,7 +22,7 @@ Public API (paper §3; see each module for details)::
 
 Modules: :mod:`face.model` (dataclasses), :mod:`face.default_head` (with :mod:`face.hm08`,
 :mod:`face.makehuman`, :mod:`face.parts`), :mod:`face.expressions`, :mod:`face.lips`,
-:mod:`face.mouth`, :mod:`face.loader`, :mod:`face.mediapipe`, :mod:`face.headfile`,
+:mod:`face.mouth`, :mod:`face.loader`, :mod:`face.mediapipe`, :mod:`face.facefile`,
 :mod:`face.splines`, :mod:`face.zones`, :mod:`face.weights`, :mod:`face.animator`,
 :mod:`face.render`, :mod:`face.video`, :mod:`face.contact_sheet`, :mod:`face.window`.
 
@@ -35,9 +35,9 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, Any
 
 from face.animator import Animator
-from face.default_head import load_default_head
-from face.loader import load_head, save_head
-from face.model import Curve, FeaturePoint, Head, JawRotation, MeshPart, Rotation
+from face.default_head import load_default_face
+from face.loader import load_face, save_face
+from face.model import Curve, FaceModel, FeaturePoint, JawRotation, MeshPart, Rotation
 
 if TYPE_CHECKING:
     from face.render import Renderer
@@ -45,15 +45,15 @@ if TYPE_CHECKING:
 __all__ = [
     "Animator",
     "Curve",
+    "FaceModel",
     "FeaturePoint",
-    "Head",
     "JawRotation",
     "MeshPart",
     "Renderer",
     "Rotation",
-    "load_default_head",
-    "load_head",
-    "save_head",
+    "load_default_face",
+    "load_face",
+    "save_face",
 ]
 
 

@@ -49,7 +49,7 @@ from scipy.sparse import csr_matrix
 from scipy.spatial import cKDTree
 
 from face import splines, weights, zones
-from face.model import Head, Rotation
+from face.model import FaceModel, Rotation
 from synthesis.types import EXPRESSIONS, PARAMETERS, Trajectory
 
 log = logging.getLogger(__name__)
@@ -81,7 +81,7 @@ class CurveRig:
 
 
 class Animator:
-    """Deforms a :class:`~face.model.Head` from articulatory (and expression) parameters.
+    """Deforms a :class:`~face.model.FaceModel` from articulatory (and expression) parameters.
 
     ``deform(params)`` takes shape (4,) in :data:`synthesis.types.PARAMETERS` order (extra
     head parameters are then 0) or shape (len(head.parameters),), and returns
@@ -89,7 +89,7 @@ class Animator:
     their read-only neutral arrays).
     """
 
-    def __init__(self, head: Head, blend: str = "overlap", exact_points: bool = True) -> None:
+    def __init__(self, head: FaceModel, blend: str = "overlap", exact_points: bool = True) -> None:
         if blend not in BLENDS:
             raise ValueError(f"blend must be one of {BLENDS}, got {blend!r}")
         self.head = head

@@ -27,7 +27,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from face import makehuman
 from face.animator import Animator
-from face.model import Head
+from face.model import FaceModel
 
 FloatArray = NDArray[np.float64]
 
@@ -50,12 +50,12 @@ UNIT_MESHES = ("skin", "tongue")
 """The meshes the Face Units move (base.obj's body and helper tongue)."""
 
 
-def face_units(head: Head | None = None) -> dict[str, FloatArray]:
+def face_units(head: FaceModel | None = None) -> dict[str, FloatArray]:
     """The Face Units as offsets per mesh: mesh name -> (52, n, 3) metres, in
     :data:`ARKIT_NAMES` order, on the default head's meshes (``head`` must be it)."""
-    from face import load_default_head
+    from face import load_default_face
 
-    h = head if head is not None else load_default_head()
+    h = head if head is not None else load_default_face()
     arrays = makehuman.asset()
     where = makehuman.Hm08Index(arrays, UNIT_MESHES)
     out: dict[str, FloatArray] = {}
@@ -101,14 +101,14 @@ class ArkitMap:
         return dict(zip(ARKIT_NAMES, (float(v) for v in self.weights(vec)), strict=True))
 
     def reconstruction_error(
-        self, head: Head | None = None, samples: int = 32, seed: int = 0
+        self, head: FaceModel | None = None, samples: int = 32, seed: int = 0
     ) -> dict[str, float]:
         """How well ARKit weights rebuild the skin's deformation at random parameter vectors
         (each in its nominal range, expressions included): the RMS and largest vertex error
         (metres) over the moved vertices, and the RMS relative to the deformation's own."""
-        from face import load_default_head
+        from face import load_default_face
 
-        h = head if head is not None else load_default_head()
+        h = head if head is not None else load_default_face()
         anim = Animator(h)
         units = face_units(h)["skin"]
         index = [anim.parameters.index(n) for n in self.parameters]
@@ -174,17 +174,17 @@ def _fit(units: FloatArray, target: FloatArray) -> tuple[FloatArray, tuple[float
 
 
 def fit_arkit_map(
-    head: Head | None = None,
+    head: FaceModel | None = None,
     parameters: tuple[str, ...] | None = None,
     animator: Animator | None = None,
 ) -> ArkitMap:
     """Fit the map (see the module docstring) for ``parameters`` (default: every parameter
     of the head that moves its skin) of the default head (``animator``: its animator, if
     one is at hand)."""
-    from face import load_default_head
+    from face import load_default_face
     from face.gltf import linear_map
 
-    h = head if head is not None else load_default_head()
+    h = head if head is not None else load_default_face()
     anim = animator if animator is not None else Animator(h)
     _, deltas = linear_map(anim)
     skin = deltas["skin"]

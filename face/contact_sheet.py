@@ -14,7 +14,7 @@ import numpy as np
 from numpy.typing import NDArray
 from PIL import Image, ImageDraw
 
-from face.model import Framing, Head
+from face.model import FaceModel, Framing
 from face.video import font
 from synthesis.types import Phone, Trajectory
 
@@ -22,7 +22,7 @@ CELL = (256, 192)
 """Cell size in pixels (width, height)."""
 
 
-def mouth_framing(head: Head) -> Framing:
+def mouth_framing(head: FaceModel) -> Framing:
     """A close-up on the lower face: from below the nose to below the chin."""
     fp = head.feature_points
     if all(k in fp for k in ("8.3", "8.4", "2.2")):
@@ -46,7 +46,7 @@ def contact_sheet(
     phones: Sequence[Phone] | None = None,
     *,
     times: Sequence[float] | None = None,
-    head: Head | None = None,
+    head: FaceModel | None = None,
     title: str | None = None,
     columns: int = 6,
     cell: tuple[int, int] = CELL,
@@ -59,7 +59,7 @@ def contact_sheet(
     parameters. Returns ``path``.
     """
     from face.animator import Animator
-    from face.default_head import load_default_head
+    from face.default_head import load_default_face
     from face.render import Renderer
 
     if (phones is None) == (times is None):
@@ -74,7 +74,7 @@ def contact_sheet(
             raise ValueError("contact_sheet: no times given")
     if not isinstance(columns, int) or columns < 1:
         raise ValueError(f"columns must be a positive integer, got {columns!r}")
-    head = head if head is not None else load_default_head()
+    head = head if head is not None else load_default_face()
     anim = Animator(head)
     params = anim.params_from_trajectory(trajectory, [t for t, _ in stamps])
     w, h = cell
@@ -115,7 +115,7 @@ def views_sheet(
     text: str = VIEWS_TEXT,
     symbol: str = "u",
     *,
-    head: Head | None = None,
+    head: FaceModel | None = None,
     cell: tuple[int, int] = (320, 320),
 ) -> Path:
     """The head in the front, three-quarter and profile views, at rest and on ``symbol``.
@@ -124,7 +124,7 @@ def views_sheet(
     the default articulatory model) at the centre of its first occurrence.
     """
     from face.animator import Animator
-    from face.default_head import load_default_head
+    from face.default_head import load_default_face
     from face.render import VIEWS, Renderer
     from synthesis.models import load_model
     from synthesis.pipeline import text_to_utterance
@@ -134,7 +134,7 @@ def views_sheet(
     if phone is None:
         raise ValueError(f"{text!r} has no phone {symbol!r} to show")
     traj = load_model(None).trajectory(utt, fps=100.0)
-    head = head if head is not None else load_default_head()
+    head = head if head is not None else load_default_face()
     anim = Animator(head)
     rows = [("rest", anim.full_params(np.zeros(len(anim.parameters))))]
     rows.append(

@@ -20,9 +20,9 @@ from numpy.typing import NDArray
 from face import expressions, hm08, lips, makehuman, mouth
 from face.model import (
     Curve,
+    FaceModel,
     FeaturePoint,
     Framing,
-    Head,
     JawRotation,
     Material,
     MeshPart,
@@ -219,7 +219,7 @@ def _points(v: FloatArray, where: makehuman.Hm08Index) -> dict[str, FeaturePoint
 
 
 @functools.lru_cache(maxsize=1)
-def load_default_head() -> Head:
+def load_default_face() -> FaceModel:
     """Build (once per process) and return the default head."""
     arrays = makehuman.asset()
     where = makehuman.Hm08Index(arrays, ("skin", "tongue"))
@@ -268,7 +268,7 @@ def load_default_head() -> Head:
     chin = fps["2.1"].position[1]
     height = 1.18 * (top - chin) + 0.02
     framing = Framing((0.0, 0.5 * (top + chin) - 0.012, 0.075), height)
-    return Head(
+    return FaceModel(
         name="makehuman",
         meshes=meshes,
         feature_points=fps,

@@ -30,7 +30,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from face.animator import Animator
-from face.model import Head, Rotation
+from face.model import FaceModel, Rotation
 
 FloatArray = NDArray[np.float64]
 
@@ -41,7 +41,7 @@ _FLOAT, _UINT, _UBYTE = 5126, 5125, 5121
 _ARRAY_BUFFER, _ELEMENT_ARRAY_BUFFER = 34962, 34963
 
 
-def rotations(head: Head) -> list[Rotation]:
+def rotations(head: FaceModel) -> list[Rotation]:
     """The head's rigid rotations in the order ``deform`` applies them (jaw first)."""
     return ([head.jaw] if head.jaw is not None else []) + list(head.rotations)
 
@@ -125,7 +125,7 @@ class _Writer:
 
 
 def head_gltf(
-    head: Head, animator: Animator | None = None, seed: int = 0, arkit: bool = False
+    head: FaceModel, animator: Animator | None = None, seed: int = 0, arkit: bool = False
 ) -> dict[str, Any]:
     """The glTF JSON (dict) and, under ``"_blob"``, its binary buffer, for ``head``.
 
@@ -281,14 +281,14 @@ def head_gltf(
     return gltf
 
 
-def head_size(head: Head) -> float:
+def head_size(head: FaceModel) -> float:
     """The diagonal of the head's bounding box, metres (the scale errors are stated against)."""
     allv = np.concatenate([m.vertices for m in head.meshes.values()])
     return float(np.linalg.norm(allv.max(axis=0) - allv.min(axis=0)))
 
 
 def morph_deform(
-    head: Head, rest: dict[str, FloatArray], deltas: dict[str, FloatArray], params: FloatArray
+    head: FaceModel, rest: dict[str, FloatArray], deltas: dict[str, FloatArray], params: FloatArray
 ) -> dict[str, FloatArray]:
     """What a glTF viewer shows for ``params``: morph targets, then the hinges in order."""
     out = {}
@@ -303,7 +303,7 @@ def morph_deform(
 
 
 def morph_error(
-    head: Head,
+    head: FaceModel,
     anim: Animator,
     rest: dict[str, FloatArray],
     deltas: dict[str, FloatArray],
@@ -343,13 +343,13 @@ def encode_glb(doc: dict[str, Any]) -> bytes:
     )
 
 
-def gltf_bytes(head: Head, animator: Animator | None = None, arkit: bool = False) -> bytes:
+def gltf_bytes(head: FaceModel, animator: Animator | None = None, arkit: bool = False) -> bytes:
     """``head`` as a binary glTF (.glb) (with the ARKit morph targets if ``arkit``)."""
     return encode_glb(head_gltf(head, animator, arkit=arkit))
 
 
 def write_gltf(
-    path: str | Path, head: Head, animator: Animator | None = None, arkit: bool = False
+    path: str | Path, head: FaceModel, animator: Animator | None = None, arkit: bool = False
 ) -> dict[str, Any]:
     """Write ``head`` to ``path`` (.glb); returns the path, size and the scene's extras."""
     doc = head_gltf(head, animator, arkit=arkit)

@@ -26,7 +26,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.sparse.csgraph import dijkstra
 
-from face.model import FeaturePoint, Head, Vec3, vec3
+from face.model import FaceModel, FeaturePoint, Vec3, vec3
 from face.zones import edge_graph
 
 FloatArray = NDArray[np.float64]
@@ -98,7 +98,7 @@ def aperture(
     return np.asarray((up[:, 1] - lo_y)[inside])
 
 
-def head_aperture(head: Head, vertices: Mapping[str, FloatArray]) -> FloatArray:
+def head_aperture(head: FaceModel, vertices: Mapping[str, FloatArray]) -> FloatArray:
     """:func:`aperture` of ``head`` for deformed ``vertices`` (``{mesh: (n, 3)}``)."""
     skin = head.meshes["skin"]
     return aperture(
@@ -109,7 +109,7 @@ def head_aperture(head: Head, vertices: Mapping[str, FloatArray]) -> FloatArray:
     )
 
 
-def mouth_width(head: Head, vertices: Mapping[str, FloatArray]) -> float:
+def mouth_width(head: FaceModel, vertices: Mapping[str, FloatArray]) -> float:
     """The mouth's width (metres): between the outer lip corners 8.3 and 8.4 (else 2.4, 2.5).
 
     Measured straight across, in the neutral mouth frame's x, as a front view shows it.

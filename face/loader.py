@@ -29,13 +29,13 @@ import numpy as np
 import trimesh
 from numpy.typing import NDArray
 
-from face import headfile, lips, mouth
-from face.headfile import save_head
+from face import facefile, lips, mouth
+from face.facefile import save_face
 from face.model import (
     Curve,
+    FaceModel,
     FeaturePoint,
     Framing,
-    Head,
     JawRotation,
     Material,
     MeshPart,
@@ -48,7 +48,7 @@ from synthesis.types import PARAMETERS
 
 log = logging.getLogger(__name__)
 
-__all__ = ["PRESETS", "MeshFileError", "load_head", "open_mouth_cut", "save_head"]
+__all__ = ["PRESETS", "MeshFileError", "load_face", "open_mouth_cut", "save_face"]
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -129,13 +129,13 @@ MOUTH_WIDTH = (0.025, 0.09)
 """Plausible sizes in metres: a head (its skin's height) and a mouth (corner to corner)."""
 
 
-def load_head(
+def load_face(
     features: str | Path,
     mesh: str | Path | None = None,
     *,
     open_mouth: bool | None = None,
     neutral_gap: float | None = None,
-) -> Head:
+) -> FaceModel:
     """Read a head from a feature-point file (or a preset) and its meshes.
 
     ``features`` is a JSON file (``docs/feature-file.md``) or the name of a preset in
@@ -189,7 +189,7 @@ def _build(
     source: str,
     open_mouth: bool | None,
     neutral_gap: float | None,
-) -> Head:
+) -> FaceModel:
     if not isinstance(spec, dict):
         raise ValueError("the top level must be a JSON object")
     notes: list[str] = [f"loaded from {source}"]
@@ -339,7 +339,7 @@ def _build(
                     "the jaw block has no jaw_rotation basis: derived it from the hinge "
                     "(chin and jaw line follow fully, the lips a third)",
                 )
-    extra = headfile.read_extras(spec, scale)
+    extra = facefile.read_extras(spec, scale)
     if "rest" in spec:
         rest = extra["rest"]
     for name, groups in extra["groups"].items():
@@ -361,7 +361,7 @@ def _build(
             vec3(np.asarray(_vec(_require(fr, "target", "framing"), "framing target")) * scale),
             float(_require(fr, "height", "framing")) * scale,
         )
-    return Head(
+    return FaceModel(
         name=str(spec.get("name", fpath.stem)),
         meshes=meshes,
         feature_points=points,

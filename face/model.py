@@ -1,6 +1,6 @@
 """The head model: meshes, MPEG-4 feature points, spline curves, the jaw, the parameter basis.
 
-A :class:`Head` is plain data, validated on construction, so a head read from a file and the
+A :class:`FaceModel` is plain data, validated on construction, so a head read from a file and the
 default head go through the same checks. Lengths are in metres.
 
 MPEG-4 naming follows the FDP groups: ``2.x`` inner lips, jaw and chin; ``5.x`` cheeks;
@@ -334,7 +334,7 @@ class Framing:
 
 
 @dataclass(frozen=True, eq=False)
-class Head:
+class FaceModel:
     """A complete animatable head.
 
     ``basis[p][f]`` is the displacement (metres, (3,)) of feature point ``f`` at parameter
@@ -502,7 +502,7 @@ class Head:
             out[names.index(fp_name)] = shift
         return out
 
-    def with_basis(self, basis: Mapping[str, Mapping[str, Sequence[float]]]) -> Head:
+    def with_basis(self, basis: Mapping[str, Mapping[str, Sequence[float]]]) -> FaceModel:
         """A copy with another parameter basis (e.g. one learned by PCA from a corpus)."""
         cleaned = {p: {f: vec3(s) for f, s in d.items()} for p, d in basis.items()}
         return dataclasses.replace(self, basis=cleaned)

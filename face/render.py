@@ -47,7 +47,7 @@ from OpenGL import GL
 from pyrender.shader_program import ShaderProgramCache
 
 from face.animator import Animator
-from face.model import Framing, Head, MeshPart
+from face.model import FaceModel, Framing, MeshPart
 
 FloatArray = NDArray[np.float64]
 
@@ -102,7 +102,7 @@ def _look_at(eye: FloatArray, target: FloatArray) -> FloatArray:
     return pose
 
 
-def default_framing(head: Head) -> Framing:
+def default_framing(head: FaceModel) -> Framing:
     """The head's framing, or one fitted to the bounding box of all its meshes."""
     if head.framing is not None:
         return head.framing
@@ -115,7 +115,7 @@ def default_framing(head: Head) -> Framing:
     )
 
 
-def camera_pose(head: Head, view: str, framing: Framing | None = None) -> FloatArray:
+def camera_pose(head: FaceModel, view: str, framing: Framing | None = None) -> FloatArray:
     """The (4, 4) camera pose for a named view, framing the head's face (or ``framing``)."""
     if view not in VIEWS:
         raise ValueError(f"unknown view {view!r}; choose one of {sorted(VIEWS)}")
@@ -263,7 +263,7 @@ class Renderer:
 
     def __init__(
         self,
-        head: Head,
+        head: FaceModel,
         width: int = 640,
         height: int = 480,
         view: str = "front",

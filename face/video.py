@@ -30,7 +30,7 @@ import numpy as np
 from numpy.typing import NDArray
 from PIL import Image, ImageDraw, ImageFont
 
-from face.model import Head
+from face.model import FaceModel
 from synthesis.types import Trajectory
 
 log = logging.getLogger(__name__)
@@ -173,7 +173,7 @@ def write_video(
     width: int = 640,
     height: int = 480,
     *,
-    head: Head | None = None,
+    head: FaceModel | None = None,
     view: str = "front",
     samples: int = 0,
     progress: Callable[[int, int], None] | None = None,
@@ -185,13 +185,13 @@ def write_video(
     Each trajectory gets a panel of ``width`` x ``height`` pixels (the frame is
     ``len(trajectories) * width`` wide), labelled with ``labels`` when given. ``audio`` is a
     sound file (WAV) whose start is t = 0; without it the video runs to the end of the
-    longest trajectory. ``head`` defaults to :func:`face.load_default_head`. ``samples`` is
+    longest trajectory. ``head`` defaults to :func:`face.load_default_face`. ``samples`` is
     the renderer's multisampling (off by default: at 25 fps it is not seen, and it halves
     the rendering time on a software renderer). ``blink`` adds automatic blinks, the same
     ones (``seed``) in every panel.
     """
     from face.animator import Animator
-    from face.default_head import load_default_head
+    from face.default_head import load_default_face
     from face.expressions import blink_track
     from face.render import Renderer
 
@@ -215,7 +215,7 @@ def write_video(
         n_frames = max(1, round(audio_s * fps))
     else:
         n_frames = int(np.floor(max(t.duration for t in trajs) * fps + 1e-9)) + 1
-    head = head if head is not None else load_default_head()
+    head = head if head is not None else load_default_face()
     anim = Animator(head)
     times = np.arange(n_frames) / float(fps)
     params = [anim.params_from_trajectory(t, times) for t in trajs]

@@ -22,7 +22,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from face.animator import Animator
-from face.model import Head
+from face.model import FaceModel
 
 
 def _check_display() -> None:
@@ -50,7 +50,7 @@ class LiveWindow:
 
     def __init__(
         self,
-        head: Head,
+        head: FaceModel,
         view: str = "front",
         size: tuple[int, int] = (640, 480),
         title: str = "talkinghead",
@@ -180,7 +180,7 @@ def _viewer_class(base: type) -> type:
 
 
 def show_in_window(
-    head: Head,
+    head: FaceModel,
     frames: Iterable[ArrayLike],
     fps: float = 25.0,
     view: str = "front",

@@ -34,7 +34,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Write the file; print what was written as one JSON line."""
-    from face import load_default_head, load_head
+    from face import load_default_face, load_face
     from face.gltf import write_gltf
 
     if args.gltf.suffix.lower() != ".glb":
@@ -49,9 +49,9 @@ def run(args: argparse.Namespace) -> int:
                 "--arkit needs the default head (its Face Units are the ARKit shapes); "
                 "drop --mesh or --arkit"
             )
-        head = load_head(args.features, mesh=args.mesh, open_mouth=args.open_mouth)
+        head = load_face(args.features, mesh=args.mesh, open_mouth=args.open_mouth)
     else:
-        head = load_default_head()
+        head = load_default_face()
     info = write_gltf(args.gltf, head, arkit=args.arkit)
     info.pop("framing", None)
     if "arkit_map" in info:

@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from face.model import Head
+from face.model import FaceModel
 from synthesis.inputs import problem
 from synthesis.types import Trajectory, Utterance
 from talkinghead.atomic import replacing, temp_beside
@@ -52,8 +52,8 @@ def _inputs(args: argparse.Namespace) -> tuple[Utterance | None, Trajectory]:
     )
 
 
-def _head(args: argparse.Namespace) -> Head:
-    from face import load_default_head, load_head
+def _head(args: argparse.Namespace) -> FaceModel:
+    from face import load_default_face, load_face
 
     if args.mesh is not None and args.features is None:
         raise CliError(
@@ -61,8 +61,8 @@ def _head(args: argparse.Namespace) -> Head:
             "or --features mediapipe (a mesh in MediaPipe's 468-landmark topology)"
         )
     if args.features is None:
-        return load_default_head()
-    head = load_head(args.features, args.mesh, open_mouth=True if args.open_mouth else None)
+        return load_default_face()
+    head = load_face(args.features, args.mesh, open_mouth=True if args.open_mouth else None)
     for note in head.notes[1:]:
         if not note.startswith("warning: "):  # warnings are already logged
             print(note)
@@ -134,7 +134,7 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _png(out: Path, head: Head, traj: Trajectory, args: argparse.Namespace) -> None:
+def _png(out: Path, head: FaceModel, traj: Trajectory, args: argparse.Namespace) -> None:
     from PIL import Image
 
     from face import Animator
@@ -161,7 +161,7 @@ def _png(out: Path, head: Head, traj: Trajectory, args: argparse.Namespace) -> N
     print(out)
 
 
-def _window(head: Head, traj: Trajectory, args: argparse.Namespace) -> None:
+def _window(head: FaceModel, traj: Trajectory, args: argparse.Namespace) -> None:
     """Play the trajectory in a window, in real time, at ``--fps``."""
     from face import Animator
     from face.window import show_in_window
@@ -175,7 +175,11 @@ def _window(head: Head, traj: Trajectory, args: argparse.Namespace) -> None:
 
 
 def _mp4(
-    out: Path, head: Head, traj: Trajectory, utterance: Utterance | None, args: argparse.Namespace
+    out: Path,
+    head: FaceModel,
+    traj: Trajectory,
+    utterance: Utterance | None,
+    args: argparse.Namespace,
 ) -> None:
     from face.video import write_video, write_wav
 

@@ -134,7 +134,7 @@ def run(args: argparse.Namespace) -> int:
     from talkinghead.serve.logs import configure, verbosity_of
     from talkinghead.serve.middleware import is_local
     from talkinghead.serve.server import bind, serve_forever
-    from talkinghead.serve.service import HeadService, ServiceOptions
+    from talkinghead.serve.service import LiveService, ServiceOptions
 
     configure(verbosity_of(args))
     token = read_token(args)
@@ -163,7 +163,7 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError(
             f"cannot listen on {args.host}:{args.port} ({exc.strerror}); pick another --port"
         ) from None
-    service = HeadService(options)
+    service = LiveService(options)
     try:
         service.start()
     except BaseException as exc:

@@ -77,14 +77,14 @@ def _levels(text: str) -> tuple[int, ...]:
 
 def run(args: argparse.Namespace) -> int:
     """Render the grid and write the template set."""
-    from face import load_default_head
+    from face import load_default_face
     from face.render import Renderer
 
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise CliError(f"--out {out} is a file; give a directory for the template set")
     values = grid(args.levels)
-    head = load_default_head()
+    head = load_default_face()
     images = []
     with (
         Renderer(head, args.width, args.height, view="front", samples=0) as renderer,

@@ -49,7 +49,7 @@ from talkinghead.serve.middleware import (
 from talkinghead.serve.parsing import BodyParser
 from talkinghead.serve.requests import MAX_BODY_BYTES, RequestError, parse_json_body
 from talkinghead.serve.server import ServerLimits
-from talkinghead.serve.service import NAMES, HeadService
+from talkinghead.serve.service import NAMES, LiveService
 
 WEB_DIR = Path(__file__).resolve().parents[1] / "web"
 """The browser twin's page and script."""
@@ -78,15 +78,15 @@ class GltfCache:
                 if self.path is not None:
                     self._data = self.path.read_bytes()
                 else:
-                    from face import load_default_head
+                    from face import load_default_face
                     from face.gltf import gltf_bytes
 
-                    self._data = gltf_bytes(load_default_head())
+                    self._data = gltf_bytes(load_default_face())
             return self._data
 
 
 def build_app(
-    service: HeadService,
+    service: LiveService,
     *,
     token: str | None = None,
     local: bool = True,
@@ -95,7 +95,7 @@ def build_app(
     on_startup: Callable[[], Awaitable[None]] | None = None,
     limits: ServerLimits | None = None,
 ) -> Starlette:
-    """The Starlette app around a started :class:`HeadService`."""
+    """The Starlette app around a started :class:`LiveService`."""
     three = three_dir or default_three_dir()
     head_glb = GltfCache(gltf)
     limits = limits or ServerLimits()

@@ -1,7 +1,7 @@
 """The live head service's engine: one motion thread that owns the bus, a queue of utterances.
 
-Nothing here speaks HTTP (:mod:`talkinghead.serve.app` does). :class:`HeadService` holds
-the head warm: one :class:`~talkinghead.stages.session.HeadSession` (bus bring-up and exit
+Nothing here speaks HTTP (:mod:`talkinghead.serve.app` does). :class:`LiveService` holds
+the head warm: one :class:`~talkinghead.stages.session.BusSession` (bus bring-up and exit
 policy), the models loaded, espeak-ng initialized. Its motion thread plays *episodes*, each
 one :class:`~controller.player.Player` run through the same map and safety limiter:
 
@@ -57,7 +57,7 @@ from talkinghead.serve.requests import RequestError, SayRequest
 from talkinghead.serve.telemetry import LoopHealth, Telemetry
 from talkinghead.stages.audio import AudioSink, WavSink, choose_sink
 from talkinghead.stages.producer import SynthesisProducer
-from talkinghead.stages.session import HeadSession, plan_fields, spawn_guardian
+from talkinghead.stages.session import BusSession, plan_fields, spawn_guardian
 
 log = logging.getLogger(__name__)
 
@@ -140,7 +140,7 @@ def _diff_faults(faults: FaultLog, counts: dict[str, int], n_events: int) -> Fau
     return out
 
 
-class HeadService:
+class LiveService:
     """The warm head: ``start()``, then ``say``/``stop``/``status``/``report`` from any thread."""
 
     def __init__(
@@ -183,7 +183,7 @@ class HeadService:
         self._no_sound: str | None = None
         self._idle_since: float | None = None
         self.history: deque[dict[str, Any]] = deque(maxlen=50)
-        self._session: HeadSession | None = None
+        self._session: BusSession | None = None
         self._guardian: Guardian | None = None  # spawned by start(), armed by the bring-up
         self._thread = threading.Thread(target=self._main, name="head-motion", daemon=True)
         self.done = 0
@@ -435,7 +435,7 @@ class HeadService:
     def _main(self) -> None:
         first = True
         while not self._shutdown.is_set():
-            session = HeadSession(
+            session = BusSession(
                 self.head,
                 self.port,
                 sim_options=self.options.sim_options,
@@ -492,7 +492,7 @@ class HeadService:
         if job is not None:
             self._finish(job, "failed", error=exc)
 
-    def _serve(self, session: HeadSession) -> None:
+    def _serve(self, session: BusSession) -> None:
         while not self._shutdown.is_set():
             self._episode_stop.clear()
             self._work.clear()
@@ -543,7 +543,7 @@ class HeadService:
         return max(self.clock(), self._last_frame + self.period)
 
     def _player(
-        self, session: HeadSession, timeline: LiveTimeline, job: Job | None, until_rest: bool
+        self, session: BusSession, timeline: LiveTimeline, job: Job | None, until_rest: bool
     ) -> tuple[Player, threading.Event]:
         """A player for one episode (the job's plan, if it has one) and the event that stops it."""
         stop = job.stop if job is not None else self._episode_stop
@@ -595,7 +595,7 @@ class HeadService:
                 self._last_frame = t0 + rec.sent_at[-1]
 
     def _episode(
-        self, session: HeadSession, timeline: LiveTimeline, until_rest: bool = False
+        self, session: BusSession, timeline: LiveTimeline, until_rest: bool = False
     ) -> None:
         player, stop = self._player(session, timeline, None, until_rest)
         t0 = self._frame_start()
@@ -603,7 +603,7 @@ class HeadService:
         self._run(player, timeline, t0, stop)
         note_lateness("rest" if until_rest else "idle", player.recording)
 
-    def _hold(self, session: HeadSession) -> None:
+    def _hold(self, session: BusSession) -> None:
         """Idle off and nothing to say: read the servos now and then, send nothing."""
         if self._work.wait(HOLD_POLL_S):
             return
@@ -622,7 +622,7 @@ class HeadService:
             }
         )
 
-    def _speak(self, session: HeadSession, job: Job) -> None:
+    def _speak(self, session: BusSession, job: Job) -> None:
         assert job.timeline is not None and job.producer is not None
         limiter_before = session.limiter.counts.copy()
         faults = session.bus.faults if session.bus else FaultLog()
@@ -667,7 +667,7 @@ class HeadService:
                 ),
             )
 
-    def _start_plan(self, session: HeadSession, job: Job) -> float:
+    def _start_plan(self, session: BusSession, job: Job) -> float:
         """Plan the job's first sentence (if it is planned) and return its t0 on the clock:
         its first frame a period after the last one sent, the audio the lead-in later."""
         assert job.timeline is not None
@@ -708,7 +708,7 @@ class HeadService:
         error: BaseException | None = None,
         player: Player | None = None,
         sink: AudioSink | None = None,
-        session: HeadSession | None = None,
+        session: BusSession | None = None,
         extra: tuple[SafetyLimiter, FaultLog] | None = None,
     ) -> None:
         report = self._report(
@@ -735,7 +735,7 @@ class HeadService:
         self,
         job: Job,
         player: Player | None,
-        session: HeadSession | None,
+        session: BusSession | None,
         *,
         sink: AudioSink | None = None,
         error: BaseException | None = None,

@@ -1,6 +1,6 @@
 """The stages commands and the live service compose; no stage imports :mod:`talkinghead.commands`.
 
-- :mod:`~talkinghead.stages.session`: ``HeadSession`` (bus bring-up and exit policy),
+- :mod:`~talkinghead.stages.session`: ``BusSession`` (bus bring-up and exit policy),
   ``play_utterance``, ``connected``, ``say()``.
 - :mod:`~talkinghead.stages.simulator`: a head file's simulator (``sim_setup``,
   ``server_for_head``).

@@ -9,7 +9,7 @@ A composition of the stages ``say`` uses, with a live source in place of synthes
 - **capture**: :class:`capture.stream.LiveFaces` reads the newest frame in a thread and pushes
   its parameters (the four articulatory ones, blink, gaze, brows, smile) into a
   :class:`controller.follow.FollowTimeline`, which holds, then eases to rest where no face is;
-- **bus bring-up and exit policy**: :class:`talkinghead.stages.session.HeadSession` on the
+- **bus bring-up and exit policy**: :class:`talkinghead.stages.session.BusSession` on the
   capture's columns, so servos mapped to blink or gaze follow the eyes;
 - **playback**: a :class:`~controller.player.Player` (no plan: the future is not known),
   every goal through the session's safety limiter;
@@ -78,7 +78,7 @@ from talkinghead.atomic import OutputError, temp_beside, write_bytes
 from talkinghead.report import build_report, json_ready, jsonable, write_report
 from talkinghead.signals import interrupts_noted, signals_deferred
 from talkinghead.stages.outputs import MIRRORS, WINDOWS, open_window
-from talkinghead.stages.session import HeadSession, add_bus_fields, render_video, run_ended
+from talkinghead.stages.session import BusSession, add_bus_fields, render_video, run_ended
 from talkinghead.validate import check_output
 
 log = logging.getLogger(__name__)
@@ -305,7 +305,7 @@ def _sound_track(video: Path, beside: Path) -> Path | None:
 
 
 def _video(
-    opts: MimicOptions, checked: _Checked, rec: Recording, session: HeadSession
+    opts: MimicOptions, checked: _Checked, rec: Recording, session: BusSession
 ) -> dict[str, Any]:
     """The commanded face and the measured twin side by side (the input's sound muxed)."""
     assert opts.video_out is not None
@@ -333,7 +333,7 @@ def mimic(opts: MimicOptions, clock: Callable[[], float] = time.monotonic) -> Mi
     source, capture = checked.source, checked.capture
     follow = FollowTimeline(OUTPUTS)
     samples = SampleLog()
-    session = HeadSession(
+    session = BusSession(
         checked.head, opts.bus, sim_options=opts.sim_options, clock=clock, names=OUTPUTS
     )
     session.spawn_guardian()  # a kill -9 mid-mimic leaves the head as on_exit says
@@ -429,7 +429,7 @@ def _on_frame(
 def _finish(
     opts: MimicOptions,
     checked: _Checked,
-    session: HeadSession,
+    session: BusSession,
     faces: LiveFaces | None,
     samples: SampleLog,
     recording: Recording | None,

@@ -55,10 +55,10 @@ def open_window(
     adds the window's automatic blinks. A window that cannot open is a ``ValueError`` (bad
     input: no display).
     """
-    from face import load_default_head
+    from face import load_default_face
     from face.window import LiveWindow
 
-    head = load_default_head()
+    head = load_default_face()
     try:
         window = LiveWindow(head, title=f"{title} ({mode})", blink=blink)
     except RuntimeError as exc:

@@ -1,10 +1,10 @@
 """``talkinghead say`` as a composition of reusable stages.
 
-- Bus bring-up and exit policy: :class:`HeadSession`, a context manager. With the port
+- Bus bring-up and exit policy: :class:`BusSession`, a context manager. With the port
   ``sim`` the simulator is started in-process on a pty and the real dynamixel-sdk connects to
   it, exactly as to an adapter. Torque is left as ``on_exit`` says on a normal end and on
   Ctrl-C, as ``on_fault`` says after a bus fault or an exception. One session can serve many
-  utterances: each gets its own :meth:`HeadSession.player` (and recording).
+  utterances: each gets its own :meth:`BusSession.player` (and recording).
 - Synthesis: :class:`talkinghead.stages.producer.SynthesisProducer`, text → one
   :class:`~synthesis.timeline.Timeline` per utterance, sentence by sentence, in a thread.
 - Playback: :func:`play_utterance` plays one timeline on a player with an audio sink.
@@ -70,7 +70,7 @@ FIRST_SENTENCE_TIMEOUT_S = 120.0
 
 __all__ = [
     "SIM_LATENCY_MS",
-    "HeadSession",
+    "BusSession",
     "SayOptions",
     "SayResult",
     "add_bus_fields",
@@ -273,7 +273,7 @@ def add_bus_fields(
 
 
 def run_ended(
-    session: HeadSession, error: BaseException | None, interrupted: bool
+    session: BusSession, error: BaseException | None, interrupted: bool
 ) -> tuple[BaseException | None, str]:
     """The error a run on ``session`` ends with and how it ended (:func:`ended_by`): an
     interrupt noted (``interrupted``) that a library swallowed still ends it as interrupted,
@@ -294,7 +294,7 @@ def ended_by(exc: BaseException | None) -> str:
     return "bus_fault" if isinstance(exc, BusError) else "error"
 
 
-class HeadSession:
+class BusSession:
     """The head's bus, brought up once and held for any number of utterances.
 
     Entering starts the in-process simulator when the port is ``sim``, connects (checks the
@@ -349,7 +349,7 @@ class HeadSession:
         self._exit_player: Player | None = None
         self._switches = _quick_thread_switches(self.port == "sim")
 
-    def __enter__(self) -> HeadSession:
+    def __enter__(self) -> BusSession:
         self._switches.__enter__()
         try:
             self._bring_up()
@@ -625,7 +625,7 @@ def say(
         clock=clock,
         on_append=None if plan is None else plan.extend,
     )
-    session = HeadSession(head, opts.bus, sim_options=opts.sim_options, clock=clock, sleep=sleep)
+    session = BusSession(head, opts.bus, sim_options=opts.sim_options, clock=clock, sleep=sleep)
     session.spawn_guardian()  # it loads while the first sentence is synthesized
     recording: Recording | None = None
     window: Any = None

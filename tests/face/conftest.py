@@ -15,8 +15,8 @@ os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
 import numpy as np
 import pytest
 
-from face import Animator, load_default_head
-from face.model import Curve, FeaturePoint, Head, MeshPart, Overlap
+from face import Animator, load_default_face
+from face.model import Curve, FaceModel, FeaturePoint, MeshPart, Overlap
 
 MM = 0.001
 X_RANGE = (-20, 20)
@@ -51,7 +51,7 @@ def vertex_at(verts: np.ndarray, x_mm: float, y_mm: float) -> int:
 
 def make_grid_head(
     curves: tuple[Curve, ...], basis: dict | None = None, overlap: Overlap | None = None
-) -> Head:
+) -> FaceModel:
     """A head on the slit grid with feature points on both lip edges and a 'brow' row."""
     verts, faces = grid_mesh()
     spots = {
@@ -74,7 +74,7 @@ def make_grid_head(
         "upper": np.flatnonzero(verts[:, 1] >= -1e-9),
         "lower": np.flatnonzero(verts[:, 1] <= -MM + 1e-9),
     }
-    return Head(
+    return FaceModel(
         name="grid",
         meshes={"skin": MeshPart("skin", verts, faces, groups=groups)},
         feature_points=fps,
@@ -89,10 +89,10 @@ BROW_CURVE = Curve("brow", "skin", ("4.1", "4.2", "4.3"), "open", 6 * MM, "alpha
 
 
 @pytest.fixture(scope="session")
-def default_head() -> Head:
-    return load_default_head()
+def default_head() -> FaceModel:
+    return load_default_face()
 
 
 @pytest.fixture(scope="session")
-def default_animator(default_head: Head) -> Animator:
+def default_animator(default_head: FaceModel) -> Animator:
     return Animator(default_head)

@@ -19,7 +19,7 @@ import numpy as np
 import pygltflib
 import pytest
 
-from face import Animator, load_default_head, makehuman
+from face import Animator, load_default_face, makehuman
 from face.arkit import ARKIT_NAMES, ArkitMap, default_arkit_map, face_units
 from face.expressions import EXPRESSION_UNITS
 from face.gltf import gltf_bytes
@@ -94,7 +94,7 @@ def test_arkit_weights_rebuild_the_deformation_within_the_stated_error(arkit: Ar
 
 @pytest.fixture(scope="module")
 def exported(arkit: ArkitMap) -> tuple[pygltflib.GLTF2, Animator, bytes]:
-    head = load_default_head()
+    head = load_default_face()
     anim = Animator(head)
     data = gltf_bytes(head, anim, arkit=True)
     return pygltflib.GLTF2.load_from_bytes(data), anim, data

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from face import Animator, hm08, makehuman, zones
-from face.model import Head
+from face.model import FaceModel
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -26,7 +26,7 @@ def test_asset_is_committed_compact_and_says_where_it_came_from() -> None:
     assert source["wheel_sha256"] in note
 
 
-def test_meshes_of_the_default_head(default_head: Head) -> None:
+def test_meshes_of_the_default_head(default_head: FaceModel) -> None:
     want = {"skin", "hair", "upper_teeth", "lower_teeth", "tongue", "eye_left", "eye_right"}
     assert want <= set(default_head.meshes)
     skin = default_head.meshes["skin"]
@@ -44,7 +44,7 @@ def test_meshes_of_the_default_head(default_head: Head) -> None:
     )
 
 
-def test_feature_table_points_are_on_the_lips_they_name(default_head: Head) -> None:
+def test_feature_table_points_are_on_the_lips_they_name(default_head: FaceModel) -> None:
     fp = default_head.feature_points
     skin = default_head.meshes["skin"]
     where = makehuman.Hm08Index(makehuman.asset(), ("skin", "tongue"))
@@ -71,7 +71,7 @@ def test_feature_table_points_are_on_the_lips_they_name(default_head: Head) -> N
     assert fp["9.3"].position[2] == pytest.approx(v[:, 2].max(), abs=1e-4)
 
 
-def test_the_rows_of_the_inner_lip_run_corner_to_corner(default_head: Head) -> None:
+def test_the_rows_of_the_inner_lip_run_corner_to_corner(default_head: FaceModel) -> None:
     skin = default_head.meshes["skin"]
     fp = default_head.feature_points
     up, lo = skin.groups["inner_lip_upper"], skin.groups["inner_lip_lower"]
@@ -84,7 +84,9 @@ def test_the_rows_of_the_inner_lip_run_corner_to_corner(default_head: Head) -> N
     assert fp["2.2"].vertex in up and fp["2.3"].vertex in lo
 
 
-def test_whole_head_is_framed_in_every_view(default_head: Head, default_animator: Animator) -> None:
+def test_whole_head_is_framed_in_every_view(
+    default_head: FaceModel, default_animator: Animator
+) -> None:
     from face.render import Renderer
 
     verts = np.concatenate(
@@ -105,7 +107,7 @@ def test_whole_head_is_framed_in_every_view(default_head: Head, default_animator
             assert np.ptp(r.project(verts)[:, 1]) > 0.6 * 48  # and it is not a speck
 
 
-def test_eyes_have_irises_and_sit_in_the_helper_sockets(default_head: Head) -> None:
+def test_eyes_have_irises_and_sit_in_the_helper_sockets(default_head: FaceModel) -> None:
     arrays = makehuman.asset()
     for mesh, helper in (("eye_left", "eye_l"), ("eye_right", "eye_r")):
         eye = default_head.meshes[mesh]
@@ -126,6 +128,6 @@ def test_the_feature_file_document_example_is_valid_json_with_known_keys() -> No
     example = json.loads(re.search(r"```json\n(.*?)```", doc, re.S).group(1))
     documented = set(re.findall(r"^\| `(\w+)`", doc, re.M))
     assert set(example) <= documented
-    source = Path(loader.__file__).read_text() + (ROOT / "face" / "headfile.py").read_text()
+    source = Path(loader.__file__).read_text() + (ROOT / "face" / "facefile.py").read_text()
     for key in documented:
         assert f'"{key}"' in source, key  # every documented key is one the loader reads

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from face import Animator, expressions, lips
-from face.model import Head
+from face.model import FaceModel
 from synthesis.types import EXPRESSIONS
 from talkinghead.cli import main
 
@@ -27,14 +27,14 @@ def _p(anim: Animator, **kw: float) -> np.ndarray:
     return p
 
 
-def test_expression_parameters_are_the_shared_names(default_head: Head) -> None:
+def test_expression_parameters_are_the_shared_names(default_head: FaceModel) -> None:
     assert EXPRESSIONS == ("blink", "gaze_x", "gaze_y", "brow_raise", "smile", "frown")
     assert set(EXPRESSIONS) <= set(default_head.parameters)
     assert set(expressions.EXPRESSION_UNITS) == set(EXPRESSIONS)
 
 
 def test_blink_closes_the_lids_over_the_iris(
-    default_head: Head, default_animator: Animator
+    default_head: FaceModel, default_animator: Animator
 ) -> None:
     from face.model import Framing
     from face.render import Renderer
@@ -49,7 +49,7 @@ def test_blink_closes_the_lids_over_the_iris(
 
 
 def test_gaze_turns_the_eyes_and_the_lids_follow(
-    default_head: Head, default_animator: Animator
+    default_head: FaceModel, default_animator: Animator
 ) -> None:
     a = default_animator
     eye = default_head.meshes["eye_left"]
@@ -66,7 +66,7 @@ def test_gaze_turns_the_eyes_and_the_lids_follow(
 
 
 def test_brows_smile_and_frown_move_their_features(
-    default_head: Head, default_animator: Animator
+    default_head: FaceModel, default_animator: Animator
 ) -> None:
     a = default_animator
     rest = a.rest_vertices()["skin"]
@@ -85,7 +85,7 @@ def test_brows_smile_and_frown_move_their_features(
     assert np.abs(raised[lip_rows]).max() < 1e-6
 
 
-def test_a_smile_during_u_still_rounds(default_head: Head, default_animator: Animator) -> None:
+def test_a_smile_during_u_still_rounds(default_head: FaceModel, default_animator: Animator) -> None:
     a = default_animator
     width = {
         name: lips.mouth_width(default_head, a.deform(_p(a, **kw)))
@@ -134,7 +134,7 @@ def _frames(path: Path, size: tuple[int, int]) -> np.ndarray:
 
 @pytest.mark.slow
 def test_blinks_in_the_mp4_of_a_ten_second_text_and_no_blink_removes_only_them(
-    tmp_path: Path, default_head: Head, default_animator: Animator
+    tmp_path: Path, default_head: FaceModel, default_animator: Animator
 ) -> None:
     from face.render import Renderer
 

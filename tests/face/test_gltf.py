@@ -17,7 +17,7 @@ import numpy as np
 import pygltflib
 import pytest
 
-from face import Animator, load_default_head
+from face import Animator, load_default_face
 from face.gltf import gltf_bytes
 
 pytestmark = pytest.mark.slow
@@ -28,7 +28,7 @@ _WIDTH = {"SCALAR": 1, "VEC3": 3, "VEC4": 4}
 
 @pytest.fixture(scope="module")
 def exported() -> tuple[pygltflib.GLTF2, Animator]:
-    head = load_default_head()
+    head = load_default_face()
     anim = Animator(head)
     return pygltflib.GLTF2.load_from_bytes(gltf_bytes(head, anim)), anim
 

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from face import Animator, lips
-from face.model import Head
+from face.model import FaceModel
 from synthesis.models import load_model
 from synthesis.pipeline import text_to_utterance
 from synthesis.types import PARAMETERS
@@ -32,7 +32,7 @@ def _centres(text: str, symbols: set[str]) -> tuple[np.ndarray, list[str], objec
 
 
 def test_lips_are_closed_at_rest_and_teeth_hidden(
-    default_head: Head, default_animator: Animator
+    default_head: FaceModel, default_animator: Animator
 ) -> None:
     gap = lips.head_aperture(default_head, default_animator.rest_vertices())
     assert gap.max() <= lips.CLOSED
@@ -52,7 +52,9 @@ def _asset_skin() -> np.ndarray:
     return makehuman.asset()["skin_vertices"].astype(np.float64)
 
 
-def test_bilabials_close_at_their_centres(default_head: Head, default_animator: Animator) -> None:
+def test_bilabials_close_at_their_centres(
+    default_head: FaceModel, default_animator: Animator
+) -> None:
     times, symbols, traj = _centres(BILABIAL_TEXT, {"p", "b", "m"})
     assert len(times) >= 10 and set(symbols) == {"p", "b", "m"}
     params = default_animator.params_from_trajectory(traj, times)
@@ -71,7 +73,7 @@ def test_bilabials_close_at_their_centres(default_head: Head, default_animator: 
 
 
 def test_rounding_narrows_the_mouth_u_against_i(
-    default_head: Head, default_animator: Animator
+    default_head: FaceModel, default_animator: Animator
 ) -> None:
     times, symbols, traj = _centres(ROUNDING_TEXT, {"u", "i"})
     params = default_animator.params_from_trajectory(traj, times)
@@ -91,7 +93,7 @@ def test_rounding_narrows_the_mouth_u_against_i(
     assert round_ < 0.75 * wide
 
 
-def _opening_shape(head: Head, verts: np.ndarray) -> tuple[float, float]:
+def _opening_shape(head: FaceModel, verts: np.ndarray) -> tuple[float, float]:
     skin = head.meshes["skin"]
     origin, axes = lips.mouth_frame(head.feature_points)
     ring = np.concatenate([skin.groups["inner_lip_upper"], skin.groups["inner_lip_lower"]])
@@ -100,7 +102,7 @@ def _opening_shape(head: Head, verts: np.ndarray) -> tuple[float, float]:
 
 
 def test_protrusion_rounds_the_opening_and_moves_the_lips_forward(
-    default_head: Head, default_animator: Animator
+    default_head: FaceModel, default_animator: Animator
 ) -> None:
     a = default_animator
     flat = a.deform(_params(a, lip_opening=0.6))["skin"]
@@ -113,7 +115,7 @@ def test_protrusion_rounds_the_opening_and_moves_the_lips_forward(
         assert rounded[fp[name].vertex, 2] - flat[fp[name].vertex, 2] > 0.004
 
 
-def _still_vertices(head: Head) -> dict[str, np.ndarray]:
+def _still_vertices(head: FaceModel) -> dict[str, np.ndarray]:
     """Nose and nostrils (the skin above the subnasale, in the nose's box), the eyelids, eyes."""
     skin = head.meshes["skin"]
     from face import makehuman
@@ -128,7 +130,7 @@ def _still_vertices(head: Head) -> dict[str, np.ndarray]:
 
 @pytest.mark.parametrize("value", [1.0, -1.0])
 def test_nothing_above_the_upper_lip_moves(
-    default_head: Head, default_animator: Animator, value: float
+    default_head: FaceModel, default_animator: Animator, value: float
 ) -> None:
     still = _still_vertices(default_head)
     assert len(still["skin"]) > 300

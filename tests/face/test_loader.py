@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 import trimesh
 
-from face import Animator, load_head, save_head
+from face import Animator, load_face, save_face
 from face.loader import open_mouth_cut
-from face.model import Head, MeshPart
+from face.model import FaceModel, MeshPart
 from tests.face.conftest import UPPER_CURVE, grid_mesh, vertex_at
 
 
@@ -79,7 +79,7 @@ def _grid_files(
 
 def test_load_a_ply_mesh_with_positions_in_millimetres(tmp_path: Path) -> None:
     mesh_path, feat = _grid_files(tmp_path)
-    head = load_head(feat, mesh_path)
+    head = load_face(feat, mesh_path)
     assert set(head.meshes) == {"skin"}
     verts, _ = grid_mesh()
     np.testing.assert_allclose(head.meshes["skin"].vertices, verts, atol=1e-12)
@@ -90,10 +90,10 @@ def test_load_a_ply_mesh_with_positions_in_millimetres(tmp_path: Path) -> None:
 
 
 def test_default_head_round_trips_through_files(
-    tmp_path: Path, default_head: Head, default_animator: Animator
+    tmp_path: Path, default_head: FaceModel, default_animator: Animator
 ) -> None:
-    path = save_head(default_head, tmp_path / "default")
-    loaded = load_head(path)
+    path = save_face(default_head, tmp_path / "default")
+    loaded = load_face(path)
     assert set(loaded.meshes) == set(default_head.meshes)
     for name, mesh in default_head.meshes.items():
         np.testing.assert_allclose(loaded.meshes[name].vertices, mesh.vertices, atol=1e-6)
@@ -194,7 +194,7 @@ def test_validation_errors_name_the_problem(tmp_path: Path, change: dict, messag
             spec[key] = value
     feat.write_text(json.dumps(spec))
     with pytest.raises(ValueError, match=message) as info:
-        load_head(feat, mesh_path)
+        load_face(feat, mesh_path)
     assert str(feat) in str(info.value)
 
 
@@ -202,20 +202,20 @@ def test_unreadable_files(tmp_path: Path) -> None:
     bad = tmp_path / "bad.json"
     bad.write_text("{not json")
     with pytest.raises(ValueError, match="not valid JSON"):
-        load_head(bad)
+        load_face(bad)
     with pytest.raises(ValueError, match="cannot read feature file"):
-        load_head(tmp_path / "absent.json")
+        load_face(tmp_path / "absent.json")
     _, feat = _grid_files(tmp_path)
     with pytest.raises(ValueError, match="does not exist"):
-        load_head(feat, tmp_path / "absent.obj")
+        load_face(feat, tmp_path / "absent.obj")
     with pytest.raises(ValueError, match="no meshes"):
-        load_head(feat)
+        load_face(feat)
 
 
 def test_open_mouth_cuts_the_faces_joining_the_lips(tmp_path: Path) -> None:
     mesh_path, feat = _grid_files(tmp_path, closed_mouth=True)
-    closed = load_head(feat, mesh_path)
-    opened = load_head(feat, mesh_path, open_mouth=True)
+    closed = load_face(feat, mesh_path)
+    opened = load_face(feat, mesh_path, open_mouth=True)
     note = next(n for n in opened.notes if n.startswith("open_mouth: cut"))
     n_cut = int(note.split()[2])
     # The closing strip had 48 triangles. The corners snap to the lower row, so the upper row
@@ -251,13 +251,13 @@ def test_open_mouth_needs_the_inner_lip_points(tmp_path: Path) -> None:
     del spec["feature_points"]["2.9"]
     feat.write_text(json.dumps(spec))
     with pytest.raises(ValueError, match="open_mouth needs .* inner lip feature points"):
-        load_head(feat, mesh_path, open_mouth=True)
+        load_face(feat, mesh_path, open_mouth=True)
 
 
 def test_grid_head_curve_constant(tmp_path: Path) -> None:
     # The loader's curve matches the fixture's one (zone given in mm in the file).
     mesh_path, feat = _grid_files(tmp_path)
-    head = load_head(feat, mesh_path)
+    head = load_face(feat, mesh_path)
     assert head.curves[0].zone_size == pytest.approx(UPPER_CURVE.zone_size)
 
 
@@ -286,7 +286,7 @@ def test_loader_warns_where_a_head_would_not_move_or_show(
             spec[key] = value
     feat.write_text(json.dumps(spec))
     with caplog.at_level("WARNING", logger="face.loader"):
-        head = load_head(feat, mesh_path)
+        head = load_face(feat, mesh_path)
     assert any(warning in r.getMessage() for r in caplog.records), caplog.text
     assert any(warning in n for n in head.notes)
     if "jaw" in change:
@@ -299,13 +299,13 @@ def test_errors_name_the_right_file(tmp_path: Path) -> None:
     bad_mesh = tmp_path / "broken.ply"
     bad_mesh.write_text("ply\nthis is not a mesh\n")
     with pytest.raises(ValueError, match="broken.ply") as info:
-        load_head(feat, bad_mesh)
+        load_face(feat, bad_mesh)
     assert str(feat) not in str(info.value)  # a bad mesh is not the features file's fault
     spec = json.loads(feat.read_text())
     spec["curves"][0]["kind"] = "spiral"
     feat.write_text(json.dumps(spec))
     with pytest.raises(ValueError, match="spiral") as info:
-        load_head(feat, mesh_path)
+        load_face(feat, mesh_path)
     assert str(feat) in str(info.value)
 
 
@@ -324,7 +324,7 @@ def test_a_head_whose_neutral_mouth_is_open_closes_on_lip_opening_zero(tmp_path:
     for name in ("2.3", "2.8", "2.9"):
         spec["feature_points"][name]["position"][1] -= 4.8
     feat.write_text(json.dumps(spec))
-    head = load_head(feat, mesh_path)
+    head = load_face(feat, mesh_path)
     note = next(n for n in head.notes if n.startswith("neutral mouth open by"))
     assert 5.6 <= float(note.split()[4]) <= 6.0
     anim = Animator(head)
@@ -333,5 +333,5 @@ def test_a_head_whose_neutral_mouth_is_open_closes_on_lip_opening_zero(tmp_path:
     # Stated instead of measured: a neutral gap of 0 leaves the mouth as the scan has it.
     spec["neutral_gap"] = 0
     feat.write_text(json.dumps(spec))
-    still_open = load_head(feat, mesh_path)
+    still_open = load_face(feat, mesh_path)
     assert lips.head_aperture(still_open, Animator(still_open).rest_vertices()).max() > 0.004

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from face import Animator, lips, load_head, mediapipe
+from face import Animator, lips, load_face, mediapipe
 from face.loader import MeshFileError
 from synthesis.types import PARAMETERS, Trajectory
 from talkinghead.cli import main
@@ -41,7 +41,7 @@ def test_the_test_mesh_is_a_scan_with_its_mouth_closed_by_faces() -> None:
 
 
 def test_preset_annotates_the_mesh_scaled_to_it(mesh_cm: Path) -> None:
-    head = load_head("mediapipe", mesh_cm, open_mouth=True)
+    head = load_face("mediapipe", mesh_cm, open_mouth=True)
     skin = head.meshes["skin"]
     assert head.feature_points["2.2"].vertex == 13 and head.feature_points["2.4"].vertex == 308
     assert np.ptp(skin.vertices[:, 1]) == pytest.approx(0.17, abs=0.05)  # cm told from the size
@@ -68,8 +68,8 @@ def test_preset_annotates_the_mesh_scaled_to_it(mesh_cm: Path) -> None:
 
 
 def test_open_mouth_keeps_the_corners_whole(mesh_cm: Path) -> None:
-    closed = load_head("mediapipe", mesh_cm)
-    opened = load_head("mediapipe", mesh_cm, open_mouth=True)
+    closed = load_face("mediapipe", mesh_cm)
+    opened = load_face("mediapipe", mesh_cm, open_mouth=True)
     f = opened.meshes["skin"].faces
     gone = {tuple(t) for t in closed.meshes["skin"].faces.tolist()} - {tuple(t) for t in f.tolist()}
     loop = set(mediapipe.INNER_UPPER) | set(mediapipe.INNER_LOWER)
@@ -96,7 +96,7 @@ def test_render_command_with_the_preset_shows_the_cavity_not_the_background(
     assert "open_mouth: cut 18 faces" in printed and str(out) in printed
     img = np.asarray(Image.open(out)).astype(int)
     # Pixels inside the open mouth: between the deformed inner rows, in the picture.
-    head = load_head("mediapipe", mesh_cm, open_mouth=True)
+    head = load_face("mediapipe", mesh_cm, open_mouth=True)
     anim = Animator(head)
     from face.render import Renderer
 
@@ -121,9 +121,9 @@ def test_preset_errors_name_the_mesh_file(tmp_path: Path) -> None:
     small = tmp_path / "cube.obj"
     trimesh.creation.box().export(str(small))
     with pytest.raises(MeshFileError, match=r"cube\.obj.*468-landmark topology"):
-        load_head("mediapipe", small)
+        load_face("mediapipe", small)
     with pytest.raises(ValueError, match="give one with --mesh"):
-        load_head("mediapipe")
+        load_face("mediapipe")
     assert (
         main(
             [

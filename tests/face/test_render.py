@@ -9,19 +9,19 @@ import pytest
 
 from face import Animator, Renderer
 from face.contact_sheet import mouth_framing
-from face.model import Head
+from face.model import FaceModel
 
 W, H = 160, 120
 
 
 @pytest.fixture(scope="module")
-def renderer(default_head: Head, default_animator: Animator) -> Renderer:
+def renderer(default_head: FaceModel, default_animator: Animator) -> Renderer:
     r = Renderer(default_head, W, H, animator=default_animator)
     yield r
     r.close()
 
 
-def _mouth_box(r: Renderer, head: Head) -> tuple[slice, slice]:
+def _mouth_box(r: Renderer, head: FaceModel) -> tuple[slice, slice]:
     fp = head.feature_points
     px = r.project([fp[n].position for n in ("8.3", "8.4", "8.1", "2.1")])
     x0, x1 = int(px[:, 0].min()) - 2, int(px[:, 0].max()) + 3
@@ -41,7 +41,7 @@ def _teeth(img: np.ndarray) -> int:
 
 
 def test_open_mouth_differs_from_closed_in_the_mouth_region(
-    renderer: Renderer, default_head: Head
+    renderer: Renderer, default_head: FaceModel
 ) -> None:
     closed = renderer.render([0, 0, 0, 0]).astype(int)
     opened = renderer.render([0.8, 0, 0, 0.6]).astype(int)
@@ -58,7 +58,7 @@ def test_open_mouth_differs_from_closed_in_the_mouth_region(
 
 
 def test_dark_mouth_cavity_grows_with_lip_opening(
-    default_head: Head, default_animator: Animator
+    default_head: FaceModel, default_animator: Animator
 ) -> None:
     """Seen close up (the contact sheet's framing), the mouth opening grows with lip_opening."""
     levels = [0.0, 0.25, 0.5, 0.75, 1.0]
@@ -79,7 +79,7 @@ def test_dark_mouth_cavity_grows_with_lip_opening(
 
 
 def test_in_place_updates_give_the_same_image_as_rebuilding(
-    default_head: Head, default_animator: Animator
+    default_head: FaceModel, default_animator: Animator
 ) -> None:
     seq = [[0.0, 0, 0, 0], [0.9, 0.3, 0.2, 0.7], [0.2, -0.8, 0.0, 0.1], [0.6, 1.0, 0.5, 0.4]]
     with Renderer(default_head, W, H, animator=default_animator, in_place=True) as fast:
@@ -98,7 +98,7 @@ def test_in_place_updates_give_the_same_image_as_rebuilding(
 
 
 def test_three_quarter_view(
-    default_head: Head, default_animator: Animator, renderer: Renderer
+    default_head: FaceModel, default_animator: Animator, renderer: Renderer
 ) -> None:
     front = renderer.render([0.5, 0, 0, 0.5])
     with Renderer(default_head, W, H, view="three_quarter", animator=default_animator) as r:
@@ -111,7 +111,7 @@ def test_three_quarter_view(
     assert np.abs(front.astype(int) - side.astype(int)).mean() > 6
 
 
-def test_render_rejects_bad_input(default_head: Head, renderer: Renderer) -> None:
+def test_render_rejects_bad_input(default_head: FaceModel, renderer: Renderer) -> None:
     with pytest.raises(ValueError, match="shape"):
         renderer.render([0.1])
     with pytest.raises(ValueError, match="unknown mesh"):
@@ -120,7 +120,7 @@ def test_render_rejects_bad_input(default_head: Head, renderer: Renderer) -> Non
         Renderer(default_head, W, H, view="top")
 
 
-def test_window_needs_a_display(default_head: Head, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_window_needs_a_display(default_head: FaceModel, monkeypatch: pytest.MonkeyPatch) -> None:
     from face.window import show_in_window
 
     monkeypatch.delenv("DISPLAY", raising=False)

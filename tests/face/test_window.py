@@ -21,7 +21,7 @@ SCRIPT = r"""
 import json, sys, time
 import numpy as np
 from PIL import ImageGrab
-from face import load_default_head
+from face import load_default_face
 from face.window import LiveWindow
 
 display = sys.argv[1]
@@ -42,7 +42,7 @@ def settle(until, timeout=60.0):
     return shot
 
 
-with LiveWindow(load_default_head(), size=(320, 240), blink=False) as window:
+with LiveWindow(load_default_face(), size=(320, 240), blink=False) as window:
     window.show([0, 0, 0, 0])
     background = settle(lambda s: s[:10, :10].mean() > 20)  # the first draw reached the screen
     time.sleep(1.0)

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from face import Animator, weights, zones
-from face.model import Curve, Head
+from face.model import Curve, FaceModel
 from tests.face.conftest import MM, UPPER_CURVE, grid_mesh, make_grid_head, vertex_at
 
 
@@ -53,7 +53,7 @@ def test_zone_does_not_cross_the_mouth_gap() -> None:
     assert not set(zone.vertices.tolist()) & set(below_slit)
 
 
-def test_default_head_upper_lip_curve_stays_on_the_upper_lip(default_head: Head) -> None:
+def test_default_head_upper_lip_curve_stays_on_the_upper_lip(default_head: FaceModel) -> None:
     upper_only = Curve("upper_inner", "skin", ("2.6", "2.2", "2.7"), "open", 0.008, "alpha")
     head = dataclasses.replace(default_head, curves=(upper_only,))
     zone = Animator(head).zones["upper_inner"]
@@ -67,7 +67,7 @@ def test_default_head_upper_lip_curve_stays_on_the_upper_lip(default_head: Head)
 
 
 def test_inner_lip_prints_lie_on_their_own_lip(
-    default_animator: Animator, default_head: Head
+    default_animator: Animator, default_head: FaceModel
 ) -> None:
     """Where the lips touch, each inner-contour curve prints onto its own lip (eq. 1)."""
     skin = default_head.meshes["skin"]
@@ -91,7 +91,7 @@ def test_inner_lip_prints_lie_on_their_own_lip(
 
 
 def test_zero_parameters_leave_every_vertex_exactly_neutral(
-    default_animator: Animator, default_head: Head
+    default_animator: Animator, default_head: FaceModel
 ) -> None:
     """All parameters 0 is the rest pose: the neutral mesh plus the rest shifts, exactly."""
     rest = default_animator.rest_vertices()
@@ -124,7 +124,7 @@ def test_displaced_feature_point_moves_its_print_by_its_shift_and_nothing_outsid
 
 
 def test_default_head_feature_point_moves_its_own_region(
-    default_animator: Animator, default_head: Head
+    default_animator: Animator, default_head: FaceModel
 ) -> None:
     """On the default head the deformation of one displaced lip point peaks at that point."""
     skin = default_head.meshes["skin"]
@@ -140,7 +140,7 @@ def test_default_head_feature_point_moves_its_own_region(
 
 
 def test_deformation_is_linear_in_the_parameters_for_the_skin(
-    default_animator: Animator, default_head: Head
+    default_animator: Animator, default_head: FaceModel
 ) -> None:
     neutral = default_animator.rest_vertices()["skin"]
     a = np.array([0.3, -0.5, 0.2, 0.4])
@@ -151,7 +151,7 @@ def test_deformation_is_linear_in_the_parameters_for_the_skin(
     np.testing.assert_allclose(dab, da + db, atol=1e-12)
 
 
-def _steps(head: Head, anim: Animator, shifts: dict) -> tuple[np.ndarray, np.ndarray]:
+def _steps(head: FaceModel, anim: Animator, shifts: dict) -> tuple[np.ndarray, np.ndarray]:
     skin = head.meshes["skin"]
     disp = anim.deform_feature_points(shifts)["skin"] - skin.vertices
     e = zones.mesh_edges(skin.faces)
@@ -214,7 +214,7 @@ def test_overlap_blend_is_continuous_across_zone_borders() -> None:
 
 
 def test_jaw_rotation_is_rigid_on_the_lower_teeth(
-    default_animator: Animator, default_head: Head
+    default_animator: Animator, default_head: FaceModel
 ) -> None:
     jaw = default_head.jaw
     assert jaw is not None and "lower_teeth" in jaw.meshes

@@ -114,7 +114,7 @@ def say_on_sim_time(
 
 def bring_up(bus: DynamixelBus, head: HeadConfig) -> SafetyLimiter:
     """Connect, start a limiter at the present positions and turn torque on (as
-    ``HeadSession`` does)."""
+    ``BusSession`` does)."""
     bus.connect()
     states = bus.read_states()
     limiter = SafetyLimiter(head.servos)

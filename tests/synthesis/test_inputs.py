@@ -145,12 +145,12 @@ def test_a_fifo_corpus_is_named_for_what_it_is(tmp_path: Path) -> None:
 
 
 def test_a_fifo_feature_file_or_mesh_is_refused(tmp_path: Path) -> None:
-    from face import load_head
+    from face import load_face
 
     fifo = _fifo(tmp_path, "features.json")
-    assert "feature file" in refused(fifo, lambda: load_head(fifo))
+    assert "feature file" in refused(fifo, lambda: load_face(fifo))
     mesh = _fifo(tmp_path, "head.obj")
-    assert "mesh file" in refused(mesh, lambda: load_head("mediapipe", mesh))
+    assert "mesh file" in refused(mesh, lambda: load_face("mediapipe", mesh))
 
 
 def test_a_fifo_audio_for_render_is_refused(

@@ -146,10 +146,10 @@ def test_commands_refuse_the_pickle_and_its_code_never_runs(
 
 
 def test_the_service_refuses_the_pickle_when_it_loads_its_models(tmp_path: Path) -> None:
-    from talkinghead.serve.service import HeadService, ServiceOptions
+    from talkinghead.serve.service import LiveService, ServiceOptions
 
     path, marker = _evil(tmp_path)
-    service = HeadService(ServiceOptions(models={"evil": str(path)}))
+    service = LiveService(ServiceOptions(models={"evil": str(path)}))
     with pytest.raises(UntrustedModelError, match="--trust-model"):
         service.warm_up()
     assert not marker.exists()

@@ -150,12 +150,12 @@ def test_a_failing_plan_fails_its_utterance_and_the_service_goes_on(
     # In process, so that the planner can be broken; the simulator on its pty, as ever.
     from controller.goalplan import GoalPlan
     from talkinghead.serve.requests import SayRequest
-    from talkinghead.serve.service import HeadService, ServiceOptions
+    from talkinghead.serve.service import LiveService, ServiceOptions
 
     def broken(self: GoalPlan, *args: object, **kwargs: object) -> None:
         raise RuntimeError("planner bug")
 
-    service = HeadService(ServiceOptions(bus="sim", idle=False, reconnect_s=0.1))
+    service = LiveService(ServiceOptions(bus="sim", idle=False, reconnect_s=0.1))
     service.start()
     try:
         monkeypatch.setattr(GoalPlan, "start", broken)

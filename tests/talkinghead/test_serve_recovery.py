@@ -1,4 +1,4 @@
-"""The live service benefits from recovery: its bring-up is the same ``HeadSession``, so a
+"""The live service benefits from recovery: its bring-up is the same ``BusSession``, so a
 servo silenced for 2 s while the head idles is lost, pinged again and rejoins, and
 ``GET /status`` shows each step (the real ``talkinghead serve`` in a subprocess, the
 simulator in this process on a real pty)."""

@@ -1,4 +1,4 @@
-"""The session stages a long-running process reuses: one bus bring-up (``HeadSession``)
+"""The session stages a long-running process reuses: one bus bring-up (``BusSession``)
 serving several utterances, each with its own producer, timeline and player, and the exit
 policy applied on leaving. Real sim on a pty, real dynamixel-sdk; the audio device is faked
 by the WAV sink with no file (there is no sound card here)."""
@@ -18,7 +18,7 @@ from synthesis.timeline import Timeline
 from synthesis.types import Trajectory
 from talkinghead.stages.audio import WavSink
 from talkinghead.stages.producer import SynthesisProducer
-from talkinghead.stages.session import HeadSession, play_utterance
+from talkinghead.stages.session import BusSession, play_utterance
 
 pytestmark = pytest.mark.slow
 
@@ -31,7 +31,7 @@ def jaw(value: float, duration: float = 0.6) -> Trajectory:
     return Trajectory(t, values)
 
 
-def speak(session: HeadSession, trajectory: Trajectory) -> np.ndarray:
+def speak(session: BusSession, trajectory: Trajectory) -> np.ndarray:
     """One utterance through the session's stages; its goals (n, m)."""
     timeline = Timeline()
     producer = SynthesisProducer(timeline, trajectory=trajectory, period=session.head.bus.period)
@@ -44,7 +44,7 @@ def speak(session: HeadSession, trajectory: Trajectory) -> np.ndarray:
 
 def test_one_bring_up_serves_many_utterances() -> None:
     head = load_head()
-    with HeadSession(head, "sim") as session:
+    with BusSession(head, "sim") as session:
         first = speak(session, jaw(0.9))
         second = speak(session, jaw(0.1))
         bus = session.bus
@@ -81,7 +81,7 @@ def test_leaving_applies_the_policy_for_how_it_ended(
         else {'on_fault = "hold"': 'on_fault = "torque_off"'}
     )
     head = load_head(path)
-    session = HeadSession(head, "sim")
+    session = BusSession(head, "sim")
     with pytest.raises(type(raised)), session:
         speak(session, jaw(0.5, 0.3))
         raise raised
@@ -94,7 +94,7 @@ def test_other_ending_keeps_torque_with_hold(head_file: Callable[..., Path]) -> 
     # The counter-case of the one above: on_fault = "hold" (the default head's) leaves
     # torque on after an error, so the torque_off seen there came from the policy.
     head = load_head(head_file())
-    session = HeadSession(head, "sim")
+    session = BusSession(head, "sim")
     with pytest.raises(RuntimeError), session:
         speak(session, jaw(0.5, 0.3))
         raise RuntimeError("boom")

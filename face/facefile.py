@@ -1,6 +1,6 @@
-"""The head file: what :func:`save_head` writes and :func:`face.loader.load_head` reads back.
+"""A saved face: what :func:`save_face` writes and :func:`face.loader.load_face` reads back.
 
-A head is a feature file (JSON; ``docs/feature-file.md`` documents every key) beside one PLY
+A face is a feature file (JSON; ``docs/feature-file.md`` documents every key) beside one PLY
 per mesh. Beyond what a user writes by hand, a saved head carries what the loader would
 otherwise derive, so it loads back to the same head: ``rest`` (feature-point shifts at rest),
 ``offsets`` (the expression layer's per-vertex displacements), ``rotations`` (the gaze),
@@ -20,7 +20,7 @@ import numpy as np
 import trimesh
 from scipy.sparse import csr_matrix
 
-from face.model import Attachment, Head, Rotation, Vec3, VertexOffset, vec3
+from face.model import Attachment, FaceModel, Rotation, Vec3, VertexOffset, vec3
 from synthesis.types import PARAMETERS
 
 
@@ -87,10 +87,10 @@ def read_extras(spec: dict[str, Any], scale: float) -> dict[str, Any]:
     }
 
 
-def save_head(head: Head, directory: str | Path) -> Path:
+def save_face(head: FaceModel, directory: str | Path) -> Path:
     """Write ``head`` as PLY meshes plus ``features.json`` under ``directory``; returns the JSON.
 
-    The files load back with :func:`load_head` to the same head (a starting point for a
+    The files load back with :func:`load_face` to the same head (a starting point for a
     user's own head: edit the JSON, replace the meshes).
     """
     out = Path(directory)
