@@ -100,7 +100,7 @@ def bench_fast_read(seconds: float = 4.0) -> dict[str, object]:
     server = server_for_head(None, wire_timing=True)
     port = server.start()
     try:
-        bus = DynamixelBus(head.with_bus(port=port, latency_timer_ms=SIM_LATENCY_MS))
+        bus = DynamixelBus.for_head(head.with_bus(port=port, latency_timer_ms=SIM_LATENCY_MS))
         bus.connect()
         bus.set_torque(True)
         mode = bus.read_mode
@@ -148,7 +148,7 @@ def bench_protocol1(seconds: float = 3.0) -> dict[str, float]:
     server = server_for_head(head, wire_timing=True)
     port = server.start()
     try:
-        bus = DynamixelBus(head.with_bus(port=port, latency_timer_ms=SIM_LATENCY_MS))
+        bus = DynamixelBus.for_head(head.with_bus(port=port, latency_timer_ms=SIM_LATENCY_MS))
         bus.connect()
         bus.set_torque(True)
         rdt = bus.read_register("ax1", "return_delay_time") * 2e-6
@@ -175,7 +175,7 @@ def bench_bus(seconds: float = 3.0) -> dict[str, float]:
     server = server_for_head(None, wire_timing=True)
     port = server.start()
     try:
-        bus = DynamixelBus(head.with_bus(port=port, latency_timer_ms=SIM_LATENCY_MS))
+        bus = DynamixelBus.for_head(head.with_bus(port=port, latency_timer_ms=SIM_LATENCY_MS))
         bus.connect()
         bus.set_torque(True)
         rdt = bus.read_register(head.names[0], "return_delay_time") * 2e-6  # 2 us units
@@ -204,7 +204,7 @@ def bench_loop(rate_hz: float, seconds: float = 3.0, fast_read: bool = True) -> 
     port = server.start()
     try:
         head = head.with_bus(port=port, latency_timer_ms=SIM_LATENCY_MS)
-        bus = DynamixelBus(head)
+        bus = DynamixelBus.for_head(head)
         bus.connect()
         bus.set_torque(True)
         t = np.arange(0, seconds + 1e-9, 0.01)
@@ -269,7 +269,9 @@ def bench_exit_policy(repeats: int = 20) -> dict[str, float]:
         times, attempts, unconfirmed = [], 0, 0
         try:
             for _ in range(repeats):
-                bus = DynamixelBus(head.with_bus(port=port, latency_timer_ms=SIM_LATENCY_MS))
+                bus = DynamixelBus.for_head(
+                    head.with_bus(port=port, latency_timer_ms=SIM_LATENCY_MS)
+                )
                 for name in head.names:  # torque on, retried until it takes
                     bus.write_register(name, "torque_enable", 1, retries=20)
                 start = time.perf_counter()
@@ -282,7 +284,9 @@ def bench_exit_policy(repeats: int = 20) -> dict[str, float]:
             if label == "clean":
                 plain = []
                 for _ in range(repeats):
-                    bus = DynamixelBus(head.with_bus(port=port, latency_timer_ms=SIM_LATENCY_MS))
+                    bus = DynamixelBus.for_head(
+                        head.with_bus(port=port, latency_timer_ms=SIM_LATENCY_MS)
+                    )
                     bus.set_torque(True)
                     start = time.perf_counter()
                     bus.set_torque(False)

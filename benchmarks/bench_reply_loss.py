@@ -74,7 +74,7 @@ def _run(path: Path, fault: str, budget: bool) -> dict[str, Any]:
         assert sim.stdout is not None
         port = sim.stdout.readline().strip()
         kind = DynamixelBus if budget else _Unbudgeted
-        bus = kind(head.with_bus(port=port))
+        bus = kind.for_head(head.with_bus(port=port))
         try:
             bus.connect()
             states = bus.read_states()

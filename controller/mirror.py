@@ -92,18 +92,29 @@ def fill_missing(measured: NDArray[np.float64]) -> NDArray[np.float64]:
     return out
 
 
-def measured_parameters(servo_map: ServoMap, rec: Recording) -> NDArray[np.float64]:
-    """Parameters (n, k) reconstructed from the recorded present positions.
+def twin(
+    servo_map: ServoMap, measured: NDArray[np.float64], commanded: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """The digital twin: parameters (n, k) from present positions ``measured`` (n, m) in
+    ticks, one row a frame, with ``commanded`` (n, k) the parameters those frames sent.
 
-    Servos that never answered are left out of the least squares; parameters no
+    The one inverse-map call of the twin, for a whole recording or a single frame (n = 1).
+    A NaN reading (no answer that frame) takes the servo's last reading (a leading gap its
+    first); a servo that never answered is left out of the least squares, and parameters no
     answering servo depends on take the commanded value (they are unobservable).
     """
-    commanded = rec.array("commanded")
-    measured = rec.array("measured")
     if measured.shape[0] == 0:
         return commanded
     valid = np.isfinite(measured).any(axis=0)
-    return servo_map.inverse(fill_missing(measured), commanded, valid)
+    # A servo that never answered stays NaN after the fill; it is outside the least
+    # squares (``valid``), so any finite stand-in gives the same result: its neutral.
+    ticks = np.where(valid, fill_missing(measured), servo_map.neutral)
+    return servo_map.inverse(ticks, commanded, valid)
+
+
+def measured_parameters(servo_map: ServoMap, rec: Recording) -> NDArray[np.float64]:
+    """Parameters (n, k) reconstructed from the recorded present positions (:func:`twin`)."""
+    return twin(servo_map, rec.array("measured"), rec.array("commanded"))
 
 
 def measured_trajectory(servo_map: ServoMap, rec: Recording) -> Trajectory | None:

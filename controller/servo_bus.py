@@ -18,7 +18,7 @@ from collections.abc import Callable, Sequence
 
 from controller import control_table as ct
 from controller.bus import Bus, BusDisconnected, FaultLog, ServoError, SetupFailure
-from controller.config import HeadConfig, ServoConfig
+from controller.config import BusConfig, HeadConfig, ServoConfig
 from controller.recovery import Recovery
 from controller.servo_setup import (
     SetupProgress,
@@ -62,6 +62,20 @@ class ServoBus(Bus):
         self.reads_deferred = 0
         """Servo reads not made for lack of the frame's time (:meth:`frame_budget`)."""
         self.recovery = Recovery(self, clock or time.monotonic)
+
+    @property
+    def config(self) -> BusConfig:
+        """The ``[bus]`` table this bus runs by (callers read it here, not on a head)."""
+        return self.head.bus
+
+    @property
+    def servos(self) -> tuple[ServoConfig, ...]:
+        """The servos' configs, in the head's order."""
+        return self.head.servos
+
+    def servo(self, name: str) -> ServoConfig:
+        """The config of the servo called ``name`` (ValueError naming the servos if none)."""
+        return self.head.servo(name)
 
     @property
     def names(self) -> tuple[str, ...]:

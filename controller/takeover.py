@@ -46,7 +46,7 @@ def open_port(head: HeadConfig, pid: int, say: Say) -> DynamixelBus | None:
     end = time.monotonic() + LOCK_WAIT_S
     while True:
         try:
-            return DynamixelBus(head, torque_off_on_close=False)
+            return DynamixelBus.for_head(head, torque_off_on_close=False)
         except PortInUse as exc:
             holder = exc.holder
             if holder is not None and holder != pid and _alive(holder):

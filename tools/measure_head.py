@@ -398,7 +398,7 @@ def _square_wave_reads(head_path: Path, profile: bool) -> tuple[Any, list[dict[s
     timeline.close()
     server = server_for_head(head)
     port = server.start()
-    bus = DynamixelBus(head.with_bus(port=port, latency_timer_ms=SIM_LATENCY_MS))
+    bus = DynamixelBus.for_head(head.with_bus(port=port, latency_timer_ms=SIM_LATENCY_MS))
     reads: list[dict[str, float]] = []
     try:
         bus.connect()

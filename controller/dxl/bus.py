@@ -429,6 +429,13 @@ class DynamixelBus(ServoBus):
         self.watchdog = BusWatchdog(self, head, clock=self._now)
         """The X series' Bus Watchdog(98): armed at connect, turned off at close."""
 
+    @classmethod
+    def for_head(cls, head: HeadConfig, port: str | None = None, **kw: Any) -> DynamixelBus:
+        """The bus of ``head``'s servos on ``port`` (default: its ``[bus] port``); ``kw`` as
+        the constructor's (``torque_off_on_close``, ``clock``). Callers build the bus here,
+        so the constructor may come to take the bus config and the servos alone."""
+        return cls(head, port, **kw)
+
     @property
     def read_mode(self) -> str:
         """How :meth:`read_states` asks now: ``fast_sync_read`` / ``fast_bulk_read`` (2.0,

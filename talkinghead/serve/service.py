@@ -45,7 +45,7 @@ from controller.dxl import DynamixelBus
 from controller.goalplan import GoalPlan
 from controller.guardian import Guardian
 from controller.mapping import ServoMap
-from controller.mirror import tracking_report
+from controller.mirror import tracking_report, twin
 from controller.player import Player
 from controller.safety import SafetyLimiter
 from synthesis.idle import IDLE_EXPRESSIONS, IdleMotion
@@ -795,9 +795,7 @@ class LiveService:
     ) -> None:
         if not self.hub.clients:
             return
-        valid = np.isfinite(measured)
-        ticks = np.where(valid, measured, self.servo_map.neutral)
-        params = self.servo_map.inverse(ticks[None, :], commanded[None, :], valid)[0]
+        params = twin(self.servo_map, measured[None, :], commanded[None, :])[0]
         phone = None
         if job is not None:
             for p in timeline.phones():

@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from controller.mapping import ServoMap
+from controller.mirror import twin
 from synthesis.timeline import Timeline
 from synthesis.types import Trajectory
 
@@ -77,9 +78,7 @@ def open_window(
         if mode == "commanded":
             show(commanded)
             return
-        valid = np.isfinite(measured)
-        ticks = np.where(valid, measured, 0.0)[None]
-        show(servo_map.inverse(ticks, commanded[None], valid)[0])
+        show(twin(servo_map, measured[None], commanded[None])[0])
 
     return window, on_frame
 

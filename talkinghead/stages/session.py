@@ -166,7 +166,7 @@ def connected(
         server, head = _start_sim(head, {})
         port = head.bus.port
     try:
-        bus = DynamixelBus(head, port, torque_off_on_close=False)
+        bus = DynamixelBus.for_head(head, port, torque_off_on_close=False)
         try:
             if setup:
                 try:
@@ -200,7 +200,7 @@ def _apply_exit(
     action: str, player: Player | None, bus: DynamixelBus | None, gone: bool = False
 ) -> ExitOutcome:
     """Leave the head as ``action`` says, confirmed servo by servo (see controller.exit_policy)."""
-    deadline = bus.head.bus.exit_deadline_s if bus is not None else 1.0
+    deadline = bus.config.exit_deadline_s if bus is not None else 1.0
     return apply_exit_policy(bus, action, player=player, port_gone=gone, deadline_s=deadline)
 
 
@@ -241,7 +241,7 @@ def safety_error(bus: DynamixelBus | None, outcome: ExitOutcome | None) -> BusEr
             f"after {outcome.action}, servos are limp and hold nothing ({limp}); free what "
             "jams them or let them cool, then power them off and on"
         )
-    if bus is not None and bus.setup_failures and not bus.head.bus.allow_degraded:
+    if bus is not None and bus.setup_failures and not bus.config.allow_degraded:
         failed = "; ".join(f"{f.servo}: {f.reason} (torque {f.torque})" for f in bus.setup_failures)
         return HeadDegraded(
             f"servos could not be set up ({failed}); the head ran without them. Set "
@@ -256,7 +256,7 @@ def exit_fields(bus: DynamixelBus | None, outcome: ExitOutcome | None) -> dict[s
         "torque": outcome.as_dict() if outcome is not None else None,
         "setup": {
             "failures": [f.as_dict() for f in bus.setup_failures] if bus else [],
-            "allow_degraded": bus.head.bus.allow_degraded if bus else None,
+            "allow_degraded": bus.config.allow_degraded if bus else None,
         },
     }
 
@@ -371,7 +371,7 @@ class BusSession:
             self.server, self.head = _start_sim(self.head, self.sim_options)
             self.bus_info["pty"] = self.head.bus.port
         head = self.head
-        self.bus = DynamixelBus(
+        self.bus = DynamixelBus.for_head(
             head, torque_off_on_close=head.bus.on_exit == "torque_off", clock=self.clock
         )
         self.bus_info.update(baudrate=head.bus.baudrate, latency_ms=head.bus.latency_timer_ms)

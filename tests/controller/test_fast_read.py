@@ -144,7 +144,7 @@ def test_the_default_head_reads_by_fast_bulk_read_with_temperature(
     jaw = server.servos[1]  # type: ignore[attr-defined]
     jaw.motor.temperature = 41.0
     states = bus.read_states()
-    assert set(states) == set(bus.head.names)
+    assert set(states) == set(bus.names)
     assert states["jaw"].temperature == 41.0 and states["lower_lip"].temperature == 25.0
     assert states["jaw"].position == jaw.position
     stats = server.stop()  # type: ignore[attr-defined]
@@ -157,7 +157,7 @@ def test_one_model_reads_by_fast_sync_read() -> None:
     server = server_for_head(head)  # type: ignore[arg-type]
     path = server.start()
     try:
-        bus = DynamixelBus(head.with_bus(port=path, latency_timer_ms=SIM_LATENCY_MS))  # type: ignore[attr-defined]
+        bus = DynamixelBus.for_head(head.with_bus(port=path, latency_timer_ms=SIM_LATENCY_MS))  # type: ignore[attr-defined]
         bus.connect()
         assert bus.read_mode == "fast_sync_read"
         states = bus.read_states()
@@ -175,7 +175,7 @@ def test_a_silent_servo_fails_the_fast_read_and_sync_read_finds_it() -> None:
     server = server_for_head(head)
     path = server.start()
     try:
-        bus = DynamixelBus(
+        bus = DynamixelBus.for_head(
             head.with_bus(port=path, latency_timer_ms=SIM_LATENCY_MS, rejoin_interval_s=0)
         )
         bus.connect()

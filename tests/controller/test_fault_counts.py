@@ -63,7 +63,7 @@ def test_late_replies_are_never_taken_for_another_read() -> None:
     path = server.start()
     try:
         head = load_head().with_bus(port=path, latency_timer_ms=0.0, retries=0)
-        bus = DynamixelBus(head, torque_off_on_close=False)
+        bus = DynamixelBus.for_head(head, torque_off_on_close=False)
         wrong = answered = 0
         for _ in range(150):
             for register, expected in (("model_number", 1020), ("torque_enable", 0)):

@@ -44,7 +44,7 @@ def test_the_bound_holds_on_the_ax_head_with_late_replies() -> None:
     server = server_for_head(head, faults=parse_fault_specs(["jitter=6ms"]), seed=1)
     path = server.start()
     try:
-        bus = DynamixelBus(
+        bus = DynamixelBus.for_head(
             head.with_bus(port=path, latency_timer_ms=0.0, retries=0), torque_off_on_close=False
         )
         assert bus.faults.replies.min_reply_bytes == 6

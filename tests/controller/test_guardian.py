@@ -39,7 +39,7 @@ head = load_head().with_bus(port=port, latency_timer_ms=8.0, on_exit=on_exit)
 guardian = Guardian.spawn()
 bus = None
 if mode != "no-bus":
-    bus = DynamixelBus(head, torque_off_on_close=False)
+    bus = DynamixelBus.for_head(head, torque_off_on_close=False)
     bus.connect()
     bus.set_torque(True)
     for _ in range(100):  # the jaw goes open, a frame at a time, as a controller's would

@@ -19,25 +19,25 @@ from sim import PtyServer
 def test_a_second_bus_on_the_same_port_is_refused(pty: tuple[PtyServer, str]) -> None:
     server, path = pty
     head = load_head().with_bus(port=path, latency_timer_ms=8.0)
-    first = DynamixelBus(head, torque_off_on_close=False)
+    first = DynamixelBus.for_head(head, torque_off_on_close=False)
     try:
         assert lock_holder(path) == os.getpid()
         packets = server.bus.packets_received
         with pytest.raises(PortInUse) as info:
-            DynamixelBus(head, torque_off_on_close=False)
+            DynamixelBus.for_head(head, torque_off_on_close=False)
         assert path in str(info.value) and f"pid {os.getpid()}" in str(info.value)
         assert info.value.holder == os.getpid()
         assert server.bus.packets_received == packets  # the refused one sent nothing
         assert first.ping("jaw") == 1020  # the first one is undisturbed
     finally:
         first.close()
-    second = DynamixelBus(head, torque_off_on_close=False)  # free again once closed
+    second = DynamixelBus.for_head(head, torque_off_on_close=False)  # free again once closed
     second.close()
 
 
 def test_a_closed_port_is_port_gone_not_silence(pty: tuple[PtyServer, str]) -> None:
     server, path = pty
-    bus = DynamixelBus(load_head().with_bus(port=path, latency_timer_ms=8.0))
+    bus = DynamixelBus.for_head(load_head().with_bus(port=path, latency_timer_ms=8.0))
     try:
         assert bus.port_gone() is None
         server.stop()  # the pty closes: the OS now says EIO, and the device node goes
@@ -63,7 +63,7 @@ def test_a_port_nobody_reads_cannot_hang_the_controller() -> None:
     tty.setraw(slave)
     try:
         head = load_head().with_bus(port=os.ttyname(slave), latency_timer_ms=1.0)
-        bus = DynamixelBus(head)
+        bus = DynamixelBus.for_head(head)
         goals = {s.name: s.neutral for s in head.servos}
         with pytest.raises(BusDisconnected) as info:
             for _ in range(100_000):  # ~60 bytes each: the buffer is full long before

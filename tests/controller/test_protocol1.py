@@ -91,8 +91,8 @@ def test_setup_writes_the_limits_to_cw_ccw_angle_limit_and_goals_converge(
     bus, server = ax_bus
     bus.connect()
     assert bus.read_mode == "read"  # AX: no sync read, no bulk read
-    assert bus.limits_written == list(bus.head.names) and not bus.setup_failures
-    for servo in bus.head.servos:
+    assert bus.limits_written == list(bus.names) and not bus.setup_failures
+    for servo in bus.servos:
         sim_servo = server.servos[servo.id]  # type: ignore[attr-defined]
         assert sim_servo.read_field("cw_angle_limit") == servo.min  # register 6
         assert sim_servo.read_field("ccw_angle_limit") == servo.max  # register 8
@@ -136,7 +136,7 @@ def test_an_mx_head_reads_its_state_by_one_bulk_read() -> None:
     server = server_for_head(head)
     path = server.start()
     try:
-        bus = DynamixelBus(head.with_bus(port=path, latency_timer_ms=SIM_LATENCY_MS))
+        bus = DynamixelBus.for_head(head.with_bus(port=path, latency_timer_ms=SIM_LATENCY_MS))
         bus.connect()
         assert bus.read_mode == "bulk_read"
         states = bus.read_states()

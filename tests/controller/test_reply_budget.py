@@ -49,7 +49,7 @@ def _play(path: Path, faults: list[str]) -> dict[str, Any]:
     server = server_for_head(head, faults=parse_fault_specs(faults), seed=11)
     port = server.start()
     try:
-        bus = DynamixelBus(head.with_bus(port=port))  # the head's own 16 ms latency timer
+        bus = DynamixelBus.for_head(head.with_bus(port=port))  # the head's own 16 ms latency timer
         try:
             bus.connect()
             states = bus.read_states()

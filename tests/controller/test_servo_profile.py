@@ -122,7 +122,9 @@ def test_square_wave_never_reads_a_velocity_above_the_limit(path: Path) -> None:
     head: HeadConfig = load_head(path)
     with bus_on_sim(head) as (plain, server):
         plain.close()  # the port is reopened by the recording driver
-        bus = _Recorded(plain.head)
+        bus = _Recorded.for_head(
+            head.with_bus(port=plain.config.port, latency_timer_ms=plain.config.latency_timer_ms)
+        )
         bus.reads = []
         try:
             bus.connect()

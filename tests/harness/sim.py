@@ -27,7 +27,7 @@ def bus_on_sim(head: HeadConfig) -> Iterator[tuple[DynamixelBus, PtyServer]]:
     closed at the end (the bus first, so its torque-off reaches a live sim)."""
     server = server_for_head(head)
     path = server.start()
-    bus = DynamixelBus(head.with_bus(port=path, latency_timer_ms=SIM_LATENCY_MS))
+    bus = DynamixelBus.for_head(head.with_bus(port=path, latency_timer_ms=SIM_LATENCY_MS))
     try:
         yield bus, server
     finally:

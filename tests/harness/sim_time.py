@@ -89,7 +89,7 @@ def sim_time_bus(
 ) -> Iterator[tuple[DynamixelBus, SimBus, SimTime]]:
     """A :class:`DynamixelBus` for ``head`` on :func:`sim_time_port`; closed at the end."""
     with sim_time_port(head, faults=faults, seed=seed) as (url, sim, time):
-        bus = DynamixelBus(head.with_bus(port=url, latency_timer_ms=1.0), clock=time.now)
+        bus = DynamixelBus.for_head(head.with_bus(port=url, latency_timer_ms=1.0), clock=time.now)
         try:
             yield bus, sim, time
         finally:

@@ -86,7 +86,7 @@ def _say_with_the_jaw_open(
 def _read_back(head_path: Path, port: str) -> tuple[HeadConfig, dict[str, bool], float]:
     """The head, every servo's torque and the jaw's position, read from the sim afterwards."""
     head = load_head(head_path).with_bus(port=port, latency_timer_ms=8.0)
-    bus = DynamixelBus(head, torque_off_on_close=False)
+    bus = DynamixelBus.for_head(head, torque_off_on_close=False)
     try:
         return head, bus.read_torque(), bus.read_states()["jaw"].position
     finally:
@@ -326,7 +326,7 @@ def test_calibrate_quit_restores_the_servo(
     assert proc.returncode == 1 and "aborted" in proc.stderr and "Traceback" not in proc.stderr
     assert not out.exists()
     head = load_head().with_bus(port=port, latency_timer_ms=8.0)
-    bus = DynamixelBus(head, torque_off_on_close=False)
+    bus = DynamixelBus.for_head(head, torque_off_on_close=False)
     try:
         jaw = head.servo("jaw")
         assert bus.read_register("jaw", "min_position_limit") == jaw.min  # not the window

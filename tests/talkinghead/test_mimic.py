@@ -222,7 +222,7 @@ def test_bad_input_is_one_line_before_the_bus_is_touched(
 
 def _read_back(port: str) -> tuple[dict[str, bool], dict[str, float]]:
     head = load_head().with_bus(port=port, latency_timer_ms=8.0)
-    bus = DynamixelBus(head, torque_off_on_close=False)
+    bus = DynamixelBus.for_head(head, torque_off_on_close=False)
     try:
         return bus.read_torque(), {n: s.position for n, s in bus.read_states().items()}
     finally:
