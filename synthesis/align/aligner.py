@@ -49,7 +49,55 @@ LOW_CONFIDENCE = 0.5
 :data:`~synthesis.align.match.MATCH_Z_MIN` impostor deviations) are named as doubtful."""
 
 _DTW_DECIMATE = 2  # DTW on every other 5 ms frame
-_OPEN_END_SHARE = 0.15  # the DTW path may skip this share of the speech span at either end
+_STRETCH_SHARE = 0.15  # the synthetic speech is stretched to the speech span less this share
+OPEN_END_SHARE = 0.15
+"""The DTW path may leave this share of the speech span unmatched at either end, and more
+(up to :data:`QUIET_END_SHARE`) where the span's edge is quieter than speech (see
+:func:`open_ends`)."""
+QUIET_END_SHARE = 0.4
+"""Most of the speech span the DTW may leave unmatched at an end, all of it quiet."""
+_LOUD_RUN_FRAMES = 6  # 30 ms at the 5 ms hop
+VOWEL_BELOW_TOP_DB = 15.0
+"""A frame within this of the recording's loud frames (its 98th percentile) can be a vowel;
+a breath, a click or background noise stays further below (GRID's breaths 25 dB or more)."""
+
+
+def open_ends(
+    energy_db: NDArray[np.float64], span: tuple[int, int], n_cols: int
+) -> tuple[int, int]:
+    """How many of the ``n_cols`` DTW columns of the speech ``span`` the path may leave
+    unmatched at its start and at its end: :data:`OPEN_END_SHARE` of them, or as many as lie
+    before the first (after the last) 30 ms loud enough to be a vowel (within
+    :data:`VOWEL_BELOW_TOP_DB` of the recording's loud frames), up to :data:`QUIET_END_SHARE`.
+
+    The span is found generously, and an audible breath before the speech or noise after it
+    opens it: the path must be free to skip those. With the share alone, a 0.35 s breath
+    28-32 dB under espeak-ng speech (its loudest frames 17-21 dB under the speech's; three
+    sentences in English and Czech, three breaths each: ``tests/synthesis/test_align_breath.py``)
+    put the first word's start up to 0.49 s early, 67 % within 60 ms; skipping what is quiet,
+    all within 21 ms. A breath within :data:`VOWEL_BELOW_TOP_DB` of the loud frames (as loud
+    as the speech's onset) may still be taken for speech. Loud speech is never skipped, so a
+    short wrong text cannot match a part of a long recording and leave the rest out of the
+    wrong-transcript rule of :mod:`synthesis.align.match`, which scores only what the path
+    covers; the Haskins and stretched-Czech figures of ``benchmarks/bench_align.py`` are
+    unchanged."""
+    e = np.asarray(energy_db, dtype=np.float64)
+    top = np.percentile(e, 98)
+    # Loud for 30 ms on end: a vowel, not a click or a lip smack.
+    above = (e[span[0] : span[1]] > top - VOWEL_BELOW_TOP_DB).astype(np.float64)
+    run = _LOUD_RUN_FRAMES
+    held = np.convolve(above, np.ones(run), mode="valid") >= run  # frames k..k+run-1 loud
+    loud = np.flatnonzero(held)
+    if loud.size:
+        loud = np.concatenate([loud, [loud[-1] + run - 1]])
+    narrow = int(OPEN_END_SHARE * n_cols)
+    if loud.size == 0:
+        return narrow, narrow
+    wide = int(QUIET_END_SHARE * n_cols)
+    length = span[1] - span[0]
+    begin = min(max(narrow, int(loud[0]) // _DTW_DECIMATE), wide)
+    end = min(max(narrow, (length - 1 - int(loud[-1])) // _DTW_DECIMATE), wide)
+    return begin, end
 
 
 class AlignError(ValueError):
@@ -175,7 +223,7 @@ def _warp(
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
     """Map synthetic frame positions ``points`` (k,) into the recording by DTW of the
     synthetic speech onto the recording's speech span, with open ends inside the span's
-    first and last :data:`_OPEN_END_SHARE` (the span is found generously, so noise or a
+    first and last columns (:func:`open_ends`: the span is found generously, so noise or a
     breath may lie at its edges). ``pause_frames`` marks the synthetic frames inside pauses,
     which may stretch or shrink freely. Also returns the match ratio of every 10 ms
     recording frame of the span (m,) and those of the cohort's impostors (C, m)
@@ -185,13 +233,13 @@ def _warp(
     b = _dtw_feats(rec, r_span)[r_span[0] : r_span[1] : d]
     if a.shape[0] < 2 or b.shape[0] < 2:
         raise AlignError("the speech is too short to align (under 20 ms)")
-    slack = int(_OPEN_END_SHARE * b.shape[0])
-    target = max(b.shape[0] - slack, 2)
+    target = max(b.shape[0] - int(_STRETCH_SHARE * b.shape[0]), 2)
+    slack = open_ends(rec.energy_db, r_span, b.shape[0])
     stretched = _stretch(a, target)
     marks = pause_frames[s_span[0] : s_span[1] : d].astype(np.float64)[:, None]
     pauses = _stretch(marks, target)[:, 0] > 0.5
     cost = dtw.cosine_cost(stretched, b)
-    path = dtw.dtw_path(cost, open_begin=slack, open_end=slack, pause_rows=pauses)
+    path = dtw.dtw_path(cost, open_begin=slack[0], open_end=slack[1], pause_rows=pauses)
     scale = (target - 1) / max(a.shape[0] - 1, 1)
     local = (np.asarray(points) - s_span[0]) / d * scale
     mapped = dtw.path_map(path, np.clip(local, 0, target - 1)) * d + r_span[0]

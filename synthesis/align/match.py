@@ -58,19 +58,20 @@ def impostor_ratios(
     impostors: list[NDArray[np.float64]],
     frames: NDArray[np.float64],
     target: int,
-    slack: int,
+    slack: tuple[int, int],
     best: NDArray[np.float64],
     stretch: object,
 ) -> NDArray[np.float64]:
     """(C, m) match ratios of each impostor's frames (k_i, d), stretched to ``target`` rows as
-    the text's are, DTW-aligned onto ``frames`` (m, d) with the same open ends."""
+    the text's are, DTW-aligned onto ``frames`` (m, d) with the same open ends ``slack``
+    (begin, end)."""
     out = np.full((len(impostors), frames.shape[0]), np.nan)
     for c, imp in enumerate(impostors):
         if imp.shape[0] < 2:
             continue
         cost = dtw.cosine_cost(stretch(imp, target), frames)  # type: ignore[operator]
         try:
-            path = dtw.dtw_path(cost, open_begin=slack, open_end=slack)
+            path = dtw.dtw_path(cost, open_begin=slack[0], open_end=slack[1])
         except ValueError:
             continue
         out[c] = path_ratio(cost, path, best)
