@@ -8,6 +8,9 @@
 - :class:`CartArticulator` — CART target selection (paper §5.1), trained on a corpus, backing
   off to a fitted Cohen–Massaro model where its data run out.
 - :class:`MeanTargets` — the context-free baseline: mean target per phone, linear.
+- :class:`~synthesis.models.acoustic.AcousticArticulator` — a text model corrected by the
+  recording's acoustics where the voice is known; ``cohen-massaro-audio`` is the default so
+  corrected, shipped as data beside it.
 
 :func:`load_model` takes a name or the path of a model file written by :func:`save_model`.
 Model files are JSON data (:mod:`synthesis.models.files`); pickle/joblib files are refused
@@ -23,13 +26,19 @@ from synthesis.inputs import problem
 from synthesis.models.base import ArticulatoryModel
 from synthesis.models.cart import CartArticulator
 from synthesis.models.cohen_massaro import CohenMassaro
-from synthesis.models.files import UntrustedModelError, read_model_file, save_model
+from synthesis.models.files import (
+    UntrustedModelError,
+    acoustic_default,
+    read_model_file,
+    save_model,
+)
 from synthesis.models.mean_targets import MeanTargets
 
 NAMED: dict[str, Callable[[], ArticulatoryModel]] = {
     "cohen-massaro": CohenMassaro.default,
     "cohen-massaro-table": CohenMassaro.table,
     "mean-targets": MeanTargets.default,
+    "cohen-massaro-audio": acoustic_default,
 }
 """Names :func:`load_model` accepts for ready-to-use models."""
 

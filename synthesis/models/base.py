@@ -84,6 +84,30 @@ def phone_times(utterance: Utterance) -> PhoneTimes:
     return PhoneTimes(tuple(infos), starts, ends)
 
 
+def split_diphthongs(phones: PhoneTimes) -> PhoneTimes:
+    """``phones`` with every diphthong (and triphthong) replaced by its parts, each taking an
+    equal share of its time: a diphthong is a glide from its first part to its last (Czech
+    *ou* rounds as it goes, English *now* opens wide and then rounds), which one target at
+    the centre would average away."""
+    if not any(i.components and i.has("diphthong") for i in phones.infos):
+        return phones
+    infos: list[PhoneInfo] = []
+    starts: list[float] = []
+    ends: list[float] = []
+    for info, a, b in zip(phones.infos, phones.starts, phones.ends, strict=True):
+        parts = info.components if info.components and info.has("diphthong") else ()
+        if not parts:
+            infos.append(info)
+            starts.append(float(a))
+            ends.append(float(b))
+            continue
+        edges = np.linspace(float(a), float(b), len(parts) + 1)
+        infos += [inventory.get(part) for part in parts]
+        starts += [float(e) for e in edges[:-1]]
+        ends += [float(e) for e in edges[1:]]
+    return PhoneTimes(tuple(infos), np.array(starts), np.array(ends))
+
+
 def as_utterances(items: Sequence[object], what: str = "X") -> list[Utterance]:
     """``items`` as utterances: each an :class:`Utterance` or has an ``utterance`` attribute."""
     out: list[Utterance] = []

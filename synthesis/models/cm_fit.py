@@ -46,7 +46,7 @@ power c): ∂F_i/∂T_j = w_ij, ∂F_i/∂L_ij = w_ij (T_j - F_i), ∂L_ij/∂ε
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -55,195 +55,37 @@ from threadpoolctl import threadpool_limits
 
 from synthesis.corpora.midpoints import TokenSet
 from synthesis.inventory.czech_map import NOT_TRANSFERRED, transfers
-from synthesis.models.base import PAUSE_HOLD, PhoneTimes, Series, phone_times
-from synthesis.models.cm_params import MAX_REACH, THETA_FLOOR, CMParameters, fit_class
-from synthesis.types import PARAMETER_RANGES, PARAMETERS, PAUSE, Phone, Utterance
+from synthesis.models.base import Series
+from synthesis.models.cm_design import (
+    LOG_BOUND,
+    TARGET_BOUND,
+    FitSettings,
+    _Design,
+    held_halfwidths,
+    token_utterance,
+)
+from synthesis.models.cm_lm import levenberg_marquardt
+from synthesis.models.cm_params import MAX_LEAD, THETA_FLOOR, CMParameters, fit_class
+from synthesis.types import PARAMETER_RANGES, PARAMETERS, PAUSE
 
-TARGET_BOUND = 0.5
-"""A fitted class or key target shift stays within ±this (normalized units)."""
-
-LOG_BOUND = 2.0
-"""Fitted log shifts of α and θ stay within ±this (a factor of e² ≈ 7.4)."""
-
-
-@dataclass(frozen=True)
-class FitSettings:
-    """Weights and prior widths of the objective (see the module docstring)."""
-
-    fit_fps: float = 50.0
-    effective_rate: float = 10.0
-    frame_sigma: float = 0.1
-    token_weight: float = 1.0
-    target_prior: float = 0.2
-    key_prior: float = 0.1
-    alpha_prior: float = 0.3
-    theta_prior: float = 0.5
-    context_duration: float = 0.08
-    pause_duration: float = 0.2
-    max_nfev: int = 200
-
-    def __post_init__(self) -> None:
-        for name, value in self.__dict__.items():
-            if not (isinstance(value, int | float) and np.isfinite(value) and value > 0):
-                raise ValueError(f"fit setting {name} must be a positive number, got {value!r}")
-
-
-@dataclass
-class _Pairs:
-    """Every (row, phone occurrence) pair within reach, sorted by row (P pairs, R rows, O
-    occurrences); the table's values are stored per occurrence, (O, 4) each."""
-
-    row: NDArray[np.int32]
-    occ: NDArray[np.int32]
-    cls: NDArray[np.int32]
-    key: NDArray[np.int32]
-    dist: NDArray[np.float64]
-    before: NDArray[np.bool_]
-    occ_target: NDArray[np.float64]
-    occ_log_alpha: NDArray[np.float64]
-    occ_theta_b: NDArray[np.float64]
-    occ_theta_a: NDArray[np.float64]
-    starts: NDArray[np.int64]  # (R,) first pair of each row
-    n_rows: int
-
-
-def held_halfwidths(phones: PhoneTimes) -> NDArray[np.float64]:
-    """Half-width (n,) of each phone's held interior: nonzero only for long pauses."""
-    pause = np.array([i.is_pause for i in phones.infos])
-    return np.where(pause, np.maximum(0.5 * phones.durations - PAUSE_HOLD, 0.0), 0.0)
-
-
-def token_utterance(
-    previous: str, vowel: str, following: str, duration: float, settings: FitSettings
-) -> Utterance:
-    """The three-phone utterance a vowel token stands for (its centre is the vowel's)."""
-
-    def length(symbol: str) -> float:
-        return settings.pause_duration if symbol == PAUSE else settings.context_duration
-
-    t0 = length(previous)
-    t1 = t0 + duration
-    phones = (
-        Phone(previous, 0.0, t0),
-        Phone(vowel, t0, t1),
-        Phone(following, t1, t1 + length(following)),
-    )
-    return Utterance(f"{previous} {vowel} {following}", "en", phones)
-
-
-class _Design:
-    """The rows (frames and tokens) of one fit, with their phone occurrences."""
-
-    def __init__(
-        self,
-        series: Sequence[Series],
-        token_sets: Sequence[TokenSet],
-        params: CMParameters,
-        settings: FitSettings,
-    ) -> None:
-        self.settings = settings
-        self.classes: dict[str, int] = {}
-        self.keys: dict[str, int] = {}
-        self.class_keys: dict[str, set[str]] = {}  # the keys seen in each class
-        self._n_occ = 0
-        chunks: list[dict[str, NDArray]] = []
-        rows = 0
-        frames_y = []
-        # (speaker, parameter) -> frame rows whose parameter is right up to an affine map
-        self.unanchored: dict[tuple[str, int], list[NDArray[np.int64]]] = {}
-        for item in series:
-            utt, measured = item.utterance, item.measured
-            t0 = max(float(measured.times[0]), 0.0)
-            t1 = min(float(measured.times[-1]), utt.duration)
-            if t1 <= t0:
-                continue
-            times = np.arange(t0, t1, 1.0 / settings.fit_fps)
-            chunks.append(self._pairs(phone_times(utt), times, rows, params))
-            frames_y.append(measured.select(PARAMETERS).at(times))
-            block = np.arange(rows, rows + times.shape[0])
-            for name in item.unanchored:
-                key = (item.speaker, PARAMETERS.index(name))
-                self.unanchored.setdefault(key, []).append(block)
-            rows += times.shape[0]
-        self.n_frames = rows
-        self.y = np.concatenate(frames_y) if frames_y else np.zeros((0, len(PARAMETERS)))
-        self.frame_weight = settings.effective_rate / settings.fit_fps
-        self.token_group: list[NDArray[np.int64]] = []
-        self.token_y: list[NDArray[np.float64]] = []
-        for ts in token_sets:
-            first = rows
-            for tok in ts.tokens:
-                utt = token_utterance(
-                    tok.previous, tok.vowel, tok.following, tok.duration, settings
-                )
-                pt = phone_times(utt)
-                chunks.append(self._pairs(pt, pt.centres[1:2], rows, params))
-                rows += 1
-            self.token_group.append(np.arange(first, rows))
-            self.token_y.append(ts.raw)
-        if not chunks:
-            raise ValueError("fit: no recording has measured frames inside its phones")
-        pair_keys = ("row", "occ", "cls", "key", "dist", "before")
-        cat = {k: np.concatenate([c[k] for c in chunks]) for k in pair_keys}
-        occ = {
-            k: np.concatenate([c[k] for c in chunks])
-            for k in ("target", "log_alpha", "theta_b", "theta_a")
-        }
-        chunks.clear()
-        # Rows grow chunk by chunk and np.nonzero lists each chunk's pairs row by row.
-        assert np.all(np.diff(cat["row"]) >= 0)
-        starts = np.searchsorted(cat["row"], np.arange(rows))
-        self.pairs = _Pairs(
-            cat["row"],
-            cat["occ"],
-            cat["cls"],
-            cat["key"],
-            cat["dist"],
-            cat["before"].astype(bool),
-            occ["target"],
-            occ["log_alpha"],
-            occ["theta_b"],
-            occ["theta_a"],
-            starts,
-            rows,
-        )
-        self.n_rows = rows
-
-    def _pairs(
-        self, phones: PhoneTimes, times: NDArray[np.float64], row0: int, params: CMParameters
-    ) -> dict[str, NDArray]:
-        centres, held = phones.centres, held_halfwidths(phones)
-        tau = times[:, None] - centres[None, :]
-        gap = np.maximum(np.abs(tau) - held[None, :], 0.0)
-        near = gap <= MAX_REACH
-        near[np.arange(near.shape[0]), np.argmin(gap, axis=1)] = True  # as the model does
-        i, j = np.nonzero(near)
-        keys = [params.key(s) for s in phones.symbols]
-        cls = np.array([self.classes.setdefault(fit_class(k), len(self.classes)) for k in keys])
-        for k in keys:
-            self.class_keys.setdefault(fit_class(k), set()).add(k)
-        key = np.array([self.keys.setdefault(k, len(self.keys)) for k in keys])
-        target, log_alpha, theta_b, theta_a = CMParameters.table().arrays(keys)
-        occ0 = self._n_occ
-        self._n_occ += len(keys)
-        return {
-            "row": (row0 + i).astype(np.int32),
-            "occ": (occ0 + j).astype(np.int32),
-            "cls": cls[j].astype(np.int32),
-            "key": key[j].astype(np.int32),
-            "dist": gap[i, j] ** params.exponent,
-            "before": tau[i, j] < 0,
-            "target": target,
-            "log_alpha": log_alpha,
-            "theta_b": theta_b,
-            "theta_a": theta_a,
-        }
+__all__ = [
+    "FitResult",
+    "FitSettings",
+    "fit_parameters",
+    "held_halfwidths",
+    "levenberg_marquardt",
+    "token_utterance",
+]
 
 
 class _Layout:
-    """Where each group of unknowns sits in the vector x of one parameter's problem."""
+    """Where each group of unknowns sits in the vector x of one parameter's problem.
 
-    def __init__(self, n_classes: int, n_keys: int, n_groups: int) -> None:
+    x holds ``n_blocks`` blocks of adjustments, each laid out as the slices below say (block
+    0 the model's own, shared by every speaker; block 1 + s speaker s's deviation from it,
+    where several speakers are fitted), then the affine maps (a, b) of each group."""
+
+    def __init__(self, n_classes: int, n_keys: int, n_groups: int, n_blocks: int = 1) -> None:
         c, k = n_classes, n_keys
         self.class_target = slice(0, c)
         self.key_target = slice(c, c + k)
@@ -252,7 +94,10 @@ class _Layout:
         self.theta_a = slice(3 * c + k, 4 * c + k)
         self.global_b = 4 * c + k
         self.global_a = 4 * c + k + 1
-        self.n_priors = 4 * c + k + 2
+        self.lead = 4 * c + k + 2
+        self.block = 4 * c + k + 3
+        self.n_blocks = n_blocks
+        self.n_priors = self.block * n_blocks
         self.affine = slice(self.n_priors, self.n_priors + 2 * n_groups)  # (a, b) per group
         self.size = self.n_priors + 2 * n_groups
 
@@ -285,43 +130,88 @@ class _Problem:
             sd = max(float(np.std(y[:, p])), 1e-9)
             self.groups.append((rows, y[:, p], float(np.sqrt(settings.token_weight) / sd)))
         self.absolute = np.flatnonzero(~relative)
-        self._index: NDArray[np.int64] | None = None  # Jacobian scatter positions, built once
         self.frame_scale = float(frame_scale)
-        self.layout = _Layout(len(design.classes), len(design.keys), len(self.groups))
+        # Several speakers: each gets a deviation of their own from the model's adjustments
+        # (a random effect), so the model keeps what the speakers share.
+        n_speakers = len(design.speakers) if len(design.speakers) > 1 else 0
+        self.layout = _Layout(
+            len(design.classes), len(design.keys), len(self.groups), 1 + n_speakers
+        )
         self.lo, self.hi = PARAMETER_RANGES[PARAMETERS[p]]
         self.base_t = pr.occ_target[pr.occ, p]
         self.base_la = pr.occ_log_alpha[pr.occ, p]
-        self.base_th = np.where(pr.before, pr.occ_theta_b[pr.occ, p], pr.occ_theta_a[pr.occ, p])
+        self._theta_b = pr.occ_theta_b[pr.occ, p]
+        self._theta_a = pr.occ_theta_a[pr.occ, p]
+        self.exponent = design.exponent
         lay = self.layout
-        self.widths = np.empty(lay.n_priors)
-        self.widths[lay.class_target] = settings.target_prior
-        self.widths[lay.key_target] = settings.key_prior
-        self.widths[lay.log_alpha] = settings.alpha_prior
-        self.widths[lay.theta_b] = settings.theta_prior
-        self.widths[lay.theta_a] = settings.theta_prior
-        self.widths[[lay.global_b, lay.global_a]] = settings.theta_prior
+        shared = np.empty(lay.block)
+        shared[lay.class_target] = settings.target_prior
+        shared[lay.key_target] = settings.key_prior
+        shared[lay.log_alpha] = settings.alpha_prior
+        shared[lay.theta_b] = settings.theta_prior
+        shared[lay.theta_a] = settings.theta_prior
+        shared[[lay.global_b, lay.global_a]] = settings.theta_prior
+        shared[lay.lead] = settings.lead_prior
+        # A speaker's own deviation: as wide as the shared shift for targets and dominance,
+        # wider for timing (rates and lead), which speaking rate and style set.
+        own = shared * settings.speaker_prior
+        timing = [*range(lay.theta_b.start, lay.theta_a.stop), lay.global_b, lay.global_a, lay.lead]
+        own[timing] = shared[timing] * settings.speaker_timing_prior
+        self.widths = np.concatenate([shared, *[own] * n_speakers])
+        # Per pair, the column of each adjustment in block 0 (those of θ depend on the side of
+        # the centre, which the lead may change: see _columns), and the offset of its
+        # speaker's block (None: no speaker blocks).
+        self._cols = {
+            "target_class": lay.class_target.start + pr.cls.astype(np.int64),
+            "target_key": lay.key_target.start + pr.key.astype(np.int64),
+            "alpha": lay.log_alpha.start + pr.cls.astype(np.int64),
+            "lead": np.full(pr.cls.shape[0], lay.lead, dtype=np.int64),
+        }
+        self._offset = (1 + pr.spk.astype(np.int64)) * lay.block if n_speakers else None
+
+    def _value(self, x: NDArray[np.float64], col: NDArray[np.int64]) -> NDArray[np.float64]:
+        """The adjustment in column ``col`` (per pair) of block 0, plus the pair's speaker's."""
+        return x[col] if self._offset is None else x[col] + x[col + self._offset]
+
+    def _columns(self, before: NDArray[np.bool_]) -> dict[str, NDArray[np.int64]]:
+        """Every adjustment's column per pair, given which side of its centre each pair is."""
+        lay, cls = self.layout, self.d.pairs.cls
+        return {
+            **self._cols,
+            "theta_class": (np.where(before, lay.theta_b.start, lay.theta_a.start) + cls).astype(
+                np.int64
+            ),
+            "theta_global": np.where(before, lay.global_b, lay.global_a).astype(np.int64),
+        }
 
     def forward(
         self, x: NDArray[np.float64]
     ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
         """F per row, and per pair: w, T, and whether θ is above its floor."""
-        pr, lay = self.d.pairs, self.layout
-        target = self.base_t + x[lay.class_target][pr.cls] + x[lay.key_target][pr.key]
-        log_alpha = self.base_la + x[lay.log_alpha][pr.cls]
-        shift = np.where(
-            pr.before,
-            x[lay.global_b] + x[lay.theta_b][pr.cls],
-            x[lay.global_a] + x[lay.theta_a][pr.cls],
-        )
-        theta_raw = self.base_th * np.exp(shift)
+        pr = self.d.pairs
+        tau = pr.tau + self._value(x, self._cols["lead"])  # read at t + lead
+        gap = np.maximum(np.abs(tau) - pr.held, 0.0)
+        before = tau < 0
+        cols = self._columns(before)
+        target = self.base_t + self._value(x, cols["target_class"])
+        target += self._value(x, cols["target_key"])
+        log_alpha = self.base_la + self._value(x, cols["alpha"])
+        shift = self._value(x, cols["theta_global"]) + self._value(x, cols["theta_class"])
+        theta_raw = np.where(before, self._theta_b, self._theta_a) * np.exp(shift)
         free = theta_raw > THETA_FLOOR
         theta = np.where(free, theta_raw, THETA_FLOOR)
-        log_d = log_alpha - theta * pr.dist
+        c = self.exponent
+        dist = gap**c
+        log_d = log_alpha - theta * dist
         log_d -= _segment_max(log_d, pr.starts)[pr.row]
         e = np.exp(log_d)
         w = e / np.add.reduceat(e, pr.starts)[pr.row]
         f = np.add.reduceat(w * target, pr.starts)
-        self._theta_d = theta * pr.dist
+        self._theta_d = theta * dist
+        # ∂log D/∂lead = -θ · c·gap^(c-1) · sign(τ) outside the held interior
+        slope = np.where(gap > 0, c * np.maximum(gap, 1e-12) ** (c - 1.0), 0.0) * np.sign(tau)
+        self._dlead = -theta * slope
+        self._cols_now = cols
         return f, w, target, free
 
     def dF(self, x: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -331,23 +221,13 @@ class _Problem:
         g = w * (target - f[pr.row])
         h = -g * self._theta_d * free
         n = lay.n_priors
-        if self._index is None:
-            base = pr.row.astype(np.int64) * n
-            b, a = pr.before, ~pr.before
-            self._index = np.concatenate(
-                [
-                    base + lay.class_target.start + pr.cls,
-                    base + lay.key_target.start + pr.key,
-                    base + lay.log_alpha.start + pr.cls,
-                    base[b] + lay.theta_b.start + pr.cls[b],
-                    base[b] + lay.global_b,
-                    base[a] + lay.theta_a.start + pr.cls[a],
-                    base[a] + lay.global_a,
-                ]
-            )
-        hb, ha = h[pr.before], h[~pr.before]
-        index = self._index
-        values = np.concatenate([w, w, g, hb, hb, ha, ha])
+        order = ("target_class", "target_key", "alpha", "theta_class", "theta_global", "lead")
+        base = pr.row.astype(np.int64) * n
+        cols = [self._cols_now[k] for k in order]
+        if self._offset is not None:  # the speaker's copy of each column, same derivative
+            cols += [c + self._offset for c in cols]
+        index = np.concatenate([base + c for c in cols])
+        values = np.concatenate([w, w, g, h, h, g * self._dlead] * (len(cols) // len(order)))
         flat = np.bincount(index, weights=values, minlength=self.d.n_rows * n)
         return f, np.asarray(flat, dtype=np.float64).reshape(self.d.n_rows, n)
 
@@ -417,22 +297,37 @@ class _Problem:
             x0[lay.affine][2 * g : 2 * g + 2] = (float(np.mean(y)) - b * float(np.mean(fr)), b)
         lo = np.full(lay.size, -LOG_BOUND)
         hi = np.full(lay.size, LOG_BOUND)
-        for sl in (lay.class_target, lay.key_target):
-            lo[sl], hi[sl] = -TARGET_BOUND, TARGET_BOUND
+        for at in range(0, lay.n_priors, lay.block):
+            for sl in (lay.class_target, lay.key_target):
+                lo[at + sl.start : at + sl.stop] = -TARGET_BOUND
+                hi[at + sl.start : at + sl.stop] = TARGET_BOUND
+            lo[at + lay.lead], hi[at + lay.lead] = -MAX_LEAD, MAX_LEAD
         lo[lay.affine], hi[lay.affine] = -np.inf, np.inf
         lo[lay.affine.start + 1 :: 2] = 1e-6  # b > 0: more of the parameter is more of it
-        self._freeze(lo, hi)
+        for at in range(0, lay.n_priors, lay.block):
+            self._freeze(lo[at : at + lay.block], hi[at : at + lay.block])
+        if lay.n_blocks > 1:
+            # Each speaker's rest posture is their own (F01 waits with the jaw half open, JW11
+            # with it closed): the model's pause target stays the table's rest.
+            pause = self.d.classes.get(fit_class(PAUSE))
+            if pause is not None:
+                lo[lay.class_target.start + pause] = hi[lay.class_target.start + pause] = 0.0
+            key = self.d.keys.get(PAUSE)
+            if key is not None:
+                lo[lay.key_target.start + key] = hi[lay.key_target.start + key] = 0.0
         x0 = np.clip(x0, lo, hi)
         x0[lay.affine.start + 1 :: 2] = np.maximum(x0[lay.affine.start + 1 :: 2], 1e-3)
         return x0, lo, hi
 
     def _freeze(self, lo: NDArray[np.float64], hi: NDArray[np.float64]) -> None:
-        """Hold at 0 what English data may not move for Czech phones (czech_map)."""
+        """Hold at 0 what English data may not move for Czech phones (czech_map), in one
+        block of adjustments (``lo``, ``hi``: views of that block's bounds)."""
         name = PARAMETERS[self.p]
         if name not in NOT_TRANSFERRED:
             return
         lay = self.layout
-        lo[[lay.global_b, lay.global_a]] = hi[[lay.global_b, lay.global_a]] = 0.0
+        frozen = [lay.global_b, lay.global_a, lay.lead]  # they would move every phone
+        lo[frozen] = hi[frozen] = 0.0
         for klass, c in self.d.classes.items():
             members = self.d.class_keys.get(klass, ())
             if members and not any(transfers(name, k) for k in members):
@@ -441,59 +336,6 @@ class _Problem:
         for key, k in self.d.keys.items():
             if not transfers(name, key):
                 lo[lay.key_target.start + k] = hi[lay.key_target.start + k] = 0.0
-
-
-def levenberg_marquardt(
-    residuals: Callable[[NDArray[np.float64]], NDArray[np.float64]],
-    normal_equations: Callable[
-        [NDArray[np.float64]], tuple[NDArray[np.float64], NDArray[np.float64]]
-    ],
-    x0: NDArray[np.float64],
-    lo: NDArray[np.float64],
-    hi: NDArray[np.float64],
-    max_iterations: int = 200,
-    tolerance: float = 1e-10,
-) -> NDArray[np.float64]:
-    """Minimize |residuals(x)|² for lo <= x <= hi: damped Gauss–Newton steps
-    (JᵀJ + μ·diag(JᵀJ)) δ = -Jᵀr, with ``normal_equations(x)`` giving (JᵀJ, Jᵀr), projected
-    onto the bounds; a variable at a bound whose gradient points outwards is held there for
-    the step. Stops when a step lowers the cost by less than ``tolerance`` (relative) or after
-    ``max_iterations`` Jacobians."""
-    x = np.clip(np.asarray(x0, dtype=np.float64), lo, hi)
-    r = residuals(x)
-    cost = float(r @ r)
-    mu = 1e-3
-    for _ in range(max_iterations):
-        jtj, grad = normal_equations(x)
-        held = ((x <= lo) & (grad > 0)) | ((x >= hi) & (grad < 0))
-        free = np.flatnonzero(~held)
-        if free.size == 0:
-            break
-        a = jtj[np.ix_(free, free)]
-        diag = np.maximum(np.diag(a), 1e-12)
-        improved = False
-        while mu < 1e12:
-            try:
-                step = np.linalg.solve(a + mu * np.diag(diag), -grad[free])
-            except np.linalg.LinAlgError:
-                mu *= 10.0
-                continue
-            trial = x.copy()
-            trial[free] = np.clip(x[free] + step, lo[free], hi[free])
-            r_trial = residuals(trial)
-            c_trial = float(r_trial @ r_trial)
-            if c_trial < cost:
-                improved = True
-                break
-            mu *= 4.0
-        if not improved:
-            break
-        gain = (cost - c_trial) / max(cost, 1e-300)
-        x, r, cost = trial, r_trial, c_trial
-        mu = max(mu / 3.0, 1e-9)
-        if gain < tolerance:
-            break
-    return x
 
 
 @dataclass(frozen=True)
@@ -531,6 +373,7 @@ def fit_parameters(
         )
     }
     glob_b, glob_a = np.zeros(len(PARAMETERS)), np.zeros(len(PARAMETERS))
+    lead = np.zeros(len(PARAMETERS))
     rmse = np.full(len(PARAMETERS), np.nan)
     token_r = np.full(len(PARAMETERS), np.nan)
     for p in range(len(PARAMETERS)):
@@ -551,7 +394,7 @@ def fit_parameters(
             y = np.concatenate([t[:, p] for t in design.token_y])
             token_r[p] = float(np.corrcoef(f[rows], y)[0, 1]) if np.std(f[rows]) > 0 else np.nan
         lay = prob.layout
-        glob_b[p], glob_a[p] = x[lay.global_b], x[lay.global_a]
+        glob_b[p], glob_a[p], lead[p] = x[lay.global_b], x[lay.global_a], x[lay.lead]
         for name, sl, names in (
             ("class_target", lay.class_target, classes),
             ("key_target", lay.key_target, keys),
@@ -566,6 +409,7 @@ def fit_parameters(
         exponent=exponent,
         log_theta_before=tuple(float(v) for v in glob_b),  # type: ignore[arg-type]
         log_theta_after=tuple(float(v) for v in glob_a),  # type: ignore[arg-type]
+        lead=tuple(float(v) for v in lead),  # type: ignore[arg-type]
         **{k: {n: tuple(v) for n, v in d.items()} for k, d in fitted.items()},  # type: ignore[arg-type]
     )
     return FitResult(

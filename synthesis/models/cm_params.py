@@ -6,6 +6,9 @@ A phone s gets, per parameter p (order :data:`synthesis.types.PARAMETERS`):
 - dominance magnitude ``log α = log α_table(k) + ε_class(c)``;
 - decay rates ``θ_before = θ_table,before(k) · exp(g_before + η_before(c))`` and the same after
   the centre, floored at :data:`THETA_FLOOR`,
+- a ``lead`` per parameter (seconds, the table's is 0): the gestures run that much ahead of
+  the phones' times (the model is read at t + lead), as articulation leads the acoustic
+  boundaries phone labels mark,
 
 where k is the phone's target key (:func:`synthesis.inventory.czech_map.target_key`: its Czech
 equivalent, length removed) and c its class (:func:`fit_class`) when ``mapped``; with
@@ -39,6 +42,10 @@ dominance within :data:`MAX_REACH`."""
 MAX_REACH: float = 1.0
 """Seconds beyond which (past a held pause's interior) a phone has no dominance at a frame.
 At the floor rate its weight there is below exp(-5) of its peak."""
+
+MAX_LEAD: float = 0.1
+"""Largest lead (seconds) a model may have: articulation leads its acoustic boundaries by tens
+of milliseconds, not by a phone or more."""
 
 Quad = tuple[float, float, float, float]
 
@@ -82,6 +89,7 @@ class CMParameters:
     class_log_theta_after: Mapping[str, Quad] = field(default_factory=dict)
     log_theta_before: Quad = (0.0, 0.0, 0.0, 0.0)
     log_theta_after: Quad = (0.0, 0.0, 0.0, 0.0)
+    lead: Quad = (0.0, 0.0, 0.0, 0.0)
 
     def __post_init__(self) -> None:
         if not (isinstance(self.exponent, int | float) and 0.25 <= self.exponent <= 4.0):
@@ -89,8 +97,10 @@ class CMParameters:
         for name in _FIELDS:
             table = {str(k): _quad(v, f"{name}[{k!r}]") for k, v in getattr(self, name).items()}
             object.__setattr__(self, name, table)
-        for name in ("log_theta_before", "log_theta_after"):
+        for name in ("log_theta_before", "log_theta_after", "lead"):
             object.__setattr__(self, name, _quad(getattr(self, name), name))
+        if max(abs(v) for v in self.lead) > MAX_LEAD:
+            raise ValueError(f"lead must lie within ±{MAX_LEAD:g} s, got {self.lead!r}")
         object.__setattr__(self, "_cache", {})
 
     @classmethod
@@ -148,6 +158,7 @@ class CMParameters:
             out[name] = {k: list(v) for k, v in sorted(getattr(self, name).items())}
         out["log_theta_before"] = list(self.log_theta_before)
         out["log_theta_after"] = list(self.log_theta_after)
+        out["lead"] = list(self.lead)
         return out
 
     @classmethod
@@ -155,7 +166,7 @@ class CMParameters:
         """The inverse of :meth:`to_dict`; raises ``ValueError`` naming a bad field."""
         if not isinstance(data, Mapping):
             raise ValueError(f"Cohen–Massaro parameters must be a JSON object, got {data!r}")
-        known = {"mapped", "exponent", *_FIELDS, "log_theta_before", "log_theta_after"}
+        known = {"mapped", "exponent", *_FIELDS, "log_theta_before", "log_theta_after", "lead"}
         unknown = sorted(set(data) - known)
         if unknown:
             raise ValueError(f"unknown Cohen–Massaro parameter fields {unknown}")
@@ -176,5 +187,6 @@ class CMParameters:
             exponent=float(exponent),
             log_theta_before=data.get("log_theta_before", (0.0,) * 4),
             log_theta_after=data.get("log_theta_after", (0.0,) * 4),
+            lead=data.get("lead", (0.0,) * 4),
             **kwargs,
         )

@@ -36,7 +36,13 @@ from numpy.typing import NDArray
 from sklearn.base import BaseEstimator
 from sklearn.utils.validation import check_is_fitted
 
-from synthesis.models.base import PhoneTimes, frame_times, phone_times, split_training
+from synthesis.models.base import (
+    PhoneTimes,
+    frame_times,
+    phone_times,
+    split_diphthongs,
+    split_training,
+)
 from synthesis.models.cm_fit import FitSettings, fit_parameters, held_halfwidths
 from synthesis.models.cm_params import MAX_REACH, CMParameters
 from synthesis.models.cm_table import EXPONENT_C
@@ -57,13 +63,18 @@ def dominance_weights(
     theta_before: NDArray[np.float64],
     theta_after: NDArray[np.float64],
     exponent: float = EXPONENT_C,
+    lead: NDArray[np.float64] | None = None,
 ) -> Iterator[tuple[slice, slice, NDArray[np.float64]]]:
-    """Normalized dominances D/ΣD in blocks: yields (frame slice, phone slice, W (m, n, 4))."""
+    """Normalized dominances D/ΣD in blocks: yields (frame slice, phone slice, W (m, n, 4)).
+
+    ``lead`` (4,) seconds: parameter p is read at t + lead[p] (its gestures run ahead of the
+    phones' times); ``None`` is no lead."""
     centres, held = phones.centres, held_halfwidths(phones)
     n = len(phones)
+    shift = np.zeros(log_alpha.shape[1]) if lead is None else np.asarray(lead, dtype=np.float64)
     theta_min = float(np.min(np.minimum(theta_before, theta_after)))
     reach = min(float((_LOG_CUTOFF / theta_min) ** (1.0 / exponent)), MAX_REACH)
-    reach += float(held.max(initial=0.0))
+    reach += float(held.max(initial=0.0)) + float(np.abs(shift).max(initial=0.0))
     for f0 in range(0, times.shape[0], _CHUNK):
         block = times[f0 : f0 + _CHUNK]
         lo_t, hi_t = float(block[0]), float(block[-1])
@@ -72,14 +83,16 @@ def dominance_weights(
         p0 = min(max(first - _NEIGHBOURS, 0), int(np.searchsorted(centres, lo_t - reach)))
         p1 = max(min(last + _NEIGHBOURS, n), int(np.searchsorted(centres, hi_t + reach)))
         p0, p1 = max(p0, 0), min(max(p1, p0 + 1), n)
-        tau = block[:, None] - centres[None, p0:p1]  # (m, k)
-        gap = np.maximum(np.abs(tau) - held[None, p0:p1], 0.0)
+        tau = block[:, None, None] + shift[None, None, :] - centres[None, p0:p1, None]  # (m, k, 4)
+        gap = np.maximum(np.abs(tau) - held[None, p0:p1, None], 0.0)
         dist = gap**exponent
-        theta = np.where(tau[:, :, None] < 0, theta_before[None, p0:p1], theta_after[None, p0:p1])
-        log_d = log_alpha[None, p0:p1] - theta * dist[:, :, None]  # (m, k, 4)
+        theta = np.where(tau < 0, theta_before[None, p0:p1], theta_after[None, p0:p1])
+        log_d = log_alpha[None, p0:p1] - theta * dist  # (m, k, 4)
         # Out of reach counts for nothing, as in the fit; the nearest phone always counts.
         far = gap > MAX_REACH
-        far[np.arange(far.shape[0]), np.argmin(gap, axis=1)] = False
+        rows = np.arange(far.shape[0])[:, None]
+        cols = np.arange(far.shape[2])[None, :]
+        far[rows, np.argmin(gap, axis=1), cols] = False
         log_d[far] = -np.inf
         log_d -= log_d.max(axis=1, keepdims=True)
         w = np.exp(log_d)
@@ -95,11 +108,13 @@ def blend(
     theta_before: NDArray[np.float64],
     theta_after: NDArray[np.float64],
     exponent: float = EXPONENT_C,
+    lead: NDArray[np.float64] | None = None,
 ) -> NDArray[np.float64]:
-    """F_p(t) at ``times`` (m,) for per-phone ``targets`` (n, 4); returns (m, 4), unclipped."""
+    """F_p(t) at ``times`` (m,) for per-phone ``targets`` (n, 4) (parameter p read at
+    t + ``lead``[p]); returns (m, 4), unclipped."""
     out = np.empty((times.shape[0], targets.shape[1]))
     for fs, ps, w in dominance_weights(
-        times, phones, log_alpha, theta_before, theta_after, exponent
+        times, phones, log_alpha, theta_before, theta_after, exponent, lead
     ):
         out[fs] = np.einsum("mkp,kp->mp", w, targets[ps])
     return out
@@ -130,6 +145,9 @@ class CohenMassaro(BaseEstimator):
         key_prior: float = 0.1,
         alpha_prior: float = 0.3,
         theta_prior: float = 0.5,
+        speaker_prior: float = 1.0,
+        speaker_timing_prior: float = 3.0,
+        lead_prior: float = 0.02,
     ) -> None:
         self.exponent = exponent
         self.fit_fps = fit_fps
@@ -140,6 +158,9 @@ class CohenMassaro(BaseEstimator):
         self.key_prior = key_prior
         self.alpha_prior = alpha_prior
         self.theta_prior = theta_prior
+        self.speaker_prior = speaker_prior
+        self.speaker_timing_prior = speaker_timing_prior
+        self.lead_prior = lead_prior
 
     @classmethod
     def from_parameters(cls, params: CMParameters, **info: Any) -> CohenMassaro:
@@ -177,15 +198,27 @@ class CohenMassaro(BaseEstimator):
             key_prior=self.key_prior,
             alpha_prior=self.alpha_prior,
             theta_prior=self.theta_prior,
+            speaker_prior=self.speaker_prior,
+            speaker_timing_prior=self.speaker_timing_prior,
+            lead_prior=self.lead_prior,
         )
 
     def values_at(self, utterance: Utterance, times: NDArray[np.float64]) -> NDArray[np.float64]:
         """Parameter values (m, 4) at arbitrary ``times`` (m,) seconds."""
         check_is_fitted(self, "params_")
-        phones = phone_times(utterance)
+        phones = split_diphthongs(phone_times(utterance))
         params = self._params()
         targets, la, tb, ta = params.arrays(phones.symbols)
-        raw = blend(np.asarray(times, dtype=float), phones, targets, la, tb, ta, params.exponent)
+        raw = blend(
+            np.asarray(times, dtype=float),
+            phones,
+            targets,
+            la,
+            tb,
+            ta,
+            params.exponent,
+            np.asarray(params.lead),
+        )
         return np.clip(raw, _LOW, _HIGH)
 
     def _params(self) -> CMParameters:

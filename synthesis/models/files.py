@@ -3,10 +3,11 @@
 A model file is one JSON object::
 
     {"format": "talkinghead-model", "version": 1, "kind": "cohen-massaro" | "cart" |
-     "mean-targets", "hyperparameters": {...}, "learned": {...}, "info": {...}}
+     "mean-targets" | "acoustic", "hyperparameters": {...}, "learned": {...}, "info": {...}}
 
 ``learned`` holds numbers, strings and lists only: Cohen–Massaro parameters
-(:meth:`CMParameters.to_dict`), mean targets, and CART trees as their node arrays
+(:meth:`CMParameters.to_dict`), mean targets, the audio-informed correction's weights with
+its Cohen–Massaro base, and CART trees as their node arrays
 (:class:`synthesis.models.pruning.TreeArrays`, predicted by the project's own code, not by an
 unpickled scikit-learn object). Loading parses JSON and checks every field; it never imports
 or calls anything the file names. Non-finite numbers are written as ``null``.
@@ -31,6 +32,7 @@ from typing import Any
 import numpy as np
 
 from synthesis.inputs import open_regular
+from synthesis.models.acoustic import CORRECTED, N_CUES, AcousticArticulator
 from synthesis.models.cart import CartArticulator
 from synthesis.models.cm_params import CMParameters
 from synthesis.models.cohen_massaro import CohenMassaro
@@ -52,6 +54,9 @@ far smaller); non-finite values are written as ``null``, so ``NaN``/``Infinity``
 
 DEFAULT_FILE = "cohen_massaro_default.json"
 """The shipped default model, in ``synthesis/data/`` (its model card beside it)."""
+ACOUSTIC_FILE = "acoustic_default.json"
+"""The shipped audio-informed model (``cohen-massaro-audio``: the default corrected by the
+recording's acoustics), in ``synthesis/data/``; the default's model card describes it."""
 
 PICKLE_SUFFIXES = frozenset({".joblib", ".pkl", ".pickle", ".sav", ".gz", ".z", ".bz2", ".xz"})
 # First bytes of a pickle (protocol 2+) and of the compressed containers joblib writes.
@@ -144,16 +149,38 @@ def _mean_learned(model: MeanTargets) -> dict[str, Any]:
     }
 
 
+def _acoustic_learned(model: AcousticArticulator) -> dict[str, Any]:
+    base = model.base_
+    if not isinstance(base, CohenMassaro):
+        raise ValueError(
+            f"cannot save an audio-informed model over a {type(base).__name__}; its base must "
+            "be a Cohen–Massaro model"
+        )
+    return {
+        "base": _cm_learned(base),
+        "base_hyperparameters": base.get_params(),
+        "corrected": list(CORRECTED),
+        "weights": [[_num(v) for v in row] for row in np.asarray(model.weights_)],
+        "n_frames": int(model.n_frames_),
+    }
+
+
 KINDS: dict[str, type] = {
     "cohen-massaro": CohenMassaro,
     "cart": CartArticulator,
     "mean-targets": MeanTargets,
+    "acoustic": AcousticArticulator,
 }
 
 
 def model_to_dict(model: Any, info: dict[str, Any] | None = None) -> dict[str, Any]:
     """The JSON object of a fitted model (``info``: free metadata kept in the file)."""
-    fitted = {CohenMassaro: "params_", CartArticulator: "trees_", MeanTargets: "targets_"}
+    fitted = {
+        CohenMassaro: "params_",
+        CartArticulator: "trees_",
+        MeanTargets: "targets_",
+        AcousticArticulator: "weights_",
+    }
     attr = next((a for t, a in fitted.items() if isinstance(model, t)), None)
     if attr is not None and not hasattr(model, attr):
         raise ValueError(f"cannot save an unfitted {type(model).__name__}; fit it first")
@@ -163,13 +190,17 @@ def model_to_dict(model: Any, info: dict[str, Any] | None = None) -> dict[str, A
         kind, learned = "cart", _tree_learned(model)
     elif isinstance(model, MeanTargets):
         kind, learned = "mean-targets", _mean_learned(model)
+    elif isinstance(model, AcousticArticulator):
+        kind, learned = "acoustic", _acoustic_learned(model)
     else:
         raise ValueError(f"cannot save a {type(model).__name__}; not an articulatory model")
+    # The audio-informed model's base is an object: its parameters are in 'learned'.
+    hyper = {"ridge": model.ridge} if kind == "acoustic" else model.get_params()
     return {
         "format": FORMAT,
         "version": VERSION,
         "kind": kind,
-        "hyperparameters": model.get_params(),
+        "hyperparameters": hyper,
         "learned": learned,
         "info": info or {},
     }
@@ -291,6 +322,33 @@ def _mean_from(learned: Any, hyper: Any, what: str) -> MeanTargets:
     return model
 
 
+def _acoustic_from(learned: Any, hyper: Any, what: str) -> AcousticArticulator:
+    if not isinstance(learned, dict):
+        raise ValueError(f"{what}: 'learned' must be a JSON object")
+    if not isinstance(hyper, dict) or set(hyper) - {"ridge"}:
+        raise ValueError(f"{what}: an audio-informed model's only hyperparameter is ridge")
+    if learned.get("corrected") != list(CORRECTED):
+        raise ValueError(f"{what}: corrected must be {list(CORRECTED)}")
+    rows = learned.get("weights")
+    width = 1 + len(CORRECTED) + N_CUES
+    if not isinstance(rows, list) or len(rows) != width:
+        raise ValueError(f"{what}: weights must be {width} rows of {len(CORRECTED)} numbers")
+    weights = np.stack(
+        [_floats(r, f"{what}: weights[{i}]", len(CORRECTED)) for i, r in enumerate(rows)]
+    )
+    if not np.all(np.isfinite(weights)):
+        raise ValueError(f"{what}: weights must be finite numbers")
+    base = _cm_from(learned.get("base"), learned.get("base_hyperparameters") or {}, f"{what} base")
+    ridge = hyper.get("ridge", 0.1)
+    if not isinstance(ridge, int | float) or not ridge >= 0:
+        raise ValueError(f"{what}: ridge must be a number >= 0, got {ridge!r}")
+    model = AcousticArticulator(base, float(ridge))
+    model.base_ = base
+    model.weights_ = weights
+    model.n_frames_ = int(learned.get("n_frames", 0))
+    return model
+
+
 def model_from_dict(data: Any, what: str = "model") -> Any:
     """A ready model from the JSON object of :func:`model_to_dict`; ``ValueError`` names the
     bad field (``what`` names the file in the message)."""
@@ -302,7 +360,12 @@ def model_from_dict(data: Any, what: str = "model") -> Any:
             f"version {VERSION}"
         )
     kind = data.get("kind")
-    readers = {"cohen-massaro": _cm_from, "cart": _cart_from, "mean-targets": _mean_from}
+    readers = {
+        "cohen-massaro": _cm_from,
+        "cart": _cart_from,
+        "mean-targets": _mean_from,
+        "acoustic": _acoustic_from,
+    }
     if kind not in readers:
         raise ValueError(f"{what}: unknown model kind {kind!r}; known: {', '.join(readers)}")
     try:
@@ -417,10 +480,15 @@ def read_model_file(path: str | Path, trust: bool = False) -> Any:
 
 
 @cache
-def _default_data() -> dict[str, Any]:
-    text = resources.files("synthesis").joinpath("data", DEFAULT_FILE).read_text("utf-8")
+def _shipped(name: str) -> dict[str, Any]:
+    """The JSON object of the shipped model file ``name`` in ``synthesis/data/``."""
+    text = resources.files("synthesis").joinpath("data", name).read_text("utf-8")
     data: dict[str, Any] = json.loads(text)
     return data
+
+
+def _default_data() -> dict[str, Any]:
+    return _shipped(DEFAULT_FILE)
 
 
 def default_model() -> CohenMassaro:
@@ -435,3 +503,12 @@ def default_model_info() -> dict[str, Any]:
     """The ``info`` block of the shipped default (training data, held-out scores)."""
     info = _default_data().get("info", {})
     return dict(info) if isinstance(info, dict) else {}
+
+
+def acoustic_default() -> AcousticArticulator:
+    """The shipped audio-informed model (``cohen-massaro-audio``; a fresh object each call)."""
+    what = f"the shipped audio-informed model {ACOUSTIC_FILE}"
+    model = model_from_dict(_shipped(ACOUSTIC_FILE), what)
+    if not isinstance(model, AcousticArticulator):  # pragma: no cover  (the file is ours)
+        raise ValueError(f"the shipped model {ACOUSTIC_FILE} is not an audio-informed model")
+    return model

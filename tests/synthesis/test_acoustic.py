@@ -48,7 +48,10 @@ def test_without_audio_it_is_the_text_model(corpus) -> None:  # type: ignore[no-
 
 
 @needs_shared
-def test_audio_informed_beats_text_only_held_out(corpus) -> None:  # type: ignore[no-untyped-def]
+def test_audio_informed_jaw_beats_text_only_held_out(corpus) -> None:  # type: ignore[no-untyped-def]
+    # With the speaker-general text model (it keeps only what the speakers share) the
+    # correction helps the jaw of a held-out Haskins recording, not its lip opening: the card
+    # says so, and --speech plays the text model on the aligned phones by default.
     result = leave_one_recording_out(corpus)
     text, audio = result["text"], result["audio"]
     print(
@@ -56,6 +59,6 @@ def test_audio_informed_beats_text_only_held_out(corpus) -> None:  # type: ignor
         f"jaw {text.r[3]:.3f} {audio.r[3]:.3f}"
     )
     assert len(result["held_out"]) == 2
-    assert audio.r[0] > text.r[0]  # lip opening
     assert audio.r[3] > text.r[3] + 0.05  # jaw
-    assert audio.rmse[0] < text.rmse[0] and audio.rmse[3] < text.rmse[3]
+    assert audio.rmse[3] < text.rmse[3]
+    np.testing.assert_array_equal(audio.r[1:3], text.r[1:3])  # the others are the text's

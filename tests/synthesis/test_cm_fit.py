@@ -69,6 +69,13 @@ def test_the_jacobian_is_the_derivative_of_the_residuals() -> None:
         prob = _Problem(design, p, FitSettings())
         x0, lo, hi = prob.start()
         x = np.clip(x0 + rng.normal(0.0, 0.2, size=x0.shape), lo, hi)
+        # Leads apart from each other and from 0 where free: a lead that cancels another
+        # would put a token's vowel exactly on the kink of |t - centre|.
+        lay = prob.layout
+        assert lay.n_blocks == 4  # three speakers (cm, u, T): the shared block and theirs
+        for k, at in enumerate(range(lay.lead, lay.n_priors, lay.block)):
+            if hi[at] > lo[at]:
+                x[at] = 0.0043 * (k + 1)
         jac = prob.jacobian(x)
         eps = 1e-6
         for j in rng.choice(x.shape[0], size=12, replace=False):

@@ -81,7 +81,9 @@ def test_settling_touches_only_the_articulatory_columns() -> None:
 
 def test_a_spoken_sentence_begins_and_ends_at_rest() -> None:
     """The demo sentence with the shipped default: lips and jaw at 0 in the first and last
-    frame (the bare model has the mouth ~0.3 open there), the speech phones unchanged."""
+    frame (the bare model has the mouth a little open there: its pause is the table's rest
+    since issue 22, ~0.02 after 0.15 s of silence; it was ~0.3 before), the speech phones
+    unchanged."""
     utt, traj = text_to_trajectory("Dobrý den, jak se máte?", fps=100.0)
     speech = [p for p in utt.phones if p.symbol != PAUSE]
     assert speech[0].start >= EDGE_PAUSE_S - 1e-9
@@ -90,7 +92,7 @@ def test_a_spoken_sentence_begins_and_ends_at_rest() -> None:
     np.testing.assert_array_equal(traj.values[0], 0.0)
     np.testing.assert_array_equal(traj.values[-1], 0.0)
     bare = load_model(None).trajectory(utt, fps=100.0)
-    assert bare.values[0, 0] > 0.05 or bare.values[-1, 0] > 0.05  # what settling is for
+    assert bare.values[0, 0] > 0.01 or bare.values[-1, 0] > 0.01  # what settling is for
     inside = (traj.times >= speech[0].start) & (traj.times <= speech[-1].end)
     np.testing.assert_allclose(traj.values[inside], bare.values[inside])
 
