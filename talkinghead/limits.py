@@ -9,6 +9,10 @@
 - ``MAX_FRAMES``: frames one trajectory may have (duration x fps): 2 M frames is 5.5 hours
   at 100 fps, 80 MB of values.
 - ``MAX_DURATION_S``: longest trajectory file ``say`` or ``render`` plays (24 hours).
+- ``MAX_SPEECH_S``: longest ``--speech`` recording (10 minutes). It is aligned whole before
+  it plays (about a third of its length in time, with the wrong-transcript check), so a
+  longer one would keep the head waiting; the aligner itself takes up to 30 minutes
+  (``synthesis.align.MAX_AUDIO_S``, ``talkinghead align``).
 
 Limits that belong to a lower package live there and are named in its refusals too: model
 files (``synthesis.models.files.MAX_MODEL_FILE_BYTES``, 32 MiB, checked before a byte is
@@ -26,3 +30,4 @@ LOOKAHEAD_SENTENCES = 3
 FPS_RANGE = (1.0, 1000.0)
 MAX_FRAMES = 2_000_000
 MAX_DURATION_S = 24 * 3600.0
+MAX_SPEECH_S = 600.0

@@ -1,4 +1,5 @@
-"""The synthesis stage: text (or a ready trajectory) → one :class:`Timeline`, in a thread.
+"""The synthesis stage: text (or a recorded voice's aligned utterance, or a ready trajectory)
+→ one :class:`Timeline`, in a thread.
 
 One producer feeds one utterance's timeline. It synthesizes sentence by sentence, so playback
 of sentence n overlaps synthesis of sentence n+1, and stays at most ``lookahead`` sentences
@@ -21,7 +22,7 @@ from collections.abc import Callable, Iterator
 from typing import TYPE_CHECKING
 
 from controller.timeline import Timeline
-from synthesis.types import Trajectory
+from synthesis.types import Trajectory, Utterance
 from talkinghead.limits import LOOKAHEAD_SENTENCES, MAX_CHUNK_CHARS
 
 if TYPE_CHECKING:  # importing the models pulls in scikit-learn: only when synthesizing
@@ -89,7 +90,9 @@ def speakable(text: str) -> bool:
 
 
 class SynthesisProducer:
-    """Fills ``timeline`` from ``text`` (with ``language`` and ``model``) or a ``trajectory``.
+    """Fills ``timeline`` from ``text`` (with ``language`` and ``model``), a ``trajectory``,
+    or a recorded voice's ``utterance`` (aligned phones and its own audio,
+    :mod:`talkinghead.speech`): ``model`` articulates its phones, its samples are the audio.
 
     ``model`` is a name or path for :func:`synthesis.models.load_model`, or a loaded model.
     ``period`` is the servo frame period: a late sentence starts at least one frame after
@@ -105,6 +108,7 @@ class SynthesisProducer:
         *,
         text: str | None = None,
         trajectory: Trajectory | None = None,
+        utterance: Utterance | None = None,
         language: str = "cs",
         model: str | ArticulatoryModel | None = None,
         trust_model: bool = False,
@@ -114,13 +118,14 @@ class SynthesisProducer:
         lookahead: int = LOOKAHEAD_SENTENCES,
         on_append: Callable[[Timeline], None] | None = None,
     ) -> None:
-        if (text is None) == (trajectory is None):
-            raise ValueError("a producer takes either text or a trajectory, not both or neither")
+        if sum(x is not None for x in (text, trajectory, utterance)) != 1:
+            raise ValueError("a producer takes one of text, a trajectory or an utterance")
         if lookahead < 1:
             raise ValueError(f"lookahead must be at least 1 sentence, got {lookahead}")
         self.timeline = timeline
         self.text = text
         self.trajectory = trajectory
+        self.utterance = utterance
         self.language = language
         self.model = model
         self.trust_model = trust_model
@@ -178,6 +183,8 @@ class SynthesisProducer:
             if self.trajectory is not None:
                 self.timeline.append(self.trajectory)
                 self._appended()
+            elif self.utterance is not None:
+                self._voice(self.utterance)
             else:
                 self._synthesize(self.text or "")
         except BaseException as exc:
@@ -185,17 +192,28 @@ class SynthesisProducer:
             return
         self.timeline.close()
 
+    def _model(self) -> ArticulatoryModel:
+        """The model: loaded by name or path, or as given (a service keeps them warm)."""
+        from synthesis.models import load_model
+
+        if self.model is None or isinstance(self.model, str):
+            return load_model(self.model, trust=self.trust_model)
+        return self.model
+
+    def _voice(self, utterance: Utterance) -> None:
+        """A recorded voice: one segment, its phones articulated, its own audio played."""
+        from synthesis.pipeline import articulate
+
+        trajectory = articulate(self._model(), utterance, fps=self.fps)
+        now = self.clock()
+        self.timeline.append(trajectory, utterance, self._not_before(now), ready=now)
+        self._appended()
+
     def _synthesize(self, text: str) -> None:
         from synthesis.frontend.base import NothingToSay
-        from synthesis.models import load_model
         from synthesis.pipeline import articulate, spoken
 
-        # A loaded model (a service keeps them warm) is used as it is.
-        model = (
-            load_model(self.model, trust=self.trust_model)
-            if self.model is None or isinstance(self.model, str)
-            else self.model
-        )
+        model = self._model()
         for sentence in iter_sentences(text):
             for piece in chunks(sentence):
                 if not speakable(piece):

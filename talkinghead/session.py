@@ -76,10 +76,12 @@ __all__ = [
 
 @dataclass
 class SayOptions:
-    """Inputs of one ``say`` run (``text`` xor ``trajectory``)."""
+    """Inputs of one ``say`` run (``text`` xor ``trajectory``; with ``speech``, the recorded
+    voice that says ``text``: :mod:`talkinghead.speech`)."""
 
     text: str | None = None
     trajectory: Path | None = None
+    speech: Path | None = None
     language: str = "cs"
     model: str | None = None
     trust_model: bool = False  # let a pickle/joblib model file load (it can run code)
@@ -407,6 +409,7 @@ class _Plan:
     head: HeadConfig
     trajectory: Trajectory | None
     model: Any
+    voice: Any = None  # talkinghead.speech.Voice: the recording, aligned to its text
 
 
 def _check(opts: SayOptions) -> _Plan:
@@ -421,16 +424,23 @@ def _check(opts: SayOptions) -> _Plan:
     check_output(opts.audio, "--audio", (".wav",))
     check_output(opts.report, "--report", (".json",))
     head = load_head(opts.head)
-    trajectory, model = None, None
+    trajectory, model, voice = None, None, None
     if opts.trajectory is not None:
         trajectory = read_trajectory(opts.trajectory)
+    elif opts.speech is not None:  # aligned now: a wrong text is refused before the bus
+        from synthesis.models import load_model
+        from talkinghead.speech import load_voice
+
+        check_language(opts.language)
+        model = load_model(opts.model, trust=opts.trust_model)
+        voice = load_voice(opts.speech, opts.text or "", opts.language)
     else:
         check_language(opts.language)
         check_text(opts.text or "", language=opts.language)
         from synthesis.models import load_model
 
         model = load_model(opts.model, trust=opts.trust_model)
-    return _Plan(head, trajectory, model)
+    return _Plan(head, trajectory, model, voice)
 
 
 def _finish_audio(writer: WavWriter | None, errors: list[str]) -> bool:
@@ -494,10 +504,12 @@ def say(opts: SayOptions, clock: Callable[[], float] = time.monotonic) -> SayRes
     sink = choose_sink(opts.audio, opts.sink, elsewhere=into_video)
     sink.bind(timeline)
     plan = GoalPlan(head, ServoMap(head.servos)) if opts.plan else None
+    voice = checked.voice
     producer = SynthesisProducer(
         timeline,
-        text=opts.text,
+        text=opts.text if voice is None else None,
         trajectory=checked.trajectory,
+        utterance=None if voice is None else voice.utterance,
         language=opts.language,
         model=checked.model,
         period=head.bus.period,
@@ -611,6 +623,8 @@ def say(opts: SayOptions, clock: Callable[[], float] = time.monotonic) -> SayRes
             **plan_fields(plan, session.servo_map, recording, timeline),
         )
         report.update(exit_fields(bus, session.exit_outcome))
+        if voice is not None:
+            report["speech"] = voice.report()
         report["faults"]["replies"] = bus.faults.replies.as_dict() if bus else None
         report["faults"]["recovery"] = bus.recovery.as_dict() if bus else None
         written = False

@@ -40,7 +40,7 @@ class TranscriptMismatch(AlignError):
 
 
 def _load(
-    speech: str | Path | NDArray[np.floating], rate: int | None
+    speech: str | Path | NDArray[np.floating], rate: int | None, source: str | None = None
 ) -> tuple[NDArray[np.float32], int, str]:
     if isinstance(speech, str | Path):
         p = Path(speech)
@@ -56,7 +56,7 @@ def _load(
     if rate is None or int(rate) <= 0:
         raise AlignError(f"speech samples need their sample rate in Hz, got {rate!r}")
     audio = np.asarray(speech, dtype=np.float32)
-    return audio, int(rate), "speech"
+    return audio, int(rate), source or "speech"
 
 
 def align_speech(
@@ -65,14 +65,15 @@ def align_speech(
     language: str = "cs",
     rate: int | None = None,
     check: bool = True,
+    source: str | None = None,
 ) -> tuple[Utterance, Alignment]:
     """The utterance of a recording ``speech`` (a WAV path, or samples (n,) at ``rate`` Hz)
-    saying ``text``, and the alignment behind it.
+    saying ``text``, and the alignment behind it; ``source`` names samples in messages.
 
     Raises :class:`AlignError` for input the aligner cannot take (one line naming it), and
     :class:`TranscriptMismatch` when ``check`` and the recording does not say the text.
     """
-    audio, sample_rate, source = _load(speech, rate)
+    audio, sample_rate, source = _load(speech, rate, source)
     result = align(audio, sample_rate, text, language, source=source)
     if check and not result.matches:
         raise TranscriptMismatch(mismatch_message(source, result.match), result)

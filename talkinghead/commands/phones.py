@@ -13,6 +13,7 @@ from synthesis.frontend.audio import write_wav
 from synthesis.pipeline import spoken
 from synthesis.types import Utterance
 from talkinghead.atomic import replacing
+from talkinghead.speech import add_speech_arguments, merged_text, voice_from_args
 from talkinghead.validate import check_output
 
 
@@ -41,7 +42,17 @@ def run(args: argparse.Namespace) -> int:
     # Only a WAV needs the samples: without one they are dropped before the padding copies
     # them (100k characters are ~500 MB of audio).
     wav = out is not None and out.suffix.lower() == ".wav"
-    utt = spoken(args.text, language=args.lang, backend=args.backend, audio=wav)
+    voice = None
+    if args.speech is not None:  # the recording's phones, aligned; its own audio
+        voice = voice_from_args(args)
+        utt = voice.utterance
+    else:
+        args.text = merged_text(args)
+        if args.text_file is not None:
+            raise ValueError("--text-file goes with --speech (give TEXT to synthesize)")
+        if args.text is None:
+            raise ValueError("give TEXT to synthesize, or --speech VOICE.wav with its text")
+        utt = spoken(args.text, language=args.lang, backend=args.backend, audio=wav)
     if out is not None:
         if out.suffix.lower() == ".wav":
             if utt.audio is None:
@@ -54,7 +65,10 @@ def run(args: argparse.Namespace) -> int:
             with replacing(out, "the label file") as tmp:
                 write_label_file(utt.phones, tmp)
     if args.json:
-        print(json.dumps(utterance_json(utt), ensure_ascii=False))
+        data = utterance_json(utt)
+        if voice is not None:
+            data["speech"] = voice.report()
+        print(json.dumps(data, ensure_ascii=False))
     elif out is None:
         print(utterance_table(utt))
     else:
@@ -81,11 +95,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         "played (with the silence at the sentence's edges): a table, or JSON with --json; "
         "--out writes them as a TextGrid or label file, or the audio as a WAV.",
     )
-    p.add_argument("text", help="text to speak, e.g. 'Dobrý den'")
+    p.add_argument("text", nargs="?", help="text to speak, e.g. 'Dobrý den'")
     p.add_argument("--lang", default="cs", help="language / espeak-ng voice (default cs)")
     p.add_argument("--backend", default="espeak", choices=sorted(BACKENDS), help="front end")
     p.add_argument(
         "--json", action="store_true", help="print the phones as JSON (default: a table)"
     )
     p.add_argument("--out", help="write FILE.wav (audio), FILE.TextGrid or FILE.lab (alignment)")
+    add_speech_arguments(p)
     p.set_defaults(func=run)

@@ -26,9 +26,25 @@ SHEET_FRAMES = 12
 
 
 def _inputs(args: argparse.Namespace) -> tuple[Utterance | None, Trajectory]:
+    from talkinghead.speech import merged_text, voice_from_args, voice_trajectory
+
+    if args.speech is not None:
+        if args.trajectory is not None or args.labels is not None:
+            raise CliError("--speech brings its own phones and audio: no --trajectory or --labels")
+        from synthesis.models import load_model
+
+        model = load_model(args.model, trust=args.trust_model)
+        voice = voice_from_args(args)
+        check_frames(voice.utterance.duration, args.fps, f"--speech {args.speech}")
+        return voice.utterance, voice_trajectory(model, voice, args.fps)
+    if args.text_file is not None:
+        raise CliError("--text-file goes with --speech (give TEXT to synthesize)")
+    args.text = merged_text(args)
     given = [x is not None for x in (args.text, args.trajectory, args.labels)]
     if sum(given) != 1:
-        raise CliError("give exactly one of TEXT, --trajectory IN.csv or --labels FILE")
+        raise CliError(
+            "give exactly one of TEXT, --trajectory IN.csv, --labels FILE or --speech VOICE.wav"
+        )
     if args.trajectory is not None:
         # At least one standard column (the face holds the others neutral), bounded length.
         traj = read_trajectory(Path(args.trajectory), complete=False)
@@ -95,7 +111,9 @@ def run(args: argparse.Namespace) -> int:
     check_output(out, "--out", (".png", ".mp4"))
     check_output(sheet, "--contact-sheet", (".png",))
     if args.audio is not None and args.trajectory is None:
-        raise CliError("--audio goes with --trajectory (TEXT and --labels bring their own audio)")
+        raise CliError(
+            "--audio goes with --trajectory (TEXT, --labels and --speech bring their own audio)"
+        )
     if args.audio is not None:
         _check_audio(Path(args.audio))
     if args.at is not None and (out is None or out.suffix.lower() != ".png"):
@@ -282,4 +300,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "trust (model files are JSON data otherwise)",
     )
     p.add_argument("--backend", default="espeak", help="TTS front end for TEXT (default espeak)")
+    from talkinghead.speech import add_speech_arguments
+
+    add_speech_arguments(p)
     p.set_defaults(func=run)

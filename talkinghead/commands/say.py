@@ -10,11 +10,17 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from synthesis.inputs import read_text
+from synthesis.inputs import problem, read_text
 from talkinghead.limits import MAX_SAY_CHARS
 from talkinghead.progress import Progress, tell
 from talkinghead.report import write_report
 from talkinghead.session import SayOptions, say
+from talkinghead.speech import (
+    add_speech_arguments,
+    merged_text,
+    read_text_file,
+    transcript,
+)
 from talkinghead.validate import check_output
 
 
@@ -36,6 +42,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         help=f"read TEXT from this UTF-8 file ('-': stdin); up to {MAX_SAY_CHARS} characters",
     )
     p.add_argument("--trajectory", type=Path, help="play this trajectory CSV instead of TEXT")
+    add_speech_arguments(p, text_file=False)
     p.add_argument("--lang", default="cs", help="language of TEXT (default cs)")
     p.add_argument("--model", help="articulatory model name or path (default cohen-massaro)")
     p.add_argument(
@@ -84,30 +91,6 @@ def register(sub: argparse._SubParsersAction) -> None:
         "(token from $TALKINGHEAD_TOKEN)",
     )
     p.set_defaults(func=run)
-
-
-def read_text_file(path: Path) -> str:
-    """The text of ``path`` (``-``: stdin), refused past ``MAX_SAY_CHARS`` without reading on.
-
-    A path that is not a regular file (a FIFO, a device) is refused without waiting on it;
-    stdin is read as it comes."""
-    try:
-        if str(path) == "-":
-            text = sys.stdin.read(MAX_SAY_CHARS + 1)
-        else:
-            text = read_text(path, MAX_SAY_CHARS)
-    except UnicodeDecodeError as exc:
-        raise ValueError(
-            f"--text-file {path} is not UTF-8 text (offset {exc.start}); save it as UTF-8"
-        ) from None
-    except OSError as exc:
-        raise ValueError(f"--text-file {path}: {exc.strerror}") from None
-    if len(text) > MAX_SAY_CHARS:
-        raise ValueError(
-            f"--text-file {path} has more than {MAX_SAY_CHARS} characters, the limit; "
-            "split it into several runs"
-        )
-    return text
 
 
 def _summary(rep: dict[str, Any]) -> dict[str, Any]:
@@ -220,15 +203,26 @@ def _through_server(args: argparse.Namespace) -> int:
 
 def run(args: argparse.Namespace) -> int:
     """Run ``say``; exit 1 (with the report written) when the bus or an output failed."""
+    args.text = merged_text(args)
     if args.text_file is not None:
         if args.text is not None:
             raise ValueError("give TEXT or --text-file FILE, not both")
         args.text = read_text_file(args.text_file)
+    if args.speech is not None:
+        if args.trajectory is not None:
+            raise ValueError("--speech plays a voice with its text, not a --trajectory")
+        if args.server is not None:
+            raise ValueError("--speech does not go with --server: the service takes text only")
+        why = problem(args.speech)
+        if why is not None:  # before looking for its text
+            raise ValueError(f"--speech {args.speech} {why}; give a WAV recording")
+        args.text = transcript(args.speech, args.text)  # else NAME.txt beside the WAV
     if args.server is not None:
         return _through_server(args)
     opts = SayOptions(
         text=args.text,
         trajectory=args.trajectory,
+        speech=args.speech,
         language=args.lang,
         model=args.model,
         trust_model=args.trust_model,

@@ -14,17 +14,26 @@ from synthesis.pipeline import articulate, spoken
 from synthesis.types import Trajectory
 from talkinghead.atomic import replacing
 from talkinghead.limits import FPS_RANGE
+from talkinghead.speech import add_speech_arguments, merged_text, voice_from_args
 from talkinghead.validate import check_fps, check_frames, check_output
 
 
 def run(args: argparse.Namespace) -> int:
     """Build the utterance, run the model, write or print the trajectory."""
-    if (args.text is None) == (args.labels is None):
-        raise ValueError("give either TEXT or --labels FILE (exactly one)")
+    if args.speech is None:
+        args.text = merged_text(args)
+        if args.text_file is not None:
+            raise ValueError("--text-file goes with --speech (give TEXT to synthesize)")
+        if (args.text is None) == (args.labels is None):
+            raise ValueError("give exactly one of TEXT, --labels FILE or --speech VOICE.wav")
+    elif args.labels is not None:
+        raise ValueError("--speech brings its own phones (aligned); it does not go with --labels")
     model = load_model(args.model, trust=args.trust_model)  # before any synthesis work
     out = Path(args.out) if args.out is not None else None
     check_output(out, "--out", (".csv",) if args.arkit else (".csv", ".textgrid"))
-    if args.labels is not None:
+    if args.speech is not None:
+        utterance = voice_from_args(args).utterance  # aligned: the recording's own times
+    elif args.labels is not None:
         utterance = spoken(str(args.labels), language=args.lang, backend="labels")
     else:
         utterance = spoken(args.text, language=args.lang, backend=args.backend)
@@ -100,4 +109,5 @@ def register(sub: argparse._SubParsersAction) -> None:
         "(CSV only; see face/arkit.py for the map and its residual)",
     )
     p.add_argument("--backend", default="espeak", choices=sorted(BACKENDS), help="front end")
+    add_speech_arguments(p)
     p.set_defaults(func=run)
