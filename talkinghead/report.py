@@ -32,7 +32,11 @@ Fields (all always present; ``null`` where not known):
 - ``outputs``: ``audio`` and ``video`` (the files written, or ``null``), ``errors`` (each
   output that could not be written, and why);
 - ``signals_deferred``: SIGINT/SIGTERM that arrived while the exit policy ran and were held
-  back until it had finished (the run then exits as interrupted).
+  back until it had finished (the run then exits as interrupted);
+- ``clock_s``: ``start`` and ``first_motion`` on the run's clock (``time.monotonic``, shared
+  with other processes), so a caller can time first motion from its own start;
+- ``speech`` (``say --speech`` only): the recording, its match score and threshold, and each
+  word with its times and confidence (:meth:`talkinghead.speech.Voice.report`).
 
 The file is written atomically (:mod:`talkinghead.atomic`): complete, or not at all.
 """

@@ -625,6 +625,9 @@ def say(opts: SayOptions, clock: Callable[[], float] = time.monotonic) -> SayRes
         report.update(exit_fields(bus, session.exit_outcome))
         if voice is not None:
             report["speech"] = voice.report()
+        # On the run's clock (time.monotonic, which other processes share, unless a test
+        # gives another): a caller can time first motion from its own start.
+        report["clock_s"] = {"start": t_start, "first_motion": first}
         report["faults"]["replies"] = bus.faults.replies.as_dict() if bus else None
         report["faults"]["recovery"] = bus.recovery.as_dict() if bus else None
         written = False

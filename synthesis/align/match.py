@@ -35,7 +35,13 @@ transcript. Measured with the aligner's settings (``tools/align_devset.py`` and
   slt) and otherwise 2.19 or more; wrong pairs at most 1.56 but for two at 3.1 and 3.2.
 
 So the threshold between the real recordings' right and wrong pairs, 2.0, refuses 1 of 84
-right and passes 2 of 84 wrong synthetic pairs, and none of the real ones."""
+right and passes 2 of 84 wrong synthetic pairs, and none of the real ones.
+
+With the DTW free to skip the quiet ends of a recording (``aligner.open_ends``) the real
+pairs of ``test_align_match.py`` (5 right, 25 wrong) score: right 3.40 to 4.90, wrong at most
+1.76. The Festival figures were not measured again (that development set is not in the
+repository). A text in another language than the recording's (Czech text, ``cs``, for an
+English voice) can pass: it is only compared with sentences of its own language."""
 _SD_FLOOR = 1e-3  # impostors that agree to a thousandth still leave a finite score
 _WORD_SD_FLOOR = 0.01  # a word's few frames: impostor spreads below this are noise
 
