@@ -112,12 +112,12 @@ def score_clip(name: str, folder: Path) -> dict[str, Any]:
             speech = [p for p in phones if p.symbol != PAUSE]
             out["speech_s"] = [round(speech[0].start, 3), round(speech[-1].end, 3)]
             out["oracle_lip_r"] = _r(np.where(inside, gap, 0.0), gap)
-    model = load_model(MODELS["text"])
+    text_model = load_model(MODELS["text"])
     repeated = []
     for _ in range(REPEATS):
         voice = load_voice(wav, text, LANG)
         inside = _speech_window(times, list(voice.utterance.phones))
-        lips = voice_trajectory(model, voice, fps=track.fps).at(times)[:, 0]
+        lips = voice_trajectory(text_model, voice, fps=track.fps).at(times)[:, 0]
         repeated.append(_r(lips[inside], gap[inside]))
     out["spread_text_lip_r_speech"] = {
         "mean": round(float(np.mean(repeated)), 3),
