@@ -24,11 +24,17 @@ status packet*, the unit the simulator counts its injected faults in
 from __future__ import annotations
 
 import abc
+import contextlib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 from controller.control_table import POSITION_CONTROL_MODE
+
+OUT_OF_TIME = "out_of_time"
+"""The :class:`ServoError` kind of a transaction not sent because the frame's budget for
+replies was spent (:meth:`Bus.frame_budget`): nothing was asked, so it is no fault of the
+servo's."""
 
 
 class BusError(RuntimeError):
@@ -374,6 +380,22 @@ class Bus(abc.ABC):
     def ping(self, name: str, *, retries: int | None = None) -> int:
         """The model number of servo ``name``; raises :class:`ServoError` if it is silent."""
 
+    def torque_to_restore(self) -> dict[str, bool]:
+        """Servos whose torque an unfinished setup changed, with the state they had before
+        the run: the exit policy puts it back (an interrupted setup leaves none worse off)."""
+        return {}
+
+    def frame_budget(self, seconds: float | None) -> contextlib.AbstractContextManager[None]:
+        """Within it, every reply wait ends ``seconds`` from now and no transaction starts
+        after that (it raises :class:`ServoError` of kind :data:`OUT_OF_TIME`); None lifts
+        an outer budget. A frame's reads then cost at most the rest of its frame, never the
+        next one. A bus without timeouts of its own (a fake) has nothing to bound."""
+        return contextlib.nullcontext()
+
+    def has_frame_time(self) -> bool:
+        """Whether the current frame's budget leaves time for one more transaction."""
+        return True
+
     def take_rejoined(self) -> dict[str, float]:
         """Servos that rejoined since the last call (lost, then recovered), with their
         measured positions in ticks: the player restarts their limiter there."""
@@ -382,6 +404,13 @@ class Bus(abc.ABC):
     @abc.abstractmethod
     def read_hardware_error(self, name: str) -> list[str]:
         """Names of the hardware error bits servo ``name`` reports (empty: healthy)."""
+
+    def limp_reason(self, name: str, *, retries: int | None = None) -> str:
+        """Why servo ``name`` holds nothing whatever its Torque Enable says ('' if it holds):
+        a hardware error it reports (an alarm shutdown drops its output)."""
+        del retries  # the default asks through read_hardware_error, with its own retries
+        errors = self.read_hardware_error(name)
+        return f"hardware error {','.join(errors)}" if errors else ""
 
     def port_gone(self) -> str | None:
         """Why the operating system says the port is gone, or None while it is there."""

@@ -6,10 +6,23 @@ back, and records both. A frame whose slot has passed when the loop gets to it i
 not queued; a frame sent more than ``late_tolerance`` periods after its deadline is counted
 late; a frame whose work outlasts its period is an overrun. Each servo is commanded
 ``lead_time`` ahead of the timeline to cancel its lag.
+
+The limiter is given each frame's real time since the last one (``steps * period``), so a
+skipped frame or two cost a path planned at the limits nothing. A frame after a *gap*
+(more than :data:`GAP_PERIODS` periods: the process was stopped, the machine stalled) would
+be allowed the whole gap's motion in one step; instead the servos are read and the limiter
+restarts from their measured positions, at rest, as for a servo that rejoined, and the
+frame moves at most one period's worth from there. The gap is a ``gap`` event in the bus's
+fault log and in :attr:`Recording.gaps`.
+Goals go out first in every frame; the reads after them, and whatever the frame's
+``on_frame`` asks of the bus, run within the frame's budget (:meth:`Bus.frame_budget`):
+they end :data:`READ_END` of a period after the frame's deadline, so a lost reply costs at
+most the rest of its frame, never the next one.
 """
 
 from __future__ import annotations
 
+import logging
 import math
 import threading
 import time
@@ -27,6 +40,18 @@ from controller.planner import ramp
 from controller.safety import SafetyLimiter
 from controller.series import Series
 from controller.timeline import Timeline
+
+log = logging.getLogger(__name__)
+
+GAP_PERIODS = 4
+"""A frame more than this many periods after the last one sent comes after a gap: the
+limiter restarts from the measured positions instead of allowing the gap's motion."""
+READ_END = 0.8
+"""A frame's reads end this fraction of a period after its deadline: the rest of the period
+is the next frame's computing (plan, limiter) and the wake-up."""
+
+MIN_READ_SHARE = 0.25
+"""A frame that starts late still gets this fraction of a period for its reads."""
 
 
 @dataclass
@@ -55,6 +80,7 @@ class Recording:
     skipped: int = 0
     overruns: int = 0
     first_frame_clock: float | None = None
+    gaps: list[dict[str, float]] = field(default_factory=list)  # {"t", "seconds"} each
 
     @property
     def frames_sent(self) -> int:
@@ -141,6 +167,9 @@ class Player:
         start = self.clock()
         steps = 1 if self._last_k is None else k - self._last_k
         self._restart_rejoined()
+        if steps > GAP_PERIODS:
+            self._restart_after_gap(t, steps * self.period)
+            steps = 1
         goals = self.limiter.step(targets, steps * self.period)
         self._last_k = k
         active = set(self.bus.active)
@@ -163,6 +192,48 @@ class Player:
             rec.overruns += 1
         if start - (t0 + t) > self.late_tolerance * self.period:
             rec.late += 1
+
+    def _restart_after_gap(self, t: float, seconds: float) -> None:
+        """Restart the limiter from where the servos are, at rest (see the module docstring);
+        a servo that does not answer restarts from its last goal, which it has held through
+        the gap.
+
+        A servo need not be at its last goal after a gap: its Bus Watchdog stops it where
+        it is once the controller has been silent long enough (mid-move, short of the goal),
+        or a hand moved it. Its restart position is then taken no farther from the last goal
+        than lets the first goal after the gap stay within one frame's velocity bound of it:
+        the goals on the wire never jump, and the servo's own profile (velocity and
+        acceleration limits, written at setup) takes it the rest of the way.
+        """
+        # Outside the frame's budget: the frame is late anyway, and a servo not read here
+        # would restart from its last goal and have its Bus Watchdog left unchecked.
+        with self.bus.frame_budget(None):
+            states = self.bus.read_states()
+        last = self.limiter.last.astype(np.float64)
+        positions = np.array(
+            [
+                states[n].position if n in states else g
+                for n, g in zip(self.head.names, last, strict=True)
+            ]
+        )
+        lim, dt = self.limiter, self.period
+        bound = np.trunc(lim.vmax * dt)  # a frame's most, in whole ticks
+        first = np.minimum(lim.amax * dt * dt, bound)  # the most a frame from rest moves
+        reach = np.maximum(bound - np.ceil(first), 0.0)
+        self.limiter.reset(np.clip(positions, last - reach, last + reach))
+        self.recording.gaps.append({"t": t, "seconds": seconds})
+        self.bus.faults.add(
+            "gap",
+            None,
+            f"{seconds:.2f} s between two frames (at t = {t:.2f} s): the limiter restarted "
+            "from the measured positions",
+            self.clock(),
+        )
+
+    def _read_budget(self, deadline: float) -> float:
+        """Seconds the frame due at ``deadline`` has left for its reads, from now."""
+        end = deadline + READ_END * self.period - self.clock()
+        return max(end, MIN_READ_SHARE * self.period)
 
     def _restart_rejoined(self) -> None:
         """A servo that rejoined (controller.recovery) resumes from where it is measured."""
@@ -222,11 +293,12 @@ class Player:
                 rows = timeline.at(t + self.leads)  # (m, k): each servo at its own lead
                 targets = self.map.ticks_per_servo(rows)
             now_params = timeline.at(t)
-            self.send_frame(k, t, targets, t0)
-            rec.commanded.append(now_params)
-            rec.intended.append(self.map.ticks(now_params))
-            if self.on_frame is not None:
-                self.on_frame(now_params, rec.measured[-1])
+            with self.bus.frame_budget(self._read_budget(deadline)):
+                self.send_frame(k, t, targets, t0)
+                rec.commanded.append(now_params)
+                rec.intended.append(self.map.ticks(now_params))
+                if self.on_frame is not None:
+                    self.on_frame(now_params, rec.measured[-1])
             k += 1
         return rec
 
@@ -243,7 +315,11 @@ class Player:
         path = None
         if self.plan is not None:
             lim = self.limiter
-            path = ramp(self.plan.limits, lim.last, lim.velocity * self.period, clamped)
+            try:
+                path = ramp(self.plan.limits, lim.last, lim.velocity * self.period, clamped)
+            except RuntimeError as exc:  # proved never to happen (tests/controller/test_ramp.py)
+                log.error("%s; moving by the limiter alone", exc)  # which gets there too
+                path = None
         t0 = self.clock()
         k = 0
         while True:
@@ -255,7 +331,8 @@ class Player:
                 {n: int(g) for n, g in zip(self.head.names, goals, strict=True) if n in active}
             )
             if np.all(np.abs(goals - clamped) <= 1.0):
-                states = self.bus.read_states()
+                with self.bus.frame_budget(self._read_budget(t0 + k * self.period)):
+                    states = self.bus.read_states()
                 if all(
                     abs(states[n].position - clamped[i]) <= tolerance
                     for i, n in enumerate(self.head.names)

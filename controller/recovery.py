@@ -13,12 +13,17 @@ Two ways a servo is lost mid-run (:meth:`controller.servo_bus.ServoBus.mark_lost
   ``max_recoveries`` times a servo in a run. With ``"limp"`` (the default) it stays lost
   and limp, as before.
 
+A servo that keeps coming and going (a loose connector) is bounded too: it may rejoin at
+most ``[bus] max_rejoins_per_minute`` times in any :data:`REJOIN_WINDOW_S` seconds; lost
+again past that, it stays lost for the rest of the run (``recovery_gave_up``).
+
 Rejoining (:meth:`Recovery._restore`): the position limits are written again (read first,
-written only where they differ), Goal Position is set to the measured Present Position
-before torque goes on (so the horn does not jump to a goal from before the fault), torque
-on, and the measured position is handed to the player (:meth:`Recovery.take_rejoined`),
-which restarts that servo's safety limiter there: its goals resume from where it is,
-through the limiter, with no jump.
+written only where they differ), the velocity and acceleration limits into the servo's
+profile registers (RAM, which a reboot resets), Goal Position is set to the measured
+Present Position before torque goes on (so the horn does not jump to a goal from before
+the fault), torque on, and the measured position is handed to the player
+(:meth:`Recovery.take_rejoined`), which restarts that servo's safety limiter there: its
+goals resume from where it is, through the limiter, with no jump.
 
 Every step is an event in the bus's fault log with its time: ``servo_lost`` and
 ``hardware_error`` (as before), ``reboot_scheduled``, ``servo_rebooted``,
@@ -43,6 +48,9 @@ if TYPE_CHECKING:
 log = logging.getLogger(__name__)
 
 REJOIN_KINDS: tuple[str, ...] = ("silent", "hardware")
+
+REJOIN_WINDOW_S = 60.0
+"""The window ``max_rejoins_per_minute`` counts a servo's rejoins in (sliding)."""
 
 MAX_HISTORY = 1000
 """Recovery steps kept for the report (the fault log keeps its first 200 events of all kinds;
@@ -76,6 +84,7 @@ class Recovery:
         self.rejoined: dict[str, float] = {}  # name -> measured position, for the player
         self.rejoin_count: dict[str, int] = {}
         self.reboot_count: dict[str, int] = {}
+        self._rejoined_at: dict[str, list[float]] = {}  # clock times, for the rejoin bound
         self.history: list[dict[str, object]] = []  # every step, even past the log's cap
         self._busy = False
 
@@ -86,6 +95,25 @@ class Recovery:
         now = self.clock()
         interval = self.bus.head.bus.rejoin_interval_s
         self.waiting[name] = LostServo("silent", now, now + interval if interval > 0 else None)
+        self._bound_rejoins(name, now)
+
+    def _bound_rejoins(self, name: str, now: float) -> bool:
+        """Past ``max_rejoins_per_minute`` rejoins in the window, ``name`` (just lost) stays
+        lost; True if so (with a ``recovery_gave_up`` event)."""
+        limit = self.bus.head.bus.max_rejoins_per_minute
+        times = [t for t in self._rejoined_at.get(name, []) if now - t < REJOIN_WINDOW_S]
+        self._rejoined_at[name] = times
+        if len(times) < limit:
+            return False
+        self.waiting[name].due = None
+        self._event(
+            "recovery_gave_up",
+            name,
+            f"rejoined {len(times)} times in the last {REJOIN_WINDOW_S:g} s "
+            f"(max_rejoins_per_minute = {limit}): left lost for the rest of the run",
+            now,
+        )
+        return True
 
     def hardware_error(self, name: str, errors: str) -> None:
         """``name`` reported ``errors``: left limp, or a reboot after the cool-down."""
@@ -105,6 +133,8 @@ class Recovery:
         if done >= cfg.max_recoveries:
             self._event("recovery_gave_up", name, f"{done} recoveries already: left limp")
             return
+        if self._bound_rejoins(name, now):
+            return
         entry.due = now + cfg.reboot_cooldown_s
         self._event(
             "reboot_scheduled",
@@ -115,12 +145,16 @@ class Recovery:
 
     # --- the work, a little each frame ----------------------------------------------------
 
-    def step(self) -> None:
-        """Try the servos whose time has come (called after each read of the states)."""
+    def due(self) -> list[str]:
+        """The lost servos whose next try is due now."""
         if not self.enabled or self._busy or not self.waiting:
-            return
+            return []
         now = self.clock()
-        due = [n for n, e in self.waiting.items() if e.due is not None and e.due <= now]
+        return [n for n, e in self.waiting.items() if e.due is not None and e.due <= now]
+
+    def step(self) -> None:
+        """Try the servos whose time has come (called with each read of the states)."""
+        due = self.due()
         if not due:
             return
         self._busy = True  # the steps below read and write registers; no re-entry
@@ -128,7 +162,9 @@ class Recovery:
             for name in due:
                 entry = self.waiting[name]
                 if entry.kind == "hardware":
-                    self._reboot(name, entry)
+                    # Done whole, not cut off at the frame's end (a rare, setup-grade step).
+                    with self.bus.frame_budget(None):
+                        self._reboot(name, entry)
                 else:
                     self._ping(name, entry)
         finally:
@@ -177,7 +213,8 @@ class Recovery:
             self._event("recovery_failed", name, f"answers as model {number}, not {expected}")
             entry.due = None
             return
-        self._rejoin(name, entry)
+        with self.bus.frame_budget(None):  # the ping fitted the frame; the rejoin is done whole
+            self._rejoin(name, entry)
 
     def _reboot(self, name: str, entry: LostServo) -> None:
         entry.recoveries += 1
@@ -228,6 +265,7 @@ class Recovery:
         del self.waiting[name]
         self.rejoined[name] = position
         self.rejoin_count[name] = self.rejoin_count.get(name, 0) + 1
+        self._rejoined_at.setdefault(name, []).append(self.clock())
         away = self.clock() - entry.since
         bus.rejoin(name)
         self._event(
@@ -243,6 +281,7 @@ class Recovery:
         retries = bus.setup_retries
         try:
             bus.set_position_limits(name, servo.min, servo.max)
+            bus.set_profile(name)  # RAM: a reboot or a power cycle reset it to "no limit"
             raw = bus.read_register(name, "present_position", retries=retries)
             position = float(ct.to_signed(raw, 4))  # 1.0's 2-byte positions stay positive
             goal = min(max(round(position), servo.min), servo.max)

@@ -10,6 +10,12 @@ name, never its arguments).
 :func:`gone_reason` checks that the device node still exists and the descriptor is still
 open, and :func:`io_error_reason` reads the errno of an I/O exception (EIO, ENXIO, ENODEV,
 EBADF: the adapter was unplugged or the pty's other end closed).
+
+A port may also be a pyserial URL (``socket://HOST:PORT`` for a networked adapter,
+``rfc2217://``, or a handler a program registers, such as the simulator's in-process
+``sim://NAME``, which the tests run on the simulator's own clock): it is opened with
+``serial.serial_for_url``; there is no device node to lock, so the transport itself decides
+who may connect.
 """
 
 from __future__ import annotations
@@ -17,6 +23,8 @@ from __future__ import annotations
 import errno
 import os
 import re
+import select
+import time
 from pathlib import Path
 
 import serial
@@ -61,14 +69,24 @@ def describe_pid(pid: int) -> str:
     return f"pid {pid} ({name})" if name else f"pid {pid}"
 
 
+def is_url(path: str) -> bool:
+    """True for a pyserial URL (``scheme://...``) rather than a device path."""
+    return "://" in path
+
+
 def open_exclusive(path: str, baudrate: int) -> serial.Serial:
     """Open ``path`` raw, non-blocking reads (timeout 0), holding an exclusive lock.
 
     Writes give up after :data:`WRITE_TIMEOUT_S` (``serial.SerialTimeoutException``).
 
     Raises :class:`PortInUse` if another open file holds the lock, and lets pyserial's
-    ``SerialException`` through for every other failure (no such device, permissions).
+    ``SerialException`` through for every other failure (no such device, permissions). A
+    URL (:func:`is_url`) is opened by ``serial.serial_for_url``, without a lock.
     """
+    if is_url(path):
+        return serial.serial_for_url(
+            path, baudrate=baudrate, timeout=0, write_timeout=WRITE_TIMEOUT_S
+        )
     try:
         return serial.Serial(
             port=path,
@@ -94,6 +112,39 @@ def open_exclusive(path: str, baudrate: int) -> serial.Serial:
         ) from None
 
 
+def write_all(ser: serial.Serial, data: bytes, timeout_s: float = WRITE_TIMEOUT_S) -> int:
+    """Write all of ``data`` to the open port ``ser``; ``SerialTimeoutException`` only when
+    the port takes no byte for ``timeout_s`` (a full buffer nobody reads).
+
+    pyserial's own ``write`` also raises its timeout after a write that went through whole,
+    when the process was stopped between its start and its check (``kill -STOP``, a machine
+    that stalled for a second): the controller would take a working port for a hung one.
+    Here a timeout is a port found not writable at the deadline, never the time alone.
+    A port without a descriptor (a pyserial URL transport such as ``sim://`` or
+    ``socket://``) is written by its own ``write``, which has no such pause to misread.
+    """
+    if getattr(ser, "fd", None) is None:
+        written = ser.write(data)
+        return len(data) if written is None else int(written)
+    view = memoryview(data)
+    deadline = time.monotonic() + timeout_s
+    while view:
+        try:
+            view = view[os.write(ser.fd, view) :]
+        except BlockingIOError:
+            pass
+        except InterruptedError:
+            continue
+        except OSError as exc:
+            raise serial.SerialException(f"write failed: {exc}") from exc
+        if not view:
+            break
+        _, ready, _ = select.select([], [ser.fd], [], max(deadline - time.monotonic(), 0.0))
+        if not ready:  # polled even past the deadline: a pause alone is no timeout
+            raise serial.SerialTimeoutException("Write timeout")
+    return len(data)
+
+
 def io_error_reason(exc: BaseException) -> str | None:
     """The OS's word that the port is gone, if ``exc`` (from pyserial or the SDK) says so."""
     code = getattr(exc, "errno", None)
@@ -113,7 +164,11 @@ def io_error_reason(exc: BaseException) -> str | None:
 
 def gone_reason(path: str, ser: serial.Serial | None) -> str | None:
     """Why the port ``path`` (open as ``ser``) is gone, or None if the OS still has it."""
-    if ser is None or not ser.is_open or ser.fd is None:
+    if ser is None or not ser.is_open:
+        return "the port's descriptor is closed"
+    if is_url(path):
+        return None  # no descriptor or device node: its own reads and writes say so
+    if ser.fd is None:
         return "the port's descriptor is closed"
     try:
         os.fstat(ser.fd)

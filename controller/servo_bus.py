@@ -6,7 +6,7 @@ that are sequences of register transactions (setup at connect, torque, hardware 
 recovery of lost servos: :mod:`controller.recovery`). A driver
 (:class:`controller.dynamixel.DynamixelBus`, Protocol 1.0 and 2.0) subclasses it and supplies
 the transactions themselves: ``read_register``, ``write_register``, ``ping``,
-``write_goals``, ``read_states`` (which calls :meth:`ServoBus.recover` after each read) and
+``write_goals``, ``read_states`` (which calls :meth:`ServoBus.recover` with each read) and
 ``_close_port``.
 """
 
@@ -20,7 +20,12 @@ from controller import control_table as ct
 from controller.bus import Bus, BusDisconnected, FaultLog, ServoError, SetupFailure
 from controller.config import HeadConfig, ServoConfig
 from controller.recovery import Recovery
-from controller.servo_setup import setup_servo, write_position_limits
+from controller.servo_setup import (
+    SetupProgress,
+    setup_servo,
+    write_position_limits,
+    write_profile,
+)
 
 log = logging.getLogger(__name__)
 
@@ -50,7 +55,12 @@ class ServoBus(Bus):
         self._lost: set[str] = set()
         self._streak: dict[str, int] = {s.name: 0 for s in head.servos}
         self._setup_failures: list[SetupFailure] = []
+        # Each servo's setup so far (its torque found, a torque-off sent), until the run
+        # sets its torque itself: an interrupted setup is undone from these.
+        self._setup_progress: dict[str, SetupProgress] = {}
         self._closed = False
+        self.reads_deferred = 0
+        """Servo reads not made for lack of the frame's time (:meth:`frame_budget`)."""
         self.recovery = Recovery(self, clock or time.monotonic)
 
     @property
@@ -137,10 +147,15 @@ class ServoBus(Bus):
         self._lost.discard(name)
         self._streak[name] = 0
 
-    def recover(self) -> None:
-        """Give lost servos whose time has come their try at rejoining."""
-        if not self._closed:
-            self.recovery.step()
+    def recover(self) -> bool:
+        """Give lost servos whose time has come their try at rejoining; True if any was due.
+
+        In a frame, only while its budget leaves time for a reply (otherwise the driver
+        makes it the next frame's first transaction, before the states)."""
+        if self._closed or not self.has_frame_time() or not self.recovery.due():
+            return False
+        self.recovery.step()
+        return True
 
     def take_rejoined(self) -> dict[str, float]:
         """Servos that rejoined since the last call, with their measured positions."""
@@ -149,6 +164,11 @@ class ServoBus(Bus):
     def read_hardware_error(self, name: str) -> list[str]:
         status = self.read_register(name, "hardware_error_status", alert_ok=True)
         return ct.hardware_error_names(status)
+
+    def limp_reason(self, name: str, *, retries: int | None = None) -> str:
+        status = self.read_register(name, "hardware_error_status", retries=retries, alert_ok=True)
+        errors = ct.hardware_error_names(status)
+        return f"hardware error {','.join(errors)}" if errors else ""
 
     def connect(self) -> None:
         """Set every servo up (:func:`controller.servo_setup.setup_servo`).
@@ -159,8 +179,13 @@ class ServoBus(Bus):
         :class:`BusDisconnected`.
         """
         for servo in self.head.servos:
+            progress = self._setup_progress[servo.name] = SetupProgress()
             written, failure, kind = setup_servo(
-                self, servo, retries=self.setup_retries, deadline_s=self.head.bus.exit_deadline_s
+                self,
+                servo,
+                retries=self.setup_retries,
+                deadline_s=self.head.bus.exit_deadline_s,
+                progress=progress,
             )
             if written:
                 self.limits_written.append(servo.name)
@@ -187,6 +212,11 @@ class ServoBus(Bus):
     def set_position_limits(self, name: str, low: int, high: int) -> bool:
         return write_position_limits(self, name, low, high, self.setup_retries)
 
+    def set_profile(self, name: str) -> dict[str, int]:
+        """Write servo ``name``'s velocity and acceleration limits into its own profile
+        registers (:func:`controller.servo_setup.write_profile`); what it holds, read back."""
+        return write_profile(self, self._servos[name], self.setup_retries)
+
     def set_torque(self, enabled: bool, names: Sequence[str] | None = None) -> None:
         for name in self.active if names is None else names:
             try:
@@ -194,6 +224,13 @@ class ServoBus(Bus):
                 self.write_register(name, "torque_enable", value, retries=self.setup_retries)
             except ServoError as exc:
                 self._failed(exc)
+                continue
+            self._setup_progress.pop(name, None)  # the run has set it: nothing to undo
+
+    def torque_to_restore(self) -> dict[str, bool]:
+        """Servos whose torque setup switched off and the run has not set since, with the
+        state to put back (on: they had it before the run)."""
+        return {n: True for n, p in self._setup_progress.items() if p.to_restore}
 
     def read_torque(self, names: Sequence[str] | None = None) -> dict[str, bool]:
         out = {}

@@ -161,15 +161,27 @@ class SimBus:
                 self.set_line_baudrate(line_baudrate)
             self.bytes_received += len(data)
             self._last_rx = now
-            return self._handle(self.parser.feed(data), now)
+            out = self._handle(self.parser.feed(data), now)
+            self._looked(now)
+            return out
 
     def poll(self, now: float | None = None) -> list[Outgoing]:
         """Called when idle: a partial packet older than the packet timeout is dropped."""
         with self.lock:
             now = self.clock.now() if now is None else now
+            out: list[Outgoing] = []
             if self.parser.pending and now - self._last_rx >= self.packet_timeout_s:
-                return self._handle(self.parser.expire(), now)
-            return []
+                out = self._handle(self.parser.expire(), now)
+            self._looked(now)
+            return out
+
+    def _looked(self, now: float) -> None:
+        """The line was watched up to ``now``: the servos' Bus Watchdogs may expire over a
+        silence seen, never over the time this bus was not looking (sim/watchdog.py)."""
+        for servo in self.servos.values():
+            watchdog = getattr(servo, "watchdog", None)
+            if watchdog is not None:
+                watchdog.looked(now)
 
     def _handle(self, packets: list[Packet], now: float) -> list[Outgoing]:
         out: list[Outgoing] = []
@@ -218,7 +230,7 @@ class SimBus:
                 kinds.update({k: int(v) for k, v in own.items() if k not in kinds})
                 expected = self.expected_per_servo.get(dxl_id, 0) + kinds["silenced"]
                 expected_total += expected
-                servos[str(dxl_id)] = {
+                entry: dict[str, object] = {
                     "name": servo.name,
                     "model": servo.model.name,
                     "protocol": servo.protocol,
@@ -234,6 +246,14 @@ class SimBus:
                     "present_position": servo.table.get("present_position"),
                     "present_temperature": servo.table.get("present_temperature"),
                 }
+                watchdog = getattr(servo, "watchdog", None)  # the X series' Bus Watchdog(98)
+                if watchdog is not None:
+                    entry["bus_watchdog"] = {
+                        "value": servo.table.get("bus_watchdog"),
+                        "expired": watchdog.tripped,
+                        "trips": watchdog.trips,
+                    }
+                servos[str(dxl_id)] = entry
             counter = FaultCounter()
             counter.total = faults
             return {

@@ -19,7 +19,7 @@ import contextlib
 import logging
 import sys
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import TracebackType
@@ -30,15 +30,22 @@ import numpy as np
 from controller.bus import BusError, PortGone
 from controller.config import HeadConfig, load_head
 from controller.dynamixel import DynamixelBus
-from controller.exit_policy import ExitOutcome, TorqueUnconfirmed, apply_exit_policy
+from controller.exit_policy import (
+    ExitOutcome,
+    TorqueUnconfirmed,
+    apply_exit_policy,
+    restore_torque,
+)
 from controller.fidelity import fidelity_report
 from controller.goalplan import GoalPlan
+from controller.guardian import Guardian
 from controller.mapping import ServoMap
 from controller.mirror import measured_trajectory, tracking_report
 from controller.player import Player, Recording
 from controller.safety import SafetyLimiter
+from controller.serial_port import is_url
 from controller.timeline import Timeline
-from synthesis.types import Trajectory
+from synthesis.types import PARAMETERS, Trajectory
 from talkinghead.atomic import OutputError, replacing, temp_beside
 from talkinghead.audio import AudioSink, WavWriter, choose_sink
 from talkinghead.outputs import MIRRORS, WINDOWS, open_window, write_video
@@ -66,9 +73,12 @@ __all__ = [
     "HeadSession",
     "SayOptions",
     "SayResult",
+    "add_bus_fields",
     "connected",
     "plan_fields",
     "play_utterance",
+    "render_video",
+    "run_ended",
     "say",
     "split_sentences",
 ]
@@ -147,7 +157,9 @@ def connected(
 ) -> Iterator[DynamixelBus]:
     """A bus to ``head`` on ``port`` (default the head's; ``sim`` starts the simulator).
 
-    With ``setup`` the servos are checked and their limits written (:meth:`connect`).
+    With ``setup`` the servos are checked and their limits written (:meth:`connect`); a
+    setup that does not finish (a signal, a fault) gives each servo it switched off its
+    torque back as it was (:func:`controller.exit_policy.restore_torque`).
     On leaving, the port is closed with torque left as it is, and the simulator stopped.
     """
     port = port or head.bus.port
@@ -159,13 +171,31 @@ def connected(
         bus = DynamixelBus(head, port, torque_off_on_close=False)
         try:
             if setup:
-                bus.connect()
+                try:
+                    bus.connect()
+                except BaseException:
+                    with signals_deferred(SHUTDOWN_DEADLINE_S):  # a second Ctrl-C waits
+                        restore_torque(bus, head.bus.exit_deadline_s)
+                    raise
             yield bus
         finally:
             bus.close()
     finally:
         if server is not None:
             server.stop()
+
+
+def spawn_guardian(port: str) -> Guardian | None:
+    """A guardian (:mod:`controller.guardian`) for a head on ``port``, not yet armed; None
+    for the in-process simulator (it dies with this process: nothing to guard) or when it
+    cannot be started (warned about)."""
+    if port == "sim" or is_url(port):  # a URL (sim://) may be this process's own
+        return None
+    try:
+        return Guardian.spawn()
+    except OSError as exc:
+        log.warning("no guardian for the head (%s): a kill -9 leaves it as it is", exc)
+        return None
 
 
 def _apply_exit(
@@ -182,10 +212,18 @@ class HeadDegraded(BusError):
     kind = "head_degraded"
 
 
-def safety_error(bus: DynamixelBus | None, outcome: ExitOutcome | None) -> BusError | None:
-    """The error a run ends with when its servos were not all set up, or not left confirmed.
+class ServoLimp(BusError):
+    """Servos read back limp at the end: a hardware error (alarm) dropped their output."""
 
-    A servo whose torque could not be confirmed at exit is also a warning on stderr.
+    kind = "servo_limp"
+
+
+def safety_error(bus: DynamixelBus | None, outcome: ExitOutcome | None) -> BusError | None:
+    """The error a run ends with when its servos were not all set up, or not left confirmed,
+    or left limp.
+
+    A servo whose torque could not be confirmed at exit, or that is limp, is also a warning
+    on stderr.
     """
     if outcome is not None and outcome.unconfirmed:
         names = ", ".join(outcome.unconfirmed)
@@ -197,6 +235,13 @@ def safety_error(bus: DynamixelBus | None, outcome: ExitOutcome | None) -> BusEr
         return TorqueUnconfirmed(
             f"after {outcome.action}, the torque of {names} could not be confirmed "
             f"(no read-back within {outcome.deadline_s:g} s); check those servos"
+        )
+    if outcome is not None and outcome.limp:
+        limp = "; ".join(f"{n}: {outcome.servos[n].note}" for n in outcome.limp)
+        log.warning("after %s these servos are limp: %s", outcome.action, limp)
+        return ServoLimp(
+            f"after {outcome.action}, servos are limp and hold nothing ({limp}); free what "
+            "jams them or let them cool, then power them off and on"
         )
     if bus is not None and bus.setup_failures and not bus.head.bus.allow_degraded:
         failed = "; ".join(f"{f.servo}: {f.reason} (torque {f.torque})" for f in bus.setup_failures)
@@ -216,6 +261,30 @@ def exit_fields(bus: DynamixelBus | None, outcome: ExitOutcome | None) -> dict[s
             "allow_degraded": bus.head.bus.allow_degraded if bus else None,
         },
     }
+
+
+def add_bus_fields(
+    report: dict[str, Any], bus: DynamixelBus | None, outcome: ExitOutcome | None
+) -> None:
+    """Put the exit policy's and the setup's fields (:func:`exit_fields`) and the bus's reply
+    ledger and recovery counts into ``report`` (whose ``faults`` block is there)."""
+    report.update(exit_fields(bus, outcome))
+    report["faults"]["replies"] = bus.faults.replies.as_dict() if bus else None
+    report["faults"]["recovery"] = bus.recovery.as_dict() if bus else None
+    report["faults"]["bus_watchdog"] = bus.watchdog.as_dict() if bus else None
+
+
+def run_ended(
+    session: HeadSession, error: BaseException | None, interrupted: bool
+) -> tuple[BaseException | None, str]:
+    """The error a run on ``session`` ends with and how it ended (:func:`ended_by`): an
+    interrupt noted (``interrupted``) that a library swallowed still ends it as interrupted,
+    and servos not set up or not left confirmed are its error when nothing else is."""
+    if interrupted and error is None:  # a library swallowed it: stop all the same
+        error = KeyboardInterrupt()
+    swallowed = isinstance(error, KeyboardInterrupt) and session.ended == "finished"
+    ended = "interrupted" if swallowed else session.ended or ended_by(error)
+    return error or safety_error(session.bus, session.exit_outcome), ended
 
 
 def ended_by(exc: BaseException | None) -> str:
@@ -252,14 +321,21 @@ class HeadSession:
         sim_options: dict[str, Any] | None = None,
         clock: Callable[[], float] = time.monotonic,
         exit_deadline_s: float = SHUTDOWN_DEADLINE_S,
+        guardian: Guardian | None = None,
+        sleep: Callable[[float], None] = time.sleep,
+        names: Sequence[str] = PARAMETERS,
     ) -> None:
+        """``guardian``: one spawned earlier (:func:`spawn_guardian`), to arm at bring-up.
+        ``clock`` and ``sleep`` pace the players (a simulator's clock in tests)."""
         self.port = port or head.bus.port
         self.exit_deadline_s = exit_deadline_s
         self.signals_deferred: list[str] = []  # SIGINT/SIGTERM that came during the exit
         self.head = head if self.port == "sim" else head.with_port(self.port)
         self.sim_options = dict(sim_options or {})
         self.clock = clock
-        self.servo_map = ServoMap(head.servos)
+        self.sleep = sleep
+        # The parameter columns the players read (``mimic`` adds the expressions).
+        self.servo_map = ServoMap(head.servos, names)
         self.limiter = SafetyLimiter(head.servos)
         self.bus: DynamixelBus | None = None
         self.server: Any = None
@@ -271,6 +347,7 @@ class HeadSession:
         self.exit_action = "none"
         self.exit_outcome: ExitOutcome | None = None
         self.sim_stats: Any = None
+        self.guardian = guardian
         self._exit_player: Player | None = None
         self._switches = _quick_thread_switches(self.port == "sim")
 
@@ -306,6 +383,38 @@ class HeadSession:
         self.limiter.reset([states[n].position if n in states else np.nan for n in head.names])
         self.bus.set_torque(True)
         self._exit_player = self.player()
+        self._arm_guardian()
+
+    def spawn_guardian(self) -> None:
+        """Start the process that carries out ``on_exit`` if this one dies without a clean
+        exit (:mod:`controller.guardian`); early, so its start-up overlaps this one's. It is
+        armed once the bus is up. An in-process simulator dies with this process: nothing
+        to guard. Whoever calls this calls :meth:`release_guardian` when done."""
+        if self.guardian is None:
+            self.guardian = spawn_guardian(self.port)
+
+    def release_guardian(self) -> None:
+        """This process's exit policy is done (or its bus never came up): the guardian goes."""
+        if self.guardian is not None:
+            self.guardian.release()
+            self.guardian = None
+
+    def _arm_guardian(self) -> None:
+        if self.port == "sim" or is_url(self.port):
+            self.bus_info["guardian"] = {"pid": None, "reason": "in-process simulator"}
+            return
+        self.spawn_guardian()
+        if self.guardian is None:
+            self.bus_info["guardian"] = {"pid": None, "reason": "it could not be started"}
+            return
+        try:
+            self.guardian.arm(self.head)
+        except OSError as exc:
+            log.warning("the guardian is gone (%s): a kill -9 leaves the head as it is", exc)
+            self.bus_info["guardian"] = {"pid": None, "reason": f"it ended: {exc}"}
+            self.release_guardian()
+            return
+        self.bus_info["guardian"] = {"pid": self.guardian.pid}
 
     def player(
         self,
@@ -326,6 +435,7 @@ class HeadSession:
             self.servo_map,
             self.limiter,
             clock=self.clock,
+            sleep=self.sleep,
             on_frame=on_frame,
             plan=plan,
         )
@@ -345,6 +455,7 @@ class HeadSession:
                     gone=isinstance(exc, PortGone),
                 )
                 self.exit_action = self.exit_outcome.summary
+                self.release_guardian()  # done: the guardian has nothing left to do
             finally:
                 try:
                     if self.server is not None:
@@ -455,17 +566,22 @@ def _finish_audio(writer: WavWriter | None, errors: list[str]) -> bool:
     return True
 
 
-def _video(
-    opts: SayOptions, timeline: Timeline, measured: Trajectory | None, audio: Path | None
+def render_video(
+    path: Path,
+    mirror: str,
+    timeline: Timeline,
+    measured: Trajectory | None,
+    audio: Path | None,
+    *,
+    blink: bool = True,
 ) -> dict[str, Any]:
-    """Render the video into a file beside ``--video`` and rename it into place; a SIGINT
+    """Render the video into a file beside ``path`` and rename it into place; a SIGINT
     or SIGTERM meanwhile raises ``KeyboardInterrupt`` and leaves no file."""
-    assert opts.video is not None
     with interrupts_noted() as noted:
-        log.info("rendering video %s", opts.video)
+        log.info("rendering video %s", path)
         try:
-            with replacing(opts.video, "video") as tmp, Progress("video", unit="frames") as bar:
-                info = write_video(tmp, timeline, measured, audio, opts.mirror, bar.update)
+            with replacing(path, "video") as tmp, Progress("video", unit="frames") as bar:
+                info = write_video(tmp, timeline, measured, audio, mirror, bar.update, blink)
                 if noted.interrupted:  # the renderer swallowed it: stop all the same
                     raise KeyboardInterrupt
         except Exception:
@@ -491,9 +607,14 @@ def _played(
     return poll
 
 
-def say(opts: SayOptions, clock: Callable[[], float] = time.monotonic) -> SayResult:
+def say(
+    opts: SayOptions,
+    clock: Callable[[], float] = time.monotonic,
+    sleep: Callable[[float], None] = time.sleep,
+) -> SayResult:
     """Run one ``say``; never raises for a bus fault or an output that failed (the result
-    carries it). Bad input raises ``ValueError`` before anything is touched."""
+    carries it). Bad input raises ``ValueError`` before anything is touched. ``clock`` and
+    ``sleep`` pace it (tests run it on a simulator's own clock, ``tests/sim_time.py``)."""
     t_start = clock()
     checked = _check(opts)
     head = checked.head
@@ -516,7 +637,8 @@ def say(opts: SayOptions, clock: Callable[[], float] = time.monotonic) -> SayRes
         clock=clock,
         on_append=None if plan is None else plan.extend,
     )
-    session = HeadSession(head, opts.bus, sim_options=opts.sim_options, clock=clock)
+    session = HeadSession(head, opts.bus, sim_options=opts.sim_options, clock=clock, sleep=sleep)
+    session.spawn_guardian()  # it loads while the first sentence is synthesized
     recording: Recording | None = None
     window: Any = None
     error: BaseException | None = None
@@ -551,18 +673,16 @@ def say(opts: SayOptions, clock: Callable[[], float] = time.monotonic) -> SayRes
                 error = exc
             finally:
                 producer.stop()
-        if noted.interrupted and error is None:  # a library swallowed it: stop all the same
-            error = KeyboardInterrupt()
-        swallowed = isinstance(error, KeyboardInterrupt) and session.ended == "finished"
-        ended = "interrupted" if swallowed else session.ended or ended_by(error)
+        error, ended = run_ended(session, error, noted.interrupted)
         interrupted = ended == "interrupted" or bool(session.signals_deferred)
-        error = error or safety_error(session.bus, session.exit_outcome)
         with signals_deferred() as deferred:
             audio_ok = _finish_audio(writer, errors)
         measured = measured_trajectory(session.servo_map, recording) if recording else None
         if opts.video is not None and not (interrupted or deferred.interrupted):
             try:
-                video_info = _video(opts, timeline, measured, audio_path if audio_ok else None)
+                video_info = render_video(
+                    opts.video, opts.mirror, timeline, measured, audio_path if audio_ok else None
+                )
             except KeyboardInterrupt as exc:  # stops the video, not the report
                 error, ended = error or exc, "interrupted"
                 errors.append(f"video {opts.video} not written: interrupted")
@@ -573,6 +693,7 @@ def say(opts: SayOptions, clock: Callable[[], float] = time.monotonic) -> SayRes
         if errors and ended == "finished":
             ended = "output_failed"
     finally:
+        session.release_guardian()  # a bus that never came up (bad input, Ctrl-C before)
         producer.stop()
         if writer is not None:
             writer.abort()  # no-op after finish: removes only a temporary file
@@ -622,14 +743,12 @@ def say(opts: SayOptions, clock: Callable[[], float] = time.monotonic) -> SayRes
             ending_fault=(error.kind, str(error)) if isinstance(error, BusError) else None,
             **plan_fields(plan, session.servo_map, recording, timeline),
         )
-        report.update(exit_fields(bus, session.exit_outcome))
+        add_bus_fields(report, bus, session.exit_outcome)
         if voice is not None:
             report["speech"] = voice.report()
         # On the run's clock (time.monotonic, which other processes share, unless a test
         # gives another): a caller can time first motion from its own start.
         report["clock_s"] = {"start": t_start, "first_motion": first}
-        report["faults"]["replies"] = bus.faults.replies.as_dict() if bus else None
-        report["faults"]["recovery"] = bus.recovery.as_dict() if bus else None
         written = False
         if opts.report is not None:
             try:

@@ -1,6 +1,8 @@
 """Recovery of lost servos (controller/recovery.py), against the simulator's fault injection
-over a real pty through the real dynamixel-sdk, in both protocols (the default X-series head
-and the shipped AX head).
+through the real dynamixel-sdk, in both protocols (the default X-series head and the shipped
+AX head), on the simulator's own clock (``tests/sim_time.py``): the fault schedule
+(``silent_at``, ``stall_at``: seconds after the simulator starts) and the player share one
+clock, so how long ``say`` takes to start, or a machine that stalls, changes nothing.
 
 - A servo silenced for 2 s mid-utterance (``silent_at`` / ``silent_for``) is lost, pinged
   again, rejoins and finishes the utterance; its goals resume from its measured position
@@ -20,8 +22,8 @@ import pytest
 
 from controller.config import default_head_path, load_head
 from synthesis.types import Trajectory
-from talkinghead.commands.sim_setup import server_for_head
-from talkinghead.session import SayOptions, SayResult, say
+from talkinghead.session import SayOptions, SayResult
+from tests.sim_time import say_on_sim_time
 
 pytestmark = pytest.mark.slow
 
@@ -59,13 +61,7 @@ def _csv(tmp_path: Path, kind: str) -> Path:
 
 
 def _say(head: Path, csv: Path) -> tuple[SayResult, dict[str, Any]]:
-    server = server_for_head(head, seed=7)
-    path = server.start()
-    try:
-        result = say(SayOptions(trajectory=csv, head=head, bus=path))
-    finally:
-        stats = server.stop()
-    return result, stats
+    return say_on_sim_time(SayOptions(trajectory=csv, head=head), seed=7)
 
 
 def _events(result: SayResult, servo: str) -> list[dict[str, Any]]:
@@ -81,9 +77,15 @@ def _resumes_without_a_jump(result: SayResult, head: Path, servo: str) -> None:
     rec = result.recording
     assert rec is not None
     goals, measured = rec.array("goals")[:, index], rec.array("measured")[:, index]
-    lost = np.flatnonzero(np.isnan(measured))
-    assert lost.size > 0  # it was lost for a while
-    back = int(lost[-1]) + 1  # the first frame after the last unanswered one
+    # It was lost for a while: the longest stretch of frames without its reading. (A frame
+    # whose reads ran out of its time, on a loaded machine, defers a servo to the next
+    # one: a single frame without a reading now and then.)
+    unread = np.concatenate([[0], np.isnan(measured).astype(np.int8), [0]])
+    starts, ends = np.flatnonzero(np.diff(unread) == 1), np.flatnonzero(np.diff(unread) == -1)
+    assert starts.size > 0
+    longest = int(np.argmax(ends - starts))
+    assert ends[longest] - starts[longest] >= config.bus.lost_after
+    back = int(ends[longest])  # the first frame read after it
     assert back < len(goals) - 20  # it rejoined well before the end
     step = cfg.velocity_limit * config.bus.period + 1.0
     rejoined = [e for e in _events(result, servo) if e["kind"] == "servo_rejoined"]
@@ -95,7 +97,8 @@ def _resumes_without_a_jump(result: SayResult, head: Path, servo: str) -> None:
     # Then at most the rate limit over each frame's time (a skipped frame: twice the time).
     allowed = cfg.velocity_limit * np.diff(times[back:]) + 1.0
     assert np.all(np.abs(np.diff(goals[back:])) <= allowed + 1e-6)
-    assert np.all(np.isfinite(measured[back:]))  # it answered to the end of the utterance
+    # It answered to the end of the utterance (all but the odd deferred frame).
+    assert np.mean(np.isfinite(measured[back:])) >= 0.9
 
 
 @pytest.mark.parametrize("which", sorted(HEADS))
@@ -118,15 +121,17 @@ def test_a_servo_silent_for_2_s_mid_utterance_rejoins_and_finishes(
     assert all(isinstance(t, float) for t in times) and times == sorted(times)
     lost_at = next(e["t"] for e in _events(result, "jaw") if e["kind"] == "servo_lost")
     back_at = next(e["t"] for e in _events(result, "jaw") if e["kind"] == "servo_rejoined")
-    # Silent 2 s; lost after 3 failed frames (some tenths of a second of timeouts), found
-    # again within one ping interval of the silence's end (room for a loaded machine).
+    # Silent 2 s; lost after 3 failed frames, found again within one ping interval of the
+    # silence's end.
     assert 1.0 <= back_at - lost_at <= 2.0 + 0.25 + 0.5, back_at - lost_at
     # Every reply the silent servo owed (frames, retries, the pings) counts once each side.
     jaw = stats["servos"]["1"]
     replies = result.report["faults"]["replies"]
     late = replies["late_max"]
     mine = replies["by_servo"]["jaw"]
-    assert jaw["faults"]["silenced"] > 10
+    # At least: the reads of the lost_after frames that lose it, and a ping each 0.25 s of
+    # the rest of the 2 s (reads are not retried past their frame's end).
+    assert jaw["faults"]["silenced"] >= 3 + 6
     assert mine["no_reply"] - late <= jaw["faults"]["silenced"] <= mine["no_reply"]
     assert sum(mine.values()) == jaw["replies_expected"]
     assert result.report["faults"]["lost_servos"] == []

@@ -56,6 +56,7 @@ class Served:
     url: str
     proc: subprocess.Popen[str]
     stderr: list[str] = field(default_factory=list)
+    stderr_reader: threading.Thread | None = None  # ends when every writer (a guardian too) has
 
 
 @contextlib.contextmanager
@@ -78,7 +79,8 @@ def serve(
     )
     assert proc.stdout is not None and proc.stderr is not None
     errors: list[str] = []
-    threading.Thread(target=lambda: errors.extend(proc.stderr), daemon=True).start()
+    stderr_reader = threading.Thread(target=lambda: errors.extend(proc.stderr), daemon=True)
+    stderr_reader.start()
     line: list[str] = []
     reader = threading.Thread(target=lambda: line.append(proc.stdout.readline()), daemon=True)
     reader.start()
@@ -87,7 +89,7 @@ def serve(
         proc.kill()
         proc.wait(10)
         raise AssertionError(f"serve printed no URL: {line!r}; stderr: {''.join(errors)}")
-    served = Served(line[0].strip(), proc, errors)
+    served = Served(line[0].strip(), proc, errors, stderr_reader)
     try:
         yield served
     finally:
@@ -163,6 +165,19 @@ def wait_report(url: str, job_id: str, timeout: float = 60.0) -> dict[str, Any]:
         return rep if rep["state"] in ("done", "stopped", "failed", "cancelled") else None
 
     return dict(wait_until(final, timeout, f"utterance {job_id} to finish", poll=0.1))
+
+
+def frames_spanned(times: np.ndarray, period: float) -> np.ndarray:
+    """How many frame periods each step between goals received at ``times`` (n,) may span
+    (n - 1, 1): the most the limiter allows a step is its rate over that many periods.
+
+    A frame goes out anywhere in its slot (late, not skipped, up to a period), so two sent
+    ``g`` seconds apart are at most ``floor(g / period) + 1`` frames apart; the simulator
+    stamps a goal when it handles it, a few milliseconds late on a loaded machine.
+    """
+    receipt_slack = 0.005
+    gaps = np.diff(np.asarray(times, dtype=np.float64))
+    return (np.floor((gaps + receipt_slack) / period) + 1.0)[:, None]
 
 
 class GoalRecorder:

@@ -25,6 +25,7 @@ from tests.talkinghead.serve_harness import (
     post,
     serve,
     wait_report,
+    wait_until,
 )
 
 pytestmark = pytest.mark.slow
@@ -143,15 +144,22 @@ def test_local_bind_refuses_foreign_host_and_origin(service: Served) -> None:
 
 
 def test_status_shows_telemetry_of_every_servo(service: Served) -> None:
-    status = get(f"{service.url}/status")
+    # With idle off the service reads the servos every 0.2 s: the first read may be still
+    # to come when this runs first (a hang guard, not a timing).
+    status = wait_until(
+        lambda: (s := get(f"{service.url}/status"))["servos"]["jaw"]["position"] is not None and s,
+        60,
+        "the first read of the servos",
+    )
     assert status["state"] in ("idle", "speaking")
     assert set(status["servos"]) == set(load_head().names)
     jaw = status["servos"]["jaw"]
     assert {"position", "goal", "load", "temperature", "hardware_error"} <= set(jaw)
     assert jaw["position"] is not None and jaw["hardware_error"] == []
     assert status["lost_servos"] == []
-    # a loaded machine may make a read time out now and then; nothing worse
-    assert set(status["faults"]["counts"]) <= {"timeout", "corrupt", "rx_fail"}
+    # a loaded machine may make a read time out now and then (and a stall of half a second
+    # let a servo's Bus Watchdog expire, found and cleared before the next goal); no worse
+    assert set(status["faults"]["counts"]) <= {"timeout", "corrupt", "rx_fail", "bus_watchdog"}
     assert {"rate", "accel", "range", "nonfinite"} <= set(status["clamps"])
 
 
