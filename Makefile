@@ -7,7 +7,11 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 export PYOPENGL_PLATFORM ?= egl
 
-.PHONY: install demo test lint bench contact-sheet clean system-deps
+.PHONY: install demo test test-fast lint bench contact-sheet clean system-deps
+
+# Every Python folder; `ruff format --check .` would also format the Markdown code in README.md.
+PACKAGES := synthesis face controller sim firmware_proto talkinghead capture dynamixel tools \
+	tests benchmarks
 
 install: $(STAMP)
 
@@ -29,11 +33,15 @@ demo: install
 
 lint: install
 	$(BIN)/ruff check .
-	$(BIN)/ruff format --check synthesis face controller sim talkinghead capture tests benchmarks
+	$(BIN)/ruff format --check $(PACKAGES)
 	$(BIN)/mypy
 
 test: lint
 	$(BIN)/pytest -q
+
+# The same without the tests marked slow (rendering, video, end to end): a few minutes.
+test-fast: lint
+	$(BIN)/pytest -q -m "not slow"
 
 bench: install
 	@for b in benchmarks/bench_*.py; do echo "== $$b"; $(BIN)/python $$b || exit 1; done
