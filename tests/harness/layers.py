@@ -26,3 +26,25 @@ def imported_packages(path: Path) -> set[str]:
         ):
             names.add(node.args[0].value.split(".")[0])
     return names
+
+
+def imported_modules(path: Path, root: Path) -> set[str]:
+    """Dotted names ``path`` imports, relative imports resolved against ``root``.
+
+    ``from a.b import c`` gives ``a.b.c`` (``c`` may be a name rather than a module; the
+    prefix is what the layer rules read), ``import a.b`` gives ``a.b``."""
+    tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
+    parts = list(path.relative_to(root).with_suffix("").parts)
+    names: set[str] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            names.update(alias.name for alias in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                # ``from . import x`` in a/b/m.py is a.b.x; each further dot climbs a package.
+                base = parts[: len(parts) - node.level]
+                module = ".".join([*base, *([node.module] if node.module else [])])
+            else:
+                module = node.module or ""
+            names.update(f"{module}.{alias.name}" for alias in node.names)
+    return names
