@@ -6,6 +6,18 @@ from __future__ import annotations
 import ast
 from pathlib import Path
 
+PROJECT: tuple[str, ...] = (
+    "synthesis",
+    "face",
+    "controller",
+    "sim",
+    "firmware_proto",
+    "talkinghead",
+    "capture",
+    "dynamixel",
+)
+"""The project's packages, the folders at the repository root that hold them."""
+
 
 def imported_packages(path: Path) -> set[str]:
     """Top-level names of every module ``path`` imports (absolute imports only)."""

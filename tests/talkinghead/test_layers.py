@@ -14,29 +14,11 @@ from pathlib import Path
 
 import pytest
 
-from tests.harness.layers import imported_modules, imported_packages
+from tests.harness.layers import PROJECT, imported_modules, imported_packages
 
 ROOT = Path(__file__).resolve().parents[2]
-PROJECT = (
-    "synthesis",
-    "face",
-    "controller",
-    "sim",
-    "firmware_proto",
-    "talkinghead",
-    "capture",
-    "dynamixel",
-)
 FORBIDDEN: dict[str, set[str]] = {
-    "synthesis": {
-        "face",
-        "controller",
-        "sim",
-        "firmware_proto",
-        "talkinghead",
-        "capture",
-        "dynamixel",
-    },
+    "synthesis": set(PROJECT) - {"synthesis"},  # the core types stand on nothing
     "face": {"controller", "sim", "firmware_proto", "talkinghead", "capture", "dynamixel"},
     "controller": {"face", "sim", "firmware_proto", "talkinghead", "capture"},
     "sim": {"synthesis", "face", "controller", "talkinghead", "capture"},

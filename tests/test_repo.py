@@ -1,0 +1,98 @@
+"""Rules about the repository's shape that no single package's tests see: every module stays
+under 500 lines, and every package has a README that names each of its modules, so a newcomer
+finds a concept from the README without reading the tree."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import pytest
+
+from tests.harness.layers import PROJECT
+
+ROOT = Path(__file__).resolve().parents[1]
+PACKAGES = (*PROJECT, "tools")
+"""Folders of Python modules a README describes (tests/ and benchmarks/ are described by the
+top README's Tests section and each file's docstring)."""
+
+MAX_LINES = 500
+
+TOO_LONG_FOR_NOW: dict[str, str] = {
+    # Each is being split by the work package named (PLAN_21.md); the lead drops the line
+    # when it lands, and the test below fails on a line that is no longer needed.
+    "controller/dxl/bus.py": "wpa (-> dxl/ sdk, port, errors, transact, protocol*, reads)",
+    "controller/config.py": "wpc (-> controller/config/ fields, base, bus, servo, idle, head)",
+    "talkinghead/stages/session.py": "wpb (-> stages/ bus, playback, say)",
+    "talkinghead/serve/service.py": "wpb (-> serve/ service, jobs, motion, models, live)",
+    "face/loader.py": "wpd (-> face/ featurefile, mouth_prep, loader)",
+    "face/model.py": "wpd (-> face/model_types.py)",
+    # Not in PLAN_21's split list (it grew to 514 in #22); synthesis code is wpd's.
+    "synthesis/models/files.py": "wpd (synthesis; to be split, owner to confirm)",
+}
+"""Modules over MAX_LINES today, each with the work package that owns shortening it."""
+
+
+def _modules() -> list[Path]:
+    folders = (*PACKAGES, "tests", "benchmarks")
+    return sorted(p for folder in folders for p in (ROOT / folder).rglob("*.py"))
+
+
+def _lines(path: Path) -> int:
+    return len(path.read_text(encoding="utf-8").splitlines())
+
+
+def test_no_module_is_over_500_lines() -> None:
+    modules = _modules()
+    assert len(modules) > 300  # the walk sees the whole project
+    too_long = {
+        rel: n
+        for p in modules
+        if (n := _lines(p)) > MAX_LINES
+        and (rel := p.relative_to(ROOT).as_posix()) not in TOO_LONG_FOR_NOW
+    }
+    assert too_long == {}, "split these modules (or, while a WP splits one, list it here)"
+
+
+@pytest.mark.parametrize("rel", sorted(TOO_LONG_FOR_NOW))
+def test_each_allowance_is_still_needed(rel: str) -> None:
+    path = ROOT / rel
+    assert path.exists() and _lines(path) > MAX_LINES, (
+        f"{rel} is split or short now: drop it from TOO_LONG_FOR_NOW ({TOO_LONG_FOR_NOW[rel]})"
+    )
+
+
+def readme_misses(package: Path) -> list[str]:
+    """Modules of ``package`` (paths relative to it) its README.md does not name.
+
+    A module is named by its path relative to the package (``models/cart.py``), alone or as
+    the end of a longer path (``synthesis/models/cart.py``), not inside another name
+    (``audio.py`` does not name ``io.py``). ``__init__.py`` and ``__main__.py`` need no row:
+    the package and ``python -m`` are described by the README itself."""
+    text = (package / "README.md").read_text(encoding="utf-8")
+    missing = []
+    for path in sorted(package.rglob("*.py")):
+        if path.name in ("__init__.py", "__main__.py"):
+            continue
+        rel = path.relative_to(package).as_posix()
+        if not re.search(rf"(?<![\w.-]){re.escape(rel)}(?![\w])", text):
+            missing.append(rel)
+    return missing
+
+
+def test_the_readme_rule_reads_paths_not_substrings(tmp_path: Path) -> None:
+    (tmp_path / "models").mkdir()
+    for rel in ("io.py", "audio.py", "models/cart.py", "models/base.py", "__init__.py"):
+        (tmp_path / rel).write_text("", encoding="utf-8")
+    (tmp_path / "README.md").write_text(
+        "`audio.py` reads sound; `pkg/models/cart.py` the trees; `base.py` nothing.\n",
+        encoding="utf-8",
+    )
+    assert readme_misses(tmp_path) == ["io.py", "models/base.py"]
+
+
+@pytest.mark.parametrize("package", PACKAGES)
+def test_every_package_readme_names_each_module(package: str) -> None:
+    folder = ROOT / package
+    assert (folder / "README.md").is_file(), f"{package}/ has no README.md"
+    assert readme_misses(folder) == [], f"name these modules in {package}/README.md"
