@@ -36,6 +36,7 @@ from synthesis.align.evaluate import (
 )
 from synthesis.align.features import HOP_S, features, speech_span
 from synthesis.frontend import get_backend
+from synthesis.frontend.base import Backend
 from synthesis.types import PAUSE
 
 SHARED = Path(__file__).resolve().parents[2] / "shared"
@@ -57,44 +58,45 @@ def _timed(fn):  # type: ignore[no-untyped-def]
     return out, time.perf_counter() - t0
 
 
-def main() -> None:
-    import librosa
-
-    results: dict[str, object] = {"benchmark": "align"}
-    espeak = get_backend("espeak")
-    warm = espeak.utterance("Dobrý den.")
-    assert warm.audio is not None
-    align(warm.audio, warm.sample_rate, "Dobrý den.", "cs")  # first call loads espeak-ng
-
-    audio_s = {"full": 0.0, "dtw": 0.0}
-    spent = {"full": 0.0, "dtw": 0.0}
-    if all(p.is_file() for p in HASKINS):
-        words, base, phones = [], [], []
-        for path in HASKINS:
-            ref = haskins_reference(path)
-            seconds = ref.audio.shape[0] / ref.sample_rate
-            for key, rounds in (("full", 3), ("dtw", 0)):
-                result, dt = _timed(
-                    lambda r=ref, k=rounds: align(r.audio, r.sample_rate, r.text, "en-us", rounds=k)
-                )
-                spent[key] += dt
-                audio_s[key] += seconds
-                if key == "full":
-                    words.append(
-                        word_boundary_errors(
-                            [(w.text, w.start, w.end) for w in result.words], ref.words
-                        )
-                    )
-                    phones.append(phone_boundary_errors(result.phones, ref.phones))
-            span = speech_span(features(ref.audio, ref.sample_rate).energy_db)
-            assert span is not None
-            guess = letter_count_words(ref.text, span[0] * HOP_S, span[1] * HOP_S)
-            base.append(word_boundary_errors(guess, ref.words))
-        results["haskins_words"] = summary(np.concatenate(words))
-        results["haskins_words_letter_count_baseline"] = summary(np.concatenate(base))
-        results["haskins_phones"] = summary(np.concatenate(phones), within=0.020)
-    else:
+def _haskins(
+    results: dict[str, object], spent: dict[str, float], audio_s: dict[str, float]
+) -> None:
+    """Haskins word and phone boundaries against the corpus's own labels (and the letter-count
+    baseline); the time spent and the audio aligned go into ``spent`` and ``audio_s``."""
+    if not all(p.is_file() for p in HASKINS):
         results["haskins"] = f"skipped: samples not in {SHARED}"
+        return
+    words, base, phones = [], [], []
+    for path in HASKINS:
+        ref = haskins_reference(path)
+        seconds = ref.audio.shape[0] / ref.sample_rate
+        for key, rounds in (("full", 3), ("dtw", 0)):
+            result, dt = _timed(
+                lambda r=ref, k=rounds: align(r.audio, r.sample_rate, r.text, "en-us", rounds=k)
+            )
+            spent[key] += dt
+            audio_s[key] += seconds
+            if key == "full":
+                words.append(
+                    word_boundary_errors(
+                        [(w.text, w.start, w.end) for w in result.words], ref.words
+                    )
+                )
+                phones.append(phone_boundary_errors(result.phones, ref.phones))
+        span = speech_span(features(ref.audio, ref.sample_rate).energy_db)
+        assert span is not None
+        guess = letter_count_words(ref.text, span[0] * HOP_S, span[1] * HOP_S)
+        base.append(word_boundary_errors(guess, ref.words))
+    results["haskins_words"] = summary(np.concatenate(words))
+    results["haskins_words_letter_count_baseline"] = summary(np.concatenate(base))
+    results["haskins_phones"] = summary(np.concatenate(phones), within=0.020)
+
+
+def _czech_stretched(
+    espeak: Backend, spent: dict[str, float], audio_s: dict[str, float]
+) -> dict[str, float]:
+    """espeak-ng Czech time-stretched by 0.8 and 1.25: its own phone boundaries recovered."""
+    import librosa
 
     cz = []
     for text in CZECH:
@@ -116,9 +118,11 @@ def main() -> None:
                     got = [p.start for p in result.phones if p.symbol != PAUSE]
                     if len(got) == len(known):
                         cz.append(np.array(got) - np.array(known))
-    results["czech_stretched_phones"] = summary(np.concatenate(cz), within=0.020)
+    return summary(np.concatenate(cz), within=0.020)
 
-    # A recording over one piece (60 s), aligned in chunks: 16 sentences with pauses.
+
+def _long_recording(espeak: Backend, sample_rate: int, results: dict[str, object]) -> None:
+    """A recording over one piece (60 s), aligned in chunks: 16 sentences with pauses."""
     long_audio, long_known, t0 = [], [], 0.0
     for i, text in enumerate(CZECH * 4):
         utt = espeak.utterance(text)
@@ -128,12 +132,26 @@ def main() -> None:
         long_audio += [utt.audio, gap]
         t0 += (utt.audio.shape[0] + gap.shape[0]) / utt.sample_rate
     x = np.concatenate(long_audio)
-    result, dt = _timed(lambda: align(x, warm.sample_rate, " ".join(CZECH * 4), "cs"))
+    result, dt = _timed(lambda: align(x, sample_rate, " ".join(CZECH * 4), "cs"))
     got = [p.start for p in result.phones if p.symbol != PAUSE]
-    results["long_recording_s"] = round(x.shape[0] / warm.sample_rate, 1)
-    results["long_align_rtf"] = round(dt / (x.shape[0] / warm.sample_rate), 4)
+    results["long_recording_s"] = round(x.shape[0] / sample_rate, 1)
+    results["long_align_rtf"] = round(dt / (x.shape[0] / sample_rate), 4)
     if len(got) == len(long_known):
         results["long_phones"] = summary(np.array(got) - np.array(long_known), within=0.020)
+
+
+def main() -> None:
+    results: dict[str, object] = {"benchmark": "align"}
+    espeak = get_backend("espeak")
+    warm = espeak.utterance("Dobrý den.")
+    assert warm.audio is not None
+    align(warm.audio, warm.sample_rate, "Dobrý den.", "cs")  # first call loads espeak-ng
+
+    audio_s = {"full": 0.0, "dtw": 0.0}
+    spent = {"full": 0.0, "dtw": 0.0}
+    _haskins(results, spent, audio_s)
+    results["czech_stretched_phones"] = _czech_stretched(espeak, spent, audio_s)
+    _long_recording(espeak, warm.sample_rate, results)
     results["audio_s"] = round(audio_s["full"], 2)
     results["align_time_s"] = round(spent["full"], 3)
     results["align_rtf"] = round(spent["full"] / audio_s["full"], 4)

@@ -35,6 +35,15 @@ IDLE_EXPIRE_MS = 10  # a partial packet older than this on a quiet line is dropp
 PREDECESSOR_TIMEOUT_MS = 5  # how long a reply waits for the reply of the ID before it
 
 
+def _read_order(packet):
+    """The ids a sync or bulk read asks, in the order their replies follow; None otherwise."""
+    if packet.instruction in (_p.INST_SYNC_READ, _p.INST_FAST_SYNC_READ):
+        return list(packet.params[4:])
+    if packet.instruction in (_p.INST_BULK_READ, _p.INST_FAST_BULK_READ):
+        return [packet.params[i] for i in range(0, len(packet.params), 5)]
+    return None
+
+
 class NodeChannel(Device):
     """One PWM channel on the bus. ``node`` is the :class:`ServoNode` it belongs to."""
 
@@ -287,19 +296,13 @@ class ServoNode:
         replies = self.handle(packet)
         if not replies:
             return
-        order = None
-        instruction = packet.instruction
-        if instruction in (_p.INST_SYNC_READ, _p.INST_FAST_SYNC_READ):
-            order = list(packet.params[4:])
-        elif instruction in (_p.INST_BULK_READ, _p.INST_FAST_BULK_READ):
-            order = [packet.params[i] for i in range(0, len(packet.params), 5)]
-        if instruction in (_p.INST_FAST_SYNC_READ, _p.INST_FAST_BULK_READ):
-            for dxl_id in order:
-                if self.dispatcher.find(dxl_id) is None:
-                    # Our parts would have to follow a foreign device's inside one packet,
-                    # with its bytes in our CRC: not done; the node stays silent instead.
-                    self.fast_reads_refused += 1
-                    return
+        order = _read_order(packet)
+        if packet.instruction in (_p.INST_FAST_SYNC_READ, _p.INST_FAST_BULK_READ):
+            if any(self.dispatcher.find(dxl_id) is None for dxl_id in order):
+                # Our parts would have to follow a foreign device's inside one packet,
+                # with its bytes in our CRC: not done; the node stays silent instead.
+                self.fast_reads_refused += 1
+                return
         for reply in replies:
             wait_for = None
             if order is not None and reply.id in order:

@@ -1,10 +1,15 @@
 """Rules about the repository's shape that no single package's tests see: every module stays
-under 500 lines, and every package has a README that names each of its modules, so a newcomer
-finds a concept from the README without reading the tree."""
+under 500 lines, every package has a README that names each of its modules (so a newcomer
+finds a concept from the README without reading the tree), and the complexity exemptions in
+pyproject.toml are exactly the functions still being split."""
 
 from __future__ import annotations
 
+import json
 import re
+import subprocess
+import sys
+import tomllib
 from pathlib import Path
 
 import pytest
@@ -96,3 +101,33 @@ def test_every_package_readme_names_each_module(package: str) -> None:
     folder = ROOT / package
     assert (folder / "README.md").is_file(), f"{package}/ has no README.md"
     assert readme_misses(folder) == [], f"name these modules in {package}/README.md"
+
+
+COMPLEXITY = ("C901", "PLR0912", "PLR0915")
+
+
+def test_each_complexity_exemption_is_still_needed() -> None:
+    # pyproject's per-file-ignores exempt the files whose functions a work package of #21 is
+    # still splitting. Each (file, rule) exempted must still be broken there, and nothing
+    # else may be: so a line left behind after its WP lands fails here, by name.
+    config = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))
+    ignores = config["tool"]["ruff"]["lint"]["per-file-ignores"]
+    exempted = {(f, code) for f, codes in ignores.items() for code in codes if code in COMPLEXITY}
+    assert exempted  # the rules are on, with the exemptions of the WPs still open
+    command = [sys.executable, "-m", "ruff", "check", "--no-cache", "--exit-zero"]
+    command += ["--select", ",".join(COMPLEXITY), "--config", "lint.per-file-ignores={}"]
+    proc = subprocess.run(
+        [*command, "--output-format", "json", "."],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=ROOT,
+        check=True,
+    )
+    broken = {
+        (Path(v["filename"]).resolve().relative_to(ROOT).as_posix(), v["code"])
+        for v in json.loads(proc.stdout)
+        if v["code"] in COMPLEXITY
+    }
+    assert sorted(exempted - broken) == [], "these files meet the rule now: drop their ignores"
+    assert sorted(broken - exempted) == [], "split these functions (PLAN_21.md §2)"
