@@ -20,11 +20,11 @@ Run: ``.venv/bin/python benchmarks/bench_align.py``
 
 from __future__ import annotations
 
-import json
 import time
 from pathlib import Path
 
 import numpy as np
+from envelope import emit
 
 from synthesis.align import align
 from synthesis.align.evaluate import (
@@ -141,7 +141,7 @@ def _long_recording(espeak: Backend, sample_rate: int, results: dict[str, object
 
 
 def main() -> None:
-    results: dict[str, object] = {"benchmark": "align"}
+    results: dict[str, object] = {}
     espeak = get_backend("espeak")
     warm = espeak.utterance("Dobrý den.")
     assert warm.audio is not None
@@ -158,7 +158,7 @@ def main() -> None:
     results["dtw_only_rtf"] = round(spent["dtw"] / audio_s["dtw"], 4)
     results["viterbi_cost_ratio"] = round(spent["full"] / spent["dtw"], 3)
     results["faster_than_real_time"] = spent["full"] < audio_s["full"]
-    print(json.dumps(results))
+    emit("align", results)
 
 
 if __name__ == "__main__":

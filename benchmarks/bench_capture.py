@@ -21,7 +21,6 @@ Run: ``PYOPENGL_PLATFORM=egl .venv/bin/python benchmarks/bench_capture.py``
 
 from __future__ import annotations
 
-import json
 import os
 import subprocess
 import sys
@@ -30,6 +29,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from envelope import emit
 
 from capture import (
     OUTPUTS,
@@ -168,7 +168,7 @@ def main() -> None:
             out.update(got)
             out["real_frames"] = n_real
             out["real_faster_than_real_time"] = bool(out["real_landmarks_rtf"] < 1.0)  # type: ignore[operator]
-        print(json.dumps(out))
+        emit("capture", out)
 
 
 if __name__ == "__main__":

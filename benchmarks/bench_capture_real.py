@@ -17,7 +17,6 @@ Run: ``PYOPENGL_PLATFORM=egl .venv/bin/python benchmarks/bench_capture_real.py``
 
 from __future__ import annotations
 
-import json
 import os
 import subprocess
 import sys
@@ -25,6 +24,7 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
+from envelope import emit
 
 from capture import capture_video, load_templates, measure_video
 from capture.references import (
@@ -97,7 +97,7 @@ def main() -> None:
                 )
         for key in ("lip_opening_r_landmark_gap", "jaw_rotation_r_nose_chin"):
             out[f"templates_mean_{key}"] = round(float(np.mean([s[key] for s in tmpl.values()])), 3)
-    print(json.dumps(out))
+    emit("capture_real", out)
 
 
 if __name__ == "__main__":

@@ -29,10 +29,10 @@ Run: ``.venv/bin/python benchmarks/bench_controller.py``; the last line is JSON.
 
 from __future__ import annotations
 
-import json
 import time
 
 import numpy as np
+from envelope import emit
 
 from controller import control_table as ct
 from controller.config import load_head
@@ -371,7 +371,7 @@ def main() -> None:
         f"{one['protocol2_wire_limit_hz']:.0f} Hz (ratio {one['wire_limit_vs_protocol2']:.2f})"
     )
     figures["protocol1"] = one
-    print(json.dumps(figures))
+    emit("controller", figures)
 
 
 if __name__ == "__main__":

@@ -25,13 +25,14 @@ Figures (last line, JSON):
 
 from __future__ import annotations
 
-import json
 import os
 import sys
 import tempfile
 import time
 from pathlib import Path
 from typing import Any
+
+from envelope import emit
 
 os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
@@ -189,7 +190,7 @@ def main() -> None:
     }
     for k, v in figures.items():
         print(f"{k:>26}: {v}")
-    print(json.dumps(figures))
+    emit("face", figures)
 
 
 def _gl_renderer() -> str:

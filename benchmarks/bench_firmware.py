@@ -21,6 +21,8 @@ import json
 import sys
 from pathlib import Path
 
+from envelope import emit
+
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
@@ -89,7 +91,7 @@ def main() -> None:
     print(f"CPython: node {cpython['node_frames_per_s']:.0f} frames/s")
     if not isinstance(micropython, str):
         print(f"MicroPython (WebAssembly): node {micropython['node_frames_per_s']:.0f} frames/s")
-    print(json.dumps(result))
+    emit("firmware", result)
 
 
 if __name__ == "__main__":

@@ -11,11 +11,12 @@ in the same run (the interpreter and libraries alone); the bound is 1 GB.
 
 from __future__ import annotations
 
-import json
 import statistics
 import subprocess
 import sys
 import time
+
+from envelope import emit
 
 from synthesis.frontend import get_backend
 from synthesis.frontend.espeak import EspeakBackend
@@ -81,7 +82,7 @@ def main() -> None:
     results["phones_sentence_peak_rss_mb"] = round(base, 1)
     results["phones_limit_time_s"] = round(wall, 2)
     results["phones_limit_under_1gb"] = peak < 1024
-    print(json.dumps({"benchmark": "frontend", **results}))
+    emit("frontend", results)
 
 
 if __name__ == "__main__":

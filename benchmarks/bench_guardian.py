@@ -17,7 +17,6 @@ Run: ``.venv/bin/python benchmarks/bench_guardian.py [--runs N]``; the last line
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import signal
 import subprocess
@@ -27,6 +26,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from envelope import emit
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
@@ -146,7 +146,7 @@ def main() -> None:
                 server.stop()
             print(name, rows[-1], flush=True)
         results[name] = rows[0] if name == "baseline_no_guardian" else _summary(rows)
-    print(json.dumps(results))
+    emit("guardian", results)
 
 
 if __name__ == "__main__":

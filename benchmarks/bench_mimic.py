@@ -23,7 +23,6 @@ Run: ``.venv/bin/python benchmarks/bench_mimic.py``
 
 from __future__ import annotations
 
-import json
 import os
 import subprocess
 import sys
@@ -32,6 +31,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from envelope import emit
 
 from capture.faces import fit_speaker, measure_video
 from talkinghead.stages.mimic import MimicOptions, mimic
@@ -111,7 +111,7 @@ def main() -> None:
         if isinstance(part, dict):
             print(f"{label}: " + ", ".join(f"{k} {v:.3g}" if isinstance(v, float) else f"{k} {v}"
                                             for k, v in part.items()))  # fmt: skip
-    print(json.dumps(figures))
+    emit("mimic", figures)
 
 
 if __name__ == "__main__":

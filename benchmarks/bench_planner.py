@@ -18,11 +18,11 @@ Run: ``.venv/bin/python benchmarks/bench_planner.py``; the last line is JSON.
 
 from __future__ import annotations
 
-import json
 import statistics
 import time
 
 import numpy as np
+from envelope import emit
 
 from controller.config import load_head
 from controller.goalplan import GoalPlan
@@ -162,7 +162,7 @@ def main() -> None:
         f"starts "
         f"{first['lead_in_s'] * 1e3:.0f} ms after the first frame with the plan on"
     )
-    print(json.dumps({"cost": cost, "first_motion": first}))
+    emit("planner", {"cost": cost, "first_motion": first})
 
 
 if __name__ == "__main__":

@@ -31,6 +31,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from envelope import emit
 
 from controller.config import default_head_path, load_head
 from controller.dxl import DynamixelBus
@@ -118,7 +119,7 @@ def main() -> None:
                 (row["budget"]["skipped"] + 1) / (row["baseline"]["skipped"] + 1), 3
             )
             figures[f"{name}:{fault}"] = row
-    print(json.dumps({"bench": "reply_loss", "seconds": SECONDS, "rate_hz": 50, **figures}))
+    emit("reply_loss", {"seconds": SECONDS, "rate_hz": 50, **figures})
 
 
 if __name__ == "__main__":

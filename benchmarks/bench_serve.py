@@ -30,7 +30,6 @@ Run: ``.venv/bin/python benchmarks/bench_serve.py``; the last line is JSON.
 
 from __future__ import annotations
 
-import json
 import os
 import signal
 import subprocess
@@ -39,6 +38,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from envelope import emit
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
@@ -287,7 +287,7 @@ def main() -> None:
             f"{[round(r, 3) for r in row['jaw_rotation_r']]} (wire-timed sim)"  # type: ignore[attr-defined]
         )
     figures["fidelity"] = fidelity
-    print(json.dumps(figures))
+    emit("serve", figures)
 
 
 if __name__ == "__main__":

@@ -19,7 +19,6 @@ Run: ``.venv/bin/python benchmarks/bench_serve_limits.py``; the last line is JSO
 
 from __future__ import annotations
 
-import json
 import os
 import resource
 import signal
@@ -31,6 +30,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from envelope import emit
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
@@ -200,7 +200,7 @@ def main() -> None:
         f"SIGTERM with a client holding its body open: gone in {s['exit_s']:.2f} s "
         f"(exit {s['exit_code']}), torque after {s['torque_after']}"
     )
-    print(json.dumps(figures))
+    emit("serve_limits", figures)
 
 
 if __name__ == "__main__":

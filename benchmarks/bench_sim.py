@@ -22,7 +22,6 @@ Final line: one JSON object. Run: ``.venv/bin/python benchmarks/bench_sim.py``.
 
 from __future__ import annotations
 
-import json
 import statistics
 import subprocess
 import sys
@@ -30,6 +29,7 @@ import time
 from pathlib import Path
 
 import dynamixel_sdk as sdk
+from envelope import emit
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
@@ -292,7 +292,7 @@ def main() -> None:
             results["p1_ax12_inprocess_wire_1mbps_rdt0"]["rate_hz"] / p1_rdt0, 3
         ),
     }
-    print(json.dumps(summary))
+    emit("sim", summary)
 
 
 def _ratio(pair: dict[str, dict[str, float]], key: str) -> float:

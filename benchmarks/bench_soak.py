@@ -26,6 +26,8 @@ import time
 from pathlib import Path
 from typing import Any
 
+from envelope import emit
+
 SENTENCES = (
     "Dobrý den, jak se máte?",
     "Dnes je krásný den a slunce svítí nad městem.",
@@ -162,7 +164,7 @@ def main() -> None:
         # Flat in text length: 1.0 means the 200k run peaked where the 2k baseline did.
         "peak_rss_ratio_200k_vs_2k": big["peak_rss_mb"] / base["peak_rss_mb"],
     }
-    print(json.dumps(figures))
+    emit("soak", figures)
 
 
 if __name__ == "__main__":

@@ -30,6 +30,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from envelope import emit
 from scipy.io import wavfile
 from scipy.signal import resample_poly
 
@@ -104,7 +105,7 @@ def main() -> None:
                 "command_text_first_motion_s": round(med(cmd_text), 3),
                 "command_speech_minus_text_s": round(med(cmd_speech) - med(cmd_text), 3),
             }
-    print(json.dumps(out))
+    emit("speech", out)
 
 
 if __name__ == "__main__":

@@ -32,7 +32,6 @@ Run: ``.venv/bin/python benchmarks/bench_speech_real.py``
 
 from __future__ import annotations
 
-import json
 import subprocess
 import sys
 import tempfile
@@ -40,6 +39,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from envelope import emit
 
 from capture import measure_video
 from capture.references import landmark_gap, nose_chin
@@ -139,7 +139,7 @@ def main() -> None:
         result[f"mean_{key}"] = round(float(np.mean([p[key] for p in per.values()])), 3)
     spread = [p["spread_text_lip_r_speech"]["mean"] for p in per.values()]
     result["mean_spread_text_lip_r_speech"] = round(float(np.mean(spread)), 3)
-    print(json.dumps(result))
+    emit("speech_real", result)
 
 
 if __name__ == "__main__":

@@ -22,13 +22,14 @@ Run: ``.venv/bin/python benchmarks/bench_synthesis.py``
 
 from __future__ import annotations
 
-import json
 import resource
 import statistics
 import tempfile
 import time
 import tracemalloc
 from pathlib import Path
+
+from envelope import emit
 
 from synthesis.corpora import load_corpus, synthetic_corpus
 from synthesis.corpora.synthetic import CONSONANTS, VOWELS, timed_utterance
@@ -146,7 +147,7 @@ def main() -> None:
         f"{cart_kib:.0f} KiB, loads in {cart_load_s:.3f} s; default loads in "
         f"{default_load_s:.4f} s"
     )
-    print(json.dumps(figures))
+    emit("synthesis", figures)
 
 
 if __name__ == "__main__":
