@@ -131,3 +131,31 @@ def test_each_complexity_exemption_is_still_needed() -> None:
     }
     assert sorted(exempted - broken) == [], "these files meet the rule now: drop their ignores"
     assert sorted(broken - exempted) == [], "split these functions (PLAN_21.md §2)"
+
+
+def _layout_block() -> str:
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    section = readme.split("\n## Architecture\n", 1)[1].split("\n## ", 1)[0]
+    return section.split("**Layout.**", 1)[1].split("```", 2)[1]
+
+
+def test_the_readme_layout_shows_every_folder_and_module() -> None:
+    # The top README's layout tree is the newcomer's map: every package folder, every
+    # subfolder with code, and every module of a package is in it (tests/ and benchmarks/
+    # by folder only).
+    words = set(re.findall(r"[\w.-]+/?", _layout_block()))
+    missing = []
+    for top in (*PACKAGES, "tests", "benchmarks"):
+        folder = ROOT / top
+        if f"{top}/" not in words:
+            missing.append(f"{top}/")
+        for sub in sorted({p.parent for p in folder.rglob("*.py")} - {folder}):
+            if "__pycache__" not in sub.parts and f"{sub.name}/" not in words:
+                missing.append(f"{sub.relative_to(ROOT).as_posix()}/")
+        if top in PACKAGES:
+            missing += [
+                p.relative_to(ROOT).as_posix()
+                for p in sorted(folder.rglob("*.py"))
+                if not p.name.startswith("__") and p.stem not in words
+            ]
+    assert missing == [], "add these to the layout tree in README.md's Architecture section"
