@@ -119,7 +119,6 @@ def main() -> None:
         decode = time.perf_counter() - t0
         video_s = n / fps
         out: dict[str, object] = {
-            "benchmark": "capture",
             "width": 640,
             "height": 480,
             "frames": n,

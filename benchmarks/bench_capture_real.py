@@ -67,7 +67,7 @@ def _template_scores(video: Path, templates: Path) -> dict[str, float]:
 def main() -> None:
     if not all((CLIPS / f"{n}.mpg").is_file() for n in NAMES):
         raise SystemExit(f"the shared clips are not in {CLIPS}")
-    out: dict[str, object] = {"benchmark": "capture_real", "clips": list(NAMES)}
+    out: dict[str, object] = {"clips": list(NAMES)}
     with tempfile.TemporaryDirectory(prefix="bench-capture-real-") as tmp:
         root = Path(tmp)
         templates = _templates(root)

@@ -17,7 +17,8 @@ a real pty. Measured:
 - Protocol 1.0: six AX-12A, a sync write of Goal Position(30) and six READs of Present
   Position(36) (1.0 has no sync read on AX), with wire timing at 1 Mbps, beside its limit.
 
-Final line: one JSON object. Run: ``.venv/bin/python benchmarks/bench_sim.py``.
+Final line: the envelope (``benchmarks/envelope.py``) of a 6-servo sync write + sync read
+loop's figures. Run: ``.venv/bin/python benchmarks/bench_sim.py``.
 """
 
 from __future__ import annotations
@@ -264,7 +265,6 @@ def main() -> None:
     )
     wire = results["process_wire_1mbps_rdt0"]
     summary = {
-        "benchmark": "sim_sync_write_read_6_servos",
         "bytes_per_loop": sizes,
         "theoretical_rate_hz_1mbps_rdt0": round(limit_rdt0, 1),
         "theoretical_rate_hz_1mbps_rdt_default": round(limit_default, 1),

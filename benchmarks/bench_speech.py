@@ -77,7 +77,7 @@ def _command(text: str, wav: Path | None, folder: Path) -> float:
 
 
 def main() -> None:
-    out: dict[str, Any] = {"benchmark": "speech", "runs": RUNS}
+    out: dict[str, Any] = {"runs": RUNS}
     with tempfile.TemporaryDirectory(prefix="bench-speech-") as tmp:
         folder = Path(tmp)
         _library("Warm up.", None)  # espeak-ng and the models loaded once, as in a service

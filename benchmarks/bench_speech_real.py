@@ -129,7 +129,7 @@ def score_clip(name: str, folder: Path) -> dict[str, Any]:
 def main() -> None:
     if not all((CLIPS / f"{n}.mpg").is_file() for n in NAMES):
         raise SystemExit(f"the shared clips are not in {CLIPS}")
-    result: dict[str, Any] = {"benchmark": "speech_real", "clips": list(NAMES), "lang": LANG}
+    result: dict[str, Any] = {"clips": list(NAMES), "lang": LANG}
     with tempfile.TemporaryDirectory(prefix="bench-speech-real-") as tmp:
         per = {name: score_clip(name, Path(tmp)) for name in NAMES}
     result["per_clip"] = per
