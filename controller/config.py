@@ -18,7 +18,7 @@ from typing import Any, Literal, cast
 
 from controller.calibration_data import Calibration
 from controller.config_base import ConfigError, check_known, integer, number, read_toml
-from controller.control_table import MODELS
+from controller.control_table import MODELS, canonical_model
 from synthesis.types import EXPRESSIONS, PARAMETERS
 
 __all__ = [
@@ -280,10 +280,14 @@ class ServoConfig:
                 "use letters, digits and underscores",
             )
         integer("id", self.id, low=0, high=252)
-        if self.model not in MODELS:
+        # An alias ("XL430") or another case is stored as the canonical name, so every
+        # MODELS[servo.model] downstream holds.
+        model = canonical_model(self.model) if isinstance(self.model, str) else None
+        if model is None:
             raise ConfigError(
                 "model", f"unknown model {self.model!r}", f"use one of {', '.join(MODELS)}"
             )
+        object.__setattr__(self, "model", model)
         lo, hi = MODELS[self.model].position_range
         for key in ("neutral", "min", "max"):
             value = integer(key, getattr(self, key))

@@ -168,7 +168,25 @@ def _info(name: str, number: int, protocol: int, family: str) -> ModelInfo:
 MODELS: dict[str, ModelInfo] = {
     name: _info(name, number, protocol, family) for name, number, protocol, family in _models.MODELS
 }
-"""Known models by name (the ``model`` key of a head file), both protocols."""
+"""Known models by canonical name (the ``model`` key of a head file, after
+:func:`canonical_model`), both protocols."""
+
+
+def canonical_model(key: str | int) -> str | None:
+    """The canonical name of the model ``key`` names (a name, an alias such as "XL430" or
+    "AX12", or a Model Number, in any case; ``dynamixel.models``), or None."""
+    row = _models.find(key)
+    return None if row is None else str(row[0])
+
+
+def model_info(key: str | int) -> ModelInfo:
+    """The :class:`ModelInfo` of the model ``key`` names (see :func:`canonical_model`);
+    ValueError naming the input and the known models."""
+    name = canonical_model(key)
+    if name is None:
+        raise ValueError(f"unknown model {key!r}; use one of {', '.join(MODELS)}")
+    return MODELS[name]
+
 
 MODELS_BY_NUMBER: dict[int, ModelInfo] = {
     m.model_number: m for m in MODELS.values() if m.protocol == 2

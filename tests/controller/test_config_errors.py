@@ -34,7 +34,9 @@ _EXTRA: dict[str, tuple[Any, ...]] = {
     "bus.port": ("",),
     "servos.name": ("2jaw", "jaw lip"),
     "servos.id": (253,),
-    "servos.model": ("XM999", "xm430-w350-t"),
+    # The three below were refused before the one model registry (#21); now an alias or
+    # another case names its model (the only entries edited by hand).
+    "servos.model": ("XM999", "xm430-w350-t", "XL430", "AX12"),
     "servos.neutral": (5000, 1000),
     "servos.min": (2600, 4096),
     "servos.max": (1000, 4096),
