@@ -15,6 +15,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from controller.config import ServoConfig
+from controller.servo_arrays import ServoArrays
 from synthesis.types import EXPRESSIONS, PARAMETERS
 
 Array = NDArray[np.float64]
@@ -36,10 +37,11 @@ class ServoMap:
         self.weights: Array = np.array(
             [[s.map.get(p, 0.0) for p in self.names] for s in self.servos], dtype=np.float64
         )  # (m, k)
-        self.neutral = np.array([s.neutral for s in self.servos], dtype=np.float64)
-        self.low = np.array([s.min for s in self.servos], dtype=np.float64)
-        self.high = np.array([s.max for s in self.servos], dtype=np.float64)
-        self.direction = np.array([s.direction for s in self.servos], dtype=np.float64)
+        arrays = ServoArrays.from_servos(self.servos)
+        self.neutral: Array = arrays.neutral.astype(np.float64)
+        self.low: Array = arrays.low.astype(np.float64)
+        self.high: Array = arrays.high.astype(np.float64)
+        self.direction: Array = arrays.direction.copy()
         self._pos_span = self.high - self.neutral
         self._neg_span = self.neutral - self.low
         self._curves = [

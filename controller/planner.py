@@ -35,32 +35,30 @@ moves early and late elsewhere to reach them: that is the anticipation.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from controller.config import HeadConfig, ServoConfig
+from controller.config import HeadConfig
 from controller.plan_qp import SMOOTHING, TrackingQP
+from controller.servo_arrays import ServoArrays, lag_time_constant, whole
+
+__all__ = [
+    "Plan",
+    "PlanLimits",
+    "PlanState",
+    "frame_weights",
+    "holdable",
+    "integer_goals",
+    "lag_time_constant",
+    "predict",
+    "ramp",
+    "solve",
+]
 
 Array = NDArray[np.float64]
-
-
-def lag_time_constant(servo: ServoConfig, period: float) -> float:
-    """The servo's lag time constant (s): measured if the head has it, else from its lead time.
-
-    Without a measured ``time_constant`` the lead time is read as the ramp lag of the
-    first-order model with no dead time, ``lead = T / (1 - exp(-T / tau))``; a lead time of
-    at most one frame means no lag at all (0).
-    """
-    if servo.time_constant is not None:
-        return float(servo.time_constant)
-    lead = servo.lead_time - servo.delay
-    if lead <= period:
-        return 0.0
-    return -period / math.log(1.0 - period / lead)
 
 
 @dataclass(frozen=True)
@@ -69,7 +67,9 @@ class PlanLimits:
 
     ``step`` and ``accel`` are the limiter's bounds on a goal step and a step change in
     ticks per frame (``step_int``, ``accel_int``: the whole-tick bounds the integer goals
-    keep); ``lag`` is ``a = exp(-T / tau)``; ``delay`` seconds of dead time.
+    keep, :meth:`ServoArrays.whole_tick_bounds`); ``lag`` is ``a = exp(-T / tau)``;
+    ``delay`` seconds of dead time. ``arrays`` are the servos' :class:`ServoArrays`, the
+    limiter's own for the same head.
     """
 
     names: tuple[str, ...]
@@ -82,19 +82,20 @@ class PlanLimits:
     accel_int: NDArray[np.int64]
     lag: Array
     delay: Array
+    arrays: ServoArrays
 
     @classmethod
     def from_head(cls, head: HeadConfig, period: float | None = None) -> PlanLimits:
         """Limits of ``head``'s servos; ValueError if a limit allows no motion at this rate."""
         T = head.bus.period if period is None else float(period)
-        servos = head.servos
-        vmax = np.array([s.velocity_limit for s in servos])
-        amax = np.array([s.acceleration_limit for s in servos])
-        # Whole ticks strictly inside the limiter's bounds (its checks are strict > on floats).
-        shrink = 1.0 - 1e-9
-        step_int = np.floor(np.minimum(vmax * T, 2.0 * amax * T * T) * shrink).astype(np.int64)
-        accel_int = np.floor(amax * T * T * shrink).astype(np.int64)
-        for i, s in enumerate(servos):
+        return cls.from_arrays(ServoArrays.from_servos(head.servos), T)
+
+    @classmethod
+    def from_arrays(cls, arrays: ServoArrays, period: float) -> PlanLimits:
+        """Limits of the servos of ``arrays`` at frame period ``period`` s."""
+        T = float(period)
+        step_int, accel_int = arrays.whole_tick_bounds(T)
+        for i, s in enumerate(arrays.servos):
             if step_int[i] < 1 or accel_int[i] < 1:
                 raise ValueError(
                     f"servo {s.name}: velocity_limit {s.velocity_limit} ticks/s and "
@@ -104,20 +105,21 @@ class PlanLimits:
         # The real-valued plan keeps a tick of room, so rounding it stays inside.
         step = np.maximum(step_int - 1.0, 0.5 * step_int)
         accel = np.maximum(accel_int - 1.0, 0.5 * accel_int)
-        tau = np.array([lag_time_constant(s, T) for s in servos])
+        tau = arrays.lag_time_constants(T)
         with np.errstate(divide="ignore"):
             lag = np.where(tau > 0, np.exp(-T / np.where(tau > 0, tau, 1.0)), 0.0)
         return cls(
-            names=tuple(s.name for s in servos),
+            names=arrays.names,
             period=T,
-            low=np.array([s.min for s in servos], dtype=np.float64),
-            high=np.array([s.max for s in servos], dtype=np.float64),
+            low=arrays.low.astype(np.float64),
+            high=arrays.high.astype(np.float64),
             step=step,
             accel=accel,
             step_int=step_int,
             accel_int=accel_int,
             lag=lag,
-            delay=np.array([s.delay for s in servos], dtype=np.float64),
+            delay=arrays.delay.copy(),
+            arrays=arrays,
         )
 
     @property
@@ -299,18 +301,22 @@ def integer_goals(goals: ArrayLike, state: PlanState, limits: PlanLimits) -> NDA
     ``accel_int``, every goal in [min, max]. A rounding error is carried into the next
     frame, never accumulated (the real goals are inside slightly tighter bounds, so the
     integer ones follow them within a tick)."""
-    g = np.rint(np.asarray(goals, dtype=np.float64))
+    arrays = limits.arrays
+    # Clipping a target into the range before the follow changes no goal: the follow
+    # clips its goals there anyway, and its step bounds are monotone in the target.
+    g = arrays.ticks(goals).astype(np.float64)
     n, m = g.shape
+    start, moving = whole(state.goal), whole(state.step)
     out = np.empty((n, m), dtype=np.int64)
     for i in range(m):
         out[:, i] = _follow(
             g[:, i].tolist(),
-            float(round(float(state.goal[i]))),
-            float(round(float(state.step[i]))),
+            float(start[i]),
+            float(moving[i]),
             float(limits.step_int[i]),
             float(limits.accel_int[i]),
-            float(math.ceil(limits.low[i])),
-            float(math.floor(limits.high[i])),
+            float(arrays.low[i]),
+            float(arrays.high[i]),
         )
     return out
 
@@ -371,11 +377,11 @@ def ramp(
     """Whole-tick goals (n, m) from the last ``goal`` (m,) moving ``step`` (m,) ticks a frame
     to rest at ``target`` (m,) (clipped into each range), time optimal within the
     limiter's bounds, so that it passes them unchanged; every servo holds once there."""
-    low = np.ceil(limits.low).astype(np.int64)
-    high = np.floor(limits.high).astype(np.int64)
-    aim = np.clip(np.rint(np.asarray(target, dtype=np.float64)), low, high).astype(np.int64)
-    start = np.rint(np.asarray(goal, dtype=np.float64)).astype(np.int64)
-    moving = np.rint(np.asarray(step, dtype=np.float64)).astype(np.int64)
+    arrays = limits.arrays
+    low, high = arrays.low, arrays.high
+    aim = arrays.ticks(target)
+    start = whole(goal)
+    moving = whole(step)
     paths = [
         _ramp_1d(
             int(start[i]),

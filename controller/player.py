@@ -39,6 +39,7 @@ from controller.mapping import ServoMap
 from controller.planner import ramp
 from controller.safety import SafetyLimiter
 from controller.series import Series
+from controller.servo_arrays import ServoArrays
 from synthesis.timeline import Timeline
 
 log = logging.getLogger(__name__)
@@ -147,7 +148,7 @@ class Player:
         self.on_frame = on_frame
         self.plan = plan
         self.period = head.bus.period
-        self.leads = np.array([s.lead_time for s in head.servos], dtype=np.float64)
+        self.leads = ServoArrays.from_servos(head.servos).lead
         self.recording = Recording(head.names, self.period)
         # The servos' full answers to the last frame's read-back (position, velocity, effort).
         self.last_states: dict[str, ServoState] = {}
@@ -217,7 +218,7 @@ class Player:
             ]
         )
         lim, dt = self.limiter, self.period
-        bound = np.trunc(lim.vmax * dt)  # a frame's most, in whole ticks
+        bound = lim.arrays.frame_step(dt)  # a frame's most, in whole ticks
         first = np.minimum(lim.amax * dt * dt, bound)  # the most a frame from rest moves
         reach = np.maximum(bound - np.ceil(first), 0.0)
         self.limiter.reset(np.clip(positions, last - reach, last + reach))

@@ -19,6 +19,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from controller.config import ServoConfig
+from controller.servo_arrays import ServoArrays
 
 CLAMP_KINDS: tuple[str, ...] = ("nonfinite", "range", "rate", "accel")
 """What a clamp was for: a NaN/inf/huge request held, a request outside [min, max], a step
@@ -30,16 +31,16 @@ _HUGE = 1e9  # ticks; anything beyond is garbage, treated like NaN (held)
 class SafetyLimiter:
     """Stateful per-frame limiter for one head's servos (in head order)."""
 
-    def __init__(self, servos: Sequence[ServoConfig]) -> None:
-        self.names = tuple(s.name for s in servos)
-        self.low = np.array([s.min for s in servos], dtype=np.int64)
-        self.high = np.array([s.max for s in servos], dtype=np.int64)
-        self.neutral = np.array([s.neutral for s in servos], dtype=np.int64)
-        self.vmax = np.array([s.velocity_limit for s in servos], dtype=np.float64)
-        self.amax = np.array([s.acceleration_limit for s in servos], dtype=np.float64)
-        self.counts: NDArray[np.int64] = np.zeros((len(servos), len(CLAMP_KINDS)), dtype=np.int64)
+    def __init__(self, servos: Sequence[ServoConfig] | ServoArrays) -> None:
+        arrays = servos if isinstance(servos, ServoArrays) else ServoArrays.from_servos(servos)
+        self.arrays = arrays  # the planner's bounds come from the same arrays
+        self.names = arrays.names
+        self.low, self.high, self.neutral = arrays.low, arrays.high, arrays.neutral
+        self.vmax, self.amax = arrays.vmax, arrays.amax
+        m = arrays.size
+        self.counts: NDArray[np.int64] = np.zeros((m, len(CLAMP_KINDS)), dtype=np.int64)
         self._last = self.neutral.copy()
-        self._vel = np.zeros(len(servos), dtype=np.float64)
+        self._vel = np.zeros(m, dtype=np.float64)
         self._dt: float | None = None  # the last step's dt; None at rest (after a reset)
 
     @property
@@ -66,7 +67,7 @@ class SafetyLimiter:
                 raise ValueError(f"positions must have shape {self._last.shape}, got {start.shape}")
             bad = ~np.isfinite(start)
             start[bad] = self.neutral[bad]
-        self._last = np.clip(np.rint(start), self.low, self.high).astype(np.int64)
+        self._last = self.arrays.ticks(start)
         self._vel[:] = 0.0
         self._dt = None
 
@@ -76,7 +77,7 @@ class SafetyLimiter:
         if not 0 <= index < len(self.names):
             raise ValueError(f"servo index {index} is not in 0..{len(self.names) - 1}")
         start = float(position) if np.isfinite(position) else float(self.neutral[index])
-        self._last[index] = int(np.clip(np.rint(start), self.low[index], self.high[index]))
+        self._last[index] = self.arrays.tick(index, start)
         self._vel[index] = 0.0
 
     def step(self, targets: ArrayLike, dt: float) -> NDArray[np.int64]:
@@ -103,7 +104,8 @@ class SafetyLimiter:
         accel = v_acc != v
         v_lim = np.clip(v_acc, -self.vmax, self.vmax)
         rate = np.abs(v_acc) > self.vmax
-        # Truncation toward zero keeps |step| <= vmax * dt exactly, in whole ticks.
+        # Truncation toward zero keeps |step| <= vmax * dt exactly, in whole ticks (at most
+        # ServoArrays.frame_step(dt)).
         step = np.trunc(v_lim * dt)
         goal = np.clip(self._last + step.astype(np.int64), self.low, self.high)
 
