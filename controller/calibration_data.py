@@ -26,7 +26,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from controller.config_base import ConfigError, check_known, number, read_toml
+from controller.config.base import ConfigError, check_known, number, read_toml
 from controller.control_table import POSITION_RANGE
 
 if TYPE_CHECKING:
