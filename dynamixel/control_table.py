@@ -327,24 +327,31 @@ class ControlTable:
             return ERR_ACCESS, []
         if self._through_indirect(address, length):
             error, parts = self._gather(address, data)
-            if error:
-                return error, []
         else:
-            fields = self.fields_in(address, length)
-            if not fields:
-                return ERR_ACCESS, []
-            end = address + length
-            parts = []
-            for f in fields:
-                if f.address < address or f.end > end:
-                    return ERR_DATA_LENGTH, []
-                parts.append((f, data[f.address - address : f.end - address]))
+            error, parts = self._parts(address, data)
+        if error:
+            return error, []
         locked = self.torque_locked()
         for f, _raw in parts:
-            if not f.writable:
+            if not f.writable or (f.eeprom and locked):
                 return ERR_ACCESS, []
-            if f.eeprom and locked:
-                return ERR_ACCESS, []
+        return self._values(parts)
+
+    def _parts(self, address: int, data: "bytes | bytearray") -> "tuple":
+        """``(error, [(Field, raw bytes), ...])``: the whole fields a plain WRITE covers."""
+        fields = self.fields_in(address, len(data))
+        if not fields:
+            return ERR_ACCESS, []
+        end = address + len(data)
+        parts = []
+        for f in fields:
+            if f.address < address or f.end > end:
+                return ERR_DATA_LENGTH, []
+            parts.append((f, data[f.address - address : f.end - address]))
+        return ERR_NONE, parts
+
+    def _values(self, parts: "list") -> "tuple":
+        """``(error, [(Field, value), ...])``: each part's value, refused outside its range."""
         writes = []
         for f, raw in parts:
             value = _p.le_value(raw, 0, f.size, f.signed)

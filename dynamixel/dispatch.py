@@ -263,61 +263,76 @@ class Dispatcher:
     ) -> None:
         instruction = packet.instruction
         params = packet.params
-        dxl_id = device.id
-        step = self._addr
+        dxl_id = device.id  # the reply's ID: the one the packet reached (a write may change it)
         option = 0xFF
         if instruction not in self._single or not device.supports(instruction):
             error = _p.ERR_INSTRUCTION
         elif instruction == _p.INST_PING:
-            device.refresh()
-            data = b""
-            if self.protocol == 2:
-                data = _p.le_bytes(device.model_number, 2) + bytes([device.firmware_version])
-            self._reply(out, device, dxl_id, _p.ERR_NONE, data)
+            self._ping(device, out)
             return
         elif instruction == _p.INST_READ:
-            if broadcast:
-                return
-            if len(params) != 2 * step:
-                self._reply_if(out, device, dxl_id, _p.ERR_DATA_LENGTH, b"", SRL_READ)
-                return
-            address, length = self._address(params, 0), self._address(params, step)
-            error, data = self._read(device, address, length)
-            self._reply_if(out, device, dxl_id, error, data, SRL_READ)
+            if not broadcast:
+                self._read_one(device, params, out)
             return
-        elif instruction in (_p.INST_WRITE, _p.INST_REG_WRITE):
-            if len(params) < step + 1:
-                error = _p.ERR_DATA_LENGTH
-            else:
-                address = self._address(params, 0)
-                data = params[step:]
-                if instruction == _p.INST_WRITE:
-                    error = self.write(device, address, data)
-                else:
-                    error = self._register(device, address, data)
-        elif instruction == _p.INST_ACTION:
-            error = self._action(device, broadcast)
-        elif instruction == _p.INST_FACTORY_RESET:
-            option = params[0] if params and self.protocol == 2 else 0xFF
-            if broadcast and option == 0xFF and self.protocol == 2:
-                return  # the e-manual (2.0): a broadcast "reset all" is not carried out
-            error = self._factory_reset(device, option)
-        elif instruction == _p.INST_REBOOT:
-            error = _p.ERR_NONE
-        elif bytes(params) == _CLEAR_MULTI_TURN:  # CLEAR
-            error = device.clear_multi_turn()
         else:
-            error = _p.ERR_DATA_RANGE
+            if instruction == _p.INST_FACTORY_RESET:
+                option = params[0] if params and self.protocol == 2 else 0xFF
+                if broadcast and option == 0xFF and self.protocol == 2:
+                    return  # the e-manual (2.0): a broadcast "reset all" is not carried out
+            error = self._status(device, instruction, params, broadcast, option)
         if broadcast:
             self._count_error(error)
         else:
             self._reply_if(out, device, dxl_id, error, b"", SRL_ALL)
-        if instruction == _p.INST_REBOOT and error == _p.ERR_NONE:
+        if error == _p.ERR_NONE:
+            self._restart(device, instruction, option)
+
+    def _ping(self, device: Device, out: "list[Reply]") -> None:
+        device.refresh()
+        data = b""
+        if self.protocol == 2:
+            data = _p.le_bytes(device.model_number, 2) + bytes([device.firmware_version])
+        self._reply(out, device, device.id, _p.ERR_NONE, data)
+
+    def _read_one(self, device: Device, params: bytes, out: "list[Reply]") -> None:
+        step = self._addr
+        if len(params) != 2 * step:
+            self._reply_if(out, device, device.id, _p.ERR_DATA_LENGTH, b"", SRL_READ)
+            return
+        address, length = self._address(params, 0), self._address(params, step)
+        error, data = self._read(device, address, length)
+        self._reply_if(out, device, device.id, error, data, SRL_READ)
+
+    def _status(
+        self, device: Device, instruction: int, params: bytes, broadcast: bool, option: int
+    ) -> int:
+        """The status error of an instruction that answers with no data."""
+        step = self._addr
+        if instruction in (_p.INST_WRITE, _p.INST_REG_WRITE):
+            if len(params) < step + 1:
+                return _p.ERR_DATA_LENGTH
+            address, data = self._address(params, 0), params[step:]
+            if instruction == _p.INST_WRITE:
+                return self.write(device, address, data)
+            return self._register(device, address, data)
+        if instruction == _p.INST_ACTION:
+            return self._action(device, broadcast)
+        if instruction == _p.INST_FACTORY_RESET:
+            return self._factory_reset(device, option)
+        if instruction == _p.INST_REBOOT:
+            return _p.ERR_NONE
+        if bytes(params) == _CLEAR_MULTI_TURN:  # CLEAR
+            return device.clear_multi_turn()
+        return _p.ERR_DATA_RANGE
+
+    def _restart(self, device: Device, instruction: int, option: int) -> None:
+        """After the reply to a REBOOT or FACTORY_RESET that succeeded: carry it out."""
+        if instruction == _p.INST_REBOOT:
             # Reply first, then restart: RAM back to initial values, errors cleared.
             device.registered = None
             device.table.reset_ram()
             device.on_reboot()
-        elif instruction == _p.INST_FACTORY_RESET and error == _p.ERR_NONE:
+        elif instruction == _p.INST_FACTORY_RESET:
             device.registered = None
             device.table.reset(keep_id=option in (0x01, 0x02), keep_baud=option == 0x02)
             device.on_factory_reset()
