@@ -302,9 +302,9 @@ def integer_goals(goals: ArrayLike, state: PlanState, limits: PlanLimits) -> NDA
     frame, never accumulated (the real goals are inside slightly tighter bounds, so the
     integer ones follow them within a tick)."""
     arrays = limits.arrays
-    # Clipping a target into the range before the follow changes no goal: the follow
-    # clips its goals there anyway, and its step bounds are monotone in the target.
-    g = arrays.ticks(goals).astype(np.float64)
+    # The one rounding rule (ServoArrays.ticks) with the range left to the follow, which
+    # clips every goal into it: clipping the targets first would change no goal.
+    g = np.rint(np.asarray(goals, dtype=np.float64))
     n, m = g.shape
     start, moving = whole(state.goal), whole(state.step)
     out = np.empty((n, m), dtype=np.int64)

@@ -12,6 +12,7 @@ theirs; checks across keys stay hand-written in each class's ``__post_init__``.
 from __future__ import annotations
 
 import dataclasses
+import functools
 from collections.abc import Callable, Iterator
 from dataclasses import MISSING, dataclass, field
 from typing import Any
@@ -103,9 +104,15 @@ def setting(default: Any = MISSING, *, factory: Any = MISSING, **meta: Any) -> A
 
 def settings(cls: type) -> Iterator[tuple[dataclasses.Field[Any], Setting]]:
     """``(field, setting)`` of each field of dataclass ``cls`` that has a :class:`Setting`."""
-    for f in dataclasses.fields(cls):
-        if "setting" in f.metadata:
-            yield f, f.metadata["setting"]
+    return iter(_settings(cls))
+
+
+@functools.cache
+def _settings(cls: type) -> tuple[tuple[dataclasses.Field[Any], Setting], ...]:
+    # Once per class: every servo of every head file is validated through this list.
+    return tuple(
+        (f, f.metadata["setting"]) for f in dataclasses.fields(cls) if "setting" in f.metadata
+    )
 
 
 def required_keys(cls: type) -> list[str]:
