@@ -13,6 +13,11 @@ positions read back): capture (MediaPipe, about 11 ms a frame here) plus the wai
 next servo frame (up to one period) plus the frame's bus work. The goal (issue #23) is a
 p50 under one video frame plus one servo period (40 + 20 ms); ``p50_over_goal`` is the ratio.
 
+Read failures: ``reads_lost_share``, the share of servo reads (frames x servos) that gave no
+position (a reply missed the frame's read budget), and ``read_timeouts`` from the fault log.
+MediaPipe runs in a worker process (:mod:`capture.worker`): in the servo loop's process it
+held the GIL through those deadlines.
+
 Fidelity: per articulatory parameter, the measured twin against what each frame commanded,
 ``r`` (as ``say`` reports it), ``r_at_lag`` (the twin moved back by its lag: a live head
 cannot lead) and ``lag_s``; mean over the clips.
@@ -47,8 +52,10 @@ def _run(video: Path, calibration: Path | None, bus: str | None) -> dict[str, An
     result = mimic(opts)
     if result.error is not None:
         raise SystemExit(f"mimic {video} failed: {result.error}")
-    assert result.samples is not None
-    return {"report": result.report, "latency": result.samples.latency_ms()}
+    assert result.samples is not None and result.recording is not None
+    measured = result.recording.array("measured")  # NaN: a servo read that gave nothing
+    return {"report": result.report, "latency": result.samples.latency_ms(),
+            "reads": measured.size, "reads_lost": int(np.isnan(measured).sum())}  # fmt: skip
 
 
 def _summary(runs: list[dict[str, Any]]) -> dict[str, Any]:
@@ -65,6 +72,8 @@ def _summary(runs: list[dict[str, Any]]) -> dict[str, Any]:
         "frames_dropped": sum(r["input"]["dropped"] + r["input"]["skipped"] for r in reports),
         "servo_frames_skipped": sum(r["frames"]["skipped"] for r in reports),
         "faults": sum(r["faults"]["total"] for r in reports),
+        "read_timeouts": sum(r["faults"]["counts"].get("timeout", 0) for r in reports),
+        "reads_lost_share": sum(r["reads_lost"] for r in runs) / sum(r["reads"] for r in runs),
     }
     goal = reports[0]["latency"]["goal_ms"]
     out["goal_ms"] = goal

@@ -11,9 +11,10 @@ never queued, so the face read is always the most recent one the source has.
   time has passed are skipped (a camera does not wait either).
 
 :class:`LiveFaces` is the reader: a thread that takes the newest frame, measures and
-normalizes its face (:class:`capture.faces.FaceCapture`) and hands a :class:`FaceSample` to a
-callback. Opening a source reads its first frame, so a camera that does not open or a file
-that is not a video is a :class:`~capture.templates.CaptureError` before anything else starts.
+normalizes its face (:func:`read_face` with a :class:`capture.faces.FaceCapture`, here or in a
+worker process: :mod:`capture.worker`) and hands a :class:`FaceSample` to a callback.
+Opening a source reads its first frame, so a camera that does not open or a file that is not
+a video is a :class:`~capture.templates.CaptureError` before anything else starts.
 """
 
 from __future__ import annotations
@@ -27,7 +28,7 @@ from abc import ABC, abstractmethod
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -331,9 +332,50 @@ class FaceSample:
         return self.values if self.status == "face" else None
 
 
+FaceRead = tuple[NDArray[np.float64] | None, str, float]
+"""One frame's parameters (len(OUTPUTS),) (``None`` without a face), status and confidence."""
+
+
+def read_face(capture: FaceCapture, image: NDArray[np.uint8], warmup_frames: int) -> FaceRead:
+    """One frame's face through ``capture`` (its normalizer adapting first, if it does):
+    ``warmup`` while an adapting normalizer has learned from fewer than ``warmup_frames``
+    confident frames. The per-frame work of :class:`LiveFaces`, in this process or in
+    :mod:`capture.worker`'s."""
+    m = capture.measure(image)
+    if m is None:
+        return None, "no_face", 0.0
+    values, status = None, "face"
+    result = capture.normalize(m)
+    if result is not None:
+        values = np.array([result.params[n] for n in OUTPUTS], dtype=np.float64)
+    if result is None or (capture.adapt and capture.learned_frames < warmup_frames):
+        status = "warmup"
+    return values, status, m.confidence
+
+
+class FaceReader(Protocol):
+    """A capture that runs elsewhere (:class:`capture.worker.FaceWorker`): what
+    :class:`LiveFaces` asks of it."""
+
+    adapt: bool
+
+    @property
+    def learned_frames(self) -> int:
+        """How many frames the speaker's rest and range are learned from."""
+
+    def read_face(self, image: NDArray[np.uint8], warmup_frames: int) -> FaceRead:
+        """As :func:`read_face`."""
+
+
 class LiveFaces:
     """The reader thread: the newest frame of ``source`` through ``capture``, each result to
     ``on_sample``; ``on_end(error)`` once the source is done (``None``) or failed.
+
+    ``capture`` is a :class:`~capture.faces.FaceCapture` (measured in this thread) or a
+    :class:`FaceReader` such as :class:`capture.worker.FaceWorker`, whose process does the
+    measuring: this thread then only waits for it, and a servo loop in this process keeps
+    its timing (MediaPipe holds the GIL for tens of milliseconds a frame). One frame is in
+    the worker at a time; the ones that arrive meanwhile replace each other in the slot.
 
     With an adapting normalizer (no calibration), frames are ``warmup`` until the speaker's
     rest and range are learned from ``warmup_frames`` confident frames; after that the
@@ -343,7 +385,7 @@ class LiveFaces:
     def __init__(
         self,
         source: FrameSource,
-        capture: FaceCapture,
+        capture: FaceCapture | FaceReader,
         on_sample: Callable[[FaceSample], None],
         on_end: Callable[[BaseException | None], None] | None = None,
         *,
@@ -370,18 +412,10 @@ class LiveFaces:
 
     def read(self, frame: Frame) -> FaceSample:
         """One frame's sample (the normalizer adapting first, if it does)."""
-        m = self.capture.measure(frame.image)
-        values, status, conf = None, "no_face", 0.0
-        if m is not None:
-            conf = m.confidence
-            result = self.capture.normalize(m)
-            status = "face"
-            if result is not None:
-                values = np.array([result.params[n] for n in OUTPUTS], dtype=np.float64)
-            if result is None or (
-                self.capture.adapt and self.capture.learned_frames < self.warmup_frames
-            ):
-                status = "warmup"
+        if isinstance(self.capture, FaceCapture):
+            values, status, conf = read_face(self.capture, frame.image, self.warmup_frames)
+        else:
+            values, status, conf = self.capture.read_face(frame.image, self.warmup_frames)
         return FaceSample(frame.index, frame.delivered, self.source.clock(), values, status, conf)
 
     def _read(self) -> None:

@@ -6,9 +6,12 @@ A composition of the stages ``say`` uses, with a live source in place of synthes
   rate as a camera would (frames the reader has no time for are dropped, never queued);
   opened, checked and, for a file, searched for a face before the bus is touched, with the
   detector's models loaded then;
-- **capture**: :class:`capture.stream.LiveFaces` reads the newest frame in a thread and pushes
-  its parameters (the four articulatory ones, blink, gaze, brows, smile) into a
-  :class:`controller.follow.FollowTimeline`, which holds, then eases to rest where no face is;
+- **capture**: :class:`capture.stream.LiveFaces` takes the newest frame in a thread, has it
+  measured in a worker process (:class:`capture.worker.FaceWorker`: MediaPipe holds the GIL
+  for tens of milliseconds a frame, which the servo loop's reads and the in-process
+  simulator's pty server cannot give up) and pushes its parameters (the four articulatory
+  ones, blink, gaze, brows, smile) into a :class:`controller.follow.FollowTimeline`, which
+  holds, then eases to rest where no face is;
 - **bus bring-up and exit policy**: :class:`talkinghead.stages.session.BusSession` on the
   capture's columns, so servos mapped to blink or gaze follow the eyes;
 - **playback**: a :class:`~controller.player.Player` (no plan: the future is not known),
@@ -30,7 +33,8 @@ jitter, bus, exit, torque, sim, window, outputs, signals) without the speech fie
   ``delivered``, ``skipped`` by the source (their time had passed), ``dropped`` (replaced
   before the reader took them), ``read``, ``frames`` by status (``face``, ``no_face``,
   ``warmup``), ``no_face_spans`` ([start, end] seconds, the first 50), their number and
-  total seconds, the median confidence;
+  total seconds, the median confidence, the capture's ``worker`` (``pid``, ``exitcode``:
+  0 once it ended as asked);
 - ``normalization``: ``source`` (the calibration, or ``adaptive``), ``warmup_frames``,
   ``learned_frames``, ``window_frames``;
 - ``latency``: ``frame_to_goal_ms`` (p50, p95, max, n: a frame delivered to the end of the
@@ -55,7 +59,7 @@ from typing import Any
 
 import numpy as np
 
-from capture import OUTPUTS, CaptureError, FaceCapture, make_detector
+from capture import OUTPUTS, CaptureError
 from capture.stream import (
     STATUSES,
     CameraSource,
@@ -63,8 +67,8 @@ from capture.stream import (
     FrameSource,
     LiveFaces,
     VideoFileSource,
-    first_face,
 )
+from capture.worker import FaceWorker
 from controller.bus import BusError
 from controller.config import HeadConfig, load_head
 from controller.fidelity import follow_fidelity
@@ -126,7 +130,7 @@ class MimicResult:
 class _Checked:
     head: HeadConfig
     source: FrameSource
-    capture: FaceCapture
+    capture: FaceWorker
     calibration: str | None
 
 
@@ -185,7 +189,8 @@ def _ms(values: np.ndarray) -> dict[str, float | int | None]:
 
 
 def _check(opts: MimicOptions) -> _Checked:
-    """Refuse bad input before the bus is touched; open the source, load the detector."""
+    """Refuse bad input before the bus is touched; open the source, start the capture's
+    worker process (its models loaded) and check the input shows a face."""
     if (opts.video is None) == (opts.camera is None):
         raise ValueError("give either VIDEO or --camera N, not both or neither")
     if opts.mirror not in MIRRORS:
@@ -206,20 +211,22 @@ def _check(opts: MimicOptions) -> _Checked:
     source: FrameSource = (
         VideoFileSource(opts.video) if opts.video is not None else CameraSource(opts.camera or 0)
     )
-    detector = make_detector()
+    worker: FaceWorker | None = None
     try:
+        worker = FaceWorker(normalizer)  # the models load now, not on the first live frame
         if isinstance(source, VideoFileSource):
-            if first_face(source.path, detector) is None:
+            if worker.first_face(source.path) is None:
                 raise CaptureError(f"no face in any frame of {source.path}; film the speaker's "
                                    f"face from the front, well lit")  # fmt: skip
         else:
-            detector.detect(source.first)  # the models load now, not on the first live frame
-        detector.reset()  # the run starts untracked, as capture of the same frames does
+            worker.detect(source.first)  # every model has run once
+        worker.reset()  # the run starts untracked, as capture of the same frames does
     except BaseException:
-        detector.close()
+        if worker is not None:
+            worker.close()
         source.release()
         raise
-    return _Checked(head, source, FaceCapture(detector, normalizer), opts.calibration)
+    return _Checked(head, source, worker, opts.calibration)
 
 
 def _no_face_spans(log_: SampleLog, t0: float, frame_s: float) -> list[list[float]]:
@@ -248,7 +255,7 @@ def _input_fields(
     spans = _no_face_spans(log_, t0, 1.0 / source.fps)
     conf = np.asarray(log_.confidence)[:n][status != STATUSES.index("no_face")]
     capture_ms = (np.asarray(log_.ready)[:n] - np.asarray(log_.delivered)[:n]) * 1e3
-    norm = checked.capture.normalizer
+    worker = checked.capture
     return {
         "input": {
             **source.describe(),
@@ -259,12 +266,13 @@ def _input_fields(
             "no_face_spans_total": len(spans),
             "no_face_s": float(sum(b - a for a, b in spans)),
             "confidence_median": float(np.median(conf)) if conf.size else None,
+            "worker": {"pid": worker.pid, "exitcode": worker.exitcode},
         },
         "normalization": {
             "source": f"calibration {checked.calibration}" if checked.calibration else "adaptive",
-            "warmup_frames": warmup_frames if checked.capture.adapt else 0,
-            "learned_frames": checked.capture.learned_frames,
-            "window_frames": norm.window if checked.capture.adapt else None,
+            "warmup_frames": warmup_frames if worker.adapt else 0,
+            "learned_frames": worker.learned_frames,
+            "window_frames": worker.window if worker.adapt else None,
         },
         "latency": {
             "frame_to_goal_ms": _ms(log_.latency_ms()),
