@@ -64,10 +64,10 @@ STOP_S = 5.0
 def _die_with(parent: int) -> None:
     """The worker's start: death with the parent, and no KeyboardInterrupt of its own.
 
-    Its priority stays the caller's: the servo loop and the simulator sleep most of a frame
-    and the scheduler wakes them ahead of a busy process anyway; a lower one (nice 10 was
-    tried) left the capture a third of the frames on a loaded machine, and the reads no
-    better.
+    Its priority stays the caller's. On this 2-core machine under others' load (6 to 10),
+    a lower one (nice 10) and pinning the worker off one core were tried: the servo reads a
+    run lost did not get measurably fewer (the load's share dominates), and at nice 10 the
+    capture got 31 of 75 frames where it got 56 at the caller's priority.
     """
     if sys.platform.startswith("linux"):
         libc = ctypes.CDLL(None, use_errno=True)
