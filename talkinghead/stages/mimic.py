@@ -6,12 +6,11 @@ A composition of the stages ``say`` uses, with a live source in place of synthes
   rate as a camera would (frames the reader has no time for are dropped, never queued);
   opened, checked and, for a file, searched for a face before the bus is touched, with the
   detector's models loaded then;
-- **capture**: :class:`capture.stream.LiveFaces` takes the newest frame in a thread, has it
-  measured in a worker process (:class:`capture.worker.FaceWorker`: MediaPipe holds the GIL
-  for tens of milliseconds a frame, which the servo loop's reads and the in-process
-  simulator's pty server cannot give up) and pushes its parameters (the four articulatory
-  ones, blink, gaze, brows, smile) into a :class:`controller.follow.FollowTimeline`, which
-  holds, then eases to rest where no face is;
+- **capture**: :class:`capture.stream.LiveFaces` takes the newest frame in a thread, has
+  it measured in a worker process (:class:`capture.worker.FaceWorker`: MediaPipe held the
+  GIL through the reads' and the in-process simulator's deadlines) and pushes its parameters
+  into a :class:`controller.follow.FollowTimeline`, which holds, then eases to rest where
+  no face is;
 - **bus bring-up and exit policy**: :class:`talkinghead.stages.session.BusSession` on the
   capture's columns, so servos mapped to blink or gaze follow the eyes;
 - **playback**: a :class:`~controller.player.Player` (no plan: the future is not known),
@@ -33,8 +32,7 @@ jitter, bus, exit, torque, sim, window, outputs, signals) without the speech fie
   ``delivered``, ``skipped`` by the source (their time had passed), ``dropped`` (replaced
   before the reader took them), ``read``, ``frames`` by status (``face``, ``no_face``,
   ``warmup``), ``no_face_spans`` ([start, end] seconds, the first 50), their number and
-  total seconds, the median confidence, the capture's ``worker`` (``pid``, ``exitcode``:
-  0 once it ended as asked);
+  total seconds, the median confidence, the ``worker`` (``pid``, ``exitcode``);
 - ``normalization``: ``source`` (the calibration, or ``adaptive``), ``warmup_frames``,
   ``learned_frames``, ``window_frames``;
 - ``latency``: ``frame_to_goal_ms`` (p50, p95, max, n: a frame delivered to the end of the

@@ -10,10 +10,10 @@ dynamixel-sdk. What is checked:
   worker) it was 1.6 and 1.2 s against say's 0.9 and 0.6 s; with the worker 0.62 to 0.72 s
   against 0.62 to 0.80 s. Its GIL is then free for the reads and the simulator's replies;
 - reads: the share of servo reads the mimic run loses (NaN positions) is within 20 points of
-  the ``say`` run's. On this 2-core machine at load 6 to 8 both lose reads to the load
-  alone: ``say`` 0 to 16 %, mimic with the worker 2 to 19 % (mean 10 %), mimic before it 6 to
-  36 % (its frame-to-goal p50 up to 184 ms, servo frames skipped); at a quiet moment both
-  were under 1 %. A bound on the share alone would test the machine's load;
+  the ``say`` run's. On this 2-core machine at load 6 to 10 (others' work) both lose reads
+  to the load: ``say`` 0 to 16 %, mimic with the worker 2 to 19 % (mean 10 %), mimic before
+  it 6 to 36 % (frame-to-goal p50 up to 184 ms, servo frames skipped). A bound on the share
+  alone would test the machine's load, not the code;
 - the worker: gone once the run is over (exit code 0), after SIGTERM of a ``talkinghead
   mimic`` process (exit 130), and after ``kill -9`` of it (PR_SET_PDEATHSIG);
 - its errors: one that fails to start names why (a ``CaptureError``); one killed mid-run
