@@ -17,7 +17,7 @@
 Limits that belong to a lower package live there and are named in its refusals too: model
 files (``synthesis.models.files.MAX_MODEL_FILE_BYTES``, 32 MiB, checked before a byte is
 read; ``MAX_MODEL_NUMBER``, 1e15), head and calibration files
-(``controller.config_base.MAX_FILE_BYTES``), label files
+(``controller.config.base.MAX_FILE_BYTES``), label files
 (``synthesis.frontend.labels.MAX_LABEL_SECONDS``), answers read by ``say --server``
 (``talkinghead.client.MAX_ANSWER_BYTES``).
 """

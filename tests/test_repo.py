@@ -27,7 +27,6 @@ TOO_LONG_FOR_NOW: dict[str, str] = {
     # Each is being split by the work package named (PLAN_21.md); the lead drops the line
     # when it lands, and the test below fails on a line that is no longer needed.
     "controller/dxl/bus.py": "wpa (-> dxl/ sdk, port, errors, transact, protocol*, reads)",
-    "controller/config.py": "wpc (-> controller/config/ fields, base, bus, servo, idle, head)",
     "talkinghead/stages/session.py": "wpb (-> stages/ bus, playback, say)",
     "talkinghead/serve/service.py": "wpb (-> serve/ service, jobs, motion, models, live)",
     "face/loader.py": "wpd (-> face/ featurefile, mouth_prep, loader)",

@@ -6,11 +6,9 @@ A composition of the stages ``say`` uses, with a live source in place of synthes
   rate as a camera would (frames the reader has no time for are dropped, never queued);
   opened, checked and, for a file, searched for a face before the bus is touched, with the
   detector's models loaded then;
-- **capture**: :class:`capture.stream.LiveFaces` takes the newest frame in a thread, has
-  it measured in a worker process (:class:`capture.worker.FaceWorker`: MediaPipe held the
-  GIL through the reads' and the in-process simulator's deadlines) and pushes its parameters
-  into a :class:`controller.follow.FollowTimeline`, which holds, then eases to rest where
-  no face is;
+- **capture**: :class:`capture.stream.LiveFaces` has the newest frame measured in a worker
+  process (:class:`capture.worker.FaceWorker`: in-process MediaPipe held the GIL through the
+  reads' deadlines) into a :class:`controller.follow.FollowTimeline` (hold, then rest);
 - **bus bring-up and exit policy**: :class:`talkinghead.stages.session.BusSession` on the
   capture's columns, so servos mapped to blink or gaze follow the eyes;
 - **playback**: a :class:`~controller.player.Player` (no plan: the future is not known),
