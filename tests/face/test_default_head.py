@@ -128,6 +128,8 @@ def test_the_feature_file_document_example_is_valid_json_with_known_keys() -> No
     example = json.loads(re.search(r"```json\n(.*?)```", doc, re.S).group(1))
     documented = set(re.findall(r"^\| `(\w+)`", doc, re.M))
     assert set(example) <= documented
-    source = Path(loader.__file__).read_text() + (ROOT / "face" / "facefile.py").read_text()
+    source = Path(loader.__file__).read_text() + "".join(
+        (ROOT / "face" / f).read_text() for f in ("facefile.py", "featurefile.py", "mouth_prep.py")
+    )
     for key in documented:
         assert f'"{key}"' in source, key  # every documented key is one the loader reads
