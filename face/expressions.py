@@ -11,10 +11,12 @@ The parameter names and units are :data:`synthesis.types.EXPRESSIONS`'s (one pla
 ``blink`` 0 open .. 1 closed; ``gaze_x`` -1 .. 1 (+1 toward the head's left, +x);
 ``gaze_y`` -1 down .. 1 up; ``brow_raise``, ``smile``, ``frown`` 0 neutral .. 1 full.
 
-Automatic blinks (:func:`blink_track`) are seeded random: intervals of ``MIN_INTERVAL_S``
-plus an exponential with mean ``MEAN_INTERVAL_S - MIN_INTERVAL_S`` (a rate of about 17 a
-minute, the resting rate reported for adults), each blink a fast close and a slower opening
-(about 0.1 s and 0.2 s).
+Automatic blinks (:func:`blink_track`) come from the head's idle generator
+(:func:`synthesis.idle.blink_values`, one blink generator for the head and the face) with the
+face's :data:`BLINKS`: one blink per slot of ``MEAN_INTERVAL_S`` (a rate of about 17 a minute,
+the resting rate reported for adults) at a seeded place, at least ``MIN_INTERVAL_S`` between
+one blink's end and the next one's start, none in the first ``QUIET_S``; each blink a fast
+close, a short hold and a slower opening (about 0.1, 0.03 and 0.2 s).
 """
 
 from __future__ import annotations
@@ -22,6 +24,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from synthesis.idle import BlinkTiming, blink_slot_starts, blink_values
+from synthesis.idle import blink_shape as _blink_shape
 from synthesis.types import EXPRESSIONS
 
 FloatArray = NDArray[np.float64]
@@ -64,7 +68,19 @@ MIN_INTERVAL_S = 1.2
 CLOSE_S = 0.09
 HOLD_S = 0.03
 OPEN_S = 0.19
-"""Blink timing: mean and shortest interval between blinks, and one blink's phases."""
+QUIET_S = 1.0
+"""Blink timing: the mean interval, the least gap between blinks, one blink's phases, and the
+time at the start of a clip without blinks."""
+
+BLINKS = BlinkTiming(
+    interval_s=MEAN_INTERVAL_S,
+    close_s=CLOSE_S,
+    hold_s=HOLD_S,
+    open_s=OPEN_S,
+    gap_s=MIN_INTERVAL_S,
+    quiet_s=QUIET_S,
+)
+"""The face's blinks for :mod:`synthesis.idle`'s generator."""
 
 assert set(EXPRESSION_UNITS) == set(EXPRESSIONS), "one entry per expression parameter"
 
@@ -72,56 +88,42 @@ assert set(EXPRESSION_UNITS) == set(EXPRESSIONS), "one entry per expression para
 def blink_starts(duration: float, seed: int = 0) -> FloatArray:
     """Start times (k,) of automatic blinks within ``[0, duration]`` seconds, seeded.
 
-    The first blink comes after one interval, so a clip does not open with closed eyes.
+    None starts in the first ``QUIET_S``, so a clip does not open with closed eyes.
     """
     if not (np.isfinite(duration) and duration >= 0):
         raise ValueError(f"duration must be a non-negative number of seconds, got {duration!r}")
-    rng = np.random.default_rng(seed)
-    starts: list[float] = []
-    t = 0.0
-    while True:
-        t += MIN_INTERVAL_S + rng.exponential(MEAN_INTERVAL_S - MIN_INTERVAL_S)
-        if t > duration:
-            return np.asarray(starts)
-        starts.append(t)
+    slots = np.arange(int(duration // BLINKS.interval_s) + 1, dtype=np.int64)
+    starts = blink_slot_starts(BLINKS, seed, slots)
+    return np.asarray(starts[(starts >= QUIET_S) & (starts <= duration)])
 
 
 def blink_shape(since: ArrayLike) -> FloatArray:
     """Lid closure 0..1 at ``since`` seconds after a blink's start (0 outside the blink)."""
-    s = np.asarray(since, dtype=np.float64)
-    closing = np.clip(s / CLOSE_S, 0.0, 1.0)
-    opening = np.clip(1.0 - (s - CLOSE_S - HOLD_S) / OPEN_S, 0.0, 1.0)
-    value = np.minimum(closing, opening)
-    # Smooth in and out of each phase (a cosine ease), as lids accelerate and settle.
-    out = 0.5 - 0.5 * np.cos(np.pi * value)
-    return np.asarray(np.where((s >= 0) & (s <= CLOSE_S + HOLD_S + OPEN_S), out, 0.0))
+    return _blink_shape(since, BLINKS)
 
 
 def blink_track(times: ArrayLike, seed: int = 0, duration: float | None = None) -> FloatArray:
     """The automatic ``blink`` value (m,) at ``times`` (m,) seconds, seeded.
 
-    ``duration`` defaults to the last time; the same seed and duration give the same blinks
-    whatever the frame rate.
+    ``duration`` (default the last time) ends the blinks: none starts after it. The same seed
+    gives the same blinks whatever the frame rate.
     """
     t = np.atleast_1d(np.asarray(times, dtype=np.float64))
     if t.size == 0:
         return np.zeros(0)
     end = float(t.max()) if duration is None else float(duration)
-    out = np.zeros_like(t)
-    for start in blink_starts(end, seed):
-        out = np.maximum(out, blink_shape(t - start))
-    return out
+    return blink_values(t, BLINKS, seed, until=end)
 
 
 class BlinkClock:
     """Automatic blinks on a running clock (the live window's): ``value(t)`` is the lid
-    closure ``t`` seconds after the clock started, for blinks scheduled ``horizon`` seconds
-    ahead from ``seed``."""
+    closure ``t`` seconds after the clock started, for blinks from ``seed`` starting within
+    ``horizon`` seconds."""
 
     def __init__(self, seed: int = 0, horizon: float = 6 * 3600.0) -> None:
-        self.starts = blink_starts(horizon, seed)
+        self.seed = seed
+        self.horizon = horizon
 
     def value(self, t: float) -> float:
         """The ``blink`` value (0..1) at ``t`` seconds."""
-        k = int(np.searchsorted(self.starts, t)) - 1
-        return float(blink_shape(t - self.starts[k])) if k >= 0 else 0.0
+        return float(blink_values(np.asarray([t]), BLINKS, self.seed, until=self.horizon)[0])

@@ -11,7 +11,10 @@ through the same map and safety limiter as speech.
   It fades in over ``fade_s`` after ``since`` (when speech handed over), so idle resumes
   from the rest pose instead of jumping to the middle of a breath.
 - **Blinks**: one per slot of ``1 / blink_rate_hz`` s, at a seeded place inside the slot,
-  each a raised-cosine pulse of ``blink_s`` (``blink`` 0 open ... 1 closed ... 0).
+  each a raised-cosine pulse of ``blink_s`` (``blink`` 0 open ... 1 closed ... 0). This is
+  THE blink generator, the face's too (:mod:`face.expressions`): :class:`BlinkTiming` says
+  the slot, the phases (close, hold, open, each eased by a half cosine) and the least gap
+  between blinks, and :func:`blink_values` evaluates it at any times.
 - **Gaze**: a fixation point (``gaze_x`` within ``+-gaze``, ``gaze_y`` within ``+-gaze / 2``)
   held, then a 60 ms saccade (smoothstep) to the next one, about every ``gaze_interval_s``.
 
@@ -22,7 +25,9 @@ and back without a seam. The random numbers come from a counter-based hash (Spli
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
@@ -80,6 +85,94 @@ def _unit_hash(seed: int, stream: int, index: NDArray[np.int64]) -> Array:
 def _smoothstep(x: Array) -> Array:
     s = np.clip(x, 0.0, 1.0)
     return np.asarray(s * s * (3.0 - 2.0 * s))
+
+
+@dataclass(frozen=True)
+class BlinkTiming:
+    """When and how blinks happen (seconds).
+
+    Time is cut into slots of ``interval_s`` (the mean interval); each slot holds one blink,
+    which closes over ``close_s``, stays shut for ``hold_s`` and opens over ``open_s``, starting
+    at a seeded place that leaves ``gap_s / 2`` free at both ends of the slot, so that at least
+    ``gap_s`` lies between one blink's end and the next one's start. No blink starts before
+    ``quiet_s`` when given (a clip does not open with closed eyes).
+    """
+
+    interval_s: float
+    close_s: float
+    open_s: float
+    hold_s: float = 0.0
+    gap_s: float = 0.0
+    quiet_s: float | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("interval_s", "close_s", "open_s", "hold_s", "gap_s", "quiet_s"):
+            value = getattr(self, name)
+            if value is None:
+                continue
+            low_ok = value > 0 if name in ("interval_s", "close_s", "open_s") else value >= 0
+            if not (math.isfinite(value) and low_ok):
+                raise ValueError(f"blink {name} must be a finite number of seconds, got {value!r}")
+        if self.duration_s + self.gap_s > self.interval_s:
+            raise ValueError(
+                f"a blink ({self.duration_s:g} s) plus its gap ({self.gap_s:g} s) must fit in "
+                f"its interval_s ({self.interval_s:g} s): lengthen the interval"
+            )
+
+    @property
+    def duration_s(self) -> float:
+        """One blink, closing, held and opening."""
+        return self.close_s + self.hold_s + self.open_s
+
+    @classmethod
+    def symmetric(cls, rate_hz: float, blink_s: float) -> BlinkTiming:
+        """``rate_hz`` blinks a second, each a raised-cosine pulse of ``blink_s`` (the head's:
+        half closing, half opening, no hold, no gap)."""
+        return cls(1.0 / rate_hz, blink_s / 2, blink_s / 2)
+
+
+def blink_slot_starts(timing: BlinkTiming, seed: int, slot: NDArray[np.int64]) -> Array:
+    """The start time (n,) of the blink in each ``slot`` (n,), seeded."""
+    slot_len = timing.interval_s
+    b = timing.duration_s
+    # Written so that with gap_s = 0 it is the head's formula of before to the last bit.
+    free = 1.0 - (b + timing.gap_s) / slot_len
+    lead = timing.gap_s / (2.0 * slot_len)
+    return np.asarray((slot + lead + _unit_hash(seed, 1, slot) * free) * slot_len)
+
+
+def blink_shape(since: ArrayLike, timing: BlinkTiming) -> Array:
+    """Lid closure (n,) in [0, 1] at ``since`` (n,) seconds after a blink's start; 0 outside.
+
+    A phase runs 0 -> 1/2 while closing, stays 1/2 while held and runs 1/2 -> 1 while opening;
+    the closure is ``(1 - cos(2 pi phase)) / 2``: a half cosine in and out of each phase.
+    """
+    b = timing.duration_s
+    x = np.asarray(since, dtype=np.float64) / b
+    kc, ko = timing.close_s / b, timing.open_s / b
+    # With close = open = b/2 and no hold both branches give phase = x exactly (the head).
+    phase = np.where(
+        x <= kc,
+        x / (2.0 * kc),
+        np.where(x < kc + timing.hold_s / b, 0.5, 1.0 - (1.0 - x) / (2.0 * ko)),
+    )
+    inside = (x >= 0.0) & (x <= 1.0)
+    return np.asarray(np.where(inside, 0.5 * (1.0 - np.cos(2.0 * np.pi * phase)), 0.0))
+
+
+def blink_values(t: ArrayLike, timing: BlinkTiming, seed: int, until: float | None = None) -> Array:
+    """The ``blink`` value (n,) at times ``t`` (n,) seconds: one blink per slot, none starting
+    before ``timing.quiet_s`` or after ``until`` (None: no start, no end). A blink lies inside
+    its slot, so each time sees only its own slot's."""
+    ts = np.asarray(t, dtype=np.float64)
+    slot = np.floor(ts / timing.interval_s).astype(np.int64)
+    start = blink_slot_starts(timing, seed, slot)
+    out = blink_shape(ts - start, timing)
+    if timing.quiet_s is not None:
+        out = np.where(start >= timing.quiet_s, out, 0.0)
+    if until is not None:
+        out = np.where(start <= until, out, 0.0)
+    return np.asarray(out)
 
 
 class IdleMotion:
@@ -147,12 +240,7 @@ class IdleMotion:
         c = self.config
         if c.blink_rate_hz <= 0:
             return np.zeros_like(ts)
-        slot_len = 1.0 / c.blink_rate_hz
-        slot = np.floor(ts / slot_len).astype(np.int64)
-        start = (slot + _unit_hash(c.seed, 1, slot) * (1.0 - c.blink_s / slot_len)) * slot_len
-        x = (ts - start) / c.blink_s
-        inside = (x >= 0.0) & (x <= 1.0)
-        return np.where(inside, 0.5 * (1.0 - np.cos(2.0 * np.pi * x)), 0.0)
+        return blink_values(ts, BlinkTiming.symmetric(c.blink_rate_hz, c.blink_s), c.seed)
 
     def _fixation(self, slot: NDArray[np.int64]) -> tuple[Array, Array]:
         c = self.config
