@@ -33,6 +33,7 @@ Numbers on a corpus of a handful of utterances say little (see the notes of
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -250,27 +251,11 @@ def evaluate(
     saved, on every recording, which is only fair if none of them was in its training data;
     ``trust`` lets a pickle file load), or an unfitted estimator.
     """
-    if len(corpus) == 0:
-        raise ValueError("evaluate: the corpus has no trajectory recordings to score")
-    if by is None and folds < 2:
-        raise ValueError(f"folds must be at least 2 (k-fold by utterance), got {folds}")
-    if by is not None and by not in BY:
-        raise ValueError(f"by must be one of {', '.join(BY)}, got {by!r}")
+    _check_arguments(corpus, folds, by)
     name, estimator, trainable = _resolve(model, refit, trust)
-    is_cm = isinstance(estimator, CohenMassaro)
     n = len(corpus)
     frames = [_frames(r) for r in corpus]
-    unknown = sorted(set(baselines) - set(BASELINES))
-    if unknown:
-        raise ValueError(f"unknown baselines {unknown}; choose from {BASELINES}")
-    names = [
-        MODEL,
-        *(
-            b
-            for b in BASELINES
-            if b in baselines and not (is_cm and trainable and b == "cohen-massaro")
-        ),
-    ]
+    names = _model_names(baselines, isinstance(estimator, CohenMassaro) and trainable)
     preds: dict[str, list[NDArray[np.float64] | None]] = {m: [None] * n for m in names}
     reasons: dict[str, str] = {}
     table = CohenMassaro.table()
@@ -280,15 +265,76 @@ def evaluate(
         if not trainable:
             preds[MODEL][i] = estimator.values_at(rec.utterance, frames[i][0])
     trained = [m for m in names if m != "cohen-massaro-table" and (m != MODEL or trainable)]
-    makers = {
-        MODEL: lambda: clone(estimator),
-        "cohen-massaro": CohenMassaro,
-        "mean-targets": MeanTargets,
-    }
     splits = _splits(corpus, by, folds, seed)
     if not splits:
         for m in trained:
             reasons[m] = f"{by or 'k-fold by utterance'} needs at least 2 recordings to train on"
+    fixed = {"cohen-massaro-table": table, **({} if trainable else {MODEL: estimator})}
+    token_pred, token_meas = _cross_validate(
+        corpus, splits, frames, preds, _makers(estimator, trained), fixed, names
+    )
+    scores = _scores(preds, frames, names, reasons)
+    token_r: dict[str, NDArray[np.float64]] = {}
+    if token_meas:
+        meas = np.concatenate(token_meas)
+        for m in names:
+            pred = np.concatenate(token_pred[m])
+            token_r[m] = np.array([_pearson(pred[:, k], meas[:, k]) for k in range(4)])
+    return Evaluation(
+        name,
+        len(splits) if splits else 1,
+        n,
+        scores,
+        reasons,
+        _notes(corpus, name, trainable, by),
+        by,
+        token_r,
+        len(token_meas and np.concatenate(token_meas)),
+    )
+
+
+def _check_arguments(corpus: Corpus, folds: int, by: str | None) -> None:
+    if len(corpus) == 0:
+        raise ValueError("evaluate: the corpus has no trajectory recordings to score")
+    if by is None and folds < 2:
+        raise ValueError(f"folds must be at least 2 (k-fold by utterance), got {folds}")
+    if by is not None and by not in BY:
+        raise ValueError(f"by must be one of {', '.join(BY)}, got {by!r}")
+
+
+def _model_names(baselines: tuple[str, ...], trains_cm: bool) -> list[str]:
+    """The model's column, then the baselines asked for (the Cohen–Massaro baseline is the
+    model itself when the model is a trainable Cohen–Massaro)."""
+    unknown = sorted(set(baselines) - set(BASELINES))
+    if unknown:
+        raise ValueError(f"unknown baselines {unknown}; choose from {BASELINES}")
+    return [
+        MODEL,
+        *(b for b in BASELINES if b in baselines and not (trains_cm and b == "cohen-massaro")),
+    ]
+
+
+def _makers(estimator: Any, trained: list[str]) -> dict[str, Callable[[], Any]]:
+    """A fresh unfitted estimator per trained column."""
+    makers: dict[str, Callable[[], Any]] = {
+        MODEL: lambda: clone(estimator),
+        "cohen-massaro": CohenMassaro,
+        "mean-targets": MeanTargets,
+    }
+    return {m: makers[m] for m in trained}
+
+
+def _cross_validate(
+    corpus: Corpus,
+    splits: list[tuple[list[int], list[int], list[int], list[int]]],
+    frames: list[tuple[NDArray[np.float64], NDArray[np.float64]]],
+    preds: dict[str, list[NDArray[np.float64] | None]],
+    makers: dict[str, Callable[[], Any]],
+    fixed: dict[str, Any],
+    names: list[str],
+) -> tuple[dict[str, list[NDArray[np.float64]]], list[NDArray[np.float64]]]:
+    """Train ``makers`` on each split's training part and predict its held-out recordings
+    into ``preds``; returns the token predictions per column and the measured tokens."""
     settings = FitSettings()
     token_pred: dict[str, list[NDArray[np.float64]]] = {m: [] for m in names}
     token_meas: list[NDArray[np.float64]] = []
@@ -297,8 +343,8 @@ def evaluate(
         items = [corpus[j] for j in train_idx]
         tokens = [sets[g] for g in train_sets]
         fitted = {}
-        for m in trained:
-            est = makers[m]()
+        for m, make in makers.items():
+            est = make()
             # Mean targets have no use for tokens; the others take them beside the frames.
             fitted[m] = est.fit(items if m == "mean-targets" else [*items, *tokens])
         for j in test_idx:
@@ -307,11 +353,19 @@ def evaluate(
                 preds[m][j] = est.values_at(rec.utterance, frames[j][0])
         for g in test_sets:
             token_meas.append(sets[g].raw)
-            scored = {**fitted, "cohen-massaro-table": table}
-            if not trainable:
-                scored[MODEL] = estimator
+            scored = {**fitted, **fixed}
             for m in names:
                 token_pred[m].append(_token_values(scored[m], sets[g], settings))
+    return token_pred, token_meas
+
+
+def _scores(
+    preds: dict[str, list[NDArray[np.float64] | None]],
+    frames: list[tuple[NDArray[np.float64], NDArray[np.float64]]],
+    names: list[str],
+    reasons: dict[str, str],
+) -> dict[str, Score | None]:
+    """Each column's score over every recording (None, with a reason, if one is missing)."""
     scores: dict[str, Score | None] = {}
     measured = np.concatenate([v for _, v in frames])
     for m in names:
@@ -320,31 +374,20 @@ def evaluate(
             reasons.setdefault(m, "some recording could not be held out")
             continue
         scores[m] = Score.of(np.concatenate([p for p in preds[m] if p is not None]), measured)
-    token_r: dict[str, NDArray[np.float64]] = {}
-    if token_meas:
-        meas = np.concatenate(token_meas)
-        for m in names:
-            pred = np.concatenate(token_pred[m])
-            token_r[m] = np.array([_pearson(pred[:, k], meas[:, k]) for k in range(4)])
+    return scores
+
+
+def _notes(corpus: Corpus, name: str, trainable: bool, by: str | None) -> tuple[str, ...]:
     notes = list(corpus.notes)
     if not trainable:
         notes.append(
             f"{name} was scored as saved, without retraining; fair only if no "
             f"recording here was in its training data"
         )
+    sets = corpus.token_sets
     if sets and by != "speaker":
         notes.append(
             f"{sum(len(t) for t in sets)} vowel-midpoint tokens trained every fold; "
             f"--by speaker scores them held out"
         )
-    return Evaluation(
-        name,
-        len(splits) if splits else 1,
-        n,
-        scores,
-        reasons,
-        tuple(notes),
-        by,
-        token_r,
-        len(token_meas and np.concatenate(token_meas)),
-    )
+    return tuple(notes)
