@@ -28,11 +28,7 @@ def derive_classes(f: Mapping[str, int]) -> set[str]:
     includes m: a nasal is a stop for the lips (full closure), which is what the CART question
     "is the neighbour a bilabial stop" asks about.
     """
-    out: set[str] = set()
-    if f.get("voi") == 1:
-        out.add("voiced")
-    if f.get("long") == 1:
-        out.add("long")
+    out: set[str] = {c for c, key in (("voiced", "voi"), ("long", "long")) if f.get(key) == 1}
     if f.get("syl") == 1:
         out.add("syllabic")
     if f.get("syl") == 1 and f.get("cons") == -1:
@@ -44,17 +40,24 @@ def derive_classes(f: Mapping[str, int]) -> set[str]:
             out.add("rounded")
         return out
     out.add("consonant")
+    out |= _place(f)
+    if f.get("round") == 1:
+        out.add("rounded")
+    out |= _manner(f, bilabial="bilabial" in out)
+    return out
+
+
+def _place(f: Mapping[str, int]) -> set[str]:
+    """A consonant's place classes (and ``sibilant``) from lab/cor/ant/distr/hi/lo/back/strid."""
+    out: set[str] = set()
     lab, cor, ant, distr = f.get("lab"), f.get("cor"), f.get("ant"), f.get("distr")
     hi, lo, back = f.get("hi"), f.get("lo"), f.get("back")
-    cont, son = f.get("cont"), f.get("son")
     if lab == 1:
         out.add("labial")
         if f.get("strid") == 1:
             out.add("labiodental")  # panphon's labiodentals are exactly the strident labials
         elif not (hi == 1 and back == 1):  # w is labial-velar, not bilabial
             out.add("bilabial")
-    if f.get("round") == 1:
-        out.add("rounded")
     if cor == 1:
         if ant == 1:
             out.add("dental" if distr == 1 else "alveolar")
@@ -66,6 +69,14 @@ def derive_classes(f: Mapping[str, int]) -> set[str]:
         out.add("velar" if back == 1 else "palatal")
     elif lab != 1 and lo != 1:
         out.add("glottal")
+    return out
+
+
+def _manner(f: Mapping[str, int], bilabial: bool) -> set[str]:
+    """A consonant's manner classes from nas/lat/cont/delrel/son (``bilabial_stop`` for a
+    bilabial with full closure)."""
+    out: set[str] = set()
+    cont, son = f.get("cont"), f.get("son")
     if f.get("nas") == 1:
         out.add("nasal")
     if f.get("lat") == 1:
@@ -75,7 +86,7 @@ def derive_classes(f: Mapping[str, int]) -> set[str]:
             out.add("affricate")
         elif f.get("nas") != 1:
             out.add("stop")
-        if "bilabial" in out:
+        if bilabial:
             out.add("bilabial_stop")
     elif son == -1:
         out.add("fricative")
