@@ -63,9 +63,30 @@ def pad_edges(
     n_trail = max(0, math.ceil((trail - (utterance.duration - span[1])) * sr - 1e-6))
     if n_lead == 0 and n_trail == 0:
         return utterance
+    moved, energy = _padded_phones(phones, utterance.energy, n_lead, n_trail, sr)
+    audio = utterance.audio
+    if audio is not None:
+        audio = np.concatenate([np.zeros(n_lead, np.float32), audio, np.zeros(n_trail, np.float32)])
+    return dataclasses.replace(
+        utterance,
+        phones=tuple(moved),
+        audio=audio,
+        energy=None if energy is None else np.asarray(energy, dtype=np.float64),
+    )
+
+
+def _padded_phones(
+    phones: tuple[Phone, ...],
+    energies: NDArray[np.float64] | None,
+    n_lead: int,
+    n_trail: int,
+    sr: int,
+) -> tuple[list[Phone], list[float] | None]:
+    """The phones shifted by ``n_lead`` samples, the edge pauses extended (or added, with
+    energy 0) by ``n_lead`` and ``n_trail`` samples, and the energies to match."""
     shift = n_lead / sr
     moved = [Phone(p.symbol, p.start + shift, p.end + shift) for p in phones]
-    energy = None if utterance.energy is None else list(utterance.energy)
+    energy = None if energies is None else list(energies)
     if n_lead:
         if moved[0].symbol == PAUSE:
             moved[0] = Phone(PAUSE, 0.0, moved[0].end)
@@ -81,15 +102,7 @@ def pad_edges(
             moved.append(Phone(PAUSE, moved[-1].end, end))
             if energy is not None:
                 energy.append(0.0)
-    audio = utterance.audio
-    if audio is not None:
-        audio = np.concatenate([np.zeros(n_lead, np.float32), audio, np.zeros(n_trail, np.float32)])
-    return dataclasses.replace(
-        utterance,
-        phones=tuple(moved),
-        audio=audio,
-        energy=None if energy is None else np.asarray(energy, dtype=np.float64),
-    )
+    return moved, energy
 
 
 def edge_weights(times: NDArray[np.float64], utterance: Utterance) -> NDArray[np.float64]:
