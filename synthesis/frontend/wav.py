@@ -100,6 +100,14 @@ def wav_info(path: str | Path) -> WavInfo:
             fmt = f.read(min(fmt_len, 40))
     except OSError as exc:
         raise _fail(p, exc.strerror or str(exc)) from None
+    tag, channels, rate, bits = _fmt_chunk(p, fmt)
+    data_at, claimed = _data_chunk(p, chunks, size)
+    frame = channels * (bits // 8)
+    return WavInfo(int(rate), int(channels), int(bits), tag == _FLOAT, data_at, claimed // frame)
+
+
+def _fmt_chunk(p: Path, fmt: bytes) -> tuple[int, int, int, int]:
+    """(format tag, channels, rate, container bits) of a 'fmt ' chunk, checked."""
     if len(fmt) < 16:
         raise _fail(p, "its 'fmt ' chunk is too short; the file is damaged, re-export it")
     tag, channels, rate, _, block_align, valid_bits = struct.unpack("<HHIIHH", fmt[:16])
@@ -116,6 +124,11 @@ def wav_info(path: str | Path) -> WavInfo:
         raise _fail(p, f"{valid_bits}-bit samples are not supported; re-export as 16-bit PCM")
     if channels < 1 or rate < 1:
         raise _fail(p, f"its header says {channels} channels at {rate} Hz; the file is damaged")
+    return tag, channels, rate, bits
+
+
+def _data_chunk(p: Path, chunks: dict[bytes, tuple[int, int]], size: int) -> tuple[int, int]:
+    """(offset, bytes) of the samples, checked against the file's ``size``."""
     if b"data" not in chunks:
         raise _fail(p, "it has no 'data' chunk (no samples); record it again")
     data_at, claimed = chunks[b"data"]
@@ -128,8 +141,7 @@ def wav_info(path: str | Path) -> WavInfo:
             f"its header says {claimed} bytes of samples but the file holds {available}: it "
             "is cut short or damaged; re-export it (e.g. ffmpeg -i IN.wav OUT.wav)",
         )
-    frame = channels * (bits // 8)
-    return WavInfo(int(rate), int(channels), int(bits), tag == _FLOAT, data_at, claimed // frame)
+    return data_at, claimed
 
 
 def _to_float(raw: bytes, info: WavInfo) -> NDArray[np.float32]:
