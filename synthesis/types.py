@@ -363,42 +363,8 @@ class Trajectory:
     @classmethod
     def from_csv(cls, source: str | Path) -> Trajectory:
         """Read a CSV written by :meth:`to_csv` (a path, or the text itself if it has a newline)."""
-        if isinstance(source, Path) or "\n" not in str(source):
-            name = str(source)
-            try:
-                text = read_text(source)  # a regular file only: a FIFO would hang
-            except OSError as exc:
-                raise ValueError(f"cannot read trajectory CSV {name}: {exc.strerror}") from exc
-            except UnicodeDecodeError as exc:
-                raise ValueError(
-                    f"trajectory CSV {name} is not UTF-8 text (byte {exc.object[exc.start]:#04x} "
-                    f"at offset {exc.start}); save it as UTF-8 CSV"
-                ) from None
-        else:
-            name, text = "<csv text>", str(source)
-        try:  # newline=None: any line ends, a lone CR included
-            reader = csv.reader(io.StringIO(text, newline=None))
-            rows = [r for r in reader if r and any(c.strip() for c in r)]
-        except csv.Error as exc:
-            raise ValueError(f"{name}: not CSV ({exc}); write one frame a line, t first") from None
-        if not rows:
-            raise ValueError(f"{name}: empty trajectory CSV; expected a header 't,<name>,...'")
-        header = [h.strip() for h in rows[0]]
-        if header[0] != "t" or len(header) < 2:
-            raise ValueError(
-                f"{name}: header must be 't,<name>,...' (e.g. t,{','.join(PARAMETERS)}), "
-                f"got {','.join(header)}"
-            )
-        data = []
-        for lineno, row in enumerate(rows[1:], start=2):
-            if len(row) != len(header):
-                raise ValueError(
-                    f"{name}: line {lineno} has {len(row)} fields, the header has {len(header)}"
-                )
-            try:
-                data.append([float(c) for c in row])
-            except ValueError:
-                raise ValueError(f"{name}: line {lineno} has a non-numeric field: {row}") from None
+        name, text = _csv_source(source)
+        header, data = _csv_rows(name, text)
         if not data:
             raise ValueError(f"{name}: no frames after the header")
         arr = np.asarray(data, dtype=np.float64)
@@ -430,3 +396,49 @@ class Trajectory:
         from synthesis.textgrid import trajectory_from_textgrid
 
         return trajectory_from_textgrid(path, names)
+
+
+def _csv_source(source: str | Path) -> tuple[str, str]:
+    """(name for messages, text) of a CSV given as a path or as the text itself."""
+    if isinstance(source, Path) or "\n" not in str(source):
+        name = str(source)
+        try:
+            text = read_text(source)  # a regular file only: a FIFO would hang
+        except OSError as exc:
+            raise ValueError(f"cannot read trajectory CSV {name}: {exc.strerror}") from exc
+        except UnicodeDecodeError as exc:
+            raise ValueError(
+                f"trajectory CSV {name} is not UTF-8 text (byte {exc.object[exc.start]:#04x} "
+                f"at offset {exc.start}); save it as UTF-8 CSV"
+            ) from None
+    else:
+        name, text = "<csv text>", str(source)
+    return name, text
+
+
+def _csv_rows(name: str, text: str) -> tuple[list[str], list[list[float]]]:
+    """The header and the numeric rows of a trajectory CSV, checked line by line."""
+    try:  # newline=None: any line ends, a lone CR included
+        reader = csv.reader(io.StringIO(text, newline=None))
+        rows = [r for r in reader if r and any(c.strip() for c in r)]
+    except csv.Error as exc:
+        raise ValueError(f"{name}: not CSV ({exc}); write one frame a line, t first") from None
+    if not rows:
+        raise ValueError(f"{name}: empty trajectory CSV; expected a header 't,<name>,...'")
+    header = [h.strip() for h in rows[0]]
+    if header[0] != "t" or len(header) < 2:
+        raise ValueError(
+            f"{name}: header must be 't,<name>,...' (e.g. t,{','.join(PARAMETERS)}), "
+            f"got {','.join(header)}"
+        )
+    data = []
+    for lineno, row in enumerate(rows[1:], start=2):
+        if len(row) != len(header):
+            raise ValueError(
+                f"{name}: line {lineno} has {len(row)} fields, the header has {len(header)}"
+            )
+        try:
+            data.append([float(c) for c in row])
+        except ValueError:
+            raise ValueError(f"{name}: line {lineno} has a non-numeric field: {row}") from None
+    return header, data

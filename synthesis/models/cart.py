@@ -128,20 +128,7 @@ class CartArticulator(BaseEstimator):
         prior = None
         if self.prior == "cohen-massaro":
             prior = CohenMassaro().fit([*series, *token_sets])
-        data: list[tuple[PhoneTimes, NDArray[np.float64], NDArray[np.bool_], NDArray[Any]]] = []
-        counts: Counter[str] = Counter()
-        skipped = 0
-        for item in series:
-            utt, measured = item.utterance, item.measured
-            phones = phone_times(utt)
-            inside, values = centre_values(phones, measured)
-            if prior is not None:
-                values = values - prior.values_at(utt, phones.centres)
-            data.append((phones, centre_energy(utt, phones), inside, values))
-            counts.update(s for s, ok in zip(phones.symbols, inside, strict=True) if ok)
-            skipped += int((~inside).sum())
-        if not counts:
-            raise ValueError("fit: no phone centre lies inside the measured frames")
+        data, counts, skipped = _centre_data(series, prior)
         self.prior_ = prior
         space = FeatureSpace.from_symbols(list(counts))
         keys, fell_back = self._assign_trees(counts)
@@ -151,25 +138,8 @@ class CartArticulator(BaseEstimator):
         self.counts_ = dict(counts)
         self.skipped_ = skipped
         self.trees_: dict[tuple[str, str], PrunedTree] = {}
-        own_width = {p: len(space.columns(p, with_self=False)) for p in PARAMETERS}
         for p, parameter in enumerate(PARAMETERS):
-            rows: dict[str, list[NDArray[np.float64]]] = defaultdict(list)
-            targets: dict[str, list[NDArray[np.float64]]] = defaultdict(list)
-            for phones, energy, inside, values in data:
-                shared = space.matrix(phones, energy, parameter, with_self=True)
-                for i, info in enumerate(phones.infos):
-                    if not inside[i]:
-                        continue
-                    key = keys[info.symbol]
-                    if key.startswith("phone:"):
-                        rows[key].append(shared[i, : own_width[parameter]])
-                    elif key != "prior":
-                        rows[key].append(shared[i])
-                    if key != "prior":
-                        targets[key].append(values[i, p])
-                    if prior is None and key != GLOBAL:  # the global tree sees everything
-                        rows[GLOBAL].append(shared[i])
-                        targets[GLOBAL].append(values[i, p])
+            rows, targets = _tree_rows(data, space, keys, p, global_sees_all=prior is None)
             for key in rows:
                 self.trees_[(key, parameter)] = fit_pruned_tree(
                     np.array(rows[key]),
@@ -303,3 +273,61 @@ class CartArticulator(BaseEstimator):
             "skipped_outside_measurement": int(self.skipped_),
             "parameters": per_param,
         }
+
+
+_CentreData = list[tuple[PhoneTimes, NDArray[np.float64], NDArray[np.bool_], NDArray[Any]]]
+
+
+def _centre_data(
+    series: Sequence[Any], prior: CohenMassaro | None
+) -> tuple[_CentreData, Counter[str], int]:
+    """Per recording (phone times, centre energies, centre-inside mask, the values at the
+    centres less the prior's), the count of each phone with its centre inside the measured
+    frames, and how many centres fell outside; ``ValueError`` if none fell inside."""
+    data: _CentreData = []
+    counts: Counter[str] = Counter()
+    skipped = 0
+    for item in series:
+        utt, measured = item.utterance, item.measured
+        phones = phone_times(utt)
+        inside, values = centre_values(phones, measured)
+        if prior is not None:
+            values = values - prior.values_at(utt, phones.centres)
+        data.append((phones, centre_energy(utt, phones), inside, values))
+        counts.update(s for s, ok in zip(phones.symbols, inside, strict=True) if ok)
+        skipped += int((~inside).sum())
+    if not counts:
+        raise ValueError("fit: no phone centre lies inside the measured frames")
+    return data, counts, skipped
+
+
+def _tree_rows(
+    data: _CentreData,
+    space: FeatureSpace,
+    keys: dict[str, str],
+    p: int,
+    global_sees_all: bool,
+) -> tuple[dict[str, list[NDArray[np.float64]]], dict[str, list[NDArray[np.float64]]]]:
+    """The feature rows and targets of parameter ``p`` for each tree key: a phone's own tree
+    sees its own columns only, a group tree all; without a prior the global tree sees every
+    centre."""
+    parameter = PARAMETERS[p]
+    own_width = len(space.columns(parameter, with_self=False))
+    rows: dict[str, list[NDArray[np.float64]]] = defaultdict(list)
+    targets: dict[str, list[NDArray[np.float64]]] = defaultdict(list)
+    for phones, energy, inside, values in data:
+        shared = space.matrix(phones, energy, parameter, with_self=True)
+        for i, info in enumerate(phones.infos):
+            if not inside[i]:
+                continue
+            key = keys[info.symbol]
+            if key.startswith("phone:"):
+                rows[key].append(shared[i, :own_width])
+            elif key != "prior":
+                rows[key].append(shared[i])
+            if key != "prior":
+                targets[key].append(values[i, p])
+            if global_sees_all and key != GLOBAL:  # the global tree sees everything
+                rows[GLOBAL].append(shared[i])
+                targets[GLOBAL].append(values[i, p])
+    return rows, targets
