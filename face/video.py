@@ -21,9 +21,10 @@ import subprocess
 import threading
 import time
 import wave
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Generator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import imageio_ffmpeg
 import numpy as np
@@ -192,10 +193,47 @@ def write_video(
     """
     from face.animator import Animator
     from face.default_head import load_default_face
-    from face.expressions import blink_track
-    from face.render import Renderer
 
     trajs = list(trajectories)
+    out = _check_video_args(path, trajs, fps, labels, width, height)
+    audio_s = audio_duration(audio) if audio is not None else None
+    if audio_s is not None:
+        n_frames = max(1, round(audio_s * fps))
+    else:
+        n_frames = int(np.floor(max(t.duration for t in trajs) * fps + 1e-9)) + 1
+    head = head if head is not None else load_default_face()
+    anim = Animator(head)
+    times = np.arange(n_frames) / float(fps)
+    params = [anim.params_from_trajectory(t, times) for t in trajs]
+    if blink and "blink" in anim.parameters:
+        _blink_lids(params, anim.parameters.index("blink"), times, seed, n_frames / float(fps))
+    out.parent.mkdir(parents=True, exist_ok=True)
+    writer = _open_writer(out, (width * len(trajs), height), fps, audio)
+    start = time.perf_counter()
+    panel = _Panels(head, anim, width, height, view, samples)
+    timings = _render_and_encode(writer, panel, params, n_frames, labels, progress)
+    timings["wall"] = time.perf_counter() - start
+    return VideoInfo(
+        out,
+        n_frames,
+        float(fps),
+        width * len(trajs),
+        height,
+        n_frames / float(fps),
+        audio_s,
+        timings,
+    )
+
+
+def _check_video_args(
+    path: str | Path,
+    trajs: list[Trajectory],
+    fps: float,
+    labels: Sequence[str] | None,
+    width: int,
+    height: int,
+) -> Path:
+    """``path`` as a Path, once every argument of :func:`write_video` is checked."""
     if not trajs or not all(isinstance(t, Trajectory) for t in trajs):
         raise ValueError("write_video needs one or more synthesis.types.Trajectory objects")
     if labels is not None and len(labels) != len(trajs):
@@ -210,21 +248,28 @@ def write_video(
     out = Path(path)
     if out.suffix.lower() != ".mp4":
         raise ValueError(f"video path {out} must end in .mp4")
-    audio_s = audio_duration(audio) if audio is not None else None
-    if audio_s is not None:
-        n_frames = max(1, round(audio_s * fps))
-    else:
-        n_frames = int(np.floor(max(t.duration for t in trajs) * fps + 1e-9)) + 1
-    head = head if head is not None else load_default_face()
-    anim = Animator(head)
-    times = np.arange(n_frames) / float(fps)
-    params = [anim.params_from_trajectory(t, times) for t in trajs]
-    if blink and "blink" in anim.parameters:
-        k = anim.parameters.index("blink")
-        lids = blink_track(times, seed=seed, duration=n_frames / float(fps))
-        for p in params:
-            p[:, k] = np.maximum(p[:, k], lids)
-    out.parent.mkdir(parents=True, exist_ok=True)
+    return out
+
+
+def _blink_lids(
+    params: list[NDArray[np.float64]],
+    column: int,
+    times: NDArray[np.float64],
+    seed: int,
+    duration: float,
+) -> None:
+    """Lay the automatic blinks over each trajectory's own ``blink`` column, in place."""
+    from face.expressions import blink_track
+
+    lids = blink_track(times, seed=seed, duration=duration)
+    for p in params:
+        p[:, column] = np.maximum(p[:, column], lids)
+
+
+def _open_writer(
+    out: Path, size: tuple[int, int], fps: float, audio: str | Path | None
+) -> Generator[None, NDArray[np.uint8] | None, None]:
+    """imageio-ffmpeg's frame writer for an H.264 MP4 (with AAC audio from ``audio``), primed."""
     output_params = ["-preset", X264_PRESET]
     kwargs: dict[str, object] = {
         "fps": fps,
@@ -237,10 +282,35 @@ def write_video(
         kwargs.update(audio_path=str(audio), audio_codec="aac")
         output_params += ["-ar", "48000"]
     kwargs["output_params"] = output_params
-    writer = imageio_ffmpeg.write_frames(
-        str(out), (width * len(trajs), height), ffmpeg_log_level="error", **kwargs
-    )
+    writer = imageio_ffmpeg.write_frames(str(out), size, ffmpeg_log_level="error", **kwargs)
     writer.send(None)
+    return writer
+
+
+@dataclass(frozen=True)
+class _Panels:
+    """What the renderer of :func:`write_video` is built from."""
+
+    head: FaceModel
+    animator: Any
+    width: int
+    height: int
+    view: str
+    samples: int
+
+
+def _render_and_encode(
+    writer: Generator[None, NDArray[np.uint8] | None, None],
+    panel: _Panels,
+    params: list[NDArray[np.float64]],
+    n_frames: int,
+    labels: Sequence[str] | None,
+    progress: Callable[[int, int], None] | None,
+) -> dict[str, float]:
+    """Render the frames and encode them on a writer thread (``QUEUE_FRAMES`` in flight);
+    closes ``writer``, raises what the writer thread raised, returns the stage timings."""
+    from face.render import Renderer
+
     frames: queue.Queue[list[NDArray[np.uint8]] | None] = queue.Queue(maxsize=QUEUE_FRAMES)
     spent = {"label": 0.0, "encode": 0.0}
     failure: list[BaseException] = []
@@ -263,11 +333,17 @@ def write_video(
             while frames.get() is not None:  # drain, so the renderer never blocks on put
                 pass
 
-    start = time.perf_counter()
     thread = threading.Thread(target=write, name="video-writer", daemon=True)
     thread.start()
     try:
-        with Renderer(head, width, height, view=view, animator=anim, samples=samples) as renderer:
+        with Renderer(
+            panel.head,
+            panel.width,
+            panel.height,
+            view=panel.view,
+            animator=panel.animator,
+            samples=panel.samples,
+        ) as renderer:
             try:
                 for k in range(n_frames):
                     frames.put([renderer.render(p[k]) for p in params])
@@ -284,14 +360,4 @@ def write_video(
     if failure:
         raise failure[0]
     timings.update(spent)
-    timings["wall"] = time.perf_counter() - start
-    return VideoInfo(
-        out,
-        n_frames,
-        float(fps),
-        width * len(trajs),
-        height,
-        n_frames / float(fps),
-        audio_s,
-        timings,
-    )
+    return timings
