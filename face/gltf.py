@@ -23,6 +23,7 @@ Coordinates stay the head's: metres, y up, the face looking along +z, as glTF ex
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -30,7 +31,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from face.animator import Animator
-from face.model import FaceModel, Rotation
+from face.model import FaceModel, Material, MeshPart, Rotation
 
 FloatArray = NDArray[np.float64]
 
@@ -147,110 +148,16 @@ def head_gltf(
     rots = rotations(head)
     chains: dict[tuple[int, ...], list[int]] = {}  # rotations a mesh goes through -> nodes
     for name, part in head.meshes.items():
-        verts = rest[name]
-        # A parameter moves a mesh if it shifts some vertex by more than float rounding.
-        used = [q for q in range(len(names)) if np.abs(deltas[name][q]).max() > 1e-12]
-        attributes = {
-            "POSITION": w.add(verts.astype(np.float32), "VEC3", _FLOAT, _ARRAY_BUFFER, bounds=True),
-            "NORMAL": w.add(vertex_normals(verts, part.faces), "VEC3", _FLOAT, _ARRAY_BUFFER),
-        }
-        if part.colors is not None:
-            rgba = np.clip(np.rint(np.asarray(part.colors) * 255.0), 0, 255).astype(np.uint8)
-            attributes["COLOR_0"] = w.add(rgba, "VEC4", _UBYTE, _ARRAY_BUFFER, normalized=True)
-        indices = w.add(
-            part.faces.astype(np.uint32).ravel(),
-            "SCALAR",
-            _UINT,
-            _ELEMENT_ARRAY_BUFFER,
-            bounds=True,
-        )
-        targets = [
-            {"POSITION": w.add(deltas[name][q].astype(np.float32), "VEC3", _FLOAT, bounds=True)}
-            for q in used
-        ]
-        target_names = [names[q] for q in used]
-        if name in units:
-            from face.arkit import ARKIT_NAMES
-
-            for k, unit in enumerate(units[name]):
-                if np.abs(unit).max() > 1e-9:
-                    targets.append(
-                        {"POSITION": w.add(unit.astype(np.float32), "VEC3", _FLOAT, bounds=True)}
-                    )
-                    target_names.append(ARKIT_NAMES[k])
-        m = part.material
-        materials.append(
-            {
-                "name": name,
-                "pbrMetallicRoughness": {
-                    "baseColorFactor": list(m.base_color),
-                    "metallicFactor": m.metallic,
-                    "roughnessFactor": m.roughness,
-                },
-                "doubleSided": m.double_sided,
-            }
-        )
-        primitive: dict[str, Any] = {
-            "attributes": attributes,
-            "indices": indices,
-            "material": len(materials) - 1,
-            "mode": 4,
-        }
-        mesh: dict[str, Any] = {"name": name, "primitives": [primitive]}
-        if targets:
-            primitive["targets"] = targets
-            mesh["weights"] = [0.0] * len(targets)
-            mesh["extras"] = {"targetNames": target_names}
+        materials.append(_material(name, part.material))
+        mesh = _mesh(w, name, part, rest[name], deltas[name], names, units.get(name))
+        mesh["primitives"][0]["material"] = len(materials) - 1
         meshes.append(mesh)
         nodes.append({"name": name, "mesh": len(meshes) - 1})
         chain = tuple(i for i, r in enumerate(rots) if name in r.meshes)
         chains.setdefault(chain, []).append(len(nodes) - 1)
     top = list(chains.pop((), []))
-    hinges: dict[str, list[tuple[int, Rotation]]] = {}  # parameter -> its hinge nodes
-    for chain, children in chains.items():
-        inner = children
-        for i in chain:  # innermost (applied first) to outermost
-            rot = rots[i]
-            pivot = [float(c) for c in rot.pivot]
-            nodes.append(
-                {
-                    "name": f"{rot.parameter}_pivot",
-                    "translation": [-c for c in pivot],
-                    "children": inner,
-                }
-            )
-            label = (
-                "jaw_hinge" if rot is head.jaw else f"{rot.parameter}_hinge_{'_'.join(rot.meshes)}"
-            )
-            nodes.append(
-                {
-                    "name": label,
-                    "translation": pivot,
-                    "children": [len(nodes) - 1],
-                    "extras": {
-                        "parameter": rot.parameter,
-                        "axis": list(rot.axis),
-                        "max_angle": rot.max_angle,
-                        "pivot": pivot,
-                    },
-                }
-            )
-            hinges.setdefault(rot.parameter, []).append((len(nodes) - 1, rot))
-            inner = [len(nodes) - 1]
-        top.extend(inner)
-    animations: list[dict[str, Any]] = []
-    if hinges:
-        times = w.add(np.array([0.0, 1.0], dtype=np.float32), "SCALAR", _FLOAT, bounds=True)
-    for parameter, items in hinges.items():
-        samplers, channels = [], []
-        for node, rot in items:
-            quats = np.array([[0.0, 0.0, 0.0, 1.0], _quaternion(rot.axis, rot.max_angle)])
-            values = w.add(quats.astype(np.float32), "VEC4", _FLOAT)
-            samplers.append({"input": times, "output": values, "interpolation": "LINEAR"})
-            channels.append(
-                {"sampler": len(samplers) - 1, "target": {"node": node, "path": "rotation"}}
-            )
-        animations.append({"name": parameter, "samplers": samplers, "channels": channels})
+    hinges = _hinge_nodes(head, rots, chains, nodes, top)
+    animations = _hinge_animations(w, hinges)
     nodes.append({"name": head.name, "children": top})
     extras: dict[str, Any] = {
         "parameters": list(names),
@@ -356,3 +263,133 @@ def write_gltf(
     data = encode_glb(doc)
     Path(path).write_bytes(data)
     return {"path": str(path), "bytes": len(data), **doc["scenes"][0]["extras"]}
+
+
+def _material(name: str, m: Material) -> dict[str, Any]:
+    return {
+        "name": name,
+        "pbrMetallicRoughness": {
+            "baseColorFactor": list(m.base_color),
+            "metallicFactor": m.metallic,
+            "roughnessFactor": m.roughness,
+        },
+        "doubleSided": m.double_sided,
+    }
+
+
+def _mesh(
+    w: _Writer,
+    name: str,
+    part: MeshPart,
+    verts: FloatArray,
+    deltas: FloatArray,
+    names: Sequence[str],
+    units: FloatArray | None,
+) -> dict[str, Any]:
+    """One glTF mesh (its primitive's material left to the caller): positions, normals,
+    colours, indices, a morph target per parameter that moves it, then its Face Units."""
+    # A parameter moves a mesh if it shifts some vertex by more than float rounding.
+    used = [q for q in range(len(names)) if np.abs(deltas[q]).max() > 1e-12]
+    attributes = {
+        "POSITION": w.add(verts.astype(np.float32), "VEC3", _FLOAT, _ARRAY_BUFFER, bounds=True),
+        "NORMAL": w.add(vertex_normals(verts, part.faces), "VEC3", _FLOAT, _ARRAY_BUFFER),
+    }
+    if part.colors is not None:
+        rgba = np.clip(np.rint(np.asarray(part.colors) * 255.0), 0, 255).astype(np.uint8)
+        attributes["COLOR_0"] = w.add(rgba, "VEC4", _UBYTE, _ARRAY_BUFFER, normalized=True)
+    indices = w.add(
+        part.faces.astype(np.uint32).ravel(),
+        "SCALAR",
+        _UINT,
+        _ELEMENT_ARRAY_BUFFER,
+        bounds=True,
+    )
+    targets = [
+        {"POSITION": w.add(deltas[q].astype(np.float32), "VEC3", _FLOAT, bounds=True)} for q in used
+    ]
+    target_names = [names[q] for q in used]
+    if units is not None:
+        from face.arkit import ARKIT_NAMES
+
+        for k, unit in enumerate(units):
+            if np.abs(unit).max() > 1e-9:
+                targets.append(
+                    {"POSITION": w.add(unit.astype(np.float32), "VEC3", _FLOAT, bounds=True)}
+                )
+                target_names.append(ARKIT_NAMES[k])
+    primitive: dict[str, Any] = {
+        "attributes": attributes,
+        "indices": indices,
+        "material": None,
+        "mode": 4,
+    }
+    mesh: dict[str, Any] = {"name": name, "primitives": [primitive]}
+    if targets:
+        primitive["targets"] = targets
+        mesh["weights"] = [0.0] * len(targets)
+        mesh["extras"] = {"targetNames": target_names}
+    return mesh
+
+
+def _hinge_nodes(
+    head: FaceModel,
+    rots: Sequence[Rotation],
+    chains: dict[tuple[int, ...], list[int]],
+    nodes: list[dict[str, Any]],
+    top: list[int],
+) -> dict[str, list[tuple[int, Rotation]]]:
+    """Append a pivot and a hinge node per rotation of each chain to ``nodes`` (innermost
+    first), the outermost to ``top``; returns each parameter's hinge nodes."""
+    hinges: dict[str, list[tuple[int, Rotation]]] = {}
+    for chain, children in chains.items():
+        inner = children
+        for i in chain:  # innermost (applied first) to outermost
+            rot = rots[i]
+            pivot = [float(c) for c in rot.pivot]
+            nodes.append(
+                {
+                    "name": f"{rot.parameter}_pivot",
+                    "translation": [-c for c in pivot],
+                    "children": inner,
+                }
+            )
+            label = (
+                "jaw_hinge" if rot is head.jaw else f"{rot.parameter}_hinge_{'_'.join(rot.meshes)}"
+            )
+            nodes.append(
+                {
+                    "name": label,
+                    "translation": pivot,
+                    "children": [len(nodes) - 1],
+                    "extras": {
+                        "parameter": rot.parameter,
+                        "axis": list(rot.axis),
+                        "max_angle": rot.max_angle,
+                        "pivot": pivot,
+                    },
+                }
+            )
+            hinges.setdefault(rot.parameter, []).append((len(nodes) - 1, rot))
+            inner = [len(nodes) - 1]
+        top.extend(inner)
+    return hinges
+
+
+def _hinge_animations(
+    w: _Writer, hinges: dict[str, list[tuple[int, Rotation]]]
+) -> list[dict[str, Any]]:
+    """One animation per rotation parameter: its hinges from rest (0) to max_angle (1)."""
+    animations: list[dict[str, Any]] = []
+    if hinges:
+        times = w.add(np.array([0.0, 1.0], dtype=np.float32), "SCALAR", _FLOAT, bounds=True)
+    for parameter, items in hinges.items():
+        samplers, channels = [], []
+        for node, rot in items:
+            quats = np.array([[0.0, 0.0, 0.0, 1.0], _quaternion(rot.axis, rot.max_angle)])
+            values = w.add(quats.astype(np.float32), "VEC4", _FLOAT)
+            samplers.append({"input": times, "output": values, "interpolation": "LINEAR"})
+            channels.append(
+                {"sampler": len(samplers) - 1, "target": {"node": node, "path": "rotation"}}
+            )
+        animations.append({"name": parameter, "samplers": samplers, "channels": channels})
+    return animations
