@@ -28,6 +28,7 @@ from capture import (
     FaceTrack,
     MouthTracker,
     SpeakerNormalizer,
+    TemplateSet,
     capture_video,
     fit_speaker,
     load_templates,
@@ -79,43 +80,15 @@ def _fail(exc: Exception) -> None:
 def run(args: argparse.Namespace) -> int:
     """Align and capture every recording; exit 2 if any could not be used."""
     src, out = Path(args.source), Path(args.out)
-    if not src.is_dir():
-        raise AlignError(f"{src} is not a directory of NAME.txt + NAME.mp4 (+ NAME.wav)")
-    if out.exists() and not out.is_dir():
-        raise AlignError(f"--out {out} is a file; give a directory for the corpus")
-    if out.resolve() == src.resolve():
-        raise AlignError("--out must be another directory than the recordings")
-    stems = _recordings(src)
-    if not stems:
-        raise AlignError(
-            f"{src} holds no recordings; put NAME.txt beside NAME.mp4 (and NAME.wav) there"
-        )
+    stems = _check_dirs(src, out)
     templates = load_templates(args.templates) if args.templates else None
     given = calibration(args.calibration, args.smooth)
     out.mkdir(parents=True, exist_ok=True)
     # First every recording's alignment and raw face measures ...
     ready: dict[Path, tuple[Alignment, FaceTrack | Capture]] = {}
     for stem in stems:
-        video = _video_of(stem)
         try:
-            if video is None:
-                raise CaptureError(
-                    f"{stem.with_suffix('.txt')} has no video beside it "
-                    f"({', '.join(VIDEO_SUFFIXES)})"
-                )
-            wav = stem.with_suffix(".wav")
-            if not wav.is_file():
-                wav = sound_track(video, out / f"{stem.name}.wav")
-            text = stem.with_suffix(".txt").read_text(encoding="utf-8")
-            alignment = align_file(wav, text, args.lang)
-            if templates is not None:
-                face: FaceTrack | Capture = capture_video(
-                    video, templates, smoothing=args.smooth, tracker=MouthTracker(templates)
-                )
-            else:
-                face = measure_video(video, smoothing=args.smooth)
-                if not face.found.any():
-                    raise CaptureError(f"no face in any frame of {video}")
+            wav, alignment, face = _measure(stem, out, args, templates)
         except (AlignError, CaptureError, UnicodeDecodeError) as exc:
             _fail(exc)
             continue
@@ -132,24 +105,76 @@ def run(args: argparse.Namespace) -> int:
         for speaker, tracks in by_speaker.items():
             norms[speaker] = given if given is not None else _fit_all(tracks)
     for stem, (alignment, face) in ready.items():
-        write_alignment(alignment, out / f"{stem.name}.TextGrid")
-        for warning in alignment.warnings:
-            print(f"warning: {warning}", file=sys.stderr)
-        words, conf = len(alignment.words), alignment.confidence
-        if isinstance(face, FaceTrack):
-            track = face.normalized(norms[speaker_of(stem)])
-            track.to_csv(out / f"{stem.name}.csv")
-            found = int(track.found.sum())
-            faces = f"{found} of {track.raw.shape[0]} frames with a face"
-            missing = describe_missing(track)
-            if missing:
-                print(f"warning: {stem.name}: {missing}", file=sys.stderr)
-        else:
-            face.to_csv(out / f"{stem.name}.csv")
-            faces = f"{face.params.shape[0]} frames (match {float(face.scores.mean()):.3f})"
-        print(f"{stem.name}: {words} words (confidence {conf:.2f}), {faces}")
+        _write(stem, out, alignment, face, norms)
     print(f"corpus {out}: {len(ready)} of {len(stems)} recordings")
     return 0 if len(ready) == len(stems) else 2
+
+
+def _check_dirs(src: Path, out: Path) -> list[Path]:
+    """The recordings' stems, once the source and the output directories are usable."""
+    if not src.is_dir():
+        raise AlignError(f"{src} is not a directory of NAME.txt + NAME.mp4 (+ NAME.wav)")
+    if out.exists() and not out.is_dir():
+        raise AlignError(f"--out {out} is a file; give a directory for the corpus")
+    if out.resolve() == src.resolve():
+        raise AlignError("--out must be another directory than the recordings")
+    stems = _recordings(src)
+    if not stems:
+        raise AlignError(
+            f"{src} holds no recordings; put NAME.txt beside NAME.mp4 (and NAME.wav) there"
+        )
+    return stems
+
+
+def _measure(
+    stem: Path, out: Path, args: argparse.Namespace, templates: TemplateSet | None
+) -> tuple[Path, Alignment, FaceTrack | Capture]:
+    """One recording's WAV, alignment and raw face measures (landmarks, or templates)."""
+    video = _video_of(stem)
+    if video is None:
+        raise CaptureError(
+            f"{stem.with_suffix('.txt')} has no video beside it ({', '.join(VIDEO_SUFFIXES)})"
+        )
+    wav = stem.with_suffix(".wav")
+    if not wav.is_file():
+        wav = sound_track(video, out / f"{stem.name}.wav")
+    text = stem.with_suffix(".txt").read_text(encoding="utf-8")
+    alignment = align_file(wav, text, args.lang)
+    if templates is not None:
+        face: FaceTrack | Capture = capture_video(
+            video, templates, smoothing=args.smooth, tracker=MouthTracker(templates)
+        )
+    else:
+        face = measure_video(video, smoothing=args.smooth)
+        if not face.found.any():
+            raise CaptureError(f"no face in any frame of {video}")
+    return wav, alignment, face
+
+
+def _write(
+    stem: Path,
+    out: Path,
+    alignment: Alignment,
+    face: FaceTrack | Capture,
+    norms: dict[str, SpeakerNormalizer],
+) -> None:
+    """Write one recording's TextGrid and CSV into the corpus and print its line."""
+    write_alignment(alignment, out / f"{stem.name}.TextGrid")
+    for warning in alignment.warnings:
+        print(f"warning: {warning}", file=sys.stderr)
+    words, conf = len(alignment.words), alignment.confidence
+    if isinstance(face, FaceTrack):
+        track = face.normalized(norms[speaker_of(stem)])
+        track.to_csv(out / f"{stem.name}.csv")
+        found = int(track.found.sum())
+        faces = f"{found} of {track.raw.shape[0]} frames with a face"
+        missing = describe_missing(track)
+        if missing:
+            print(f"warning: {stem.name}: {missing}", file=sys.stderr)
+    else:
+        face.to_csv(out / f"{stem.name}.csv")
+        faces = f"{face.params.shape[0]} frames (match {float(face.scores.mean()):.3f})"
+    print(f"{stem.name}: {words} words (confidence {conf:.2f}), {faces}")
 
 
 def _fit_all(tracks: list[FaceTrack]) -> SpeakerNormalizer:
