@@ -32,6 +32,7 @@ from numpy.typing import NDArray
 from PIL import Image, ImageDraw, ImageFont
 
 from face.model import FaceModel
+from synthesis.frontend.wav import write_wav as write_wav  # the one WAV writer, re-exported
 from synthesis.types import Trajectory
 
 log = logging.getLogger(__name__)
@@ -52,22 +53,6 @@ class VideoInfo:
     """Seconds spent per stage: the renderer's (deform, normals, upload, raster, readback),
     ``label`` and ``encode`` (the writer thread's time handing frames to ffmpeg, which the
     renderer does not wait for) and ``wall`` for the whole clip."""
-
-
-def write_wav(path: str | Path, audio: NDArray[np.floating], sample_rate: int) -> Path:
-    """Write mono float audio in [-1, 1] (n,) as 16-bit PCM WAV; returns the path."""
-    a = np.asarray(audio, dtype=np.float64)
-    if a.ndim != 1 or not np.all(np.isfinite(a)):
-        raise ValueError(f"audio must be finite samples of shape (n,), got shape {a.shape}")
-    if not isinstance(sample_rate, int) or sample_rate <= 0:
-        raise ValueError(f"sample_rate must be a positive integer, got {sample_rate!r}")
-    pcm = np.round(np.clip(a, -1.0, 1.0) * 32767).astype("<i2")
-    with wave.open(str(path), "wb") as w:
-        w.setnchannels(1)
-        w.setsampwidth(2)
-        w.setframerate(sample_rate)
-        w.writeframes(pcm.tobytes())
-    return Path(path)
 
 
 def audio_duration(path: str | Path) -> float:

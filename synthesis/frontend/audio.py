@@ -8,7 +8,10 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from synthesis.frontend.wav import write_wav
 from synthesis.types import Phone
+
+__all__ = ["phone_energy", "read_wav", "write_wav"]
 
 
 def read_wav(
@@ -22,14 +25,6 @@ def read_wav(
     from synthesis.frontend.wav import read_wav_file
 
     return read_wav_file(path, max_seconds, what)
-
-
-def write_wav(path: str | Path, audio: NDArray[np.floating], sample_rate: int) -> None:
-    """Write mono 16-bit PCM; ``audio`` has shape (n,) in [-1, 1] (clipped)."""
-    from scipy.io import wavfile
-
-    pcm = np.clip(np.asarray(audio, dtype=np.float64) * 32767.0, -32768, 32767).astype(np.int16)
-    wavfile.write(str(path), int(sample_rate), pcm)
 
 
 _ENERGY_BLOCK = 1 << 18

@@ -13,11 +13,15 @@ gigabytes. The samples are then converted block by block into one float32 array,
 memory is that array plus a block. A ``data`` size of 0 or 0xFFFFFFFF (what streaming
 recorders leave when they are stopped before they patch the header) means "to the end of the
 file".
+
+Writing: :func:`write_wav` is the project's one WAV writer (mono 16-bit PCM, each sample
+``round(clip(x, -1, 1) * 32767)``, ties to even).
 """
 
 from __future__ import annotations
 
 import struct
+import wave
 from dataclasses import dataclass
 from pathlib import Path
 from typing import BinaryIO
@@ -195,3 +199,23 @@ def read_wav_file(
     if info.is_float and not np.all(np.isfinite(out)):
         raise _fail(p, "it has NaN or infinite samples; re-export it as PCM WAV")
     return out, info.sample_rate
+
+
+def write_wav(path: str | Path, audio: NDArray[np.floating], sample_rate: int) -> Path:
+    """Write mono float audio in [-1, 1] (n,) as 16-bit PCM WAV (clipped, rounded to the
+    nearest step); returns the path. ``ValueError`` for non-finite samples, another shape or
+    a sample rate that is not a positive integer."""
+    a = np.asarray(audio, dtype=np.float64)
+    if a.ndim != 1 or not np.all(np.isfinite(a)):
+        raise ValueError(f"audio must be finite samples of shape (n,), got shape {a.shape}")
+    if isinstance(sample_rate, bool) or not isinstance(sample_rate, int | np.integer):
+        raise ValueError(f"sample_rate must be a positive integer, got {sample_rate!r}")
+    if sample_rate <= 0:
+        raise ValueError(f"sample_rate must be a positive integer, got {sample_rate!r}")
+    pcm = np.round(np.clip(a, -1.0, 1.0) * 32767).astype("<i2")
+    with wave.open(str(path), "wb") as w:
+        w.setnchannels(1)
+        w.setsampwidth(2)
+        w.setframerate(int(sample_rate))
+        w.writeframes(pcm.tobytes())
+    return Path(path)
