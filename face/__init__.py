@@ -20,9 +20,10 @@ Public API (paper §3; see each module for details)::
     from face.window import LiveWindow, show_in_window   # needs a display
     with LiveWindow(head) as w: w.show(params)            # from any thread; newest wins
 
-Modules: :mod:`face.model` (dataclasses), :mod:`face.default_head` (with :mod:`face.hm08`,
-:mod:`face.makehuman`, :mod:`face.parts`), :mod:`face.expressions`, :mod:`face.lips`,
-:mod:`face.mouth`, :mod:`face.loader`, :mod:`face.mediapipe`, :mod:`face.facefile`,
+Modules: :mod:`face.model` (dataclasses; the parts in :mod:`face.model_types`),
+:mod:`face.default_head` (with :mod:`face.hm08`, :mod:`face.makehuman`, :mod:`face.parts`),
+:mod:`face.expressions`, :mod:`face.lips`, :mod:`face.mouth`, :mod:`face.loader` (with
+:mod:`face.featurefile` and :mod:`face.mouth_prep`), :mod:`face.mediapipe`, :mod:`face.facefile`,
 :mod:`face.splines`, :mod:`face.zones`, :mod:`face.weights`, :mod:`face.animator`,
 :mod:`face.render`, :mod:`face.video`, :mod:`face.contact_sheet`, :mod:`face.window`.
 
