@@ -89,6 +89,11 @@ def _default_round_trip(tmp: Path) -> FaceModel:
 
 def _sheet(tmp: Path) -> FaceModel:
     """The slit sheet in millimetres with everything the loader adds left to it."""
+    feat, mesh_path = _sheet_files(tmp)
+    return load_face(feat, mesh_path)
+
+
+def _sheet_files(tmp: Path) -> tuple[Path, Path]:
     verts, faces = grid_mesh()
     verts = verts.copy()
     verts[verts[:, 1] < -0.0005, 1] -= 0.0015  # open the neutral mouth by 1.5 mm more
@@ -119,7 +124,7 @@ def _sheet(tmp: Path) -> FaceModel:
     }
     feat = tmp / "sheet.json"
     feat.write_text(json.dumps(spec))
-    return load_face(feat, mesh_path)
+    return feat, mesh_path
 
 
 def _mediapipe(tmp: Path) -> FaceModel:
@@ -188,6 +193,37 @@ EXPECTED: dict[str, dict[str, str]] = {
 def test_every_field_is_what_the_unsplit_loader_gave(scenario: str, tmp_path: Path) -> None:
     got = fingerprint(SCENARIOS[scenario](tmp_path), tmp_path)
     assert got == EXPECTED[scenario]
+
+
+def test_the_three_steps_are_load_face_and_each_does_its_part(tmp_path: Path) -> None:
+    from face.featurefile import parse_feature_file, read_mesh_file
+    from face.loader import _assemble
+    from face.mouth_prep import prepare_mouth
+
+    feat, mesh_path = _sheet_files(tmp_path)
+    spec = json.loads(feat.read_text())
+    parsed = parse_feature_file(spec, feat, read_mesh_file(mesh_path, "skin"), str(feat))
+    mouth = prepare_mouth(parsed)
+    face = _assemble(parsed, mouth)
+    assert fingerprint(face, tmp_path) == fingerprint(load_face(feat, mesh_path), tmp_path)
+    # Parsing reads and scales the mesh (mm -> m) and touches no vertex otherwise.
+    raw = np.asarray(trimesh.load(str(mesh_path), process=False).vertices)
+    np.testing.assert_allclose(parsed.meshes["skin"].vertices, raw * 0.001, rtol=0, atol=1e-15)
+    # The mouth step closes the 1.5 mm gap: vertices around the mouth move, the sheet's
+    # border (its side columns, rows 11 mm or more from the slit) stays; points follow.
+    assert mouth.skin is not None
+    moved = np.abs(mouth.skin.vertices - parsed.meshes["skin"].vertices).max(axis=1) > 0
+    far = (np.abs(raw[:, 0]) >= 20) | (np.abs(raw[:, 1] + 0.75) >= 11)
+    assert moved.sum() > 100 and not moved[far].any()
+    for fp in mouth.points.values():
+        assert fp.vertex is not None
+        np.testing.assert_array_equal(fp.position, mouth.skin.vertices[fp.vertex])
+    assert set(mouth.parts) == {"mouth_cavity", "upper_teeth", "lower_teeth"}
+    assert face.jaw is not None and "lower_teeth" in face.jaw.meshes  # the jaw carries them
+    # Refused in the file, no default parts are made.
+    spec |= {"default_cavity": False, "default_teeth": False}
+    bare = parse_feature_file(spec, feat, read_mesh_file(mesh_path, "skin"))
+    assert prepare_mouth(bare).parts == {}
 
 
 if __name__ == "__main__":
