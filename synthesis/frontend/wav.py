@@ -13,11 +13,15 @@ gigabytes. The samples are then converted block by block into one float32 array,
 memory is that array plus a block. A ``data`` size of 0 or 0xFFFFFFFF (what streaming
 recorders leave when they are stopped before they patch the header) means "to the end of the
 file".
+
+Writing: :func:`write_wav` is the project's one WAV writer (mono 16-bit PCM, each sample
+``round(clip(x, -1, 1) * 32767)``, ties to even).
 """
 
 from __future__ import annotations
 
 import struct
+import wave
 from dataclasses import dataclass
 from pathlib import Path
 from typing import BinaryIO
@@ -100,6 +104,14 @@ def wav_info(path: str | Path) -> WavInfo:
             fmt = f.read(min(fmt_len, 40))
     except OSError as exc:
         raise _fail(p, exc.strerror or str(exc)) from None
+    tag, channels, rate, bits = _fmt_chunk(p, fmt)
+    data_at, claimed = _data_chunk(p, chunks, size)
+    frame = channels * (bits // 8)
+    return WavInfo(int(rate), int(channels), int(bits), tag == _FLOAT, data_at, claimed // frame)
+
+
+def _fmt_chunk(p: Path, fmt: bytes) -> tuple[int, int, int, int]:
+    """(format tag, channels, rate, container bits) of a 'fmt ' chunk, checked."""
     if len(fmt) < 16:
         raise _fail(p, "its 'fmt ' chunk is too short; the file is damaged, re-export it")
     tag, channels, rate, _, block_align, valid_bits = struct.unpack("<HHIIHH", fmt[:16])
@@ -116,6 +128,11 @@ def wav_info(path: str | Path) -> WavInfo:
         raise _fail(p, f"{valid_bits}-bit samples are not supported; re-export as 16-bit PCM")
     if channels < 1 or rate < 1:
         raise _fail(p, f"its header says {channels} channels at {rate} Hz; the file is damaged")
+    return tag, channels, rate, bits
+
+
+def _data_chunk(p: Path, chunks: dict[bytes, tuple[int, int]], size: int) -> tuple[int, int]:
+    """(offset, bytes) of the samples, checked against the file's ``size``."""
     if b"data" not in chunks:
         raise _fail(p, "it has no 'data' chunk (no samples); record it again")
     data_at, claimed = chunks[b"data"]
@@ -128,8 +145,7 @@ def wav_info(path: str | Path) -> WavInfo:
             f"its header says {claimed} bytes of samples but the file holds {available}: it "
             "is cut short or damaged; re-export it (e.g. ffmpeg -i IN.wav OUT.wav)",
         )
-    frame = channels * (bits // 8)
-    return WavInfo(int(rate), int(channels), int(bits), tag == _FLOAT, data_at, claimed // frame)
+    return data_at, claimed
 
 
 def _to_float(raw: bytes, info: WavInfo) -> NDArray[np.float32]:
@@ -183,3 +199,23 @@ def read_wav_file(
     if info.is_float and not np.all(np.isfinite(out)):
         raise _fail(p, "it has NaN or infinite samples; re-export it as PCM WAV")
     return out, info.sample_rate
+
+
+def write_wav(path: str | Path, audio: NDArray[np.floating], sample_rate: int) -> Path:
+    """Write mono float audio in [-1, 1] (n,) as 16-bit PCM WAV (clipped, rounded to the
+    nearest step); returns the path. ``ValueError`` for non-finite samples, another shape or
+    a sample rate that is not a positive integer."""
+    a = np.asarray(audio, dtype=np.float64)
+    if a.ndim != 1 or not np.all(np.isfinite(a)):
+        raise ValueError(f"audio must be finite samples of shape (n,), got shape {a.shape}")
+    if isinstance(sample_rate, bool) or not isinstance(sample_rate, int | np.integer):
+        raise ValueError(f"sample_rate must be a positive integer, got {sample_rate!r}")
+    if sample_rate <= 0:
+        raise ValueError(f"sample_rate must be a positive integer, got {sample_rate!r}")
+    pcm = np.round(np.clip(a, -1.0, 1.0) * 32767).astype("<i2")
+    with wave.open(str(path), "wb") as w:
+        w.setnchannels(1)
+        w.setsampwidth(2)
+        w.setframerate(int(sample_rate))
+        w.writeframes(pcm.tobytes())
+    return Path(path)
