@@ -29,10 +29,6 @@ TOO_LONG_FOR_NOW: dict[str, str] = {
     "controller/dxl/bus.py": "wpa (-> dxl/ sdk, port, errors, transact, protocol*, reads)",
     "talkinghead/stages/session.py": "wpb (-> stages/ bus, playback, say)",
     "talkinghead/serve/service.py": "wpb (-> serve/ service, jobs, motion, models, live)",
-    "face/loader.py": "wpd (-> face/ featurefile, mouth_prep, loader)",
-    "face/model.py": "wpd (-> face/model_types.py)",
-    # Not in PLAN_21's split list (it grew to 514 in #22); synthesis code is wpd's.
-    "synthesis/models/files.py": "wpd (synthesis; to be split, owner to confirm)",
 }
 """Modules over MAX_LINES today, each with the work package that owns shortening it."""
 

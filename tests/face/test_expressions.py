@@ -139,13 +139,19 @@ def test_blinks_in_the_mp4_of_a_ten_second_text_and_no_blink_removes_only_them(
     from face.render import Renderer
 
     w, h = 320, 240
+    # One trajectory for both videos: espeak-ng's timing of a text differs slightly from call
+    # to call, and a mouth a frame apart between the two would be counted as "something else
+    # that changed". The encoder-noise bound below was set on the hand table's movements.
+    traj = tmp_path / "ten.csv"
+    argv = ["trajectory", TEN_SECONDS, "--model", "cohen-massaro-table", "--out", str(traj)]
+    assert main(argv) == 0
+    wav = tmp_path / "ten.wav"  # the sound track (only its presence is checked below)
+    assert main(["phones", TEN_SECONDS, "--out", str(wav)]) == 0
     out = {}
     for flag in ("blink", "no-blink"):
         path = tmp_path / f"{flag}.mp4"
-        argv = ["render", TEN_SECONDS, "--out", str(path), "--width", str(w), "--height", str(h)]
-        # The encoder-noise bound below was set on the hand table's mouth movements; the
-        # fitted default moves the mouth differently, and H.264's noise with it.
-        argv += ["--model", "cohen-massaro-table"]
+        argv = ["render", "--trajectory", str(traj), "--audio", str(wav), "--out", str(path)]
+        argv += ["--width", str(w), "--height", str(h)]
         assert main(argv + (["--no-blink"] if flag == "no-blink" else [])) == 0
         out[flag] = _frames(path, (w, h)).astype(int)
     # A ten-second clip (the decoder may drop the last frame of one of them).
