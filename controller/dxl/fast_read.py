@@ -1,8 +1,8 @@
 """Judging reads from their bytes (pure functions; the driver, :mod:`controller.dxl`,
 sends the reads): a fast read that failed, whose part came, whose did not, whose came
-damaged; and the whole status packets among a read's bytes (:func:`status_packets`), so a
-late reply to an earlier request that lands in a later read's window is told apart from
-that read's own replies.
+damaged. (The whole status packets among a read's bytes, which tell a late reply to an
+earlier request from the read's own, are each protocol's:
+:meth:`controller.dxl.protocol.Protocol.status_packets`.)
 
 A Fast Sync Read / Fast Bulk Read status packet (Protocol 2.0, e-manual "Fast Sync Read
 (0x8A)") is one header (``FF FF FD 00``, ID ``FE``, length, instruction ``55``: 8 bytes)
@@ -15,7 +15,6 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from dynamixel.protocol1 import checksum
 from dynamixel.protocol2 import crc16
 
 FAST_HEADER = (0xFF, 0xFF, 0xFD, 0x00, 0xFE)
@@ -94,42 +93,3 @@ def _bad_parts(packet: bytes, k: int, part: int) -> set[int]:
             bad.add(i)
         states = {crc16(tail, got)} | {crc16(bytes([e & 0xFF, e >> 8]), e) for e in expected}
     return bad
-
-
-def status_packets(data: bytes, protocol: int) -> list[tuple[int, int, int]]:
-    """``(offset, length, id)`` of every whole, intact status packet in ``data``, in order.
-
-    Protocol 2.0: header ``FF FF FD 00``, ID, length (2), instruction ``0x55``, error,
-    parameters, CRC-16 over all before it (a fast read's packet, ID ``0xFE``, included).
-    Protocol 1.0: ``FF FF``, ID, length, error, parameters, checksum. Bytes that make no
-    such packet are skipped one at a time, as a parser does.
-    """
-    out: list[tuple[int, int, int]] = []
-    header = b"\xff\xff\xfd\x00" if protocol == 2 else b"\xff\xff"
-    i = data.find(header)
-    while i >= 0:
-        size = _status_size(data, i, protocol)
-        if size:
-            out.append((i, size, data[i + (4 if protocol == 2 else 2)]))
-            i = data.find(header, i + size)
-        else:
-            i = data.find(header, i + 1)
-    return out
-
-
-def _status_size(data: bytes, i: int, protocol: int) -> int:
-    """The length of the intact status packet starting at ``data[i]``, or 0."""
-    if protocol == 2:
-        if i + 11 > len(data):
-            return 0
-        size = 7 + (data[i + 5] | data[i + 6] << 8)
-        if data[i + 7] != 0x55 or size < 11 or i + size > len(data):
-            return 0
-        crc = data[i + size - 2] | data[i + size - 1] << 8
-        return size if crc16(data[i : i + size - 2]) == crc else 0
-    if i + 6 > len(data):
-        return 0
-    size = 4 + data[i + 3]
-    if data[i + 3] < 2 or i + size > len(data):
-        return 0
-    return size if checksum(data[i + 2 : i + size - 1]) == data[i + size - 1] else 0
