@@ -37,11 +37,11 @@ from __future__ import annotations
 
 import logging
 import time
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Sequence
 from typing import TYPE_CHECKING
 
 from controller.bus import ServoError
-from controller.config import HeadConfig
+from controller.config import BusConfig, HeadConfig, ServoConfig
 from controller.control_table import MODELS
 
 if TYPE_CHECKING:
@@ -61,18 +61,21 @@ GOAL_REGISTERS = frozenset({"goal_position", "goal_velocity", "goal_pwm", "goal_
 
 def watched_servos(head: HeadConfig) -> tuple[str, ...]:
     """The servos of ``head`` the Bus Watchdog is written to (none if it is off)."""
-    if not head.bus.bus_watchdog_ms or head.bus.protocol_number != 2:
+    return _watched(head.bus, head.servos)
+
+
+def _watched(config: BusConfig, servos: Sequence[ServoConfig]) -> tuple[str, ...]:
+    if not config.bus_watchdog_ms or config.protocol_number != 2:
         return ()
-    return tuple(s.name for s in head.servos if MODELS[s.model].family == "x")
+    return tuple(s.name for s in servos if MODELS[s.model].family == "x")
 
 
 class BusWatchdog:
-    """The Bus Watchdog of ``head``'s X-series servos on ``bus`` (see the module docstring)."""
+    """The Bus Watchdog of the X-series servos on ``bus`` (see the module docstring)."""
 
     def __init__(
         self,
         bus: ServoBus,
-        head: HeadConfig,
         *,
         clock: Callable[[], float] = time.monotonic,
         event_clock: Callable[[], float] | None = None,
@@ -81,8 +84,8 @@ class BusWatchdog:
         runs the servos on a simulated one; ``event_clock`` stamps the fault events
         (default: ``clock``)."""
         self.bus = bus
-        self.units = head.bus.bus_watchdog_ms // UNIT_MS
-        self.names = frozenset(watched_servos(head))
+        self.units = bus.config.bus_watchdog_ms // UNIT_MS
+        self.names = frozenset(_watched(bus.config, bus.servos))
         self.timeout_s = self.units * UNIT_MS / 1000.0
         self.clock = clock
         self.event_clock = event_clock or clock
@@ -150,7 +153,7 @@ class BusWatchdog:
             )
             log.warning("servo %s: %s", name, message)
             self.bus.faults.add("bus_watchdog", name, message, self.event_clock())
-        retries = self.bus.head.bus.retries
+        retries = self.bus.config.retries
         try:  # expired, or reset (a reboot: 0): cleared, then armed again
             self.bus.write_register(name, "bus_watchdog", 0, retries=retries, alert_ok=True)
             self.bus.write_register(
@@ -169,7 +172,7 @@ class BusWatchdog:
         one try)."""
         active = set(self.bus.active)
         for name in sorted(self.armed):
-            retries = self.bus.head.bus.retries if name in active else 0
+            retries = self.bus.config.retries if name in active else 0
             try:
                 self.bus.write_register(name, "bus_watchdog", 0, retries=retries, alert_ok=True)
             except ServoError as exc:

@@ -93,14 +93,14 @@ class Recovery:
     def lost_to_silence(self, name: str) -> None:
         """``name`` stopped answering: ping it again from ``rejoin_interval_s`` on."""
         now = self.clock()
-        interval = self.bus.head.bus.rejoin_interval_s
+        interval = self.bus.config.rejoin_interval_s
         self.waiting[name] = LostServo("silent", now, now + interval if interval > 0 else None)
         self._bound_rejoins(name, now)
 
     def _bound_rejoins(self, name: str, now: float) -> bool:
         """Past ``max_rejoins_per_minute`` rejoins in the window, ``name`` (just lost) stays
         lost; True if so (with a ``recovery_gave_up`` event)."""
-        limit = self.bus.head.bus.max_rejoins_per_minute
+        limit = self.bus.config.max_rejoins_per_minute
         times = [t for t in self._rejoined_at.get(name, []) if now - t < REJOIN_WINDOW_S]
         self._rejoined_at[name] = times
         if len(times) < limit:
@@ -117,7 +117,7 @@ class Recovery:
 
     def hardware_error(self, name: str, errors: str) -> None:
         """``name`` reported ``errors``: left limp, or a reboot after the cool-down."""
-        cfg = self.bus.head.bus
+        cfg = self.bus.config
         now = self.clock()
         done = self.reboot_count.get(name, 0)
         entry = LostServo("hardware", now, None, done, errors=errors)
@@ -198,7 +198,7 @@ class Recovery:
         self.note(kind, name, message, when)
 
     def _retry_later(self, name: str, entry: LostServo) -> None:
-        interval = self.bus.head.bus.rejoin_interval_s
+        interval = self.bus.config.rejoin_interval_s
         entry.due = self.clock() + interval if interval > 0 else None
 
     def _ping(self, name: str, entry: LostServo) -> None:
@@ -208,7 +208,7 @@ class Recovery:
         except ServoError:
             self._retry_later(name, entry)
             return
-        expected = ct.MODELS[self.bus.head.servo(name).model].model_number
+        expected = ct.MODELS[self.bus.servo(name).model].model_number
         if number != expected:
             self._event("recovery_failed", name, f"answers as model {number}, not {expected}")
             entry.due = None
@@ -229,7 +229,7 @@ class Recovery:
         self._rejoin(name, entry)
 
     def _after_failure(self, name: str, entry: LostServo) -> None:
-        cfg = self.bus.head.bus
+        cfg = self.bus.config
         if entry.kind == "hardware" and entry.recoveries < cfg.max_recoveries:
             entry.due = self.clock() + cfg.reboot_cooldown_s
         elif entry.kind == "hardware":
@@ -277,7 +277,7 @@ class Recovery:
     def _restore(self, name: str) -> float:
         """Limits, goal at the measured position, torque on; returns the position."""
         bus = self.bus
-        servo = bus.head.servo(name)
+        servo = bus.servo(name)
         retries = bus.setup_retries
         try:
             bus.set_position_limits(name, servo.min, servo.max)

@@ -18,7 +18,7 @@ from collections.abc import Callable, Sequence
 
 from controller import control_table as ct
 from controller.bus import Bus, BusDisconnected, FaultLog, ServoError, SetupFailure
-from controller.config import BusConfig, HeadConfig, ServoConfig
+from controller.config import BusConfig, ServoConfig
 from controller.recovery import Recovery
 from controller.servo_setup import (
     SetupProgress,
@@ -35,25 +35,32 @@ SETUP_RETRIES = 8
 
 
 class ServoBus(Bus):
-    """The protocol-independent half of a driver for ``head``'s servos on ``port``."""
+    """The protocol-independent half of a driver for ``servos`` on the bus ``config``
+    describes (on ``port``, default its ``port``); ``label`` names them in messages (the
+    head's name)."""
 
     def __init__(
         self,
-        head: HeadConfig,
-        port: str | None = None,
+        config: BusConfig,
+        servos: Sequence[ServoConfig],
         *,
+        port: str | None = None,
+        label: str = "head",
         torque_off_on_close: bool = True,
         clock: Callable[[], float] | None = None,
     ) -> None:
-        self.head = head
-        self.port_name = port or head.bus.port
+        self._config = config
+        self._servo_list = tuple(servos)
+        self._names = tuple(s.name for s in self._servo_list)
+        self.label = label
+        self.port_name = port or config.port
         self.torque_off_on_close = torque_off_on_close
         self.faults = FaultLog()
         self.limits_written: list[str] = []
         self._clock = clock
-        self._servos: dict[str, ServoConfig] = {s.name: s for s in head.servos}
+        self._servos: dict[str, ServoConfig] = {s.name: s for s in self._servo_list}
         self._lost: set[str] = set()
-        self._streak: dict[str, int] = {s.name: 0 for s in head.servos}
+        self._streak: dict[str, int] = {s.name: 0 for s in self._servo_list}
         self._setup_failures: list[SetupFailure] = []
         # Each servo's setup so far (its torque found, a torque-off sent), until the run
         # sets its torque itself: an interrupted setup is undone from these.
@@ -66,28 +73,33 @@ class ServoBus(Bus):
     @property
     def config(self) -> BusConfig:
         """The ``[bus]`` table this bus runs by (callers read it here, not on a head)."""
-        return self.head.bus
+        return self._config
 
     @property
     def servos(self) -> tuple[ServoConfig, ...]:
         """The servos' configs, in the head's order."""
-        return self.head.servos
+        return self._servo_list
 
     def servo(self, name: str) -> ServoConfig:
         """The config of the servo called ``name`` (ValueError naming the servos if none)."""
-        return self.head.servo(name)
+        try:
+            return self._servos[name]
+        except KeyError:
+            raise ValueError(
+                f"head {self.label!r} has no servo {name!r}; it has {self.names}"
+            ) from None
 
     @property
     def names(self) -> tuple[str, ...]:
-        return self.head.names
+        return self._names
 
     @property
     def active(self) -> tuple[str, ...]:
-        return tuple(n for n in self.head.names if n not in self._lost)
+        return tuple(n for n in self.names if n not in self._lost)
 
     @property
     def lost(self) -> tuple[str, ...]:
-        return tuple(n for n in self.head.names if n in self._lost)
+        return tuple(n for n in self.names if n in self._lost)
 
     @property
     def setup_failures(self) -> tuple[SetupFailure, ...]:
@@ -96,7 +108,7 @@ class ServoBus(Bus):
     @property
     def setup_retries(self) -> int:
         """Retries of setup and torque transactions."""
-        return max(SETUP_RETRIES, self.head.bus.retries)
+        return max(SETUP_RETRIES, self.config.retries)
 
     def _now(self) -> float:
         return self._clock() if self._clock else time.monotonic()
@@ -146,7 +158,7 @@ class ServoBus(Bus):
             self.mark_lost(exc.servo, f"hardware error {text}")
             return
         self._streak[exc.servo] += 1
-        if self._streak[exc.servo] >= self.head.bus.lost_after:
+        if self._streak[exc.servo] >= self.config.lost_after:
             self.mark_lost(
                 exc.servo,
                 f"{self._streak[exc.servo]} failures in a row ({exc.kind})",
@@ -192,13 +204,13 @@ class ServoBus(Bus):
         the torque state it was left in; the rest go on. No servo at all is
         :class:`BusDisconnected`.
         """
-        for servo in self.head.servos:
+        for servo in self._servo_list:
             progress = self._setup_progress[servo.name] = SetupProgress()
             written, failure, kind = setup_servo(
                 self,
                 servo,
                 retries=self.setup_retries,
-                deadline_s=self.head.bus.exit_deadline_s,
+                deadline_s=self.config.exit_deadline_s,
                 progress=progress,
             )
             if written:
@@ -218,8 +230,8 @@ class ServoBus(Bus):
             )
         if not self.active:
             raise BusDisconnected(
-                f"no servo of head {self.head.name!r} answers on {self.port_name} at "
-                f"{self.head.bus.baudrate} baud; check power and wiring, or run "
+                f"no servo of head {self.label!r} answers on {self.port_name} at "
+                f"{self.config.baudrate} baud; check power and wiring, or run "
                 f"'talkinghead scan --port {self.port_name}'"
             )
 

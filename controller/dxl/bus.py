@@ -34,7 +34,7 @@ from typing import Any
 from controller import control_table as ct
 from controller.bus import BusDisconnected, PortGone, ServoState
 from controller.bus_watchdog import GOAL_REGISTERS, BusWatchdog
-from controller.config import HeadConfig
+from controller.config import BusConfig, HeadConfig, ServoConfig
 from controller.dxl import sdk
 from controller.dxl.errors import PORT_ERRORS
 from controller.dxl.port import open_port
@@ -46,18 +46,28 @@ from controller.servo_bus import ServoBus
 
 
 class DynamixelBus(ServoBus):
-    """The head's servos on one serial port (a USB adapter or the simulator's pty)."""
+    """Servos on one serial port (a USB adapter or the simulator's pty), run by the
+    ``[bus]`` table ``config``; the other arguments as :class:`ServoBus`'s. Callers
+    build a head's by :meth:`for_head`."""
 
     def __init__(
         self,
-        head: HeadConfig,
-        port: str | None = None,
+        config: BusConfig,
+        servos: Sequence[ServoConfig],
         *,
+        port: str | None = None,
+        label: str = "head",
         torque_off_on_close: bool = True,
         clock: Callable[[], float] | None = None,
     ) -> None:
-        super().__init__(head, port, torque_off_on_close=torque_off_on_close, clock=clock)
-        config = self.config
+        super().__init__(
+            config,
+            servos,
+            port=port,
+            label=label,
+            torque_off_on_close=torque_off_on_close,
+            clock=clock,
+        )
         self.protocol = protocol(config.protocol_number)
         # Late replies thrown away as stray bytes are counted in this protocol's shortest one.
         self.faults.replies.min_reply_bytes = self.protocol.overhead
@@ -73,15 +83,14 @@ class DynamixelBus(ServoBus):
         self._by_id = {s.id: s.name for s in self.servos}
         self.fast_read_enabled = True
         """False: plain sync reads even where fast reads are set up (the benchmark's switch)."""
-        self.watchdog = BusWatchdog(self, head, clock=self._now)
+        self.watchdog = BusWatchdog(self, clock=self._now)
         """The X series' Bus Watchdog(98): armed at connect, turned off at close."""
 
     @classmethod
     def for_head(cls, head: HeadConfig, port: str | None = None, **kw: Any) -> DynamixelBus:
         """The bus of ``head``'s servos on ``port`` (default: its ``[bus] port``); ``kw`` as
-        the constructor's (``torque_off_on_close``, ``clock``). Callers build the bus here,
-        so the constructor may come to take the bus config and the servos alone."""
-        return cls(head, port, **kw)
+        the constructor's (``torque_off_on_close``, ``clock``)."""
+        return cls(head.bus, head.servos, port=port, label=head.name, **kw)
 
     @property
     def read_mode(self) -> str:
