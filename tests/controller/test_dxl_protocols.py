@@ -19,6 +19,8 @@ SDK in tests/dynamixel/test_protocol2.py).
 from __future__ import annotations
 
 import dataclasses
+import re
+from pathlib import Path
 
 import pytest
 from dynamixel_sdk import protocol1_packet_handler as sdk1
@@ -31,6 +33,9 @@ from controller.dxl.protocol1 import PROTOCOL_1
 from controller.dxl.protocol2 import PROTOCOL_2
 from controller.dxl.reads import BulkRead1, FastRead, PerServoRead, SyncRead, choose_reader
 from dynamixel.protocol2 import crc16
+from tests.harness.layers import imported_packages
+
+DXL = Path(__file__).resolve().parents[2] / "controller" / "dxl"
 
 # --- Protocol 1.0 error byte, bit by bit ---------------------------------------------------
 
@@ -243,3 +248,24 @@ def test_the_default_head_reads_by_fast_read() -> None:
     families = {ct.MODELS[s.model].family for s in head.servos}
     assert choose_reader(protocol(head.bus.protocol_number), families, True) is FastRead
     assert not dataclasses.is_dataclass(PROTOCOL_2)  # stateless singletons, not configs
+
+
+# --- the shape the split keeps ---------------------------------------------------------------
+
+
+def test_the_driver_keeps_its_one_places() -> None:
+    sources = {p.name: p.read_text() for p in sorted(DXL.glob("*.py"))}
+    # One import of the SDK; no protocol number tested outside the protocol objects; the
+    # SDK's is_using flag written in one place (DxlPort.unlock).
+    importers = [n for n in sources if "dynamixel_sdk" in imported_packages(DXL / n)]
+    assert importers == ["sdk.py"]
+    branch = re.compile(r"protocol(_number)?\s*[!=]=\s*[12]\b")
+    branches = [n for n, text in sources.items() if branch.search(text)]
+    assert [n for n in branches if not n.startswith("protocol")] == []
+    writes = [
+        (n, m.start())
+        for n, text in sources.items()
+        for m in re.finditer(r"is_using\s*=[^=]", text)
+    ]
+    assert [n for n, _ in writes] == ["port.py"]
+    assert all(text.count("\n") <= 500 for text in sources.values())
