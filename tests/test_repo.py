@@ -26,7 +26,6 @@ MAX_LINES = 500
 TOO_LONG_FOR_NOW: dict[str, str] = {
     # Each is being split by the work package named (PLAN_21.md); the lead drops the line
     # when it lands, and the test below fails on a line that is no longer needed.
-    "controller/dxl/bus.py": "wpa (-> dxl/ sdk, port, errors, transact, protocol*, reads)",
     "talkinghead/stages/session.py": "wpb (-> stages/ bus, playback, say)",
     "talkinghead/serve/service.py": "wpb (-> serve/ service, jobs, motion, models, live)",
 }
