@@ -15,7 +15,7 @@ from talkinghead.limits import MAX_SAY_CHARS
 from talkinghead.progress import Progress, tell
 from talkinghead.report import write_report
 from talkinghead.stages.outputs import add_view_options
-from talkinghead.stages.session import SayOptions, say
+from talkinghead.stages.say import SayOptions, say
 from talkinghead.stages.speech import (
     add_speech_arguments,
     merged_text,

@@ -1,7 +1,7 @@
 """The live head service's engine: one motion thread that owns the bus, a queue of utterances.
 
 Nothing here speaks HTTP (:mod:`talkinghead.serve.app` does). :class:`LiveService` holds
-the head warm: one :class:`~talkinghead.stages.session.BusSession` (bus bring-up and exit
+the head warm: one :class:`~talkinghead.stages.bus.BusSession` (bus bring-up and exit
 policy), the models loaded, espeak-ng initialized. Its motion thread plays *episodes*, each
 one :class:`~controller.player.Player` run through the same map and safety limiter:
 
@@ -26,7 +26,6 @@ limiter. A bus fault ends the session with ``on_fault`` applied, marks the servi
 from __future__ import annotations
 
 import contextlib
-import copy
 import logging
 import threading
 import time
@@ -47,17 +46,16 @@ from controller.guardian import Guardian
 from controller.mapping import ServoMap
 from controller.mirror import tracking_report, twin
 from controller.player import Player
-from controller.safety import SafetyLimiter
 from synthesis.idle import IDLE_EXPRESSIONS, IdleMotion
 from synthesis.types import PARAMETERS
-from talkinghead.report import build_report
+from talkinghead.report import SERVICE_TORQUE, Counters, build_report, plan_fields
 from talkinghead.serve.live import LiveHub, LiveTimeline, rest_timeline
 from talkinghead.serve.logs import note_lateness
 from talkinghead.serve.requests import RequestError, SayRequest
 from talkinghead.serve.telemetry import LoopHealth, Telemetry
 from talkinghead.stages.audio import AudioSink, WavSink, choose_sink
+from talkinghead.stages.bus import BusSession, spawn_guardian
 from talkinghead.stages.producer import SynthesisProducer
-from talkinghead.stages.session import BusSession, plan_fields, spawn_guardian
 
 log = logging.getLogger(__name__)
 
@@ -81,8 +79,6 @@ MAX_QUEUE = 32
 
 KEEP_REPORTS = 200
 """Finished utterances whose reports are kept."""
-
-SERVICE_FIELDS = ("id", "state", "received_s", "stop")
 
 
 @dataclass
@@ -124,20 +120,6 @@ def _rounded(values: np.ndarray) -> dict[str, float | None]:
         n: round(float(v), 4) if np.isfinite(v) else None
         for n, v in zip(NAMES, values, strict=True)
     }
-
-
-def _diff_limiter(limiter: SafetyLimiter, before: np.ndarray) -> SafetyLimiter:
-    """The limiter with only the clamps counted since ``before`` (for one report)."""
-    view = copy.copy(limiter)
-    view.counts = limiter.counts - before
-    return view
-
-
-def _diff_faults(faults: FaultLog, counts: dict[str, int], n_events: int) -> FaultLog:
-    out = FaultLog()
-    out.counts = {k: v - counts.get(k, 0) for k, v in faults.counts.items() if v > counts.get(k, 0)}
-    out.events = list(faults.events[n_events:])
-    return out
 
 
 class LiveService:
@@ -444,7 +426,7 @@ class LiveService:
             )
             self._guardian = None  # a reconnect's session starts its own
             try:
-                session.__enter__()
+                session.open()
             except BaseException as exc:
                 if first:
                     self._startup_error = exc
@@ -467,7 +449,7 @@ class LiveService:
             except BusError as exc:
                 log.warning("bus fault: %s", exc)
                 self._fault(exc)
-                session.__exit__(type(exc), exc, exc.__traceback__)
+                session.close(exc)
                 self._set_state("fault", f"{type(exc).__name__}: {exc}")
                 self.hub.publish(
                     {"type": "fault", "error": str(exc), "action": session.exit_action}
@@ -476,11 +458,11 @@ class LiveService:
             except BaseException as exc:  # a bug must not leave the head without its policy
                 log.exception("motion thread failed")
                 self._fault(exc)  # its utterance is reported failed, not left speaking
-                session.__exit__(type(exc), exc, exc.__traceback__)
+                session.close(exc)
                 self._set_state("fault", f"{type(exc).__name__}: {exc}")
                 self._shutdown.wait(self.options.reconnect_s)
                 continue
-            session.__exit__(None, None, None)
+            session.close()
             self._set_state("stopped")
             return
 
@@ -624,9 +606,7 @@ class LiveService:
 
     def _speak(self, session: BusSession, job: Job) -> None:
         assert job.timeline is not None and job.producer is not None
-        limiter_before = session.limiter.counts.copy()
-        faults = session.bus.faults if session.bus else FaultLog()
-        fault_counts, fault_events = dict(faults.counts), len(faults.events)
+        counted = Counters.take(session.limiter, session.bus)  # the utterance's window
         player, stop = self._player(session, job.timeline, job, until_rest=False)
         sink = self._sink()
         t0 = self._start_plan(session, job)
@@ -661,10 +641,7 @@ class LiveService:
                 player=player,
                 sink=sink,
                 session=session,
-                extra=(
-                    _diff_limiter(session.limiter, limiter_before),
-                    _diff_faults(faults, fault_counts, fault_events),
-                ),
+                counters=Counters.take(session.limiter, session.bus).since(counted),
             )
 
     def _start_plan(self, session: BusSession, job: Job) -> float:
@@ -709,10 +686,10 @@ class LiveService:
         player: Player | None = None,
         sink: AudioSink | None = None,
         session: BusSession | None = None,
-        extra: tuple[SafetyLimiter, FaultLog] | None = None,
+        counters: Counters | None = None,
     ) -> None:
         report = self._report(
-            job, player, session, sink=sink, error=error, extra=extra, state=state
+            job, player, session, sink=sink, error=error, counters=counters, state=state
         )
         with self._lock:
             job.state = state
@@ -739,20 +716,19 @@ class LiveService:
         *,
         sink: AudioSink | None = None,
         error: BaseException | None = None,
-        extra: tuple[SafetyLimiter, FaultLog] | None = None,
+        counters: Counters | None = None,
         state: str | None = None,
     ) -> dict[str, Any]:
+        """The utterance's report: ``say``'s schema over its window of counts (none before it
+        plays), plus the service's fields. The service holds the head: no exit policy."""
         rec = player.recording if player is not None else None
-        limiter, faults = extra if extra is not None else (None, None)
-        bus = session.bus if session is not None else None
-        first = rec.first_frame_clock if rec is not None else None
+        if counters is None:  # not played (queued, cancelled): nothing counted for it
+            counters = Counters(allow_degraded=self.head.bus.allow_degraded)
         report = build_report(
             timeline=job.timeline,
             language=job.request.language,
             recording=rec,
-            limiter=limiter,
-            faults=faults,
-            lost=bus.lost if bus is not None else (),
+            counters=counters,
             tracking=tracking_report(self.servo_map, rec) if rec is not None else None,
             audio_sink=(
                 {
@@ -763,27 +739,29 @@ class LiveService:
                 if sink is not None
                 else None
             ),
-            time_to_first_motion=None if first is None else first - job.received,
             video=None,
             bus=dict(session.bus_info) if session is not None else {"port": self.port},
-            exit_info={"ended": state or job.state, "action": "none (the service holds the head)"},
+            exit_info={"ended": state or job.state, "action": SERVICE_TORQUE.summary},
             error=None if error is None else f"{type(error).__name__}: {error}",
+            torque=SERVICE_TORQUE,
             t_start=job.received,
             **plan_fields(job.plan, self.servo_map, rec, job.timeline),
         )
-        report["id"] = job.id
-        report["state"] = state or job.state
-        report["received_s"] = job.received - self.epoch
-        report["stop"] = (
-            None
-            if job.stop_requested is None
-            else {
+        stop = None
+        if job.stop_requested is not None:
+            stop = {
                 "requested_s": job.stop_requested - job.received,
                 "last_frame_s": None if job.last_frame is None else job.last_frame - job.received,
                 "period_s": self.period,
             }
-        )
-        return report
+        out = {  # a ServiceReport (talkinghead.report.schema)
+            **report,
+            "id": job.id,
+            "state": state or job.state,
+            "received_s": job.received - self.epoch,
+            "stop": stop,
+        }
+        return out
 
     def _publish(
         self,

@@ -1,4 +1,5 @@
-"""A head for the simulator: :class:`HeadConfig` (and its ``[sim]`` table) -> :class:`sim.SimSetup`.
+"""A head for the simulator: :class:`HeadConfig` (and its ``[sim]`` table) -> :class:`sim.SimSetup`,
+and :func:`start_sim`, the simulator of a head started on a pty.
 
 The simulator takes a typed setup and never reads a head file; this module, on the app
 side, is the one place a head becomes one. Every problem is a
@@ -30,6 +31,9 @@ from sim.setup import ServoSpec, SimSetup
 
 if TYPE_CHECKING:
     from sim.pty_server import PtyServer
+
+SIM_LATENCY_MS = 8.0
+"""Receive allowance on the simulator's pty: no USB latency timer to wait for."""
 
 SIM_KEYS = ("seed", "wire_timing", "return_delay_time", "ambient_c", "faults", "servos")
 SERVO_EXTRA_KEYS = ("initial_position", "ambient_c", "return_delay_time")
@@ -193,3 +197,16 @@ def server_for_head(
         seed=seed,
         client_in_process=client_in_process,
     )
+
+
+def start_sim(head: HeadConfig, options: dict[str, Any]) -> tuple[PtyServer, HeadConfig]:
+    """Start the simulator for ``head`` (its servos and ``[sim]`` table: faults, wire timing;
+    ``options`` as :func:`server_for_head` takes them).
+
+    Returns the running server and the head re-pointed at its pty, with the receive
+    allowance of a pty (no USB latency timer).
+    """
+    server = server_for_head(head, **options)
+    path = server.start()
+    latency = min(head.bus.latency_timer_ms, SIM_LATENCY_MS)
+    return server, head.with_bus(port=path, latency_timer_ms=latency)

@@ -25,29 +25,13 @@ import numpy as np
 
 from controller.config import load_head
 from sim import PtyServer, SimServo
-from talkinghead.report import build_report
+from talkinghead.report import Report
 from talkinghead.stages.simulator import server_for_head
 
 ROOT = Path(__file__).resolve().parents[2]
 
-REPORT_KEYS = set(
-    build_report(
-        timeline=None,
-        language="cs",
-        recording=None,
-        limiter=None,
-        faults=None,
-        lost=(),
-        tracking=None,
-        audio_sink=None,
-        time_to_first_motion=None,
-        video=None,
-        bus={},
-        exit_info={},
-        error=None,
-    )
-)
-"""The keys of a ``say --report`` (its schema), from the report builder itself."""
+REPORT_KEYS = set(Report.__required_keys__)
+"""The keys of a ``say --report`` (:class:`talkinghead.report.Report`, its schema)."""
 
 
 @dataclass

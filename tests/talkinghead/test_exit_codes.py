@@ -201,7 +201,7 @@ def test_v_shows_info_lines_and_q_hides_notes(
     try:
         assert main(["say", "--trajectory", str(csv), "--report", str(report), "-v"]) == 0
         err = capsys.readouterr().err
-        assert "INFO talkinghead.stages.session: exit policy" in err, err
+        assert "INFO talkinghead.stages.bus: exit policy" in err, err
         assert f"talkinghead say: wrote {report} (report)" in err
         assert main(["-q", "say", "--trajectory", str(csv), "--report", str(report)]) == 0
         assert capsys.readouterr().err == ""  # no info, no note, no list of files

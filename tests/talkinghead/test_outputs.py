@@ -116,7 +116,7 @@ def test_an_interrupt_a_library_swallows_still_stops_the_video(
         path.write_bytes(b"a whole video")
         return {"video_s": 0.5, "video_frames": 12, "frame_s": 0.04}
 
-    monkeypatch.setattr("talkinghead.stages.session.write_video", swallowing_renderer)
+    monkeypatch.setattr("talkinghead.stages.say.write_video", swallowing_renderer)
     video, report = tmp_path / "v.mp4", tmp_path / "r.json"
     result = say(SayOptions(trajectory=jaw_csv(0.5), video=video, report=report))
     assert isinstance(result.error, KeyboardInterrupt)
