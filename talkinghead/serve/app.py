@@ -5,7 +5,7 @@
 | POST | ``/say`` | ``{"text", "lang", "model", "plan"}`` or ``{"trajectory", "plan"}`` → 202 |
 | POST | ``/stop`` | barge-in → 200 ``{"stopped": id or null, "cleared": [ids]}`` |
 | GET | ``/status`` | state, queue, per-servo telemetry, faults, lost servos, clamps |
-| GET | ``/utterances/{id}`` | the utterance's report (``say --report`` schema) |
+| GET | ``/utterances/{id}`` | the utterance's report (:class:`talkinghead.report.ServiceReport`) |
 | WS | ``/live`` | one JSON frame per servo frame (and state, fault, utterance events) |
 | GET | ``/`` | the browser twin; ``/head.glb`` the head, ``/static/``, ``/three/`` its files |
 
@@ -30,15 +30,17 @@ import contextlib
 import threading
 from collections.abc import AsyncIterator, Awaitable, Callable
 from pathlib import Path
+from typing import Any
 
 from starlette.applications import Starlette
 from starlette.exceptions import HTTPException
 from starlette.requests import Request
 from starlette.responses import FileResponse, Response
-from starlette.routing import Mount, Route, WebSocketRoute
+from starlette.routing import BaseRoute, Mount, Route, WebSocketRoute
 from starlette.staticfiles import StaticFiles
 from starlette.websockets import WebSocket, WebSocketDisconnect
 
+from talkinghead.serve.live import NAMES
 from talkinghead.serve.middleware import (
     AccessLog,
     BodyLimit,
@@ -49,7 +51,7 @@ from talkinghead.serve.middleware import (
 from talkinghead.serve.parsing import BodyParser
 from talkinghead.serve.requests import MAX_BODY_BYTES, RequestError, parse_json_body
 from talkinghead.serve.server import ServerLimits
-from talkinghead.serve.service import NAMES, LiveService
+from talkinghead.serve.service import LiveService
 
 WEB_DIR = Path(__file__).resolve().parents[1] / "web"
 """The browser twin's page and script."""
@@ -85,36 +87,51 @@ class GltfCache:
             return self._data
 
 
-def build_app(
-    service: LiveService,
-    *,
-    token: str | None = None,
-    local: bool = True,
-    three_dir: Path | None = None,
-    gltf: Path | None = None,
-    on_startup: Callable[[], Awaitable[None]] | None = None,
-    limits: ServerLimits | None = None,
-) -> Starlette:
-    """The Starlette app around a started :class:`LiveService`."""
-    three = three_dir or default_three_dir()
-    head_glb = GltfCache(gltf)
-    limits = limits or ServerLimits()
+class Routes:
+    """The API's endpoints around one :class:`LiveService` (each method one route)."""
 
-    parser = BodyParser(service.languages, lambda: service.model_names)
+    def __init__(
+        self, service: LiveService, parser: BodyParser, three: Path, head_glb: GltfCache
+    ) -> None:
+        self.service = service
+        self.parser = parser
+        self.three = three
+        self.head_glb = head_glb
 
-    async def say(request: Request) -> Response:
-        received = service.clock()
+    def table(self) -> list[BaseRoute]:
+        """The routes, for :class:`Starlette`."""
+        three = self.three
+        return [
+            Route("/", self.page),
+            Route("/say", self.say, methods=["POST"]),
+            Route("/stop", self.stop, methods=["POST"]),
+            Route("/status", self.status),
+            Route("/utterances/{id}", self.utterance),
+            Route("/head.glb", self.glb),
+            WebSocketRoute("/live", self.live),
+            Mount("/static", StaticFiles(directory=WEB_DIR), name="static"),
+            (
+                Mount("/three", StaticFiles(directory=three), name="three")
+                if three.is_dir()
+                else Route("/three/{path:path}", self.three_missing)
+            ),
+        ]
+
+    async def say(self, request: Request) -> Response:
+        """``POST /say``: queue one utterance → 202 ``{"id", "state"}``."""
+        received = self.service.clock()
         try:
             _json_only(request)
             # JSON, the CSV and espeak-ng's transcription: off the event loop (parsing.py).
-            req = await parser.parse(await request.body())
-            job = service.say(req, received)
+            req = await self.parser.parse(await request.body())
+            job = self.service.say(req, received)
         except RequestError as exc:
             return JSONResponse(exc.as_json(), status_code=exc.status)
         return JSONResponse({"id": job.id, "state": job.state}, status_code=202)
 
-    async def stop(request: Request) -> Response:
-        received = service.clock()
+    async def stop(self, request: Request) -> Response:
+        """``POST /stop`` with ``{}``: barge-in."""
+        received = self.service.clock()
         try:
             _json_only(request)
             body = await request.body()
@@ -128,54 +145,64 @@ def build_app(
             return error_response(
                 400, f"unknown field '{field}'; /stop takes an empty object", field
             )
-        return JSONResponse(service.stop(received))
+        return JSONResponse(self.service.stop(received))
 
-    async def status(_request: Request) -> Response:
-        return JSONResponse(service.status())
+    async def status(self, _request: Request) -> Response:
+        """``GET /status``."""
+        return JSONResponse(self.service.status())
 
-    async def utterance(request: Request) -> Response:
+    async def utterance(self, request: Request) -> Response:
+        """``GET /utterances/{id}``: the utterance's report."""
         job_id = request.path_params["id"]
-        report = service.report(job_id)
+        report = self.service.report(job_id)
         if report is None:
             return error_response(
                 404, f"no utterance {job_id!r} (unknown, or older than the kept ones)"
             )
         return JSONResponse(report)
 
-    async def page(_request: Request) -> Response:
+    async def page(self, _request: Request) -> Response:
+        """``GET /``: the browser twin."""
         return FileResponse(WEB_DIR / "index.html", media_type="text/html")
 
-    async def glb(_request: Request) -> Response:
+    async def glb(self, _request: Request) -> Response:
+        """``GET /head.glb``: the head as glTF."""
         try:
-            data = await asyncio.to_thread(head_glb.get)
+            data = await asyncio.to_thread(self.head_glb.get)
         except OSError as exc:
             return error_response(404, f"cannot read the glTF file: {exc}")
         return Response(data, media_type="model/gltf-binary")
 
-    async def three_missing(request: Request) -> Response:
+    async def three_missing(self, _request: Request) -> Response:
+        """``/three/…`` without three.js installed: how to install it."""
         return error_response(
             404,
-            f"three.js is not installed at {three}; run: sh tools/npm_deps.sh (needs npm)",
+            f"three.js is not installed at {self.three}; run: sh tools/npm_deps.sh (needs npm)",
         )
 
-    async def live(websocket: WebSocket) -> None:
+    def hello(self) -> dict[str, Any]:
+        """The first ``/live`` message: the columns, the servos and their ranges, the state."""
+        status = self.service.status()
+        head = self.service.head
+        return {
+            "type": "hello",
+            "names": list(NAMES),
+            "servos": list(head.names),
+            "ranges": {s.name: [s.min, s.max] for s in head.servos},
+            "rate_hz": status["rate_hz"],
+            "state": status["state"],
+            "idle": status["idle"],
+            "bus": status["bus"],
+        }
+
+    async def live(self, websocket: WebSocket) -> None:
+        """``WS /live``: hello, then one message per servo frame and event."""
         await websocket.accept()
-        client, queue = service.hub.subscribe()
+        hub = self.service.hub
+        client, queue = hub.subscribe()
         tasks: list[asyncio.Task[None]] = []
         try:
-            status = service.status()
-            await websocket.send_json(
-                {
-                    "type": "hello",
-                    "names": list(NAMES),
-                    "servos": list(service.head.names),
-                    "ranges": {s.name: [s.min, s.max] for s in service.head.servos},
-                    "rate_hz": status["rate_hz"],
-                    "state": status["state"],
-                    "idle": status["idle"],
-                    "bus": status["bus"],
-                }
-            )
+            await websocket.send_json(self.hello())
             # Frames out, and whatever the client sends read (and dropped): uvicorn stops
             # reading a socket whose messages nobody takes, and then misses its pongs.
             tasks = [
@@ -189,33 +216,35 @@ def build_app(
             for task in tasks:
                 task.cancel()
             await asyncio.gather(*tasks, return_exceptions=True)
-            service.hub.unsubscribe(client)
+            hub.unsubscribe(client)
 
-    async def http_error(request: Request, exc: Exception) -> Response:
-        assert isinstance(exc, HTTPException)
-        return error_response(exc.status_code, f"{request.method} {request.url.path}: {exc.detail}")
 
-    async def server_error(request: Request, exc: Exception) -> Response:
-        # A bug: JSON like every other answer; uvicorn logs the traceback.
-        return error_response(
-            500, f"{request.method} {request.url.path}: internal error ({type(exc).__name__})"
-        )
+async def _http_error(request: Request, exc: Exception) -> Response:
+    assert isinstance(exc, HTTPException)
+    return error_response(exc.status_code, f"{request.method} {request.url.path}: {exc.detail}")
 
-    routes = [
-        Route("/", page),
-        Route("/say", say, methods=["POST"]),
-        Route("/stop", stop, methods=["POST"]),
-        Route("/status", status),
-        Route("/utterances/{id}", utterance),
-        Route("/head.glb", glb),
-        WebSocketRoute("/live", live),
-        Mount("/static", StaticFiles(directory=WEB_DIR), name="static"),
-        (
-            Mount("/three", StaticFiles(directory=three), name="three")
-            if three.is_dir()
-            else Route("/three/{path:path}", three_missing)
-        ),
-    ]
+
+async def _server_error(request: Request, exc: Exception) -> Response:
+    # A bug: JSON like every other answer; uvicorn logs the traceback.
+    return error_response(
+        500, f"{request.method} {request.url.path}: internal error ({type(exc).__name__})"
+    )
+
+
+def build_app(
+    service: LiveService,
+    *,
+    token: str | None = None,
+    local: bool = True,
+    three_dir: Path | None = None,
+    gltf: Path | None = None,
+    on_startup: Callable[[], Awaitable[None]] | None = None,
+    limits: ServerLimits | None = None,
+) -> Starlette:
+    """The Starlette app around a started :class:`LiveService`."""
+    limits = limits or ServerLimits()
+    parser = BodyParser(service.languages, lambda: service.model_names)
+    routes = Routes(service, parser, three_dir or default_three_dir(), GltfCache(gltf))
 
     @contextlib.asynccontextmanager
     async def lifespan(_app: Starlette) -> AsyncIterator[None]:
@@ -229,8 +258,8 @@ def build_app(
             await asyncio.to_thread(service.close)
 
     app = Starlette(
-        routes=routes,
-        exception_handlers={HTTPException: http_error, Exception: server_error},
+        routes=routes.table(),
+        exception_handlers={HTTPException: _http_error, Exception: _server_error},
         lifespan=lifespan,
     )
     # add_middleware wraps: the last added runs first (AccessLog, then Guard, then BodyLimit).

@@ -8,7 +8,9 @@ episode is the same class over one rest segment with breathing laid on top.
 
 :class:`LiveHub` hands frames from the motion thread to any number of WebSocket clients:
 each has a bounded queue on the event loop, and a slow client loses its oldest frames
-instead of growing the service's memory.
+instead of growing the service's memory. :class:`FramePublisher` makes each servo frame
+one ``frame`` message: the commanded parameters and the measured twin
+(:func:`controller.mirror.twin`), the phone being said.
 """
 
 from __future__ import annotations
@@ -23,9 +25,14 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from synthesis.idle import IdleMotion
+from controller.mapping import ServoMap
+from controller.mirror import twin
+from synthesis.idle import IDLE_EXPRESSIONS, IdleMotion
 from synthesis.timeline import Segment, Timeline
-from synthesis.types import Trajectory, Utterance
+from synthesis.types import PARAMETERS, Trajectory, Utterance
+
+NAMES: tuple[str, ...] = PARAMETERS + IDLE_EXPRESSIONS
+"""The service's parameter columns: articulation, then the expressions idle motion drives."""
 
 FRAME_QUEUE = 100
 """Frames a WebSocket client may fall behind by (2 s at 50 Hz) before old ones are dropped."""
@@ -167,3 +174,65 @@ def _put_newest(queue: asyncio.Queue[str], text: str) -> None:
         with contextlib.suppress(asyncio.QueueEmpty):
             queue.get_nowait()
     queue.put_nowait(text)
+
+
+def rounded(values: np.ndarray) -> dict[str, float | None]:
+    """Parameter values (len(NAMES),) by name for JSON (4 decimals; NaN as null)."""
+    return {
+        n: round(float(v), 4) if np.isfinite(v) else None
+        for n, v in zip(NAMES, values, strict=True)
+    }
+
+
+class FramePublisher:
+    """Servo frames as ``WS /live`` ``frame`` messages on ``hub`` (none while no one listens).
+
+    ``extras()`` gives the fields read from the rest of the service at each frame
+    (``servos``, ``lost``, ``loop``)."""
+
+    def __init__(
+        self,
+        hub: LiveHub,
+        servo_map: ServoMap,
+        clock: Callable[[], float],
+        epoch: float,
+        extras: Callable[[], dict[str, Any]],
+    ) -> None:
+        self.hub = hub
+        self.servo_map = servo_map
+        self.clock = clock
+        self.epoch = epoch
+        self.extras = extras
+
+    def frame(
+        self,
+        job_id: str | None,
+        timeline: Timeline,
+        t: float,
+        commanded: np.ndarray,
+        measured: np.ndarray,
+    ) -> None:
+        """One frame at ``t`` on ``timeline``: ``commanded`` (len(NAMES),) parameters and the
+        ``measured`` (n_servos,) ticks they became; ``job_id`` None while idle."""
+        if not self.hub.clients:
+            return
+        params = twin(self.servo_map, measured[None, :], commanded[None, :])[0]
+        phone = None
+        if job_id is not None:
+            for p in timeline.phones():
+                if p.start <= t < p.end:
+                    phone = p.symbol
+                    break
+        self.hub.publish(
+            {
+                "type": "frame",
+                "t": round(float(t), 4),
+                "clock": round(self.clock() - self.epoch, 4),
+                "state": "speaking" if job_id is not None else "idle",
+                "id": job_id,
+                "phone": phone,
+                "commanded": rounded(commanded),
+                "measured": rounded(params),
+                **self.extras(),
+            }
+        )

@@ -271,43 +271,60 @@ class BodyLimit:
             await self._too_large(f"{int(length)} bytes (Content-Length)")(scope, receive, send)
             return
         deadline = asyncio.get_running_loop().time() + self.timeout_s
-        got = 0
-        done = False
-        started = False
-
-        async def bounded() -> Message:
-            nonlocal got, done
-            if done:  # the body is in: later reads wait for the disconnect, unbounded
-                return await receive()
-            remaining = deadline - asyncio.get_running_loop().time()
-            try:
-                async with asyncio.timeout(max(remaining, 0.0)):
-                    message = await receive()
-            except TimeoutError:
-                raise BodyTimeout from None
-            if message["type"] == "http.request":
-                got += len(message.get("body", b""))
-                if got > self.max_bytes:
-                    raise BodyTooLarge
-                done = not message.get("more_body", False)
-            return message
-
-        async def watched(message: Message) -> None:
-            nonlocal started
-            if message["type"] == "http.response.start":
-                started = True
-            await send(message)
-
+        body = _BoundedBody(receive, self.max_bytes, deadline)
+        watched = _StartWatch(send)
         try:
-            await self.app(scope, bounded, watched)
+            await self.app(scope, body, watched)
         except BodyTooLarge:
-            if not started:
+            if not watched.started:
                 await self._too_large(f"over {self.max_bytes} bytes so far")(scope, receive, send)
         except BodyTimeout:
-            if not started:
+            if not watched.started:
                 await error_response(
                     408,
-                    f"the body took over {self.timeout_s:g} s to arrive ({got} bytes); send "
-                    "it whole",
+                    f"the body took over {self.timeout_s:g} s to arrive ({body.got} bytes); "
+                    "send it whole",
                     close=True,
                 )(scope, receive, send)
+
+
+class _BoundedBody:
+    """An ASGI ``receive`` that raises :class:`BodyTooLarge` past ``max_bytes`` and
+    :class:`BodyTimeout` past ``deadline`` (on the event loop's clock) until the body is in."""
+
+    def __init__(self, receive: Receive, max_bytes: int, deadline: float) -> None:
+        self._receive = receive
+        self.max_bytes = max_bytes
+        self.deadline = deadline
+        self.got = 0
+        self.done = False
+
+    async def __call__(self) -> Message:
+        if self.done:  # the body is in: later reads wait for the disconnect, unbounded
+            return await self._receive()
+        remaining = self.deadline - asyncio.get_running_loop().time()
+        try:
+            async with asyncio.timeout(max(remaining, 0.0)):
+                message = await self._receive()
+        except TimeoutError:
+            raise BodyTimeout from None
+        if message["type"] == "http.request":
+            self.got += len(message.get("body", b""))
+            if self.got > self.max_bytes:
+                raise BodyTooLarge
+            self.done = not message.get("more_body", False)
+        return message
+
+
+class _StartWatch:
+    """An ASGI ``send`` that notes whether the response has started (then no error answer
+    can replace it)."""
+
+    def __init__(self, send: Send) -> None:
+        self._send = send
+        self.started = False
+
+    async def __call__(self, message: Message) -> None:
+        if message["type"] == "http.response.start":
+            self.started = True
+        await self._send(message)
