@@ -39,7 +39,6 @@ from synthesis.types import PARAMETERS
 from talkinghead.report import Counters
 from talkinghead.signals import SHUTDOWN_DEADLINE_S, signals_deferred
 from talkinghead.stages.playback import quick_thread_switches
-from talkinghead.stages.simulator import start_sim
 
 log = logging.getLogger(__name__)
 
@@ -58,6 +57,8 @@ def connected(
     port = port or head.bus.port
     server = None
     if port == "sim":
+        from talkinghead.stages.simulator import start_sim  # the sim only when asked for
+
         server, head = start_sim(head, {})
         port = head.bus.port
     try:
@@ -266,6 +267,9 @@ class BusSession:
 
     def _bring_up(self) -> None:
         if self.port == "sim":
+            # Imported here: a head on a real port loads no simulator (4 MB).
+            from talkinghead.stages.simulator import start_sim
+
             self.server, self.head = start_sim(self.head, self.sim_options)
             self.bus_info["pty"] = self.head.bus.port
         head = self.head
