@@ -140,23 +140,7 @@ class PtyServer(PtyHost):
                 log.info("sim bus unplugged at %.3f s", now - bus.started_at)
                 self.close()
                 return
-            timeout = _IDLE_S
-            if queue:
-                timeout = min(timeout, queue[0][0] - now)
-            if bus.parser.pending:
-                timeout = min(timeout, bus.packet_timeout_s)
-            unplug = bus.unplug_time
-            if unplug is not None:
-                timeout = min(timeout, unplug - now)
-            if timeout > _SPIN_S:
-                readable = self.wait(timeout)
-            else:
-                readable = self.wait(0)
-                if not readable and queue:
-                    yield_gil = self.client_in_process
-                    while time.monotonic() < queue[0][0]:
-                        if yield_gil:
-                            time.sleep(0)  # let the client's thread have the GIL
+            readable = self._wait_for_work(self._next_timeout(queue, now), queue)
             now = time.monotonic()
             out = bus.receive(port.read(), now, port.line_baudrate()) if readable else bus.poll(now)
             for item in out:
@@ -168,6 +152,34 @@ class PtyServer(PtyHost):
                 due.append(heapq.heappop(queue)[2])
             if due:
                 port.write(b"".join(due))  # one syscall: one GIL hand-off, not one each
+
+    def _next_timeout(self, queue: list[tuple[float, int, bytes]], now: float) -> float:
+        """Seconds until the next thing due: a queued reply, a half-parsed packet's timeout,
+        the unplug fault (at most the idle wait)."""
+        bus = self.bus
+        timeout = _IDLE_S
+        if queue:
+            timeout = min(timeout, queue[0][0] - now)
+        if bus.parser.pending:
+            timeout = min(timeout, bus.packet_timeout_s)
+        unplug = bus.unplug_time
+        if unplug is not None:
+            timeout = min(timeout, unplug - now)
+        return timeout
+
+    def _wait_for_work(self, timeout: float, queue: list[tuple[float, int, bytes]]) -> bool:
+        """Wait up to ``timeout`` for bytes from the client; a wait shorter than the spin
+        threshold spins to the first queued reply's time instead (select cannot sleep that
+        precisely). True when the client's bytes are readable."""
+        if timeout > _SPIN_S:
+            return bool(self.wait(timeout))
+        readable = bool(self.wait(0))
+        if not readable and queue:
+            yield_gil = self.client_in_process
+            while time.monotonic() < queue[0][0]:
+                if yield_gil:
+                    time.sleep(0)  # let the client's thread have the GIL
+        return readable
 
     def _run(self) -> None:
         try:

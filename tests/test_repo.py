@@ -24,8 +24,8 @@ top README's Tests section and each file's docstring)."""
 MAX_LINES = 500
 
 TOO_LONG_FOR_NOW: dict[str, str] = {
-    # Each is being split by the work package named (PLAN_21.md); the lead drops the line
-    # when it lands, and the test below fails on a line that is no longer needed.
+    # A module being split goes here with who splits it; the test below fails on a line
+    # that is no longer needed. None since #21 landed.
 }
 """Modules over MAX_LINES today, each with the work package that owns shortening it."""
 
@@ -51,12 +51,13 @@ def test_no_module_is_over_500_lines() -> None:
     assert too_long == {}, "split these modules (or, while a WP splits one, list it here)"
 
 
-@pytest.mark.parametrize("rel", sorted(TOO_LONG_FOR_NOW))
-def test_each_allowance_is_still_needed(rel: str) -> None:
-    path = ROOT / rel
-    assert path.exists() and _lines(path) > MAX_LINES, (
-        f"{rel} is split or short now: drop it from TOO_LONG_FOR_NOW ({TOO_LONG_FOR_NOW[rel]})"
-    )
+def test_each_allowance_is_still_needed() -> None:
+    stale = [
+        f"{rel} ({owner})"
+        for rel, owner in TOO_LONG_FOR_NOW.items()
+        if not ((ROOT / rel).exists() and _lines(ROOT / rel) > MAX_LINES)
+    ]
+    assert stale == [], "split or short now: drop these from TOO_LONG_FOR_NOW"
 
 
 def readme_misses(package: Path) -> list[str]:
@@ -99,13 +100,12 @@ COMPLEXITY = ("C901", "PLR0912", "PLR0915")
 
 
 def test_each_complexity_exemption_is_still_needed() -> None:
-    # pyproject's per-file-ignores exempt the files whose functions a work package of #21 is
-    # still splitting. Each (file, rule) exempted must still be broken there, and nothing
-    # else may be: so a line left behind after its WP lands fails here, by name.
+    # pyproject's per-file-ignores may exempt a file whose functions are being split (none
+    # is, since #21 landed). Each (file, rule) exempted must still be broken there, and
+    # nothing else may be: so a line left behind after its split lands fails here, by name.
     config = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))
     ignores = config["tool"]["ruff"]["lint"]["per-file-ignores"]
     exempted = {(f, code) for f, codes in ignores.items() for code in codes if code in COMPLEXITY}
-    assert exempted  # the rules are on, with the exemptions of the WPs still open
     command = [sys.executable, "-m", "ruff", "check", "--no-cache", "--exit-zero"]
     command += ["--select", ",".join(COMPLEXITY), "--config", "lint.per-file-ignores={}"]
     proc = subprocess.run(

@@ -46,7 +46,6 @@ from __future__ import annotations
 
 import logging
 import math
-import subprocess
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -69,16 +68,15 @@ from controller.bus import BusError
 from controller.config import HeadConfig, load_head
 from controller.fidelity import follow_fidelity
 from controller.follow import EASE_S, HOLD_S, RETURN_S, STALL_S, FollowTimeline
-from controller.mirror import measured_trajectory, tracking_report
+from controller.mirror import tracking_report
 from controller.player import Recording
 from controller.series import Series
-from synthesis.timeline import Timeline
-from synthesis.types import Trajectory
-from talkinghead.atomic import OutputError, temp_beside, write_bytes
+from talkinghead.atomic import OutputError
 from talkinghead.report import build_report, json_ready, jsonable, write_report
 from talkinghead.signals import interrupts_noted, signals_deferred
+from talkinghead.stages.mimic_outputs import write_outputs
 from talkinghead.stages.outputs import MIRRORS, WINDOWS, open_window
-from talkinghead.stages.session import BusSession, add_bus_fields, render_video, run_ended
+from talkinghead.stages.session import BusSession, add_bus_fields, run_ended
 from talkinghead.validate import check_output
 
 log = logging.getLogger(__name__)
@@ -280,55 +278,6 @@ def _input_fields(
     }
 
 
-def _captured_csv(log_: SampleLog, t0: float) -> bytes:
-    """``t,<OUTPUTS>,confidence``, one row a frame read with a face (capture's columns)."""
-    n = len(log_)
-    values = np.asarray(log_.values)[:n]
-    keep = np.all(np.isfinite(values), axis=1) if n else np.zeros(0, dtype=bool)
-    t = np.asarray(log_.delivered)[:n][keep] - t0
-    conf = np.asarray(log_.confidence)[:n][keep]
-    lines = [",".join(("t", *OUTPUTS, "confidence"))]
-    for ti, row, c in zip(t, values[keep], conf, strict=True):
-        lines.append(",".join((f"{ti:.6f}", *(f"{v:.5g}" for v in row), f"{c:.3g}")))
-    return ("\n".join(lines) + "\n").encode("utf-8")
-
-
-def _sound_track(video: Path, beside: Path) -> Path | None:
-    """The video's sound as a WAV in a hidden file beside ``beside``, or ``None`` if it has
-    none (or ffmpeg cannot read it)."""
-    import imageio_ffmpeg
-
-    wav = temp_beside(beside.with_suffix(".wav"))
-    cmd = [imageio_ffmpeg.get_ffmpeg_exe(), "-nostdin", "-v", "error", "-y", "-i", str(video),
-           "-vn", "-ac", "1", "-ar", "22050", "-f", "wav", str(wav)]  # fmt: skip
-    done = subprocess.run(cmd, capture_output=True, check=False)
-    if done.returncode != 0 or wav.stat().st_size <= 44:
-        wav.unlink(missing_ok=True)
-        return None
-    return wav
-
-
-def _video(
-    opts: MimicOptions, checked: _Checked, rec: Recording, session: BusSession
-) -> dict[str, Any]:
-    """The commanded face and the measured twin side by side (the input's sound muxed)."""
-    assert opts.video_out is not None
-    commanded = Trajectory(np.asarray(rec.times), rec.array("commanded"), OUTPUTS)
-    timeline = Timeline(names=OUTPUTS)
-    timeline.append(commanded)
-    timeline.close()
-    measured = measured_trajectory(session.servo_map, rec)
-    audio = None
-    if isinstance(checked.source, VideoFileSource):
-        audio = _sound_track(checked.source.path, opts.video_out)
-    try:
-        # The face's own blinks drive the lids: no automatic ones on top.
-        return render_video(opts.video_out, opts.mirror, timeline, measured, audio, blink=False)
-    finally:
-        if audio is not None:
-            audio.unlink(missing_ok=True)
-
-
 def mimic(opts: MimicOptions, clock: Callable[[], float] = time.monotonic) -> MimicResult:
     """Run one ``mimic``; never raises for a bus fault or an output that failed (the result
     carries it). Bad input raises ``ValueError`` before anything is touched."""
@@ -342,73 +291,81 @@ def mimic(opts: MimicOptions, clock: Callable[[], float] = time.monotonic) -> Mi
     )
     session.spawn_guardian()  # a kill -9 mid-mimic leaves the head as on_exit says
     warmup_frames = math.ceil(opts.warmup * source.fps) if capture.adapt else 0
-    faces: LiveFaces | None = None
-    recording: Recording | None = None
-    window: Any = None
-    show: Callable[[np.ndarray, np.ndarray], None] | None = None
+    run = _Run()
     error: BaseException | None = None
     errors: list[str] = []
     video_info: dict[str, Any] | None = None
-    t0 = math.nan
     try:
         with interrupts_noted() as noted:
             try:
                 if opts.window:  # before the bus: a window that cannot open is bad input
-                    window, show = open_window(opts.window, session.servo_map,
+                    run.window, run.show = open_window(opts.window, session.servo_map,
                                                title="talkinghead mimic", blink=False)  # fmt: skip
-                with session:
-                    player = session.player(on_frame=_on_frame(follow, samples, clock, show))
-                    recording = player.recording
-                    t0 = clock() + START_S
-
-                    def on_sample(s: FaceSample, t0: float = t0) -> None:
-                        samples.add(s)
-                        follow.push(s.delivered - t0, s.followed, s.index)
-
-                    def on_end(err: BaseException | None, t0: float = t0) -> None:
-                        follow.close(err, end=clock() - t0)
-
-                    faces = LiveFaces(source, capture, on_sample, on_end,
-                                      warmup_frames=warmup_frames)  # fmt: skip
-                    until = None if opts.duration is None else t0 + opts.duration
-                    faces.start(t0, until)
-                    log.info("following %s on %s", source.name, session.head.bus.port)
-                    player.play(follow, t0)
+                _play(run, opts, checked, session, follow, samples, clock, warmup_frames)
             except BaseException as exc:
                 error = exc
             finally:
-                if faces is not None:
-                    faces.stop()
+                if run.faces is not None:
+                    run.faces.stop()
                 else:
                     source.release()
                 capture.close()
         error, ended = run_ended(session, error, noted.interrupted)
         if follow.error is not None and ended == "finished":  # the input failed, not the head
             error, ended = error or follow.error, "input_failed"
-        interrupted = ended == "interrupted" or bool(session.signals_deferred)
-        if opts.out is not None and len(samples):
-            try:
-                write_bytes(opts.out, _captured_csv(samples, t0), "trajectory")
-            except OutputError as exc:
-                errors.append(str(exc))
-        played = recording is not None and recording.frames_sent >= 2
-        if opts.video_out is not None and recording is not None and played and not interrupted:
-            try:
-                video_info = _video(opts, checked, recording, session)
-            except KeyboardInterrupt as exc:
-                error, ended = error or exc, "interrupted"
-                errors.append(f"video {opts.video_out} not written: interrupted")
-            except Exception as exc:  # the report must still be written
-                error = error or exc
-                errors.append(f"video {opts.video_out} not written: {exc}")
-        if errors and ended == "finished":
-            ended = "output_failed"
+        error, ended, video_info = write_outputs(
+            opts, checked, session, samples, run.recording, run.t0, error, ended, errors
+        )
     finally:
         session.release_guardian()  # a bus that never came up (bad input, Ctrl-C before)
-        if window is not None:
-            window.close()
-    return _finish(opts, checked, session, faces, samples, recording, t0, warmup_frames,
-                   error, ended, errors, video_info, window, t_start)  # fmt: skip
+        if run.window is not None:
+            run.window.close()
+    return _finish(opts, checked, session, run.faces, samples, run.recording, run.t0,
+                   warmup_frames, error, ended, errors, video_info, run.window,
+                   t_start)  # fmt: skip
+
+
+@dataclass
+class _Run:
+    """What one run has started so far, for the cleanup whatever stopped it."""
+
+    faces: LiveFaces | None = None
+    recording: Recording | None = None
+    window: Any = None
+    show: Callable[[np.ndarray, np.ndarray], None] | None = None
+    t0: float = math.nan
+
+
+def _play(
+    run: _Run,
+    opts: MimicOptions,
+    checked: _Checked,
+    session: BusSession,
+    follow: FollowTimeline,
+    samples: SampleLog,
+    clock: Callable[[], float],
+    warmup_frames: int,
+) -> None:
+    """Bring the bus up, start the capture and follow the face until the source ends, the
+    duration is over or something stops it (``run`` holds what was started)."""
+    with session:
+        player = session.player(on_frame=_on_frame(follow, samples, clock, run.show))
+        run.recording = player.recording
+        t0 = run.t0 = clock() + START_S
+
+        def on_sample(s: FaceSample) -> None:
+            samples.add(s)
+            follow.push(s.delivered - t0, s.followed, s.index)
+
+        def on_end(err: BaseException | None) -> None:
+            follow.close(err, end=clock() - t0)
+
+        run.faces = LiveFaces(checked.source, checked.capture, on_sample, on_end,
+                              warmup_frames=warmup_frames)  # fmt: skip
+        until = None if opts.duration is None else t0 + opts.duration
+        run.faces.start(t0, until)
+        log.info("following %s on %s", checked.source.name, session.head.bus.port)
+        player.play(follow, t0)
 
 
 def _on_frame(

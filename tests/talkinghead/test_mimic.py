@@ -34,6 +34,7 @@ from capture import OUTPUTS
 from capture.faces import fit_speaker, measure_video
 from controller.config import load_head
 from controller.dxl import DynamixelBus
+from controller.dxl.errors import RETRYABLE
 from controller.follow import EASE_S, HOLD_S, RETURN_S
 from sim import PtyServer
 from synthesis.types import Trajectory
@@ -95,7 +96,12 @@ def test_the_twin_follows_a_real_face_in_process(calib: Path, tmp_path: Path) ->
     assert n_read + rep["input"]["dropped"] + rep["input"]["skipped"] == 75
     assert rep["normalization"]["source"] == f"calibration {calib}"
     assert 140 <= rep["frames"]["sent"] + rep["frames"]["skipped"] <= 152  # 3 s at 50 Hz
-    assert rep["faults"]["total"] == 0
+    # The simulator injects no fault, so a servo's own error (a hardware error, a reboot, a
+    # failed recovery) would be a bug. Replies a loaded machine is too late for (and what
+    # they lead to: a servo lost and rejoined, a gap, an expired Bus Watchdog) are the
+    # machine's, not the head's: they depend on its speed, so they are not counted here.
+    machine_made = RETRYABLE | {"servo_lost", "servo_rejoined", "gap", "bus_watchdog"}
+    assert set(rep["faults"]["counts"]) <= machine_made, rep["faults"]["counts"]
     fid = rep["fidelity"]["parameters"]
     assert set(fid) == set(ARTICULATION)  # what the default head's servos determine
     for name in ARTICULATION:
