@@ -28,6 +28,9 @@ from typing import Any
 MAX_ANSWER_BYTES = 64 * 1024 * 1024
 """Longest answer read (an utterance's report of hours of speech is a few MB)."""
 
+VOICE_TIMEOUT_S = 120.0
+"""How long a ``/say`` with a voice may take to answer (the service aligns it first)."""
+
 FINAL_STATES = frozenset({"done", "stopped", "failed", "cancelled"})
 """States an utterance does not leave."""
 
@@ -67,6 +70,28 @@ def _json_object(url: str, raw: bytes) -> dict[str, Any]:
     return value
 
 
+def voice_form(
+    fields: dict[str, Any], wav: bytes, filename: str = "speech.wav"
+) -> tuple[bytes, str]:
+    """A ``/say`` ``multipart/form-data`` body: the WAV file's bytes ``wav`` as the file part
+    ``speech``, ``fields`` (text, lang, ...) as the JSON part ``json``; the body and its
+    Content-Type."""
+    boundary = "talkinghead-" + os.urandom(12).hex()
+    while boundary.encode() in wav:  # 96 random bits: only to be sure
+        boundary += os.urandom(4).hex()
+    filename = "".join(c for c in filename if c not in '"\\\r\n') or "speech.wav"
+    out = [
+        f'--{boundary}\r\nContent-Disposition: form-data; name="json"\r\n'
+        "Content-Type: application/json\r\n\r\n".encode(),
+        json.dumps(fields).encode("utf-8"),
+        f'\r\n--{boundary}\r\nContent-Disposition: form-data; name="speech"; '
+        f'filename="{filename}"\r\nContent-Type: audio/wav\r\n\r\n'.encode(),
+        wav,
+        f"\r\n--{boundary}--\r\n".encode(),
+    ]
+    return b"".join(out), f"multipart/form-data; boundary={boundary}"
+
+
 def request(
     url: str,
     method: str,
@@ -75,14 +100,18 @@ def request(
     *,
     token: str | None = None,
     timeout: float = 10.0,
+    form: tuple[bytes, str] | None = None,
 ) -> dict[str, Any]:
-    """One JSON request; the decoded answer (raises :class:`ServiceError` for 4xx/5xx)."""
+    """One JSON request (or, with ``form``, a body and its Content-Type); the decoded answer
+    (raises :class:`ServiceError` for 4xx/5xx)."""
     token = token or os.environ.get("TALKINGHEAD_TOKEN")
     headers = {"Accept": "application/json"}
     data = None
     if body is not None:
         data = json.dumps(body).encode("utf-8")
         headers["Content-Type"] = "application/json"
+    elif form is not None:
+        data, headers["Content-Type"] = form
     if token:
         headers["Authorization"] = f"Bearer {token}"
     parts = urllib.parse.urlsplit(url)
@@ -124,6 +153,7 @@ def say(
     model: str | None = None,
     trajectory: str | None = None,
     plan: bool | None = None,
+    speech: bytes | None = None,
     token: str | None = None,
     wait: bool = True,
     timeout: float = 300.0,
@@ -132,7 +162,9 @@ def say(
     """Queue ``text`` (or a ``trajectory`` CSV text); with ``wait`` return its final report.
 
     ``plan`` asks for planned goals (True) or the limiter alone (False); ``None`` leaves it
-    to the service's ``--plan``. ``on_poll`` sees each report while it is waited for."""
+    to the service's ``--plan``. ``speech`` (a WAV file's bytes) is a recorded voice saying
+    ``text``, sent as a multipart upload (:func:`voice_form`) and aligned by the service
+    before it answers. ``on_poll`` sees each report while it is waited for."""
     if trajectory is not None:
         body: dict[str, Any] = {"trajectory": trajectory}
     else:
@@ -141,7 +173,12 @@ def say(
             body["model"] = model
     if plan is not None:
         body["plan"] = plan
-    job = request(url, "POST", "/say", body, token=token)
+    if speech is None:
+        job = request(url, "POST", "/say", body, token=token)
+    else:  # the service aligns the voice before its 202: about a third of its length
+        job = request(
+            url, "POST", "/say", token=token, timeout=VOICE_TIMEOUT_S, form=voice_form(body, speech)
+        )
     job_id = job.get("id")
     if not isinstance(job_id, str) or not job_id:
         raise _not_a_service(url, f"POST /say answered without an utterance id: {job!r:.60}")

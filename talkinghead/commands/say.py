@@ -130,6 +130,22 @@ def _tell_outputs(rep: dict[str, Any], report: Path | None) -> None:
         tell(f"talkinghead say: note: {sink.get('reason')}")  # not played, not written
 
 
+def _voice_bytes(path: Path) -> bytes:
+    """The ``--speech`` file's bytes for the service (a regular file, checked before), not
+    read past what the service takes."""
+    from talkinghead.serve.requests import MAX_SPEECH_BYTES
+
+    try:
+        if path.stat().st_size > MAX_SPEECH_BYTES:
+            raise ValueError(
+                f"--speech {path} is over {MAX_SPEECH_BYTES} bytes, what the service takes "
+                "(MAX_SPEECH_BYTES); send a shorter recording, or mono / 16 kHz"
+            )
+        return path.read_bytes()
+    except OSError as exc:
+        raise ValueError(f"cannot read --speech {path}: {exc.strerror}") from None
+
+
 def _through_server(args: argparse.Namespace) -> int:
     """``say --server URL``: the service speaks; its report is printed / written."""
     from talkinghead import client
@@ -154,6 +170,7 @@ def _through_server(args: argparse.Namespace) -> int:
         except (OSError, UnicodeDecodeError) as exc:
             why = exc.strerror if isinstance(exc, OSError) else "not UTF-8 text"
             raise ValueError(f"cannot read --trajectory {args.trajectory}: {why}") from None
+    speech = None if args.speech is None else _voice_bytes(args.speech)
     try:
         # Waits as long as the service speaks (a long text takes minutes): Ctrl-C ends it.
         with Progress("say", unit="s of audio") as bar:
@@ -164,6 +181,7 @@ def _through_server(args: argparse.Namespace) -> int:
                 model=args.model,
                 trajectory=csv_text,
                 plan=None if args.plan is None else args.plan == "on",
+                speech=speech,
                 timeout=math.inf,
                 on_poll=_playing(bar),
             )
@@ -199,8 +217,6 @@ def run(args: argparse.Namespace) -> int:
     if args.speech is not None:
         if args.trajectory is not None:
             raise ValueError("--speech plays a voice with its text, not a --trajectory")
-        if args.server is not None:
-            raise ValueError("--speech does not go with --server: the service takes text only")
         why = problem(args.speech)
         if why is not None:  # before looking for its text
             raise ValueError(f"--speech {args.speech} {why}; give a WAV recording")

@@ -2,7 +2,7 @@
 
 | method | path | what |
 |---|---|---|
-| POST | ``/say`` | ``{"text", "lang", "model", "plan"}`` or ``{"trajectory", "plan"}`` → 202 |
+| POST | ``/say`` | ``{"text", "lang", "model", "plan"}``, ``{"trajectory", "plan"}``, a voice |
 | POST | ``/stop`` | barge-in → 200 ``{"stopped": id or null, "cleared": [ids]}`` |
 | GET | ``/status`` | state, queue, per-servo telemetry, faults, lost servos, clamps |
 | GET | ``/utterances/{id}`` | the utterance's report (:class:`talkinghead.report.ServiceReport`) |
@@ -15,7 +15,9 @@ must carry it: header ``Authorization: Bearer TOKEN``, query ``?token=TOKEN`` (w
 a cookie, so the page's own files and its WebSocket follow), or that cookie; otherwise 401.
 On a local bind, requests must name a local ``Host`` (a loopback address or ``localhost``:
 no DNS rebinding); on any bind, an ``Origin`` must be the host the request went to (no other
-site's page driving the head); POSTs must be ``application/json`` (no cross-site form posts).
+site's page driving the head); POSTs must be ``application/json`` (no cross-site form posts;
+``/say`` also takes ``multipart/form-data`` whose ``speech`` is a file part). A voice is
+``{"speech": "<base64 WAV>", "text", ...}`` or a multipart upload (:mod:`.voice`).
 The layers that check these, bound bodies and log each request are in
 :mod:`talkinghead.serve.middleware`; the server's own limits in :mod:`talkinghead.serve.server`.
 Request bodies are parsed and checked (JSON, CSV, espeak-ng's transcription) off the event
@@ -49,7 +51,12 @@ from talkinghead.serve.middleware import (
     error_response,
 )
 from talkinghead.serve.parsing import BodyParser
-from talkinghead.serve.requests import MAX_BODY_BYTES, RequestError, parse_json_body
+from talkinghead.serve.requests import (
+    MAX_BODY_BYTES,
+    MAX_SAY_BODY_BYTES,
+    RequestError,
+    parse_json_body,
+)
 from talkinghead.serve.server import ServerLimits
 from talkinghead.serve.service import LiveService
 
@@ -121,9 +128,10 @@ class Routes:
         """``POST /say``: queue one utterance → 202 ``{"id", "state"}``."""
         received = self.service.clock()
         try:
-            _json_only(request)
-            # JSON, the CSV and espeak-ng's transcription: off the event loop (parsing.py).
-            req = await self.parser.parse(await request.body())
+            kind = _json_only(request, also=("multipart/form-data",))
+            # JSON, the CSV, a voice's alignment, espeak-ng: off the event loop (parsing.py).
+            content_type = request.headers["content-type"] if kind != JSON else JSON
+            req = await self.parser.parse(await request.body(), content_type)
             job = self.service.say(req, received)
         except RequestError as exc:
             return JSONResponse(exc.as_json(), status_code=exc.status)
@@ -263,7 +271,12 @@ def build_app(
         lifespan=lifespan,
     )
     # add_middleware wraps: the last added runs first (AccessLog, then Guard, then BodyLimit).
-    app.add_middleware(BodyLimit, max_bytes=MAX_BODY_BYTES, timeout_s=limits.body_timeout_s)
+    app.add_middleware(
+        BodyLimit,
+        max_bytes=MAX_BODY_BYTES,
+        timeout_s=limits.body_timeout_s,
+        paths={"/say": MAX_SAY_BODY_BYTES},  # a voice; the parser refuses a big one without
+    )
     app.add_middleware(Guard, token=token, local=local)
     app.add_middleware(AccessLog)
     return app
@@ -284,9 +297,15 @@ async def _read_until_closed(websocket: WebSocket) -> None:
                 return
 
 
-def _json_only(request: Request) -> None:
+JSON = "application/json"
+
+
+def _json_only(request: Request, also: tuple[str, ...] = ()) -> str:
+    """The request's media type if it is JSON (or one of ``also``); 415 otherwise."""
     kind = request.headers.get("content-type", "").split(";")[0].strip().lower()
-    if kind != "application/json":
+    if kind != JSON and kind not in also:
         raise RequestError(
-            415, f"Content-Type {kind or 'none'!r}: send the body as application/json"
+            415,
+            f"Content-Type {kind or 'none'!r}: send the body as {' or '.join((JSON, *also))}",
         )
+    return kind

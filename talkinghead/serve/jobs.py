@@ -5,6 +5,7 @@ playback, and the finished reports kept."""
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import threading
 from collections import OrderedDict, deque
 from collections.abc import Callable
@@ -41,8 +42,10 @@ class Job:
     plan: GoalPlan | None = None
 
     def drop_heavy(self) -> None:
-        """Let go of the audio, the recording and the plan: the report has what matters,
-        and they would grow the service."""
+        """Let go of the audio (a voice's too), the recording and the plan: the report has
+        what matters, and they would grow the service."""
+        if self.request.voice is not None:
+            self.request = dataclasses.replace(self.request, voice=None)
         self.timeline = None
         self.producer = None
         self.plan = None

@@ -250,34 +250,43 @@ class BodyTimeout(Exception):
 
 
 class BodyLimit:
-    """ASGI middleware: bodies bounded in size (``max_bytes``) and time (``timeout_s``)."""
+    """ASGI middleware: bodies bounded in size (``max_bytes``, or ``paths``' own limit for
+    a path) and time (``timeout_s``)."""
 
-    def __init__(self, app: ASGIApp, *, max_bytes: int, timeout_s: float) -> None:
+    def __init__(
+        self,
+        app: ASGIApp,
+        *,
+        max_bytes: int,
+        timeout_s: float,
+        paths: dict[str, int] | None = None,
+    ) -> None:
         self.app = app
         self.max_bytes = max_bytes
         self.timeout_s = timeout_s
+        self.paths = dict(paths or {})
 
-    def _too_large(self, size: str) -> JSONResponse:
-        return error_response(
-            413, f"body is {size}; the limit is {self.max_bytes} bytes", close=True
-        )
+    def _too_large(self, size: str, limit: int) -> JSONResponse:
+        return error_response(413, f"body is {size}; the limit is {limit} bytes", close=True)
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
         if scope["type"] != "http":
             await self.app(scope, receive, send)
             return
+        limit = self.paths.get(scope.get("path", ""), self.max_bytes)
         length = _headers(scope).get("content-length")
-        if length is not None and length.strip().isdigit() and int(length) > self.max_bytes:
-            await self._too_large(f"{int(length)} bytes (Content-Length)")(scope, receive, send)
+        if length is not None and length.strip().isdigit() and int(length) > limit:
+            too_large = self._too_large(f"{int(length)} bytes (Content-Length)", limit)
+            await too_large(scope, receive, send)
             return
         deadline = asyncio.get_running_loop().time() + self.timeout_s
-        body = _BoundedBody(receive, self.max_bytes, deadline)
+        body = _BoundedBody(receive, limit, deadline)
         watched = _StartWatch(send)
         try:
             await self.app(scope, body, watched)
         except BodyTooLarge:
             if not watched.started:
-                await self._too_large(f"over {self.max_bytes} bytes so far")(scope, receive, send)
+                await self._too_large(f"over {limit} bytes so far", limit)(scope, receive, send)
         except BodyTimeout:
             if not watched.started:
                 await error_response(

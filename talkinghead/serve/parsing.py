@@ -1,6 +1,7 @@
 """Where ``POST /say`` bodies are parsed: never on the event loop, big ones not in this process.
 
-A text request is small (at most 1000 characters) and its check needs espeak-ng's
+A voice (``"speech"``, :mod:`talkinghead.serve.voice`) is aligned in the worker process,
+whatever its size. A text request is small (at most 1000 characters) and its check needs espeak-ng's
 transcription, which is warm in the service: it is parsed in a worker thread. A body over
 :data:`PROCESS_BYTES` is a trajectory CSV (or junk): parsing 1 MB of CSV takes a few hundred
 milliseconds of Python, and in a thread it holds the GIL against the event loop, the motion
@@ -81,14 +82,19 @@ class BodyParser:
         """Start the worker process now (about a second), not on the first big body."""
         self._worker().submit(_ready)
 
-    async def parse(self, body: bytes) -> SayRequest:
-        """The validated request, or a :class:`RequestError` (4xx; 503 if the worker died)."""
+    async def parse(self, body: bytes, content_type: str = "application/json") -> SayRequest:
+        """The validated request, or a :class:`RequestError` (4xx; 503 if the worker died).
+
+        A body that may carry a voice (multipart, or ``"speech"`` in it) goes to the worker
+        process whatever its size: aligning it is seconds of Python and numpy."""
         languages, models = frozenset(self.languages()), tuple(self.models())
-        if len(body) <= PROCESS_BYTES:
-            return await asyncio.to_thread(parse_say, body, languages, models)
+        voice = not content_type.startswith("application/json") or b'"speech"' in body
+        args = (body, languages, models, content_type)
+        if len(body) <= PROCESS_BYTES and not voice:
+            return await asyncio.to_thread(parse_say, *args)
         loop = asyncio.get_running_loop()
         try:
-            return await loop.run_in_executor(self._worker(), parse_say, body, languages, models)
+            return await loop.run_in_executor(self._worker(), parse_say, *args)
         except concurrent.futures.process.BrokenProcessPool:
             log.warning("the body parser's worker process died; starting another")
             self.close()

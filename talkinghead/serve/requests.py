@@ -1,8 +1,12 @@
 """The body of ``POST /say``, validated before anything is queued.
 
 A request is ``{"text": "...", "lang": "cs", "model": "..."}`` or ``{"trajectory": "<CSV>"}``,
-either with an optional ``"plan": true|false`` (plan the goals within the servos' limits, as
-``say --plan``; default: the service's ``--plan``).
+or a recorded voice and its text: ``{"speech": "<base64 WAV>", "text": "...", "lang": ...}``,
+or the same as ``multipart/form-data`` with the WAV as the file part ``speech`` beside a
+``json`` part holding the other fields (or the fields ``text``, ``lang``, ``model``, ``plan``
+as parts of their own; :mod:`talkinghead.serve.voice`). Any of them with an optional
+``"plan": true|false`` (plan the goals within the servos' limits, as ``say --plan``;
+default: the service's ``--plan``).
 Every problem is a :class:`RequestError` with the HTTP status and one line naming the field
 and the fix; nothing reaches the head until the request is whole.
 """
@@ -12,10 +16,13 @@ from __future__ import annotations
 import json
 from collections.abc import Callable, Collection, Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from synthesis.types import PARAMETERS, Trajectory
 from talkinghead.validate import check_text, unplayable_columns
+
+if TYPE_CHECKING:
+    from talkinghead.stages.speech import Voice
 
 MAX_TEXT_CHARS = 1000
 """Longest text one request may carry (about a minute of speech)."""
@@ -28,26 +35,46 @@ MAX_SPEECH_S = MAX_TRAJECTORY_S
 estimate from espeak-ng's transcription, made before the 202)."""
 
 MAX_BODY_BYTES = 1 << 20
-"""Largest request body the service reads."""
+"""Largest request body the service reads (but ``/say``'s, which may carry a voice)."""
 
-FIELDS: tuple[str, ...] = ("text", "lang", "model", "trajectory", "plan")
+MAX_SPEECH_BYTES = 16 << 20
+"""Largest recorded voice (the WAV file's bytes) one request may carry: 16 MiB is 87 s of
+48 kHz 16-bit stereo, or :data:`MAX_VOICE_S` of 16 kHz mono and more."""
+
+MAX_VOICE_S = MAX_TRAJECTORY_S
+"""Longest recorded voice one request may carry, in seconds (it is aligned whole before the
+202, about a third of its length in time, so the caller waits that long)."""
+
+MAX_SAY_BODY_BYTES = 4 * (MAX_SPEECH_BYTES // 3 + 1) + MAX_BODY_BYTES
+"""Largest ``/say`` body: a voice in base64 beside a text (bodies without a voice are still
+refused past :data:`MAX_BODY_BYTES`)."""
+
+FIELDS: tuple[str, ...] = ("text", "lang", "model", "trajectory", "plan", "speech")
 
 
 class RequestError(ValueError):
     """A refused request: ``status`` (4xx) and a message naming the input and the fix."""
 
-    def __init__(self, status: int, message: str, field: str | None = None) -> None:
+    def __init__(
+        self,
+        status: int,
+        message: str,
+        field: str | None = None,
+        details: Mapping[str, Any] | None = None,
+    ) -> None:
         super().__init__(message)
         self.status = status
         self.field = field
+        self.details = dict(details or {})
 
     def as_json(self) -> dict[str, Any]:
-        """The error body: ``{"error": message, "field": name or null}``."""
-        return {"error": str(self), "field": self.field}
+        """The error body: ``{"error": message, "field": name or null}`` and the
+        ``details`` (a voice's ``match_score`` and ``match_threshold``)."""
+        return {"error": str(self), "field": self.field, **self.details}
 
     def __reduce__(self) -> tuple[Any, ...]:
         # Whole across a process boundary (the body parser's worker process).
-        return (RequestError, (self.status, str(self), self.field))
+        return (RequestError, (self.status, str(self), self.field, self.details))
 
 
 @dataclass(frozen=True)
@@ -59,12 +86,18 @@ class SayRequest:
     model: str | None = None
     trajectory: Trajectory | None = None
     plan: bool | None = None  # None: the service's default (serve --plan)
+    voice: Voice | None = None  # a recorded voice saying ``text``, aligned to it
 
 
-def parse_json_body(body: bytes) -> dict[str, Any]:
-    """The body as a JSON object, or a :class:`RequestError` (400/413)."""
-    if len(body) > MAX_BODY_BYTES:
-        raise RequestError(413, f"body is {len(body)} bytes; the limit is {MAX_BODY_BYTES}")
+def check_body_size(body: bytes, limit: int = MAX_BODY_BYTES) -> None:
+    """A :class:`RequestError` (413) for a body over ``limit`` bytes, naming the limit."""
+    if len(body) > limit:
+        raise RequestError(413, f"body is {len(body)} bytes; the limit is {limit}")
+
+
+def parse_json_body(body: bytes, limit: int = MAX_BODY_BYTES) -> dict[str, Any]:
+    """The body as a JSON object, or a :class:`RequestError` (400; 413 past ``limit``)."""
+    check_body_size(body, limit)
     if not body.strip():
         return {}
     try:
@@ -80,10 +113,18 @@ def parse_json_body(body: bytes) -> dict[str, Any]:
     return data
 
 
-def parse_say(body: bytes, languages: Collection[str], models: Collection[str]) -> SayRequest:
-    """The ``/say`` body as a validated request (:func:`parse_json_body`, :func:`say_request`);
-    a plain function of picklable arguments, so a worker process can run it."""
-    return say_request(parse_json_body(body), languages=lambda: languages, models=models)
+def parse_say(
+    body: bytes,
+    languages: Collection[str],
+    models: Collection[str],
+    content_type: str = "application/json",
+) -> SayRequest:
+    """The ``/say`` body (JSON, or ``multipart/form-data`` as ``content_type`` says) as a
+    validated request, a voice in it aligned to its text; a plain function of picklable
+    arguments, so a worker process can run it."""
+    from talkinghead.serve.voice import parse_voice_body
+
+    return parse_voice_body(body, content_type, languages=languages, models=models)
 
 
 def _string(data: Mapping[str, Any], key: str) -> str | None:

@@ -167,10 +167,12 @@ class LiveService:
             timeline = LiveTimeline(self.idle, notify=self.motion.wake, expressions=self.idle_on)
             planned = self.plan_on if request.plan is None else request.plan
             plan = GoalPlan(self.head, self.servo_map) if planned else None
+            voice = request.voice  # a recorded voice: its aligned phones, its own audio
             producer = SynthesisProducer(
                 timeline,
-                text=request.text,
+                text=request.text if voice is None else None,
                 trajectory=request.trajectory,
+                utterance=None if voice is None else voice.utterance,
                 language=request.language,
                 model=self.models.get(request.model),
                 period=self.period,
@@ -340,6 +342,7 @@ class LiveService:
             error=None if error is None else f"{type(error).__name__}: {error}",
             torque=SERVICE_TORQUE,
             t_start=job.received,
+            speech=None if job.request.voice is None else job.request.voice.report(),
             **plan_fields(job.plan, self.servo_map, rec, job.timeline),
         )
         stop = None

@@ -116,38 +116,70 @@ def read_text_file(path: Path) -> str:
     return text
 
 
-def load_voice(wav: str | Path, text: str, language: str = "cs") -> Voice:
+class VoiceMismatch(ValueError):
+    """A text the recording does not say: the message, and ``match``, the score that fell
+    below :data:`synthesis.align.match.MATCH_Z_MIN`."""
+
+    def __init__(self, message: str, match: float) -> None:
+        super().__init__(message)
+        self.match = match
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        # Whole across a process boundary (the service's body parser).
+        return (VoiceMismatch, (str(self), self.match))
+
+
+def load_voice(
+    wav: str | Path,
+    text: str,
+    language: str = "cs",
+    *,
+    label: str | None = None,
+    max_seconds: float = MAX_SPEECH_S,
+    limit: str = "MAX_SPEECH_S",
+) -> Voice:
     """``wav`` aligned to ``text`` (see the module docstring); ``ValueError`` with one line
-    for a file that is not a readable, non-empty WAV within :data:`MAX_SPEECH_S`, a
-    recording without speech, or a text it does not say."""
+    for a file that is not a readable, non-empty WAV within ``max_seconds`` (named
+    ``limit``), a recording without speech, or a text it does not say
+    (:class:`VoiceMismatch`). Messages name the file as ``label`` (default ``--speech PATH``;
+    the service says ``field 'speech'``)."""
     from synthesis.align import AlignError, TranscriptMismatch, align_speech
     from synthesis.frontend.audio import read_wav
     from synthesis.frontend.base import FrontendError
 
     path = Path(wav)
+    name = label or f"--speech {path}"
+
+    def named(exc: Exception) -> str:  # the lower layers name the file by its path
+        return str(exc).replace(str(path), name) if label else f"--speech: {exc}"
+
     why = problem(path)
     if why is not None:
-        raise ValueError(f"--speech {path} {why}; give a WAV recording")
+        raise ValueError(f"{name} {why}; give a WAV recording")
     if path.stat().st_size == 0:
-        raise ValueError(f"--speech {path} is empty (0 bytes); give a WAV recording")
+        raise ValueError(f"{name} is empty (0 bytes); give a WAV recording")
     if not text.strip():
-        raise ValueError(f"the text of --speech {path} is empty; give what the recording says")
+        raise ValueError(f"the text of {name} is empty; give what the recording says")
     try:
-        audio, rate = read_wav(path, max_seconds=MAX_SPEECH_S, what="--speech (MAX_SPEECH_S)")
+        audio, rate = read_wav(
+            path, max_seconds=max_seconds, what=limit if label else f"--speech ({limit})"
+        )
     except FrontendError as exc:
-        raise ValueError(f"--speech: {exc}") from None
+        raise ValueError(named(exc)) from None
     if audio.shape[0] == 0:
-        raise ValueError(f"--speech {path} holds no samples; give a WAV recording")
+        raise ValueError(f"{name} holds no samples; give a WAV recording")
     try:
         utterance, alignment = align_speech(audio, text, language, rate=rate, source=str(path))
     except TranscriptMismatch as exc:
-        raise ValueError(
-            f"--speech {path}: the recording does not say the text (match score "
-            f"{exc.alignment.match:.2f}, below the {_threshold():g} every right transcript "
-            "reached); check the text or the --lang"
+        score = float(exc.alignment.match)
+        raise VoiceMismatch(
+            f"{name}: the recording does not say the text (match score "
+            f"{score:.2f}, below the {_threshold():g} every right transcript "
+            f"reached); check the text or the {'lang' if label else '--lang'}",
+            score,
         ) from None
     except AlignError as exc:  # its message names the file
-        raise ValueError(f"--speech: {exc}") from None
+        raise ValueError(named(exc)) from None
     return Voice(path, utterance, float(alignment.match), tuple(alignment.warnings))
 
 
