@@ -28,7 +28,7 @@ from typing import Any
 MAX_ANSWER_BYTES = 64 * 1024 * 1024
 """Longest answer read (an utterance's report of hours of speech is a few MB)."""
 
-VOICE_TIMEOUT_S = 120.0
+VOICE_TIMEOUT_S = 300.0
 """How long a ``/say`` with a voice may take to answer (the service aligns it first)."""
 
 FINAL_STATES = frozenset({"done", "stopped", "failed", "cancelled"})

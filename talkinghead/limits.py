@@ -12,7 +12,8 @@
 - ``MAX_SPEECH_S``: longest ``--speech`` recording (10 minutes). It is aligned whole before
   it plays (about a third of its length in time, with the wrong-transcript check), so a
   longer one would keep the head waiting; the aligner itself takes up to 30 minutes
-  (``synthesis.align.MAX_AUDIO_S``, ``talkinghead align``).
+  (``synthesis.align.MAX_AUDIO_S``, ``talkinghead align``). The service takes a voice of at
+  most ``talkinghead.serve.requests.MAX_VOICE_S`` (120 s) and ``MAX_SPEECH_BYTES`` (16 MiB).
 
 Limits that belong to a lower package live there and are named in its refusals too: model
 files (``synthesis.models.files.MAX_MODEL_FILE_BYTES``, 32 MiB, checked before a byte is

@@ -42,8 +42,9 @@ MAX_SPEECH_BYTES = 16 << 20
 48 kHz 16-bit stereo, or :data:`MAX_VOICE_S` of 16 kHz mono and more."""
 
 MAX_VOICE_S = MAX_TRAJECTORY_S
-"""Longest recorded voice one request may carry, in seconds (it is aligned whole before the
-202, about a third of its length in time, so the caller waits that long)."""
+"""Longest recorded voice one request may carry, in seconds. It is aligned whole before the
+202, so the caller waits: 0.6 to 0.8 of its length on two busy cores
+(``benchmarks/bench_serve_speech.py``), some 90 s for the longest."""
 
 MAX_SAY_BODY_BYTES = 4 * (MAX_SPEECH_BYTES // 3 + 1) + MAX_BODY_BYTES
 """Largest ``/say`` body: a voice in base64 beside a text (bodies without a voice are still
