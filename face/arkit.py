@@ -151,26 +151,40 @@ _SIGNED = frozenset({"lip_protrusion", "gaze_x", "gaze_y"})
 """Parameters that go below 0 (:mod:`synthesis.types`)."""
 
 
-def _fit(units: FloatArray, target: FloatArray) -> tuple[FloatArray, tuple[float, float]]:
-    """Weights (52,) in [0, 1] with ``units`` (52, n, 3) summing closest to ``target``
-    (n, 3), and the residual (relative RMS over moved vertices, largest error in metres)."""
-    from scipy.optimize import lsq_linear
+class _UnitSolver:
+    """Bounded least squares onto the Face Units ``units`` (52, n, 3), reduced once.
 
-    moved = np.linalg.norm(target, axis=1) > 1e-5
-    if not moved.any():
-        return np.zeros(len(units)), (0.0, 0.0)
-    # Fit over every vertex either side moves: a unit must not move what the parameter keeps.
-    used = moved | (np.abs(units).max(axis=(0, 2)) > 1e-5)
-    a = units[:, used].reshape(len(units), -1).T
-    # A unit that moves none of these vertices (tongueOut on the skin) is left at 0: the
-    # fit cannot see it, and would give it any value.
-    active = np.abs(a).max(axis=0) > 0
-    w = np.zeros(len(units))
-    w[active] = lsq_linear(a[:, active], target[used].ravel(), bounds=(0.0, 1.0)).x
-    built = np.tensordot(w, units, axes=1)
-    e = np.linalg.norm(built - target, axis=1)
-    rel = float(np.sqrt((e[moved] ** 2).sum() / (np.linalg.norm(target[moved], axis=1) ** 2).sum()))
-    return w, (rel, float(e.max()))
+    The fit runs over the vertices some unit moves: a vertex no unit moves adds a constant to
+    the squared error, whatever the weights. On those rows the system ``A w = b`` has the
+    same minimizer as ``R w = Q^T b`` with ``A = Q R`` (the part of ``b`` outside ``A``'s
+    columns is a constant too), so the QR factorization is taken once and every parameter's
+    fit is a 52-column problem (milliseconds, where the full one took about a second)."""
+
+    def __init__(self, units: FloatArray) -> None:
+        self.units = units
+        self.used = np.abs(units).max(axis=(0, 2)) > 1e-5
+        a = units[:, self.used].reshape(len(units), -1).T
+        # A unit that moves none of these vertices (tongueOut on the skin) is left at 0: the
+        # fit cannot see it, and would give it any value.
+        self.active = np.abs(a).max(axis=0) > 0
+        self.q, self.r = np.linalg.qr(a[:, self.active])
+
+    def fit(self, target: FloatArray) -> tuple[FloatArray, tuple[float, float]]:
+        """Weights (52,) in [0, 1] with the units summing closest to ``target`` (n, 3), and
+        the residual (relative RMS over moved vertices, largest error in metres)."""
+        from scipy.optimize import lsq_linear
+
+        units = self.units
+        moved = np.linalg.norm(target, axis=1) > 1e-5
+        if not moved.any():
+            return np.zeros(len(units)), (0.0, 0.0)
+        w = np.zeros(len(units))
+        rhs = self.q.T @ target[self.used].ravel()
+        w[self.active] = lsq_linear(self.r, rhs, bounds=(0.0, 1.0)).x
+        built = np.tensordot(w, units, axes=1)
+        e = np.linalg.norm(built - target, axis=1)
+        ref = (np.linalg.norm(target[moved], axis=1) ** 2).sum()
+        return w, (float(np.sqrt((e[moved] ** 2).sum() / ref)), float(e.max()))
 
 
 def fit_arkit_map(
@@ -188,7 +202,7 @@ def fit_arkit_map(
     anim = animator if animator is not None else Animator(h)
     _, deltas = linear_map(anim)
     skin = deltas["skin"]
-    units = face_units(h)["skin"]
+    solver = _UnitSolver(face_units(h)["skin"])
     names = parameters if parameters is not None else tuple(
         n for q, n in enumerate(anim.parameters) if np.abs(skin[q]).max() > 1e-7
     )  # fmt: skip
@@ -197,9 +211,9 @@ def fit_arkit_map(
     residual: dict[str, tuple[float, float]] = {}
     for j, name in enumerate(names):
         col = skin[anim.parameters.index(name)]
-        pos[j], residual[name] = _fit(units, col)
+        pos[j], residual[name] = solver.fit(col)
         if name in _SIGNED:
-            neg[j], residual[f"-{name}"] = _fit(units, -col)
+            neg[j], residual[f"-{name}"] = solver.fit(-col)
     return ArkitMap(tuple(names), pos, neg, residual)
 
 
