@@ -6,8 +6,9 @@
 | POST | ``/stop`` | barge-in → 200 ``{"stopped": id or null, "cleared": [ids]}`` |
 | GET | ``/status`` | state, queue, per-servo telemetry, faults, lost servos, clamps |
 | GET | ``/utterances/{id}`` | the utterance's report (:class:`talkinghead.report.ServiceReport`) |
-| WS | ``/live`` | one JSON frame per servo frame (and state, fault, utterance events) |
+| WS | ``/live`` | a JSON frame per servo frame (and events); ``?arkit=1`` adds ARKit weights |
 | GET | ``/`` | the browser twin; ``/head.glb`` the head, ``/static/``, ``/three/`` its files |
+| GET | ``/arkit`` | the head driven by ARKit weights (``/arkit.glb``: with ARKit targets) |
 
 Every error is JSON ``{"error": "...", "field": ...}`` with a 4xx status naming the input
 (a 500, for a bug, is JSON too). With a token (required for a non-local bind) every request
@@ -68,8 +69,9 @@ def default_three_dir() -> Path:
 class GltfCache:
     """The head as glTF bytes: a file given on the command line, or exported once on demand."""
 
-    def __init__(self, path: Path | None) -> None:
+    def __init__(self, path: Path | None, arkit: bool = False) -> None:
         self.path = path
+        self.arkit = arkit
         self._data: bytes | None = None
         self._lock = threading.Lock()
 
@@ -83,7 +85,7 @@ class GltfCache:
                     from face import load_default_face
                     from face.gltf import gltf_bytes
 
-                    self._data = gltf_bytes(load_default_face())
+                    self._data = gltf_bytes(load_default_face(), arkit=self.arkit)
             return self._data
 
 
@@ -97,6 +99,7 @@ class Routes:
         self.parser = parser
         self.three = three
         self.head_glb = head_glb
+        self.arkit_glb = GltfCache(None, arkit=True)
 
     def table(self) -> list[BaseRoute]:
         """The routes, for :class:`Starlette`."""
@@ -108,6 +111,8 @@ class Routes:
             Route("/status", self.status),
             Route("/utterances/{id}", self.utterance),
             Route("/head.glb", self.glb),
+            Route("/arkit", self.arkit_page),
+            Route("/arkit.glb", self.glb),
             WebSocketRoute("/live", self.live),
             Mount("/static", StaticFiles(directory=WEB_DIR), name="static"),
             (
@@ -165,13 +170,18 @@ class Routes:
         """``GET /``: the browser twin."""
         return FileResponse(WEB_DIR / "index.html", media_type="text/html")
 
-    async def glb(self, _request: Request) -> Response:
-        """``GET /head.glb``: the head as glTF."""
+    async def glb(self, request: Request) -> Response:
+        """``GET /head.glb``: the head as glTF (``/arkit.glb``: the default head, with ARKit)."""
+        cache = self.arkit_glb if request.url.path == "/arkit.glb" else self.head_glb
         try:
-            data = await asyncio.to_thread(self.head_glb.get)
+            data = await asyncio.to_thread(cache.get)
         except OSError as exc:
             return error_response(404, f"cannot read the glTF file: {exc}")
         return Response(data, media_type="model/gltf-binary")
+
+    async def arkit_page(self, _request: Request) -> Response:
+        """``GET /arkit``: the head driven by ARKit weights (talkinghead/web/arkit.js)."""
+        return FileResponse(WEB_DIR / "arkit.html", media_type="text/html")
 
     async def three_missing(self, _request: Request) -> Response:
         """``/three/…`` without three.js installed: how to install it."""
@@ -199,7 +209,12 @@ class Routes:
         """``WS /live``: hello, then one message per servo frame and event."""
         await websocket.accept()
         hub = self.service.hub
-        client, queue = hub.subscribe()
+        arkit = websocket.query_params.get("arkit", "0") not in ("0", "false", "")
+        if arkit:  # fitted once per process (about a second), off the event loop
+            from face.arkit import default_arkit_map
+
+            await asyncio.to_thread(default_arkit_map)
+        client, queue = hub.subscribe(arkit)
         tasks: list[asyncio.Task[None]] = []
         try:
             await websocket.send_json(self.hello())

@@ -10,7 +10,8 @@ episode is the same class over one rest segment with breathing laid on top.
 each has a bounded queue on the event loop, and a slow client loses its oldest frames
 instead of growing the service's memory. :class:`FramePublisher` makes each servo frame
 one ``frame`` message: the commanded parameters and the measured twin
-(:func:`controller.mirror.twin`), the phone being said.
+(:func:`controller.mirror.twin`), the phone being said; for a client that asked
+(``WS /live?arkit=1``) also the commanded face's 52 ARKit weights (:class:`ArkitFrames`).
 """
 
 from __future__ import annotations
@@ -135,8 +136,9 @@ class LiveHub:
 
     def __init__(self) -> None:
         self._lock = threading.Lock()
-        self._clients: dict[int, tuple[asyncio.AbstractEventLoop, asyncio.Queue[str]]] = {}
+        self._clients: dict[int, tuple[asyncio.AbstractEventLoop, asyncio.Queue[str], bool]] = {}
         self._next = 0
+        self._arkit = 0
 
     @property
     def clients(self) -> int:
@@ -144,29 +146,43 @@ class LiveHub:
         with self._lock:
             return len(self._clients)
 
-    def subscribe(self) -> tuple[int, asyncio.Queue[str]]:
-        """A new client's id and queue (call from the event loop)."""
+    @property
+    def arkit_clients(self) -> int:
+        """How many of them asked for the ARKit weights."""
+        return self._arkit
+
+    def subscribe(self, arkit: bool = False) -> tuple[int, asyncio.Queue[str]]:
+        """A new client's id and queue (call from the event loop); ``arkit``: its frames
+        carry the extra fields :meth:`publish` is given."""
         queue: asyncio.Queue[str] = asyncio.Queue(maxsize=FRAME_QUEUE)
         with self._lock:
             self._next += 1
-            self._clients[self._next] = (asyncio.get_running_loop(), queue)
+            self._clients[self._next] = (asyncio.get_running_loop(), queue, arkit)
+            self._arkit += arkit
             return self._next, queue
 
     def unsubscribe(self, client: int) -> None:
         """Forget a client."""
         with self._lock:
-            self._clients.pop(client, None)
+            gone = self._clients.pop(client, None)
+            if gone is not None:
+                self._arkit -= gone[2]
 
-    def publish(self, message: dict[str, Any]) -> None:
-        """Send ``message`` to every client (thread safe; encoded once; never blocks)."""
+    def publish(self, message: dict[str, Any], arkit: dict[str, Any] | None = None) -> None:
+        """Send ``message`` to every client, with the fields ``arkit`` to those that asked
+        for them (thread safe; encoded at most twice; never blocks)."""
         with self._lock:
             targets = list(self._clients.values())
         if not targets:
             return
-        text = json.dumps(message, separators=(",", ":"), allow_nan=False)
-        for loop, queue in targets:
+        texts: dict[bool, str] = {}
+        for loop, queue, wants in targets:
+            extra = wants and arkit is not None
+            if extra not in texts:
+                body = {**message, **arkit} if extra and arkit is not None else message
+                texts[extra] = json.dumps(body, separators=(",", ":"), allow_nan=False)
             with contextlib.suppress(RuntimeError):  # the loop is closing
-                loop.call_soon_threadsafe(_put_newest, queue, text)
+                loop.call_soon_threadsafe(_put_newest, queue, texts[extra])
 
 
 def _put_newest(queue: asyncio.Queue[str], text: str) -> None:
@@ -184,11 +200,45 @@ def rounded(values: np.ndarray) -> dict[str, float | None]:
     }
 
 
+class ArkitFrames:
+    """The 52 ARKit weights of the service's parameter rows, by the map ``trajectory
+    --arkit`` uses (:func:`face.arkit.default_arkit_map`, fitted once per process).
+
+    The map's columns are picked once for :data:`NAMES` (a parameter the service does not
+    drive stays at rest, as in ``trajectory --arkit``), so a frame is one small matrix
+    product."""
+
+    def __init__(self, names: tuple[str, ...] = NAMES) -> None:
+        from face.arkit import ARKIT_NAMES, default_arkit_map
+
+        self.map = default_arkit_map()
+        self.arkit_names = ARKIT_NAMES
+        shared = [n for n in self.map.parameters if n in names]
+        self._src = np.array([names.index(n) for n in shared], dtype=np.int64)
+        self._dst = np.array([self.map.parameters.index(n) for n in shared], dtype=np.int64)
+        self._k = len(names)
+
+    def weights(self, values: np.ndarray) -> NDArray[np.float64]:
+        """ARKit weights (52,) in [0, 1] of parameter values (len(names),) (NaN at rest)."""
+        if values.shape != (self._k,):
+            raise ValueError(f"need {self._k} parameter values, got shape {values.shape}")
+        vec = np.zeros(len(self.map.parameters))
+        vec[self._dst] = values[self._src]
+        return self.map.weights(vec)
+
+    def rounded(self, values: np.ndarray) -> dict[str, float]:
+        """The weights by ARKit name for JSON (4 decimals, like the parameters)."""
+        w = self.weights(values)
+        return {n: round(float(v), 4) for n, v in zip(self.arkit_names, w, strict=True)}
+
+
 class FramePublisher:
     """Servo frames as ``WS /live`` ``frame`` messages on ``hub`` (none while no one listens).
 
     ``extras()`` gives the fields read from the rest of the service at each frame
-    (``servos``, ``lost``, ``loop``)."""
+    (``servos``, ``lost``, ``loop``). While a client that asked for them is connected, the
+    frame also carries ``arkit``: the commanded face's ARKit weights (:class:`ArkitFrames`;
+    the measured twin's are not sent: a client applies the map to ``measured`` itself)."""
 
     def __init__(
         self,
@@ -203,6 +253,7 @@ class FramePublisher:
         self.clock = clock
         self.epoch = epoch
         self.extras = extras
+        self._arkit: ArkitFrames | None = None
 
     def frame(
         self,
@@ -223,6 +274,12 @@ class FramePublisher:
                 if p.start <= t < p.end:
                     phone = p.symbol
                     break
+        arkit = None
+        if self.hub.arkit_clients:
+            # The map is fitted before such a client subscribes (app.py), so this is quick.
+            if self._arkit is None:
+                self._arkit = ArkitFrames()
+            arkit = {"arkit": self._arkit.rounded(commanded)}
         self.hub.publish(
             {
                 "type": "frame",
@@ -234,5 +291,6 @@ class FramePublisher:
                 "commanded": rounded(commanded),
                 "measured": rounded(params),
                 **self.extras(),
-            }
+            },
+            arkit,
         )
