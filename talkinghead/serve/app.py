@@ -57,6 +57,9 @@ from talkinghead.serve.service import LiveService
 WEB_DIR = Path(__file__).resolve().parents[1] / "web"
 """The browser twin's page and script."""
 
+_FLAGS = {"0": False, "false": False, "1": True, "true": True}
+"""The values ``/live?arkit=`` takes."""
+
 MAX_STOP_BODY = 1024
 """``/stop`` takes ``{}``: a larger body is refused without parsing it on the event loop."""
 
@@ -209,7 +212,12 @@ class Routes:
         """``WS /live``: hello, then one message per servo frame and event."""
         await websocket.accept()
         hub = self.service.hub
-        arkit = websocket.query_params.get("arkit", "0") not in ("0", "false", "")
+        flag = websocket.query_params.get("arkit", "0")
+        if flag not in _FLAGS:
+            await websocket.send_json({"type": "error", "error": f"?arkit={flag!r}: use 1 or 0"})
+            await websocket.close(1008)
+            return
+        arkit = _FLAGS[flag]
         if arkit:  # fitted once per process (about a second), off the event loop
             from face.arkit import default_arkit_map
 

@@ -96,6 +96,9 @@ def test_live_frames_carry_the_commanded_faces_arkit_weights() -> None:
                 if msg["type"] == "frame":
                     seen.append(msg)
             others = [json.loads(plain.recv(timeout=30)) for _ in range(20)]
+        with connect(ws_url + "?arkit=yes") as bad:
+            msg = json.loads(bad.recv(timeout=30))
+            assert msg["type"] == "error" and "use 1 or 0" in msg["error"]
     assert any(f["state"] == "speaking" and f["arkit"]["jawOpen"] > 0.1 for f in seen)
     for f in seen:
         assert list(f["arkit"]) == list(ARKIT_NAMES)
