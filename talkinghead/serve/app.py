@@ -7,6 +7,7 @@
 | GET | ``/status`` | state, queue, per-servo telemetry, faults, lost servos, clamps |
 | GET | ``/utterances/{id}`` | the utterance's report (:class:`talkinghead.report.ServiceReport`) |
 | WS | ``/live`` | one JSON frame per servo frame (and state, fault, utterance events) |
+| WS | ``/control`` | parameter frames in, the head follows (:mod:`talkinghead.serve.control`) |
 | GET | ``/`` | the browser twin; ``/head.glb`` the head, ``/static/``, ``/three/`` its files |
 
 Every error is JSON ``{"error": "...", "field": ...}`` with a 4xx status naming the input
@@ -40,6 +41,7 @@ from starlette.routing import BaseRoute, Mount, Route, WebSocketRoute
 from starlette.staticfiles import StaticFiles
 from starlette.websockets import WebSocket, WebSocketDisconnect
 
+from talkinghead.serve.control import control_socket
 from talkinghead.serve.live import NAMES
 from talkinghead.serve.middleware import (
     AccessLog,
@@ -109,6 +111,7 @@ class Routes:
             Route("/utterances/{id}", self.utterance),
             Route("/head.glb", self.glb),
             WebSocketRoute("/live", self.live),
+            WebSocketRoute("/control", self.control),
             Mount("/static", StaticFiles(directory=WEB_DIR), name="static"),
             (
                 Mount("/three", StaticFiles(directory=three), name="three")
@@ -194,6 +197,10 @@ class Routes:
             "idle": status["idle"],
             "bus": status["bus"],
         }
+
+    async def control(self, websocket: WebSocket) -> None:
+        """``WS /control``: parameter frames in (speech has priority), errors out."""
+        await control_socket(websocket, self.service.control)
 
     async def live(self, websocket: WebSocket) -> None:
         """``WS /live``: hello, then one message per servo frame and event."""

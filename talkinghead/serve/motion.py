@@ -8,7 +8,10 @@ the port answers again. Each episode is one :class:`~controller.player.Player` r
 - an utterance, as soon as its first sentence is synthesized; with a plan it starts from
   the limiter's last goals and velocity, the servos the plan's lead-in before the audio;
 - idle (breathing, blinks, gaze) in chunks of :data:`IDLE_CHUNK_S` while nothing is ready;
-- with idle off, a ramp to rest after each utterance, then a hold that only polls.
+- with idle off, a ramp to rest after each utterance, then a hold that only polls;
+- control (``WS /control``) while a client streams frames, until its values have eased
+  back to the idle motion (:class:`~talkinghead.serve.control.ControlTimeline`). Speech
+  has priority: a ready utterance ends a control episode, which resumes after it.
 
 Frames of consecutive episodes keep at least one servo period apart, so the limiter's rate
 limit holds across hand-overs.
@@ -29,6 +32,7 @@ from controller.guardian import Guardian
 from controller.player import Player
 from synthesis.idle import IDLE_EXPRESSIONS
 from talkinghead.report import Counters
+from talkinghead.serve.control import ControlTimeline
 from talkinghead.serve.jobs import Job
 from talkinghead.serve.live import NAMES, FramePublisher, LiveTimeline, rest_timeline
 from talkinghead.serve.logs import note_lateness
@@ -72,6 +76,7 @@ class MotionLoop:
         self.health = service.health
         self.hub = service.hub
         self.jobs = service.jobs
+        self.control = service.control
         expressions = [NAMES.index(n) for n in IDLE_EXPRESSIONS]
         # Whether a servo follows blink or gaze: the plan then samples the idle motion.
         self._expression_servos = bool(np.any(self.servo_map.weights[:, expressions]))
@@ -90,6 +95,7 @@ class MotionLoop:
         self._needs_rest = False
         self._no_sound: str | None = None
         self._idle_since: float | None = None
+        self._control_since: float | None = None  # when control took over (None: not in it)
         self._thread = threading.Thread(target=self.run, name="head-motion", daemon=True)
 
     def start(self) -> None:
@@ -118,11 +124,14 @@ class MotionLoop:
         return list(session.bus.lost) if session is not None and session.bus else []
 
     def _frame_extras(self) -> dict[str, object]:
-        return {
+        extras: dict[str, object] = {
             "servos": self.telemetry.bars(),
             "lost": self.lost(),
             "loop": self.service.loop_brief(),
         }
+        if self.control.playing:  # a control episode's frames (the publisher says "idle")
+            extras["state"] = "control"
+        return extras
 
     def _failed(self, job: Job, error: BaseException) -> None:
         self.service.finish(job, "failed", error=error)
@@ -191,8 +200,11 @@ class MotionLoop:
             self._work.clear()
             job = self.jobs.next_ready(self._failed)
             if job is not None:
-                self._idle_since = None
+                self._idle_since = self._control_since = None
                 self._speak(session, job)
+            elif self._control_since is not None or self.control.streaming():
+                self._control(session)  # until handed back, or work comes
+                continue
             elif self._needs_rest:
                 self._needs_rest = False
                 self._episode(
@@ -215,8 +227,34 @@ class MotionLoop:
         # Never two frames closer than one period, across episodes: the rate limit holds.
         return max(self.clock(), self._last_frame + self.period)
 
+    def _control(self, session: BusSession) -> None:
+        """Follow ``WS /control`` from the idle motion's pose (its breathing, blinks and gaze
+        go on under the columns not set) until the values are back on it."""
+        start = self._frame_start() - self.epoch
+        if self._control_since is None:  # take-over (not a resume after a wake-up)
+            self._control_since = start
+        if self._idle_since is None:  # breathing fades in from here, as idle's would
+            self._idle_since = start
+        timeline = ControlTimeline(
+            self.control.follow,
+            self.idle,
+            idle_on=self.idle_on,
+            since=self._control_since,
+            breathing_since=self._idle_since,
+        )
+        self.control.playing = True
+        try:
+            self._episode(session, timeline)
+        finally:
+            self.control.playing = False
+        self._needs_rest = not self.idle_on
+
     def _player(
-        self, session: BusSession, timeline: LiveTimeline, job: Job | None, until_rest: bool
+        self,
+        session: BusSession,
+        timeline: LiveTimeline | ControlTimeline,
+        job: Job | None,
+        until_rest: bool,
     ) -> tuple[Player, threading.Event]:
         """A player for one episode (the job's plan, if it has one) and the event that stops it."""
         stop = job.stop if job is not None else self._episode_stop
@@ -237,6 +275,12 @@ class MotionLoop:
             self.publisher.frame(
                 job.id if job else None, timeline, rec.times[-1], commanded, measured
             )
+            if isinstance(timeline, ControlTimeline):
+                timeline.follow.frame_sent()  # the frame's sample is out; the next adopts anew
+                if timeline.weight <= 0.0 and not self.control.streaming():
+                    self._control_since = None  # handed back: idle goes on from here
+                    self.control.handed_back()
+                    stop.set()
             if until_rest and np.all(np.abs(goals - rest) <= 1.0):
                 ok = np.isfinite(measured)
                 if np.all(np.abs(measured[ok] - rest[ok]) <= REST_TOLERANCE):
@@ -257,7 +301,7 @@ class MotionLoop:
     def _run(
         self,
         player: Player,
-        timeline: LiveTimeline,
+        timeline: LiveTimeline | ControlTimeline,
         t0: float,
         stop: threading.Event,
         at_zero: Callable[[], None] | None = None,
@@ -270,13 +314,17 @@ class MotionLoop:
                 self._last_frame = t0 + rec.sent_at[-1]
 
     def _episode(
-        self, session: BusSession, timeline: LiveTimeline, until_rest: bool = False
+        self,
+        session: BusSession,
+        timeline: LiveTimeline | ControlTimeline,
+        until_rest: bool = False,
     ) -> None:
         player, stop = self._player(session, timeline, None, until_rest)
         t0 = self._frame_start()
         timeline.origin = t0 - self.epoch
         self._run(player, timeline, t0, stop)
-        note_lateness("rest" if until_rest else "idle", player.recording)
+        kind = "control" if isinstance(timeline, ControlTimeline) else "idle"
+        note_lateness("rest" if until_rest else kind, player.recording)
 
     def _hold(self, session: BusSession) -> None:
         """Idle off and nothing to say: read the servos now and then, send nothing."""

@@ -35,6 +35,7 @@ from controller.mirror import tracking_report
 from controller.player import Player
 from synthesis.idle import IdleMotion
 from talkinghead.report import SERVICE_TORQUE, Counters, build_report, plan_fields
+from talkinghead.serve.control import ControlSource
 from talkinghead.serve.jobs import Job, JobQueue
 from talkinghead.serve.live import NAMES, LiveHub, LiveTimeline
 from talkinghead.serve.models import ModelRegistry
@@ -88,6 +89,8 @@ class LiveService:
         self._lock = threading.RLock()  # the state's and the queue's
         self.jobs = JobQueue(self._lock)
         self.history: deque[dict[str, Any]] = deque(maxlen=50)
+        # WS /control's frames; a take-over wakes the motion thread out of idle or a hold.
+        self.control = ControlSource(clock, self.epoch, on_take_over=lambda: self.motion.wake())
         self.motion = MotionLoop(self)
 
     # --- life cycle -------------------------------------------------------------------------
@@ -217,6 +220,8 @@ class LiveService:
             state = self.state
             if state in ("idle", "speaking"):
                 state = "speaking" if current is not None else "idle"
+                if state == "idle" and self.control.playing:
+                    state = "control"
         faults = bus.faults if bus is not None else FaultLog()
         lost = list(bus.lost) if bus is not None else []
         loop = self.loop()
@@ -256,6 +261,7 @@ class LiveService:
             "utterances_done": self.done,
             "uptime_s": self.clock() - self.epoch,
             "live_clients": self.hub.clients,
+            "control": self.control.status(),
         }
 
     def loop(self) -> dict[str, Any]:

@@ -2,6 +2,9 @@
 // Two copies share the geometry: the commanded articulation and the servos' measured twin
 // (present positions through the inverse map). Morph weights are the parameter values, by
 // name; each hinge node (jaw, gaze) turns by its max_angle times its parameter (face/gltf.py).
+// The sliders drive the head over WS /control while held (its hello names the columns and
+// their ranges); released, the head hands back to idle. Not held, they show the commanded
+// values /live reports.
 import * as THREE from 'three';
 import { GLTFLoader } from 'three/addons/loaders/GLTFLoader.js';
 
@@ -141,6 +144,7 @@ function showState(state) {
   twin.state = state;
   $('state').textContent = state;
   $('state').className = state;
+  $('control-state').classList.toggle('on', state === 'control');
 }
 
 function connect() {
@@ -155,6 +159,7 @@ function connect() {
       twin.frames += 1;
       twin.last = msg;
       showState(msg.state);
+      showSliders(msg.commanded);
       $('phone').textContent = msg.phone || '–';
       $('utterance').textContent = msg.id || '–';
       servoBars(msg.servos);
@@ -170,6 +175,86 @@ function connect() {
   };
   ws.onclose = () => { showState('disconnected'); setTimeout(connect, 1000); };
 }
+
+// --- WS /control: one slider per column, streamed while held ---------------------------
+const RESEND_MS = 40;  // a held slider is re-sent this often, well inside the service's timeout
+const control = { ws: null, hello: null, held: new Set(), sent: 0, errors: [], timer: null };
+twin.control = control;
+
+function buildSliders(hello) {
+  const box = $('sliders');
+  box.textContent = '';
+  for (const name of hello.names) {
+    const [lo, hi] = hello.ranges[name];
+    const row = document.createElement('label');
+    row.className = 'slider';
+    row.innerHTML = `<span class="name">${name}</span>` +
+      `<input type="range" id="slider-${name}" min="${lo}" max="${hi}" step="0.01" value="0">` +
+      '<span class="value">0.00</span>';
+    const input = row.querySelector('input');
+    const hold = () => {
+      control.held.add(name);
+      row.classList.add('held');
+      if (control.timer === null) control.timer = setInterval(sendHeld, RESEND_MS);
+    };
+    input.addEventListener('pointerdown', hold);
+    input.addEventListener('input', () => { hold(); sendHeld(); });
+    input.addEventListener('change', () => release(name));
+    box.appendChild(row);
+  }
+}
+
+function sendHeld() {
+  const ws = control.ws;
+  if (!ws || ws.readyState !== WebSocket.OPEN || control.held.size === 0) return;
+  const params = {};
+  for (const name of control.held) {
+    params[name] = Number($(`slider-${name}`).value);
+    $(`slider-${name}`).parentElement.querySelector('.value').textContent = params[name].toFixed(2);
+  }
+  ws.send(JSON.stringify({ t: performance.now() / 1000, params }));
+  control.sent += 1;
+}
+
+function release(name) {
+  if (!control.held.delete(name)) return;
+  $(`slider-${name}`).parentElement.classList.remove('held');
+  if (control.held.size > 0) return;
+  clearInterval(control.timer);
+  control.timer = null;
+  if (control.ws && control.ws.readyState === WebSocket.OPEN) {
+    control.ws.send(JSON.stringify({ release: true }));
+  }
+}
+
+function showSliders(values) {
+  if (!values) return;
+  for (const [name, v] of Object.entries(values)) {
+    const input = $(`slider-${name}`);
+    if (!input || control.held.has(name) || typeof v !== 'number') continue;
+    input.value = v;
+    input.parentElement.querySelector('.value').textContent = v.toFixed(2);
+  }
+}
+
+function controlConnect() {
+  const ws = new WebSocket(`${location.protocol === 'https:' ? 'wss' : 'ws'}://${location.host}/control`);
+  ws.onmessage = (event) => {
+    const msg = JSON.parse(event.data);
+    if (msg.type === 'hello') {
+      control.hello = msg;
+      buildSliders(msg);
+      $('control-state').textContent = `speech first, ${msg.timeout_s} s timeout`;
+    } else if (msg.type === 'error') {
+      control.errors.push(msg.error);
+      $('message').textContent = `control: ${msg.error}`;
+    }
+  };
+  ws.onclose = () => { control.ws = null; setTimeout(controlConnect, 1000); };
+  control.ws = ws;
+}
+// A release outside the slider (the pointer left it while dragging) still hands back.
+window.addEventListener('pointerup', () => { for (const name of [...control.held]) release(name); });
 
 async function post(path, body) {
   const response = await fetch(path, {
@@ -215,4 +300,5 @@ function draw() {
   requestAnimationFrame(draw);
 }
 connect();
+controlConnect();
 draw();
