@@ -190,6 +190,7 @@ class MotionLoop:
 
     def _fault(self, exc: BaseException) -> None:
         """The current utterance failed with the bus; queued ones wait for the reconnect."""
+        self._control_since = None  # a control still streaming takes over the new session anew
         job = self.jobs.take_current()
         if job is not None:
             self.service.finish(job, "failed", error=exc)

@@ -23,8 +23,17 @@ from websockets.sync.client import ClientConnection, connect
 from websockets.typing import Origin
 
 from controller.config import load_head
-from controller.follow import RETURN_S
-from talkinghead.serve.control import CONTROL_RANGES, MAX_MESSAGE_BYTES, TIMEOUT_S
+from controller.follow import EASE_S, RETURN_S
+from synthesis.idle import IdleMotion
+from talkinghead.serve.control import (
+    CONTROL_RANGES,
+    MAX_MESSAGE_BYTES,
+    TIMEOUT_S,
+    ControlSource,
+    ControlTimeline,
+    parse_frame,
+)
+from talkinghead.serve.live import NAMES
 from tests.harness.serve import (
     frames,
     frames_spanned,
@@ -147,6 +156,39 @@ def best_lag_r(t_goal: np.ndarray, goal: np.ndarray, t0: float) -> tuple[float, 
         r = float(np.corrcoef(goal, sine(t_goal - t0 - lag))[0, 1])
         best = max(best, (r, float(lag)))
     return best
+
+
+def test_the_control_timeline_starts_and_ends_on_idle_and_holds_what_was_set() -> None:
+    # A fake clock: the service clock at 100 s, the epoch 0, timeline t = service time.
+    now = [100.0]
+    source = ControlSource(lambda: now[0], epoch=0.0)
+    tl = ControlTimeline(source.follow, IdleMotion(HEAD.idle, NAMES), idle_on=True,
+                         since=100.0, breathing_since=90.0)  # fmt: skip
+
+    def frame(t: float) -> np.ndarray:  # one servo frame's query, then the frame is out
+        values = tl.at(t)
+        source.follow.frame_sent()
+        return values
+
+    def idle(t: float) -> np.ndarray:
+        return tl.base(np.array([t]))[0]
+
+    client = source.connect()
+    source.receive(client, parse_frame('{"params": {"lip_opening": 0.5, "gaze_x": 0.3}}'))
+    assert source.streaming()
+    assert np.array_equal(frame(100.0), idle(100.0))  # take-over: exactly idle's command
+    held = frame(100.45)  # past the blends, within the timeout
+    assert held[0] == pytest.approx(0.5) and held[5] == pytest.approx(0.3)
+    others = [i for i in range(len(NAMES)) if i not in (0, 5)]
+    assert np.allclose(held[others], idle(100.45)[others])  # the rest is idle's (breathing)
+    now[0] = 100.0 + TIMEOUT_S + 0.01
+    assert not source.streaming()
+    easing = frame(100.0 + TIMEOUT_S + EASE_S / 2)
+    assert 0.0 < easing[0] < 0.5 and tl.weight > 0  # on the way back
+    t_end = 100.0 + TIMEOUT_S + EASE_S + 0.01
+    assert np.allclose(frame(t_end), idle(t_end)) and tl.weight == 0.0  # back on idle
+    source.handed_back()
+    assert source.status()["controlled"] == []
 
 
 def test_a_sine_on_lip_opening_is_followed_through_the_limiter_and_handed_back() -> None:
