@@ -33,17 +33,19 @@ import math
 import threading
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from starlette.websockets import WebSocket, WebSocketDisconnect
 
 from controller.follow import EASE_S, RETURN_S, FollowTimeline
 from synthesis.idle import IdleMotion
 from synthesis.timeline import Timeline
 from synthesis.types import PARAMETER_RANGES
 from talkinghead.serve.live import NAMES
+
+if TYPE_CHECKING:  # the facade (service.py) speaks no HTTP: Starlette only in the route
+    from starlette.websockets import WebSocket
 
 Array = NDArray[np.float64]
 
@@ -344,6 +346,8 @@ class ControlTimeline(Timeline):
 async def control_socket(websocket: WebSocket, source: ControlSource) -> None:
     """``WS /control``: hello, then one frame per message; a bad one gets an ``error``
     reply and the connection stays open. Leaving hands back (the last client's)."""
+    from starlette.websockets import WebSocketDisconnect
+
     await websocket.accept()
     client = source.connect()
     try:
