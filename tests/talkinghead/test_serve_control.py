@@ -15,6 +15,7 @@ import json
 import threading
 import time
 from collections.abc import Iterator
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -345,3 +346,72 @@ def test_control_needs_the_token_where_the_service_has_one() -> None:
                 return isinstance(answer, dict) and answer["state"] == "control"
 
             wait_until(controlled_now, 10, "control with the token")
+
+
+def drag(page: Page, kind: str, x: float, y: float) -> None:
+    """One real mouse event (left button) at (x, y) CSS pixels."""
+    page.call(
+        "Input.dispatchMouseEvent", type=kind, x=x, y=y, button="left", buttons=1, clickCount=1
+    )
+
+
+def test_the_pages_sliders_drive_the_servos_in_headless_chromium(
+    browser: Any, tmp_path: Path
+) -> None:
+    rest = HEAD.servos[LIP].neutral
+    with (
+        recording_sim() as (server, rec),
+        serve("--bus", server.path, "--idle", "off") as svc,
+    ):
+        page = browser(f"{svc.url}/?view=both")
+        wait_until(lambda: page.js("window.twin && window.twin.ready"), 120, "the head to load")
+        wait_until(lambda: page.js("window.twin.control.hello !== null"), 30, "/control's hello")
+        names = page.js("[...document.querySelectorAll('#sliders input')].map(e => e.id)")
+        assert names == [f"slider-{n}" for n in CONTROL_RANGES]  # one per column
+        box = json.loads(
+            page.js(
+                "(() => { const e = document.getElementById('slider-lip_opening');"
+                " e.scrollIntoView(); return JSON.stringify(e.getBoundingClientRect()); })()"
+            )
+        )
+        y = box["y"] + box["height"] / 2
+        x0, x1 = box["x"] + 2, box["x"] + 0.85 * box["width"]
+        before = time.monotonic()
+        drag(page, "mousePressed", x0, y)  # a real drag: press, move right, hold
+        for i in range(1, 11):
+            drag(page, "mouseMoved", x0 + (x1 - x0) * i / 10, y)
+            time.sleep(0.03)
+        held = float(page.js("Number(document.getElementById('slider-lip_opening').value)"))
+        assert held >= 0.6, held
+        servo = HEAD.servos[LIP]
+
+        def lip_goals() -> list[np.ndarray]:  # non-empty (truthy) once the goal has followed
+            g = rec.series(servo.id, before)[1]
+            return [g] if g.size and g.max() >= rest + 0.9 * held * (servo.max - rest) else []
+
+        opened = wait_until(lip_goals, 10, "the lip servo's goal to follow the slider")[0]
+        for i in range(10):  # held still: the page re-sends, the control stays on
+            drag(page, "mouseMoved", x1 + (i % 2), y)
+            time.sleep(0.1)
+        status = get(f"{svc.url}/status")
+        assert status["state"] == "control", status["state"]
+        assert status["control"]["controlled"] == ["lip_opening"]
+        from PIL import Image
+
+        shot = page.screenshot()
+        Image.fromarray(shot.astype(np.uint8)).save(tmp_path / "sliders_held.png")
+        Image.fromarray(shot.astype(np.uint8)).save("/tmp/wscontrol_sliders_held.png")
+        released = time.monotonic()
+        drag(page, "mouseReleased", x1, y)
+        after = wait_until(
+            lambda: (s := get(f"{svc.url}/status"))["state"] == "idle" and s, 10, "handed back"
+        )
+        sent = page.js("window.twin.control.sent")
+        errors = page.js("window.twin.control.errors")
+        time.sleep(0.5)
+        _, back = rec.series(HEAD.servos[LIP].id, released)
+    assert errors == [] and sent >= 10, (errors, sent)
+    assert after["control"]["frames"] == sent + 1  # every frame sent, and the release
+    assert opened.max() <= HEAD.servos[LIP].max  # within range
+    assert back.max() <= HEAD.servos[LIP].max and abs(back[-1] - rest) <= 1.0  # back at rest
+    assert back.size >= 10  # eased there over frames, not one jump
