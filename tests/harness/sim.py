@@ -14,11 +14,18 @@ import pytest
 
 from controller.config import HeadConfig
 from controller.dxl import DynamixelBus
+from controller.dxl.errors import RETRYABLE
 from sim.pty_server import PtyServer
 from talkinghead.stages.session import SIM_LATENCY_MS, connected
 from talkinghead.stages.simulator import server_for_head, sim_setup
 
 __all__ = ["SIM_LATENCY_MS", "bus_on_sim", "connected", "pty", "server_for_head", "sim_setup"]
+
+MACHINE_MADE_FAULTS = RETRYABLE | {"servo_lost", "servo_rejoined", "gap", "bus_watchdog"}
+"""Fault kinds a loaded machine makes on a healthy simulated bus: replies it is too late for,
+and what they lead to (a servo lost and rejoined, a gap between frames, an expired Bus
+Watchdog). A test with no injected fault may see these, never a servo's own error (a
+hardware error, a reboot, a failed recovery): how many depends on the machine's speed."""
 
 
 @contextlib.contextmanager

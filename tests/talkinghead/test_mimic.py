@@ -34,7 +34,6 @@ from capture import OUTPUTS
 from capture.faces import fit_speaker, measure_video
 from controller.config import load_head
 from controller.dxl import DynamixelBus
-from controller.dxl.errors import RETRYABLE
 from controller.follow import EASE_S, HOLD_S, RETURN_S
 from sim import PtyServer
 from synthesis.types import Trajectory
@@ -42,6 +41,7 @@ from talkinghead.cli import main
 from talkinghead.stages.mimic import MimicOptions, MimicResult, mimic
 from talkinghead.stages.simulator import server_for_head
 from tests.harness.clips import CLIP, ClipCamera, blank_clip, clip_frames, edited_clip
+from tests.harness.sim import MACHINE_MADE_FAULTS
 from tests.talkinghead.test_bad_input import refused_untouched
 from tests.talkinghead.test_cli_sim import _killed_on_exit, _wait_for
 
@@ -96,12 +96,8 @@ def test_the_twin_follows_a_real_face_in_process(calib: Path, tmp_path: Path) ->
     assert n_read + rep["input"]["dropped"] + rep["input"]["skipped"] == 75
     assert rep["normalization"]["source"] == f"calibration {calib}"
     assert 140 <= rep["frames"]["sent"] + rep["frames"]["skipped"] <= 152  # 3 s at 50 Hz
-    # The simulator injects no fault, so a servo's own error (a hardware error, a reboot, a
-    # failed recovery) would be a bug. Replies a loaded machine is too late for (and what
-    # they lead to: a servo lost and rejoined, a gap, an expired Bus Watchdog) are the
-    # machine's, not the head's: they depend on its speed, so they are not counted here.
-    machine_made = RETRYABLE | {"servo_lost", "servo_rejoined", "gap", "bus_watchdog"}
-    assert set(rep["faults"]["counts"]) <= machine_made, rep["faults"]["counts"]
+    # No fault injected: only what a loaded machine makes, never a servo's own error.
+    assert set(rep["faults"]["counts"]) <= MACHINE_MADE_FAULTS, rep["faults"]["counts"]
     fid = rep["fidelity"]["parameters"]
     assert set(fid) == set(ARTICULATION)  # what the default head's servos determine
     for name in ARTICULATION:

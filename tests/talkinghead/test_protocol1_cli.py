@@ -14,6 +14,7 @@ import dynamixel_sdk as sdk
 import pytest
 
 from controller.config import load_head
+from tests.harness.sim import MACHINE_MADE_FAULTS
 
 pytestmark = pytest.mark.slow
 
@@ -81,7 +82,8 @@ def test_say_on_a_protocol_1_head_against_the_cli_simulator(tmp_path: Path) -> N
         assert data["frames"]["sent"] > 20
         assert data["bus"]["limits_written"] == list(head.names)
         assert data["torque"]["confirmed"] and not data["setup"]["failures"]
-        assert not data["faults"]["counts"]
+        # No fault injected: only what a loaded machine makes, never a servo's own error.
+        assert set(data["faults"]["counts"]) <= MACHINE_MADE_FAULTS, data["faults"]["counts"]
         # The safety limits are the servos' CW/CCW Angle Limit registers now.
         assert _angle_limits(port, ids) == {s.id: (s.min, s.max) for s in head.servos}
         scanned = subprocess.run(
