@@ -7,18 +7,11 @@
 // values /live reports.
 import * as THREE from 'three';
 import { GLTFLoader } from 'three/addons/loaders/GLTFLoader.js';
+import { createView, screenRect } from './view.js';
 
 const $ = (id) => document.getElementById(id);
 const canvas = $('canvas');
-const renderer = new THREE.WebGLRenderer({ canvas, antialias: true, preserveDrawingBuffer: true });
-renderer.setPixelRatio(window.devicePixelRatio || 1);
-const scene = new THREE.Scene();
-scene.background = new THREE.Color(0x30343a);
-scene.add(new THREE.HemisphereLight(0xffffff, 0x404048, 1.6));
-const key = new THREE.DirectionalLight(0xffffff, 1.8);
-key.position.set(0.4, 0.6, 1.0);
-scene.add(key);
-const camera = new THREE.PerspectiveCamera(28, 1, 0.01, 10);
+const { renderer, scene, camera } = createView(canvas);
 
 // Exposed for tests and curious users: the latest frame, counts, the mouth on screen.
 const twin = {
@@ -85,24 +78,7 @@ function layout() {
 twin.mouthRect = (which) => {
   const head = heads[which];
   const skin = head && head.meshes.find((m) => 'lip_opening' in m.morphTargetDictionary);
-  if (!skin) return null;
-  const geo = skin.geometry;
-  const delta = geo.morphAttributes.position[skin.morphTargetDictionary.lip_opening];
-  const pos = geo.attributes.position;
-  let big = 0;
-  for (let i = 0; i < delta.count; i++) big = Math.max(big, Math.hypot(delta.getX(i), delta.getY(i), delta.getZ(i)));
-  const box = { x0: Infinity, y0: Infinity, x1: -Infinity, y1: -Infinity };
-  const v = new THREE.Vector3();
-  skin.updateMatrixWorld(true);
-  for (let i = 0; i < delta.count; i++) {
-    if (Math.hypot(delta.getX(i), delta.getY(i), delta.getZ(i)) < 0.3 * big) continue;
-    v.fromBufferAttribute(pos, i).applyMatrix4(skin.matrixWorld).project(camera);
-    const x = ((v.x + 1) / 2) * canvas.clientWidth, y = ((1 - v.y) / 2) * canvas.clientHeight;
-    box.x0 = Math.min(box.x0, x); box.x1 = Math.max(box.x1, x);
-    box.y0 = Math.min(box.y0, y); box.y1 = Math.max(box.y1, y);
-  }
-  const r = canvas.getBoundingClientRect();
-  return { x: r.left + box.x0, y: r.top + box.y0, width: box.x1 - box.x0, height: box.y1 - box.y0 };
+  return skin ? screenRect(skin, 'lip_opening', camera, canvas) : null;
 };
 
 function servoBars(servos) {
