@@ -41,15 +41,6 @@ def _pcm(samples: NDArray[np.float32]) -> bytes:
     return (np.clip(samples, -1.0, 1.0) * 32767.0).astype("<i2").tobytes()
 
 
-def write_wav(path: str | Path, samples: NDArray[np.float32], sample_rate: int) -> None:
-    """Write mono float samples as 16-bit PCM."""
-    with wave.open(str(path), "wb") as w:
-        w.setnchannels(1)
-        w.setsampwidth(2)
-        w.setframerate(sample_rate)
-        w.writeframes(_pcm(samples))
-
-
 class WavWriter:
     """Writes a timeline's audio to ``path`` as 16-bit PCM while the timeline grows.
 
