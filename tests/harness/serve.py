@@ -117,9 +117,9 @@ def http(
         return status, raw.decode("latin-1"), got
 
 
-def post(url: str, body: dict[str, Any] | None = None) -> tuple[int, Any]:
+def post(url: str, body: dict[str, Any] | None = None, timeout: float = 10.0) -> tuple[int, Any]:
     """POST a JSON body; status and JSON answer."""
-    status, answer, _ = http(url, "POST", body if body is not None else {})
+    status, answer, _ = http(url, "POST", body if body is not None else {}, timeout=timeout)
     return status, answer
 
 

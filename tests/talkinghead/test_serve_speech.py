@@ -28,7 +28,7 @@ from synthesis.frontend import get_backend
 from talkinghead import client
 from talkinghead.serve.requests import MAX_SPEECH_BYTES, MAX_VOICE_S, RequestError
 from talkinghead.serve.voice import split_multipart
-from tests.harness.serve import REPORT_KEYS, ROOT, Served, get, http, serve, wait_report
+from tests.harness.serve import REPORT_KEYS, ROOT, Served, get, http, post, serve, wait_report
 
 TEXT = "Dobrý den, jak se máte?"
 WORDS = ["Dobrý", "den", "jak", "se", "máte"]
@@ -36,17 +36,9 @@ LANG = "cs"
 RATE = 16_000
 SAY = (sys.executable, "-m", "talkinghead", "say")
 LEAD_S = 0.4
-
-
 VOICE_WAIT_S = 300.0
 """How long a voice's POST /say may take to answer: it is aligned before the 202 (0.6-0.8 of
 its length here, longer on a loaded machine and for the worker's first alignment)."""
-
-
-def _post_voice(url: str, body: dict[str, Any]) -> tuple[int, Any]:
-    """POST a JSON body that may carry a voice; status and JSON answer."""
-    status, answer, _ = http(url, "POST", body, timeout=VOICE_WAIT_S)
-    return status, answer
 
 
 def _wav(samples: np.ndarray, rate: int = RATE) -> bytes:
@@ -103,7 +95,7 @@ def _assert_played(report: dict[str, Any], wav: bytes, file: str) -> None:
 
 @pytest.mark.slow
 def test_a_base64_voice_plays_with_its_words(service: Served, voice: bytes) -> None:
-    status, answer = _post_voice(f"{service.url}/say", {"speech": _b64(voice), "text": TEXT})
+    status, answer = post(f"{service.url}/say", {"speech": _b64(voice), "text": TEXT}, VOICE_WAIT_S)
     assert status == 202, answer
     _assert_played(wait_report(service.url, answer["id"]), voice, "(base64 in the request)")
 
@@ -179,7 +171,7 @@ BAD: dict[str, tuple[dict[str, Any], int, str, str]] = {
 def test_a_bad_voice_gets_a_4xx_naming_it_before_any_202(service: Served, case: str) -> None:
     body, code, field, says = BAD[case]
     done = get(f"{service.url}/status")["utterances_done"]
-    status, answer = _post_voice(f"{service.url}/say", body)
+    status, answer = post(f"{service.url}/say", body, VOICE_WAIT_S)
     assert status == code and answer["field"] == field and says in answer["error"], answer
     assert "'speech'" in answer["error"]
     after = get(f"{service.url}/status")
@@ -189,8 +181,10 @@ def test_a_bad_voice_gets_a_4xx_naming_it_before_any_202(service: Served, case: 
 
 @pytest.mark.slow
 def test_text_the_voice_does_not_say_is_422_with_its_score(service: Served, voice: bytes) -> None:
-    status, answer = _post_voice(
-        f"{service.url}/say", {"speech": _b64(voice), "text": "Přines mi prosím tu starou mapu."}
+    status, answer = post(
+        f"{service.url}/say",
+        {"speech": _b64(voice), "text": "Přines mi prosím tu starou mapu."},
+        VOICE_WAIT_S,
     )
     assert status == 422 and answer["field"] == "text", answer
     assert answer["match_score"] < answer["match_threshold"]
@@ -208,7 +202,7 @@ def test_text_the_voice_does_not_say_is_422_with_its_score(service: Served, voic
 def test_a_voice_needs_its_text(
     service: Served, body: dict[str, Any], field: str, says: str
 ) -> None:
-    status, answer = _post_voice(f"{service.url}/say", body)
+    status, answer = post(f"{service.url}/say", body, VOICE_WAIT_S)
     assert status == 400 and answer["field"] == field and says in answer["error"], answer
 
 
