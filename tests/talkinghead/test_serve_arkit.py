@@ -129,7 +129,9 @@ def test_the_arkit_page_drives_the_exported_head(browser: Any, tmp_path: Path) -
         job = post(f"{svc.url}/say", {"text": "Máma mele maso."})[1]["id"]
         wait_until(lambda: page.js("window.arkit.peak") > 0.1, 60, "jawOpen applied")
         wait_until(lambda: get(f"{svc.url}/utterances/{job}")["state"] == "done", 60, "done")
-        assert page.js("window.arkit.arkitFrames") == page.js("window.arkit.frames") > 0
+        # One evaluation reads both counts: a frame may land between two separate reads.
+        counts = page.js("[window.arkit.arkitFrames, window.arkit.frames]")
+        assert counts[0] == counts[1] > 0, counts
         # A sustained "a": the mouth region's pixels change, the top of the view does not.
         post(f"{svc.url}/say", {"trajectory": sustained_a()})
         wait_until(lambda: page.js("window.arkit.applied.jawOpen") > 0.2, 30, "the jaw open")
