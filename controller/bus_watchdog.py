@@ -65,8 +65,10 @@ def watched_servos(head: HeadConfig) -> tuple[str, ...]:
 
 
 def _watched(config: BusConfig, servos: Sequence[ServoConfig]) -> tuple[str, ...]:
-    if not config.bus_watchdog_ms or config.protocol_number != 2:
+    if not config.bus_watchdog_ms:
         return ()
+    # Bus Watchdog(98) is the X series' register; the family speaks only Protocol 2.0
+    # (controller.control_table), so a 1.0 bus has no servo to watch.
     return tuple(s.name for s in servos if MODELS[s.model].family == "x")
 
 

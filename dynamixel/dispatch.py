@@ -66,10 +66,8 @@ Public API (stable):
                     ``packet`` (addressed to it or listed in it) owes a status packet.
 """
 
-from dynamixel import protocol1 as _p1
 from dynamixel import protocol2 as _p
 from dynamixel.device import (  # noqa: F401 (Device, Reply, reply_expected re-exported)
-    ALARM_BITS,
     SRL_ALL,
     SRL_PING_ONLY,
     SRL_READ,
@@ -77,63 +75,27 @@ from dynamixel.device import (  # noqa: F401 (Device, Reply, reply_expected re-e
     Reply,
     reply_expected,
 )
+from dynamixel.protocols import device_protocol
 
 _CLEAR_MULTI_TURN = b"\x01\x44\x58\x4c\x22"
-
-# Protocol 2.0 error -> Protocol 1.0 error bit.
-_ERRORS_1 = {
-    _p.ERR_NONE: _p1.ERR_NONE,
-    _p.ERR_RESULT_FAIL: _p1.ERR_RANGE,
-    _p.ERR_INSTRUCTION: _p1.ERR_INSTRUCTION,
-    _p.ERR_CRC: _p1.ERR_CHECKSUM,
-    _p.ERR_DATA_RANGE: _p1.ERR_RANGE,
-    _p.ERR_DATA_LENGTH: _p1.ERR_RANGE,
-    _p.ERR_DATA_LIMIT: _p1.ERR_ANGLE_LIMIT,
-    _p.ERR_ACCESS: _p1.ERR_RANGE,
-}
-
-_SINGLE_2 = (
-    _p.INST_PING,
-    _p.INST_READ,
-    _p.INST_WRITE,
-    _p.INST_REG_WRITE,
-    _p.INST_ACTION,
-    _p.INST_FACTORY_RESET,
-    _p.INST_REBOOT,
-    _p.INST_CLEAR,
-)
-_SINGLE_1 = (
-    _p1.INST_PING,
-    _p1.INST_READ,
-    _p1.INST_WRITE,
-    _p1.INST_REG_WRITE,
-    _p1.INST_ACTION,
-    _p1.INST_FACTORY_RESET,
-)
 
 
 class Dispatcher:
     """Executes instruction packets against the devices of one bus."""
 
     def __init__(self, devices: "list | tuple" = (), protocol: int = 2) -> None:
-        if protocol not in (1, 2):
-            raise ValueError("protocol must be 1 or 2, got %r" % (protocol,))
+        # What the protocol decides (codec, error byte, instruction set, layouts) is its
+        # protocol object's: chosen once here, never branched on below.
+        self.wire = device_protocol(protocol)
         self.protocol = protocol
         self.devices: list[Device] = []
         self.counts: dict[str, int] = {}
         self.errors: dict[str, int] = {}
         self._by_id: dict[int, Device] = {}
-        self._single: "tuple[int, ...]"
-        if protocol == 2:
-            self._names = _p.INSTRUCTION_NAMES
-            self._single = _SINGLE_2
-            self._multi = _MULTI_2
-            self._addr = 2
-        else:
-            self._names = _p1.INSTRUCTION_NAMES
-            self._single = _SINGLE_1
-            self._multi = _MULTI_1
-            self._addr = 1
+        self._names = self.wire.names
+        self._single = self.wire.single
+        self._multi = {code: getattr(self, name) for code, name in self.wire.multi.items()}
+        self._addr = self.wire.address_size
         for device in devices:
             self.add(device)
 
@@ -182,20 +144,14 @@ class Dispatcher:
 
     def _wire_error(self, device: Device, error: int) -> int:
         """The error byte as the device's protocol writes it, alarm bits included."""
-        if self.protocol == 2:
-            return error | _p.ERR_ALERT if device.hardware_error else error
-        return _ERRORS_1.get(error, _p1.ERR_RANGE) | (device.hardware_error & ALARM_BITS)
+        return self.wire.wire_error(error, device.hardware_error)
 
     def _reply(
         self, out: "list[Reply]", device: Device, dxl_id: int, error: int, data: bytes
     ) -> None:
         self._count_error(error)
         error = self._wire_error(device, error)
-        if self.protocol == 2:
-            packet = _p.build_status(dxl_id, error, data)
-        else:
-            packet = _p1.build_status(dxl_id, error, data)
-        out.append(Reply(device, dxl_id, error, data, packet))
+        out.append(Reply(device, dxl_id, error, data, self.wire.build_status(dxl_id, error, data)))
 
     def write(self, device: Device, address: int, data: bytes) -> int:
         """The checked write shared by WRITE, ACTION, SYNC_WRITE and BULK_WRITE."""
@@ -221,14 +177,14 @@ class Dispatcher:
     def handle(self, packet: _p.Packet) -> "list[Reply]":
         """Execute one instruction packet; the status replies in bus order."""
         instruction = packet.instruction
-        if self.protocol == 2 and instruction == _p.INST_STATUS:
+        if self.wire.is_status(instruction):
             return []  # another device's reply seen on the half-duplex line
         name = self._names.get(instruction, "unknown")
         self.counts[name] = self.counts.get(name, 0) + 1
         out: list[Reply] = []
         if instruction in self._multi:
             if packet.id == _p.BROADCAST_ID:
-                self._multi[instruction](self, packet, out)
+                self._multi[instruction](packet, out)
             else:
                 device = self._target(packet)
                 if device is not None:
@@ -276,9 +232,10 @@ class Dispatcher:
             return
         else:
             if instruction == _p.INST_FACTORY_RESET:
-                option = params[0] if params and self.protocol == 2 else 0xFF
-                if broadcast and option == 0xFF and self.protocol == 2:
-                    return  # the e-manual (2.0): a broadcast "reset all" is not carried out
+                reset = self.wire.reset_option(params, broadcast)
+                if reset is None:
+                    return  # a reset the protocol does not carry out (2.0: broadcast "all")
+                option = reset
             error = self._status(device, instruction, params, broadcast, option)
         if broadcast:
             self._count_error(error)
@@ -289,9 +246,7 @@ class Dispatcher:
 
     def _ping(self, device: Device, out: "list[Reply]") -> None:
         device.refresh()
-        data = b""
-        if self.protocol == 2:
-            data = _p.le_bytes(device.model_number, 2) + bytes([device.firmware_version])
+        data = self.wire.ping_data(device.model_number, device.firmware_version)
         self._reply(out, device, device.id, _p.ERR_NONE, data)
 
     def _read_one(self, device: Device, params: bytes, out: "list[Reply]") -> None:
@@ -382,18 +337,7 @@ class Dispatcher:
         return [(dxl_id, address, length) for dxl_id in params[4:]]
 
     def _bulk_entries(self, packet: _p.Packet) -> "list":
-        params = packet.params
-        if self.protocol == 1:
-            if not params or params[0] != 0 or (len(params) - 1) % 3:
-                return []
-            # Protocol 1.0: 0x00, then (length, ID, address) per device.
-            return [(params[i + 1], params[i + 2], params[i]) for i in range(1, len(params), 3)]
-        if len(params) % 5:
-            return []
-        return [
-            (params[i], _p.le_value(params, i + 1, 2), _p.le_value(params, i + 3, 2))
-            for i in range(0, len(params), 5)
-        ]
+        return self.wire.bulk_entries(packet.params)
 
     def _read_each(self, packet: _p.Packet, entries: "list", out: "list[Reply]") -> None:
         for dxl_id, address, length in entries:
@@ -483,17 +427,3 @@ class Dispatcher:
         if device is None or not device.receive(packet):
             return None
         return device
-
-
-_MULTI_2 = {
-    _p.INST_SYNC_READ: Dispatcher._sync_read,
-    _p.INST_SYNC_WRITE: Dispatcher._sync_write,
-    _p.INST_BULK_READ: Dispatcher._bulk_read,
-    _p.INST_BULK_WRITE: Dispatcher._bulk_write,
-    _p.INST_FAST_SYNC_READ: Dispatcher._fast_sync_read,
-    _p.INST_FAST_BULK_READ: Dispatcher._fast_bulk_read,
-}
-_MULTI_1 = {
-    _p1.INST_SYNC_WRITE: Dispatcher._sync_write,
-    _p1.INST_BULK_READ: Dispatcher._bulk_read,
-}

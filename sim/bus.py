@@ -27,9 +27,9 @@ from collections import Counter
 from collections.abc import Iterable
 from dataclasses import dataclass
 
-from dynamixel import protocol1, protocol2
 from dynamixel.dispatch import Dispatcher
-from dynamixel.packet import Packet
+from dynamixel.packet import Packet, StreamParser
+from dynamixel.protocols import device_protocol
 from sim.clock import Clock, RealClock
 from sim.faults import REPLY_FAULT_KINDS, FaultConfig, FaultCounter, ReplyInjector
 from sim.servo_base import SimServoBase
@@ -85,9 +85,7 @@ class SimBus:
                 "one protocol"
             )
         self.protocol = protocol or (protocols[0] if protocols else 2)
-        self.parser: protocol2.Parser | protocol1.Parser = (
-            protocol2.Parser() if self.protocol == 2 else protocol1.Parser()
-        )
+        self.parser: StreamParser = device_protocol(self.protocol).parser()
         self.dispatcher = Dispatcher(protocol=self.protocol)
         self.servos: dict[int, SimServoBase] = {}
         for servo in servos:

@@ -23,10 +23,13 @@ from sim.servo_base import SimServoBase
 
 DEFAULT_BAUDRATE = 1_000_000
 
+# Protocol number -> the simulated servo that speaks it.
+SERVO_CLASSES: dict[int, type[SimServoBase]] = {2: SimServo, 1: SimServo1}
+
 
 def new_servo(dxl_id: int, model: str, **kwargs: object) -> SimServoBase:
     """A simulated servo of ``model``: :class:`SimServo` (2.0) or :class:`SimServo1` (1.0)."""
-    cls = SimServo1 if get_model(model).protocol == 1 else SimServo
+    cls = SERVO_CLASSES[get_model(model).protocol]
     return cls(dxl_id, model, **kwargs)  # type: ignore[arg-type]
 
 
@@ -46,7 +49,7 @@ class ServoSpec:
             model = get_model(self.model)
         except ValueError as exc:
             raise SetupError("model", str(exc), "use one of the simulated models") from None
-        top = 253 if model.protocol == 1 else 252
+        top = model.wire.max_id
         if isinstance(self.id, bool) or not isinstance(self.id, int) or not 0 <= self.id <= top:
             raise SetupError("id", f"{self.id!r} is not a {model.name} ID", f"use 0..{top}")
         if self.return_delay_time is not None and not 0 <= self.return_delay_time <= 254:

@@ -151,3 +151,66 @@ def test_the_readme_layout_shows_every_folder_and_module() -> None:
                 if not p.name.startswith("__") and p.stem not in words
             ]
     assert missing == [], "add these to the layout tree in README.md's Architecture section"
+
+
+PROTOCOL_OBJECTS = frozenset(
+    {
+        "dynamixel/protocols.py",  # the device side's (dispatcher, simulator, firmware)
+        "controller/dxl/protocol.py",  # the controller's, over dynamixel-sdk
+        "controller/dxl/protocol1.py",
+        "controller/dxl/protocol2.py",
+    }
+)
+"""The modules where what a protocol does is decided; #21: no branch on its number elsewhere."""
+
+
+def protocol_branches(source: str) -> list[int]:
+    """Lines of ``source`` whose ``if`` (statement or expression) compares something named
+    ``protocol`` or ``protocol_number`` with the number 1 or 2."""
+    import ast
+
+    def named_protocol(node: ast.expr) -> bool:
+        name = node.attr if isinstance(node, ast.Attribute) else getattr(node, "id", "")
+        return name in ("protocol", "protocol_number")
+
+    def number(node: ast.expr) -> bool:
+        return (
+            isinstance(node, ast.Constant)
+            and node.value in (1, 2)
+            and not isinstance(node.value, bool)
+        )
+
+    lines = []
+    for node in ast.walk(ast.parse(source)):
+        if not isinstance(node, (ast.If, ast.IfExp, ast.While)):
+            continue
+        for part in ast.walk(node.test):
+            if isinstance(part, ast.Compare) and len(part.comparators) == 1:
+                left, right = part.left, part.comparators[0]
+                if (named_protocol(left) and number(right)) or (
+                    named_protocol(right) and number(left)
+                ):
+                    lines.append(part.lineno)
+    return lines
+
+
+def test_the_protocol_branch_rule_sees_branches_and_not_filters() -> None:
+    source = (
+        "if bus.protocol == 1:\n    pass\n"  # 1: a branch
+        "x = a if 2 != self.protocol_number else b\n"  # 3: a branch
+        "ok = [m for m in models if m.protocol == 2]\n"  # a registry filter: no branch
+        "if args.protocol == 'both':\n    pass\n"  # a CLI word, not a number
+        "if protocol == other:\n    pass\n"  # a comparison of two protocols
+    )
+    assert protocol_branches(source) == [1, 3]
+
+
+def test_no_protocol_number_branch_outside_the_protocol_objects() -> None:
+    found = {
+        rel: lines
+        for folder in PACKAGES
+        for p in sorted((ROOT / folder).rglob("*.py"))
+        if (rel := p.relative_to(ROOT).as_posix()) not in PROTOCOL_OBJECTS
+        and (lines := protocol_branches(p.read_text(encoding="utf-8")))
+    }
+    assert found == {}, "move these into a protocol object (see PROTOCOL_OBJECTS)"

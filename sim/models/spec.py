@@ -9,8 +9,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from dynamixel import ax_mx, models, x_series
+from dynamixel import models, x_series
 from dynamixel.control_table import ControlTable
+from dynamixel.protocols import DeviceProtocol, device_protocol
 
 
 @dataclass(frozen=True)
@@ -51,6 +52,8 @@ class ServoModel:
     limp_time_constant_s: float = 0.25
     fields: tuple[tuple[object, ...], ...] = field(init=False, repr=False, compare=False)
     protocol: int = field(init=False)
+    # The protocol object: baud-rate rules and everything else the protocol decides.
+    wire: DeviceProtocol = field(init=False, repr=False, compare=False)
     # Baud Rate register value -> bits per second; computed once (hears() runs per packet).
     baud_rates: dict[int, int] = field(init=False, repr=False, compare=False)
 
@@ -60,10 +63,8 @@ class ServoModel:
             raise ValueError(f"{self.name} ({self.model_number}) is not in dynamixel.models")
         object.__setattr__(self, "fields", models.fields(self.name))
         object.__setattr__(self, "protocol", row[2])
-        if row[2] == 1:
-            rates = {v: ax_mx.baud_rate(v, self.model_number) for v in range(255)}
-        else:
-            rates = dict(x_series.baud_rates(self.model_number))
+        object.__setattr__(self, "wire", device_protocol(row[2]))
+        rates = self.wire.baud_rates(self.model_number)
         object.__setattr__(self, "baud_rates", {v: r for v, r in rates.items() if r})
 
     @property
@@ -79,7 +80,8 @@ class ServoModel:
     @property
     def centre(self) -> float:
         """The middle of the position range, where a fresh servo's horn is assumed."""
-        return 2048.0 if self.protocol == 2 else (512.0 if self.ticks_per_rev < 4096 else 2048.0)
+        # Goal Position runs 0..1023 over an AX's 300 degrees, 0..4095 over a full turn.
+        return 512.0 if self.ticks_per_rev < x_series.TICKS_PER_TURN else 2048.0
 
     def new_table(self) -> ControlTable:
         """A fresh control table at factory values."""
@@ -98,22 +100,12 @@ class ServoModel:
         rate = self.line_rate(register)
         if not rate:
             return False
-        if self.protocol == 1:
-            return abs(rate - line_bps) <= ax_mx.BAUD_TOLERANCE * rate
-        return rate == line_bps
+        return self.wire.hears(rate, line_bps)
 
     def baud_register(self, baudrate: int) -> int:
         """The Baud Rate value for ``baudrate``; ValueError naming the supported rates."""
-        if self.protocol == 1:
-            try:
-                return int(ax_mx.baud_value(baudrate, self.model_number))
-            except ValueError:
-                raise ValueError(
-                    f"{self.name} does not run at {baudrate} bps; it runs at 2000000/(n+1) "
-                    "bps, e.g. 1000000, 500000, 115200, 57600"
-                ) from None
-        for value, rate in self.baud_rates.items():
-            if rate == baudrate:
-                return int(value)
-        rates = ", ".join(str(r) for r in sorted(self.baud_rates.values()))
-        raise ValueError(f"{self.name} does not support {baudrate} bps; it supports {rates}")
+        try:
+            return self.wire.baud_value(baudrate, self.model_number, self.baud_rates)
+        except ValueError:
+            hint = self.wire.baud_hint(self.baud_rates)
+            raise ValueError(f"{self.name} does not run at {baudrate} bps; {hint}") from None

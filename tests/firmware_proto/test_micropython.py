@@ -20,6 +20,7 @@ PORTABLE_MODULES = (
     ("dynamixel", "test_protocol1"),  # Protocol 1.0 codec
     ("dynamixel", "test_control_table"),  # register file, indirect addresses
     ("dynamixel", "test_dispatch"),  # instruction dispatcher, both protocols
+    ("dynamixel", "test_protocols"),  # the device side's protocol objects
     ("dynamixel", "test_tables"),  # the control tables as data
     ("firmware_proto", "test_calibration"),  # ticks -> pulse map, rate limit, slew model
     ("firmware_proto", "test_node"),  # the node on a byte-buffer UART
