@@ -42,8 +42,9 @@ from controller.player import Player
 from controller.safety import SafetyLimiter
 from synthesis.timeline import Timeline
 from synthesis.types import Trajectory
-from talkinghead.stages.session import SIM_LATENCY_MS, SayOptions, say, split_sentences
-from talkinghead.stages.simulator import server_for_head
+from talkinghead.stages.producer import split_sentences
+from talkinghead.stages.say import SayOptions, say
+from talkinghead.stages.simulator import SIM_LATENCY_MS, server_for_head
 
 TEXTS = (
     "Dobrý den, jak se máte? Dnes je krásný den. Pojďme se projít do parku.",

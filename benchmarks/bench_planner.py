@@ -32,7 +32,7 @@ from synthesis.pipeline import text_to_utterance
 from synthesis.timeline import Timeline
 from synthesis.types import Trajectory, Utterance
 from talkinghead.stages.producer import SYNTH_FPS, split_sentences
-from talkinghead.stages.session import SayOptions, say
+from talkinghead.stages.say import SayOptions, say
 
 TEXTS = (
     "Pepa má rád bábovku, maminka mu ji peče každou neděli po obědě v malém bytě.",

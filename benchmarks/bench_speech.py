@@ -4,7 +4,7 @@ The voice is espeak-ng's English written as a 16 kHz WAV (a short sentence, abou
 five sentences, about 10 s); ``say`` runs on the simulated bus with the WAV sink (no sound
 card here). Measured, each the median of ``RUNS`` runs:
 
-- **library API**: ``talkinghead.stages.session.say(SayOptions(speech=WAV, text=T))`` from the call
+- **library API**: ``talkinghead.stages.say.say(SayOptions(speech=WAV, text=T))`` from the call
   to the first servo frame (the report's ``time_to_first_motion_s``); the baseline in the
   same run is the same text synthesized by espeak-ng (``SayOptions(text=T)``), so
   ``speech_minus_text_s`` is what aligning the voice first adds;
@@ -35,7 +35,7 @@ from scipy.io import wavfile
 from scipy.signal import resample_poly
 
 from synthesis.frontend import get_backend
-from talkinghead.stages.session import SayOptions, say
+from talkinghead.stages.say import SayOptions, say
 from talkinghead.stages.speech import load_voice
 
 RUNS = 3

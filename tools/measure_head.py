@@ -36,7 +36,7 @@ import numpy as np
 from controller.config import default_head_path, load_head
 from sim.faults import parse_fault_specs
 from synthesis.types import Trajectory
-from talkinghead.stages.session import SayOptions, say
+from talkinghead.stages.say import SayOptions, say
 from talkinghead.stages.simulator import server_for_head
 
 FIDELITY_TEXT = "Pepa má rád bábovku, maminka mu ji peče každou neděli po obědě v malém bytě."
@@ -388,7 +388,7 @@ def _square_wave_reads(head_path: Path, profile: bool) -> tuple[Any, list[dict[s
     from controller.player import Player
     from controller.safety import SafetyLimiter
     from synthesis.timeline import Timeline
-    from talkinghead.stages.session import SIM_LATENCY_MS
+    from talkinghead.stages.simulator import SIM_LATENCY_MS
 
     head = load_head(head_path)
     t = np.arange(0.0, 4.0 + 1e-9, 0.01)

@@ -10,7 +10,7 @@ from controller.bus import BusError
 from controller.calibration import Calibration, CalibrationAborted, calibrate
 from controller.config import load_head
 from controller.lag import calibrate_lag, with_lag
-from talkinghead.stages.session import connected
+from talkinghead.stages.bus import connected
 
 
 def register(sub: argparse._SubParsersAction) -> None:

@@ -7,7 +7,7 @@ import json
 from pathlib import Path
 
 from controller.config import load_head
-from talkinghead.stages.session import connected
+from talkinghead.stages.bus import connected
 
 
 def register(sub: argparse._SubParsersAction) -> None:

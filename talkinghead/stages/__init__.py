@@ -2,8 +2,7 @@
 
 - :mod:`~talkinghead.stages.bus`: ``BusSession`` (bus bring-up and exit policy, ``open()``/
   ``close(exc)``), ``connected``; :mod:`~talkinghead.stages.playback`: ``play_utterance``;
-  :mod:`~talkinghead.stages.say`: ``say()`` as their composition (:mod:`~talkinghead.stages.session`
-  re-exports the names these had before).
+  :mod:`~talkinghead.stages.say`: ``say()`` as their composition.
 - :mod:`~talkinghead.stages.simulator`: a head file's simulator (``sim_setup``,
   ``server_for_head``, ``start_sim``).
 - :mod:`~talkinghead.stages.producer`: ``SynthesisProducer`` (text → one ``Timeline``).

@@ -9,7 +9,7 @@ A composition of the stages ``say`` uses, with a live source in place of synthes
 - **capture**: :class:`capture.stream.LiveFaces` has the newest frame measured in a worker
   process (:class:`capture.worker.FaceWorker`: in-process MediaPipe held the GIL through the
   reads' deadlines) into a :class:`controller.follow.FollowTimeline` (hold, then rest);
-- **bus bring-up and exit policy**: :class:`talkinghead.stages.session.BusSession` on the
+- **bus bring-up and exit policy**: :class:`talkinghead.stages.bus.BusSession` on the
   capture's columns, so servos mapped to blink or gaze follow the eyes;
 - **playback**: a :class:`~controller.player.Player` (no plan: the future is not known),
   every goal through the session's safety limiter;
@@ -74,9 +74,9 @@ from controller.series import Series
 from talkinghead.atomic import OutputError
 from talkinghead.report import build_report, json_ready, jsonable, write_report
 from talkinghead.signals import interrupts_noted, signals_deferred
+from talkinghead.stages.bus import BusSession, add_bus_fields, run_ended
 from talkinghead.stages.mimic_outputs import write_outputs
 from talkinghead.stages.outputs import MIRRORS, WINDOWS, open_window
-from talkinghead.stages.session import BusSession, add_bus_fields, run_ended
 from talkinghead.validate import check_output
 
 log = logging.getLogger(__name__)

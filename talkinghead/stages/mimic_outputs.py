@@ -17,7 +17,8 @@ from controller.player import Recording
 from synthesis.timeline import Timeline
 from synthesis.types import Trajectory
 from talkinghead.atomic import OutputError, temp_beside, write_bytes
-from talkinghead.stages.session import BusSession, render_video
+from talkinghead.stages.bus import BusSession
+from talkinghead.stages.say import render_video
 
 if TYPE_CHECKING:  # the types only: mimic imports this module
     from talkinghead.stages.mimic import MimicOptions, SampleLog, _Checked

@@ -36,7 +36,7 @@ from controller.config import HeadConfig, load_head
 from controller.dxl.serial_port import lock_holder
 from sim.faults import parse_fault_specs
 from synthesis.types import Trajectory
-from talkinghead.stages.session import connected
+from talkinghead.stages.bus import connected
 from talkinghead.stages.simulator import server_for_head
 
 ROOT = Path(__file__).resolve().parents[2]

@@ -16,8 +16,8 @@ from controller.config import HeadConfig
 from controller.dxl import DynamixelBus
 from controller.dxl.errors import RETRYABLE
 from sim.pty_server import PtyServer
-from talkinghead.stages.session import SIM_LATENCY_MS, connected
-from talkinghead.stages.simulator import server_for_head, sim_setup
+from talkinghead.stages.bus import connected
+from talkinghead.stages.simulator import SIM_LATENCY_MS, server_for_head, sim_setup
 
 __all__ = ["SIM_LATENCY_MS", "bus_on_sim", "connected", "pty", "server_for_head", "sim_setup"]
 

@@ -29,7 +29,7 @@ from sim.faults import FaultConfig
 from sim.serial_port import register_bus, register_url_handler, unregister_bus
 from talkinghead.limits import LOOKAHEAD_SENTENCES
 from talkinghead.stages.producer import chunks, split_sentences
-from talkinghead.stages.session import SayOptions, SayResult, say
+from talkinghead.stages.say import SayOptions, SayResult, say
 from talkinghead.stages.simulator import sim_setup
 
 

@@ -61,8 +61,8 @@ def test_a_setup_cut_short_under_connected_gives_torque_back(
     # policy. Setup is interrupted (a KeyboardInterrupt, as Ctrl-C raises) right after it
     # switched upper_lip off, jaw and lower_lip already set up (and switched off) before it.
     from controller import servo_setup
-    from talkinghead.stages.session import SIM_LATENCY_MS, connected
-    from talkinghead.stages.simulator import server_for_head
+    from talkinghead.stages.bus import connected
+    from talkinghead.stages.simulator import SIM_LATENCY_MS, server_for_head
 
     real = servo_setup.write_position_limits
 

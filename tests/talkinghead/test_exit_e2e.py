@@ -18,7 +18,8 @@ from controller.config import load_head
 from controller.exit_policy import TorqueUnconfirmed, apply_exit_policy
 from sim import PtyServer
 from sim.faults import parse_fault_specs
-from talkinghead.stages.session import SayOptions, ServoLimp, safety_error, say
+from talkinghead.stages.bus import ServoLimp, safety_error
+from talkinghead.stages.say import SayOptions, say
 from tests.harness.fakes import FakeClock, RecordingBus
 from tests.harness.sim import server_for_head
 

@@ -18,7 +18,7 @@ from typing import Any
 import pytest
 
 from sim.faults import parse_fault_specs
-from talkinghead.stages.session import SayOptions, say
+from talkinghead.stages.say import SayOptions, say
 from tests.harness.sim_time import say_on_sim_time
 
 AX_HEAD = Path(__file__).resolve().parents[2] / "controller" / "heads" / "ax12-mouth.toml"

@@ -27,7 +27,7 @@ import pytest
 from controller.config import load_head
 from sim.pty_server import PtyServer
 from sim.watchdog import ERROR_VALUE
-from talkinghead.stages.session import SayOptions, say
+from talkinghead.stages.say import SayOptions, say
 from talkinghead.stages.simulator import server_for_head
 from tests.harness.guardian import GUARD_S, TEXT, guardian_of
 from tests.harness.serve import post, serve

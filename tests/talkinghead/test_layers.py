@@ -128,7 +128,7 @@ def test_the_stages_import_no_command() -> None:
     # Commands and the service compose stages; a stage that reached back into a command
     # would make the reusable part depend on one CLI entry point.
     stages = sorted((ROOT / "talkinghead" / "stages").rglob("*.py"))
-    assert len(stages) >= 6  # session, simulator, producer, audio, outputs, mimic
+    assert len(stages) >= 6  # bus, playback, say, simulator, producer, audio, outputs, mimic
     offenders = [
         f"{path.relative_to(ROOT)} imports talkinghead.commands"
         for path in stages

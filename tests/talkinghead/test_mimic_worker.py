@@ -38,7 +38,7 @@ from capture import CaptureError, SpeakerNormalizer
 from capture.faces import fit_speaker, measure_video
 from capture.worker import FaceWorker
 from talkinghead.stages.mimic import MimicOptions, mimic
-from talkinghead.stages.session import SayOptions, say
+from talkinghead.stages.say import SayOptions, say
 from tests.harness.clips import CLIP, edited_clip
 from tests.talkinghead.test_cli_sim import _killed_on_exit, _wait_for
 

@@ -26,7 +26,7 @@ from firmware_proto.hal_sim import PulseLog
 from firmware_proto.node import ServoNode
 from firmware_proto.pc import MonotonicClock, NodeTap, SharedWire
 from sim import RealClock, SimBus, SimServo
-from talkinghead.stages.session import SayOptions, say
+from talkinghead.stages.say import SayOptions, say
 
 RATE_US = 3000.0
 CALS = {

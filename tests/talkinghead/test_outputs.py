@@ -19,7 +19,7 @@ import pytest
 
 from talkinghead.cli import main
 from talkinghead.signals import signals_deferred
-from talkinghead.stages.session import SayOptions, say
+from talkinghead.stages.say import SayOptions, say
 from tests.harness.fakes import FullDisk
 
 

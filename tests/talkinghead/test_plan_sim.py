@@ -19,7 +19,7 @@ import pytest
 
 from controller.calibration import Calibration, ServoCalibration
 from controller.config import load_head
-from talkinghead.stages.session import SayOptions, say
+from talkinghead.stages.say import SayOptions, say
 from tests.harness.sim_time import say_on_sim_time
 
 pytestmark = pytest.mark.slow

@@ -22,7 +22,7 @@ import pytest
 
 from controller.config import default_head_path, load_head
 from synthesis.types import Trajectory
-from talkinghead.stages.session import SayOptions, SayResult
+from talkinghead.stages.say import SayOptions, SayResult
 from tests.harness.sim_time import say_on_sim_time
 
 pytestmark = pytest.mark.slow

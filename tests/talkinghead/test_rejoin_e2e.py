@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 
-from talkinghead.stages.session import SayOptions, say
+from talkinghead.stages.say import SayOptions, say
 from tests.harness.edge import flapping
 from tests.harness.sim import server_for_head
 

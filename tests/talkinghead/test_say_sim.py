@@ -19,7 +19,8 @@ import pytest
 
 from controller.config import load_head
 from synthesis.pipeline import text_to_trajectory
-from talkinghead.stages.session import SayOptions, ServoLimp, say
+from talkinghead.stages.bus import ServoLimp
+from talkinghead.stages.say import SayOptions, say
 from tests.harness.sim_time import say_on_sim_time
 
 pytestmark = pytest.mark.slow

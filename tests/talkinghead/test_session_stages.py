@@ -17,8 +17,9 @@ from controller.config import load_head
 from synthesis.timeline import Timeline
 from synthesis.types import Trajectory
 from talkinghead.stages.audio import WavSink
+from talkinghead.stages.bus import BusSession
+from talkinghead.stages.playback import play_utterance
 from talkinghead.stages.producer import SynthesisProducer
-from talkinghead.stages.session import BusSession, play_utterance
 
 pytestmark = pytest.mark.slow
 

@@ -25,7 +25,7 @@ from synthesis.frontend import get_backend
 from synthesis.frontend.audio import read_wav
 from synthesis.types import PAUSE
 from talkinghead.limits import MAX_SPEECH_S
-from talkinghead.stages.session import SayOptions, say
+from talkinghead.stages.say import SayOptions, say
 
 TEXT = "Please bring me a map."
 LANG = "en-us"
