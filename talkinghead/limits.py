@@ -14,6 +14,10 @@
   longer one would keep the head waiting; the aligner itself takes up to 30 minutes
   (``synthesis.align.MAX_AUDIO_S``, ``talkinghead align``). The service takes a voice of at
   most ``talkinghead.serve.requests.MAX_VOICE_S`` (120 s) and ``MAX_SPEECH_BYTES`` (16 MiB).
+- ``STREAM_IDLE_S``: a streamed utterance (``POST /say`` with ``stream``) that gets no text
+  for this long is closed, what it holds spoken, and its report says ``closed_by: timeout``.
+- ``MAX_STREAM_CHARS``: text one streamed utterance may gather over all its requests (each
+  request's ``text`` is within ``talkinghead.serve.requests.MAX_TEXT_CHARS`` as ever).
 
 Limits that belong to a lower package live there and are named in its refusals too: model
 files (``synthesis.models.files.MAX_MODEL_FILE_BYTES``, 32 MiB, checked before a byte is
@@ -32,3 +36,5 @@ FPS_RANGE = (1.0, 1000.0)
 MAX_FRAMES = 2_000_000
 MAX_DURATION_S = 24 * 3600.0
 MAX_SPEECH_S = 600.0
+STREAM_IDLE_S = 10.0
+MAX_STREAM_CHARS = 20_000

@@ -86,6 +86,19 @@ def _timeline_fields(timeline: Timeline | None, t_start: float | None) -> dict[s
     }
 
 
+def _word_fields(timeline: Timeline | None, rec: Recording | None) -> dict[str, Any]:
+    """``words`` (``[text, start, end]`` on the timeline) and ``words_spoken``: those whose
+    spoken interval had begun by the last frame sent (all of them, unless stopped)."""
+    from talkinghead.stages.words import timeline_words, words_spoken
+
+    words = timeline_words(timeline)
+    last = rec.times[-1] if rec is not None and rec.times else None
+    return {
+        "words": [[w.text, w.start, w.end] for w in words],
+        "words_spoken": words_spoken(words, last),
+    }
+
+
 def _frames(rec: Recording | None) -> dict[str, Any]:
     return {
         "sent": rec.frames_sent if rec else 0,
@@ -147,6 +160,7 @@ def build_report(
         "text": text.pop("text"),
         "language": language,
         **text,
+        **_word_fields(timeline, rec),
         "frames": _frames(rec),
         "goals_clamped": counters.goals_clamped(),
         "faults": counters.faults(ending_fault),

@@ -9,6 +9,10 @@ documents (the simulator's stats, the plan's summary, the fidelity) are ``dict[s
   ``audio_duration_s``, ``gaps`` (silences inserted because synthesis ran late),
   ``sentences`` (each one's place on the timeline and when its synthesis was ready,
   seconds after the run started);
+- ``words`` (``[text, start, end]`` on the timeline: from its first phone's start to its last
+  phone's end) and ``words_spoken`` (the texts of the words whose interval had begun by the
+  last servo frame sent: all of them, unless the utterance was stopped; none if it never
+  played);
 - ``frames``: ``sent``, ``late``, ``skipped``, ``overruns``, ``rate_hz``, ``gaps`` (each
   pause of the player longer than a few periods, ``{t, seconds}``, after which the limiter
   restarted from the measured positions; also a ``gap`` fault event);
@@ -50,7 +54,9 @@ documents (the simulator's stats, the plan's summary, the fidelity) are ``dict[s
   word with its times and confidence (:meth:`talkinghead.stages.speech.Voice.report`).
 
 The service adds ``id``, ``state`` (queued, speaking, done, stopped, failed, cancelled),
-``received_s`` (on the service's clock) and ``stop`` (a barge-in's timing, or ``null``).
+``received_s`` (on the service's clock) and ``stop`` (a barge-in's timing, or ``null``); a
+streamed utterance also ``stream``: ``id``, ``closed_by`` (``final``, ``timeout``, ``stop``,
+``shutdown``, or ``null`` while open), ``chunks``, ``chars``, ``idle_timeout_s``.
 """
 
 # No ``from __future__ import annotations``: TypedDict reads NotRequired[...] only from
@@ -246,6 +252,8 @@ class Report(TypedDict):
     audio_duration_s: float | None
     gaps: list[list[float]]
     sentences: list[Sentence]
+    words: list[list[Any]]
+    words_spoken: list[str]
     frames: Frames
     goals_clamped: GoalsClamped
     faults: Faults
@@ -281,6 +289,7 @@ class ServiceFields(TypedDict):
     state: str
     received_s: float
     stop: StopInfo | None
+    stream: NotRequired[dict[str, Any]]
 
 
 class ServiceReport(Report, ServiceFields):

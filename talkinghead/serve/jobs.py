@@ -16,6 +16,7 @@ from controller.goalplan import GoalPlan
 from talkinghead.serve.live import LiveTimeline
 from talkinghead.serve.requests import RequestError, SayRequest
 from talkinghead.stages.producer import SynthesisProducer
+from talkinghead.stages.textsource import TextSource
 
 MAX_QUEUE = 32
 """Utterances waiting at most; more get 429."""
@@ -40,6 +41,7 @@ class Job:
     report: dict[str, Any] | None = None
     started_synthesis: bool = False
     plan: GoalPlan | None = None
+    source: TextSource | None = None  # a streamed utterance's text, as it arrives
 
     def drop_heavy(self) -> None:
         """Let go of the audio (a voice's too), the recording and the plan: the report has

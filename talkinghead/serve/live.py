@@ -12,6 +12,7 @@ instead of growing the service's memory. :class:`FramePublisher` makes each serv
 one ``frame`` message: the commanded parameters and the measured twin
 (:func:`controller.mirror.twin`), the phone being said; for a client that asked
 (``WS /live?arkit=1``) also the commanded face's 52 ARKit weights (:class:`ArkitFrames`).
+As each word of an utterance starts being spoken it sends a ``word`` event (for subtitles).
 """
 
 from __future__ import annotations
@@ -30,7 +31,7 @@ from controller.mapping import ServoMap
 from controller.mirror import twin
 from synthesis.idle import IDLE_EXPRESSIONS, IdleMotion
 from synthesis.timeline import Segment, Timeline
-from synthesis.types import PARAMETERS, Trajectory, Utterance
+from synthesis.types import PARAMETERS, Trajectory, Utterance, Word
 
 NAMES: tuple[str, ...] = PARAMETERS + IDLE_EXPRESSIONS
 """The service's parameter columns: articulation, then the expressions idle motion drives."""
@@ -293,4 +294,20 @@ class FramePublisher:
                 **self.extras(),
             },
             arkit,
+        )
+
+    def word(self, job_id: str, word: Word, index: int, origin: float) -> None:
+        """A ``word`` event: ``word`` (the ``index``-th of utterance ``job_id``, its times on
+        the timeline) began; ``origin`` is the timeline's t = 0 on the service clock, so
+        ``start`` and ``end`` are on the clock of the frames' ``clock``."""
+        self.hub.publish(
+            {
+                "type": "word",
+                "text": word.text,
+                "start": round(origin + word.start, 4),
+                "end": round(origin + word.end, 4),
+                "t": round(word.start, 4),
+                "index": index,
+                "utterance": job_id,
+            }
         )

@@ -38,6 +38,7 @@ from talkinghead.serve.live import NAMES, FramePublisher, LiveTimeline, rest_tim
 from talkinghead.serve.logs import note_lateness
 from talkinghead.stages.audio import AudioSink, WavSink, choose_sink
 from talkinghead.stages.bus import BusSession
+from talkinghead.stages.words import WordCursor
 
 if TYPE_CHECKING:
     from talkinghead.serve.service import LiveService
@@ -256,8 +257,10 @@ class MotionLoop:
         timeline: LiveTimeline | ControlTimeline,
         job: Job | None,
         until_rest: bool,
+        on_t: Callable[[float], None] | None = None,
     ) -> tuple[Player, threading.Event]:
-        """A player for one episode (the job's plan, if it has one) and the event that stops it."""
+        """A player for one episode (the job's plan, if it has one) and the event that stops
+        it; ``on_t`` is told each frame's time on the timeline, after the frame is out."""
         stop = job.stop if job is not None else self._episode_stop
         bus = session.bus
         assert bus is not None
@@ -276,6 +279,8 @@ class MotionLoop:
             self.publisher.frame(
                 job.id if job else None, timeline, rec.times[-1], commanded, measured
             )
+            if on_t is not None:
+                on_t(rec.times[-1])
             if isinstance(timeline, ControlTimeline):
                 timeline.follow.frame_sent()  # the frame's sample is out; the next adopts anew
                 if timeline.weight <= 0.0 and not self.control.streaming():
@@ -350,9 +355,17 @@ class MotionLoop:
         """Play ``job``; its report counts what happened from its start to its end."""
         assert job.timeline is not None and job.producer is not None
         counted = Counters.take(session.limiter, session.bus)  # the utterance's window
-        player, stop = self._player(session, job.timeline, job, until_rest=False)
+        cursor = WordCursor(job.timeline)
+        origin = [0.0]  # the audio's t = 0 on the service clock, once known
+
+        def spoken_to(t: float) -> None:  # a ``word`` event as each word starts
+            for index, word in cursor.advance(t):
+                self.publisher.word(job.id, word, index, origin[0])
+
+        player, stop = self._player(session, job.timeline, job, False, spoken_to)
         sink = self.sink()
         t0 = self._start_plan(session, job)
+        origin[0] = t0 - self.epoch
         job.producer.playing(t0)
         timeline = job.timeline
         error: BaseException | None = None

@@ -7,6 +7,10 @@ or the same as ``multipart/form-data`` with the WAV as the file part ``speech`` 
 as parts of their own; :mod:`talkinghead.serve.voice`). Any of them with an optional
 ``"plan": true|false`` (plan the goals within the servos' limits, as ``say --plan``;
 default: the service's ``--plan``).
+A streamed text is ``{"text": "...", "stream": ID, "final": false}``: the first request with
+a new ``stream`` ID opens an utterance, later ones append to it, ``"final": true`` closes it
+(:mod:`talkinghead.serve.stream`); its ``text`` is checked as it comes (a piece may be a few
+words, or empty with ``final``), not with ``trajectory`` or ``speech``.
 Every problem is a :class:`RequestError` with the HTTP status and one line naming the field
 and the fix; nothing reaches the head until the request is whole.
 """
@@ -14,6 +18,7 @@ and the fix; nothing reaches the head until the request is whole.
 from __future__ import annotations
 
 import json
+import re
 from collections.abc import Callable, Collection, Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
@@ -50,7 +55,19 @@ MAX_SAY_BODY_BYTES = 4 * (MAX_SPEECH_BYTES // 3 + 1) + MAX_BODY_BYTES
 """Largest ``/say`` body: a voice in base64 beside a text (bodies without a voice are still
 refused past :data:`MAX_BODY_BYTES`)."""
 
-FIELDS: tuple[str, ...] = ("text", "lang", "model", "trajectory", "plan", "speech")
+FIELDS: tuple[str, ...] = (
+    "text",
+    "lang",
+    "model",
+    "trajectory",
+    "plan",
+    "speech",
+    "stream",
+    "final",
+)
+
+STREAM_ID = re.compile(r"[A-Za-z0-9_.:-]{1,64}")
+"""What a ``stream`` ID may be: 1 to 64 letters, digits and ``_ . : -``."""
 
 
 class RequestError(ValueError):
@@ -88,6 +105,8 @@ class SayRequest:
     trajectory: Trajectory | None = None
     plan: bool | None = None  # None: the service's default (serve --plan)
     voice: Voice | None = None  # a recorded voice saying ``text``, aligned to it
+    stream: str | None = None  # a streamed utterance's ID: ``text`` is a piece of it
+    final: bool = False  # the stream's last piece
 
 
 def check_body_size(body: bytes, limit: int = MAX_BODY_BYTES) -> None:
@@ -147,11 +166,9 @@ def say_request(
         raise RequestError(
             400, f"unknown field '{unknown[0]}'; use {', '.join(FIELDS)}", unknown[0]
         )
-    plan = data.get("plan")
-    if plan is not None and not isinstance(plan, bool):
-        raise RequestError(
-            400, f"field 'plan' must be true or false, got {json.dumps(plan)}", "plan"
-        )
+    plan = _flag(data, "plan")
+    if "stream" in data or "final" in data:
+        return _stream_request(data, languages=languages, models=models, plan=plan)
     text = _string(data, "text")
     csv_text = _string(data, "trajectory")
     if (text is None) == (csv_text is None):
@@ -169,17 +186,7 @@ def say_request(
             "split it into several requests",
             "text",
         )
-    lang = _string(data, "lang") or "cs"
-    known = languages()
-    if lang not in known:
-        raise RequestError(
-            400, f"unknown lang {lang!r}; espeak-ng has e.g. cs, en, de, sk ({len(known)})", "lang"
-        )
-    model = _string(data, "model")
-    if model is not None and model not in models:
-        raise RequestError(
-            400, f"unknown model {model!r}; this service has {', '.join(sorted(models))}", "model"
-        )
+    lang, model = _voice_fields(data, languages, models)
     try:  # the rule of ``say``: what it refuses with exit 2 is a 400 here, before the 202
         reading = check_text(text, "field 'text'", lang)
     except ValueError as exc:
@@ -193,6 +200,88 @@ def say_request(
             "text",
         )
     return SayRequest(text=text, language=lang, model=model, plan=plan)
+
+
+def _flag(data: Mapping[str, Any], key: str) -> bool | None:
+    value = data.get(key)
+    if value is not None and not isinstance(value, bool):
+        raise RequestError(
+            400, f"field '{key}' must be true or false, got {json.dumps(value)}", key
+        )
+    return value
+
+
+def _voice_fields(
+    data: Mapping[str, Any], languages: Callable[[], Collection[str]], models: Collection[str]
+) -> tuple[str, str | None]:
+    """``lang`` (default cs) and ``model``, checked against what the service has."""
+    lang = _string(data, "lang") or "cs"
+    known = languages()
+    if lang not in known:
+        raise RequestError(
+            400, f"unknown lang {lang!r}; espeak-ng has e.g. cs, en, de, sk ({len(known)})", "lang"
+        )
+    model = _string(data, "model")
+    if model is not None and model not in models:
+        raise RequestError(
+            400, f"unknown model {model!r}; this service has {', '.join(sorted(models))}", "model"
+        )
+    return lang, model
+
+
+def _stream_request(
+    data: Mapping[str, Any],
+    *,
+    languages: Callable[[], Collection[str]],
+    models: Collection[str],
+    plan: bool | None,
+) -> SayRequest:
+    """A piece of a streamed text: ``stream`` (an ID), ``text`` (may be empty with
+    ``final``), ``final``; ``lang``, ``model`` and ``plan`` count on the opening request."""
+    stream = data.get("stream")
+    if stream is None:
+        raise RequestError(
+            400,
+            "field 'final' goes with 'stream': add the stream's ID, e.g. \"stream\": \"a1\"",
+            "stream",
+        )
+    if not isinstance(stream, str) or not STREAM_ID.fullmatch(stream):
+        shown = json.dumps(stream)[:40]
+        raise RequestError(
+            400,
+            f"field 'stream' must be an ID of 1 to 64 letters, digits and _ . : -, got {shown}",
+            "stream",
+        )
+    for other in ("trajectory", "speech"):
+        if other in data:
+            raise RequestError(
+                400,
+                f"'stream' takes 'text', not '{other}': send the {other} in a /say of its own",
+                other,
+            )
+    final = bool(_flag(data, "final"))
+    text = _string(data, "text")
+    if text is None:
+        raise RequestError(
+            400,
+            'a streamed /say needs \'text\' (the next words; "" with "final": true)',
+            "text",
+        )
+    if len(text) > MAX_TEXT_CHARS:
+        raise RequestError(
+            413,
+            f"field 'text' has {len(text)} characters; the limit is {MAX_TEXT_CHARS}: "
+            "send it in smaller pieces",
+            "text",
+        )
+    if not text.strip() and not final:
+        raise RequestError(
+            400,
+            "field 'text' is empty; send the next words, or \"final\": true to end",
+            "text",
+        )
+    lang, model = _voice_fields(data, languages, models)
+    return SayRequest(text=text, language=lang, model=model, plan=plan, stream=stream, final=final)
 
 
 def _trajectory(csv_text: str) -> Trajectory:

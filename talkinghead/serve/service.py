@@ -41,10 +41,12 @@ from talkinghead.serve.live import NAMES, LiveHub, LiveTimeline
 from talkinghead.serve.models import ModelRegistry
 from talkinghead.serve.motion import MotionLoop
 from talkinghead.serve.requests import RequestError, SayRequest
+from talkinghead.serve.stream import Streams, stream_report
 from talkinghead.serve.telemetry import LoopHealth, Telemetry
 from talkinghead.stages.audio import AudioSink
 from talkinghead.stages.bus import BusSession, spawn_guardian
 from talkinghead.stages.producer import SynthesisProducer
+from talkinghead.stages.textsource import TextSource
 
 __all__ = ["NAMES", "Job", "LiveService", "ServiceOptions"]
 
@@ -92,6 +94,10 @@ class LiveService:
         # WS /control's frames; a take-over wakes the motion thread out of idle or a hold.
         self.control = ControlSource(clock, self.epoch, on_take_over=lambda: self.motion.wake())
         self.motion = MotionLoop(self)
+        self.streams = Streams(
+            lambda request, source, received: self._queue(request, received, source),
+            lambda: TextSource(clock=clock),
+        )
 
     # --- life cycle -------------------------------------------------------------------------
 
@@ -140,6 +146,7 @@ class LiveService:
         """Stop speaking and let the motion thread leave the head as ``on_exit`` says, without
         waiting for it (a signal's first act, while HTTP clients are still let finish)."""
         self.motion.shutdown.set()
+        self.streams.close_all("shutdown")
         self.jobs.stop_all(self.clock())
         self.motion.wake()
 
@@ -156,8 +163,15 @@ class LiveService:
     # --- requests (any thread) --------------------------------------------------------------
 
     def say(self, request: SayRequest, received: float | None = None) -> Job:
-        """Queue one utterance; its synthesis starts as soon as the one before it is done."""
+        """Queue one utterance; its synthesis starts as soon as the one before it is done.
+        A streamed piece (``request.stream``) opens its utterance or appends to it
+        (:mod:`talkinghead.serve.stream`)."""
         received = self.clock() if received is None else received
+        if request.stream is not None:
+            return self.streams.say(request, received)
+        return self._queue(request, received, None)
+
+    def _queue(self, request: SayRequest, received: float, source: TextSource | None) -> Job:
         with self._lock:
             if self.state == "fault":
                 raise RequestError(
@@ -173,9 +187,10 @@ class LiveService:
             voice = request.voice  # a recorded voice: its aligned phones, its own audio
             producer = SynthesisProducer(
                 timeline,
-                text=request.text if voice is None else None,
+                text=request.text if voice is None and source is None else None,
                 trajectory=request.trajectory,
                 utterance=None if voice is None else voice.utterance,
+                source=source,
                 language=request.language,
                 model=self.models.get(request.model),
                 period=self.period,
@@ -183,6 +198,7 @@ class LiveService:
                 on_append=None if plan is None else plan.extend,  # plans each new sentence
             )
             job = Job(uuid.uuid4().hex[:12], request, received, timeline, producer, plan=plan)
+            job.source = source
             timeline.on_close = lambda: self._synthesis_done(job)
             self.jobs.add(job)
         return job
@@ -365,4 +381,7 @@ class LiveService:
             "received_s": job.received - self.epoch,
             "stop": stop,
         }
+        stream = stream_report(job)
+        if stream is not None:
+            out["stream"] = stream
         return out

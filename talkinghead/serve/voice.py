@@ -93,6 +93,12 @@ def voice_request(
     file's bytes) aligned to its text; a :class:`RequestError` for anything wrong."""
     if "trajectory" in data:
         raise RequestError(400, "'speech' goes with 'text', not 'trajectory'", "trajectory")
+    if "stream" in data or "final" in data:
+        raise RequestError(
+            400,
+            "'stream' takes 'text', not 'speech': send the speech in a /say of its own",
+            "speech",
+        )
     if data.get("text") is None:
         raise RequestError(
             400, f"{LABEL} needs 'text': what the recording says (in 'lang')", "text"

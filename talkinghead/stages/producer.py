@@ -10,6 +10,11 @@ punctuation, then at spaces; a piece with no letter or digit (``...``, an emoji)
 in which the voice finds nothing to say, is skipped and counted. Any error closes the
 timeline with it, for the consumer to raise; :meth:`stop` ends the producer early (barge-in,
 or playback failed).
+
+Text may also come from a :class:`~talkinghead.stages.textsource.TextSource` while it is
+written (a streamed ``POST /say``): the producer waits on it for text up to a clause or
+sentence boundary, speaks that, and waits again until the source closes. Each synthesized
+sentence carries its words in time (:func:`talkinghead.stages.words.spoken_with_words`).
 """
 
 from __future__ import annotations
@@ -27,6 +32,7 @@ from talkinghead.limits import LOOKAHEAD_SENTENCES, MAX_CHUNK_CHARS
 
 if TYPE_CHECKING:  # importing the models pulls in scikit-learn: only when synthesizing
     from synthesis.models.base import ArticulatoryModel
+    from talkinghead.stages.textsource import TextSource
 
 log = logging.getLogger(__name__)
 
@@ -90,9 +96,10 @@ def speakable(text: str) -> bool:
 
 
 class SynthesisProducer:
-    """Fills ``timeline`` from ``text`` (with ``language`` and ``model``), a ``trajectory``,
-    or a recorded voice's ``utterance`` (aligned phones and its own audio,
-    :mod:`talkinghead.stages.speech`): ``model`` articulates its phones, its samples are the audio.
+    """Fills ``timeline`` from ``text`` (with ``language`` and ``model``), a streamed
+    ``source`` of text, a ``trajectory``, or a recorded voice's ``utterance`` (aligned phones
+    and its own audio, :mod:`talkinghead.stages.speech`): ``model`` articulates its phones,
+    its samples are the audio.
 
     ``model`` is a name or path for :func:`synthesis.models.load_model`, or a loaded model.
     ``period`` is the servo frame period: a late sentence starts at least one frame after
@@ -109,6 +116,7 @@ class SynthesisProducer:
         text: str | None = None,
         trajectory: Trajectory | None = None,
         utterance: Utterance | None = None,
+        source: TextSource | None = None,
         language: str = "cs",
         model: str | ArticulatoryModel | None = None,
         trust_model: bool = False,
@@ -118,14 +126,17 @@ class SynthesisProducer:
         lookahead: int = LOOKAHEAD_SENTENCES,
         on_append: Callable[[Timeline], None] | None = None,
     ) -> None:
-        if sum(x is not None for x in (text, trajectory, utterance)) != 1:
-            raise ValueError("a producer takes one of text, a trajectory or an utterance")
+        if sum(x is not None for x in (text, trajectory, utterance, source)) != 1:
+            raise ValueError(
+                "a producer takes one of text, a text source, a trajectory or an utterance"
+            )
         if lookahead < 1:
             raise ValueError(f"lookahead must be at least 1 sentence, got {lookahead}")
         self.timeline = timeline
         self.text = text
         self.trajectory = trajectory
         self.utterance = utterance
+        self.source = source
         self.language = language
         self.model = model
         self.trust_model = trust_model
@@ -149,8 +160,11 @@ class SynthesisProducer:
         self._t0 = t0
 
     def stop(self) -> None:
-        """Synthesize no further sentence; the timeline closes with what it has."""
+        """Synthesize no further sentence; the timeline closes with what it has (a text
+        source takes no more text)."""
         self._stop.set()
+        if self.source is not None:
+            self.source.close("stop")
 
     def join(self, timeout: float | None = None) -> None:
         """Wait for the thread to end."""
@@ -185,6 +199,8 @@ class SynthesisProducer:
                 self._appended()
             elif self.utterance is not None:
                 self._voice(self.utterance)
+            elif self.source is not None:
+                self._stream(self.source)
             else:
                 self._synthesize(self.text or "")
         except BaseException as exc:
@@ -209,11 +225,23 @@ class SynthesisProducer:
         self.timeline.append(trajectory, utterance, self._not_before(now), ready=now)
         self._appended()
 
-    def _synthesize(self, text: str) -> None:
-        from synthesis.frontend.base import NothingToSay
-        from synthesis.pipeline import articulate, spoken
-
+    def _stream(self, source: TextSource) -> None:
+        """Speak the source's text as it comes, up to each boundary, until it closes."""
         model = self._model()
+        while not self._stop.is_set():
+            text = source.next_text()
+            if text is None:
+                return
+            if not self._synthesize(text, model):
+                return
+
+    def _synthesize(self, text: str, model: ArticulatoryModel | None = None) -> bool:
+        """Speak ``text`` sentence by sentence; False if stopped."""
+        from synthesis.frontend.base import NothingToSay
+        from synthesis.pipeline import articulate
+        from talkinghead.stages.words import spoken_with_words
+
+        model = model or self._model()
         for sentence in iter_sentences(text):
             for piece in chunks(sentence):
                 if not speakable(piece):
@@ -222,11 +250,11 @@ class SynthesisProducer:
                     continue
                 self._wait_for_room()
                 if self._stop.is_set():
-                    return
+                    return False
                 # Silence at its edges, and the lips at rest there: consecutive sentences
                 # are ~0.3 s apart, and the head rests between them (synthesis.edges).
                 try:
-                    utterance = spoken(piece, self.language)
+                    utterance = spoken_with_words(piece, self.language)
                 except NothingToSay:  # letters the voice has no words for (e.g. ١٢٣)
                     self.skipped += 1
                     log.info("espeak-ng finds nothing to say in %r; skipped", piece[:40])
@@ -235,6 +263,7 @@ class SynthesisProducer:
                 now = self.clock()
                 self.timeline.append(trajectory, utterance, self._not_before(now), ready=now)
                 self._appended()
+        return True
 
     def _appended(self) -> None:
         if self.on_append is not None:
