@@ -24,6 +24,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 from synthesis.types import PARAMETERS, Trajectory
+from talkinghead.stages.producer import speakable
 from talkinghead.validate import check_text, unplayable_columns
 
 if TYPE_CHECKING:
@@ -107,6 +108,7 @@ class SayRequest:
     voice: Voice | None = None  # a recorded voice saying ``text``, aligned to it
     stream: str | None = None  # a streamed utterance's ID: ``text`` is a piece of it
     final: bool = False  # the stream's last piece
+    given: tuple[str, ...] = ()  # which of lang, model, plan a streamed piece named
 
 
 def check_body_size(body: bytes, limit: int = MAX_BODY_BYTES) -> None:
@@ -236,8 +238,34 @@ def _stream_request(
     models: Collection[str],
     plan: bool | None,
 ) -> SayRequest:
-    """A piece of a streamed text: ``stream`` (an ID), ``text`` (may be empty with
-    ``final``), ``final``; ``lang``, ``model`` and ``plan`` count on the opening request."""
+    """A piece of a streamed text: ``stream`` (an ID), ``text`` (any string, white space or
+    empty too: a writer's token may be a space), ``final``; ``lang``, ``model`` and ``plan``
+    are the opening request's (a later piece may repeat them, not change them:
+    :attr:`SayRequest.given` names those it gave)."""
+    stream = _stream_id(data)
+    for other in ("trajectory", "speech"):
+        if other in data:
+            raise RequestError(
+                400,
+                f"'stream' takes 'text', not '{other}': send the {other} in a /say of its own",
+                other,
+            )
+    final = bool(_flag(data, "final"))
+    lang, model = _voice_fields(data, languages, models)
+    text = _stream_text(data, lang)
+    given = tuple(k for k in ("lang", "model", "plan") if data.get(k) is not None)
+    return SayRequest(
+        text=text,
+        language=lang,
+        model=model,
+        plan=plan,
+        stream=stream,
+        final=final,
+        given=given,
+    )
+
+
+def _stream_id(data: Mapping[str, Any]) -> str:
     stream = data.get("stream")
     if stream is None:
         raise RequestError(
@@ -252,14 +280,12 @@ def _stream_request(
             f"field 'stream' must be an ID of 1 to 64 letters, digits and _ . : -, got {shown}",
             "stream",
         )
-    for other in ("trajectory", "speech"):
-        if other in data:
-            raise RequestError(
-                400,
-                f"'stream' takes 'text', not '{other}': send the {other} in a /say of its own",
-                other,
-            )
-    final = bool(_flag(data, "final"))
+    return stream
+
+
+def _stream_text(data: Mapping[str, Any], lang: str) -> str:
+    """A streamed piece's ``text``: within :data:`MAX_TEXT_CHARS`, Unicode, and where it has
+    letters or digits, what ``say`` would speak (the rule of :func:`check_text`)."""
     text = _string(data, "text")
     if text is None:
         raise RequestError(
@@ -274,14 +300,18 @@ def _stream_request(
             "send it in smaller pieces",
             "text",
         )
-    if not text.strip() and not final:
+    try:
+        text.encode("utf-8")
+    except UnicodeEncodeError:
         raise RequestError(
-            400,
-            "field 'text' is empty; send the next words, or \"final\": true to end",
-            "text",
-        )
-    lang, model = _voice_fields(data, languages, models)
-    return SayRequest(text=text, language=lang, model=model, plan=plan, stream=stream, final=final)
+            400, "field 'text' holds a lone surrogate, which is not text; send UTF-8 text", "text"
+        ) from None
+    if speakable(text):  # a piece of punctuation or a space is fine; words are checked
+        try:
+            check_text(text, "field 'text'", lang)
+        except ValueError as exc:
+            raise RequestError(400, str(exc), "text") from None
+    return text
 
 
 def _trajectory(csv_text: str) -> Trajectory:

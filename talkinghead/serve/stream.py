@@ -7,7 +7,8 @@ instead of a fixed text. Later requests with that ID append to it (202, the same
 :data:`~talkinghead.limits.STREAM_IDLE_S` closes itself. Appending to a stream that has
 closed (final sent, timed out, stopped) or whose utterance has ended is a 409 naming the ID
 and the fix; a stream that would gather more than :data:`~talkinghead.limits.MAX_STREAM_CHARS`
-is a 413.
+is a 413, and a later piece that names another ``lang``, ``model`` or ``plan`` than the
+opening one a 400.
 
 Plain ``POST`` requests rather than a WebSocket: each piece goes through the same checks as
 any ``/say`` (auth, Origin and Host, body limits, the field checks of
@@ -17,6 +18,7 @@ refused on its own and a client needs nothing but HTTP.
 
 from __future__ import annotations
 
+import json
 import threading
 from collections import OrderedDict
 from collections.abc import Callable
@@ -62,6 +64,7 @@ class Streams:
                 self._open[sid] = job
             else:
                 source = _source_of(job)
+                _same_options(sid, job.request, request)
                 if source.chars + len(text) > MAX_STREAM_CHARS:
                     raise RequestError(
                         413,
@@ -99,6 +102,25 @@ class Streams:
         self._closed[sid] = job
         while len(self._closed) > KEEP_REPORTS:
             self._closed.popitem(last=False)
+
+
+def _options(request: SayRequest) -> dict[str, Any]:
+    return {"lang": request.language, "model": request.model, "plan": request.plan}
+
+
+def _same_options(sid: str, opening: SayRequest, piece: SayRequest) -> None:
+    """A 400 for a later piece that names a ``lang``, ``model`` or ``plan`` other than the
+    opening request's (the utterance is already being spoken with those)."""
+    first, now = _options(opening), _options(piece)
+    for key in piece.given:
+        if now[key] != first[key]:
+            raise RequestError(
+                400,
+                f"field '{key}' is {json.dumps(now[key])}, but stream {sid!r} was opened with "
+                f"{json.dumps(first[key])}; leave '{key}' out after the first piece or give "
+                "the same",
+                key,
+            )
 
 
 def _source_of(job: Job) -> TextSource:

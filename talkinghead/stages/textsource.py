@@ -48,13 +48,22 @@ class TextSource:
 
     @property
     def closed(self) -> bool:
-        """True once no more text is taken."""
+        """True once no more text is taken (the idle time counts: a source no text came to
+        for ``idle_s`` is closed from then on, whoever looks)."""
         with self._changed:
+            self._check_idle()
             return self.closed_by is not None
+
+    def _check_idle(self) -> None:
+        # Called with the lock held.
+        if self.closed_by is None and self.clock() - self._last >= self.idle_s:
+            self.closed_by = "timeout"
+            self._changed.notify_all()
 
     def append(self, text: str, final: bool = False) -> None:
         """Add ``text`` (``final``: the last of it). ``RuntimeError`` once closed."""
         with self._changed:
+            self._check_idle()
             if self.closed_by is not None:
                 raise RuntimeError(f"the stream is closed ({self.closed_by})")
             self._pending += text
@@ -77,8 +86,7 @@ class TextSource:
         closed (the rest returned; then ``None`` once nothing is left)."""
         with self._changed:
             while True:
-                if self.closed_by is None and self.clock() - self._last >= self.idle_s:
-                    self.closed_by = "timeout"
+                self._check_idle()
                 if self.closed_by is not None:
                     rest, self._pending = self._pending, ""
                     return rest if rest.strip() else None

@@ -136,7 +136,8 @@ def _req(data: dict[str, Any]) -> SayRequest:
         ({"trajectory": "t", "stream": "s1"}, 400, "trajectory", "not 'trajectory'"),
         ({"text": "a", "stream": "s1", "final": "yes"}, 400, "final", "true or false"),
         ({"stream": "s1"}, 400, "text", "needs 'text'"),
-        ({"text": " ", "stream": "s1"}, 400, "text", "final"),
+        ({"text": "\ud800", "stream": "s1"}, 400, "text", "lone surrogate"),
+        ({"text": "١٢٣ ", "stream": "s1", "lang": "cs"}, 400, "text", "nothing speakable"),
         ({"text": "a" * 1001, "stream": "s1"}, 413, "text", "smaller pieces"),
         ({"text": "a", "stream": "s1", "lang": "xx"}, 400, "lang", "unknown lang"),
     ],
@@ -154,6 +155,12 @@ def test_a_stream_piece_is_a_request_with_its_id() -> None:
     req = _req({"text": "the quick", "stream": "s-1", "lang": "en"})
     assert (req.text, req.stream, req.final, req.language) == ("the quick", "s-1", False, "en")
     assert _req({"text": "", "stream": "s-1", "final": True}).final  # empty is fine at final
+    assert _req({"text": " ", "stream": "s-1"}).text == " "  # a writer's token may be a space
+    assert _req({"text": "!? ", "stream": "s-1"}).text == "!? "  # punctuation alone too
+    assert _req({"text": "a", "stream": "s", "lang": "en", "plan": False}).given == (
+        "lang",
+        "plan",
+    )
 
 
 def _registry() -> tuple[Streams, list[Job]]:
@@ -191,6 +198,44 @@ def test_the_registry_opens_appends_and_refuses_a_closed_stream() -> None:
     other.source.close("stop")  # a barge-in closed it: appending is refused too
     with pytest.raises(RequestError, match=r"'b' is closed \(stop"):
         streams.say(SayRequest(text="more", stream="b"), 0.5)
+
+
+def test_a_later_piece_may_not_change_the_language() -> None:
+    streams, _ = _registry()
+    streams.say(_req({"text": "One ", "stream": "a", "lang": "en"}), 0.0)
+    streams.say(_req({"text": "two ", "stream": "a"}), 0.0)  # left out: fine
+    streams.say(_req({"text": "three ", "stream": "a", "lang": "en"}), 0.0)  # the same: fine
+    with pytest.raises(RequestError) as err:
+        streams.say(_req({"text": "čtyři", "stream": "a", "lang": "cs"}), 0.0)
+    assert err.value.field == "lang" and 'opened with "en"' in str(err.value)
+
+
+def test_a_stream_that_timed_out_is_closed_to_the_registry_too() -> None:
+    now = [0.0]
+    opened: list[Job] = []
+
+    def open_job(request: SayRequest, source: TextSource, received: float) -> Job:
+        opened.append(Job("j", request, received, None, None, source=source))
+        return opened[-1]
+
+    streams = Streams(open_job, lambda: TextSource(idle_s=10.0, clock=lambda: now[0]))
+    streams.say(SayRequest(text="Waiting for ", stream="t"), 0.0)
+    now[0] = 9.9
+    streams.say(SayRequest(text="more ", stream="t"), 0.0)  # in time: the idle clock restarts
+    now[0] = 20.0
+    with pytest.raises(RequestError, match=r"'t' is closed \(timeout"):
+        streams.say(SayRequest(text="late", stream="t"), 0.0)
+    assert opened[0].source is not None and opened[0].source.closed_by == "timeout"
+
+
+def test_one_final_request_opens_and_closes_a_stream() -> None:
+    streams, opened = _registry()
+    job = streams.say(SayRequest(text="All at once.", stream="once", final=True), 0.0)
+    assert job.source is not None and job.source.closed_by == "final"
+    assert job.source.next_text() == "All at once." and job.source.next_text() is None
+    with pytest.raises(RequestError, match="closed"):
+        streams.say(SayRequest(text="again", stream="once"), 0.0)
+    assert len(opened) == 1
 
 
 def test_the_registry_refuses_a_stream_past_its_limit() -> None:
@@ -248,10 +293,8 @@ def service() -> Iterator[Served]:
 class LiveLog:
     """Every ``/live`` message, read on a thread of its own (so the socket never backs up)."""
 
-    def __init__(self, url: str) -> None:
-        self.ws: ClientConnection = connect(
-            url.replace("http://", "ws://") + "/live", open_timeout=20
-        )
+    def __init__(self, ws: ClientConnection) -> None:
+        self.ws = ws
         self.messages: list[dict[str, Any]] = []
         self._thread = threading.Thread(target=self._read, daemon=True)
         self._thread.start()
@@ -267,17 +310,13 @@ class LiveLog:
         key = "utterance" if kind == "word" else "id"
         return [m for m in list(self.messages) if m["type"] == kind and m.get(key) == job]
 
-    def close(self) -> None:
-        self.ws.close()
-        self._thread.join(10)
-
 
 @pytest.fixture
 def live(service: Served) -> Iterator[LiveLog]:
-    log = LiveLog(service.url)
-    wait_until(lambda: log.messages, 20, "the /live hello")
-    yield log
-    log.close()
+    with connect(service.url.replace("http://", "ws://") + "/live", open_timeout=20) as ws:
+        log = LiveLog(ws)
+        wait_until(lambda: log.messages, 20, "the /live hello")
+        yield log
 
 
 def _send(url: str, stream: str, text: str, final: bool = False) -> str:
