@@ -2,11 +2,13 @@
 
 | method | path | what |
 |---|---|---|
-| POST | ``/say`` | ``{"text", "lang", "model", "plan"}``, ``{"trajectory", "plan"}``, a voice |
+| POST | ``/say`` | ``{"text", "lang", "model", "plan"}``, ``{"trajectory", "plan"}``, a voice, |
+| | | or a piece of a streamed text ``{"text", "stream", "final"}`` (:mod:`.stream`) |
 | POST | ``/stop`` | barge-in → 200 ``{"stopped": id or null, "cleared": [ids]}`` |
 | GET | ``/status`` | state, queue, per-servo telemetry, faults, lost servos, clamps |
 | GET | ``/utterances/{id}`` | the utterance's report (:class:`talkinghead.report.ServiceReport`) |
-| WS | ``/live`` | a JSON frame per servo frame (and events); ``?arkit=1`` adds ARKit weights |
+| WS | ``/live`` | a JSON frame per servo frame and events (``word`` as each word starts), |
+| | | ``?arkit=1`` adds ARKit weights |
 | WS | ``/control`` | parameter frames in, the head follows (:mod:`talkinghead.serve.control`) |
 | GET | ``/`` | the browser twin; ``/head.glb`` the head, ``/static/``, ``/three/`` its files |
 | GET | ``/arkit`` | the head driven by ARKit weights (``/arkit.glb``: with ARKit targets) |

@@ -415,3 +415,16 @@ def test_stream_bad_input_over_http(service: Served) -> None:
         got, answer = post(f"{service.url}/say", body, timeout=30)
         assert (got, answer["field"]) == (status, field), answer
     assert get(f"{service.url}/status")["queue"] == []  # nothing was queued
+
+
+@pytest.mark.slow
+def test_a_stream_left_open_closes_after_its_idle_time_and_says_its_rest(
+    service: Served, live: LiveLog
+) -> None:
+    job = _send(service.url, "left-open", "Hello there, and")  # "and" waits for a boundary
+    report = wait_report(service.url, job, timeout=STREAM_IDLE_S + 90)
+    assert report["state"] == "done" and report["stream"]["closed_by"] == "timeout"
+    assert report["words_spoken"] == ["Hello", "there", "and"]  # the pending word was said
+    assert report["stream"]["idle_timeout_s"] == STREAM_IDLE_S
+    status, answer = post(f"{service.url}/say", {"text": "x", "stream": "left-open"}, timeout=30)
+    assert status == 409 and "timeout" in answer["error"]
