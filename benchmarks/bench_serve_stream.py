@@ -11,11 +11,13 @@ machine's monotonic clock, which the client shares) in pieces of 3 words every 0
   target is 150 ms. Baseline in the same run: ``plain_clause_post_to_first_goal_ms``, a
   plain ``/say`` of that first clause alone, POST to first goal (the same synthesis work).
 - ``started_before_final``: the first goal came before ``final`` was sent (every trial).
-- ``stream_max_pause_s``: the longest silence between two spoken words of the streamed
-  utterance (from its report's phones: trailing and leading silence of two pieces, plus any
-  gap the late text made), against ``plain_max_pause_s``, the longest in the same text said
-  by one plain ``/say`` (its sentence pauses); ``timeline_gaps_s``: the largest gap the
-  timeline inserted because text was late (0 when it kept up).
+- ``stream_max_pause_s``: the longest silence between two speech phones of the streamed
+  utterance (from its report's phones, espeak-ng's own pauses inside a piece included),
+  against ``plain_max_pause_s``, the longest in the same text said by one plain ``/say``;
+  ``stream_max_join_pause_s`` and ``plain_max_join_pause_s``: the same at the joins of two
+  pieces only (a sentence pause: trailing and leading silence, plus any gap late text
+  made); ``stream_pieces``: how many pieces each stream was spoken in; ``timeline_gaps_s``:
+  the largest gap the timeline inserted because text was late (0 when it kept up).
 - ``words_spoken_ok``: each streamed report's ``words_spoken`` equals the text's words.
 
 Run: ``.venv/bin/python benchmarks/bench_serve_stream.py``.
@@ -91,6 +93,20 @@ def max_pause(report: dict[str, Any]) -> float:
     return max((b[0] - a[1] for a, b in itertools.pairwise(speech)), default=0.0)
 
 
+def join_pauses(report: dict[str, Any]) -> list[float]:
+    """The silence at each join of two pieces (sentences on the timeline): from the last
+    speech phone before the join to the first after it (seconds)."""
+    speech = [(p[1], p[2]) for p in report["phones"] if p[0] != "sil"]
+    out = []
+    for seg in report["sentences"][1:]:
+        join = seg["start_s"]
+        before = [end for _, end in speech if end <= join + 1e-6]
+        after = [start for start, _ in speech if start >= join - 1e-6]
+        if before and after:
+            out.append(min(after) - max(before))
+    return out
+
+
 def stream_once(url: str, rec: GoalRecorder, sid: str) -> dict[str, Any]:
     quiet(rec)
     opened = time.monotonic()
@@ -120,6 +136,8 @@ def stream_once(url: str, rec: GoalRecorder, sid: str) -> dict[str, Any]:
         "latency_ms": (moved - boundary_at) * 1e3,
         "before_final": moved < final_at,
         "pause_s": max_pause(report),
+        "join_s": max(join_pauses(report), default=0.0),
+        "pieces": len(report["sentences"]),
         "gaps_s": max((b - a for a, b in report["gaps"]), default=0.0),
         "words_ok": report["words_spoken"] == re.findall(r"[^\W_]+", TEXT),
         "state": report["state"],
@@ -163,6 +181,9 @@ def main() -> None:
             "started_before_final": all(t["before_final"] for t in trials),
             "stream_max_pause_s": round(max(t["pause_s"] for t in trials), 3),
             "plain_max_pause_s": round(max_pause(whole), 3),
+            "stream_max_join_pause_s": round(max(t["join_s"] for t in trials), 3),
+            "plain_max_join_pause_s": round(max(join_pauses(whole), default=0.0), 3),
+            "stream_pieces": [t["pieces"] for t in trials],
             "timeline_gaps_s": round(max(t["gaps_s"] for t in trials), 3),
             "words_spoken_ok": all(t["words_ok"] for t in trials),
             "states": sorted({t["state"] for t in trials}),
