@@ -12,6 +12,7 @@ already). A word's interval is from the start of its first phone to the end of i
 from __future__ import annotations
 
 import dataclasses
+import logging
 from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
@@ -20,6 +21,8 @@ from synthesis.types import PAUSE, Utterance, Word
 
 if TYPE_CHECKING:
     from synthesis.frontend.espeak import EspeakBackend
+
+log = logging.getLogger(__name__)
 
 
 def spoken_with_words(text: str, language: str) -> Utterance:
@@ -47,10 +50,16 @@ def spoken_with_words(text: str, language: str) -> Utterance:
     )
     padded = pad_edges(utterance)
     shift = _first_speech(padded) - _first_speech(utterance)  # the silence added before
-    words = tuple(
-        Word(w.text, phones[w.first].start + shift, phones[w.last].end + shift) for w in found
-    )
-    return dataclasses.replace(padded, words=words)
+    words: list[Word] = []
+    for w in found:
+        start, end = phones[w.first].start + shift, phones[w.last].end + shift
+        if words and start < words[-1].end - 1e-9:
+            # Word events out of order (never seen): the words are a side channel, the
+            # speech must not fail for them, so the word is left out and logged.
+            log.info("word %r of %r overlaps the one before; left out", w.text, text[:40])
+            continue
+        words.append(Word(w.text, start, end))
+    return dataclasses.replace(padded, words=tuple(words))
 
 
 def _phone_count(backend: EspeakBackend, token: str, language: str) -> int:
