@@ -56,7 +56,8 @@ documents (the simulator's stats, the plan's summary, the fidelity) are ``dict[s
 The service adds ``id``, ``state`` (queued, speaking, done, stopped, failed, cancelled),
 ``received_s`` (on the service's clock) and ``stop`` (a barge-in's timing, or ``null``); a
 streamed utterance also ``stream``: ``id``, ``closed_by`` (``final``, ``timeout``, ``stop``,
-``shutdown``, or ``null`` while open), ``chunks``, ``chars``, ``idle_timeout_s``.
+``shutdown``, ``error``: its synthesis failed, or ``null`` while open), ``chunks``,
+``chars``, ``idle_timeout_s``.
 """
 
 # No ``from __future__ import annotations``: TypedDict reads NotRequired[...] only from

@@ -204,6 +204,8 @@ class SynthesisProducer:
             else:
                 self._synthesize(self.text or "")
         except BaseException as exc:
+            if self.source is not None:  # no more text goes to a failed utterance
+                self.source.close("error")
             self.timeline.close(exc)
             return
         self.timeline.close()

@@ -39,7 +39,7 @@ class TextSource:
             raise ValueError(f"idle_s must be a positive number of seconds, got {idle_s!r}")
         self.idle_s = idle_s
         self.clock = clock
-        self.closed_by: str | None = None  # final, timeout, stop, shutdown
+        self.closed_by: str | None = None  # final, timeout, stop, shutdown, error
         self.chunks = 0
         self.chars = 0
         self._pending = ""

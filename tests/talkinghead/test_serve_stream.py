@@ -30,6 +30,7 @@ from talkinghead.limits import MAX_STREAM_CHARS, STREAM_IDLE_S
 from talkinghead.serve.jobs import Job
 from talkinghead.serve.requests import RequestError, SayRequest, say_request
 from talkinghead.serve.stream import Streams, stream_report
+from talkinghead.stages.producer import SynthesisProducer
 from talkinghead.stages.textsource import TextSource, last_boundary
 from talkinghead.stages.words import WordCursor, spoken_with_words, words_spoken
 from tests.harness.serve import Served, get, post, serve, wait_report, wait_until
@@ -116,6 +117,58 @@ def test_a_stop_wakes_the_waiting_reader() -> None:
     source.close("stop")
     reader.join(30)
     assert result == ["No boundary yet"] and source.closed_by == "stop"
+
+
+def test_the_producer_speaks_a_source_piece_by_piece_until_final() -> None:
+    timeline = Timeline()
+    source = TextSource(idle_s=60.0)
+    producer = SynthesisProducer(timeline, source=source, language="en")
+    producer.start()
+    source.append("The quick brown ")
+    source.append("fox jumps, over ")  # a boundary: "The quick brown fox jumps," can go
+    assert timeline.wait_first(timeout=60)  # spoken before the rest arrives
+    assert not timeline.closed
+    source.append("the lazy dog. It ")
+    source.append("ran", final=True)
+    producer.join(60)
+    assert timeline.closed and timeline.error is None
+    texts = [seg.utterance.text for seg in timeline.segments if seg.utterance]
+    assert texts[0] == "The quick brown fox jumps,"
+    assert " ".join(texts) == "The quick brown fox jumps, over the lazy dog. It ran"
+    words = [w.text for seg in timeline.segments if seg.utterance for w in seg.utterance.words]
+    assert words == [
+        "The",
+        "quick",
+        "brown",
+        "fox",
+        "jumps",
+        "over",
+        "the",
+        "lazy",
+        "dog",
+        "It",
+        "ran",
+    ]
+
+
+class _BrokenModel:
+    """An articulatory model that fails (a fake: the real ones do not)."""
+
+    def trajectory(self, *_args: Any, **_kwargs: Any) -> Any:
+        raise RuntimeError("model broke")
+
+
+def test_a_failed_synthesis_closes_its_source() -> None:
+    timeline = Timeline()
+    source = TextSource(idle_s=60.0)
+    model: Any = _BrokenModel()
+    producer = SynthesisProducer(timeline, source=source, language="en", model=model)
+    producer.start()
+    source.append("Hello there. ")
+    producer.join(60)
+    assert isinstance(timeline.error, RuntimeError) and source.closed_by == "error"
+    with pytest.raises(RuntimeError, match="closed"):
+        source.append("more")
 
 
 LANGS = frozenset({"cs", "en"})
