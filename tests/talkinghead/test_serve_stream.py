@@ -414,6 +414,9 @@ def test_a_streamed_text_is_spoken_whole_in_order_starting_before_final(
     for event in events:
         after = [f for f in frames if f["t"] >= event["t"] - 1e-6]
         assert after, event
+        # A frame goes out no earlier than its time (late, never early): on the one clock,
+        # the frame that reached the word was sent at or after the word's start.
+        assert after[0]["clock"] >= event["start"] - 2e-3, (event, after[0])
     status, answer = post(f"{service.url}/say", {"text": "more", "stream": "typing-1"}, timeout=30)
     assert status == 409 and answer["field"] == "stream" and "closed" in answer["error"]
 
