@@ -7,6 +7,10 @@ or the same as ``multipart/form-data`` with the WAV as the file part ``speech`` 
 as parts of their own; :mod:`talkinghead.serve.voice`). Any of them with an optional
 ``"plan": true|false`` (plan the goals within the servos' limits, as ``say --plan``;
 default: the service's ``--plan``).
+A streamed text is ``{"text": "...", "stream": ID, "final": false}``: the first request with
+a new ``stream`` ID opens an utterance, later ones append to it, ``"final": true`` closes it
+(:mod:`talkinghead.serve.stream`); its ``text`` is checked as it comes (a piece may be a few
+words, or empty with ``final``), not with ``trajectory`` or ``speech``.
 Every problem is a :class:`RequestError` with the HTTP status and one line naming the field
 and the fix; nothing reaches the head until the request is whole.
 """
@@ -14,11 +18,13 @@ and the fix; nothing reaches the head until the request is whole.
 from __future__ import annotations
 
 import json
+import re
 from collections.abc import Callable, Collection, Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 from synthesis.types import PARAMETERS, Trajectory
+from talkinghead.stages.producer import speakable
 from talkinghead.validate import check_text, unplayable_columns
 
 if TYPE_CHECKING:
@@ -50,7 +56,19 @@ MAX_SAY_BODY_BYTES = 4 * (MAX_SPEECH_BYTES // 3 + 1) + MAX_BODY_BYTES
 """Largest ``/say`` body: a voice in base64 beside a text (bodies without a voice are still
 refused past :data:`MAX_BODY_BYTES`)."""
 
-FIELDS: tuple[str, ...] = ("text", "lang", "model", "trajectory", "plan", "speech")
+FIELDS: tuple[str, ...] = (
+    "text",
+    "lang",
+    "model",
+    "trajectory",
+    "plan",
+    "speech",
+    "stream",
+    "final",
+)
+
+STREAM_ID = re.compile(r"[A-Za-z0-9_.:-]{1,64}")
+"""What a ``stream`` ID may be: 1 to 64 letters, digits and ``_ . : -``."""
 
 
 class RequestError(ValueError):
@@ -88,6 +106,9 @@ class SayRequest:
     trajectory: Trajectory | None = None
     plan: bool | None = None  # None: the service's default (serve --plan)
     voice: Voice | None = None  # a recorded voice saying ``text``, aligned to it
+    stream: str | None = None  # a streamed utterance's ID: ``text`` is a piece of it
+    final: bool = False  # the stream's last piece
+    given: tuple[str, ...] = ()  # which of lang, model, plan a streamed piece named
 
 
 def check_body_size(body: bytes, limit: int = MAX_BODY_BYTES) -> None:
@@ -147,11 +168,9 @@ def say_request(
         raise RequestError(
             400, f"unknown field '{unknown[0]}'; use {', '.join(FIELDS)}", unknown[0]
         )
-    plan = data.get("plan")
-    if plan is not None and not isinstance(plan, bool):
-        raise RequestError(
-            400, f"field 'plan' must be true or false, got {json.dumps(plan)}", "plan"
-        )
+    plan = _flag(data, "plan")
+    if "stream" in data or "final" in data:
+        return _stream_request(data, languages=languages, models=models, plan=plan)
     text = _string(data, "text")
     csv_text = _string(data, "trajectory")
     if (text is None) == (csv_text is None):
@@ -169,17 +188,7 @@ def say_request(
             "split it into several requests",
             "text",
         )
-    lang = _string(data, "lang") or "cs"
-    known = languages()
-    if lang not in known:
-        raise RequestError(
-            400, f"unknown lang {lang!r}; espeak-ng has e.g. cs, en, de, sk ({len(known)})", "lang"
-        )
-    model = _string(data, "model")
-    if model is not None and model not in models:
-        raise RequestError(
-            400, f"unknown model {model!r}; this service has {', '.join(sorted(models))}", "model"
-        )
+    lang, model = _voice_fields(data, languages, models)
     try:  # the rule of ``say``: what it refuses with exit 2 is a 400 here, before the 202
         reading = check_text(text, "field 'text'", lang)
     except ValueError as exc:
@@ -193,6 +202,116 @@ def say_request(
             "text",
         )
     return SayRequest(text=text, language=lang, model=model, plan=plan)
+
+
+def _flag(data: Mapping[str, Any], key: str) -> bool | None:
+    value = data.get(key)
+    if value is not None and not isinstance(value, bool):
+        raise RequestError(
+            400, f"field '{key}' must be true or false, got {json.dumps(value)}", key
+        )
+    return value
+
+
+def _voice_fields(
+    data: Mapping[str, Any], languages: Callable[[], Collection[str]], models: Collection[str]
+) -> tuple[str, str | None]:
+    """``lang`` (default cs) and ``model``, checked against what the service has."""
+    lang = _string(data, "lang") or "cs"
+    known = languages()
+    if lang not in known:
+        raise RequestError(
+            400, f"unknown lang {lang!r}; espeak-ng has e.g. cs, en, de, sk ({len(known)})", "lang"
+        )
+    model = _string(data, "model")
+    if model is not None and model not in models:
+        raise RequestError(
+            400, f"unknown model {model!r}; this service has {', '.join(sorted(models))}", "model"
+        )
+    return lang, model
+
+
+def _stream_request(
+    data: Mapping[str, Any],
+    *,
+    languages: Callable[[], Collection[str]],
+    models: Collection[str],
+    plan: bool | None,
+) -> SayRequest:
+    """A piece of a streamed text: ``stream`` (an ID), ``text`` (any string, white space or
+    empty too: a writer's token may be a space), ``final``; ``lang``, ``model`` and ``plan``
+    are the opening request's (a later piece may repeat them, not change them:
+    :attr:`SayRequest.given` names those it gave)."""
+    stream = _stream_id(data)
+    for other in ("trajectory", "speech"):
+        if other in data:
+            raise RequestError(
+                400,
+                f"'stream' takes 'text', not '{other}': send the {other} in a /say of its own",
+                other,
+            )
+    final = bool(_flag(data, "final"))
+    lang, model = _voice_fields(data, languages, models)
+    text = _stream_text(data, lang)
+    given = tuple(k for k in ("lang", "model", "plan") if data.get(k) is not None)
+    return SayRequest(
+        text=text,
+        language=lang,
+        model=model,
+        plan=plan,
+        stream=stream,
+        final=final,
+        given=given,
+    )
+
+
+def _stream_id(data: Mapping[str, Any]) -> str:
+    stream = data.get("stream")
+    if stream is None:
+        raise RequestError(
+            400,
+            "field 'final' goes with 'stream': add the stream's ID, e.g. \"stream\": \"a1\"",
+            "stream",
+        )
+    if not isinstance(stream, str) or not STREAM_ID.fullmatch(stream):
+        shown = json.dumps(stream)[:40]
+        raise RequestError(
+            400,
+            f"field 'stream' must be an ID of 1 to 64 letters, digits and _ . : -, got {shown}",
+            "stream",
+        )
+    return stream
+
+
+def _stream_text(data: Mapping[str, Any], lang: str) -> str:
+    """A streamed piece's ``text``: within :data:`MAX_TEXT_CHARS`, Unicode, and where it has
+    letters or digits, what ``say`` would speak (the rule of :func:`check_text`)."""
+    text = _string(data, "text")
+    if text is None:
+        raise RequestError(
+            400,
+            'a streamed /say needs \'text\' (the next words; "" with "final": true)',
+            "text",
+        )
+    if len(text) > MAX_TEXT_CHARS:
+        raise RequestError(
+            413,
+            f"field 'text' has {len(text)} characters; the limit is {MAX_TEXT_CHARS}: "
+            "send it in smaller pieces",
+            "text",
+        )
+    try:
+        text.encode("utf-8")
+    except UnicodeEncodeError:
+        raise RequestError(
+            400, "field 'text' holds a lone surrogate, which is not text; send UTF-8 text", "text"
+        ) from None
+    if speakable(text):  # a piece of punctuation or a space is fine; words are checked
+        try:
+            check_text(text, "field 'text'", lang)
+        except ValueError as exc:
+            raise RequestError(400, str(exc), "text") from None
+    return text
 
 
 def _trajectory(csv_text: str) -> Trajectory:
