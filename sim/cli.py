@@ -17,7 +17,6 @@ import argparse
 import json
 import signal
 import sys
-import threading
 import time
 from collections.abc import Sequence
 from types import FrameType
@@ -95,22 +94,23 @@ def build_server(setup: SimSetup, args: argparse.Namespace) -> PtyServer:
 def serve(setup: SimSetup, args: argparse.Namespace) -> int:
     """Serve until a signal, the duration, or an unplug fault; print the stats."""
     server = build_server(setup, args)
-    done = threading.Event()
     signalled: list[int] = []
 
     def _stop(signum: int, frame: FrameType | None) -> None:
+        # Only a list append: a handler runs between two bytecodes of the main thread, and
+        # an Event.set() here deadlocked when the signal came while the main thread held
+        # that Event's lock inside wait() (Ctrl-C then hung `talkinghead sim` for good).
         signalled.append(signum)
-        done.set()
 
     old = {s: signal.signal(s, _stop) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
         path = server.start()
         print(path, flush=True)
         end = None if args.duration is None else time.monotonic() + args.duration
-        while not done.is_set() and server.running:  # not running: unplugged (or failed)
+        while not signalled and server.running:  # not running: unplugged (or failed)
             if end is not None and time.monotonic() >= end:
                 break
-            done.wait(0.05)
+            time.sleep(0.05)  # a signal cuts it short (its handler runs, then the check)
     finally:
         stats = server.stop()
         for s, handler in old.items():

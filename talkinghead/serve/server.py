@@ -30,6 +30,7 @@ import asyncio
 import contextlib
 import json
 import logging
+import os
 import resource
 import signal
 import socket
@@ -261,6 +262,51 @@ def _handled_signals(handle: Callable[[int, Any], None]) -> Iterator[None]:
             signal.signal(s, h)
 
 
+class SignalRelay:
+    """Runs ``action`` in a thread of its own each time :meth:`fire` is called.
+
+    A Python signal handler runs between two bytecodes of the main thread, whatever that
+    thread holds: ``action`` run there (the service's ``begin_close`` takes the job queue's
+    and the streams' locks) deadlocks when the signal interrupts code holding one of them.
+    :meth:`fire` only writes a byte to a pipe, which is safe from a handler; the thread,
+    started beforehand, does the work. ``action`` None: :meth:`fire` does nothing.
+    """
+
+    def __init__(self, action: Callable[[], Any] | None) -> None:
+        self.action = action
+        self._read, self._write = os.pipe()
+        self._thread = threading.Thread(target=self._run, name="signal-relay", daemon=True)
+        self._thread.start()
+
+    def fire(self) -> None:
+        """Ask for ``action`` (from a signal handler, or anywhere)."""
+        with contextlib.suppress(OSError):
+            os.write(self._write, b"s")
+
+    def _run(self) -> None:
+        while os.read(self._read, 1) == b"s":
+            if self.action is not None:
+                try:
+                    self.action()
+                except Exception:  # the server still stops; say why the early close failed
+                    log.exception("the signal's early close failed")
+
+    def close(self) -> None:
+        """End the thread (after any action already asked for) and close the pipe."""
+        with contextlib.suppress(OSError):
+            os.write(self._write, b"q")
+        self._thread.join(timeout=10.0)
+        for fd in (self._read, self._write):
+            with contextlib.suppress(OSError):
+                os.close(fd)
+
+    def __enter__(self) -> SignalRelay:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
 def make_server(
     app: ASGIApp,
     sock: socket.socket,
@@ -286,18 +332,20 @@ def make_server(
             if self.started:
                 announce(url)
 
+        relay: SignalRelay | None = None
+
         def handle_exit(self, sig: int, frame: Any) -> None:
             first = not self.signals
             self.signals.append(sig)
             super().handle_exit(sig, frame)
-            if first and on_signal is not None:
-                on_signal()
+            if first and self.relay is not None:
+                self.relay.fire()
 
         @contextlib.contextmanager
         def capture_signals(self) -> Iterator[None]:
             # uvicorn raises a caught signal again once it has stopped; the command returns
             # its exit status instead (after on_exit, which the lifespan shutdown ran).
-            with _handled_signals(self.handle_exit):
+            with SignalRelay(on_signal) as self.relay, _handled_signals(self.handle_exit):
                 yield
 
     config = uvicorn.Config(

@@ -70,8 +70,20 @@ def test_a_silenced_servo_rejoins_and_status_shows_it() -> None:
         )
         assert back["lost_servos"] == [] and back["faults"]["recovery"]["waiting"] == {}
         assert back["faults"]["recovery"]["rejoined"] == {"jaw": 1}
-        kinds = [e["kind"] for e in back["faults"]["events"] if e["servo"] == "jaw"]
-        assert kinds.index("servo_lost") < kinds.index("servo_rejoined")
+        # /status shows the last 20 events; on a loaded machine late replies to the other
+        # servos can push the loss out of the later window, so each event is read from the
+        # snapshot that first saw it, and their times are compared.
+        lost_t = [
+            e["t"]
+            for e in lost["faults"]["events"]
+            if e["servo"] == "jaw" and e["kind"] == "servo_lost"
+        ]
+        back_t = [
+            e["t"]
+            for e in back["faults"]["events"]
+            if e["servo"] == "jaw" and e["kind"] == "servo_rejoined"
+        ]
+        assert lost_t and back_t and lost_t[-1] < back_t[-1], (lost_t, back_t)
         assert all(e["t"] is not None for e in back["faults"]["events"])
         # It answers again: its telemetry comes back (position and load from the read-back).
         fresh = wait_until(

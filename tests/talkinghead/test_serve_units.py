@@ -267,3 +267,35 @@ def test_small_bodies_parse_in_a_thread_big_ones_in_the_worker(
     assert small.trajectory is not None and big.trajectory is not None
     assert big.trajectory.duration == 100.0 and big.trajectory.times.shape[0] > 10_000
     assert err.value.status == 400 and err.value.field == "x"
+
+
+def test_a_signal_relay_runs_its_action_in_its_own_thread_never_in_the_handler() -> None:
+    # The handler interrupts the main thread while it holds a lock the action needs (as a
+    # signal during a /say holds the job queue's lock for begin_close): run inside the
+    # handler, the action would wait for the lock its own thread holds, for ever.
+    import os
+    import signal
+    import time
+
+    from talkinghead.serve.server import SignalRelay
+
+    lock = threading.Lock()
+    ran: list[str] = []
+    done = threading.Event()
+
+    def action() -> None:
+        with lock:
+            ran.append(threading.current_thread().name)
+            done.set()
+
+    with SignalRelay(action) as relay:
+        old = signal.signal(signal.SIGUSR1, lambda *_: relay.fire())
+        try:
+            with lock:
+                os.kill(os.getpid(), signal.SIGUSR1)  # the handler has run when this returns
+                time.sleep(0.2)
+                assert not done.is_set()  # the action waits for the lock, elsewhere
+            assert done.wait(30)
+        finally:
+            signal.signal(signal.SIGUSR1, old)
+    assert ran == ["signal-relay"]
