@@ -211,18 +211,19 @@ def test_error_after_torque_on_leaves_torque_as_on_fault_says(
     tmp_path: Path,
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
-    import synthesis.pipeline
+    from synthesis.frontend.espeak import EspeakBackend
 
-    real = synthesis.pipeline.text_to_utterance
+    # espeak-ng itself fails on the second sentence (the producer's one front-end call).
+    real = EspeakBackend.synthesize
     calls: list[str] = []
 
-    def failing_second(text: str, language: str = "cs", backend: str = "espeak") -> Any:
+    def failing_second(self: EspeakBackend, text: str, *args: Any, **kwargs: Any) -> Any:
         calls.append(text)
         if len(calls) == 2:
             raise RuntimeError("the front end crashed")
-        return real(text, language, backend)
+        return real(self, text, *args, **kwargs)
 
-    monkeypatch.setattr(synthesis.pipeline, "text_to_utterance", failing_second)
+    monkeypatch.setattr(EspeakBackend, "synthesize", failing_second)
     head = head_file(replace={'on_fault = "hold"': f'on_fault = "{on_fault}"'})
     report_path = tmp_path / "r.json"
     result = say(SayOptions(text="Dobrý den. Jak se máte? Dobře.", head=head, report=report_path))
