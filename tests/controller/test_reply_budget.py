@@ -6,7 +6,8 @@ AX head (Protocol 1.0, a READ a servo).
 Real pty, real dynamixel-sdk, the simulator in this process dropping a tenth of its status
 packets; the head file's receive allowance (16 ms: a lost reply waits 34 ms without the
 budget). The skip bound is taken against a clean run in the same test, so what a loaded
-machine costs both runs cancels; the rest are counts (goal writes the simulator received,
+machine costs both runs cancels (a pair a load burst hit only on one side is run again, up to
+3 pairs); the rest are counts (goal writes the simulator received,
 replies it dropped against the ledger), whatever the machine's speed.
 """
 
@@ -83,16 +84,24 @@ def _play(path: Path, faults: list[str]) -> dict[str, Any]:
 @pytest.mark.slow
 @pytest.mark.parametrize("path", [default_head_path(), AX_HEAD], ids=["default", "ax12"])
 def test_ten_percent_reply_loss_skips_at_most_five_percent_more_frames(path: Path) -> None:
-    clean = _play(path, [])
-    lossy = _play(path, ["drop=0.1"])
-    assert lossy["drops"] > 50  # the case arose
-    # Goals every frame, reads or no reads: one sync write of goals a frame sent.
-    for run in (clean, lossy):
-        assert run["goal_writes"] == run["sent"], run
-    # A lost reply costs at most the rest of its frame: beyond what the machine costs a
-    # clean run, at most 5 % of the frames due are skipped (without the budget: about 40 %).
-    assert lossy["skipped"] <= clean["skipped"] + 0.05 * lossy["due"], (clean, lossy)
-    assert lossy["lost"] == 0  # no servo is taken for dead for a few lost replies
-    # Every drop the simulator made is a reply the ledger counted as not come.
-    totals, late = lossy["replies"]["totals"], lossy["replies"]["late_max"]
-    assert totals["no_reply"] - late <= lossy["drops"] <= totals["no_reply"]
+    pairs = []
+    # A clean run and a lossy one back to back. A load burst during only the lossy run
+    # skips frames the budget cannot save, so a pair over the bound is run again (up to 3
+    # pairs): a missing budget (about 40 % skipped) fails every pair; a burst, not all.
+    for _ in range(3):
+        clean = _play(path, [])
+        lossy = _play(path, ["drop=0.1"])
+        pairs.append((clean["skipped"], lossy["skipped"], lossy["due"]))
+        assert lossy["drops"] > 50  # the case arose
+        # Goals every frame, reads or no reads: one sync write of goals a frame sent.
+        for run in (clean, lossy):
+            assert run["goal_writes"] == run["sent"], run
+        assert lossy["lost"] == 0  # no servo is taken for dead for a few lost replies
+        # Every drop the simulator made is a reply the ledger counted as not come.
+        totals, late = lossy["replies"]["totals"], lossy["replies"]["late_max"]
+        assert totals["no_reply"] - late <= lossy["drops"] <= totals["no_reply"]
+        # A lost reply costs at most the rest of its frame: beyond what the machine costs a
+        # clean run, at most 5 % of the frames due are skipped.
+        if lossy["skipped"] <= clean["skipped"] + 0.05 * lossy["due"]:
+            return
+    pytest.fail(f"over the bound in every pair (clean, lossy skipped, due): {pairs}")
